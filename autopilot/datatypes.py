@@ -1,0 +1,148 @@
+"""Typed values that cross module and process boundaries (STYLE habit 3).
+
+Everything here is in the paper frames (world W z-up, body B forward-left-up, DESIGN §2)
+and SI units. The MAVLink boundary (``autopilot.mavlink.simlink`` on one side,
+``sitl.link`` on the other) converts to and from NED/FRD with :mod:`autopilot.frames`;
+nothing else does. Time is simulation time in integer microseconds (``time_us``), taken
+from the sensor stamps, never the wall clock.
+
+Arrays are float64 numpy arrays of shape (3,) (or (4,) for quaternions, scalar first),
+treated as read-only by convention.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ImuSample",
+    "MagSample",
+    "BaroSample",
+    "PositionFix",
+    "GpsFix",
+    "TruthState",
+    "SensorFrame",
+    "ActuatorCommand",
+    "ActuatorState",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """One IMU sample, measured at ``time_us``.
+
+    gyro_B : body rates + bias + noise [rad/s], B frame.
+    accel_B : specific force (a - g) + bias + noise [m/s²], B frame; at rest level it is
+        (0, 0, +g) in B, i.e. (0, 0, -g) FRD.
+    """
+
+    time_us: int
+    gyro_B: np.ndarray
+    accel_B: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class MagSample:
+    """Magnetic field in B [gauss] at ``time_us``."""
+
+    time_us: int
+    field_B: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class BaroSample:
+    """Barometric altitude above the home/ground datum [m] (W z, up) and pressure [hPa]."""
+
+    time_us: int
+    alt_m: float
+    pressure_hpa: float
+
+
+@dataclass(frozen=True, slots=True)
+class PositionFix:
+    """Position fix (motion capture / vision), W frame [m].
+
+    ``time_us`` is when it was measured (it arrives ``latency`` later): fuse it against
+    the state buffered at that time (DESIGN §5). ``var_m2`` is the per-axis variance [m²].
+    """
+
+    time_us: int
+    pos_W: np.ndarray
+    var_m2: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class GpsFix:
+    """GPS fix: geodetic position and NED-free local velocity (W frame)."""
+
+    time_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    vel_W: np.ndarray
+    eph_m: float
+    epv_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class TruthState:
+    """Ground truth of the plant, for logging and scoring only (never for control, except
+    in the explicitly named truth-state feedback mode)."""
+
+    time_us: int
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    q_WB: np.ndarray
+    omega_B: np.ndarray
+    accel_W: np.ndarray  # inertial acceleration (not specific force)
+
+
+@dataclass(frozen=True, slots=True)
+class SensorFrame:
+    """Everything the plant emits for one lockstep step. HIL_SENSOR (the ``imu`` plus
+    ``mag``/``baro`` when updated) is the step trigger; the others are optional."""
+
+    time_us: int
+    imu: ImuSample
+    mag: MagSample | None
+    baro: BaroSample | None
+    fix: PositionFix | None
+    gps: GpsFix | None
+    truth: TruthState
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorCommand:
+    """Normalised actuator command, exactly the HIL_ACTUATOR_CONTROLS channel map (§6.1).
+
+    w1, w3 : main rotor speed / omega_main_max, in [0, 1] (left, right).
+    tail : signed tail command s in [-1, 1]; T2 = k_T2 s|s| omega_tail_max².
+    a1, a3 : tilt / tilt_max, in [-1, 1] (positive tilts thrust forward).
+    armed : when False the plant spins the rotors down.
+    time_us : the HIL_SENSOR time this command answers.
+    """
+
+    time_us: int
+    w1: float
+    tail: float
+    w3: float
+    a1: float
+    a3: float
+    armed: bool
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.w1, self.tail, self.w3, self.a1, self.a3])
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorState:
+    """Physical actuator state: rotor speeds [rad/s] (tail signed: the sign of s) and
+    tilts [rad]."""
+
+    omega1: float
+    omega2: float
+    omega3: float
+    alpha1: float
+    alpha3: float

@@ -1,0 +1,257 @@
+"""The autopilot's parameter store: schema, range checks, YAML persistence (DESIGN §6.2).
+
+Every tunable is declared once, in ``params/schema/*.yaml`` (PX4 style)::
+
+    group: control                     # one file per group
+    params:
+      ATT_ROLL_P:                      # <= 16 characters, MAVLink-ready (A-Z, 0-9, _)
+        default: 2.9
+        min: 0.0
+        max: 50.0
+        unit: 1/s
+        description: Roll angle P gain (angle error -> rate setpoint), paper Table 2.
+
+The values a user changes (over MAVLink or by editing) live in a separate *values file*
+(``--params FILE``, default ``params/autopilot.yaml``): a flat ``NAME: value`` mapping that
+overrides the defaults. Writes to it are atomic (temporary file, fsync, rename, fsync of the
+directory), so a crash mid-write never loses or corrupts what was saved.
+
+All values are stored as float32 (MAVLink REAL32), so what PARAM_SET echoes is exactly what
+is stored, and bytewise and C-cast encodings agree. Integer-like parameters (flags, enums)
+are declared with ``type: int`` and must be whole numbers; they are still sent as REAL32.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from autopilot.airframe import PARAMS_DIR, ConfigError, load_yaml_file
+
+__all__ = ["ParamSpec", "ParamError", "ParamStore", "SCHEMA_DIR", "DEFAULT_VALUES_PATH", "load_schema"]
+
+SCHEMA_DIR = PARAMS_DIR / "schema"
+DEFAULT_VALUES_PATH = PARAMS_DIR / "autopilot.yaml"
+_NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values"}
+
+
+def f32(x: float) -> float:
+    """Round to the nearest float32 (MAVLink REAL32) and return it as a Python float."""
+    return float(np.float32(x))
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter. ``values`` maps enum values to their meaning (optional)."""
+
+    name: str
+    group: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    type: str = "float"  # "float" or "int"
+    values: tuple[tuple[int, str], ...] = ()
+
+    def check(self, value) -> float:
+        """The float32 value to store, or :class:`ParamError` saying why not."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise ParamError(f"{self.name}: not a number ({value!r})")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ParamError(f"{self.name}: value must be finite, got {v}")
+        v = f32(v)
+        if v < f32(self.min) or v > f32(self.max):
+            raise ParamError(f"{self.name}: {v:g} out of range [{self.min:g}, {self.max:g}] {self.unit}")
+        if self.type == "int" and v != round(v):
+            raise ParamError(f"{self.name}: must be a whole number, got {v:g}")
+        return v
+
+
+class ParamError(ValueError):
+    """A parameter name or value was refused; the store is unchanged."""
+
+
+def load_schema(schema_dir=SCHEMA_DIR) -> dict[str, ParamSpec]:
+    """Read every ``*.yaml`` in ``schema_dir``; names must be unique across files."""
+    schema_dir = Path(schema_dir)
+    files = sorted(schema_dir.glob("*.yaml"))
+    if not files:
+        raise ConfigError(f"{schema_dir}: no parameter schema files")
+    specs: dict[str, ParamSpec] = {}
+    for path in files:
+        raw = load_yaml_file(path)
+        group = raw.get("group")
+        params = raw.get("params")
+        if not isinstance(group, str) or not isinstance(params, dict):
+            raise ConfigError(f"{path}: needs 'group: NAME' and a 'params:' mapping")
+        for name, entry in params.items():
+            if not isinstance(name, str) or not _NAME_RE.match(name):
+                raise ConfigError(f"{path}: bad parameter name {name!r} (A-Z0-9_, <= 16 chars)")
+            if name in specs:
+                raise ConfigError(f"{path}: parameter {name} already declared in group {specs[name].group}")
+            if not isinstance(entry, dict):
+                raise ConfigError(f"{path}: {name} must be a mapping")
+            missing = {"default", "min", "max", "unit", "description"} - set(entry)
+            if missing:
+                raise ConfigError(f"{path}: {name} lacks {sorted(missing)}")
+            extra = set(entry) - _SPEC_KEYS
+            if extra:
+                raise ConfigError(f"{path}: {name} has unknown keys {sorted(extra)}")
+            try:
+                lo, hi, d = float(entry["min"]), float(entry["max"]), float(entry["default"])
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"{path}: {name}: default/min/max must be numbers") from exc
+            enum = entry.get("values") or {}
+            spec = ParamSpec(name=name, group=group, default=f32(d), min=lo, max=hi,
+                             unit=str(entry["unit"]), description=str(entry["description"]).strip(),
+                             type=str(entry.get("type", "float")),
+                             values=tuple(sorted((int(k), str(v)) for k, v in enum.items())))
+            if spec.type not in ("float", "int"):
+                raise ConfigError(f"{path}: {name}: type must be float or int")
+            if not spec.description:
+                raise ConfigError(f"{path}: {name}: empty description")
+            try:
+                spec.check(spec.default)
+            except ParamError as exc:
+                raise ConfigError(f"{path}: default out of range: {exc}") from exc
+            specs[name] = spec
+    return specs
+
+
+class ParamStore:
+    """Declared parameters with their current values.
+
+    Indices (for PARAM_VALUE.param_index) are the sorted order of the names, stable for a
+    given schema. Listeners registered with :meth:`on_change` are called after a value is
+    accepted (live effect); the values file is rewritten atomically on every accepted set
+    when ``persist`` is on.
+    """
+
+    def __init__(self, specs: dict[str, ParamSpec], values_path: Path | None = None, persist: bool = True):
+        self.specs = dict(sorted(specs.items()))
+        self._names = list(self.specs)
+        self._index = {n: i for i, n in enumerate(self._names)}
+        self._values = {n: s.default for n, s in self.specs.items()}
+        self.values_path = Path(values_path) if values_path is not None else None
+        self.persist = persist and self.values_path is not None
+        self._listeners: list[Callable[[str, float], None]] = []
+        if self.values_path is not None and self.values_path.exists():
+            self._load_values(self.values_path)
+
+    @classmethod
+    def load(cls, values_path=DEFAULT_VALUES_PATH, schema_dir=SCHEMA_DIR, persist: bool = True) -> ParamStore:
+        return cls(load_schema(schema_dir), values_path, persist)
+
+    def _load_values(self, path: Path) -> None:
+        raw = load_yaml_file(path)
+        for name, value in raw.items():
+            if name not in self.specs:
+                raise ConfigError(f"{path}: unknown parameter {name!r}")
+            try:
+                self._values[name] = self.specs[name].check(value)
+            except ParamError as exc:
+                raise ConfigError(f"{path}: {exc}") from exc
+
+    # --- access ---------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.specs
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def get(self, name: str) -> float:
+        if name not in self._values:
+            raise ParamError(f"unknown parameter {name!r}")
+        return self._values[name]
+
+    def names(self) -> list[str]:
+        return list(self._names)
+
+    def index(self, name: str) -> int:
+        if name not in self._index:
+            raise ParamError(f"unknown parameter {name!r}")
+        return self._index[name]
+
+    def name_at(self, index: int) -> str:
+        if not 0 <= index < len(self._names):
+            raise ParamError(f"parameter index {index} out of range [0, {len(self._names) - 1}]")
+        return self._names[index]
+
+    def snapshot(self) -> dict[str, float]:
+        return dict(self._values)
+
+    def on_change(self, fn: Callable[[str, float], None]) -> None:
+        self._listeners.append(fn)
+
+    # --- change -----------------------------------------------------------------------------
+    def set(self, name: str, value) -> float:
+        """Check, store, persist and announce; returns the stored float32 value.
+
+        Raises :class:`ParamError` (nothing changed, nothing written) for an unknown name
+        or a bad value.
+        """
+        if name not in self.specs:
+            raise ParamError(f"unknown parameter {name!r}")
+        v = self.specs[name].check(value)
+        old = self._values[name]
+        if v == old:
+            return v
+        self._values[name] = v
+        if self.persist:
+            try:
+                self.save(self.values_path)
+            except OSError as exc:
+                self._values[name] = old
+                raise ParamError(f"{name}: could not persist to {self.values_path}: {exc}") from exc
+        for fn in self._listeners:
+            fn(name, v)
+        return v
+
+    def non_default(self) -> dict[str, float]:
+        return {n: v for n, v in self._values.items() if v != self.specs[n].default}
+
+    def save(self, path) -> None:
+        """Atomically write the non-default values as a ``NAME: value`` YAML mapping."""
+        path = Path(path)
+        body = yaml.safe_dump(self.non_default(), sort_keys=True, default_flow_style=False)
+        text = ("# Navig8 autopilot parameter values (overrides of params/schema defaults).\n"
+                "# Written atomically by the autopilot on every accepted PARAM_SET.\n" + body)
+        atomic_write_text(path, text)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    dfd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)

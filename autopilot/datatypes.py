@@ -26,6 +26,8 @@ __all__ = [
     "SensorFrame",
     "ActuatorCommand",
     "ActuatorState",
+    "NavState",
+    "Reference",
 ]
 
 
@@ -146,3 +148,40 @@ class ActuatorState:
     omega3: float
     alpha1: float
     alpha3: float
+
+
+@dataclass(frozen=True, slots=True)
+class NavState:
+    """The estimator's output, the outer loops' feedback (W/B frames, SI).
+
+    omega_B is the bias-corrected body rate; accel_W the inertial acceleration estimate
+    (bias-corrected specific force rotated to W plus gravity). euler = (phi, theta, psi),
+    ZYX, derived from q_WB.
+    """
+
+    time_us: int
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    q_WB: np.ndarray
+    euler: tuple[float, float, float]
+    omega_B: np.ndarray
+    accel_W: np.ndarray
+    gyro_bias: np.ndarray
+    accel_bias: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """What the outer loops track at one instant (DESIGN §4): the position with its first
+    two derivatives (W frame) and the commanded pitch and yaw with theirs. Roll is not
+    commanded: the lateral loop makes phi_d (§4.4)."""
+
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    acc_W: np.ndarray
+    theta: float = 0.0
+    theta_dot: float = 0.0
+    theta_ddot: float = 0.0
+    psi: float = 0.0
+    psi_dot: float = 0.0
+    psi_ddot: float = 0.0

@@ -5,9 +5,13 @@ physics:
   integrator:     {value: rk4,    unit: "-", description: "rk4 (reference) or a cheaper scheme shown to match it"}
 ground:
   enabled:        {value: true,   unit: bool, description: "ground contact at z = 0 (world z up)"}
-  stiffness:      {value: 5000.0, unit: N/m,  description: "contact spring (per vehicle), used only while penetrating"}
-  damping:        {value: 300.0,  unit: N*s/m, description: "contact damper"}
+  stiffness:      {value: 4.0e+5, unit: N/m,  description: "contact spring (per vehicle, split among the feet), used only while penetrating; 0.12 mm static sink, ~4 mm on a 0.5 m drop"}
+  damping:        {value: 2800.0, unit: N*s/m, description: "contact damper (per vehicle, split among the feet); ~critical (zeta 0.99) for heave"}
   friction:       {value: 0.8,    unit: "-",  description: "Coulomb friction coefficient (horizontal)"}
+  friction_speed: {value: 0.02,   unit: m/s,  description: "slip speed below which friction is viscous (regularised Coulomb)"}
+  gear_x:         {value: 0.15,   unit: m,    description: "landing feet at body x = +-gear_x"}
+  gear_y:         {value: 0.15,   unit: m,    description: "landing feet at body y = +-gear_y"}
+  gear_height:    {value: 0.0,    unit: m,    description: "landing feet below the CoM along body z (0: the CoM rests at z = 0)"}
 initial:
   height:         {value: 0.0,    unit: m,   description: "initial height above ground (0 = resting on the ground)"}
 link:

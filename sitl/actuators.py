@@ -1,0 +1,108 @@
+"""Actuator models: first-order motors and rate-limited first-order tilt servos (DESIGN §3.1-3.2).
+
+Actuator state vector (everywhere in ``sitl``): ``(ω1, ω2, ω3, α1, α3)`` — rotor speeds
+[rad/s] (the tail signed: its sign is the sign of the command s, a reversed blade pitch) and
+tilts [rad].
+
+Command mapping (the HIL_ACTUATOR_CONTROLS channel map of DESIGN §6.1, via
+:class:`autopilot.datatypes.ActuatorCommand`)::
+
+    ω1* = w1 ω_max,   ω3* = w3 ω_max          w1, w3 clipped to [0, 1]
+    ω2* = s ω2_max                              s clipped to [-1, 1]   (T2 = k_T2 ω2|ω2|)
+    α1* = a1 α_max,   α3* = a3 α_max           a1, a3 clipped to [-1, 1]
+
+Not armed: the rotor targets are 0 (the rotors spin down with the motor time constant); the
+tilt servos keep following their commands. Non-finite channels (NaN, ±inf) are rejected:
+a rotor channel counts as 0 (spin down, the safe side), a tilt channel holds the present tilt.
+
+Discretisation over one physics step h (exact for the first-order lag; the servo's rate
+limit clips the exact step)::
+
+    ω_{k+1} = ω* + (ω_k − ω*) e^{−h/τ_m}
+    α_{k+1} = α_k + clip((α* − α_k)(1 − e^{−h/τ_s}), ±ω̇_s,max h)
+
+The fused kernel in :mod:`sitl.dynamics` applies exactly these updates inside its substep
+loop; :func:`actuator_step` is the readable reference the tests compare it with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.airframe import Airframe
+from autopilot.datatypes import ActuatorCommand, ActuatorState
+
+__all__ = ["ActuatorParams", "command_targets", "actuator_step", "state_to_array", "array_to_state"]
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Limits and time constants, from the airframe (params/navig8.yaml)."""
+
+    omega_main_max: float  # rad/s
+    omega_tail_max: float  # rad/s
+    tilt_max: float  # rad
+    motor_tau: float  # s
+    servo_tau: float  # s
+    servo_rate_max: float  # rad/s
+
+    @classmethod
+    def from_airframe(cls, af: Airframe) -> ActuatorParams:
+        return cls(af.omega_main_max, af.omega_tail_max, af.tilt_max, af.motor_tau, af.servo_tau,
+                   af.servo_rate_max)
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+def command_targets(cmd: ActuatorCommand, params: ActuatorParams, current: np.ndarray) -> np.ndarray:
+    """Physical actuator targets ``(ω1*, ω2*, ω3*, α1*, α3*)`` of a normalised command.
+
+    Parameters
+    ----------
+    cmd : the normalised command (DESIGN §6.1).
+    params : limits.
+    current : (5,) present actuator state; a non-finite tilt channel holds ``current[3|4]``.
+    """
+    def rotor(v: float, lo: float) -> float:
+        v = float(v)
+        return _clip(v, lo, 1.0) if math.isfinite(v) else 0.0
+
+    def tilt(v: float, now: float) -> float:
+        v = float(v)
+        return _clip(v, -1.0, 1.0) * params.tilt_max if math.isfinite(v) else now
+
+    armed = bool(cmd.armed)
+    w1 = rotor(cmd.w1, 0.0) if armed else 0.0
+    s = rotor(cmd.tail, -1.0) if armed else 0.0
+    w3 = rotor(cmd.w3, 0.0) if armed else 0.0
+    return np.array([w1 * params.omega_main_max, s * params.omega_tail_max, w3 * params.omega_main_max,
+                     tilt(cmd.a1, float(current[3])), tilt(cmd.a3, float(current[4]))])
+
+
+def actuator_step(act: np.ndarray, target: np.ndarray, params: ActuatorParams, h: float) -> np.ndarray:
+    """Advance the actuator state by one physics step ``h`` [s] (module docstring equations)."""
+    out = np.empty(5)
+    motor_decay = math.exp(-h / params.motor_tau)
+    for i in range(3):
+        out[i] = target[i] + (act[i] - target[i]) * motor_decay
+    servo_gain = 1.0 - math.exp(-h / params.servo_tau)
+    dmax = params.servo_rate_max * h
+    for i in (3, 4):
+        out[i] = _clip(act[i] + _clip((target[i] - act[i]) * servo_gain, -dmax, dmax),
+                       -params.tilt_max, params.tilt_max)
+    return out
+
+
+def state_to_array(s: ActuatorState) -> np.ndarray:
+    """ActuatorState -> ``(ω1, ω2, ω3, α1, α3)``."""
+    return np.array([s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3], dtype=float)
+
+
+def array_to_state(a: np.ndarray) -> ActuatorState:
+    """``(ω1, ω2, ω3, α1, α3)`` -> ActuatorState."""
+    return ActuatorState(float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(a[4]))

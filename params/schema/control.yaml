@@ -1,0 +1,227 @@
+# Navig8 flight-control parameters (DESIGN §4; paper Table 2 defaults).
+# Format: see autopilot/params.py. Mapped to ControlGains in autopilot/control/controller.py
+# (ControlGains.from_params: the one place where deg -> rad and flags -> bool happen).
+group: control
+params:
+  # --- attitude INDI (DESIGN §4.2): cascade reading of Table 2 -----------------------------
+  NI_ATT_R_P:
+    default: 2.9
+    min: 0.0
+    max: 50.0
+    unit: 1/s
+    description: Roll angle P gain (angle error -> Euler-rate setpoint), paper Table 2.
+  NI_ATT_R_D:
+    default: 16.0
+    min: 0.0
+    max: 200.0
+    unit: 1/s
+    description: Roll rate gain (Euler-rate error -> angular acceleration), paper Table 2.
+  NI_ATT_P_P:
+    default: 2.0
+    min: 0.0
+    max: 50.0
+    unit: 1/s
+    description: Pitch angle P gain (angle error -> Euler-rate setpoint), paper Table 2.
+  NI_ATT_P_D:
+    default: 13.3
+    min: 0.0
+    max: 200.0
+    unit: 1/s
+    description: Pitch rate gain (Euler-rate error -> angular acceleration), paper Table 2.
+  NI_ATT_Y_P:
+    default: 4.8
+    min: 0.0
+    max: 50.0
+    unit: 1/s
+    description: Yaw angle P gain (angle error -> Euler-rate setpoint), paper Table 2.
+  NI_ATT_Y_D:
+    default: 16.0
+    min: 0.0
+    max: 200.0
+    unit: 1/s
+    description: Yaw rate gain (Euler-rate error -> angular acceleration), paper Table 2.
+  NI_THETA_MAX:
+    default: 85.0
+    min: 0.0
+    max: 89.0
+    unit: deg
+    description: Cap on the commanded pitch |theta_d| (also never above the airframe tilt_max, since holding theta needs a tilt of about -theta; the Euler kinematics are singular at 90 deg).
+  # --- position INDI for x and z (DESIGN §4.3) -----------------------------------------------
+  NI_POS_X_P:
+    default: 3.1
+    min: 0.0
+    max: 50.0
+    unit: 1/s^2
+    description: x position P gain (parallel PID), paper Table 2.
+  NI_POS_X_I:
+    default: 0.1
+    min: 0.0
+    max: 50.0
+    unit: 1/s^3
+    description: x position I gain, paper Table 2.
+  NI_POS_X_D:
+    default: 2.7
+    min: 0.0
+    max: 50.0
+    unit: 1/s
+    description: x velocity D gain, paper Table 2.
+  NI_POS_Z_P:
+    default: 5.3
+    min: 0.0
+    max: 50.0
+    unit: 1/s^2
+    description: z position P gain (parallel PID), paper Table 2.
+  NI_POS_Z_I:
+    default: 1.0
+    min: 0.0
+    max: 50.0
+    unit: 1/s^3
+    description: z position I gain, paper Table 2.
+  NI_POS_Z_D:
+    default: 2.9
+    min: 0.0
+    max: 50.0
+    unit: 1/s
+    description: z velocity D gain, paper Table 2.
+  NI_POS_I_LIM:
+    default: 2.0
+    min: 0.0
+    max: 20.0
+    unit: m/s^2
+    description: Anti-windup clamp on each position integrator term K_I*integral(e); integration also stops while allocation saturates.
+  NI_POS_G_DAMP:
+    default: 0.005
+    min: 0.0
+    max: 1.0
+    unit: "-"
+    description: Damping lambda*m^2 of the position-INDI G inverse, adj(G)det/(det^2+lambda^2); guards det G = 0 near psi = +-90 deg.
+  # --- lateral loop (DESIGN §4.4, §4.7) -------------------------------------------------------
+  NI_LAT_Y_P:
+    default: 0.9
+    min: 0.001
+    max: 50.0
+    unit: 1/s^2
+    description: y position P gain k_p of the lateral NDI (also defines P of Eq. 41), paper Table 2.
+  NI_LAT_Y_D:
+    default: 1.4
+    min: 0.001
+    max: 50.0
+    unit: 1/s
+    description: y velocity D gain k_d of the lateral NDI (also defines P of Eq. 41), paper Table 2.
+  NI_LAT_LAW:
+    default: 0
+    min: 0
+    max: 1
+    unit: enum
+    type: int
+    values: {0: "NDI (paper Eq. 28-32)", 1: "INDI, u_y = sin(phi_f) + (v - ydd_f)/g (beyond the paper)"}
+    description: Lateral inversion law.
+  NI_LAT_RM_W:
+    default: 0.0
+    min: 0.0
+    max: 50.0
+    unit: rad/s
+    description: Natural frequency of the lateral second-order reference model driven by y_d; 0 = pass-through of y_d and its derivatives.
+  NI_LAT_RM_Z:
+    default: 1.0
+    min: 0.1
+    max: 5.0
+    unit: "-"
+    description: Damping ratio of the lateral reference model.
+  NI_PHI_MAX:
+    default: 45.0
+    min: 1.0
+    max: 89.0
+    unit: deg
+    description: Limit on the roll command |phi_d| made by the lateral loop.
+  # --- sigma-pi network (DESIGN §4.4-4.5) ------------------------------------------------------
+  NI_NN_EN:
+    default: 1
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "off (v_ad = 0)", 1: "on"}
+    description: Sigma-pi adaptive network switch.
+  NI_NN_GAMMA:
+    default: 5.0
+    min: 0.0
+    max: 1000.0
+    unit: "-"
+    description: Network learning rate Gamma of the update law.
+  NI_NN_E0:
+    default: 0.0001
+    min: 0.0
+    max: 1.0
+    unit: m^2
+    description: Dead zone on eps'P eps below which the weights do not move.
+  NI_NN_KAPPA:
+    default: 0.01
+    min: 0.0
+    max: 10.0
+    unit: "-"
+    description: e-modification gain kappa of the update law.
+  NI_NN_WMAX:
+    default: 50.0
+    min: 0.0
+    max: 10000.0
+    unit: "-"
+    description: Bound on the weight norm |W| (projection after each update).
+  NI_NN_VMAX:
+    default: 3.0
+    min: 0.0
+    max: 20.0
+    unit: m/s^2
+    description: Bound on the network output |v_ad|.
+  NI_NN_BIAS:
+    default: 1
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "c3 = (x0, y0, z0) as printed", 1: "c3 = (x0, y0, z0, 1)"}
+    description: Append a constant 1 to the network input c3 (beta no longer vanishes at the origin).
+  NI_NN_NORM:
+    default: 0
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "unnormalised (as the paper)", 1: "divide the update by 1 + beta'beta"}
+    description: Normalised network update.
+  # --- INDI filter (DESIGN §4.2) ---------------------------------------------------------------
+  NI_FILT_HZ:
+    default: 10.0
+    min: 0.5
+    max: 200.0
+    unit: Hz
+    description: Cut-off of the second-order Butterworth low-pass applied alike to the gyro, the accelerometer and the actuator-model moments and forces (must be below half the loop rate).
+  NI_FILT_SYNC:
+    default: 0
+    min: 0
+    max: 1
+    unit: enum
+    type: int
+    values: {0: "tau_0 = latest filtered model output", 1: "tau_0 = mean of the last two filtered outputs (the instant of the differentiated gyro)"}
+    description: Which filtered actuator-model sample pairs with the differentiated gyro in the INDI increment.
+  # --- allocation (DESIGN §4.1) ----------------------------------------------------------------
+  NI_AL_W_ATT:
+    default: 100.0
+    min: 1.0
+    max: 1000000.0
+    unit: "-"
+    description: Weight of the moment rows L, M, N relative to the force rows X, Z in the saturated (bounded WLS) allocation; attitude first.
+  NI_AL_WMIN:
+    default: 0.1
+    min: 0.0
+    max: 0.9
+    unit: "-"
+    description: Minimum main-rotor vertical thrust component, as a rotor-speed fraction of omega_main_max (u1, u3 >= (frac*omega_max)^2).
+  NI_AL_TAIL_REV:
+    default: 1
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "non-reversible tail (T2 >= 0)", 1: "reversible if the airframe's tail is"}
+    description: Allow negative tail thrust in allocation (only when the airframe tail_reversible is true).

@@ -1,0 +1,498 @@
+"""A small flight-card library over pymavlink (STYLE habits 8 and 10; DESIGN §6.2).
+
+Scripts read like ArduPilot autotest flight cards::
+
+    v = connect("udpin:0.0.0.0:14540", timeout_s=10)
+    v.arm(); v.takeoff(2.0); v.wait_altitude(1.9, 2.1, hold_s=3)
+    v.change_mode("LAND"); v.wait_landed()
+
+Conventions
+-----------
+* Everything on this API is **MAVLink NED / FRD**, as the messages are: positions and
+  velocities NED [m, m/s], yaw about down, pitch nose-up positive [rad]. Scripts that think
+  in the paper frames convert with :mod:`autopilot.frames` at their call site.
+* Modes are PX4's custom-mode layout (``main << 16 | sub << 24``), named as PX4 names them.
+* Every wait goes through :func:`gcs_scripts.waits.wait_and_maintain`: vehicle-time timeout
+  (``time_boot_ms`` of the autopilot's messages, wall time before any arrives), optional hold,
+  one progress line per vehicle second, :class:`WaitTimeout` with the last value. No sleeps.
+
+The parameter and mission protocols are in :mod:`gcs_scripts.client_protocols` and mixed
+into :class:`Vehicle`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+
+os.environ.setdefault("MAVLINK20", "1")  # speak MAVLink 2 from the first packet
+
+import numpy as np  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+from gcs_scripts.client_protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
+from gcs_scripts.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
+
+mavlink = mavutil.mavlink
+
+__all__ = [
+    "connect",
+    "Vehicle",
+    "NoVehicle",
+    "CommandFailed",
+    "WaitTimeout",
+    "PX4_MODES",
+    "mode_name",
+    "custom_mode_of",
+    "DEFAULT_CONNECT",
+    "GCS_SYSID",
+    "POLL_S",
+    "MissionItem",
+    "MissionError",
+    "ParamRejected",
+]
+
+#: The API port PX4 SITL sends to (DESIGN §6.2).
+DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
+#: Our own system id (MAVSDK's convention for an API client; ground stations use 255).
+GCS_SYSID = 245
+#: How long one link pump blocks when nothing arrives [s, wall].
+POLL_S = 0.02
+#: Resend interval for commands and mode changes while no answer arrives [s, wall].
+RESEND_S = 0.5
+
+#: PX4 custom modes: name -> (main_mode, sub_mode) (px4_custom_mode.h).
+PX4_MODES: dict[str, tuple[int, int]] = {
+    "MANUAL": (1, 0),
+    "ALTCTL": (2, 0),
+    "POSCTL": (3, 0),
+    "READY": (4, 1),
+    "TAKEOFF": (4, 2),
+    "LOITER": (4, 3),
+    "MISSION": (4, 4),
+    "RTL": (4, 5),
+    "LAND": (4, 6),
+    "ACRO": (5, 0),
+    "OFFBOARD": (6, 0),
+    "STABILIZED": (7, 0),
+}
+_ALIASES = {"HOLD": "LOITER", "POSITION": "POSCTL", "AUTO": "MISSION"}
+
+
+class NoVehicle(ConnectionError):
+    """No autopilot heartbeat arrived within the connection timeout."""
+
+
+class CommandFailed(RuntimeError):
+    """A COMMAND_LONG was answered with a result other than ACCEPTED (or never answered)."""
+
+    def __init__(self, command: int, result: int | None):
+        self.command, self.result = command, result
+        cname = (
+            mavlink.enums["MAV_CMD"][command].name if command in mavlink.enums["MAV_CMD"] else str(command)
+        )
+        rname = "no answer" if result is None else mavlink.enums["MAV_RESULT"][result].name
+        super().__init__(f"{cname} failed: {rname}")
+
+
+def custom_mode_of(name: str) -> int:
+    """PX4 custom_mode word of a mode name (case-insensitive; HOLD = LOITER)."""
+    key = _ALIASES.get(name.upper(), name.upper())
+    if key not in PX4_MODES:
+        raise ValueError(f"unknown mode {name!r}; known: {', '.join(sorted(PX4_MODES))}")
+    main, sub = PX4_MODES[key]
+    return (main << 16) | (sub << 24)
+
+
+def mode_name(custom_mode: int) -> str:
+    """Name of a PX4 custom_mode word ("UNKNOWN(0x...)" if not one of :data:`PX4_MODES`)."""
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    for name, (m, s) in PX4_MODES.items():
+        if m == main and (s == sub or (s == 0 and main != 4)):
+            return name
+    return f"UNKNOWN(0x{custom_mode:08x})"
+
+
+def connect(
+    conn_str: str = DEFAULT_CONNECT,
+    timeout_s: float = 10.0,
+    *,
+    source_system: int = GCS_SYSID,
+    progress: Callable[[str], None] | None = print,
+) -> Vehicle:
+    """Open ``conn_str`` (any pymavlink connection string, or a .tlog path) and wait for a vehicle.
+
+    Raises
+    ------
+    NoVehicle
+        If no autopilot HEARTBEAT arrives within ``timeout_s`` wall seconds.
+    """
+    try:
+        conn = mavutil.mavlink_connection(
+            conn_str, source_system=source_system, source_component=190, dialect="common"
+        )
+    except OSError as err:
+        raise NoVehicle(f"cannot open {conn_str!r}: {err}") from err
+    vehicle = Vehicle(conn, progress=progress)
+    try:
+        vehicle.wait_heartbeat(timeout_s)
+    except NoVehicle:
+        conn.close()
+        raise
+    return vehicle
+
+
+class Vehicle(ParamMissionMixin):
+    """One autopilot over one pymavlink connection: state cache, clock, commands and waits.
+
+    Parameters
+    ----------
+    conn : an open ``mavutil`` connection.
+    progress : sink for progress lines (None: silent).
+    stall_timeout_s : wall seconds without vehicle-time progress before a wait gives up.
+    """
+
+    def __init__(
+        self,
+        conn,
+        progress: Callable[[str], None] | None = print,
+        stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
+    ):
+        self.conn = conn
+        self.progress = progress
+        self.stall_timeout_s = stall_timeout_s
+        self.clock = VehicleClock()
+        self.target_system = 0
+        self.target_component = 0
+        self.messages: dict[str, object] = {}
+        self.time_boot_ms: int | None = None
+        self.statustexts: list[str] = []
+        self.listeners: list[Callable[[object], None]] = []
+
+    # --- link ---------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.conn.close()
+
+    def pump(self, timeout_s: float = POLL_S):
+        """Receive and absorb one message (blocking up to ``timeout_s`` wall); return it or None."""
+        msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
+        if msg is None or msg.get_type() == "BAD_DATA":
+            return None
+        if self.target_system and msg.get_srcSystem() != self.target_system:
+            return msg
+        self.messages[msg.get_type()] = msg
+        t_ms = getattr(msg, "time_boot_ms", None)
+        if t_ms is not None and msg.get_srcComponent() == (self.target_component or msg.get_srcComponent()):
+            self.time_boot_ms = int(t_ms)
+            self.clock.observe(t_ms / 1000.0)
+        if msg.get_type() == "STATUSTEXT":
+            self.statustexts.append(msg.text)
+            if self.progress is not None:
+                self.progress(f"vehicle: {msg.text}")
+        for listener in self.listeners:
+            listener(msg)
+        return msg
+
+    def latest(self, msg_type: str):
+        """Pump once, then return the latest ``msg_type`` message seen (or None)."""
+        self.pump()
+        return self.messages.get(msg_type)
+
+    def wait(
+        self,
+        getter: Callable[[], object],
+        validator: Callable[[object], bool],
+        *,
+        timeout_s: float,
+        description: str,
+        hold_s: float = 0.0,
+    ):
+        """:func:`wait_and_maintain` on this vehicle's clock and progress sink."""
+        return wait_and_maintain(
+            getter,
+            validator,
+            timeout_s=timeout_s,
+            description=description,
+            clock=self.clock.now,
+            minimum_duration_s=hold_s,
+            progress=self.progress,
+            stall_timeout_s=self.stall_timeout_s,
+        )
+
+    def wait_heartbeat(self, timeout_s: float) -> None:
+        """Wait (wall time) for an autopilot HEARTBEAT and adopt its system/component ids."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            msg = self.conn.recv_match(
+                type="HEARTBEAT", blocking=True, timeout=min(0.25, max(deadline - time.monotonic(), 0.01))
+            )
+            if msg is not None and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
+                self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+                self.messages["HEARTBEAT"] = msg
+                if hasattr(self.conn, "target_system"):
+                    self.conn.target_system, self.conn.target_component = (
+                        self.target_system,
+                        self.target_component,
+                    )
+                return
+        raise NoVehicle(
+            f"no vehicle heartbeat on {getattr(self.conn, 'address', '?')} within {timeout_s:g} s"
+        )
+
+    # --- state --------------------------------------------------------------------------------
+
+    @property
+    def armed(self) -> bool:
+        hb = self.messages.get("HEARTBEAT")
+        return bool(hb is not None and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def mode(self) -> str:
+        hb = self.messages.get("HEARTBEAT")
+        return "UNKNOWN" if hb is None else mode_name(hb.custom_mode)
+
+    def position_ned(self) -> np.ndarray | None:
+        """Latest LOCAL_POSITION_NED position [m] (None before any)."""
+        m = self.messages.get("LOCAL_POSITION_NED")
+        return None if m is None else np.array([m.x, m.y, m.z])
+
+    # --- commands -----------------------------------------------------------------------------
+
+    def command_long(
+        self,
+        command: int,
+        params: Sequence[float] = (),
+        *,
+        timeout_s: float = 5.0,
+        accept_in_progress: bool = False,
+    ) -> int:
+        """Send COMMAND_LONG (re-sent with a rising confirmation while unanswered) and await its ACK.
+
+        Returns the MAV_RESULT; raises :class:`CommandFailed` unless ACCEPTED (or IN_PROGRESS
+        when ``accept_in_progress``).
+        """
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        state = {"sent": -math.inf, "confirmation": 0}
+
+        def getter():
+            if time.monotonic() - state["sent"] > RESEND_S:
+                self.conn.mav.command_long_send(
+                    self.target_system, self.target_component, command, min(state["confirmation"], 255), *p
+                )
+                state["sent"] = time.monotonic()
+                state["confirmation"] += 1
+            msg = self.pump()
+            if msg is not None and msg.get_type() == "COMMAND_ACK" and msg.command == command:
+                return msg
+            return None
+
+        ok = {mavlink.MAV_RESULT_ACCEPTED} | (
+            {mavlink.MAV_RESULT_IN_PROGRESS} if accept_in_progress else set()
+        )
+        try:
+            ack = self.wait(
+                getter,
+                lambda m: m.result != mavlink.MAV_RESULT_IN_PROGRESS or accept_in_progress,
+                timeout_s=timeout_s,
+                description=f"COMMAND_ACK of command {command}",
+            )
+        except WaitTimeout as err:
+            raise CommandFailed(command, None) from err
+        if ack.result not in ok:
+            raise CommandFailed(command, ack.result)
+        return ack.result
+
+    def arm(self, timeout_s: float = 10.0) -> None:
+        """Arm (MAV_CMD_COMPONENT_ARM_DISARM) and wait until the heartbeat shows it."""
+        self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1], timeout_s=timeout_s)
+        self.wait(
+            lambda: self.latest("HEARTBEAT"),
+            lambda hb: bool(hb.base_mode & 128),
+            timeout_s=timeout_s,
+            description="armed",
+        )
+
+    def disarm(self, timeout_s: float = 10.0, force: bool = False) -> None:
+        """Disarm and wait until the heartbeat shows it."""
+        self.command_long(
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0, 21196 if force else 0], timeout_s=timeout_s
+        )
+        self.wait_disarmed(timeout_s)
+
+    def wait_disarmed(self, timeout_s: float = 30.0) -> None:
+        """Wait until the heartbeat shows the vehicle disarmed (e.g. after a landing)."""
+        self.wait(
+            lambda: self.latest("HEARTBEAT"),
+            lambda hb: not hb.base_mode & 128,
+            timeout_s=timeout_s,
+            description="disarmed",
+        )
+
+    def takeoff(self, alt_m: float, timeout_s: float = 10.0) -> None:
+        """MAV_CMD_NAV_TAKEOFF to ``alt_m`` above home (param7); does not wait for the climb."""
+        self.command_long(
+            mavlink.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, math.nan, math.nan, math.nan, alt_m], timeout_s=timeout_s
+        )
+
+    def land(self, timeout_s: float = 10.0) -> None:
+        """MAV_CMD_NAV_LAND here; does not wait for touchdown."""
+        self.command_long(
+            mavlink.MAV_CMD_NAV_LAND, [0, 0, 0, math.nan, math.nan, math.nan, math.nan], timeout_s=timeout_s
+        )
+
+    def change_mode(self, name: str, timeout_s: float = 10.0) -> None:
+        """Request a PX4 mode by name, re-sending DO_SET_MODE until the heartbeat shows it."""
+        want = custom_mode_of(name)
+        main, sub = (want >> 16) & 0xFF, (want >> 24) & 0xFF
+        state = {"sent": -math.inf}
+
+        def getter():
+            if time.monotonic() - state["sent"] > RESEND_S:
+                self.conn.mav.command_long_send(
+                    self.target_system,
+                    self.target_component,
+                    mavlink.MAV_CMD_DO_SET_MODE,
+                    0,
+                    mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    main,
+                    sub,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+                state["sent"] = time.monotonic()
+            return self.latest("HEARTBEAT")
+
+        self.wait(
+            getter,
+            lambda hb: mode_name(hb.custom_mode) == mode_name(want),
+            timeout_s=timeout_s,
+            description=f"mode {name.upper()}",
+        )
+
+    def set_message_interval(self, msg_id: int, rate_hz: float, timeout_s: float = 5.0) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL (rate 0 stops the stream)."""
+        interval_us = -1 if rate_hz <= 0 else 1e6 / rate_hz
+        self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, [msg_id, interval_us], timeout_s=timeout_s)
+
+    # --- waits --------------------------------------------------------------------------------
+
+    def wait_altitude(self, lo_m: float, hi_m: float, hold_s: float = 0.0, timeout_s: float = 30.0) -> float:
+        """Wait until the altitude above home (−z of LOCAL_POSITION_NED) is in [lo, hi] for hold_s."""
+        m = self.wait(
+            lambda: self.latest("LOCAL_POSITION_NED"),
+            lambda p: lo_m <= -p.z <= hi_m,
+            timeout_s=timeout_s,
+            hold_s=hold_s,
+            description=f"altitude in [{lo_m:g}, {hi_m:g}] m",
+        )
+        return -m.z
+
+    def wait_position(
+        self, target_ned: Sequence[float], tolerance_m: float, hold_s: float = 0.0, timeout_s: float = 30.0
+    ) -> np.ndarray:
+        """Wait until LOCAL_POSITION_NED is within ``tolerance_m`` of ``target_ned`` for ``hold_s``."""
+        target = np.asarray(target_ned, dtype=float)
+
+        def close(p):
+            return float(np.linalg.norm(np.array([p.x, p.y, p.z]) - target)) <= tolerance_m
+
+        m = self.wait(
+            lambda: self.latest("LOCAL_POSITION_NED"),
+            close,
+            timeout_s=timeout_s,
+            hold_s=hold_s,
+            description=f"position within {tolerance_m:g} m of NED {np.round(target, 3).tolist()}",
+        )
+        return np.array([m.x, m.y, m.z])
+
+    def wait_landed(self, timeout_s: float = 60.0) -> None:
+        """Wait until EXTENDED_SYS_STATE reports MAV_LANDED_STATE_ON_GROUND."""
+        self.wait(
+            lambda: self.latest("EXTENDED_SYS_STATE"),
+            lambda m: m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
+            timeout_s=timeout_s,
+            description="landed",
+        )
+
+    def wait_vehicle_time(self, seconds: float, reason: str) -> None:
+        """Let ``seconds`` of vehicle time pass (autotest's delay_sim_time: a reason is required)."""
+        if not reason:
+            raise ValueError("wait_vehicle_time needs a reason")
+        t_end = self.clock.now() + seconds
+        self.wait(
+            lambda: self.pump() or True,
+            lambda _: self.clock.now() >= t_end,
+            timeout_s=seconds + 1.0,
+            description=reason,
+        )
+
+    def wait_message(
+        self, msg_type: str, timeout_s: float = 5.0, condition: Callable[[object], bool] | None = None
+    ):
+        """Wait for the next ``msg_type`` message (satisfying ``condition``) and return it."""
+
+        def getter():
+            msg = self.pump()
+            return msg if msg is not None and msg.get_type() == msg_type else None
+
+        return self.wait(getter, condition or (lambda _m: True), timeout_s=timeout_s, description=msg_type)
+
+    # --- offboard -----------------------------------------------------------------------------
+
+    def send_position_target(
+        self,
+        time_boot_ms: int,
+        pos_ned: Sequence[float],
+        vel_ned: Sequence[float],
+        acc_ned: Sequence[float],
+        yaw_rad: float,
+        pitch_rad: float | None = None,
+    ) -> None:
+        """Stream one offboard setpoint, all NED (DESIGN §6.2).
+
+        SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with position, velocity,
+        acceleration feed-forward and yaw (yaw rate ignored); when ``pitch_rad`` (MAVLink
+        pitch, nose up positive) is given, also SET_ATTITUDE_TARGET carrying that pitch with
+        the same yaw (roll, body rates and thrust ignored). A ``time_boot_ms`` ahead of the
+        vehicle clock schedules the setpoint for that instant.
+        """
+        mask = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+        self.conn.mav.set_position_target_local_ned_send(
+            int(time_boot_ms),
+            self.target_system,
+            self.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mask,
+            *(float(v) for v in pos_ned),
+            *(float(v) for v in vel_ned),
+            *(float(v) for v in acc_ned),
+            float(yaw_rad),
+            0.0,
+        )
+        if pitch_rad is not None:
+            from autopilot.frames import quat_from_euler  # same ZYX convention on the FRD/NED side
+
+            q = quat_from_euler(0.0, float(pitch_rad), float(yaw_rad))
+            att_mask = (
+                mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+                | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+            )
+            self.conn.mav.set_attitude_target_send(
+                int(time_boot_ms),
+                self.target_system,
+                self.target_component,
+                att_mask,
+                [float(c) for c in q],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            )

@@ -1,0 +1,258 @@
+"""The flight-card client: the one wait loop's semantics, and no hang without a vehicle."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import pytest
+
+from gcs_scripts import client
+from gcs_scripts.waits import VehicleClock, WaitTimeout, wait_and_maintain
+
+
+class FakeTime:
+    """A clock that advances by ``dt`` every time the getter is called."""
+
+    def __init__(self, dt: float = 0.1):
+        self.t = 0.0
+        self.dt = dt
+
+    def now(self) -> float:
+        return self.t
+
+    def tick(self) -> None:
+        self.t += self.dt
+
+
+def _getter_from(values, clock: FakeTime):
+    it = iter(values)
+
+    def getter():
+        clock.tick()
+        return next(it, values[-1])
+
+    return getter
+
+
+def test_wait_returns_the_first_value_that_validates():
+    ft = FakeTime()
+    got = wait_and_maintain(
+        _getter_from([1, 2, 3, 4], ft),
+        lambda v: v >= 3,
+        timeout_s=10,
+        description="v>=3",
+        clock=ft.now,
+        progress=None,
+    )
+    assert got == 3
+
+
+def test_wait_requires_the_condition_to_hold_for_the_minimum_duration():
+    ft = FakeTime(dt=0.1)
+    # true for 0.3 s, breaks, then true for good: the hold must restart after the break
+    values = [5, 5, 5, 0] + [5] * 100
+    lines = []
+    got = wait_and_maintain(
+        _getter_from(values, ft),
+        lambda v: v == 5,
+        timeout_s=20,
+        description="five",
+        clock=ft.now,
+        minimum_duration_s=1.0,
+        progress=lines.append,
+    )
+    assert got == 5
+    assert ft.t == pytest.approx(0.5 + 1.0, abs=1e-9)  # restarted at the 5th sample (t=0.5)
+
+
+def test_wait_timeout_is_typed_and_carries_the_last_value():
+    ft = FakeTime(dt=0.5)
+    with pytest.raises(WaitTimeout) as info:
+        wait_and_maintain(
+            _getter_from(list(range(100)), ft),
+            lambda v: v < 0,
+            timeout_s=3,
+            description="negative",
+            clock=ft.now,
+            progress=None,
+        )
+    assert info.value.last_value == 5  # the value read at t = 3.0 s
+    assert not info.value.stalled
+    assert "negative" in str(info.value)
+
+
+def test_wait_ignores_none_as_no_new_value():
+    ft = FakeTime()
+    calls = []
+    got = wait_and_maintain(
+        _getter_from([None, None, 7], ft),
+        lambda v: calls.append(v) or True,
+        timeout_s=5,
+        description="x",
+        clock=ft.now,
+        progress=None,
+    )
+    assert got == 7 and calls == [7]
+
+
+def test_wait_prints_progress_once_per_clock_second():
+    ft = FakeTime(dt=0.1)
+    lines: list[str] = []
+    with pytest.raises(WaitTimeout):
+        wait_and_maintain(
+            _getter_from([0], ft),
+            lambda v: False,
+            timeout_s=5,
+            description="never",
+            clock=ft.now,
+            progress=lines.append,
+        )
+    assert 4 <= len(lines) <= 5
+
+
+def test_wait_gives_up_when_the_vehicle_clock_stalls():
+    wall = [0.0]
+
+    def getter():
+        wall[0] += 0.5
+        return 1
+
+    t0 = time.monotonic()
+    with pytest.raises(WaitTimeout) as info:
+        wait_and_maintain(
+            getter,
+            lambda v: False,
+            timeout_s=1000,
+            description="frozen",
+            clock=lambda: 42.0,
+            progress=None,
+            stall_timeout_s=2.0,
+            wall=lambda: wall[0],
+        )
+    assert info.value.stalled
+    assert time.monotonic() - t0 < 1.0
+
+
+def test_wait_rejects_bad_arguments():
+    with pytest.raises(ValueError):
+        wait_and_maintain(lambda: 1, bool, timeout_s=0, description="x", clock=lambda: 0.0)
+
+
+def test_vehicle_clock_is_continuous_and_monotone_across_the_switch_and_a_reboot():
+    wall = [100.0]
+    c = VehicleClock(wall=lambda: wall[0])
+    wall[0] = 102.0
+    assert c.now() == pytest.approx(2.0)
+    c.observe(50.0)  # vehicle heard: no jump
+    assert c.now() == pytest.approx(2.0)
+    c.observe(51.5)
+    assert c.now() == pytest.approx(3.5)
+    wall[0] = 500.0  # wall time no longer matters
+    assert c.now() == pytest.approx(3.5)
+    c.observe(51.4)  # reordered packet: ignored
+    assert c.now() == pytest.approx(3.5)
+    c.observe(0.2)  # reboot: re-anchored, still monotone
+    assert c.now() == pytest.approx(3.5)
+    c.observe(1.2)
+    assert c.now() == pytest.approx(4.5)
+
+
+def test_px4_mode_words_round_trip():
+    assert client.custom_mode_of("OFFBOARD") == 6 << 16
+    assert client.custom_mode_of("posctl") == 3 << 16
+    assert client.custom_mode_of("LAND") == (4 << 16) | (6 << 24)
+    assert client.custom_mode_of("HOLD") == client.custom_mode_of("LOITER")
+    for name in client.PX4_MODES:
+        assert client.mode_name(client.custom_mode_of(name)) == name
+    with pytest.raises(ValueError):
+        client.custom_mode_of("WARP")
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_connect_without_a_vehicle_fails_fast_with_a_clear_error():
+    port = _free_udp_port()
+    t0 = time.monotonic()
+    with pytest.raises(client.NoVehicle, match="no vehicle heartbeat"):
+        client.connect(f"udpin:127.0.0.1:{port}", timeout_s=0.5, progress=None)
+    assert time.monotonic() - t0 < 3.0
+
+
+class _FakeAutopilot(threading.Thread):
+    """Just enough PX4-like autopilot for the client: heartbeat, clock, arm, modes, params."""
+
+    def __init__(self, port: int):
+        super().__init__(daemon=True)
+        from pymavlink import mavutil
+
+        self.mav = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=1, source_component=1, dialect="common"
+        )
+        self.stop = threading.Event()
+        self.armed = False
+        self.custom_mode = client.custom_mode_of("POSCTL")
+        self.params = {"MPC_XY_P": 1.0}
+        self.t_ms = 0
+
+    def run(self):
+        m = self.mav.mav
+        last_hb = 0
+        while not self.stop.is_set():
+            self.t_ms += 10
+            if self.t_ms - last_hb >= 200:
+                last_hb = self.t_ms
+                m.heartbeat_send(13, 0, 1 | (128 if self.armed else 0), self.custom_mode, 3)
+            m.local_position_ned_send(self.t_ms, 0, 0, -2.0, 0, 0, 0)
+            msg = self.mav.recv_match(blocking=True, timeout=0.005)
+            if msg is None:
+                continue
+            t = msg.get_type()
+            if t == "COMMAND_LONG":
+                if msg.command == 400:
+                    self.armed = msg.param1 == 1
+                elif msg.command == 176:
+                    self.custom_mode = (int(msg.param2) << 16) | (int(msg.param3) << 24)
+                m.command_ack_send(msg.command, 0 if msg.command in (400, 176) else 3)
+            elif t == "PARAM_SET":
+                if msg.param_id in self.params and msg.param_value < 100:
+                    self.params[msg.param_id] = msg.param_value
+                m.param_value_send(msg.param_id.encode(), self.params.get(msg.param_id, 0.0), 9, 1, 0)
+            elif t == "PARAM_REQUEST_READ":
+                m.param_value_send(msg.param_id.encode(), self.params[msg.param_id], 9, 1, 0)
+
+
+@pytest.fixture
+def fake_vehicle():
+    port = _free_udp_port()
+    conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
+    ap = _FakeAutopilot(port)
+    ap.start()
+    v = client.Vehicle(conn, progress=None)
+    v.wait_heartbeat(5.0)
+    yield v, ap
+    ap.stop.set()
+    ap.join(2.0)
+    conn.close()
+
+
+def test_flight_card_arm_mode_and_params_against_a_fake_autopilot(fake_vehicle):
+    v, ap = fake_vehicle
+    assert v.target_system == 1
+    v.arm()
+    assert v.armed and ap.armed
+    v.change_mode("OFFBOARD")
+    assert v.mode == "OFFBOARD"
+    assert v.wait_altitude(1.9, 2.1, hold_s=0.2) == pytest.approx(2.0)
+    assert v.set_param("MPC_XY_P", 2.5) == pytest.approx(2.5)
+    assert v.get_param("MPC_XY_P") == pytest.approx(2.5)
+    with pytest.raises(client.ParamRejected):
+        v.set_param("MPC_XY_P", 500.0)
+    with pytest.raises(client.CommandFailed, match="UNSUPPORTED"):
+        v.command_long(31000)
+    assert v.clock.has_vehicle_time

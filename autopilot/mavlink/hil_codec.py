@@ -1,0 +1,311 @@
+"""The simulator-link messages <-> the shared datatypes (DESIGN §2, §6.1).
+
+Both ends of the lockstep link use this module: the plant (``sitl.link``) encodes a
+:class:`~autopilot.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
+autopilot (``autopilot.mavlink.simlink``) does the reverse. It is pure: pymavlink message
+objects in and out, no sockets, no clocks. The NED/FRD <-> paper-frame conversion is done
+with :mod:`autopilot.frames`, the only place it is written.
+
+Messages (PX4 simulator interface, mavlink.io common set):
+
+* HIL_SENSOR (the step trigger): ``time_usec`` = simulation time; accelerometer
+  (specific force) and gyro in FRD; magnetometer [gauss] FRD; ``abs_pressure`` [hPa],
+  ``pressure_alt`` [m AMSL], ``temperature`` [degC, ISA at that altitude];
+  ``fields_updated`` as PX4's ``SensorSource`` bits (accel 0b111, gyro 0b111000,
+  mag 0b111000000, baro 0b1101000000000), set only for what was sampled this step.
+  Fields not updated carry NaN.
+* VISION_POSITION_ESTIMATE (the position fix): ``usec`` = measurement time; x, y, z NED;
+  roll, pitch, yaw NaN (not measured); ``covariance`` is the row-major upper triangle of
+  the 6x6 pose covariance: position variances on the diagonal (indices 0, 6, 11), zero
+  cross terms, NaN for the unmeasured attitude diagonal (15, 18, 20).
+* HIL_GPS (optional): lat/lon [degE7], alt [mm AMSL], eph/epv [cm], velocities [cm/s] NED,
+  course [cdeg].
+* HIL_STATE_QUATERNION (ground truth, for logging and scoring): attitude quaternion
+  FRD -> NED (w, x, y, z), body rates FRD, lat/lon [degE7] and alt [mm AMSL] about the home,
+  velocity [cm/s] NED, inertial acceleration [mG] NED. The wire quantises position to about
+  1 cm horizontally (1e-7 deg), 1 mm vertically, velocity to 1 cm/s, acceleration to 1 mG.
+* HIL_ACTUATOR_CONTROLS (the answer): controls[0] = w1, [1] = tail s, [2] = w3, [3] = a1,
+  [4] = a3 (the :class:`~autopilot.datatypes.ActuatorCommand` channel map); ``mode`` carries
+  MAV_MODE_FLAG_SAFETY_ARMED when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes the
+  HIL_SENSOR it answers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot import frames
+from autopilot.datatypes import (
+    ActuatorCommand,
+    BaroSample,
+    GpsFix,
+    ImuSample,
+    MagSample,
+    PositionFix,
+    SensorFrame,
+    TruthState,
+)
+from autopilot.geo import Home
+
+__all__ = [
+    "mavlink",
+    "FIELDS_ACCEL",
+    "FIELDS_GYRO",
+    "FIELDS_MAG",
+    "FIELDS_BARO",
+    "LOCKSTEP_FLAG",
+    "UNKNOWN_TRUTH",
+    "HilCodec",
+    "encode_actuators",
+    "decode_actuators",
+    "new_parser",
+    "parse_datagram",
+]
+
+#: PX4 ``SensorSource`` bits of HIL_SENSOR.fields_updated (simulator_mavlink.cpp).
+FIELDS_ACCEL = 0b111
+FIELDS_GYRO = 0b111000
+FIELDS_MAG = 0b111000000
+FIELDS_BARO = 0b1101000000000  # abs_pressure, pressure_alt, temperature
+#: HIL_ACTUATOR_CONTROLS.flags bit 0 (HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).
+LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+#: Standard gravity: the "G" of the mG unit of HIL_STATE_QUATERNION [m/s²].
+G0_STANDARD = 9.80665
+#: ISA sea-level temperature [degC] and lapse rate [K/m] (HIL_SENSOR.temperature).
+ISA_T0_C = 15.0
+ISA_LAPSE_K_PER_M = 0.0065
+#: Satellites reported in HIL_GPS (a simulated 3D fix).
+GPS_SATELLITES = 12
+GPS_FIX_3D = 3
+_UINT16_UNKNOWN = 65535
+_INT16_MAX = 32767
+_DEGE7 = 1e7
+_NAN3 = (math.nan, math.nan, math.nan)
+#: VISION_POSITION_ESTIMATE covariance: the diagonal indices of the 21-entry upper triangle.
+_COV_DIAG = (0, 6, 11, 15, 18, 20)
+_N_CONTROLS = 16
+
+#: Placeholder truth before the first HIL_STATE_QUATERNION (time_us = -1, NaN values).
+UNKNOWN_TRUTH = TruthState(
+    time_us=-1,
+    pos_W=np.full(3, np.nan),
+    vel_W=np.full(3, np.nan),
+    q_WB=np.full(4, np.nan),
+    omega_B=np.full(3, np.nan),
+    accel_W=np.full(3, np.nan),
+)
+
+
+def _i16(x: float) -> int:
+    """Round to int16, saturating (velocities and accelerations of HIL_STATE_QUATERNION)."""
+    v = int(round(x)) if math.isfinite(x) else 0
+    return max(-_INT16_MAX, min(_INT16_MAX, v))
+
+
+def _u16(x: float) -> int:
+    """Round to uint16 below the 'unknown' value 65535, saturating."""
+    v = int(round(x)) if math.isfinite(x) else _UINT16_UNKNOWN
+    return max(0, min(_UINT16_UNKNOWN - 1, v))
+
+
+class HilCodec:
+    """Encoder/decoder of the simulator-link messages about one home (DESIGN §6.1).
+
+    Parameters
+    ----------
+    home : Home
+        The local origin for the geodetic fields (HIL_GPS, HIL_STATE_QUATERNION) and the
+        barometric altitude AMSL. Both ends must use the same home.
+    sensor_id : int
+        HIL_SENSOR / HIL_GPS ``id`` (instance of the simulated sensor).
+    """
+
+    def __init__(self, home: Home, sensor_id: int = 0) -> None:
+        self.home = home
+        self.sensor_id = sensor_id
+
+    # --- plant -> autopilot -------------------------------------------------------------
+    def encode_frame(self, frame: SensorFrame, airspeed_mps: float = 0.0,
+                     with_truth: bool = True) -> list[mavlink.MAVLink_message]:
+        """All messages of one step in send order: fix, GPS, truth, and HIL_SENSOR last."""
+        out: list[mavlink.MAVLink_message] = []
+        if frame.fix is not None:
+            out.append(self.encode_fix(frame.fix))
+        if frame.gps is not None:
+            out.append(self.encode_gps(frame.gps))
+        if with_truth:
+            out.append(self.encode_truth(frame.truth, airspeed_mps))
+        out.append(self.encode_sensor(frame.imu, frame.mag, frame.baro))
+        return out
+
+    def encode_sensor(self, imu: ImuSample, mag: MagSample | None,
+                      baro: BaroSample | None) -> mavlink.MAVLink_hil_sensor_message:
+        """HIL_SENSOR for ``imu.time_us`` (the step time), FRD, PX4 fields_updated bits."""
+        acc = frames.frd_from_b(imu.accel_B).tolist()
+        gyr = frames.frd_from_b(imu.gyro_B).tolist()
+        fields = FIELDS_ACCEL | FIELDS_GYRO
+        magv = _NAN3
+        if mag is not None:
+            magv = frames.frd_from_b(mag.field_B).tolist()
+            fields |= FIELDS_MAG
+        p_hpa = alt_amsl = temp_c = math.nan
+        if baro is not None:
+            p_hpa = baro.pressure_hpa
+            alt_amsl = self.home.alt_m + baro.alt_m
+            temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
+            fields |= FIELDS_BARO
+        return mavlink.MAVLink_hil_sensor_message(
+            imu.time_us, acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2], magv[0], magv[1], magv[2],
+            p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
+
+    def encode_fix(self, fix: PositionFix,
+                   reset_counter: int = 0) -> mavlink.MAVLink_vision_position_estimate_message:
+        """VISION_POSITION_ESTIMATE: NED position at the measurement time, attitude NaN."""
+        p = frames.ned_from_w(fix.pos_W).tolist()
+        var = [float(v) for v in fix.var_m2]
+        cov = [0.0] * 21
+        for i, k in enumerate(_COV_DIAG):
+            cov[k] = var[i] if i < 3 else math.nan
+        return mavlink.MAVLink_vision_position_estimate_message(
+            fix.time_us, p[0], p[1], p[2], math.nan, math.nan, math.nan, cov, reset_counter)
+
+    def encode_gps(self, gps: GpsFix) -> mavlink.MAVLink_hil_gps_message:
+        """HIL_GPS: a 3D fix with NED velocity in cm/s and the course over ground."""
+        vn, ve, vd = frames.ned_from_w(gps.vel_W).tolist()
+        ground = math.hypot(vn, ve)
+        cog = _UINT16_UNKNOWN if ground == 0.0 else int(round(math.degrees(math.atan2(ve, vn)) * 100)) % 36000
+        return mavlink.MAVLink_hil_gps_message(
+            gps.time_us, GPS_FIX_3D, int(round(gps.lat_deg * _DEGE7)), int(round(gps.lon_deg * _DEGE7)),
+            int(round(gps.alt_m * 1000.0)), _u16(gps.eph_m * 100.0), _u16(gps.epv_m * 100.0),
+            _u16(ground * 100.0), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog,
+            GPS_SATELLITES, self.sensor_id, 0)
+
+    def encode_truth(self, truth: TruthState,
+                     airspeed_mps: float = 0.0) -> mavlink.MAVLink_hil_state_quaternion_message:
+        """HIL_STATE_QUATERNION: ground truth in NED/FRD and MAVLink units."""
+        n, e, d = frames.ned_from_w(truth.pos_W).tolist()
+        lat, lon, alt = self.home.to_global(n, e, d)
+        q = frames.quat_ned_from_w(truth.q_WB).tolist()
+        w = frames.frd_from_b(truth.omega_B).tolist()
+        v = frames.ned_from_w(truth.vel_W).tolist()
+        a = (frames.ned_from_w(truth.accel_W) * (1000.0 / G0_STANDARD)).tolist()
+        tas = _u16(airspeed_mps * 100.0)
+        return mavlink.MAVLink_hil_state_quaternion_message(
+            truth.time_us, q, w[0], w[1], w[2], int(round(lat * _DEGE7)), int(round(lon * _DEGE7)),
+            int(round(alt * 1000.0)), _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0),
+            tas, tas, _i16(a[0]), _i16(a[1]), _i16(a[2]))
+
+    def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
+        """HIL_SENSOR -> (imu, mag or None, baro or None), paper frames."""
+        t = msg.time_usec
+        f = msg.fields_updated
+        imu = ImuSample(t, frames.b_from_frd((msg.xgyro, msg.ygyro, msg.zgyro)),
+                        frames.b_from_frd((msg.xacc, msg.yacc, msg.zacc)))
+        mag = None
+        if f & FIELDS_MAG == FIELDS_MAG:
+            mag = MagSample(t, frames.b_from_frd((msg.xmag, msg.ymag, msg.zmag)))
+        baro = None
+        if f & FIELDS_BARO == FIELDS_BARO:
+            baro = BaroSample(t, msg.pressure_alt - self.home.alt_m, msg.abs_pressure)
+        return imu, mag, baro
+
+    def decode_fix(self, msg) -> PositionFix:
+        """VISION_POSITION_ESTIMATE -> PositionFix (W frame, per-axis variance)."""
+        c = msg.covariance
+        return PositionFix(msg.usec, frames.w_from_ned((msg.x, msg.y, msg.z)),
+                           np.array((c[0], c[6], c[11]), dtype=float))
+
+    def decode_gps(self, msg) -> GpsFix:
+        """HIL_GPS -> GpsFix (geodetic position, W velocity)."""
+        return GpsFix(msg.time_usec, msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0,
+                      frames.w_from_ned((msg.vn / 100.0, msg.ve / 100.0, msg.vd / 100.0)),
+                      msg.eph / 100.0, msg.epv / 100.0)
+
+    def decode_truth(self, msg) -> TruthState:
+        """HIL_STATE_QUATERNION -> TruthState (paper frames, SI)."""
+        ned = self.home.to_local(msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0)
+        return TruthState(
+            time_us=msg.time_usec,
+            pos_W=frames.w_from_ned(ned),
+            vel_W=frames.w_from_ned((msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)),
+            q_WB=frames.quat_w_from_ned(msg.attitude_quaternion),
+            omega_B=frames.b_from_frd((msg.rollspeed, msg.pitchspeed, msg.yawspeed)),
+            accel_W=frames.w_from_ned((msg.xacc, msg.yacc, msg.zacc)) * (G0_STANDARD / 1000.0),
+        )
+
+    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
+                     truth: TruthState | None = None) -> SensorFrame:
+        """One step's messages -> SensorFrame; ``truth`` is the latest decoded ground truth."""
+        imu, mag, baro = self.decode_sensor(sensor_msg)
+        return SensorFrame(
+            time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
+            fix=None if fix_msg is None else self.decode_fix(fix_msg),
+            gps=None if gps_msg is None else self.decode_gps(gps_msg),
+            truth=UNKNOWN_TRUTH if truth is None else truth,
+        )
+
+
+# --- autopilot -> plant -------------------------------------------------------------------
+
+def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
+    """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
+    controls = [cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3] + [0.0] * (_N_CONTROLS - 5)
+    mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
+    if cmd.armed:
+        mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    return mavlink.MAVLink_hil_actuator_controls_message(cmd.time_us, controls, mode, LOCKSTEP_FLAG)
+
+
+def _finite_clip(v: float, lo: float, hi: float) -> float:
+    return min(hi, max(lo, v)) if math.isfinite(v) else 0.0
+
+
+def decode_actuators(msg) -> ActuatorCommand:
+    """HIL_ACTUATOR_CONTROLS -> ActuatorCommand. Non-finite channels read 0 and every channel
+    is clipped to its range (rotors [0, 1], tail and tilts [-1, 1]): a plant never flies NaN."""
+    c = msg.controls
+    return ActuatorCommand(
+        time_us=msg.time_usec,
+        w1=_finite_clip(c[0], 0.0, 1.0), tail=_finite_clip(c[1], -1.0, 1.0),
+        w3=_finite_clip(c[2], 0.0, 1.0), a1=_finite_clip(c[3], -1.0, 1.0),
+        a3=_finite_clip(c[4], -1.0, 1.0),
+        armed=bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+    )
+
+
+# --- wire helpers -------------------------------------------------------------------------
+
+def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
+    """A MAVLink 2 encoder/parser with robust parsing (bad bytes become bad-data messages)."""
+    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    mav.robust_parsing = True
+    return mav
+
+
+def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:
+    """Parse one UDP datagram into (messages, number of bad or truncated pieces).
+
+    Each datagram is parsed on its own: leftover bytes (a truncated packet) are counted as
+    bad and dropped, so one malformed datagram never corrupts the next.
+    """
+    good: list[mavlink.MAVLink_message] = []
+    bad = 0
+    try:
+        msgs = mav.parse_buffer(data) or []
+    except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
+        msgs = []
+        bad += 1
+    for m in msgs:
+        if isinstance(m, mavlink.MAVLink_bad_data):
+            bad += 1
+        else:
+            good.append(m)
+    if mav.buf_len() > 0:
+        bad += 1
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+    return good, bad

@@ -1,0 +1,222 @@
+"""The simulator-link codec: round trips, frames and PX4 bit masks (DESIGN §2, §6.1)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot import frames
+from autopilot.datatypes import (
+    ActuatorCommand,
+    BaroSample,
+    GpsFix,
+    ImuSample,
+    MagSample,
+    PositionFix,
+    SensorFrame,
+    TruthState,
+)
+from autopilot.geo import Home
+from autopilot.mavlink.hil_codec import (
+    FIELDS_ACCEL,
+    FIELDS_BARO,
+    FIELDS_GYRO,
+    FIELDS_MAG,
+    LOCKSTEP_FLAG,
+    HilCodec,
+    decode_actuators,
+    encode_actuators,
+    mavlink,
+    new_parser,
+    parse_datagram,
+)
+
+HOME = Home(51.0784, -114.1340, 1111.0)
+G = 9.81
+F32 = 1e-6  # relative float32 precision, with margin
+
+
+def wire(msg, sysid=1, compid=51):
+    """Pack and parse back, as the far end would see it."""
+    tx = new_parser(sysid, compid)
+    msgs, bad = parse_datagram(new_parser(0, 0), msg.pack(tx))
+    assert bad == 0 and len(msgs) == 1
+    return msgs[0]
+
+
+def make_frame(t=1_230_000, with_mag=True, with_baro=True, with_fix=True, with_gps=True):
+    rng = np.random.default_rng(3)
+    truth = TruthState(t, np.array([3.2, -1.7, 2.4]), np.array([0.5, -0.25, 0.1]),
+                       frames.quat_from_euler(0.1, -0.2, 0.7), np.array([0.01, -0.3, 0.2]),
+                       np.array([0.2, 0.1, -0.4]))
+    return SensorFrame(
+        time_us=t,
+        imu=ImuSample(t, rng.normal(size=3) * 0.1, np.array([0.3, -0.2, G])),
+        mag=MagSample(t, np.array([0.21, 0.02, -0.43])) if with_mag else None,
+        baro=BaroSample(t, 2.4, 1000.1) if with_baro else None,
+        fix=PositionFix(t - 10_000, np.array([3.19, -1.69, 2.41]), np.full(3, 1e-4)) if with_fix else None,
+        gps=GpsFix(t - 5_000, 51.07841, -114.13402, 1113.4, np.array([0.5, -0.25, 0.1]), 0.8, 1.2)
+        if with_gps else None,
+        truth=truth,
+    )
+
+
+def test_at_rest_level_the_accelerometer_reads_minus_g_frd():
+    imu = ImuSample(0, np.zeros(3), np.array([0.0, 0.0, G]))  # specific force up, in B
+    msg = wire(HilCodec(HOME).encode_sensor(imu, None, None))
+    assert (msg.xacc, msg.yacc) == (0.0, 0.0)
+    assert msg.zacc == pytest.approx(-G, rel=F32)
+
+
+def test_body_vectors_are_frd_on_the_wire():
+    imu = ImuSample(0, np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]))
+    msg = HilCodec(HOME).encode_sensor(imu, MagSample(0, np.array([0.2, 0.1, -0.4])), None)
+    assert (msg.xgyro, msg.ygyro, msg.zgyro) == (0.1, -0.2, -0.3)
+    assert (msg.xacc, msg.yacc, msg.zacc) == (1.0, -2.0, -3.0)
+    assert (msg.xmag, msg.ymag, msg.zmag) == (0.2, -0.1, 0.4)
+
+
+@pytest.mark.parametrize("mag,baro,bits", [
+    (False, False, 0b111111),
+    (True, False, 0b111111111),
+    (False, True, 0b1101000111111),
+    (True, True, 0b1101111111111),
+])
+def test_fields_updated_sets_exactly_the_px4_bits_of_what_was_sampled(mag, baro, bits):
+    f = make_frame(with_mag=mag, with_baro=baro)
+    msg = HilCodec(HOME).encode_sensor(f.imu, f.mag, f.baro)
+    assert msg.fields_updated == bits
+    assert FIELDS_ACCEL == 0b111 and FIELDS_GYRO == 0b111000
+    assert FIELDS_MAG == 0b111000000 and FIELDS_BARO == 0b1101000000000
+    imu, m, b = HilCodec(HOME).decode_sensor(wire(msg))
+    assert (m is not None) == mag and (b is not None) == baro
+
+
+def test_sensor_round_trip_within_float32():
+    f = make_frame()
+    codec = HilCodec(HOME, sensor_id=2)
+    msg = wire(codec.encode_sensor(f.imu, f.mag, f.baro))
+    assert msg.time_usec == f.time_us and msg.id == 2
+    imu, mag, baro = codec.decode_sensor(msg)
+    assert imu.time_us == f.time_us
+    np.testing.assert_allclose(imu.gyro_B, f.imu.gyro_B, rtol=F32, atol=1e-9)
+    np.testing.assert_allclose(imu.accel_B, f.imu.accel_B, rtol=F32, atol=1e-9)
+    np.testing.assert_allclose(mag.field_B, f.mag.field_B, rtol=F32, atol=1e-9)
+    assert baro.pressure_hpa == pytest.approx(f.baro.pressure_hpa, rel=F32)
+    # pressure_alt is AMSL in float32: 1e-4 m resolution at 1.1 km, far below baro noise
+    assert baro.alt_m == pytest.approx(f.baro.alt_m, abs=2e-4)
+    assert msg.pressure_alt == pytest.approx(HOME.alt_m + f.baro.alt_m, abs=2e-4)
+
+
+def test_fix_is_ned_with_nan_attitude_and_the_position_variances():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    msg = wire(codec.encode_fix(f.fix, reset_counter=3))
+    assert msg.usec == f.fix.time_us and msg.reset_counter == 3
+    assert (msg.x, msg.y, msg.z) == pytest.approx((3.19, 1.69, -2.41), rel=F32)
+    assert all(math.isnan(a) for a in (msg.roll, msg.pitch, msg.yaw))
+    c = msg.covariance
+    assert [c[0], c[6], c[11]] == pytest.approx([1e-4] * 3, rel=F32)
+    assert all(math.isnan(c[k]) for k in (15, 18, 20))
+    assert all(c[k] == 0.0 for k in range(21) if k not in (0, 6, 11, 15, 18, 20))
+    fix = codec.decode_fix(msg)
+    np.testing.assert_allclose(fix.pos_W, f.fix.pos_W, rtol=F32)
+    np.testing.assert_allclose(fix.var_m2, f.fix.var_m2, rtol=F32)
+
+
+def test_gps_round_trip_within_wire_resolution():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    msg = wire(codec.encode_gps(f.gps))
+    assert msg.fix_type == 3
+    assert msg.vn == 50 and msg.ve == 25 and msg.vd == -10  # NED cm/s of W (0.5, -0.25, 0.1)
+    assert msg.cog == round(math.degrees(math.atan2(0.25, 0.5)) * 100)
+    g = codec.decode_gps(msg)
+    assert g.time_us == f.gps.time_us
+    assert g.lat_deg == pytest.approx(f.gps.lat_deg, abs=1e-7)
+    assert g.lon_deg == pytest.approx(f.gps.lon_deg, abs=1e-7)
+    assert g.alt_m == pytest.approx(f.gps.alt_m, abs=1e-3)
+    np.testing.assert_allclose(g.vel_W, f.gps.vel_W, atol=0.005)
+    assert (g.eph_m, g.epv_m) == pytest.approx((0.8, 1.2))
+
+
+def test_truth_round_trip_float32_attitude_and_wire_quantised_motion():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    msg = wire(codec.encode_truth(f.truth, airspeed_mps=3.0))
+    assert msg.true_airspeed == 300
+    # NED/FRD on the wire
+    q_ned = frames.quat_ned_from_w(f.truth.q_WB)
+    np.testing.assert_allclose(msg.attitude_quaternion, q_ned, rtol=F32, atol=1e-7)
+    assert (msg.rollspeed, msg.pitchspeed, msg.yawspeed) == pytest.approx((0.01, 0.3, -0.2), rel=F32)
+    assert (msg.vx, msg.vy, msg.vz) == (50, 25, -10)
+    assert msg.alt == round((HOME.alt_m + 2.4) * 1000)
+    t = codec.decode_truth(msg)
+    assert t.time_us == f.truth.time_us
+    np.testing.assert_allclose(t.q_WB, f.truth.q_WB, rtol=F32, atol=1e-7)
+    np.testing.assert_allclose(t.omega_B, f.truth.omega_B, rtol=F32, atol=1e-8)
+    np.testing.assert_allclose(t.pos_W[:2], f.truth.pos_W[:2], atol=0.007)   # 1e-7 deg
+    assert t.pos_W[2] == pytest.approx(f.truth.pos_W[2], abs=5e-4)           # 1 mm
+    np.testing.assert_allclose(t.vel_W, f.truth.vel_W, atol=0.005)           # 1 cm/s
+    np.testing.assert_allclose(t.accel_W, f.truth.accel_W, atol=0.005)       # 1 mG
+
+
+def test_euler_angles_of_decoded_truth_match_the_paper_frames():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    t = codec.decode_truth(wire(codec.encode_truth(f.truth)))
+    assert frames.euler_from_quat(t.q_WB) == pytest.approx((0.1, -0.2, 0.7), abs=1e-6)
+
+
+def test_frame_messages_go_fix_gps_truth_then_hil_sensor_last():
+    codec = HilCodec(HOME)
+    names = [m.get_type() for m in codec.encode_frame(make_frame())]
+    assert names == ["VISION_POSITION_ESTIMATE", "HIL_GPS", "HIL_STATE_QUATERNION", "HIL_SENSOR"]
+    names = [m.get_type() for m in codec.encode_frame(make_frame(with_fix=False, with_gps=False))]
+    assert names == ["HIL_STATE_QUATERNION", "HIL_SENSOR"]
+
+
+def test_decode_frame_rebuilds_the_sensor_frame():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    fix, gps, hsq, sens = [wire(m) for m in codec.encode_frame(f)]
+    back = codec.decode_frame(sens, fix, gps, codec.decode_truth(hsq))
+    assert back.time_us == f.time_us and back.fix.time_us == f.fix.time_us
+    assert back.gps.time_us == f.gps.time_us and back.truth.time_us == f.truth.time_us
+    no_truth = codec.decode_frame(sens)
+    assert no_truth.truth.time_us == -1 and np.all(np.isnan(no_truth.truth.pos_W))
+
+
+@pytest.mark.parametrize("armed", [True, False])
+def test_actuator_round_trip_channel_map_armed_flag_and_lockstep(armed):
+    cmd = ActuatorCommand(4_560_000, 0.61, -0.3, 0.59, 0.1, -0.2, armed)
+    msg = wire(encode_actuators(cmd))
+    assert list(msg.controls[:5]) == pytest.approx([0.61, -0.3, 0.59, 0.1, -0.2], rel=F32)
+    assert all(c == 0.0 for c in msg.controls[5:])
+    assert bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) == armed
+    assert msg.flags & LOCKSTEP_FLAG == 1
+    back = decode_actuators(msg)
+    assert back.time_us == cmd.time_us and back.armed == armed
+    np.testing.assert_allclose(back.as_array(), cmd.as_array(), rtol=F32)
+
+
+def test_decoded_actuators_are_finite_and_within_range():
+    msg = mavlink.MAVLink_hil_actuator_controls_message(
+        10, [math.nan, 5.0, -1.0, math.inf, -3.0] + [0.0] * 11, 0, 1)
+    cmd = decode_actuators(msg)
+    assert (cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3) == (0.0, 1.0, 0.0, 0.0, -1.0)
+    assert not cmd.armed
+
+
+def test_parse_datagram_counts_garbage_and_truncation_without_raising():
+    mav = new_parser(0, 0)
+    good = encode_actuators(ActuatorCommand(1, 0, 0, 0, 0, 0, False)).pack(new_parser(1, 1))
+    assert parse_datagram(mav, b"\x00\x01garbage")[1] >= 1
+    assert parse_datagram(mav, good[:20]) == ([], 1)
+    bad_crc = bytearray(good)
+    bad_crc[-1] ^= 0xFF
+    assert parse_datagram(mav, bytes(bad_crc))[1] >= 1
+    msgs, bad = parse_datagram(mav, good)  # the parser recovered
+    assert bad == 0 and msgs[0].get_type() == "HIL_ACTUATOR_CONTROLS"

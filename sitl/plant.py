@@ -1,0 +1,235 @@
+"""The plant: airframe + dynamics + actuators + ground + wind + sensors, one link step at a time.
+
+DESIGN §3 (physics) and §6.1 (lockstep). :class:`Plant` is pure simulation: no sockets, no
+clocks. One :meth:`Plant.step` advances exactly one link step (``1 / link.imu_rate_hz``; 10 ms
+and 10 physics substeps at the defaults) with the actuator command held, and returns the
+:class:`SensorFrame` stamped with the new simulation time. Time is integer microseconds and
+advances by exactly ``step_us`` per step.
+
+Per step: the wind model is asked once, at the start of the step, for the body force and
+the wind velocity (zero-order hold over the substeps); the command becomes actuator targets
+(:func:`sitl.actuators.command_targets`); :class:`sitl.dynamics.Dynamics` advances the body and
+the actuators; the sensors measure the truth and the specific force at the new time.
+
+Determinism: the wind and the sensors each get one child of ``SeedSequence(seed).spawn(2)``;
+the kernel is compiled without fastmath, so the same seed and command stream give the same
+truth bit for bit. :meth:`frame` is cached per time stamp, so asking twice does not draw
+noise twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
+from autopilot.datatypes import (ActuatorCommand, ActuatorState, BaroSample, GpsFix, ImuSample, MagSample,
+                                 PositionFix, SensorFrame, TruthState)
+from autopilot.frames import quat_from_euler, quat_to_R
+from sitl.actuators import array_to_state, command_targets, state_to_array
+from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from sitl.dynamics import N_STATE, Dynamics
+from sitl.ground import GroundParams, rest_height
+from sitl.trim import Trim, solve_trim
+
+__all__ = ["WindModel", "SensorSuite", "PlantState", "Plant"]
+
+US_PER_S = 1_000_000
+
+
+class WindModel(Protocol):
+    """A wind model (DESIGN §3.5); asked once per link step."""
+
+    def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
+               R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(force_B [N] at the CoM, wind_velocity_W [m/s])`` at time ``t_s`` [s]."""
+        ...
+
+
+class SensorSuite(Protocol):
+    """The plant's sensors (DESIGN §3.6)."""
+
+    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
+                ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
+        """Samples due at ``time_us`` (``None`` where a sensor has no sample at this time)."""
+        ...
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """A full plant state: rigid body (W/B frames, SI) and actuators."""
+
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    q_WB: np.ndarray
+    omega_B: np.ndarray
+    actuators: ActuatorState
+
+
+def _int_setting(cfg: dict, section: str, key: str) -> int:
+    try:
+        v = cfg[section][key]
+    except KeyError as exc:
+        raise ConfigError(f"sim config: missing {section}.{key}") from exc
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or v <= 0 or float(v) != int(v):
+        raise ConfigError(f"sim config: {section}.{key} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+class Plant:
+    """The simulated Navig8 (module docstring).
+
+    Parameters
+    ----------
+    airframe : vehicle constants.
+    sim_cfg : ``load_sim_config(...)`` output; uses ``physics``, ``ground``, ``initial``, ``link``.
+    wind : a :class:`WindModel`.
+    sensors : a :class:`SensorSuite`.
+    backend : dynamics backend (``"numba"``; ``"python"`` / ``"reference"`` for tests and benchmarks).
+    """
+
+    def __init__(self, airframe: Airframe, sim_cfg: dict, wind: WindModel, sensors: SensorSuite,
+                 backend: str = "numba"):
+        rate_hz = _int_setting(sim_cfg, "physics", "rate_hz")
+        imu_hz = _int_setting(sim_cfg, "link", "imu_rate_hz")
+        integrator = sim_cfg["physics"].get("integrator", "rk4")
+        if integrator != "rk4":
+            raise ConfigError(f"sim config: physics.integrator {integrator!r} is not available (rk4)")
+        if rate_hz % imu_hz or US_PER_S % imu_hz:
+            raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be a multiple of link.imu_rate_hz "
+                              f"({imu_hz}), and 1e6 / imu_rate_hz an integer number of microseconds")
+        self.airframe = airframe
+        self.ground = GroundParams.from_section(sim_cfg["ground"])
+        self.initial_height = float(sim_cfg.get("initial", {}).get("height", 0.0))
+        self.dynamics = Dynamics(airframe, self.ground, rate_hz, backend=backend)
+        self.n_substeps = rate_hz // imu_hz
+        self.step_us = US_PER_S // imu_hz
+        self.wind = wind
+        self.sensors = sensors
+        self._x = np.zeros(N_STATE)
+        self._act = np.zeros(5)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, airframe_path=DEFAULT_AIRFRAME_PATH, sim_path=DEFAULT_SIM_PATH,
+                    wind_name: str | None = None, seed: int = 0, backend: str = "numba") -> Plant:
+        """Build from the YAML files, with ``sitl.wind.make_wind`` and ``sitl.sensors.make_sensors``.
+
+        ``wind_name`` None takes ``wind.model`` from the sim config. The wind and the sensors
+        get the children of ``numpy.random.SeedSequence(seed).spawn(2)``.
+        """
+        from sitl.sensors import make_sensors
+        from sitl.wind import make_wind
+
+        af = Airframe.from_yaml(airframe_path)
+        cfg = load_sim_config(sim_path)
+        name = cfg.get("wind", {}).get("model", "none") if wind_name is None else wind_name
+        wind_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
+        wind = make_wind(name, cfg.get("wind", {}), wind_seed)
+        sensors = make_sensors(cfg.get("sensors", {}), cfg.get("home", {}), sensor_seed)
+        return cls(af, cfg, wind, sensors, backend=backend)
+
+    # --- state --------------------------------------------------------------------------------
+    def resting_state(self) -> PlantState:
+        """Level, at rest, rotors stopped: on the ground (or at ``initial.height`` if > 0)."""
+        z = self.initial_height
+        if z <= 0.0 and self.ground.enabled:
+            z = rest_height(self.ground, self.airframe.mass * self.airframe.gravity)
+        return PlantState(np.array([0.0, 0.0, z]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3),
+                          ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0))
+
+    def hover_trim(self, theta: float = 0.0, psi: float = 0.0) -> Trim:
+        """The full-plant trim at pitch ``theta`` and yaw ``psi`` [rad] (:func:`sitl.trim.solve_trim`)."""
+        return solve_trim(self.airframe, theta, psi)
+
+    def hover_trim_state(self, pos_W, theta: float = 0.0, psi: float = 0.0) -> PlantState:
+        """At rest at ``pos_W`` [m] in the full-plant trim; hold it with ``hover_trim(...).command``."""
+        tr = self.hover_trim(theta, psi)
+        return PlantState(np.array(pos_W, dtype=float), np.zeros(3), quat_from_euler(tr.phi, theta, psi),
+                          np.zeros(3), tr.actuators)
+
+    def reset(self, state0: PlantState | None = None, time_us: int = 0) -> None:
+        """Start over at ``state0`` (default :meth:`resting_state`) and ``time_us``."""
+        s = self.resting_state() if state0 is None else state0
+        q = np.asarray(s.q_WB, dtype=float)
+        self._x[:] = np.concatenate([np.asarray(s.pos_W, float), np.asarray(s.vel_W, float), q / np.linalg.norm(q),
+                                     np.asarray(s.omega_B, float)])
+        self._act[:] = state_to_array(s.actuators)
+        self._time_us = int(time_us)
+        self._wind_force_B = np.zeros(3)
+        self._wind_vel_W = np.zeros(3)
+        dx, sf = self.dynamics.derivatives(self._x, self._act, self._wind_force_B)
+        self._sf = sf.copy()
+        self._acc = dx[3:6].copy()
+        self._frame: SensorFrame | None = None
+
+    # --- stepping -----------------------------------------------------------------------------
+    def step(self, cmd: ActuatorCommand) -> SensorFrame:
+        """Advance exactly one link step with ``cmd`` held; return the frame at the new time."""
+        t_s = self._time_us / US_PER_S
+        R = quat_to_R(self._x[6:10])
+        force_B, wind_vel_W = self.wind.update(t_s, self._x[0:3].copy(), self._x[3:6].copy(), R)
+        self._wind_force_B = np.array(force_B, dtype=float)
+        self._wind_vel_W = np.array(wind_vel_W, dtype=float)
+        target = command_targets(cmd, self.dynamics.actuator_params, self._act)
+        self._sf, self._acc = self.dynamics.advance(self._x, self._act, target, self._wind_force_B,
+                                                    self.n_substeps)
+        self._time_us += self.step_us
+        self._frame = None
+        return self.frame()
+
+    def frame(self) -> SensorFrame:
+        """The sensor frame at the current time (measured once per time stamp, then cached)."""
+        if self._frame is None or self._frame.time_us != self._time_us:
+            truth = self.truth
+            imu, mag, baro, fix, gps = self.sensors.measure(self._time_us, truth, self._sf.copy())
+            self._frame = SensorFrame(self._time_us, imu, mag, baro, fix, gps, truth)
+        return self._frame
+
+    # --- read-outs ----------------------------------------------------------------------------
+    @property
+    def time_us(self) -> int:
+        """Simulation time [µs]."""
+        return self._time_us
+
+    @property
+    def dt_s(self) -> float:
+        """Link step [s]."""
+        return self.step_us / US_PER_S
+
+    @property
+    def truth(self) -> TruthState:
+        """Ground truth now (quaternion with w >= 0)."""
+        q = self._x[6:10].copy()
+        if q[0] < 0:
+            q = -q
+        return TruthState(self._time_us, self._x[0:3].copy(), self._x[3:6].copy(), q, self._x[10:13].copy(),
+                          self._acc.copy())
+
+    @property
+    def state(self) -> PlantState:
+        """The full state now (feed it back to :meth:`reset` to resume)."""
+        return PlantState(self._x[0:3].copy(), self._x[3:6].copy(), self._x[6:10].copy(), self._x[10:13].copy(),
+                          self.actuator_state)
+
+    @property
+    def actuator_state(self) -> ActuatorState:
+        """Rotor speeds [rad/s] (tail signed) and tilts [rad] now."""
+        return array_to_state(self._act)
+
+    @property
+    def specific_force_B(self) -> np.ndarray:
+        """True specific force in B [m/s²] (accelerometer truth; (0, 0, +g) at rest)."""
+        return self._sf.copy()
+
+    @property
+    def wind_force_B(self) -> np.ndarray:
+        """Wind force applied over the last step [N], B frame."""
+        return self._wind_force_B.copy()
+
+    @property
+    def wind_velocity_W(self) -> np.ndarray:
+        """Wind velocity of the last step [m/s], W frame."""
+        return self._wind_vel_W.copy()

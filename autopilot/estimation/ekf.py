@@ -1,0 +1,547 @@
+"""The Navig8 15-state error-state EKF (DESIGN.md §5) on ``filterpy.kalman.ExtendedKalmanFilter``.
+
+State: nominal ``p_W, v_W, q_WB, b_g, b_a`` propagated from every IMU sample; error
+``δp, δv, δθ, δb_g, δb_a`` (15) carried by the covariance ``P`` (models.py gives the equations).
+Updates -- position fix, 3-axis magnetometer, barometer -- each pass a chi-square innovation
+gate; the accepted error is injected into the nominal state and reset.
+
+Delayed fusion (PX4 EKF2's *fusion horizon*): the filter runs ``EKF_HORIZON`` behind the newest
+IMU sample. IMU samples wait in a short buffer; measurements wait in per-sensor queues until the
+filter reaches their own time stamp (``time_us`` is the measurement time), and are fused there,
+against the state at that time. A measurement between two IMU epochs is fused at the first epoch
+after it with its prediction moved back by ``dt_off = t_meas - t_epoch`` (``p + v dt_off``,
+``(I - [ω]× dt_off) R_WBᵀ m_W``). The output predictor re-integrates the nominal state from the
+delayed epoch over the buffered IMU samples on every IMU sample -- exact, and cheap at
+a few buffered samples (20 ms = 2 at 100 Hz). A measurement older than the delayed epoch by more
+than one IMU period is dropped and counted (``stale``). ``delayed_fusion=False`` is a study switch:
+horizon 0 and every measurement fused at arrival against the current state (what a naive EKF does).
+
+Magnetometer: full 3-axis field update (``h = R_WBᵀ m_W``) -- with a known, undisturbed field
+(the sim's) it observes all three attitude angles. Barometer: not a state (the NEES stays 15-DOF);
+a scalar offset estimator (PX4 style) learns ``alt - p_z`` while fixes are fused, and the
+offset-corrected altitude is fused (R = noise² + offset variance) when the fix is starved
+(``EKF_BARO_MODE`` = 1) or always (= 2).
+
+Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
+models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
+and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
+is tested against (tests/test_ekf.py), and about 4x slower (bench/ekf.py).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from scipy.stats import chi2
+
+from autopilot.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
+from autopilot.estimation import models as M
+from autopilot.estimation.align import align_stationary, aligned_covariance
+from autopilot.frames import euler_from_quat, quat_conj, quat_mul, quat_to_R
+
+__all__ = ["EkfConfig", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
+
+#: EkfConfig field -> parameter name (params/schema/estimator.yaml)
+PARAM_NAMES = {
+    "gyro_noise": "EKF_GYR_NOISE", "accel_noise": "EKF_ACC_NOISE", "gyro_bias_rw": "EKF_GYR_BRW",
+    "accel_bias_rw": "EKF_ACC_BRW", "fix_noise": "EKF_FIX_NOISE", "mag_noise": "EKF_MAG_NOISE",
+    "baro_noise": "EKF_BARO_NOISE", "baro_drift_rw": "EKF_BARO_DRIFT", "baro_p0": "EKF_BARO_P0",
+    "baro_mode": "EKF_BARO_MODE", "fix_gate_p": "EKF_FIX_GATE", "mag_gate_p": "EKF_MAG_GATE",
+    "baro_gate_p": "EKF_BARO_GATE", "horizon_s": "EKF_HORIZON", "imu_timeout_s": "EKF_IMU_TOUT",
+    "fix_timeout_s": "EKF_FIX_TOUT", "div_pos_sd": "EKF_DIV_POS_SD", "div_att_sd": "EKF_DIV_ATT_SD",
+    "div_reject": "EKF_DIV_REJECT", "div_nis": "EKF_DIV_NIS", "nis_window": "EKF_NIS_WINDOW",
+    "align_time_s": "EKF_ALIGN_TIME", "p0_pos": "EKF_P0_POS", "p0_vel": "EKF_P0_VEL",
+    "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
+}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window"}
+
+
+@dataclass(frozen=True)
+class EkfConfig:
+    """Estimator settings (SI; each documented with its parameter in estimator.yaml).
+
+    ``mag_field_W`` (3,) [gauss] and ``gravity`` [m/s²] come from the vehicle/sim config.
+    ``delayed_fusion`` and ``backend`` are study/test switches, not flight parameters.
+    """
+
+    mag_field_W: np.ndarray
+    gravity: float
+    gyro_noise: float
+    accel_noise: float
+    gyro_bias_rw: float
+    accel_bias_rw: float
+    fix_noise: float
+    mag_noise: float
+    baro_noise: float
+    baro_drift_rw: float
+    baro_p0: float
+    baro_mode: int
+    fix_gate_p: float
+    mag_gate_p: float
+    baro_gate_p: float
+    horizon_s: float
+    imu_timeout_s: float
+    fix_timeout_s: float
+    div_pos_sd: float
+    div_att_sd: float
+    div_reject: int
+    div_nis: float
+    nis_window: int
+    align_time_s: float
+    p0_pos: float
+    p0_vel: float
+    p0_att: float
+    p0_gbias: float
+    p0_abias: float
+    delayed_fusion: bool = True
+    backend: str = "numba"
+
+    def __post_init__(self):
+        if self.backend not in ("numba", "filterpy"):
+            raise ValueError(f"EkfConfig.backend must be 'numba' or 'filterpy', got {self.backend!r}")
+        if self.baro_mode not in (0, 1, 2):
+            raise ValueError(f"EkfConfig.baro_mode must be 0, 1 or 2, got {self.baro_mode!r}")
+        object.__setattr__(self, "mag_field_W", np.asarray(self.mag_field_W, dtype=float).reshape(3))
+
+    @classmethod
+    def from_params(cls, store, mag_field_W, gravity: float, delayed_fusion: bool = True,
+                    backend: str = "numba") -> EkfConfig:
+        """From an :class:`autopilot.params.ParamStore` holding the estimator group."""
+        vals = {}
+        for f, name in PARAM_NAMES.items():
+            v = store.get(name)
+            vals[f] = int(v) if f in _INT_FIELDS else float(v)
+        return cls(mag_field_W=np.asarray(mag_field_W, dtype=float), gravity=float(gravity),
+                   delayed_fusion=delayed_fusion, backend=backend, **vals)
+
+    @classmethod
+    def defaults(cls, mag_field_W, gravity: float, delayed_fusion: bool = True,
+                 backend: str = "numba") -> EkfConfig:
+        """The schema defaults (params/schema/*.yaml)."""
+        from autopilot.params import ParamStore, load_schema
+        return cls.from_params(ParamStore(load_schema(), None, persist=False), mag_field_W, gravity,
+                               delayed_fusion, backend)
+
+    def replace(self, **changes) -> EkfConfig:
+        """A copy with some fields changed (names checked)."""
+        known = {f.name for f in fields(self)}
+        bad = sorted(set(changes) - known)
+        if bad:
+            raise TypeError(f"EkfConfig has no fields {bad}")
+        vals = {f.name: getattr(self, f.name) for f in fields(self)}
+        vals.update(changes)
+        return EkfConfig(**vals)
+
+
+@dataclass(frozen=True, slots=True)
+class SensorHealth:
+    """Innovation statistics of one sensor.
+
+    nis : latest normalised innovation squared; nis_avg : exponential running average of the
+    accepted ones (window EKF_NIS_WINDOW); nis_mean : mean of all accepted; test_ratio : latest
+    nis / gate (> 1 rejected); accepted, rejected, stale : counts; consecutive_rejected;
+    since_accept_s : time since the last accepted one [s] (inf if never).
+    """
+
+    dof: int
+    nis: float
+    nis_avg: float
+    nis_mean: float
+    test_ratio: float
+    accepted: int
+    rejected: int
+    stale: int
+    consecutive_rejected: int
+    since_accept_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class EkfHealth:
+    """Estimator health (DESIGN §5): the autopilot acts on ``diverged`` and ``starved``.
+
+    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace its sum. starved_imu /
+    starved_fix say which input is missing; diverged_reason names the first failed check.
+    """
+
+    time_us: int
+    initialised: bool
+    fix: SensorHealth
+    mag: SensorHealth
+    baro: SensorHealth
+    cov_diag: np.ndarray
+    cov_trace: float
+    baro_offset_m: float
+    starved_imu: bool
+    starved_fix: bool
+    starved: bool
+    diverged: bool
+    diverged_reason: str
+
+
+@dataclass
+class _Stats:
+    dof: int
+    gate: float
+    alpha: float
+    nis: float = float("nan")
+    nis_avg: float = float("nan")
+    nis_sum: float = 0.0
+    accepted: int = 0
+    rejected: int = 0
+    stale: int = 0
+    consecutive: int = 0
+    last_accept_us: int | None = None
+
+    def record(self, nis: float, accepted: bool, t_us: int) -> None:
+        self.nis = nis
+        if accepted:
+            self.accepted += 1
+            self.consecutive = 0
+            self.nis_sum += nis
+            self.nis_avg = nis if self.accepted == 1 else self.nis_avg + self.alpha * (nis - self.nis_avg)
+            self.last_accept_us = t_us
+        else:
+            self.rejected += 1
+            self.consecutive += 1
+
+    def snapshot(self, now_us: int) -> SensorHealth:
+        since = float("inf") if self.last_accept_us is None else (now_us - self.last_accept_us) * 1e-6
+        return SensorHealth(dof=self.dof, nis=self.nis, nis_avg=self.nis_avg,
+                            nis_mean=self.nis_sum / self.accepted if self.accepted else float("nan"),
+                            test_ratio=self.nis / self.gate, accepted=self.accepted, rejected=self.rejected,
+                            stale=self.stale, consecutive_rejected=self.consecutive, since_accept_s=since)
+
+
+@dataclass
+class _Queue:
+    items: deque = field(default_factory=deque)
+
+    def push(self, m) -> None:
+        if self.items and m.time_us < self.items[-1].time_us:
+            self.items = deque(sorted([*self.items, m], key=lambda s: s.time_us))
+        else:
+            self.items.append(m)
+
+
+class Navig8EKF:
+    """15-state error-state EKF with a fusion horizon (module docstring).
+
+    Call :meth:`align` or :meth:`initialise` first; then per IMU sample :meth:`predict`, and the
+    ``update_*`` methods as measurements arrive (any order; their stamps decide where they are
+    fused). :meth:`nav` is the output at the newest IMU time; :meth:`health` the status.
+    """
+
+    def __init__(self, cfg: EkfConfig):
+        self.cfg = cfg
+        self.kf = ExtendedKalmanFilter(dim_x=M.N_ERR, dim_z=3)
+        self.kf.x = np.zeros(M.N_ERR)
+        self._xn = np.zeros(M.N_NOM)
+        self._xn[M.I_Q] = 1.0
+        self._xo = self._xn.copy()
+        self._F = np.zeros((M.N_ERR, M.N_ERR))
+        self._FP = np.zeros((M.N_ERR, M.N_ERR))
+        self._out = np.zeros(2)
+        self._qd_dt = -1.0
+        self._qd = np.zeros(M.N_ERR)
+        self._horizon_us = int(round(cfg.horizon_s * 1e6)) if cfg.delayed_fusion else 0
+        alpha = 1.0 / cfg.nis_window
+        self._fix = _Stats(3, float(chi2.ppf(cfg.fix_gate_p, 3)), alpha)
+        self._mag = _Stats(3, float(chi2.ppf(cfg.mag_gate_p, 3)), alpha)
+        self._baro = _Stats(1, float(chi2.ppf(cfg.baro_gate_p, 1)), alpha)
+        self._fix_floor = cfg.fix_noise ** 2
+        self._mag_r = cfg.mag_noise ** 2
+        self._baro_r = cfg.baro_noise ** 2
+        self._imu_buf: deque = deque()
+        self._qfix, self._qmag, self._qbaro = _Queue(), _Queue(), _Queue()
+        self._initialised = False
+        self._t_d = 0          # delayed filter epoch [us]
+        self._dt_d_us = 0      # last IMU period seen by the delayed filter [us]
+        self._gyro_d = np.zeros(3)
+        self._t_now = 0        # newest IMU stamp [us]
+        self._t_latest = 0     # newest stamp of any sensor [us]
+        self._t_init = 0
+        self._imu_now = None
+        self._bb = 0.0
+        self._pbb = cfg.baro_p0 ** 2
+        self._t_bb: int | None = None
+
+    # --- initialisation ---------------------------------------------------------------------
+    def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
+                   P0: np.ndarray | None = None) -> None:
+        """Start from a given state at ``time_us``; P0 (15x15) defaults to the EKF_P0_* sigmas."""
+        c = self.cfg
+        xn = np.zeros(M.N_NOM)
+        xn[M.I_P:M.I_P + 3] = pos_W
+        xn[M.I_V:M.I_V + 3] = vel_W
+        q = np.asarray(q_WB, dtype=float)
+        xn[M.I_Q:M.I_Q + 4] = q / np.linalg.norm(q) * (1.0 if q[0] >= 0 else -1.0)
+        xn[M.I_BG:M.I_BG + 3] = np.zeros(3) if gyro_bias is None else gyro_bias
+        xn[M.I_BA:M.I_BA + 3] = np.zeros(3) if accel_bias is None else accel_bias
+        if P0 is None:
+            sig = np.repeat([c.p0_pos, c.p0_vel, c.p0_att, c.p0_gbias, c.p0_abias], 3)
+            P0 = np.diag(sig ** 2)
+        self._xn[:] = xn
+        self._xo[:] = xn
+        self.kf.P = np.array(P0, dtype=float, order="C")
+        self.kf.x = np.zeros(M.N_ERR)
+        self._t_d = self._t_now = self._t_init = int(time_us)
+        self._t_latest = max(self._t_latest, int(time_us))
+        self._imu_buf.clear()
+        self._initialised = True
+
+    def align(self, imu_samples, mag_samples, pos_W=None) -> None:
+        """Stationary alignment (align.py) over samples spanning at least EKF_ALIGN_TIME; the filter
+        starts at the last IMU stamp with zero velocity at ``pos_W`` (zeros if None)."""
+        imu_samples, mag_samples = list(imu_samples), list(mag_samples)
+        if not imu_samples or not mag_samples:
+            raise ValueError("align: needs IMU and magnetometer samples")
+        span = (imu_samples[-1].time_us - imu_samples[0].time_us) * 1e-6
+        if span + 1e-9 < self.cfg.align_time_s * (1 - 1.0 / max(len(imu_samples), 1)):
+            raise ValueError(f"align: {span:.3f} s of samples, EKF_ALIGN_TIME is {self.cfg.align_time_s} s")
+        c = self.cfg
+        al = align_stationary([s.gyro_B for s in imu_samples], [s.accel_B for s in imu_samples],
+                              [m.field_B for m in mag_samples], c.mag_field_W, c.gravity)
+        P0 = aligned_covariance(al, c.p0_pos, c.p0_vel, c.p0_att, c.p0_abias, c.gyro_noise, c.accel_noise)
+        pos = np.zeros(3) if pos_W is None else pos_W
+        self.initialise(imu_samples[-1].time_us, pos, np.zeros(3), al.q_WB, al.gyro_bias, al.accel_bias, P0)
+        self._imu_now = imu_samples[-1]
+        self._gyro_d = np.asarray(imu_samples[-1].gyro_B, dtype=float)
+
+    # --- prediction ---------------------------------------------------------------------------
+    def predict(self, imu: ImuSample) -> None:
+        """Buffer one IMU sample; advance the delayed filter to ``newest - horizon``, fusing the
+        queued measurements it reaches; refresh the output. Ignored before initialisation and
+        for stamps not after the previous one."""
+        t = imu.time_us
+        if t > self._t_latest:
+            self._t_latest = t
+        if not self._initialised or t <= self._t_now:
+            return
+        self._t_now = t
+        self._imu_now = imu
+        self._imu_buf.append(imu)
+        t_target = t - self._horizon_us
+        buf = self._imu_buf
+        while buf and buf[0].time_us <= t_target:
+            self._step_delayed(buf.popleft())
+        self._refresh_output()
+
+    def _step_delayed(self, imu: ImuSample) -> None:
+        dt_us = imu.time_us - self._t_d
+        dt = dt_us * 1e-6
+        if dt != self._qd_dt:
+            c = self.cfg
+            self._qd = M.Q_diag(c.gyro_noise, c.accel_noise, c.gyro_bias_rw, c.accel_bias_rw, dt)
+            self._qd_dt = dt
+        g = np.asarray(imu.gyro_B, dtype=float)
+        a = np.asarray(imu.accel_B, dtype=float)
+        if self.cfg.backend == "numba":
+            M.predict_kernel(self._xn, self.kf.P, g, a, dt, self.cfg.gravity, self._qd, self._F, self._FP)
+        else:
+            self.kf.F = M.F_matrix(self._xn, g, a, dt)
+            self.kf.Q = np.diag(self._qd)
+            self.kf.x = np.zeros(M.N_ERR)
+            self.kf.predict()
+            self.kf.P = np.ascontiguousarray(self.kf.P)
+            M.propagate_nominal(self._xn, g, a, dt, self.cfg.gravity)
+        self._t_d = imu.time_us
+        self._dt_d_us = dt_us
+        self._gyro_d = g
+        for q, fuse in ((self._qfix, self._fuse_fix), (self._qmag, self._fuse_mag),
+                        (self._qbaro, self._fuse_baro)):
+            items = q.items
+            while items and items[0].time_us <= self._t_d:
+                m = items.popleft()
+                fuse(m, (m.time_us - self._t_d) * 1e-6)
+
+    def _refresh_output(self) -> None:
+        xo = self._xo
+        xo[:] = self._xn
+        t = self._t_d
+        for s in self._imu_buf:
+            M.propagate_nominal(xo, np.asarray(s.gyro_B, dtype=float), np.asarray(s.accel_B, dtype=float),
+                                (s.time_us - t) * 1e-6, self.cfg.gravity)
+            t = s.time_us
+
+    # --- updates --------------------------------------------------------------------------------
+    def update_position(self, fix: PositionFix) -> None:
+        """Position fix (W) measured at ``fix.time_us``; R = max(var_m2, EKF_FIX_NOISE²) per axis."""
+        self._arrive(fix, self._qfix, self._fix, self._fuse_fix)
+
+    def update_mag(self, mag: MagSample) -> None:
+        """Magnetometer field (B) at ``mag.time_us``; 3-axis update against EKF mag_field_W."""
+        self._arrive(mag, self._qmag, self._mag, self._fuse_mag)
+
+    def update_baro(self, baro: BaroSample) -> None:
+        """Barometric altitude at ``baro.time_us`` (EKF_BARO_MODE decides its use)."""
+        if self.cfg.baro_mode == 0:
+            return
+        self._arrive(baro, self._qbaro, self._baro, self._fuse_baro)
+
+    def _arrive(self, m, queue: _Queue, stats: _Stats, fuse) -> None:
+        t = m.time_us
+        if t > self._t_latest:
+            self._t_latest = t
+        if not self._initialised:
+            return
+        if not self.cfg.delayed_fusion:
+            fuse(m, 0.0)                      # naive: the stamp is ignored
+        elif t > self._t_d:
+            queue.push(m)
+            return
+        elif self._t_d - t <= self._dt_d_us:
+            fuse(m, (t - self._t_d) * 1e-6)   # late by less than one IMU period
+        else:
+            stats.stale += 1
+            return
+        self._refresh_output()
+
+    def _fuse_fix(self, fix: PositionFix, dt_off: float) -> None:
+        r = np.maximum(np.asarray(fix.var_m2, dtype=float), self._fix_floor)
+        z = np.asarray(fix.pos_W, dtype=float)
+        st = self._fix
+        if self.cfg.backend == "numba":
+            M.fuse_fix(self._xn, self.kf.P, z, r, dt_off, st.gate, self._out)
+        else:
+            self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
+                                  st.gate)
+        st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
+
+    def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
+        z = np.asarray(mag.field_B, dtype=float)
+        st = self._mag
+        m_W = self.cfg.mag_field_W
+        if self.cfg.backend == "numba":
+            M.fuse_mag(self._xn, self.kf.P, z, m_W, self._mag_r, self._gyro_d, dt_off, st.gate, self._out)
+        else:
+            self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
+                                  M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * self._mag_r,
+                                  st.gate)
+        st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
+
+    def _fuse_baro(self, baro: BaroSample, dt_off: float) -> None:
+        c = self.cfg
+        t = baro.time_us
+        if self._t_bb is not None and t > self._t_bb:
+            self._pbb += c.baro_drift_rw ** 2 * (t - self._t_bb) * 1e-6
+        self._t_bb = t if self._t_bb is None else max(t, self._t_bb)
+        st = self._baro
+        fix_ok = (self._fix.last_accept_us is not None
+                  and (self._t_d - self._fix.last_accept_us) * 1e-6 <= c.fix_timeout_s)
+        alt = float(baro.alt_m)
+        if c.baro_mode == 1 and fix_ok:
+            # learn the offset against the fix-aided height: e = alt - p_z - b
+            P = self.kf.P
+            e = alt - (self._xn[2] + self._xn[5] * dt_off) - self._bb
+            s = self._pbb + self._baro_r + P[2, 2]
+            nis = e * e / s
+            ok = nis <= st.gate
+            if ok:
+                k = self._pbb / s
+                self._bb += k * e
+                self._pbb *= 1.0 - k
+            st.record(nis, ok, t)
+            return
+        r = self._baro_r + self._pbb
+        if c.backend == "numba":
+            M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, st.gate, self._out)
+        else:
+            self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
+                                  M.h_baro(self._xn, dt_off), np.array([[r]]), st.gate)
+        st.record(self._out[0], self._out[1] > 0.5, t)
+
+    def _filterpy_update(self, z, H, hx, R, gate) -> None:
+        """Reference update through ExtendedKalmanFilter.update (Joseph form), gated first."""
+        kf = self.kf
+        y = z - hx
+        S = H @ kf.P @ H.T + R
+        nis = float(y @ np.linalg.solve(S, y))
+        self._out[0] = nis
+        self._out[1] = 1.0 if nis <= gate else 0.0
+        if not nis <= gate:
+            return
+        kf.x = np.zeros(M.N_ERR)
+        kf.update(z, HJacobian=lambda _x: H, Hx=lambda _x: hx, R=R)
+        P = np.ascontiguousarray(0.5 * (kf.P + kf.P.T))
+        M.inject_reset(self._xn, P, np.asarray(kf.x, dtype=float).ravel())
+        kf.P = P
+        kf.x = np.zeros(M.N_ERR)
+
+    # --- outputs --------------------------------------------------------------------------------
+    def nav(self) -> NavState:
+        """The estimate at the newest IMU time (output predictor)."""
+        xo = self._xo
+        q = xo[M.I_Q:M.I_Q + 4].copy()
+        bg = xo[M.I_BG:M.I_BG + 3].copy()
+        ba = xo[M.I_BA:M.I_BA + 3].copy()
+        if self._imu_now is not None:
+            omega = np.asarray(self._imu_now.gyro_B, dtype=float) - bg
+            acc = quat_to_R(q) @ (np.asarray(self._imu_now.accel_B, dtype=float) - ba)
+            acc[2] -= self.cfg.gravity
+        else:
+            omega, acc = np.zeros(3), np.zeros(3)
+        return NavState(time_us=self._t_now, pos_W=xo[0:3].copy(), vel_W=xo[3:6].copy(), q_WB=q,
+                        euler=euler_from_quat(q), omega_B=omega, accel_W=acc, gyro_bias=bg, accel_bias=ba)
+
+    def covariance_now(self) -> np.ndarray:
+        """P propagated from the delayed epoch to the newest IMU time (tests, logging)."""
+        P = self.kf.P.copy()
+        xn = self._xn.copy()
+        t = self._t_d
+        c = self.cfg
+        for s in self._imu_buf:
+            dt = (s.time_us - t) * 1e-6
+            F = M.F_matrix(xn, s.gyro_B, s.accel_B, dt)
+            Q = np.diag(M.Q_diag(c.gyro_noise, c.accel_noise, c.gyro_bias_rw, c.accel_bias_rw, dt))
+            P = F @ P @ F.T + Q
+            M.propagate_nominal(xn, np.asarray(s.gyro_B, dtype=float), np.asarray(s.accel_B, dtype=float),
+                                dt, c.gravity)
+            t = s.time_us
+        return P
+
+    def error_state(self, truth_pos, truth_vel, truth_q, truth_bg, truth_ba) -> np.ndarray:
+        """δx (15) = truth ⊖ output estimate, attitude as the body-side rotation vector."""
+        xo = self._xo
+        dq = quat_mul(quat_conj(xo[M.I_Q:M.I_Q + 4]), np.asarray(truth_q, dtype=float))
+        if dq[0] < 0:
+            dq = -dq
+        vn = float(np.linalg.norm(dq[1:]))
+        dth = np.zeros(3) if vn < 1e-15 else dq[1:] * (2.0 * np.arctan2(vn, dq[0]) / vn)
+        return np.concatenate([np.asarray(truth_pos) - xo[0:3], np.asarray(truth_vel) - xo[3:6], dth,
+                               np.asarray(truth_bg) - xo[10:13], np.asarray(truth_ba) - xo[13:16]])
+
+    def nees(self, truth_pos, truth_vel, truth_q, truth_bg, truth_ba) -> float:
+        """Normalised estimation error squared of the output state against the truth at the newest
+        IMU time (15 DOF)."""
+        dx = self.error_state(truth_pos, truth_vel, truth_q, truth_bg, truth_ba)
+        return float(dx @ np.linalg.solve(self.covariance_now(), dx))
+
+    def health(self) -> EkfHealth:
+        """Health at the newest stamp seen (any sensor)."""
+        c = self.cfg
+        now = self._t_latest
+        P = self.kf.P
+        d = np.diag(P).copy()
+        fix, mag, baro = (s.snapshot(now) for s in (self._fix, self._mag, self._baro))
+        starved_imu = (now - self._t_now) * 1e-6 > c.imu_timeout_s
+        last_fix = self._fix.last_accept_us if self._fix.last_accept_us is not None else self._t_init
+        starved_fix = (now - last_fix) * 1e-6 > c.fix_timeout_s
+        reason = ""
+        if not (np.all(np.isfinite(self._xn)) and np.all(np.isfinite(P))):
+            reason = "non-finite state or covariance"
+        elif d[0:3].max() > c.div_pos_sd ** 2:
+            reason = "position covariance"
+        elif d[6:9].max() > c.div_att_sd ** 2:
+            reason = "attitude covariance"
+        elif max(self._fix.consecutive, self._mag.consecutive) >= c.div_reject:
+            reason = "consecutive rejections"
+        elif any(s.accepted >= c.nis_window and s.nis_avg > c.div_nis * s.dof
+                 for s in (self._fix, self._mag)):
+            reason = "innovation NIS average"
+        return EkfHealth(time_us=now, initialised=self._initialised, fix=fix, mag=mag, baro=baro, cov_diag=d,
+                         cov_trace=float(d.sum()), baro_offset_m=self._bb, starved_imu=starved_imu,
+                         starved_fix=starved_fix, starved=starved_imu or starved_fix,
+                         diverged=bool(reason), diverged_reason=reason)

@@ -1,0 +1,269 @@
+"""The cascaded NDI/INDI controller: one step from IMU + estimate + reference to the actuator
+channels (DESIGN §4; paper §4).
+
+Per step (order matters; the INDI increments need the actuators' state *now*)::
+
+    1. actuator model ← the command sent last step        → [L M N X Z]_model, Y_model
+    2. one LowPass2 on 12 channels: gyro − b_g (3), accel − b_a (3), [L M N X Z]_model (5), sin φ
+       → Ω̇_0 = d/dt gyro_f, f_B,f, τ_0, û_0 (same filter, same delay; Smeur et al. 2016)
+    3. x, z:  PID → x̂̈_des → position INDI (Eq. 27) → X, Z
+    4. y:     reference model + PD − v_ad (sigma-pi) → NDI or INDI → φ_d
+    5. φ_d, θ_d, ψ_d: cascade PD → Ω̇_des → attitude INDI (Eq. 20) → L, M, N
+    6. allocation [L M N X Z] → U → channels (saturation: attitude first)
+
+The outer loops read the estimate (``nav``: position, velocity, Euler angles); the INDI
+loops read the raw IMU sample themselves (bias-corrected with ``nav``'s bias estimates) and
+filter it. The rate feedback of the attitude cascade is the bias-corrected raw gyro.
+The roll reference has no feed-forward: φ̇_d = φ̈_d = 0. θ_d is capped to
+min(NI_THETA_MAX, tilt_max) (holding θ needs a tilt of about −θ); its derivatives are zeroed
+while the cap is active.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.airframe import Airframe
+from autopilot.control.actuator_model import ActuatorModel
+from autopilot.control.allocation import AllocationLimits, Allocator
+from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi
+from autopilot.control.filters import LowPass2
+from autopilot.control.lateral_ndi import LateralGains, LateralNdi
+from autopilot.control.position_indi import PositionGains, PositionIndi
+from autopilot.control.sigma_pi import NetworkParams, SigmaPiNetwork
+from autopilot.datatypes import ActuatorCommand, ActuatorState, NavState, Reference
+from autopilot.frames import R_from_euler
+
+__all__ = ["ControlGains", "ControlOutput", "CascadeController"]
+
+
+@dataclass(frozen=True, slots=True)
+class ControlGains:
+    """Every controller tunable, in SI units (rad), grouped by loop.
+
+    filter_hz : INDI low-pass cut-off [Hz]; filter_sync : pair the differentiated gyro with
+    the mean of the last two filtered model outputs (True) or with the latest one (False).
+    theta_max : cap on |θ_d| [rad].
+    """
+
+    attitude: AttitudeGains
+    position: PositionGains
+    lateral: LateralGains
+    network: NetworkParams
+    allocation: AllocationLimits
+    filter_hz: float
+    filter_sync: bool
+    theta_max: float
+
+    @classmethod
+    def from_params(cls, store) -> ControlGains:
+        """Map the NI_* parameters of ``params/schema/control.yaml`` (a ParamStore, or any
+        mapping name → value) to gains: the one place where deg → rad and int → bool happen."""
+        p = store.__getitem__
+        rad = math.radians
+        return cls(
+            attitude=AttitudeGains(kp=(p("NI_ATT_R_P"), p("NI_ATT_P_P"), p("NI_ATT_Y_P")),
+                                   kd=(p("NI_ATT_R_D"), p("NI_ATT_P_D"), p("NI_ATT_Y_D"))),
+            position=PositionGains(kp_x=p("NI_POS_X_P"), ki_x=p("NI_POS_X_I"), kd_x=p("NI_POS_X_D"),
+                                   kp_z=p("NI_POS_Z_P"), ki_z=p("NI_POS_Z_I"), kd_z=p("NI_POS_Z_D"),
+                                   i_limit=p("NI_POS_I_LIM"), g_damp=p("NI_POS_G_DAMP")),
+            lateral=LateralGains(k_p=p("NI_LAT_Y_P"), k_d=p("NI_LAT_Y_D"), law=int(p("NI_LAT_LAW")),
+                                 rm_omega=p("NI_LAT_RM_W"), rm_zeta=p("NI_LAT_RM_Z"),
+                                 phi_max=rad(p("NI_PHI_MAX"))),
+            network=NetworkParams(enabled=bool(p("NI_NN_EN")), gamma=p("NI_NN_GAMMA"), e0=p("NI_NN_E0"),
+                                  kappa=p("NI_NN_KAPPA"), w_max=p("NI_NN_WMAX"), v_max=p("NI_NN_VMAX"),
+                                  bias=bool(p("NI_NN_BIAS")), normalise=bool(p("NI_NN_NORM"))),
+            allocation=AllocationLimits(omega_min_frac=p("NI_AL_WMIN"), w_att=p("NI_AL_W_ATT"),
+                                        tail_reversible=bool(p("NI_AL_TAIL_REV"))),
+            filter_hz=p("NI_FILT_HZ"),
+            filter_sync=bool(p("NI_FILT_SYNC")),
+            theta_max=rad(p("NI_THETA_MAX")),
+        )
+
+    @classmethod
+    def defaults(cls) -> ControlGains:
+        """The schema defaults (paper Table 2, DESIGN §4.5)."""
+        from autopilot.params import ParamStore
+
+        return cls.from_params(ParamStore.load(values_path=None, persist=False))
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """One controller step.
+
+    cmd : (w1, tail, w3, a1, a3), the normalised channels of DESIGN §6.1.
+    U : (5,) allocated U.  demand : (5,) demanded [L M N X Z] [N·m, N].
+    achieved : (5,) K U, what the allocation makes.
+    phi_d, theta_d : attitude commands [rad] (theta_d after the cap).
+    v_ad : network output [m/s²].  accel_des : (ẍ_des, v, z̈_des) [m/s²] (v: lateral pseudo-control).
+    delta_tau : τ_cmd − τ_0 [N·m]; delta_force : (X − X_0, Z − Z_0) [N] (the INDI increments).
+    omega_dot_des, omega_dot_0 : desired and measured (filtered) angular acceleration [rad/s²].
+    saturated : the allocation hit a limit.  valid : False if a non-finite value appeared
+    (the previous command is then held).
+    """
+
+    cmd: tuple[float, float, float, float, float]
+    U: np.ndarray
+    demand: np.ndarray
+    achieved: np.ndarray
+    phi_d: float
+    theta_d: float
+    v_ad: float
+    accel_des: tuple[float, float, float]
+    delta_tau: tuple[float, float, float]
+    delta_force: tuple[float, float]
+    omega_dot_des: tuple[float, float, float]
+    omega_dot_0: tuple[float, float, float]
+    saturated: bool
+    valid: bool = True
+
+    def actuator_command(self, time_us: int, armed: bool) -> ActuatorCommand:
+        """The HIL_ACTUATOR_CONTROLS payload for this output."""
+        w1, s, w3, a1, a3 = self.cmd
+        return ActuatorCommand(time_us=time_us, w1=w1, tail=s, w3=w3, a1=a1, a3=a3, armed=armed)
+
+
+class CascadeController:
+    """The whole controller (DESIGN §4) at one fixed step.
+
+    Parameters
+    ----------
+    airframe : Airframe
+    gains : ControlGains
+    dt_s : float
+        Loop period [s] (0.01 at the default 100 Hz).
+    """
+
+    def __init__(self, airframe: Airframe, gains: ControlGains, dt_s: float):
+        self.af = airframe
+        self.gains = gains
+        self.dt_s = float(dt_s)
+        self.filter = LowPass2(gains.filter_hz, self.dt_s, 12)
+        self.actuators = ActuatorModel(airframe, self.dt_s)
+        self.allocator = Allocator(airframe, gains.allocation)
+        self.attitude = AttitudeIndi(airframe.inertia, gains.attitude)
+        self.position = PositionIndi(airframe.mass, gains.position, self.dt_s)
+        self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
+        self.lateral = LateralNdi(airframe.mass, gains.lateral, self.network, self.dt_s)
+        self._g = airframe.gravity
+        self._theta_cap = min(gains.theta_max, airframe.tilt_max)
+        self.reset_to_hover()
+
+    # --- initialisation ---------------------------------------------------------------------
+    def reset_to_hover(self) -> None:
+        """Reset at rest, level, at the controller model's hover trim (origin, zero biases)."""
+        z3 = np.zeros(3)
+        nav = NavState(time_us=0, pos_W=z3, vel_W=z3, q_WB=np.array([1.0, 0, 0, 0]), euler=(0.0, 0.0, 0.0),
+                       omega_B=z3, accel_W=z3, gyro_bias=z3, accel_bias=z3)
+        res = self.allocator.allocate(np.array([0.0, 0.0, 0.0, 0.0, self.af.mass * self._g]))
+        self.reset(nav, ActuatorState(res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3))
+
+    def reset(self, nav: NavState, actuator_state: ActuatorState, ref: Reference | None = None) -> None:
+        """Initialise every state to a steady state: actuator model at ``actuator_state`` (and
+        commanded to stay there), filters at the corresponding outputs and at the estimate's
+        rates and specific force, integrators and weights zeroed, the lateral reference model
+        at the estimate (or at ``ref`` when given)."""
+        self.actuators.reset(actuator_state)
+        s = actuator_state
+        self._act_cmd = (s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3)
+        phi, theta, psi = nav.euler
+        R = R_from_euler(phi, theta, psi)
+        a_W = np.asarray(nav.accel_W, dtype=float) + np.array([0.0, 0.0, self._g])
+        f_B = R.T @ a_W
+        x0 = np.concatenate([np.asarray(nav.omega_B, dtype=float), f_B, self.actuators.v, [math.sin(phi)]])
+        self.filter.reset(x0)
+        self.position.reset()
+        self.network.reset()
+        if ref is not None:
+            self.lateral.reset(float(ref.pos_W[1]), float(ref.vel_W[1]))
+        else:
+            self.lateral.reset(float(nav.pos_W[1]), float(nav.vel_W[1]))
+        self._saturated = False
+        self._last: ControlOutput | None = None
+
+    # --- the step -----------------------------------------------------------------------------
+    def update(self, nav: NavState, gyro_B: np.ndarray, accel_B: np.ndarray, ref: Reference) -> ControlOutput:
+        """One control step; see the module docstring for the order.
+
+        Parameters
+        ----------
+        nav : NavState
+            Estimate (outer-loop feedback, IMU bias estimates).
+        gyro_B, accel_B : ndarray, shape (3,)
+            The latest raw IMU sample (B frame): rates [rad/s], specific force [m/s²].
+        ref : Reference
+            The trajectory at this step.
+        """
+        # 1. actuator model under the held command -> [L M N X Z] the actuators make now
+        v_model = self.actuators.step(*self._act_cmd)
+        # 2. the INDI filter, 12 channels
+        gb, ab = nav.gyro_bias, nav.accel_bias
+        p, q, r = gyro_B[0] - gb[0], gyro_B[1] - gb[1], gyro_B[2] - gb[2]
+        phi, theta, psi = nav.euler
+        sf = math.sin(phi)
+        x = np.array((p, q, r, accel_B[0] - ab[0], accel_B[1] - ab[1], accel_B[2] - ab[2],
+                      v_model[0], v_model[1], v_model[2], v_model[3], v_model[4], sf))
+        yf = self.filter.update(x)
+        dyf = self.filter.derivative()
+        model_f = self.filter.midpoint() if self.gains.filter_sync else yf
+        yl = yf.tolist()
+        ml = model_f.tolist()
+        wd0 = (float(dyf[0]), float(dyf[1]), float(dyf[2]))        # Ω̇_0
+        tau0 = (ml[6], ml[7], ml[8])                                 # τ_0
+        u0 = (ml[9], ml[10])                                         # û_0 = (X_0, Z_0)
+        # measured inertial acceleration: filtered specific force (B) rotated to W, plus gravity
+        cf = math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        sp, cp = math.sin(psi), math.cos(psi)
+        fx, fy, fz = yl[3], yl[4], yl[5]
+        ax0 = ct * cp * fx + (sf * st * cp - cf * sp) * fy + (cf * st * cp + sf * sp) * fz
+        ay0 = ct * sp * fx + (sf * st * sp + cf * cp) * fy + (cf * st * sp - sf * cp) * fz
+        az0 = -st * fx + sf * ct * fy + cf * ct * fz - self._g
+        # 3. x, z position INDI
+        pos = nav.pos_W.tolist()
+        vel = nav.vel_W.tolist()
+        rp, rv, ra = ref.pos_W.tolist(), ref.vel_W.tolist(), ref.acc_W.tolist()
+        axd, azd = self.position.accel_des(pos[0], pos[2], vel[0], vel[2], rp[0], rp[2], rv[0], rv[2],
+                                           ra[0], ra[2], integrate=not self._saturated)
+        X, Z = self.position.forces((axd, azd), (ax0, az0), u0, phi, theta, psi)
+        # 4. lateral loop -> phi_d
+        lat = self.lateral.update(pos[1], vel[1], rp[1], rv[1], ra[1], nav.euler, X, self.actuators.Y, Z,
+                                  rp, pos, yl[11], ay0)
+        # 5. attitude INDI
+        th_d, th_dd, th_ddd = ref.theta, ref.theta_dot, ref.theta_ddot
+        cap = self._theta_cap
+        if abs(th_d) > cap:
+            th_d, th_dd, th_ddd = math.copysign(cap, th_d), 0.0, 0.0
+        wdes = self.attitude.angular_accel_des(nav.euler, (p, q, r), (lat.phi_d, th_d, ref.psi),
+                                               (0.0, th_dd, ref.psi_dot), (0.0, th_ddd, ref.psi_ddot))
+        tau = self.attitude.moment(wdes, wd0, tau0)
+        demand = np.array((tau[0], tau[1], tau[2], X, Z))
+        # 6. allocation
+        if not all(map(math.isfinite, (tau[0], tau[1], tau[2], X, Z))):
+            return self._hold(demand)
+        res = self.allocator.allocate(demand)
+        self._saturated = res.saturated
+        self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3)
+        out = ControlOutput(
+            cmd=res.cmd, U=res.U, demand=demand, achieved=res.achieved, phi_d=lat.phi_d, theta_d=th_d,
+            v_ad=lat.v_ad, accel_des=(axd, lat.v, azd),
+            delta_tau=(tau[0] - tau0[0], tau[1] - tau0[1], tau[2] - tau0[2]),
+            delta_force=(X - u0[0], Z - u0[1]), omega_dot_des=wdes, omega_dot_0=wd0,
+            saturated=res.saturated)
+        self._last = out
+        return out
+
+    def _hold(self, demand: np.ndarray) -> ControlOutput:
+        """Non-finite demand: hold the last command (or hover trim) and flag it."""
+        U = self.actuators.U.copy()
+        res = self.allocator.result_from_U(U, self.allocator.K @ U, True)
+        res_cmd = self._last.cmd if self._last is not None else res.cmd
+        nan3 = (math.nan, math.nan, math.nan)
+        return ControlOutput(cmd=res_cmd, U=U, demand=demand, achieved=res.achieved, phi_d=math.nan,
+                             theta_d=math.nan, v_ad=math.nan, accel_des=nan3, delta_tau=nan3,
+                             delta_force=(math.nan, math.nan), omega_dot_des=nan3, omega_dot_0=nan3,
+                             saturated=True, valid=False)

@@ -22,7 +22,8 @@ limit clips the exact step)::
     α_{k+1} = α_k + clip((α* − α_k)(1 − e^{−h/τ_s}), ±ω̇_s,max h)
 
 The fused kernel in :mod:`sitl.dynamics` applies exactly these updates inside its substep
-loop; :func:`actuator_step` is the readable reference the tests compare it with.
+loop (and evaluates them at h/2 for the RK4 midpoint stages); :func:`actuator_step` is the
+readable reference the tests compare it with.
 """
 
 from __future__ import annotations

@@ -15,9 +15,10 @@ wrench is :mod:`sitl.ground`'s. The specific force (accelerometer truth) is ``F_
 
 Integration: fixed-step classical RK4 at the physics rate; the quaternion is normalised
 after every step. The actuators advance by their exact discretisation (:mod:`sitl.actuators`)
-once per step, and the RK4 stages see them linearly interpolated over the step (start,
-midpoint, midpoint, end). ``R_WB`` is built from ``q/|q|`` so the intermediate stages stay
-orthonormal.
+once per step, and the RK4 stages see the same discretisation evaluated at the start, the
+midpoint and the end of the step (the target is constant within a step, so the stages see the
+exact actuator trajectory and RK4 keeps its fourth order). ``R_WB`` is built from ``q/|q|``
+so the intermediate stages stay orthonormal.
 
 Three implementations of the same right-hand side, tested against each other:
 
@@ -176,7 +177,9 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):  # pragma: no cover 
     """Advance ``x`` and ``act`` in place by ``n_sub`` RK4 steps of ``h``; then write the
     specific force ``sf`` (B) and inertial acceleration ``acc`` (W) at the final state."""
     motor_decay = math.exp(-h / prm[P_MTAU])
+    motor_decay_mid = math.exp(-0.5 * h / prm[P_MTAU])
     servo_gain = 1.0 - math.exp(-h / prm[P_STAU])
+    servo_gain_mid = 1.0 - math.exp(-0.5 * h / prm[P_STAU])
     dmax = prm[P_SRATE] * h
     tmax = prm[P_TILTMAX]
     k1 = np.empty(N_STATE)
@@ -187,14 +190,16 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):  # pragma: no cover 
     a1 = np.empty(5)
     am = np.empty(5)
     for _ in range(n_sub):
-        for i in range(3):  # exact first-order motor step
+        for i in range(3):  # exact first-order motor step (end and midpoint of the step)
             a1[i] = target[i] + (act[i] - target[i]) * motor_decay
+            am[i] = target[i] + (act[i] - target[i]) * motor_decay_mid
         for i in range(3, 5):  # rate-limited first-order servo step
             dlt = (target[i] - act[i]) * servo_gain
             dlt = min(max(dlt, -dmax), dmax)
             a1[i] = min(max(act[i] + dlt, -tmax), tmax)
-        for i in range(5):
-            am[i] = 0.5 * (act[i] + a1[i])
+            dlt = (target[i] - act[i]) * servo_gain_mid
+            dlt = min(max(dlt, -0.5 * dmax), 0.5 * dmax)
+            am[i] = min(max(act[i] + dlt, -tmax), tmax)
         _rhs(x, act, prm, fext, k1, sf)
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k1[i]
@@ -262,7 +267,7 @@ def rhs_reference(x: np.ndarray, act: np.ndarray, af: Airframe, ground: GroundPa
 def _advance_reference(x, act, target, af, ground, actp, fext, h, n_sub, sf, acc):
     for _ in range(n_sub):
         a1 = actuator_step(act, target, actp, h)
-        am = 0.5 * (act + a1)
+        am = actuator_step(act, target, actp, 0.5 * h)
         k1 = rhs_reference(x, act, af, ground, fext)[0]
         k2 = rhs_reference(x + 0.5 * h * k1, am, af, ground, fext)[0]
         k3 = rhs_reference(x + 0.5 * h * k2, am, af, ground, fext)[0]

@@ -25,8 +25,17 @@ from typing import Protocol
 import numpy as np
 
 from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
-from autopilot.datatypes import (ActuatorCommand, ActuatorState, BaroSample, GpsFix, ImuSample, MagSample,
-                                 PositionFix, SensorFrame, TruthState)
+from autopilot.datatypes import (
+    ActuatorCommand,
+    ActuatorState,
+    BaroSample,
+    GpsFix,
+    ImuSample,
+    MagSample,
+    PositionFix,
+    SensorFrame,
+    TruthState,
+)
 from autopilot.frames import quat_from_euler, quat_to_R
 from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
@@ -98,8 +107,8 @@ class Plant:
         if integrator != "rk4":
             raise ConfigError(f"sim config: physics.integrator {integrator!r} is not available (rk4)")
         if rate_hz % imu_hz or US_PER_S % imu_hz:
-            raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be a multiple of link.imu_rate_hz "
-                              f"({imu_hz}), and 1e6 / imu_rate_hz an integer number of microseconds")
+            raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be a multiple of "
+                              f"link.imu_rate_hz ({imu_hz}), and 1e6 / imu_rate_hz an integer number of µs")
         self.airframe = airframe
         self.ground = GroundParams.from_section(sim_cfg["ground"])
         self.initial_height = float(sim_cfg.get("initial", {}).get("height", 0.0))
@@ -154,8 +163,8 @@ class Plant:
         """Start over at ``state0`` (default :meth:`resting_state`) and ``time_us``."""
         s = self.resting_state() if state0 is None else state0
         q = np.asarray(s.q_WB, dtype=float)
-        self._x[:] = np.concatenate([np.asarray(s.pos_W, float), np.asarray(s.vel_W, float), q / np.linalg.norm(q),
-                                     np.asarray(s.omega_B, float)])
+        self._x[:] = np.concatenate([np.asarray(s.pos_W, float), np.asarray(s.vel_W, float),
+                                     q / np.linalg.norm(q), np.asarray(s.omega_B, float)])
         self._act[:] = state_to_array(s.actuators)
         self._time_us = int(time_us)
         self._wind_force_B = np.zeros(3)
@@ -211,8 +220,8 @@ class Plant:
     @property
     def state(self) -> PlantState:
         """The full state now (feed it back to :meth:`reset` to resume)."""
-        return PlantState(self._x[0:3].copy(), self._x[3:6].copy(), self._x[6:10].copy(), self._x[10:13].copy(),
-                          self.actuator_state)
+        return PlantState(self._x[0:3].copy(), self._x[3:6].copy(), self._x[6:10].copy(),
+                          self._x[10:13].copy(), self.actuator_state)
 
     @property
     def actuator_state(self) -> ActuatorState:

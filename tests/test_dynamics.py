@@ -90,7 +90,8 @@ def test_side_force_follows_dihedral_formula():
     for _ in range(10):
         act = random_actuators()
         F, _ = wrench(AF, act)
-        Y = AF.k_T_main * math.sin(AF.dihedral) * (act[2] ** 2 * math.cos(act[4]) - act[0] ** 2 * math.cos(act[3]))
+        Y = AF.k_T_main * math.sin(AF.dihedral) * (act[2] ** 2 * math.cos(act[4])
+                                                   - act[0] ** 2 * math.cos(act[3]))
         assert F[1] == pytest.approx(Y, rel=1e-12, abs=1e-12)
 
 
@@ -157,12 +158,13 @@ def test_rk4_at_1kHz_matches_a_10x_finer_rk4_on_a_manoeuvre():
     for name, dyn, n in (("coarse", coarse, 10), ("fine", fine, 100)):
         x, a = x0.copy(), a0.copy()
         for k in range(100):  # 1 s of varying commands
-            tgt = np.array([4800 + 300 * math.sin(k / 7), 12000 * math.cos(k / 5), 4700.0, 0.3 * math.sin(k / 9), 0.0])
+            tgt = np.array([4800 + 300 * math.sin(k / 7), 12000 * math.cos(k / 5), 4700.0,
+                            0.3 * math.sin(k / 9), 0.0])
             dyn.advance(x, a, tgt, np.zeros(3), n)
         xs[name] = x
-    # the actuator interpolation is second order, RK4 fourth: both far below any physical effect
-    assert np.max(np.abs(xs["coarse"][0:3] - xs["fine"][0:3])) < 1e-4
-    assert np.max(np.abs(xs["coarse"][10:13] - xs["fine"][10:13])) < 1e-3
+    # measured 2e-8: the stages see the exact actuator trajectory, so RK4 keeps its order
+    assert np.max(np.abs(xs["coarse"][0:3] - xs["fine"][0:3])) < 1e-6
+    assert np.max(np.abs(xs["coarse"][10:13] - xs["fine"][10:13])) < 1e-5
 
 
 def test_unknown_backend_is_rejected():

@@ -1,0 +1,141 @@
+"""Plant: link stepping, time stamps, determinism, hover at trim, wind, read-outs (sitl.plant)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from autopilot.airframe import Airframe, ConfigError
+from autopilot.datatypes import ActuatorCommand, ImuSample
+from sitl.config import load_sim_config
+from sitl.plant import Plant
+
+AF = Airframe.from_yaml()
+CFG = load_sim_config()
+
+
+class NoWind:
+    def update(self, t_s, pos_W, vel_W, R_WB):
+        return np.zeros(3), np.zeros(3)
+
+
+class ConstantWind:
+    def __init__(self, force_B):
+        self.force_B = np.asarray(force_B, float)
+
+    def update(self, t_s, pos_W, vel_W, R_WB):
+        return self.force_B, np.array([1.0, 2.0, 0.0])
+
+
+class SeededGusts:
+    """A seeded random body force, to test that the same seed gives the same flight."""
+
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+
+    def update(self, t_s, pos_W, vel_W, R_WB):
+        return self.rng.normal(scale=0.5, size=3), np.zeros(3)
+
+
+class IdealImu:
+    def __init__(self):
+        self.calls = 0
+
+    def measure(self, time_us, truth, specific_force_B):
+        self.calls += 1
+        return ImuSample(time_us, truth.omega_B.copy(), specific_force_B.copy()), None, None, None, None
+
+
+def make_plant(wind=None, backend="numba"):
+    return Plant(AF, CFG, wind or NoWind(), IdealImu(), backend=backend)
+
+
+def test_time_advances_by_exactly_one_link_step_per_step():
+    plant = make_plant()
+    assert plant.step_us == 10_000 and plant.n_substeps == 10 and plant.frame().time_us == 0
+    cmd = ActuatorCommand(0, 0.3, 0.0, 0.3, 0.0, 0.0, True)
+    for k in range(1, 51):
+        f = plant.step(cmd)
+        assert f.time_us == plant.time_us == k * 10_000 == f.imu.time_us == f.truth.time_us
+
+
+def test_frame_is_measured_once_per_time_stamp():
+    plant = make_plant()
+    assert plant.frame() is plant.frame()
+    assert plant.sensors.calls == 1
+
+
+def test_plant_at_the_full_plant_trim_hovers_in_place():
+    plant = make_plant()
+    trim = plant.hover_trim(theta=0.3, psi=0.4)
+    plant.reset(plant.hover_trim_state([1.0, -2.0, 3.0], theta=0.3, psi=0.4))
+    for _ in range(100):  # 1 s
+        f = plant.step(trim.command)
+    assert np.linalg.norm(f.truth.pos_W - [1.0, -2.0, 3.0]) < 1e-8
+    assert np.linalg.norm(f.truth.omega_B) < 1e-8 and np.linalg.norm(f.truth.accel_W) < 1e-8
+
+
+def test_same_seed_and_commands_give_bit_identical_truth():
+    runs = []
+    for _ in range(2):
+        plant = make_plant(SeededGusts(123))
+        trim = plant.hover_trim()
+        plant.reset(plant.hover_trim_state([0.0, 0.0, 2.0]))
+        out = []
+        for k in range(100):
+            c = dataclasses.replace(trim.command, w1=trim.command.w1 + 0.01 * np.sin(k / 3))
+            t = plant.step(c).truth
+            out.append(np.concatenate([t.pos_W, t.vel_W, t.q_WB, t.omega_B, t.accel_W]))
+        runs.append(np.array(out))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_numba_plant_matches_the_numpy_reference_plant():
+    outs = []
+    for backend in ("numba", "reference"):
+        plant = make_plant(SeededGusts(5), backend=backend)
+        trim = plant.hover_trim()
+        plant.reset(plant.hover_trim_state([0.0, 0.0, 0.05]))
+        for k in range(30):  # includes a touchdown: the hover point is 5 cm up with less thrust
+            plant.step(dataclasses.replace(trim.command, w1=0.6, w3=0.6, a1=0.1 * np.sin(k)))
+        outs.append((plant.truth, plant.actuator_state))
+    (ta, aa), (tb, ab) = outs
+    for name in ("pos_W", "vel_W", "q_WB", "omega_B", "accel_W"):
+        assert np.allclose(getattr(ta, name), getattr(tb, name), rtol=1e-10, atol=1e-10), name
+    assert np.allclose(dataclasses.astuple(aa), dataclasses.astuple(ab), rtol=1e-12)
+
+
+def test_wind_force_is_held_over_the_step_and_reported():
+    plant = make_plant(ConstantWind([1.0, 0.0, 0.0]))
+    trim = plant.hover_trim()
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 5.0]))
+    f = plant.step(trim.command)
+    assert np.allclose(plant.wind_force_B, [1.0, 0.0, 0.0]) and np.allclose(plant.wind_velocity_W, [1, 2, 0])
+    assert f.truth.accel_W[0] == pytest.approx(1.0 / AF.mass, rel=1e-6)
+    assert f.imu.accel_B[0] == pytest.approx(1.0 / AF.mass, rel=1e-6)
+
+
+def test_disarmed_plant_spins_down():
+    plant = make_plant()
+    trim = plant.hover_trim()
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 5.0]))
+    w0 = plant.actuator_state.omega1
+    plant.step(dataclasses.replace(trim.command, armed=False))
+    assert plant.actuator_state.omega1 == pytest.approx(w0 * np.exp(-0.01 / AF.motor_tau), rel=1e-12)
+    assert plant.actuator_state.omega2 == pytest.approx(trim.actuators.omega2 * np.exp(-0.01 / AF.motor_tau))
+
+
+def test_state_round_trips_through_reset():
+    plant = make_plant()
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 1.0]))
+    s = plant.state
+    plant.reset(s, time_us=70_000)
+    assert plant.time_us == 70_000 and np.array_equal(plant.state.pos_W, s.pos_W)
+
+
+def test_physics_rate_must_be_a_multiple_of_the_link_rate():
+    bad = {**CFG, "link": {**CFG["link"], "imu_rate_hz": 300}}
+    with pytest.raises(ConfigError):
+        Plant(AF, bad, NoWind(), IdealImu())
+    with pytest.raises(ConfigError):
+        Plant(AF, {**CFG, "physics": {**CFG["physics"], "integrator": "euler"}}, NoWind(), IdealImu())

@@ -37,6 +37,8 @@ from scipy.optimize import lsq_linear
 from autopilot.airframe import Airframe
 from autopilot.datatypes import ActuatorState
 
+_TOL = 1e-9  # relative tolerance of the feasibility test (rounding of the projection)
+
 __all__ = ["AllocationLimits", "AllocationResult", "Allocator", "actuators_from_U", "trim_actuator_state"]
 
 
@@ -50,7 +52,7 @@ class AllocationLimits:
     """
 
     omega_min_frac: float = 0.1
-    w_att: float = 100.0
+    w_att: float = 1.0e4
     tail_reversible: bool = True
 
 
@@ -123,9 +125,9 @@ class Allocator:
 
     # --- feasibility --------------------------------------------------------------------------
     def _rotor_ok(self, uc: float, us: float) -> bool:
-        if uc < self.r_min or math.hypot(uc, us) > self.r_main:
+        if uc < self.r_min * (1.0 - _TOL) or math.hypot(uc, us) > self.r_main * (1.0 + _TOL):
             return False
-        return abs(us) <= uc * self._tan_tilt
+        return abs(us) <= uc * self._tan_tilt * (1.0 + _TOL)
 
     def feasible(self, U) -> bool:
         """True when U respects every actuator limit."""
@@ -133,7 +135,7 @@ class Allocator:
         if not (self._rotor_ok(u1, u2) and self._rotor_ok(u3, u4)):
             return False
         lo = -self.r_tail if self.tail_reversible else 0.0
-        return lo <= u5 <= self.r_tail
+        return lo - _TOL * self.r_tail <= u5 <= self.r_tail * (1.0 + _TOL)
 
     def _project_rotor(self, uc: float, us: float) -> tuple[float, float]:
         """Nearest feasible (u_c, u_s) along the same tilt, tilt clipped to ±tilt_max."""
@@ -164,8 +166,8 @@ class Allocator:
         for i in (0, 2):  # shrink a rotor's box to the rectangle inscribed in its disk
             r = math.hypot(x[i], x[i + 1])
             if r > 1.0 + 1e-12:
-                ca, sa = x[i] / r, abs(x[i + 1]) / r
-                ub[i] = max(lb[i], ca)
+                ca, sa = x[i] / r, max(abs(x[i + 1]) / r, _TOL)
+                ub[i] = max(lb[i] + _TOL, ca)
                 lb[i + 1], ub[i + 1] = -sa, sa
                 refine = True
         if refine:

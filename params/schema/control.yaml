@@ -206,7 +206,7 @@ params:
     description: Which filtered actuator-model sample pairs with the differentiated gyro in the INDI increment.
   # --- allocation (DESIGN §4.1) ----------------------------------------------------------------
   NI_AL_W_ATT:
-    default: 100.0
+    default: 10000.0
     min: 1.0
     max: 1000000.0
     unit: "-"

@@ -1,0 +1,302 @@
+"""Requirements of the Navig8 EKF (DESIGN.md §5, issue 3 acceptance point 3).
+
+The truth is analytic: the paper path (Eq. 43) with smooth attitude, so the body rates and the
+specific force are exact; the sensors are simulated here with the DESIGN §3.6 noise figures
+(seeded): gyro 0.003 rad/s, accel 0.03 m/s² per sample at 100 Hz, turn-on biases and random
+walks, magnetometer 0.003 gauss at 100 Hz, fix 0.01 m at 50 Hz with latency, baro 0.1 m at 50 Hz.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import cache
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix
+from autopilot.estimation.ekf import PARAM_NAMES, EkfConfig, EkfHealth, Navig8EKF
+from autopilot.frames import R_from_euler, euler_from_quat, euler_rate_matrix_inv, quat_from_euler, w_from_ned
+from autopilot.params import ParamStore, load_schema
+
+G = 9.81
+MAG_W = w_from_ned([0.21, 0.0, 0.43])
+DT_US = 10_000
+NEES_BAND = (chi2.ppf(0.025, 15), chi2.ppf(0.975, 15))     # (6.26, 27.49)
+
+
+def cfg(**changes) -> EkfConfig:
+    return EkfConfig.defaults(MAG_W, G).replace(**changes)
+
+
+@dataclasses.dataclass
+class Truth:
+    t_us: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+    bg: np.ndarray
+    ba: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    mag: np.ndarray
+    fix: np.ndarray
+    baro: np.ndarray
+
+
+def make_truth(T: float, seed: int, stationary: bool = False, accel_bias_step=None) -> Truth:
+    """Paper path (x = 10 sin 0.1t, y = 2 cos 0.1t + 2, z = sin 0.1t, ψ = sin 0.05t, θ = 0.3 sin 0.1t,
+    φ = 0.05 sin 0.2t) at 2 m height, or at rest, with the sensors of DESIGN §3.6."""
+    rng = np.random.default_rng(seed)
+    n = int(round(T * 1e6 / DT_US)) + 1
+    t_us = np.arange(n, dtype=np.int64) * DT_US
+    t = t_us * 1e-6
+    k = 0.0 if stationary else 1.0
+    s1, c1 = np.sin(0.1 * t), np.cos(0.1 * t)
+    p = np.stack([10 * s1 * k, (2 * c1 + 2) * k, s1 * k + 2.0], -1)
+    v = k * np.stack([c1, -0.2 * s1, 0.1 * c1], -1)
+    a = k * np.stack([-0.1 * s1, -0.02 * c1, -0.01 * s1], -1)
+    rest = np.array([0.02, -0.03, 0.7])
+    eul = np.stack([0.05 * np.sin(0.2 * t), 0.3 * s1, np.sin(0.05 * t)], -1) * k + (1 - k) * rest
+    deul = k * np.stack([0.01 * np.cos(0.2 * t), 0.03 * c1, 0.05 * np.cos(0.05 * t)], -1)
+    R = np.array([R_from_euler(*e) for e in eul])
+    q = np.array([quat_from_euler(*e) for e in eul])
+    omega = np.array([euler_rate_matrix_inv(e[0], e[1]) @ d for e, d in zip(eul, deul)])
+    f_B = np.einsum("nji,nj->ni", R, a + np.array([0.0, 0.0, G]))      # Rᵀ (a - g_W)
+    m_B = np.einsum("nji,j->ni", R, MAG_W)
+    dt = DT_US * 1e-6
+    bg = rng.uniform(-0.01, 0.01, 3) + np.cumsum(rng.normal(0, 1e-4 * np.sqrt(dt), (n, 3)), 0)
+    ba = rng.uniform(-0.05, 0.05, 3) + np.cumsum(rng.normal(0, 1e-3 * np.sqrt(dt), (n, 3)), 0)
+    if accel_bias_step is not None:
+        ba[t >= accel_bias_step[0]] += accel_bias_step[1]
+    return Truth(t_us=t_us, p=p, v=v, a=a, q=q, omega=omega, bg=bg, ba=ba,
+                 gyro=omega + bg + rng.normal(0, 0.003, (n, 3)),
+                 accel=f_B + ba + rng.normal(0, 0.03, (n, 3)),
+                 mag=m_B + rng.normal(0, 0.003, (n, 3)),
+                 fix=p + rng.normal(0, 0.01, (n, 3)),
+                 baro=p[:, 2] + 0.3 + rng.normal(0, 0.1, n))
+
+
+@dataclasses.dataclass
+class Run:
+    ekf: Navig8EKF
+    nees: np.ndarray
+    pos_err: np.ndarray
+    att_err: np.ndarray
+    health: list          # (time_s, EkfHealth) once per 10 steps
+
+
+def fly(tr: Truth, c: EkfConfig, latency_us: int = 10_000, outlier_step: int | None = None,
+        fix_stop_s: float = np.inf, start_s: float = 1.0, t_end_s: float | None = None) -> Run:
+    """Initialise at the truth at ``start_s`` and run: per 100 Hz step predict, mag, the fix measured
+    ``latency_us`` ago (every 2nd step), baro (every 2nd step)."""
+    ekf = Navig8EKF(c)
+    k0 = int(round(start_s * 1e6 / DT_US))
+    ekf.initialise(int(tr.t_us[k0]), tr.p[k0], tr.v[k0], tr.q[k0])
+    lat = latency_us // DT_US
+    n = len(tr.t_us) if t_end_s is None else int(round(t_end_s * 1e6 / DT_US)) + 1
+    nees, pe, ae, hist = [], [], [], []
+    for k in range(k0 + 1, n):
+        t = int(tr.t_us[k])
+        ekf.predict(ImuSample(t, tr.gyro[k], tr.accel[k]))
+        ekf.update_mag(MagSample(t, tr.mag[k]))
+        km = k - lat
+        if km > k0 and km % 2 == 0 and tr.t_us[km] * 1e-6 < fix_stop_s:
+            z = tr.fix[km] + (np.array([1.0, 0.0, 0.0]) if km == outlier_step else 0.0)
+            ekf.update_position(PositionFix(int(tr.t_us[km]), z, np.full(3, 1e-4)))
+        if k % 2 == 0:
+            ekf.update_baro(BaroSample(t, float(tr.baro[k]), 1000.0))
+        if k % 10 == 0:
+            hist.append((t * 1e-6, ekf.health()))
+        if k - k0 > 100:
+            dx = ekf.error_state(tr.p[k], tr.v[k], tr.q[k], tr.bg[k], tr.ba[k])
+            nees.append(ekf.nees(tr.p[k], tr.v[k], tr.q[k], tr.bg[k], tr.ba[k]))
+            pe.append(dx[0:3])
+            ae.append(dx[6:9])
+    return Run(ekf, np.array(nees), np.array(pe), np.array(ae), hist)
+
+
+def rms(e: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum(e ** 2, axis=1))))
+
+
+@cache
+def paper_truth(T: float = 100.0, seed: int = 1) -> Truth:
+    return make_truth(T, seed)
+
+
+@cache
+def nominal_run() -> Run:
+    return fly(paper_truth(), cfg())
+
+
+# --- acceptance point 3 ----------------------------------------------------------------------
+
+def test_average_nees_is_inside_the_95_percent_band_for_15_dof():
+    r = nominal_run()
+    assert NEES_BAND[0] < r.nees.mean() < NEES_BAND[1], r.nees.mean()
+    assert 10.0 < r.nees.mean() < 20.0        # and near 15 (measured 15.7)
+
+
+def test_attitude_error_is_below_half_a_degree_rms():
+    assert np.degrees(rms(nominal_run().att_err)) < 0.5
+
+
+def test_position_error_is_below_one_centimetre_rms():
+    assert rms(nominal_run().pos_err) < 0.01
+
+
+def test_fix_and_mag_nis_average_near_three():
+    h = nominal_run().ekf.health()
+    assert 2.7 < h.fix.nis_mean < 3.3
+    assert 2.7 < h.mag.nis_mean < 3.3
+    assert h.fix.accepted > 4900 and h.mag.accepted > 9800
+    assert not h.diverged and not h.starved
+
+
+# --- delayed fusion ----------------------------------------------------------------------------
+
+def test_a_20ms_late_fix_fused_at_its_stamp_keeps_consistency_and_naive_fusion_loses_it():
+    tr = paper_truth()
+    delayed = fly(tr, cfg(), latency_us=20_000, t_end_s=40.0)
+    naive = fly(tr, cfg(delayed_fusion=False), latency_us=20_000, t_end_s=40.0)
+    assert NEES_BAND[0] < delayed.nees.mean() < NEES_BAND[1]
+    assert naive.nees.mean() > 3 * delayed.nees.mean()        # measured 117 against 14.7
+    assert rms(naive.pos_err) > 2 * rms(delayed.pos_err)
+
+
+def test_delayed_fusion_with_latency_matches_the_zero_latency_filter():
+    tr = paper_truth()
+    zero = fly(tr, cfg(), latency_us=0, t_end_s=10.0)
+    late = fly(tr, cfg(), latency_us=10_000, t_end_s=10.0)
+    # same measurements fused at the same epochs: identical up to the output time
+    np.testing.assert_allclose(late.pos_err, zero.pos_err, atol=1e-12)
+
+
+def test_a_fix_older_than_the_horizon_is_dropped_as_stale():
+    tr = paper_truth()
+    r = fly(tr, cfg(horizon_s=0.01), latency_us=30_000, t_end_s=3.0)
+    h = r.ekf.health()
+    assert h.fix.stale > 90 and h.fix.accepted == 0
+
+
+# --- gates, starvation, divergence -------------------------------------------------------------
+
+def test_the_gate_rejects_a_1m_outlier_and_the_estimate_is_unaffected():
+    tr = paper_truth()
+    step = 1000                                               # t = 10 s
+    clean = fly(tr, cfg(), t_end_s=12.0)
+    bad = fly(tr, cfg(), outlier_step=step, t_end_s=12.0)
+    assert bad.ekf.health().fix.rejected == clean.ekf.health().fix.rejected + 1
+    tr_s = np.array([t for t, _ in bad.health])
+    h = bad.health[int(np.searchsorted(tr_s, 10.05))][1]
+    assert h.fix.rejected >= 1
+    assert np.max(np.abs(bad.pos_err - clean.pos_err)) < 2e-3
+    assert not bad.ekf.health().diverged
+
+
+def test_starved_is_raised_when_the_fix_stops_and_not_before():
+    tr = paper_truth()
+    r = fly(tr, cfg(), fix_stop_s=8.0, t_end_s=12.0)
+    tout = cfg().fix_timeout_s
+    for t, h in r.health:
+        if t < 8.0 + tout - 0.05:
+            assert not h.starved, t
+        if t > 8.0 + tout + 0.05:
+            assert h.starved and h.starved_fix and not h.starved_imu, t
+
+
+def test_a_corrupted_imu_accel_bias_step_raises_diverged():
+    tr = make_truth(20.0, seed=3, accel_bias_step=(10.0, np.array([2.0, -2.0, 2.0])))
+    r = fly(tr, cfg(), t_end_s=20.0)
+    flags = [(t, h.diverged) for t, h in r.health]
+    assert not any(d for t, d in flags if t < 10.0)
+    assert any(d for t, d in flags if 10.0 < t < 12.0)
+
+
+def test_starved_imu_is_raised_when_only_other_sensors_advance():
+    tr = paper_truth()
+    ekf = Navig8EKF(cfg())
+    ekf.initialise(0, tr.p[0], tr.v[0], tr.q[0])
+    for k in range(1, 11):
+        ekf.predict(ImuSample(int(tr.t_us[k]), tr.gyro[k], tr.accel[k]))
+    assert not ekf.health().starved_imu
+    ekf.update_mag(MagSample(int(tr.t_us[20]), tr.mag[20]))
+    assert ekf.health().starved_imu
+
+
+# --- alignment ----------------------------------------------------------------------------------
+
+def test_stationary_alignment_recovers_gyro_bias_and_attitude():
+    tr = make_truth(1.0, seed=5, stationary=True)
+    ekf = Navig8EKF(cfg())
+    imu = [ImuSample(int(t), g, a) for t, g, a in zip(tr.t_us, tr.gyro, tr.accel)]
+    mag = [MagSample(int(t), m) for t, m in zip(tr.t_us, tr.mag)]
+    ekf.align(imu, mag, pos_W=tr.fix[-1])
+    nav = ekf.nav()
+    assert np.max(np.abs(nav.gyro_bias - tr.bg[-1])) < 1e-3          # 3σ of a 100-sample mean
+    tilt_bound = 0.05 * np.sqrt(2) / G + 2e-3                         # turn-on accel bias / g
+    e = np.array(nav.euler) - np.array(euler_from_quat(tr.q[-1]))
+    assert abs(e[0]) < tilt_bound and abs(e[1]) < tilt_bound
+    assert abs(e[2]) < 0.02
+    dx = ekf.error_state(tr.p[-1], tr.v[-1], tr.q[-1], tr.bg[-1], tr.ba[-1])
+    assert abs(dx[14]) < 0.01                                          # vertical accel bias from |f|
+    assert ekf.nees(tr.p[-1], tr.v[-1], tr.q[-1], tr.bg[-1], tr.ba[-1]) < chi2.ppf(0.999, 15)
+
+
+def test_alignment_refuses_too_short_a_window():
+    tr = make_truth(0.3, seed=5, stationary=True)
+    ekf = Navig8EKF(cfg())
+    with pytest.raises(ValueError):
+        ekf.align([ImuSample(int(t), g, a) for t, g, a in zip(tr.t_us, tr.gyro, tr.accel)],
+                  [MagSample(int(t), m) for t, m in zip(tr.t_us, tr.mag)])
+
+
+# --- backends, config, outputs -----------------------------------------------------------------
+
+def test_numba_fast_path_matches_the_filterpy_reference():
+    tr = paper_truth()
+    a = fly(tr, cfg(), t_end_s=3.0)
+    b = fly(tr, cfg(backend="filterpy", baro_mode=2), t_end_s=3.0)
+    c = fly(tr, cfg(baro_mode=2), t_end_s=3.0)
+    np.testing.assert_allclose(b.ekf.kf.P, c.ekf.kf.P, rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose(b.ekf._xn, c.ekf._xn, rtol=0, atol=1e-10)
+    assert b.ekf.health().baro.accepted == c.ekf.health().baro.accepted > 90
+    assert a.ekf.health().fix.accepted == c.ekf.health().fix.accepted
+
+
+def test_config_comes_from_the_estimator_parameters():
+    store = ParamStore(load_schema(), None, persist=False)
+    for name in PARAM_NAMES.values():
+        assert name in store and len(name) <= 16
+    store.set("EKF_FIX_GATE", 0.999)
+    c = EkfConfig.from_params(store, MAG_W, G)
+    assert c.fix_gate_p == pytest.approx(0.999) and c.gyro_noise == pytest.approx(0.003)
+    assert c.accel_noise == pytest.approx(0.03) and c.mag_noise == pytest.approx(0.003)
+    with pytest.raises(TypeError):
+        c.replace(no_such_field=1.0)
+
+
+def test_nav_outputs_bias_corrected_rates_and_inertial_acceleration():
+    r = nominal_run()
+    tr = paper_truth()
+    nav = r.ekf.nav()
+    k = len(tr.t_us) - 1
+    assert nav.time_us == tr.t_us[k]
+    np.testing.assert_allclose(nav.omega_B, tr.gyro[k] - nav.gyro_bias)
+    assert np.max(np.abs(nav.omega_B - tr.omega[k])) < 0.015           # gyro noise 0.003, 5σ
+    assert np.max(np.abs(nav.accel_W - tr.a[k])) < 0.2                 # accel noise 0.03, tilt
+    assert np.linalg.norm(nav.q_WB) == pytest.approx(1.0)
+
+
+def test_health_is_frozen_and_complete():
+    h = nominal_run().ekf.health()
+    assert isinstance(h, EkfHealth)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        h.diverged = True
+    assert h.cov_diag.shape == (15,) and np.all(h.cov_diag > 0)
+    assert h.fix.test_ratio < 1.0 and h.fix.since_accept_s <= 0.04
+    assert abs(h.baro_offset_m - 0.3) < 0.05                            # learnt against the fix

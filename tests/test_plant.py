@@ -139,3 +139,20 @@ def test_physics_rate_must_be_a_multiple_of_the_link_rate():
         Plant(AF, bad, NoWind(), IdealImu())
     with pytest.raises(ConfigError):
         Plant(AF, {**CFG, "physics": {**CFG["physics"], "integrator": "euler"}}, NoWind(), IdealImu())
+
+
+@pytest.mark.parametrize("wind", ["none", "dryden"])
+def test_from_config_same_seed_gives_the_same_flight_bit_for_bit(wind):
+    def fly(seed):
+        plant = Plant.from_config(wind_name=wind, seed=seed)
+        trim = plant.hover_trim()
+        plant.reset(plant.hover_trim_state([0.0, 0.0, 2.0]))
+        out = []
+        for _ in range(50):
+            f = plant.step(trim.command)
+            out.append(np.concatenate([f.truth.pos_W, f.truth.q_WB, f.imu.gyro_B, f.imu.accel_B]))
+        return np.array(out)
+
+    a, b, c = fly(11), fly(11), fly(12)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)

@@ -62,6 +62,7 @@ __all__ = [
     "encode_actuators",
     "decode_actuators",
     "new_parser",
+    "pack",
     "parse_datagram",
 ]
 
@@ -283,6 +284,13 @@ def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
     mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
     mav.robust_parsing = True
     return mav
+
+
+def pack(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
+    """Serialise ``msg`` as MAVLink 2 from ``mav``'s identity, advancing its sequence number."""
+    buf = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return buf
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:

@@ -1,0 +1,264 @@
+"""The autopilot end of the lockstep simulator link (DESIGN §6.1).
+
+The plant (``python -m sitl``) knows this end's address and speaks first: HEARTBEAT at 1 Hz
+until our HEARTBEAT comes back, then one step at a time: the position fix, GPS and ground
+truth of the step, and HIL_SENSOR last (the step trigger). We answer every HIL_SENSOR with
+exactly one HIL_ACTUATOR_CONTROLS whose ``time_usec`` echoes it; the plant advances only
+then. A sample the plant re-sends after a silence keeps its ``time_usec``: it is answered
+again with the same command and never stepped twice.
+
+Typical use by the process shell (the vehicle clock is ``step.frame.time_us``)::
+
+    link = SimLink("0.0.0.0", 4560, sysid=1, compid=1, home=home)
+    while running:
+        step = link.poll(0.05)
+        link.heartbeat(time.monotonic())
+        if step is None:
+            if link.link_lost(time.monotonic()): ...  # failsafe + STATUSTEXT
+            continue
+        if step.plant_restarted: ...                   # re-initialise estimator and modes
+        cmd = core.step(step.frame)                    # cmd.time_us == step.frame.time_us
+        link.send_actuators(cmd)
+
+With ``auto_answer_resends=True`` (the default) a re-sent sample that was already answered
+is answered inside :meth:`SimLink.poll` with the identical packet and not returned; with
+False it is returned with ``is_new=False`` and the caller must answer it again without
+stepping.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
+from autopilot.geo import Home
+from autopilot.mavlink.hil_codec import (
+    HilCodec,
+    encode_actuators,
+    mavlink,
+    new_parser,
+    pack,
+    parse_datagram,
+)
+
+__all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
+
+#: PX4's simulator port on the autopilot.
+DEFAULT_SIM_PORT = 4560
+_MAX_DATAGRAM = 65535
+_ID_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
+_ID_FIX = mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE
+_ID_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
+_ID_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+
+
+@dataclass(frozen=True, slots=True)
+class SimStep:
+    """One sensor step from the plant.
+
+    frame : the decoded step (paper frames); ``frame.truth`` is the latest ground truth
+        (``time_us == -1`` and NaN before the first HIL_STATE_QUATERNION).
+    is_new : False for a re-sent sample already delivered (answer again, do not step).
+    plant_restarted : the sample's time went backwards: the plant was reset or restarted.
+    """
+
+    frame: SensorFrame
+    is_new: bool
+    plant_restarted: bool
+
+
+class SimLink:
+    """UDP endpoint the plant steps in lockstep (DESIGN §6.1).
+
+    Parameters
+    ----------
+    bind_host, port : str, int
+        Where to listen (PX4 default 4560). ``port=0`` picks a free port (see :attr:`port`).
+    sysid, compid : int
+        Our MAVLink identity on this link.
+    home : Home
+        The plant's home, for decoding HIL_STATE_QUATERNION into the W frame.
+    link_timeout_s : float
+        Vehicle-time silence after which the link counts as lost [s].
+    speed_factor : float
+        Expected simulation speed (sim s per wall s). The wall-clock timeout is
+        ``link_timeout_s / speed_factor``.
+    heartbeat_hz : float
+        HEARTBEAT rate towards the plant [Hz] (wall clock).
+    auto_answer_resends : bool
+        Answer re-sent samples inside :meth:`poll` (see the module docstring).
+    clock : callable
+        Wall clock [s] (``time.monotonic``); injectable for tests.
+    """
+
+    def __init__(self, bind_host: str = "0.0.0.0", port: int = DEFAULT_SIM_PORT, sysid: int = 1,
+                 compid: int = 1, *, home: Home, link_timeout_s: float = 1.0, speed_factor: float = 1.0,
+                 heartbeat_hz: float = 1.0, auto_answer_resends: bool = True,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if link_timeout_s <= 0 or speed_factor <= 0 or heartbeat_hz <= 0:
+            raise ValueError("link_timeout_s, speed_factor and heartbeat_hz must be > 0")
+        self.codec = HilCodec(home)
+        self.link_timeout_s = link_timeout_s
+        self.speed_factor = speed_factor
+        self.auto_answer_resends = auto_answer_resends
+        self._hb_period = 1.0 / heartbeat_hz
+        self._clock = clock
+        self._mav = new_parser(sysid, compid)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind((bind_host, port))
+        self._queue: deque = deque()
+        self._plant: tuple[str, int] | None = None
+        self._fix = None
+        self._gps = None
+        self._truth: TruthState | None = None
+        self._last_time_us: int | None = None
+        self._answered_time_us: int | None = None
+        self._answer: bytes | None = None
+        self._last_sensor_wall: float | None = None
+        self._next_hb = 0.0
+        #: Counters: bad/truncated packets, unrelated messages, re-sends answered or returned,
+        #: plant restarts seen, answers dropped for want of a plant address.
+        self.bad_packets = 0
+        self.ignored_messages = 0
+        self.resends = 0
+        self.restarts = 0
+        self.unsent_answers = 0
+
+    # --- properties -------------------------------------------------------------------------
+    @property
+    def port(self) -> int:
+        """The bound UDP port."""
+        return self._sock.getsockname()[1]
+
+    @property
+    def plant_address(self) -> tuple[str, int] | None:
+        """Where the plant speaks from (learnt from its packets), or None before it has."""
+        return self._plant
+
+    @property
+    def last_time_us(self) -> int | None:
+        """Simulation time of the last delivered sample [µs]."""
+        return self._last_time_us
+
+    def link_lost(self, now_wall: float | None = None) -> bool:
+        """True when samples had been flowing and none came for ``link_timeout_s`` vehicle
+        seconds (``link_timeout_s / speed_factor`` wall seconds). False before the first."""
+        if self._last_sensor_wall is None:
+            return False
+        now = self._clock() if now_wall is None else now_wall
+        return (now - self._last_sensor_wall) * self.speed_factor > self.link_timeout_s
+
+    # --- receiving --------------------------------------------------------------------------
+    def poll(self, timeout_s: float) -> SimStep | None:
+        """Wait up to ``timeout_s`` wall seconds for the next sensor step (0: do not block).
+
+        Gathers the fix, GPS and truth messages of the step, returns at its HIL_SENSOR.
+        HEARTBEATs teach the plant address; anything else is counted and ignored; malformed
+        packets are counted in :attr:`bad_packets`, never raised.
+        """
+        deadline = self._clock() + timeout_s
+        while True:
+            while self._queue:
+                msg, addr = self._queue.popleft()
+                step = self._handle(msg, addr)
+                if step is not None:
+                    return step
+            remaining = deadline - self._clock()
+            try:
+                if remaining <= 0:
+                    self._sock.setblocking(False)
+                else:
+                    self._sock.settimeout(remaining)
+                data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, TimeoutError, InterruptedError):
+                return None
+            except ConnectionResetError:  # ICMP port unreachable surfaced on some platforms
+                continue
+            msgs, bad = parse_datagram(self._mav, data)
+            self.bad_packets += bad
+            self._queue.extend((m, addr) for m in msgs)
+
+    def _handle(self, msg, addr) -> SimStep | None:
+        mid = msg.id
+        if mid == _ID_SENSOR:
+            return self._on_sensor(msg, addr)
+        if mid == _ID_TRUTH:
+            self._truth = self.codec.decode_truth(msg)
+        elif mid == _ID_FIX:
+            self._fix = msg
+        elif mid == _ID_GPS:
+            self._gps = msg
+        elif mid == _ID_HEARTBEAT:
+            self._learn_plant(addr)
+        else:
+            self.ignored_messages += 1
+        return None
+
+    def _learn_plant(self, addr) -> None:
+        if addr != self._plant:
+            self._plant = addr
+            self._next_hb = 0.0  # greet a new plant at once: it waits for our HEARTBEAT
+
+    def _on_sensor(self, msg, addr) -> SimStep | None:
+        self._learn_plant(addr)
+        self._last_sensor_wall = self._clock()
+        t = msg.time_usec
+        fix, gps = self._fix, self._gps
+        self._fix = self._gps = None
+        restarted = False
+        if self._last_time_us is not None:
+            if t == self._last_time_us:
+                self.resends += 1
+                if self.auto_answer_resends:
+                    if self._answered_time_us == t and self._answer is not None:
+                        self._sock.sendto(self._answer, self._plant)
+                    return None
+                return SimStep(self.codec.decode_frame(msg, fix, gps, self._truth), False, False)
+            if t < self._last_time_us:
+                restarted = True
+                self.restarts += 1
+                self._answered_time_us = None
+                self._answer = None
+        self._last_time_us = t
+        return SimStep(self.codec.decode_frame(msg, fix, gps, self._truth), True, restarted)
+
+    # --- sending ----------------------------------------------------------------------------
+    def send_actuators(self, cmd: ActuatorCommand) -> None:
+        """Answer the step ``cmd.time_us`` with HIL_ACTUATOR_CONTROLS (lockstep flag set)."""
+        packet = pack(self._mav, encode_actuators(cmd))
+        self._answered_time_us = cmd.time_us
+        self._answer = packet
+        if self._plant is None:
+            self.unsent_answers += 1
+            return
+        self._sock.sendto(packet, self._plant)
+
+    def heartbeat(self, now_wall: float, msg: mavlink.MAVLink_heartbeat_message | None = None) -> bool:
+        """Send HEARTBEAT to the plant when one is due (``heartbeat_hz``, wall clock).
+
+        ``msg`` is the vehicle's own HEARTBEAT (default: a generic tricopter). Returns True
+        if one was sent. Nothing is sent before the plant has been heard from.
+        """
+        if self._plant is None or now_wall < self._next_hb:
+            return False
+        self._next_hb = now_wall + self._hb_period
+        if msg is None:
+            msg = mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_TRICOPTER, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0,
+                mavlink.MAV_STATE_ACTIVE, 3)
+        self._sock.sendto(pack(self._mav, msg), self._plant)
+        return True
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def __enter__(self) -> SimLink:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

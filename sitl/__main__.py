@@ -1,0 +1,212 @@
+"""``python -m sitl`` / ``navig8-sitl``: the Navig8 plant process (DESIGN §3, §6.1).
+
+Builds the plant from the airframe and simulation YAML files and serves it over the
+lockstep simulator link (:mod:`sitl.link`). Bad arguments and bad YAML give one line on
+stderr and exit code 2; SIGINT/SIGTERM stop cleanly (the truth log is closed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+
+import numpy as np
+
+from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
+from autopilot.geo import Home
+from autopilot.mavlink.hil_codec import HilCodec
+from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
+from sitl.truthlog import TruthLog
+
+__all__ = ["main", "build_parser"]
+
+PROG = "navig8-sitl"
+EXIT_USAGE = 2
+EXIT_RUNTIME = 1
+WIND_CHOICES = ("none", "paper", "paper-physical", "dryden", "gust")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        sys.exit(EXIT_USAGE)
+
+
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'max' or a positive factor, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"speed factor must be > 0, got {text!r}")
+    return v
+
+
+def _hostport(text: str) -> tuple[str, int]:
+    try:
+        return parse_hostport(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= v < 65536:
+        raise argparse.ArgumentTypeError(f"port out of range: {v}")
+    return v
+
+
+def _initial(text: str) -> tuple[float, float, float] | None:
+    """``ground`` -> None; ``hover:X,Y,Z`` -> the W position [m]."""
+    if text == "ground":
+        return None
+    kind, _, rest = text.partition(":")
+    parts = rest.split(",")
+    if kind != "hover" or len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected 'ground' or 'hover:X,Y,Z', got {text!r}")
+    try:
+        xyz = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"hover position must be three numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in xyz):
+        raise argparse.ArgumentTypeError(f"hover position must be finite, got {text!r}")
+    return xyz
+
+
+def _duration(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"duration must be > 0, got {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Navig8 tilt-rotor plant: a lockstep MAVLink simulator "
+                "(PX4 simulator interface: HIL_SENSOR out, HIL_ACTUATOR_CONTROLS in).")
+    p.add_argument("--autopilot", type=_hostport, default=("127.0.0.1", 4560), metavar="HOST:PORT",
+                   help="where the autopilot listens (default 127.0.0.1:4560)")
+    p.add_argument("--port", type=_port, default=0, metavar="N",
+                   help="local UDP port to send from and listen on (default: ephemeral)")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="random seed of wind and sensors (default 0)")
+    p.add_argument("--wind", choices=WIND_CHOICES, default=None,
+                   help="wind model (default: wind.model of the sim file)")
+    p.add_argument("--speed", type=_speed, default=None, metavar="max|FACTOR",
+                   help="'max' (lockstep as fast as the pair can go, default) or a real-time factor")
+    p.add_argument("--params", default=str(DEFAULT_AIRFRAME_PATH), metavar="FILE",
+                   help="airframe YAML (default params/navig8.yaml)")
+    p.add_argument("--sim", default=str(DEFAULT_SIM_PATH), metavar="FILE",
+                   help="simulation YAML (default params/sim.yaml)")
+    p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth per step as CSV")
+    p.add_argument("--duration", type=_duration, default=None, metavar="S",
+                   help="stop after S simulated seconds (default: run until stopped)")
+    p.add_argument("--initial", type=_initial, default=None, metavar="ground|hover:X,Y,Z",
+                   help="start resting on the ground (default) or in the full-plant hover trim at X,Y,Z "
+                        "(W frame: x north, y west, z up) [m]")
+    p.add_argument("--on-reconnect", choices=RECONNECT_MODES, default="reset",
+                   help="when the autopilot returns after a silence: reset the plant (default) or continue")
+    p.add_argument("--noiseless", action="store_true", help="turn every sensor noise, bias and latency off")
+    return p
+
+
+def _home(cfg: dict) -> Home:
+    h = cfg.get("home", {})
+    try:
+        home = Home(float(h["lat_deg"]), float(h["lon_deg"]), float(h["alt_m"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"sim config [home]: needs numeric lat_deg, lon_deg, alt_m ({exc})") from None
+    if not (abs(home.lat_deg) < 90 and abs(home.lon_deg) <= 180 and math.isfinite(home.alt_m)):
+        raise ConfigError("sim config [home]: latitude/longitude/altitude out of range")
+    return home
+
+
+def _build_plant(args, cfg: dict):
+    """The plant of :meth:`sitl.plant.Plant.from_config`, with the CLI's noise override."""
+    from sitl.plant import Plant
+    from sitl.sensors import make_sensors
+    from sitl.wind import make_wind
+
+    if not args.noiseless:
+        return Plant.from_config(args.params, args.sim, args.wind, args.seed)
+    af = Airframe.from_yaml(args.params)
+    cfg = {k: dict(v) for k, v in cfg.items()}
+    cfg.setdefault("sensors", {})["noiseless"] = True
+    name = cfg.get("wind", {}).get("model", "none") if args.wind is None else args.wind
+    wind_seed, sensor_seed = np.random.SeedSequence(args.seed).spawn(2)  # as Plant.from_config
+    wind = make_wind(name, cfg.get("wind", {}), wind_seed)
+    sensors = make_sensors(cfg.get("sensors", {}), cfg.get("home", {}), sensor_seed)
+    return Plant(af, cfg, wind, sensors)
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        cfg = load_sim_config(args.sim)
+        link_cfg = LinkConfig.from_section(cfg.get("link", {}))
+        home = _home(cfg)
+        plant = _build_plant(args, cfg)
+        state0 = None
+        if args.initial is not None:
+            state0 = plant.hover_trim_state(np.array(args.initial), 0.0, 0.0)
+            plant.reset(state0)
+    except ConfigError as exc:
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return EXIT_USAGE
+    except ValueError as exc:  # e.g. no trim within the limits
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return EXIT_USAGE
+    if state0 is not None:
+        cmd = plant.hover_trim(0.0, 0.0).command
+        _say(f"sitl: initial hover trim at {args.initial}: command w1={cmd.w1!r} tail={cmd.tail!r} "
+             f"w3={cmd.w3!r} a1={cmd.a1!r} a3={cmd.a3!r}")
+    try:
+        log = TruthLog(args.truth_log) if args.truth_log else None
+    except OSError as exc:
+        sys.stderr.write(f"{PROG}: error: cannot write the truth log: {exc}\n")
+        return EXIT_USAGE
+    try:
+        server = HilServer(plant, link_cfg, HilCodec(home), args.autopilot, bind=("0.0.0.0", args.port),
+                           speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
+                           truth_log=log, out=_say)
+    except OSError as exc:
+        sys.stderr.write(f"{PROG}: error: cannot bind UDP port {args.port}: {exc}\n")
+        if log is not None:
+            log.close()
+        return EXIT_RUNTIME
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: server.request_stop())
+    host, port = server.address
+    speed = "max" if args.speed is None else f"{args.speed:g}x"
+    _say(f"sitl: listening on {host}:{port}, sending to {args.autopilot[0]}:{args.autopilot[1]} "
+         f"(seed {args.seed}, speed {speed}, step {1e6 / link_cfg.imu_rate_hz:.0f} us)")
+    try:
+        stats = server.run(args.duration)
+    finally:
+        server.close()
+        if log is not None:
+            log.close()
+    _say(f"sitl: stopped at t = {plant.time_us / 1e6:.3f} s: {stats.steps} steps, {stats.resends} re-sends, "
+         f"{stats.stale_replies} stale replies, {stats.bad_packets} bad packets, "
+         f"{stats.reconnects} reconnects")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""Shared helpers for end-to-end tests: real processes, loopback UDP, guaranteed cleanup.
+
+* :func:`free_udp_port` - a port nobody holds now (bind port 0 and read it back), so parallel
+  runs (pytest-xdist) never clash. Better still, let a process bind port 0 itself and read
+  the port it prints (``python -m sitl`` prints ``listening on HOST:PORT``).
+* :class:`Proc` / :func:`start_module` - start ``python -m sitl ...`` or
+  ``python -m autopilot ...`` in its own process group, collect stdout/stderr lines in
+  background threads, :meth:`Proc.wait_for_line` with a bounded timeout, and on exit
+  SIGTERM then SIGKILL the whole group. An ``atexit`` hook kills anything left over.
+* :class:`UdpPeer` - a test-side MAVLink 2 endpoint on a raw UDP socket with pymavlink's
+  parser: ``recv(timeout)``, ``wait_for(type, timeout, predicate)``, ``send(msg, addr)``.
+
+Every wait has a timeout and raises :class:`E2ETimeout` with what was seen last.
+
+Typical use::
+
+    with UdpPeer() as peer, start_module("sitl", ["--autopilot", f"127.0.0.1:{peer.port}",
+                                                  "--duration", "2"]) as sitl:
+        sitl.wait_for_line(r"listening on")
+        hb, addr = peer.wait_for("HEARTBEAT", timeout_s=5)
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.mavlink.hil_codec import new_parser, pack, parse_datagram
+
+__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "UdpPeer"]
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+#: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
+START_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = 5.0
+
+_live: set[Proc] = set()
+
+
+class E2ETimeout(AssertionError):
+    """A bounded wait ran out (an AssertionError, so pytest reports it as a failure)."""
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port free right now on ``host`` (the kernel's pick for port 0)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class Proc:
+    """A child process in its own process group, with line capture (use :func:`start_module`)."""
+
+    def __init__(self, argv: Sequence[str], env: dict | None = None, cwd: Path | None = None) -> None:
+        self.argv = list(argv)
+        full_env = dict(os.environ)
+        full_env["PYTHONUNBUFFERED"] = "1"
+        if env:
+            full_env.update(env)
+        self.popen = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      stdin=subprocess.DEVNULL, cwd=str(cwd or REPO_ROOT), env=full_env,
+                                      text=True, bufsize=1, start_new_session=True)
+        self.stdout_lines: list[str] = []
+        self.stderr_lines: list[str] = []
+        self._cond = threading.Condition()
+        self._threads = [threading.Thread(target=self._pump, args=(self.popen.stdout, self.stdout_lines),
+                                          daemon=True),
+                         threading.Thread(target=self._pump, args=(self.popen.stderr, self.stderr_lines),
+                                          daemon=True)]
+        for t in self._threads:
+            t.start()
+        _live.add(self)
+
+    def _pump(self, stream, sink: list[str]) -> None:
+        for line in stream:
+            with self._cond:
+                sink.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    # --- waiting ------------------------------------------------------------------------------
+    def wait_for_line(self, pattern: str, timeout_s: float = START_TIMEOUT_S, stream: str = "stdout",
+                      start: int = 0) -> re.Match:
+        """First line of ``stream`` (from index ``start``) matching the regex ``pattern``."""
+        rx = re.compile(pattern)
+        lines = self.stdout_lines if stream == "stdout" else self.stderr_lines
+        deadline = time.monotonic() + timeout_s
+        i = start
+        with self._cond:
+            while True:
+                while i < len(lines):
+                    m = rx.search(lines[i])
+                    if m:
+                        return m
+                    i += 1
+                left = deadline - time.monotonic()
+                ended = self.popen.poll() is not None and not any(t.is_alive() for t in self._threads)
+                if left <= 0 or ended:
+                    raise E2ETimeout(f"no line matching {pattern!r} within {timeout_s} s "
+                                     f"(exit code {self.popen.poll()}); {self.tail()}")
+                self._cond.wait(min(left, 0.1))
+
+    def wait_exit(self, timeout_s: float) -> int:
+        """Wait for the process to end on its own; its exit code."""
+        try:
+            rc = self.popen.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            raise E2ETimeout(f"process still running after {timeout_s} s; {self.tail()}") from None
+        for t in self._threads:
+            t.join(STOP_TIMEOUT_S)
+        return rc
+
+    def tail(self, n: int = 15) -> str:
+        with self._cond:
+            out, err = self.stdout_lines[-n:], self.stderr_lines[-n:]
+        return "stdout tail:\n  " + "\n  ".join(out) + "\nstderr tail:\n  " + "\n  ".join(err)
+
+    @property
+    def stdout(self) -> str:
+        with self._cond:
+            return "\n".join(self.stdout_lines)
+
+    @property
+    def stderr(self) -> str:
+        with self._cond:
+            return "\n".join(self.stderr_lines)
+
+    # --- stopping -----------------------------------------------------------------------------
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to the process group (no-op if it is gone)."""
+        try:
+            os.killpg(self.popen.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
+        """SIGTERM the group, wait, SIGKILL if needed; the exit code."""
+        if self.popen.poll() is None:
+            self.signal(signal.SIGTERM)
+            try:
+                self.popen.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.signal(signal.SIGKILL)
+                self.popen.wait(timeout_s)
+        self.signal(signal.SIGKILL)  # stragglers of the group, if any
+        for t in self._threads:
+            t.join(STOP_TIMEOUT_S)
+        _live.discard(self)
+        return self.popen.returncode
+
+    def __enter__(self) -> Proc:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def start_module(module: str, args: Sequence[str] = (), env: dict | None = None,
+                 cwd: Path | None = None) -> Proc:
+    """Start ``python -m <module> <args>`` with this interpreter (e.g. "sitl", "autopilot")."""
+    return Proc([sys.executable, "-m", module, *args], env=env, cwd=cwd)
+
+
+@atexit.register
+def _kill_leftovers() -> None:
+    for p in list(_live):
+        p.stop(1.0)
+
+
+class UdpPeer:
+    """A MAVLink 2 endpoint on a UDP socket bound to ``host:port`` (port 0 = ephemeral)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, sysid: int = 1, compid: int = 1) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, port))
+        self.mav = new_parser(sysid, compid)
+        self.bad_packets = 0
+        self._pending: list[tuple[mavlink.MAVLink_message, tuple[str, int]]] = []
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def recv(self, timeout_s: float) -> tuple[mavlink.MAVLink_message, tuple[str, int]] | None:
+        """The next message and its sender, or None after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while not self._pending:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            self.sock.settimeout(left)
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                return None
+            msgs, bad = parse_datagram(self.mav, data)
+            self.bad_packets += bad
+            self._pending.extend((m, addr) for m in msgs)
+        return self._pending.pop(0)
+
+    def wait_for(self, msg_type: str, timeout_s: float,
+                 predicate: Callable[[mavlink.MAVLink_message], bool] | None = None
+                 ) -> tuple[mavlink.MAVLink_message, tuple[str, int]]:
+        """The first message of ``msg_type`` (and passing ``predicate``); others are dropped."""
+        deadline = time.monotonic() + timeout_s
+        last = None
+        while True:
+            got = self.recv(max(0.0, deadline - time.monotonic()))
+            if got is None:
+                raise E2ETimeout(f"no {msg_type} within {timeout_s} s (last message: {last})")
+            last = got[0].get_type()
+            if last == msg_type and (predicate is None or predicate(got[0])):
+                return got
+
+    def send(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
+        self.sock.sendto(pack(self.mav, msg), addr)
+
+    def send_raw(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.sock.sendto(data, addr)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> UdpPeer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -83,7 +83,7 @@ def pack_constants(af: Airframe, ground: GroundParams) -> np.ndarray:
 # --- the fused scalar kernel ------------------------------------------------------------------
 
 @njit(cache=True, fastmath=False)
-def _rhs(x, act, prm, fext, dx, sf):  # pragma: no cover - also run as plain Python (backend "python")
+def _rhs(x, act, prm, fext, dx, sf):
     """Right-hand side ``dx = f(x, act)`` and the specific force ``sf`` (B), scalar form."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
@@ -173,7 +173,7 @@ def _rhs(x, act, prm, fext, dx, sf):  # pragma: no cover - also run as plain Pyt
 
 
 @njit(cache=True, fastmath=False)
-def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):  # pragma: no cover - see _rhs
+def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
     """Advance ``x`` and ``act`` in place by ``n_sub`` RK4 steps of ``h``; then write the
     specific force ``sf`` (B) and inertial acceleration ``acc`` (W) at the final state."""
     motor_decay = math.exp(-h / prm[P_MTAU])

@@ -19,7 +19,10 @@ Why this is stable at 1 kHz RK4 (checked by ``tests/test_ground.py``): with the 
 ``s ≈ -280 ± 40j`` and roll ``s ≈ -175, -770`` 1/s, and the friction mode
 ``μ m g / (m v_eps) ≈ 390`` 1/s: ``|s| h < 0.8``, well inside RK4's stability region
 (``|s| h < 2.78`` on the real axis). The static sink is ``m g / k ≈ 0.12 mm``; a 0.5 m
-drop (3.1 m/s) penetrates about ``v / (ω_n e) ≈ 4 mm`` and does not bounce (ζ ≈ 0.99).
+drop (3.1 m/s) penetrates about ``v / (ω_n e) ≈ 4 mm`` (measured 3.9 mm) and hops at most
+5 mm as the one-sided damper lets go (ζ ≈ 0.99). The regularised friction lets a vehicle
+pushed sideways on the ground creep at ``F v_eps / (μ N)``: 0.4 mm/s under the paper wind's
+0.7 N.
 
 This module holds the parameters and the readable numpy reference of the contact; the
 fused numba kernel in :mod:`sitl.dynamics` implements the same equations in scalar form

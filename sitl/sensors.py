@@ -1,0 +1,261 @@
+"""The plant's sensor suite: IMU, magnetometer, barometer, position fix, optional GPS (DESIGN.md §3.6).
+
+One :meth:`SensorSuite.measure` per link step (the IMU rate), in time order. All values are
+in the paper frames (W z-up, B forward-left-up) and SI; the link converts to FRD/NED.
+
+IMU (every call; dt from the previous call's stamp, 0 on the first)::
+
+    b_g ← b_g + σ_bg,rw √dt n,   gyro_B  = Ω_B + b_g + σ_g n
+    b_a ← b_a + σ_ba,rw √dt n,   accel_B = f_B + b_a + σ_a n       (f_B given: specific force,
+                                                                    ground contact included)
+    b_g(0), b_a(0) ~ U(-bias0, +bias0) per axis (fixed turn-on bias)
+
+Magnetometer: ``field_B = R_WBᵀ w_from_ned(mag_field_ned) + σ_m n``.
+Barometer: ``alt = z_W + d + σ_b n`` with the drift ``d ← d + σ_d √Δt n`` (Δt since the last
+baro sample); ``pressure`` is the ISA (ISO 2533 troposphere) pressure at ``home.alt_m + alt``,
+so the two fields agree.
+Position fix: measured at its own rate, ``pos_W + σ_f n``, delivered ``fix_latency`` later;
+``PositionFix.time_us`` is the measurement time and ``var_m2 = fix_noise²`` per axis. Should two
+fixes become due at the same step (link slower than the fix rate), the newest is returned.
+GPS (if ``gps_enabled``): horizontal ``gps_noise`` and vertical ``gps_noise_v`` per axis,
+velocity ``gps_vel_noise``; latitude/longitude by the flat-earth conversion of
+:class:`autopilot.geo.Home` (exact to well under a millimetre over a SITL flight); no latency.
+
+Rates: a sensor whose rate does not divide the link rate emits at the first step whose
+time has reached its next sample time ``t0 + round(n 1e6 / rate)`` µs (t0 the first call), and
+is stamped with that step's time; the sample count never drifts (n, not a running sum).
+
+``noiseless: true`` turns every noise, bias, drift and latency off: exact truth, at the same
+rates. The reported variances (``var_m2``, ``eph_m``, ``epv_m``) stay the configured nominal
+values so an estimator fed with them stays well conditioned.
+
+Determinism: six child generators of the seed (turn-on bias, IMU, magnetometer, barometer,
+fix, GPS), so enabling one sensor does not change another's noise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.airframe import ConfigError
+from autopilot.datatypes import BaroSample, GpsFix, ImuSample, MagSample, PositionFix, TruthState
+from autopilot.frames import w_from_ned
+from autopilot.geo import Home
+from sitl.config import section_to_kwargs
+from sitl.wind import child_generators
+
+__all__ = ["SensorParams", "SensorSuite", "make_sensors", "isa_pressure_hpa", "RateSchedule"]
+
+# ISO 2533 standard atmosphere, troposphere (physical constants, not settings)
+ISA_P0_PA = 101325.0          # sea-level pressure [Pa]
+ISA_T0_K = 288.15             # sea-level temperature [K]
+ISA_LAPSE_K_PER_M = 0.0065    # temperature lapse rate [K/m]
+ISA_EXPONENT = 5.255877       # g0 M / (R* L) [-]
+PA_PER_HPA = 100.0
+US_PER_S = 1_000_000
+
+
+def isa_pressure_hpa(alt_amsl_m: float) -> float:
+    """ISA static pressure [hPa] at ``alt_amsl_m`` [m] (troposphere, below 11 km)."""
+    return ISA_P0_PA * (1.0 - ISA_LAPSE_K_PER_M * alt_amsl_m / ISA_T0_K) ** ISA_EXPONENT / PA_PER_HPA
+
+
+def _rotate_into_body(q_WB: np.ndarray, v_W: np.ndarray) -> np.ndarray:
+    """R_WBᵀ v_W for the unit quaternion q_WB (scalar first), in scalar math for speed
+    (equals ``v_W @ autopilot.frames.quat_to_R(q_WB)``; checked by the tests)."""
+    w, x, y, z = q_WB.tolist()
+    vx, vy, vz = v_W.tolist()
+    x, y, z = -x, -y, -z                       # rotate by the conjugate: W -> B
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return np.array([vx + w * tx + (y * tz - z * ty),
+                     vy + w * ty + (z * tx - x * tz),
+                     vz + w * tz + (x * ty - y * tx)])
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The ``sensors`` section of params/sim.yaml (units as there: rad/s, m/s², gauss, m, s, Hz)."""
+
+    noiseless: bool
+    gyro_noise: float
+    gyro_bias0: float
+    gyro_bias_rw: float
+    accel_noise: float
+    accel_bias0: float
+    accel_bias_rw: float
+    mag_rate_hz: float
+    mag_noise: float
+    mag_field_ned: list
+    baro_rate_hz: float
+    baro_noise: float
+    baro_drift_rw: float
+    fix_rate_hz: float
+    fix_noise: float
+    fix_latency: float
+    gps_enabled: bool
+    gps_rate_hz: float
+    gps_noise: float
+    gps_noise_v: float
+    gps_vel_noise: float
+
+    @classmethod
+    def from_section(cls, section: dict) -> SensorParams:
+        """Build from ``load_sim_config()['sensors']``; unknown, missing or bad keys raise ConfigError."""
+        p = cls(**section_to_kwargs(section, cls, "sensors"))
+        for name in ("mag_rate_hz", "baro_rate_hz", "fix_rate_hz", "gps_rate_hz"):
+            if not getattr(p, name) > 0.0:
+                raise ConfigError(f"sim config [sensors]: {name} must be > 0, got {getattr(p, name)}")
+        for name in ("gyro_noise", "gyro_bias0", "gyro_bias_rw", "accel_noise", "accel_bias0",
+                     "accel_bias_rw", "mag_noise", "baro_noise", "baro_drift_rw", "fix_noise",
+                     "fix_latency", "gps_noise", "gps_noise_v", "gps_vel_noise"):
+            if not getattr(p, name) >= 0.0:
+                raise ConfigError(f"sim config [sensors]: {name} must be >= 0, got {getattr(p, name)}")
+        if len(p.mag_field_ned) != 3:
+            raise ConfigError("sim config [sensors]: mag_field_ned must have 3 components")
+        return p
+
+
+class RateSchedule:
+    """Sample times ``t0 + round(n 1e6 / rate_hz)`` µs; :meth:`due` is True at the first step
+    reaching the next one (then skips every sample time already passed)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.rate_hz = float(rate_hz)
+        self._t0: int | None = None
+        self._n = 0
+        self._next = 0
+
+    def due(self, time_us: int) -> bool:
+        """Whether a sample is due at ``time_us`` (call once per step, in time order)."""
+        if self._t0 is None:
+            self._t0 = self._next = time_us
+        if time_us < self._next:
+            return False
+        while self._next <= time_us:
+            self._n += 1
+            self._next = self._t0 + round(self._n * US_PER_S / self.rate_hz)
+        return True
+
+
+class SensorSuite:
+    """All plant sensors; see the module docstring for the models."""
+
+    def __init__(self, params: SensorParams, home: Home, seed: int | np.random.SeedSequence) -> None:
+        self.p = params
+        self.home = home
+        (rng_bias, self._rng_imu, self._rng_mag, self._rng_baro,
+         self._rng_fix, self._rng_gps) = child_generators(seed, 6)
+        quiet = params.noiseless
+        bg, ba = params.gyro_bias0, params.accel_bias0
+        self.gyro_bias = np.zeros(3) if quiet else rng_bias.uniform(-bg, bg, 3)
+        self.accel_bias = np.zeros(3) if quiet else rng_bias.uniform(-ba, ba, 3)
+        self.baro_drift = 0.0
+        self._field_W = w_from_ned(params.mag_field_ned)
+        self._mag = RateSchedule(params.mag_rate_hz)
+        self._baro = RateSchedule(params.baro_rate_hz)
+        self._fix = RateSchedule(params.fix_rate_hz)
+        self._gps = RateSchedule(params.gps_rate_hz)
+        self._latency_us = 0 if quiet else round(params.fix_latency * US_PER_S)
+        self._fix_queue: deque[tuple[int, np.ndarray]] = deque()
+        self._fix_var = np.full(3, params.fix_noise ** 2)
+        self._t_last_us: int | None = None
+        self._t_last_baro_us: int | None = None
+        # per-sample noise scales, zero when noiseless
+        k = 0.0 if quiet else 1.0
+        self._imu_sig = k * np.array([params.gyro_noise] * 3 + [params.accel_noise] * 3)
+        self._imu_rw = k * np.array([params.gyro_bias_rw] * 3 + [params.accel_bias_rw] * 3)
+        self._gps_sig = k * np.array([params.gps_noise, params.gps_noise, params.gps_noise_v,
+                                      params.gps_vel_noise, params.gps_vel_noise, params.gps_vel_noise])
+
+    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
+                ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
+        """Sample every sensor due at ``time_us`` [µs] from ``truth`` and the specific force [m/s², B].
+
+        Returns ``(imu, mag, baro, fix, gps)``; the IMU is always present, the others are None
+        when not due (or, for GPS, disabled).
+        """
+        p = self.p
+        quiet = p.noiseless
+        dt = 0.0 if self._t_last_us is None else (time_us - self._t_last_us) / US_PER_S
+        self._t_last_us = time_us
+
+        # --- IMU: bias random walk, then white noise --------------------------------------
+        if quiet:
+            imu = ImuSample(time_us, np.array(truth.omega_B, dtype=float),
+                            np.array(specific_force_B, dtype=float))
+        else:
+            n = self._rng_imu.standard_normal(12)
+            if dt > 0.0:
+                walk = math.sqrt(dt) * self._imu_rw * n[6:]
+                self.gyro_bias = self.gyro_bias + walk[:3]
+                self.accel_bias = self.accel_bias + walk[3:]
+            noise = self._imu_sig * n[:6]
+            imu = ImuSample(time_us, truth.omega_B + self.gyro_bias + noise[:3],
+                            specific_force_B + self.accel_bias + noise[3:])
+
+        # --- magnetometer --------------------------------------------------------------
+        mag = None
+        if self._mag.due(time_us):
+            field_B = _rotate_into_body(truth.q_WB, self._field_W)   # R_WBᵀ field_W
+            if not quiet:
+                field_B = field_B + p.mag_noise * self._rng_mag.standard_normal(3)
+            mag = MagSample(time_us, field_B)
+
+        # --- barometer ----------------------------------------------------------------
+        baro = None
+        if self._baro.due(time_us):
+            alt = float(truth.pos_W[2])
+            if not quiet:
+                nb = self._rng_baro.standard_normal(2)
+                if self._t_last_baro_us is not None:
+                    dtb = (time_us - self._t_last_baro_us) / US_PER_S
+                    self.baro_drift += p.baro_drift_rw * math.sqrt(dtb) * float(nb[1])
+                alt += self.baro_drift + p.baro_noise * float(nb[0])
+            self._t_last_baro_us = time_us
+            baro = BaroSample(time_us, alt, isa_pressure_hpa(self.home.alt_m + alt))
+
+        # --- position fix: measure now, deliver after the latency -----------------------
+        if self._fix.due(time_us):
+            pos = np.array(truth.pos_W, dtype=float)
+            if not quiet:
+                pos = pos + p.fix_noise * self._rng_fix.standard_normal(3)
+            self._fix_queue.append((time_us, pos))
+        fix = None
+        while self._fix_queue and self._fix_queue[0][0] + self._latency_us <= time_us:
+            t_meas, pos = self._fix_queue.popleft()
+            fix = PositionFix(t_meas, pos, self._fix_var.copy())
+
+        # --- GPS --------------------------------------------------------------------------
+        gps = None
+        if p.gps_enabled and self._gps.due(time_us):
+            pos_W = np.array(truth.pos_W, dtype=float)
+            vel_W = np.array(truth.vel_W, dtype=float)
+            if not quiet:
+                ng = self._gps_sig * self._rng_gps.standard_normal(6)
+                pos_W = pos_W + ng[:3]
+                vel_W = vel_W + ng[3:]
+            # W -> NED: (x, y, z)_NED = (x, -y, -z)_W (autopilot.frames.ned_from_w)
+            lat, lon, alt = self.home.to_global(float(pos_W[0]), -float(pos_W[1]), -float(pos_W[2]))
+            gps = GpsFix(time_us, lat, lon, alt, vel_W, p.gps_noise, p.gps_noise_v)
+
+        return imu, mag, baro, fix, gps
+
+
+def make_sensors(cfg: dict, home: dict, seed: int | np.random.SeedSequence) -> SensorSuite:
+    """Build the suite from the ``sensors`` and ``home`` sections of ``load_sim_config()``.
+
+    Parameters
+    ----------
+    cfg : the ``sensors`` section (plain ``{key: value}``).
+    home : the ``home`` section: ``lat_deg``, ``lon_deg``, ``alt_m``.
+    seed : int or SeedSequence; the same seed gives the same samples bit for bit.
+    """
+    params = SensorParams.from_section(cfg)
+    if set(home) != {"lat_deg", "lon_deg", "alt_m"}:
+        raise ConfigError(f"sim config [home]: expected lat_deg, lon_deg, alt_m; got {sorted(home)}")
+    origin = Home(float(home["lat_deg"]), float(home["lon_deg"]), float(home["alt_m"]))
+    return SensorSuite(params, origin, seed)

@@ -1,0 +1,247 @@
+"""Fly a reference case over MAVLink and score it: what fly_paper, hover, sidestep,
+pitch_hover and climb_descent share (DESIGN §7; issue 5).
+
+:func:`run_case` connects, flies the case with :func:`gcs_scripts.flight.fly_case`, builds a
+:class:`FlightRecord` from the best truth available (the plant's truth CSV, else forwarded
+HIL_STATE_QUATERNION, else, with a warning, the autopilot's estimate), prints the RMSE table
+beside paper Table 4, and optionally writes the result JSON and the paper-style plots.
+:func:`case_main` is each script's ``main``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.trajectory import make_trajectory
+from gcs_scripts import plots, scoring
+from gcs_scripts.cli import add_connection_args, guarded
+from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
+from gcs_scripts.flight import FlightPlan, FlightTimes, fly_case
+from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
+
+__all__ = ["CaseResult", "run_case", "case_main", "score_source", "TRUTH_STREAM_HZ"]
+
+#: Rate requested for the forwarded ground truth (HIL_STATE_QUATERNION) [Hz].
+TRUTH_STREAM_HZ = 100.0
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """A flown case: phase times, the record scored, its score and where the truth came from."""
+
+    case: str
+    times: FlightTimes
+    record: FlightRecord
+    score: scoring.Score
+    truth_source: str  # "truth-csv", "hil-state" or "estimate"
+    sim_time_s: float
+    wall_time_s: float
+    json: dict
+
+
+def _request_streams(v: Vehicle) -> None:
+    """Ask for HOME_POSITION and the forwarded truth; refusals are fine (older autopilots)."""
+    for cmd, params in (
+        (mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION]),
+        (
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / TRUTH_STREAM_HZ],
+        ),
+    ):
+        try:
+            v.command_long(cmd, params, timeout_s=2.0)
+        except CommandFailed as err:
+            if v.progress is not None:
+                v.progress(f"note: {err}")
+
+
+def score_source(
+    rec: TelemetryRecorder, times: FlightTimes, trajectory, truth_csv: str | Path | None, case: str
+) -> tuple[FlightRecord, str]:
+    """The FlightRecord of the path from the best truth available, and its source name."""
+    start_s, end_s = times.path_start_ms / 1000.0, times.path_end_ms / 1000.0
+    duration = trajectory.duration_s
+    if truth_csv is not None and Path(truth_csv).exists():
+        from sitl.truthlog import read_truth_log
+
+        trace = read_truth_log(truth_csv)
+        if len(trace) and trace.time_s[-1] >= end_s - 0.05:
+            return flight_from_truth_trace(
+                trace, path_start_s=start_s, reference_at=trajectory.reference, duration_s=duration, case=case
+            ), "truth-csv"
+    if rec.truth and rec.truth[-1][0] >= end_s - 0.5:
+        return flight_from_telemetry(
+            rec,
+            "truth",
+            path_start_s=start_s,
+            reference_at=trajectory.reference,
+            duration_s=duration,
+            case=case,
+        ), "hil-state"
+    return flight_from_telemetry(
+        rec,
+        "estimate",
+        path_start_s=start_s,
+        reference_at=trajectory.reference,
+        duration_s=duration,
+        case=case,
+    ), "estimate"
+
+
+def run_case(
+    case: str,
+    *,
+    connect_str: str,
+    timeout_s: float,
+    plan: FlightPlan,
+    truth_csv: str | None = None,
+    json_path: str | None = None,
+    plots_dir: str | None = None,
+    feedback: str = "unknown",
+    wind: str = "unknown",
+    seed: int = 0,
+    distance_m: float = 2.0,
+    theta_target_rad: float = 0.8,
+    duration_s: float | None = None,
+    progress=print,
+) -> CaseResult:
+    """Connect to ``connect_str``, fly ``case`` as :func:`fly_case` does, score it, print the table.
+
+    ``feedback``, ``wind`` and ``seed`` describe how the processes were started; they go into
+    the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
+    (:func:`autopilot.trajectory.make_trajectory`).
+    """
+    wall0 = time.monotonic()
+    v = connect(connect_str, timeout_s=timeout_s, progress=progress)
+    try:
+        rec = TelemetryRecorder()
+        v.listeners.append(rec)
+        _request_streams(v)
+        vt0 = v.clock.now()
+        traj = make_trajectory(
+            case,
+            np.array([0.0, 0.0, plan.hover_height_m]),
+            duration_s=duration_s,
+            distance_m=distance_m,
+            theta_target_rad=theta_target_rad,
+        )
+        times = fly_case(v, traj, plan, timeout_s=timeout_s)
+        sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
+    finally:
+        v.close()
+    record, source = score_source(rec, times, traj, truth_csv, case)
+    score = scoring.score_flight(record)
+    if progress is not None:
+        if source == "estimate":
+            progress("WARNING: no ground truth received; scored against the autopilot's own estimate")
+        progress(f"{case}: scored against {source}")
+        progress(scoring.format_table(score))
+    sat = int(np.sum(record.saturated)) if record.saturated is not None else 0
+    result = scoring.result_json(
+        case=case,
+        transport="udp",
+        feedback=feedback,
+        wind=wind,
+        seed=seed,
+        sim_time_s=sim_s,
+        wall_time_s=wall_s,
+        score=score,
+        saturated_steps=sat,
+    )
+    result["truth_source"] = source
+    if json_path:
+        scoring.write_json(json_path, result)
+    if plots_dir:
+        for p in plots.write_all(record, plots_dir):
+            if progress is not None:
+                progress(f"wrote {p}")
+    return CaseResult(
+        case=case,
+        times=times,
+        record=record,
+        score=score,
+        truth_source=source,
+        sim_time_s=sim_s,
+        wall_time_s=wall_s,
+        json=result,
+    )
+
+
+def case_parser(
+    case: str, description: str, prog: str, hover_height_m: float = 5.0
+) -> argparse.ArgumentParser:
+    """The argument parser every case script shares."""
+    p = argparse.ArgumentParser(prog=prog, description=description)
+    add_connection_args(p, timeout_default=30.0)
+    p.add_argument(
+        "--height",
+        type=float,
+        default=hover_height_m,
+        metavar="M",
+        help=f"hover height above home, the case's origin (default {hover_height_m:g} m)",
+    )
+    p.add_argument(
+        "--lead",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="send setpoints this far ahead of the vehicle clock (vehicle seconds, default 2)",
+    )
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="setpoint rate (default 100 Hz)")
+    p.add_argument("--settle", type=float, default=5.0, metavar="S", help="hold at the start before the path")
+    p.add_argument("--no-land", action="store_true", help="stay airborne at the end")
+    p.add_argument("--no-pitch", action="store_true", help="do not send the body pitch setpoint")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="path duration (case default)")
+    p.add_argument(
+        "--truth-csv",
+        default=None,
+        metavar="FILE",
+        help="the plant's --truth-log CSV to score against (else forwarded HIL_STATE_QUATERNION)",
+    )
+    p.add_argument("--json", default=None, metavar="PATH", help="write the result JSON here")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write the paper-style PNGs here")
+    p.add_argument("--feedback", default="unknown", help="label for the JSON: how the autopilot was started")
+    p.add_argument("--wind", default="unknown", help="label for the JSON: the plant's wind model")
+    p.add_argument("--seed", type=int, default=0, help="label for the JSON: the plant's seed")
+    return p
+
+
+def case_main(case: str, argv: list[str] | None, description: str, prog: str, extra=None) -> int:
+    """``main`` of a case script; ``extra(parser)`` adds case options, returned as kwargs by name."""
+    p = case_parser(case, description, prog)
+    if extra is not None:
+        extra(p)
+    a = p.parse_args(argv)
+    plan = FlightPlan(
+        hover_height_m=a.height,
+        lead_s=a.lead,
+        rate_hz=a.rate,
+        settle_s=a.settle,
+        send_pitch=not a.no_pitch,
+        land=not a.no_land,
+    )
+    shape = {k: getattr(a, k) for k in ("distance_m", "theta_target_rad") if hasattr(a, k)}
+
+    def go():
+        run_case(
+            case,
+            connect_str=a.connect,
+            timeout_s=a.timeout,
+            plan=plan,
+            truth_csv=a.truth_csv,
+            json_path=a.json,
+            plots_dir=a.plots,
+            feedback=a.feedback,
+            wind=a.wind,
+            seed=a.seed,
+            duration_s=a.duration,
+            **shape,
+        )
+
+    return guarded(go, p.prog)

@@ -1,0 +1,33 @@
+"""Climb and descent (ADS-33-style): a minimum-jerk climb of --distance metres, hold, descend back.
+
+python -m gcs_scripts.climb_descent --connect udpin:0.0.0.0:14540 --distance 2
+"""
+
+from __future__ import annotations
+
+from gcs_scripts.cases import case_main, run_case
+
+__all__ = ["run", "main"]
+
+run = run_case
+
+
+def _extra(p) -> None:
+    p.add_argument(
+        "--distance",
+        dest="distance_m",
+        type=float,
+        default=2.0,
+        metavar="M",
+        help="climb height [m] (default 2)",
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    return case_main(
+        "climb-descent", argv, __doc__.splitlines()[0], "python -m gcs_scripts.climb_descent", extra=_extra
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

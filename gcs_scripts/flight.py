@@ -1,0 +1,321 @@
+"""Flying a reference case over MAVLink offboard: the code every manoeuvre script shares.
+
+:func:`fly_reference` streams time-tagged offboard setpoints for a reference (a function of
+time giving :class:`autopilot.datatypes.Reference` in the paper frames) **ahead of the
+vehicle clock**: each setpoint carries the ``time_boot_ms`` at which it applies, and the
+stream stays ``lead_s`` of vehicle time ahead of the latest ``time_boot_ms`` heard. The
+autopilot queues and applies each one at its time (DESIGN §6.2), so the flight is the same
+at any simulation speed as long as the script keeps ahead.
+
+:func:`fly_case` is the whole flight card: wait for the vehicle, arm (retrying while the
+pre-arm checks still fail), take off to the hover height, enter OFFBOARD holding position,
+move to the case's start point by a minimum-jerk transfer and settle, fly the case, land and
+wait for the auto-disarm. The path clock (path time 0) is the returned ``path_start_ms``.
+
+The conversion to MAVLink happens here and only here (DESIGN §2): NED position, velocity
+and acceleration, yaw about down (ψ_NED = −ψ), MAVLink pitch (θ_FRD = −θ).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.datatypes import Reference
+from autopilot.trajectory import Trajectory, min_jerk
+from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
+
+__all__ = [
+    "FlightPlan",
+    "FlightTimes",
+    "SetpointStream",
+    "fly_reference",
+    "fly_case",
+    "setpoint_ned",
+    "transfer_reference",
+    "hold_reference",
+    "arm_when_ready",
+]
+
+ReferenceFn = Callable[[float], Reference]
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """How :func:`fly_case` flies a case.
+
+    hover_height_m : take-off height above home [m] (the case's origin is (0, 0, h) in W).
+    transfer_s : duration of the minimum-jerk move from the hover point to the case start [s].
+    settle_s : hold at the case start before the path clock starts [s].
+    lead_s : how far ahead of the vehicle clock setpoints are sent [s, vehicle time].
+    rate_hz : setpoint rate [Hz] (the autopilot's control rate is the natural choice).
+    send_pitch : also send the body pitch setpoint (SET_ATTITUDE_TARGET).
+    land : land and wait for the disarm at the end.
+    """
+
+    hover_height_m: float = 5.0
+    transfer_s: float = 8.0
+    settle_s: float = 5.0
+    lead_s: float = 1.0
+    rate_hz: float = 100.0
+    send_pitch: bool = True
+    land: bool = True
+
+
+@dataclass(frozen=True)
+class FlightTimes:
+    """Vehicle times (``time_boot_ms``) of the flight's phases."""
+
+    offboard_ms: int
+    path_start_ms: int
+    path_end_ms: int
+
+
+def setpoint_ned(ref: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """(pos, vel, acc NED, yaw NED, MAVLink pitch) of a paper-frame reference (DESIGN §2)."""
+    _, pitch, yaw = frames.euler_ned_from_w(0.0, ref.theta, ref.psi)
+    return (
+        frames.ned_from_w(ref.pos_W),
+        frames.ned_from_w(ref.vel_W),
+        frames.ned_from_w(ref.acc_W),
+        yaw,
+        pitch,
+    )
+
+
+def hold_reference(pos_W, psi: float = 0.0, theta: float = 0.0) -> ReferenceFn:
+    """A reference holding one pose."""
+    p = np.asarray(pos_W, dtype=float).copy()
+    z = np.zeros(3)
+    return lambda _t: Reference(pos_W=p, vel_W=z, acc_W=z, theta=theta, psi=psi)
+
+
+def transfer_reference(from_pos_W, from_psi: float, to: Reference, move_s: float) -> ReferenceFn:
+    """Minimum-jerk move from a resting pose to the (resting-pose part of) reference ``to``.
+
+    Position, ψ and θ blend together over ``move_s``; the velocity and acceleration are the
+    blend's exact derivatives, so the vehicle arrives at rest at ``to.pos_W``.
+    """
+    p0 = np.asarray(from_pos_W, dtype=float)
+    dp = np.asarray(to.pos_W, dtype=float) - p0
+    dpsi = math.remainder(to.psi - from_psi, 2 * math.pi)
+
+    def fn(t: float) -> Reference:
+        s, sd, sdd = min_jerk(t, 0.0, move_s)
+        return Reference(
+            pos_W=p0 + s * dp,
+            vel_W=sd * dp,
+            acc_W=sdd * dp,
+            theta=s * to.theta,
+            theta_dot=sd * to.theta,
+            theta_ddot=sdd * to.theta,
+            psi=from_psi + s * dpsi,
+            psi_dot=sd * dpsi,
+            psi_ddot=sdd * dpsi,
+        )
+
+    return fn
+
+
+class SetpointStream:
+    """A schedule of offboard setpoints, sent ``lead_s`` ahead of the vehicle clock on every pump.
+
+    Attached to a :class:`Vehicle` as a pump hook, so the stream keeps flowing through every
+    wait (mode changes, commands). Segments are appended back to back on a fixed grid of
+    ``1000 / rate_hz`` ms; past the last segment the stream holds the last segment's final
+    pose (zero velocity and acceleration), so it never runs dry while the script waits.
+
+    Parameters
+    ----------
+    vehicle : the vehicle to stream to.
+    start_ms : vehicle time of the first setpoint [ms].
+    first : the first segment's reference (t from 0), held until another is appended.
+    lead_s, rate_hz, send_pitch : see :class:`FlightPlan`.
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        start_ms: int,
+        first: ReferenceFn,
+        *,
+        lead_s: float,
+        rate_hz: float,
+        send_pitch: bool,
+    ):
+        if rate_hz <= 0 or lead_s < 0:
+            raise ValueError("rate_hz must be > 0 and lead_s >= 0")
+        self.vehicle = vehicle
+        self.period_ms = 1000.0 / rate_hz
+        self.lead_ms = lead_s * 1000.0
+        self.send_pitch = send_pitch
+        self.origin_ms = int(start_ms)
+        self.k = 0  # next grid index to send
+        # segments: (first grid index, duration in grid steps or None = open-ended, reference)
+        self.segments: list[tuple[int, int | None, ReferenceFn]] = [(0, None, first)]
+        self.sent = 0
+        vehicle.pump_hooks.append(self.send_due)
+
+    def time_ms(self, k: int) -> int:
+        """Vehicle time of grid index k [ms]."""
+        return self.origin_ms + int(round(k * self.period_ms))
+
+    def append(self, reference_at: ReferenceFn, duration_s: float) -> tuple[int, int]:
+        """Schedule ``reference_at(t)``, t in [0, duration_s], right after what is already sent.
+
+        Returns its (start, end) vehicle times [ms]. The open-ended hold of the previous
+        segment is cut at the first unsent grid point.
+        """
+        k0 = max(self.k, self._last_fixed_end())
+        steps = int(math.floor(duration_s * 1000.0 / self.period_ms + 1e-9))
+        k_prev, n_prev, ref_prev = self.segments[-1]
+        if n_prev is None:  # cut the open-ended hold just before k0
+            self.segments[-1] = (k_prev, k0 - 1 - k_prev, ref_prev)
+        self.segments.append((k0, steps, reference_at))
+        return self.time_ms(k0), self.time_ms(k0 + steps)
+
+    def _last_fixed_end(self) -> int:
+        k, n, _ = self.segments[-1]
+        return k + 1 if n is None else k + n + 1
+
+    def _reference(self, k: int) -> Reference:
+        for k0, n, ref in reversed(self.segments):
+            if k >= k0:
+                if n is not None and k > k0 + n:
+                    end = ref(n * self.period_ms / 1000.0)  # past a fixed segment's end: hold its end pose
+                    return hold_reference(end.pos_W, end.psi, end.theta)(0.0)
+                return ref((k - k0) * self.period_ms / 1000.0)
+        raise AssertionError("grid index before the stream start")
+
+    def send_due(self) -> None:
+        """Send every setpoint due within the lead (the pump hook)."""
+        now_ms = self.vehicle.time_boot_ms
+        if now_ms is None:
+            return
+        while self.time_ms(self.k) <= now_ms + self.lead_ms:
+            pos, vel, acc, yaw, pitch = setpoint_ned(self._reference(self.k))
+            self.vehicle.send_position_target(
+                self.time_ms(self.k), pos, vel, acc, yaw, pitch if self.send_pitch else None
+            )
+            self.k += 1
+            self.sent += 1
+
+    def close(self) -> None:
+        """Stop streaming (detach from the vehicle)."""
+        if self.send_due in self.vehicle.pump_hooks:
+            self.vehicle.pump_hooks.remove(self.send_due)
+
+
+def fly_reference(
+    vehicle: Vehicle,
+    stream: SetpointStream,
+    reference_at: ReferenceFn,
+    duration_s: float,
+    *,
+    description: str = "reference",
+    progress_every_s: float = 10.0,
+) -> tuple[int, int]:
+    """Append ``reference_at`` (t in [0, duration_s]) to the stream and wait until the vehicle
+    clock passes its end. Returns the segment's (start, end) vehicle times [ms].
+
+    Raises
+    ------
+    WaitTimeout
+        If the vehicle clock stalls (link or plant lost) while streaming.
+    """
+    start_ms, end_ms = stream.append(reference_at, duration_s)
+    next_report = [0.0]
+
+    def getter():
+        vehicle.pump()
+        now_ms = vehicle.time_boot_ms or 0
+        t_rel = (now_ms - start_ms) / 1000.0
+        if vehicle.progress is not None and t_rel >= next_report[0]:
+            next_report[0] += progress_every_s
+            vehicle.progress(f"{description}: t = {t_rel:6.1f} / {duration_s:g} s")
+        return now_ms
+
+    # vehicle-time budget: the segment, the lead before it, and a margin; a stall raises sooner
+    budget = duration_s + (start_ms - (vehicle.time_boot_ms or start_ms)) / 1000.0 + 30.0
+    vehicle.wait(getter, lambda now: now >= end_ms, timeout_s=max(budget, 1.0), description=description)
+    return start_ms, end_ms
+
+
+def arm_when_ready(vehicle: Vehicle, timeout_s: float) -> None:
+    """Arm, re-trying while the vehicle refuses (pre-arm checks such as estimator alignment)."""
+    t_end = vehicle.clock.now() + timeout_s
+    while True:
+        try:
+            vehicle.arm(timeout_s=max(1.0, min(5.0, t_end - vehicle.clock.now())))
+            return
+        except (CommandFailed, WaitTimeout):
+            if vehicle.clock.now() >= t_end:
+                raise
+            vehicle.wait_vehicle_time(1.0, reason="pre-arm checks to pass before arming again")
+
+
+def fly_case(
+    vehicle: Vehicle, trajectory: Trajectory, plan: FlightPlan, *, timeout_s: float = 60.0
+) -> FlightTimes:
+    """Fly one reference case end to end (see the module docstring); return the phase times.
+
+    ``trajectory`` must be built about the origin (0, 0, plan.hover_height_m) in W, e.g.
+    ``make_trajectory(case, (0, 0, h))``. ``timeout_s`` bounds each non-streaming wait.
+    """
+    h = plan.hover_height_m
+    arm_when_ready(vehicle, timeout_s)
+    vehicle.takeoff(h, timeout_s=timeout_s)
+    vehicle.wait_altitude(h - 0.25, h + 0.25, hold_s=1.0, timeout_s=timeout_s)
+
+    pos_W = frames.w_from_ned(vehicle.position_ned())
+    att = vehicle.messages.get("ATTITUDE")
+    psi0 = 0.0 if att is None else frames.euler_w_from_ned(att.roll, att.pitch, att.yaw)[2]
+    # Offboard entry needs a stream already flowing: hold here, then switch mode.
+    stream = SetpointStream(
+        vehicle,
+        (vehicle.time_boot_ms or 0) + 20,
+        hold_reference(pos_W, psi0),
+        lead_s=plan.lead_s,
+        rate_hz=plan.rate_hz,
+        send_pitch=plan.send_pitch,
+    )
+    try:
+        vehicle.wait_vehicle_time(0.5, reason="the offboard stream to flow before switching to OFFBOARD")
+        vehicle.change_mode("OFFBOARD", timeout_s=timeout_s)
+        offboard_ms = vehicle.time_boot_ms or 0
+        start = trajectory.reference(0.0)
+        fly_reference(
+            vehicle,
+            stream,
+            transfer_reference(pos_W, psi0, start, plan.transfer_s),
+            plan.transfer_s,
+            description="move to the start",
+            progress_every_s=1e9,
+        )
+        fly_reference(
+            vehicle,
+            stream,
+            hold_reference(start.pos_W, start.psi, start.theta),
+            plan.settle_s,
+            description="settle at the start",
+            progress_every_s=1e9,
+        )
+        path_ms, end_ms = fly_reference(
+            vehicle,
+            stream,
+            trajectory.reference,
+            trajectory.duration_s,
+            description=f"{trajectory.name} path",
+        )
+        if plan.land:
+            vehicle.land(timeout_s=timeout_s)
+    finally:
+        stream.close()
+    if plan.land:
+        vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
+        vehicle.wait_disarmed(timeout_s=timeout_s)
+    return FlightTimes(offboard_ms=offboard_ms, path_start_ms=path_ms, path_end_ms=end_ms)

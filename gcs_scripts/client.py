@@ -170,6 +170,8 @@ class Vehicle(ParamMissionMixin):
         self.time_boot_ms: int | None = None
         self.statustexts: list[str] = []
         self.listeners: list[Callable[[object], None]] = []
+        #: called after every pump (e.g. a setpoint stream that must keep flowing during waits)
+        self.pump_hooks: list[Callable[[], None]] = []
 
     # --- link ---------------------------------------------------------------------------------
 
@@ -178,12 +180,22 @@ class Vehicle(ParamMissionMixin):
         self.conn.close()
 
     def pump(self, timeout_s: float = POLL_S):
-        """Receive and absorb one message (blocking up to ``timeout_s`` wall); return it or None."""
+        """Receive and absorb one message (blocking up to ``timeout_s`` wall); return it or None.
+
+        The :attr:`pump_hooks` run after every pump, message or not.
+        """
         msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
-        if msg is None or msg.get_type() == "BAD_DATA":
-            return None
+        if msg is not None and msg.get_type() != "BAD_DATA":
+            self._absorb(msg)
+        else:
+            msg = None
+        for hook in self.pump_hooks:
+            hook()
+        return msg
+
+    def _absorb(self, msg) -> None:
         if self.target_system and msg.get_srcSystem() != self.target_system:
-            return msg
+            return
         self.messages[msg.get_type()] = msg
         t_ms = getattr(msg, "time_boot_ms", None)
         if t_ms is not None and msg.get_srcComponent() == (self.target_component or msg.get_srcComponent()):
@@ -195,7 +207,6 @@ class Vehicle(ParamMissionMixin):
                 self.progress(f"vehicle: {msg.text}")
         for listener in self.listeners:
             listener(msg)
-        return msg
 
     def latest(self, msg_type: str):
         """Pump once, then return the latest ``msg_type`` message seen (or None)."""

@@ -1,0 +1,244 @@
+"""The whole CascadeController (DESIGN §4): parameters, steady state, guards, closed loops."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.airframe import Airframe
+from autopilot.control.actuator_model import ActuatorModel
+from autopilot.control.allocation import trim_actuator_state
+from autopilot.control.controller import CascadeController, ControlGains
+from autopilot.datatypes import ActuatorState, ImuSample, NavState
+from autopilot.frames import euler_from_quat, quat_from_rotvec, quat_mul, quat_to_R
+from autopilot.params import ParamStore
+from autopilot.trajectory import make_trajectory
+
+DT = 0.01
+Z3 = np.zeros(3)
+
+
+@pytest.fixture(scope="module")
+def af():
+    return Airframe.from_yaml()
+
+
+def _nav(pos=(0.0, 0.0, 2.0), vel=Z3, q=(1.0, 0.0, 0.0, 0.0), omega=Z3, acc=Z3, bg=Z3, ba=Z3, t=0):
+    q = np.asarray(q, dtype=float)
+    return NavState(t, np.asarray(pos, float), np.asarray(vel, float), q, euler_from_quat(q),
+                    np.asarray(omega, float), np.asarray(acc, float), np.asarray(bg, float),
+                    np.asarray(ba, float))
+
+
+def test_defaults_are_paper_table2_in_si_units():
+    g = ControlGains.defaults()
+    assert g.attitude.kp == pytest.approx((2.9, 2.0, 4.8)) and g.attitude.kd == pytest.approx((16, 13.3, 16))
+    p = g.position
+    assert (p.kp_x, p.ki_x, p.kd_x, p.kp_z, p.ki_z, p.kd_z) == pytest.approx((3.1, 0.1, 2.7, 5.3, 1, 2.9))
+    assert (g.lateral.k_p, g.lateral.k_d) == pytest.approx((0.9, 1.4))
+    assert g.lateral.phi_max == pytest.approx(math.radians(45), rel=1e-6)
+    n = g.network
+    assert (n.gamma, n.e0, n.kappa, n.w_max, n.v_max) == pytest.approx((5, 1e-4, 0.01, 50, 3), rel=1e-6)
+    assert n.enabled and n.bias and not n.normalise
+
+
+def test_every_control_parameter_is_used_by_from_params():
+    store = ParamStore.load(values_path=None, persist=False)
+    names = [n for n in store.names() if n.startswith("NI_")]
+    used = []
+
+    class Spy(dict):
+        def __getitem__(self, k):
+            used.append(k)
+            return store[k]
+    ControlGains.from_params(Spy())
+    assert sorted(set(used)) == sorted(names)
+
+
+def test_parameter_change_reaches_the_gains():
+    store = ParamStore.load(values_path=None, persist=False)
+    store.set("NI_PHI_MAX", 30.0)
+    store.set("NI_NN_EN", 0)
+    g = ControlGains.from_params(store)
+    assert g.lateral.phi_max == pytest.approx(math.radians(30)) and not g.network.enabled
+
+
+def test_hover_trim_is_a_fixed_point_of_the_controller(af):
+    c = CascadeController(af, ControlGains.defaults(), DT)
+    trim = trim_actuator_state(af, np.array([0, 0, 0, 0, af.mass * af.gravity]))
+    nav = _nav()
+    c.reset(nav, trim)
+    f_B = np.array([0.0, 0.0, af.gravity])
+    for _ in range(50):
+        out = c.update(nav, Z3, f_B, make_trajectory("hover", nav.pos_W).reference(0.0))
+    assert not out.saturated and out.valid
+    assert out.cmd[0] == pytest.approx(trim.omega1 / af.omega_main_max, rel=1e-9)
+    assert np.allclose(out.delta_tau, 0, atol=1e-9) and np.allclose(out.delta_force, 0, atol=1e-7)
+    assert out.phi_d == pytest.approx(0, abs=1e-12)
+    cmd = out.actuator_command(1234, True)
+    assert cmd.time_us == 1234 and cmd.armed and cmd.w1 == out.cmd[0]
+
+
+def test_imu_biases_from_the_estimate_are_subtracted(af):
+    gains = ControlGains.defaults()
+    trim = trim_actuator_state(af, np.array([0, 0, 0, 0, af.mass * af.gravity]))
+    bg, ba = np.array([0.01, -0.02, 0.005]), np.array([0.05, 0.03, -0.04])
+    ref = make_trajectory("hover", (0, 0, 2.0)).reference(0.0)
+    outs = []
+    for nav, gyro, acc in ((_nav(), Z3, np.array([0, 0, af.gravity])),
+                           (_nav(bg=bg, ba=ba), bg, np.array([0, 0, af.gravity]) + ba)):
+        c = CascadeController(af, gains, DT)
+        c.reset(nav, trim)
+        for _ in range(5):
+            o = c.update(nav, gyro, acc, ref)
+        outs.append(o.cmd)
+    assert np.allclose(outs[0], outs[1], atol=1e-12)
+
+
+def test_non_finite_input_holds_the_last_command(af):
+    c = CascadeController(af, ControlGains.defaults(), DT)
+    nav = _nav()
+    ref = make_trajectory("hover", nav.pos_W).reference(0.0)
+    good = c.update(nav, Z3, np.array([0, 0, af.gravity]), ref)
+    bad = c.update(nav, np.array([np.nan, 0, 0]), np.array([0, 0, af.gravity]), ref)
+    assert not bad.valid and bad.cmd == good.cmd
+
+
+def test_theta_reference_is_capped(af):
+    c = CascadeController(af, ControlGains.defaults(), DT)
+    nav = _nav()
+    ref = make_trajectory("pitch-hover", nav.pos_W, theta_target_rad=1.55, tilt_margin_rad=0.0)
+    out = c.update(nav, Z3, np.array([0, 0, af.gravity]), ref.reference(ref.duration_s))
+    assert out.theta_d == pytest.approx(math.radians(85), rel=1e-6)
+
+
+# --- closed loop on a small rigid-body model of our own (full rotor forces of DESIGN §3.3) ----------
+
+class _RigidBody:
+    """6-DOF body with the actuators of :class:`ActuatorModel`, forces and moments of §3.3
+    (side force, reaction torques, c·sinγ terms included), semi-implicit Euler at 500 Hz."""
+
+    def __init__(self, af, pos, act: ActuatorState, n_sub=5):
+        self.af, self.n = af, n_sub
+        self.act = ActuatorModel(af, DT / n_sub)
+        self.act.reset(act)
+        self.p, self.v = np.array(pos, float), np.zeros(3)
+        self.q, self.w = np.array([1.0, 0, 0, 0]), np.zeros(3)
+        self.sf = np.zeros(3)
+
+    def wrench(self):
+        af, s = self.af, self.act.state
+        n1, n2, n3 = af.rotor_axes(s.alpha1, s.alpha3)
+        F1, F3 = af.k_T_main * s.omega1**2 * n1, af.k_T_main * s.omega3**2 * n3
+        F2 = af.k_T_tail * s.omega2 * abs(s.omega2) * n2
+        tau = (np.cross(af.p1, F1) + np.cross(af.p3, F3) + np.cross(af.p2, F2)
+               + af.k_To_main * s.omega1**2 * n1 - af.k_To_main * s.omega3**2 * n3
+               + af.k_To_tail * s.omega2**2 * n2)
+        return F1 + F2 + F3, tau
+
+    def step(self, cmd):
+        """Hold the normalised channels ``cmd`` (w1, tail, w3, a1, a3) for one control step."""
+        h, af = DT / self.n, self.af
+        w1, s, w3, a1, a3 = cmd
+        targets = (w1 * af.omega_main_max, s * af.omega_tail_max, w3 * af.omega_main_max,
+                   a1 * af.tilt_max, a3 * af.tilt_max)
+        for _ in range(self.n):
+            self.act.step(*targets)
+            F, tau = self.wrench()
+            R = quat_to_R(self.q)
+            a = R @ F / af.mass - np.array([0, 0, af.gravity])
+            wd = af.inertia_inv @ (tau - np.cross(self.w, af.inertia @ self.w))
+            self.v += a * h
+            self.p += self.v * h
+            self.w += wd * h
+            self.q = quat_mul(self.q, quat_from_rotvec(self.w * h))
+            self.sf = F / af.mass
+
+    def nav(self):
+        return _nav(self.p.copy(), self.v.copy(), self.q.copy(), self.w.copy())
+
+
+def _fly_own(af, case, T, **traj):
+    tr = make_trajectory(case, (0.0, 0.0, 3.0), **traj)
+    trim = trim_actuator_state(af, np.array([0, 0, 0, 0, af.mass * af.gravity]))
+    body = _RigidBody(af, tr.reference(0).pos_W, trim)
+    c = CascadeController(af, ControlGains.defaults(), DT)
+    c.reset(body.nav(), trim)
+    body.sf = np.array([0, 0, af.gravity])
+    errs = []
+    for k in range(int(T / DT)):
+        ref = tr.reference(k * DT)
+        nav = body.nav()
+        out = c.update(nav, nav.omega_B, body.sf, ref)
+        body.step(out.cmd)
+        errs.append(np.concatenate([ref.pos_W - nav.pos_W, [ref.theta - nav.euler[1]]]))
+    return np.array(errs)
+
+
+def test_closed_loop_hover_on_a_rigid_body_holds_position(af):
+    errs = _fly_own(af, "hover", 20.0)
+    # the model trim is not the full-plant trim (side force, reaction torque): a small transient
+    assert np.max(np.abs(errs[-500:, :3])) < 0.01
+    assert np.sqrt(np.mean(errs[:, :3] ** 2)) < 0.01
+
+
+def test_closed_loop_sidestep_on_a_rigid_body_arrives(af):
+    errs = _fly_own(af, "sidestep", 17.0, distance_m=2.0)
+    assert np.max(np.abs(errs[-200:, 1])) < 0.02
+    assert np.max(np.abs(errs[:, [0, 2]])) < 0.01
+
+
+# --- closed loop on the real plant (sitl.plant.Plant), truth feedback, no wind ------------------------
+
+class _TruthImu:
+    """Noiseless IMU (truth rates and specific force); no other sensors: truth-state feedback."""
+
+    def measure(self, time_us, truth, specific_force_B):
+        return ImuSample(time_us, truth.omega_B.copy(), specific_force_B.copy()), None, None, None, None
+
+
+def _fly_plant(af, case, T):
+    from sitl.config import load_sim_config
+    from sitl.plant import Plant
+    from sitl.wind import NoWind
+
+    plant = Plant(af, load_sim_config(), NoWind(), _TruthImu())
+    tr = make_trajectory(case, (0.0, 0.0, 5.0), tilt_max_rad=af.tilt_max)
+    r0 = tr.reference(0.0)
+    start = plant.hover_trim_state(r0.pos_W, r0.theta, r0.psi)  # the full-plant trim
+    plant.reset(start)
+    c = CascadeController(af, ControlGains.defaults(), plant.dt_s)
+    fr = plant.frame()
+    c.reset(_truth_nav(fr.truth), start.actuators)
+    errs, sat = [], 0
+    for k in range(int(round(T / plant.dt_s))):
+        ref = tr.reference(k * plant.dt_s)
+        nav = _truth_nav(fr.truth)
+        out = c.update(nav, fr.imu.gyro_B, fr.imu.accel_B, ref)
+        sat += out.saturated
+        errs.append([*(ref.pos_W - nav.pos_W), ref.theta - nav.euler[1],
+                     math.remainder(ref.psi - nav.euler[2], 2 * math.pi)])
+        fr = plant.step(out.actuator_command(fr.time_us, True))
+    return np.array(errs), sat
+
+
+def _truth_nav(tr):
+    return NavState(tr.time_us, tr.pos_W, tr.vel_W, tr.q_WB, euler_from_quat(tr.q_WB), tr.omega_B, tr.accel_W,
+                    Z3, Z3)
+
+
+def test_plant_hover_20s_with_truth_feedback_holds_within_a_centimetre(af):
+    errs, sat = _fly_plant(af, "hover", 20.0)
+    assert sat == 0
+    assert np.max(np.abs(errs[:, :3])) < 0.01
+    assert np.max(np.abs(errs[:, 3:])) < 0.002
+
+
+def test_plant_paper_path_first_30s_with_truth_feedback_beats_table4(af):
+    errs, sat = _fly_plant(af, "paper", 30.0)
+    rmse = np.sqrt(np.mean(errs**2, axis=0))
+    table4 = np.array([0.0281, 0.1913, 0.0062, 0.0082, 0.0082])
+    # x starts with a 1 m/s velocity error (the vehicle is at rest, ẋ_d(0) = 1 m/s): allow it
+    assert rmse[0] < 0.05
+    assert np.all(rmse[1:] < table4[1:]), rmse
+    assert sat == 0

@@ -238,7 +238,7 @@ def fuse_fix(xn, P, z, r_diag, dt_off, gate, out):
 
 @njit(cache=True)
 def fuse_mag(xn, P, z, m_W, r, gyro, dt_off, gate, out):
-    """3-axis magnetometer: ``h = (I - [ω]× dt_off) R_WBᵀ m_W``, ``H_θ = [h]×``."""
+    """3-axis magnetometer: ``h = (I - [w]×) u`` with ``u = R_WBᵀ m_W``, ``w = (ω_m - b_g) dt_off``."""
     Rm = np.empty((3, 3))
     _R_of_q(xn, Rm)
     u0 = Rm[0, 0] * m_W[0] + Rm[1, 0] * m_W[1] + Rm[2, 0] * m_W[2]
@@ -248,10 +248,14 @@ def fuse_mag(xn, P, z, m_W, r, gyro, dt_off, gate, out):
     h0 = u0 - (wy * u2 - wz * u1)
     h1 = u1 - (wz * u0 - wx * u2)
     h2 = u2 - (wx * u1 - wy * u0)
+    # H_θ = (I - [w]×) [u]×,  H_bg = -dt_off [u]×  (w = (ω_m - b_g) dt_off)
+    U = np.array([[0.0, -u2, u1], [u2, 0.0, -u0], [-u1, u0, 0.0]])
+    Wm = np.array([[1.0, wz, -wy], [-wz, 1.0, wx], [wy, -wx, 1.0]])
     H = np.zeros((3, N_ERR))
-    H[0, 7], H[0, 8] = -h2, h1
-    H[1, 6], H[1, 8] = h2, -h0
-    H[2, 6], H[2, 7] = -h1, h0
+    for i in range(3):
+        for j in range(3):
+            H[i, 6 + j] = Wm[i, 0] * U[0, j] + Wm[i, 1] * U[1, j] + Wm[i, 2] * U[2, j]
+            H[i, 9 + j] = -dt_off * U[i, j]
     R = np.zeros((3, 3))
     for i in range(3):
         R[i, i] = r
@@ -323,8 +327,11 @@ def h_mag(xn, m_W, gyro=(0.0, 0.0, 0.0), dt_off: float = 0.0) -> np.ndarray:
 
 
 def H_mag(xn, m_W, gyro=(0.0, 0.0, 0.0), dt_off: float = 0.0) -> np.ndarray:
+    u = _quat_R(xn).T @ np.asarray(m_W)
+    w = (np.asarray(gyro) - xn[I_BG:I_BG + 3]) * dt_off
     H = np.zeros((3, N_ERR))
-    H[:, E_TH:E_TH + 3] = _skew(h_mag(xn, m_W, gyro, dt_off))
+    H[:, E_TH:E_TH + 3] = (np.eye(3) - _skew(w)) @ _skew(u)
+    H[:, E_BG:E_BG + 3] = -dt_off * _skew(u)
     return H
 
 

@@ -25,6 +25,9 @@ Rates: a sensor whose rate does not divide the link rate emits at the first step
 time has reached its next sample time ``t0 + round(n 1e6 / rate)`` µs (t0 the first call), and
 is stamped with that step's time; the sample count never drifts (n, not a running sum).
 
+Time must not go backwards between calls except for a plant reset: then the schedules restart
+at the new time and the fixes in flight are dropped (biases carry on).
+
 ``noiseless: true`` turns every noise, bias, drift and latency off: exact truth, at the same
 rates. The reported variances (``var_m2``, ``eph_m``, ``epv_m``) stay the configured nominal
 values so an estimator fed with them stays well conditioned.
@@ -155,21 +158,28 @@ class SensorSuite:
         self.accel_bias = np.zeros(3) if quiet else rng_bias.uniform(-ba, ba, 3)
         self.baro_drift = 0.0
         self._field_W = w_from_ned(params.mag_field_ned)
-        self._mag = RateSchedule(params.mag_rate_hz)
-        self._baro = RateSchedule(params.baro_rate_hz)
-        self._fix = RateSchedule(params.fix_rate_hz)
-        self._gps = RateSchedule(params.gps_rate_hz)
         self._latency_us = 0 if quiet else round(params.fix_latency * US_PER_S)
-        self._fix_queue: deque[tuple[int, np.ndarray]] = deque()
         self._fix_var = np.full(3, params.fix_noise ** 2)
-        self._t_last_us: int | None = None
-        self._t_last_baro_us: int | None = None
+        self._fix_queue = deque()
+        self._restart_schedules()
         # per-sample noise scales, zero when noiseless
         k = 0.0 if quiet else 1.0
         self._imu_sig = k * np.array([params.gyro_noise] * 3 + [params.accel_noise] * 3)
         self._imu_rw = k * np.array([params.gyro_bias_rw] * 3 + [params.accel_bias_rw] * 3)
         self._gps_sig = k * np.array([params.gps_noise, params.gps_noise, params.gps_noise_v,
                                       params.gps_vel_noise, params.gps_vel_noise, params.gps_vel_noise])
+
+    def _restart_schedules(self) -> None:
+        """Time went backwards (the plant was reset): restart the rate schedules and drop the
+        fixes in flight; biases, drift and the noise streams carry on."""
+        p = self.p
+        self._mag = RateSchedule(p.mag_rate_hz)
+        self._baro = RateSchedule(p.baro_rate_hz)
+        self._fix = RateSchedule(p.fix_rate_hz)
+        self._gps = RateSchedule(p.gps_rate_hz)
+        self._fix_queue.clear()
+        self._t_last_us = None
+        self._t_last_baro_us = None
 
     def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
                 ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
@@ -180,6 +190,8 @@ class SensorSuite:
         """
         p = self.p
         quiet = p.noiseless
+        if self._t_last_us is not None and time_us < self._t_last_us:
+            self._restart_schedules()
         dt = 0.0 if self._t_last_us is None else (time_us - self._t_last_us) / US_PER_S
         self._t_last_us = time_us
 

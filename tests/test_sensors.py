@@ -230,3 +230,15 @@ def test_bad_sensor_settings_raise_config_errors(sim):
         make_sensors(dict(sim["sensors"], baro_rate_hz=0), sim["home"], 0)
     with pytest.raises(ConfigError):
         make_sensors(sim["sensors"], {"lat_deg": 0.0}, 0)
+
+
+def test_a_plant_reset_to_an_earlier_time_restarts_the_schedules_without_failing(sim):
+    suite = make_sensors(sim["sensors"], sim["home"], 6)
+    collect(suite, 101)                                  # 0 .. 1 s
+    bias = suite.gyro_bias.copy()
+    out = [suite.measure(0, truth_at(0), REST_F)]       # back to 0 s: no walk over a negative dt
+    assert np.array_equal(suite.gyro_bias, bias)
+    out += [suite.measure(k * STEP_US, truth_at(k * STEP_US), REST_F) for k in (1, 2, 3)]
+    assert [o[2] is not None for o in out] == [True, False, True, False]      # baro from the new start
+    assert [o[3] is not None for o in out] == [False, True, False, True]      # fixes in flight dropped
+    assert not np.array_equal(suite.gyro_bias, bias)     # then the walk goes on

@@ -129,11 +129,16 @@ class Plant:
         ``wind_name`` None takes ``wind.model`` from the sim config. The wind and the sensors
         get the children of ``numpy.random.SeedSequence(seed).spawn(2)``.
         """
+        return cls.from_sim(Airframe.from_yaml(airframe_path), load_sim_config(sim_path), wind_name, seed,
+                            backend=backend)
+
+    @classmethod
+    def from_sim(cls, af: Airframe, cfg: dict, wind_name: str | None = None, seed: int = 0,
+                 backend: str = "numba") -> Plant:
+        """Like :meth:`from_config`, from an airframe and an already loaded (maybe edited) sim config."""
         from sitl.sensors import make_sensors
         from sitl.wind import make_wind
 
-        af = Airframe.from_yaml(airframe_path)
-        cfg = load_sim_config(sim_path)
         name = cfg.get("wind", {}).get("model", "none") if wind_name is None else wind_name
         wind_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
         wind = make_wind(name, cfg.get("wind", {}), wind_seed)

@@ -1,0 +1,195 @@
+"""The flight core: estimator + cascaded controller, one step per IMU sample (DESIGN §4, §5, §6.1).
+
+This is the code both ways of flying run: the autopilot process shell
+(``autopilot.__main__``) calls :meth:`FlightCore.step` for every new HIL_SENSOR, and the
+in-process loop (``gcs_scripts.inprocess``) calls it directly with the plant's
+:class:`~autopilot.datatypes.SensorFrame`. Data flows one way per step::
+
+    SensorFrame -> EKF predict/updates -> NavState -> controller(ref) -> ActuatorCommand
+
+Feedback modes:
+
+* ``ekf`` (default): the outer loops use the EKF estimate; the INDI loops use the raw IMU
+  (bias-corrected with the EKF's bias estimates) through their own filters.
+* ``truth``: the paper's noiseless MATLAB setting. The outer loops use the plant's ground
+  truth (HIL_STATE_QUATERNION); the INDI loops still use the IMU sample (noiseless when the
+  plant runs ``--noiseless``). Test mode only: a real vehicle has no truth.
+
+The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
+samples at rest (gyro bias from the mean, attitude by TRIAD) and takes position from the
+first fix. Until then :attr:`FlightCore.aligned` is False and the core commands the
+actuators it was given at :meth:`reset` (rotors stopped on the ground, or the hover trim).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.airframe import Airframe
+from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
+from autopilot.datatypes import (
+    ActuatorCommand,
+    ActuatorState,
+    NavState,
+    Reference,
+    SensorFrame,
+    TruthState,
+)
+from autopilot.estimation.ekf import EkfConfig, Navig8EKF
+from autopilot.params import ParamStore
+
+__all__ = ["FlightCore", "CoreOutput", "nav_from_truth", "FEEDBACK_MODES"]
+
+FEEDBACK_MODES = ("ekf", "truth")
+
+
+@dataclass(frozen=True, slots=True)
+class CoreOutput:
+    """One step's result: the command sent, the feedback used, the controller's internals."""
+
+    cmd: ActuatorCommand
+    nav: NavState | None
+    control: ControlOutput | None
+    aligned: bool
+
+
+def nav_from_truth(truth: TruthState, gyro_bias=None, accel_bias=None) -> NavState:
+    """A NavState made of ground truth (the truth-feedback test mode)."""
+    z3 = np.zeros(3)
+    return NavState(
+        time_us=truth.time_us,
+        pos_W=truth.pos_W,
+        vel_W=truth.vel_W,
+        q_WB=truth.q_WB,
+        euler=frames.euler_from_quat(truth.q_WB),
+        omega_B=truth.omega_B,
+        accel_W=truth.accel_W,
+        gyro_bias=z3 if gyro_bias is None else gyro_bias,
+        accel_bias=z3 if accel_bias is None else accel_bias,
+    )
+
+
+class FlightCore:
+    """Estimator and controller of one vehicle.
+
+    Parameters
+    ----------
+    airframe : Airframe
+        The vehicle model (``params/navig8.yaml``).
+    params : ParamStore
+        Gains and tunables; changes take effect at the next step (live tuning).
+    mag_field_W : ndarray, shape (3,)
+        Earth magnetic field in the world frame [gauss].
+    dt_s : float
+        Nominal step (1 / IMU rate) [s].
+    feedback : {"ekf", "truth"}
+    """
+
+    def __init__(self, airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float,
+                 feedback: str = "ekf"):
+        if feedback not in FEEDBACK_MODES:
+            raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {feedback!r}")
+        self.airframe = airframe
+        self.params = params
+        self.feedback = feedback
+        self.dt_s = float(dt_s)
+        self.mag_field_W = np.asarray(mag_field_W, dtype=float)
+        self.controller = CascadeController(airframe, ControlGains.from_params(params), self.dt_s)
+        self.ekf = Navig8EKF(EkfConfig.from_params(params, self.mag_field_W, airframe.gravity))
+        self._gains_dirty = False
+        params.on_change(self._on_param_change)
+        self._align_imu: list = []
+        self._align_mag: list = []
+        self._align_fix = None
+        self.aligned = False
+        self._hold_cmd: ActuatorCommand | None = None
+        self._controller_ready = False
+        self.last: CoreOutput | None = None
+
+    # --- configuration ------------------------------------------------------------------
+    def _on_param_change(self, name: str, value: float) -> None:
+        self._gains_dirty = True
+
+    def _refresh_gains(self) -> None:
+        if self._gains_dirty:
+            self.controller.set_gains(ControlGains.from_params(self.params))
+            self._gains_dirty = False
+
+    def reset(self, hold_cmd: ActuatorCommand, actuator_state: ActuatorState) -> None:
+        """Start over: forget the alignment; until aligned, command ``hold_cmd``.
+
+        ``actuator_state`` is the physical actuator state that ``hold_cmd`` holds (used to
+        start the controller's actuator model and INDI filters in steady state).
+        """
+        self._align_imu, self._align_mag, self._align_fix = [], [], None
+        self.aligned = self.feedback == "truth"
+        self._hold_cmd = hold_cmd
+        self._hold_state = actuator_state
+        self._controller_ready = False
+        self.ekf = Navig8EKF(EkfConfig.from_params(self.params, self.mag_field_W, self.airframe.gravity))
+        self.last = None
+
+    # --- one step -------------------------------------------------------------------------
+    def _estimate(self, frame: SensorFrame) -> NavState | None:
+        """EKF predict from the IMU, then the updates this frame carries."""
+        if not self.aligned:
+            self._align_imu.append(frame.imu)
+            if frame.mag is not None:
+                self._align_mag.append(frame.mag)
+            if frame.fix is not None:
+                self._align_fix = frame.fix
+            need = int(round(self.ekf.cfg.align_time_s / self.dt_s))
+            if len(self._align_imu) >= need and self._align_mag and self._align_fix is not None:
+                self.ekf.align(self._align_imu, self._align_mag, self._align_fix.pos_W)
+                self.aligned = True
+                return self.ekf.nav()
+            return None
+        self.ekf.predict(frame.imu)
+        if frame.fix is not None:
+            self.ekf.update_position(frame.fix)
+        if frame.mag is not None:
+            self.ekf.update_mag(frame.mag)
+        if frame.baro is not None:
+            self.ekf.update_baro(frame.baro)
+        return self.ekf.nav()
+
+    def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
+        """Estimate, then control toward ``ref`` (``None`` or disarmed: rotors off).
+
+        The estimator runs whatever the arming state, so the vehicle is aligned and
+        converged before it is armed.
+        """
+        self._refresh_gains()
+        ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
+        if self.feedback == "truth":
+            nav = nav_from_truth(frame.truth)
+        else:
+            nav = ekf_nav
+        t = frame.time_us
+        if nav is None or not self.aligned:
+            cmd = self._hold(t)
+            out = CoreOutput(cmd=cmd, nav=nav, control=None, aligned=False)
+        elif ref is None or not armed:
+            self._controller_ready = False
+            out = CoreOutput(cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav,
+                             control=None, aligned=True)
+        else:
+            if not self._controller_ready:
+                self.controller.reset(nav, self._hold_state if self._hold_state is not None
+                                      else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0))
+                self._controller_ready = True
+            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
+            w1, tail, w3, a1, a3 = (float(v) for v in ctrl.cmd)
+            cmd = ActuatorCommand(t, w1, tail, w3, a1, a3, True)
+            out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
+        self.last = out
+        return out
+
+    def _hold(self, t: int) -> ActuatorCommand:
+        h = self._hold_cmd
+        if h is None:
+            return ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+        return ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, h.armed)

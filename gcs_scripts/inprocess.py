@@ -1,0 +1,170 @@
+"""The in-process closed loop: the sitl plant and the autopilot core in one Python loop.
+
+``navig8 fly CASE --in-process`` (DESIGN §7; issue 3). It steps the plant and the flight
+core at their real rates through the same code the two processes run
+(:class:`sitl.plant.Plant` and :class:`autopilot.core.FlightCore`), with no sockets. It
+serves tests, tuning and quick studies; the MAVLink flight (``navig8 fly CASE``) is the real
+thing.
+
+Scenario, as the paper's (DESIGN §4.7, §7): the vehicle starts hovering at the full-plant
+trim at the path's start point. With EKF feedback it first aligns there for ``EKF_ALIGN_T``
+seconds, holding the trim command with the wind not yet blowing (the trim is an exact
+equilibrium of the noiseless dynamics, so the vehicle is at rest for the alignment); the
+path clock and the wind start together when the alignment ends. Errors are scored over the
+path only.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+from autopilot.core import FlightCore
+from autopilot.datatypes import Reference
+from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
+from autopilot.trajectory import make_trajectory
+from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from sitl.plant import Plant
+
+__all__ = ["InProcessResult", "fly_in_process", "HOVER_HEIGHT_M"]
+
+#: Height of the path's origin above the ground [m] (the paper's path is relative to it).
+HOVER_HEIGHT_M = 5.0
+
+
+@dataclass
+class InProcessResult:
+    """Recorded flight (paper frames, SI) and its bookkeeping."""
+
+    case: str
+    feedback: str
+    wind: str
+    seed: int
+    t: np.ndarray            # (N,) path time [s]
+    pos: np.ndarray          # (N, 3) true position W
+    vel: np.ndarray          # (N, 3)
+    euler: np.ndarray        # (N, 3) true (phi, theta, psi)
+    pos_d: np.ndarray        # (N, 3) desired position
+    euler_d: np.ndarray      # (N, 3) (phi_d from the lateral loop, theta_d, psi_d)
+    est_pos: np.ndarray      # (N, 3) feedback position (EKF or truth)
+    est_euler: np.ndarray    # (N, 3)
+    actuators: np.ndarray    # (N, 5) physical (omega1, omega2, omega3, alpha1, alpha3)
+    commands: np.ndarray     # (N, 5) normalised channel values
+    wind_vel: np.ndarray     # (N, 3) wind velocity W
+    wind_force: np.ndarray   # (N, 3) wind force B
+    v_ad: np.ndarray         # (N,) network output
+    saturated: np.ndarray    # (N,) bool
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+class _NoWind:
+    """Zero wind, for the alignment phase."""
+
+    def update(self, t_s, pos_W, vel_W, R_WB):
+        z = np.zeros(3)
+        return z, z
+
+
+def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ekf", seed: int = 1,
+                   duration_s: float | None = None, params_path=DEFAULT_VALUES_PATH,
+                   airframe_path=DEFAULT_AIRFRAME_PATH, sim_path=DEFAULT_SIM_PATH,
+                   param_overrides: dict[str, float] | None = None,
+                   noiseless: bool | None = None) -> InProcessResult:
+    """Fly ``case`` in-process and record it.
+
+    Parameters
+    ----------
+    case : trajectory name (``autopilot.trajectory``): paper, hover, sidestep, pitch-hover, climb-descent.
+    wind : none | paper | paper-physical | dryden.
+    feedback : ekf | truth.
+    seed : seeds the plant's sensors and wind (same seed, same flight, bit for bit).
+    duration_s : path time to fly (default: the trajectory's duration).
+    param_overrides : parameter values set before the flight (never persisted).
+    noiseless : force the sensors noiseless (default: noiseless with truth feedback, as the
+        paper's MATLAB setting; noisy with the EKF).
+    """
+    airframe = Airframe.from_yaml(airframe_path)
+    sim = load_sim_config(sim_path)
+    if noiseless is None:
+        noiseless = feedback == "truth"
+    sim["sensors"]["noiseless"] = bool(noiseless)
+    params = ParamStore.load(values_path=params_path, persist=False)
+    for name, value in (param_overrides or {}).items():
+        params.set(name, value)
+    traj = make_trajectory(case, np.array([0.0, 0.0, HOVER_HEIGHT_M]), tilt_max_rad=airframe.tilt_max)
+    duration_s = traj.duration_s if duration_s is None else float(duration_s)
+
+    plant = Plant.from_sim(airframe, sim, wind, seed)
+    ref0 = traj.reference(0.0)
+    trim = plant.hover_trim(ref0.theta, ref0.psi)
+    plant.reset(plant.hover_trim_state(ref0.pos_W, ref0.theta, ref0.psi))
+    dt = 1.0 / float(sim["link"]["imu_rate_hz"])
+    mag_W = frames.w_from_ned(np.asarray(sim["sensors"]["mag_field_ned"], dtype=float))
+    core = FlightCore(airframe, params, mag_W, dt, feedback=feedback)
+    core.reset(trim.command, trim.actuators)
+
+    # --- alignment at the trim, no wind yet ----------------------------------------------
+    real_wind = plant.wind
+    plant.wind = _NoWind()
+    frame = plant.frame()
+    wall0 = time.perf_counter()
+    guard = int(10.0 / dt)
+    while not core.aligned:
+        out = core.step(frame, None, armed=True)
+        frame = plant.step(out.cmd)
+        guard -= 1
+        if guard <= 0:
+            raise RuntimeError("estimator did not align within 10 s of simulated time")
+    plant.wind = real_wind
+    t_offset = plant.time_us
+
+    n = int(round(duration_s / dt)) + 1
+    rec = {k: np.zeros((n, 3)) for k in ("pos", "vel", "euler", "pos_d", "euler_d", "est_pos",
+                                          "est_euler", "wind_vel", "wind_force")}
+    act = np.zeros((n, 5))
+    cmds = np.zeros((n, 5))
+    v_ad = np.zeros(n)
+    sat = np.zeros(n, dtype=bool)
+    tt = np.zeros(n)
+    for k in range(n):
+        t_path = (frame.time_us - t_offset) * 1e-6
+        ref: Reference = traj.reference(t_path)
+        out = core.step(frame, ref, armed=True)
+        tr = frame.truth
+        tt[k] = t_path
+        rec["pos"][k] = tr.pos_W
+        rec["vel"][k] = tr.vel_W
+        rec["euler"][k] = frames.euler_from_quat(tr.q_WB)
+        rec["pos_d"][k] = ref.pos_W
+        ctrl = out.control
+        rec["euler_d"][k] = (ctrl.phi_d if ctrl is not None else 0.0, ref.theta, ref.psi)
+        if out.nav is not None:
+            rec["est_pos"][k] = out.nav.pos_W
+            rec["est_euler"][k] = out.nav.euler
+        a = plant.actuator_state
+        act[k] = (a.omega1, a.omega2, a.omega3, a.alpha1, a.alpha3)
+        cmds[k] = out.cmd.as_array()
+        rec["wind_vel"][k] = plant.wind_velocity_W
+        rec["wind_force"][k] = plant.wind_force_B
+        if ctrl is not None:
+            v_ad[k] = ctrl.v_ad
+            sat[k] = ctrl.saturated
+        frame = plant.step(out.cmd)
+    wall = time.perf_counter() - wall0
+    return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
+                           commands=cmds, v_ad=v_ad, saturated=sat, sim_time_s=duration_s,
+                           wall_time_s=wall, **rec)
+
+
+def default_out_dir() -> Path:
+    return Path("out")

@@ -1,0 +1,15 @@
+"""The README parameter table and docs/parameters.md are generated from the schema and current."""
+
+from autopilot import params_doc
+
+
+def test_parameter_reference_is_not_stale():
+    assert params_doc.main(["--check"]) == 0, "run: python -m autopilot.params_doc"
+
+
+def test_every_parameter_appears_in_the_table():
+    from autopilot.params import load_schema
+
+    tbl = params_doc.table()
+    for name in load_schema():
+        assert f"`{name}`" in tbl

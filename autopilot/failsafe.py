@@ -1,0 +1,130 @@
+"""Failsafe detection (DESIGN §6.2; docs/mavlink.md "Failsafes"). Pure: values in, triggers out.
+
+Five conditions, each with a timeout counted in vehicle time and an action parameter:
+
+=====================  ==========================================  ================  ===========
+condition              fires when                                  timeout           action
+=====================  ==========================================  ================  ===========
+gcs_loss               a ground station was seen, then no          COM_DL_LOSS_T     NAV_DLL_ACT
+                       GCS HEARTBEAT for the timeout
+offboard_loss          in OFFBOARD, no setpoint received or        COM_OF_LOSS_T     COM_OBL_ACT
+                       applied for the timeout
+sim_link_loss          the shell reports the plant link down       COM_SIM_LOSS_T    COM_SIM_LOSS_ACT
+                       (it counts the timeout, in scaled wall
+                       time, since no sensor step arrives)
+estimator_failure      the estimator, once ok, reports not-ok      COM_EKF_FAIL_T    COM_EKF_ACT
+                       for the timeout
+geofence               horizontal distance from home >             none              GF_ACTION
+                       GF_MAX_HOR_DIST or height > GF_MAX_VER_DIST
+=====================  ==========================================  ================  ===========
+
+A trigger is an edge: it fires once when its condition becomes true and re-arms when the
+condition clears. Actions are ordered by severity (none < hold < RTL < land < disarm).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.params import ParamStore
+
+__all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS"]
+
+
+class FailsafeAction(enum.IntEnum):
+    """Value of the *_ACT / GF_ACTION parameters; the order is the severity."""
+
+    NONE = 0
+    HOLD = 1
+    RTL = 2
+    LAND = 3
+    DISARM = 4
+
+
+#: condition name -> (timeout parameter or None, action parameter)
+CONDITIONS: dict[str, tuple[str | None, str]] = {
+    "gcs_loss": ("COM_DL_LOSS_T", "NAV_DLL_ACT"),
+    "offboard_loss": ("COM_OF_LOSS_T", "COM_OBL_ACT"),
+    "sim_link_loss": (None, "COM_SIM_LOSS_ACT"),
+    "estimator_failure": ("COM_EKF_FAIL_T", "COM_EKF_ACT"),
+    "geofence": (None, "GF_ACTION"),
+}
+
+_TEXT = {
+    "gcs_loss": "Ground station link lost",
+    "offboard_loss": "Offboard setpoints lost",
+    "sim_link_loss": "Simulator link lost",
+    "estimator_failure": "Estimator failure",
+    "geofence": "Geofence breached",
+}
+
+
+@dataclass(frozen=True)
+class FailsafeInputs:
+    """What the monitor looks at in one step. Times in µs of vehicle time; None = never."""
+
+    now_us: int
+    gcs_last_us: int | None
+    offboard_active: bool
+    offboard_last_us: int | None
+    sim_link_ok: bool
+    estimator_ok: bool
+    pos_W: np.ndarray | None  # about home (W origin), ground plane z = 0
+
+
+@dataclass(frozen=True)
+class FailsafeTrigger:
+    condition: str
+    action: FailsafeAction
+    text: str
+
+
+class FailsafeMonitor:
+    """Edge-triggered failsafe conditions (module doc)."""
+
+    def __init__(self, params: ParamStore):
+        self.params = params
+        self.active: dict[str, bool] = {c: False for c in CONDITIONS}
+        self._ekf_bad_since: int | None = None
+        self._ekf_was_ok = False  # a not-yet-converged estimator is not a failure
+
+    def _timeout_us(self, name: str) -> int:
+        return int(round(self.params[name] * 1e6))
+
+    def _conditions(self, x: FailsafeInputs) -> dict[str, bool]:
+        p = self.params
+        gcs = x.gcs_last_us is not None and x.now_us - x.gcs_last_us > self._timeout_us("COM_DL_LOSS_T")
+        off = x.offboard_active and (x.offboard_last_us is None
+                                     or x.now_us - x.offboard_last_us > self._timeout_us("COM_OF_LOSS_T"))
+        if x.estimator_ok:
+            self._ekf_bad_since = None
+            self._ekf_was_ok = True
+        elif self._ekf_was_ok and self._ekf_bad_since is None:
+            self._ekf_bad_since = x.now_us
+        ekf = self._ekf_bad_since is not None and \
+            x.now_us - self._ekf_bad_since >= self._timeout_us("COM_EKF_FAIL_T")
+        fence = False
+        if x.pos_W is not None:
+            r, h = p["GF_MAX_HOR_DIST"], p["GF_MAX_VER_DIST"]
+            horiz = float(np.hypot(x.pos_W[0], x.pos_W[1]))
+            fence = (r > 0 and horiz > r) or (h > 0 and float(x.pos_W[2]) > h)
+        return {"gcs_loss": gcs, "offboard_loss": off, "sim_link_loss": not x.sim_link_ok,
+                "estimator_failure": ekf, "geofence": fence}
+
+    def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
+        """Conditions that became true in this step, most severe action first."""
+        out = []
+        for name, now_true in self._conditions(x).items():
+            if now_true and not self.active[name]:
+                action = FailsafeAction(int(self.params[CONDITIONS[name][1]]))
+                out.append(FailsafeTrigger(name, action, _TEXT[name]))
+            self.active[name] = now_true
+        out.sort(key=lambda t: -int(t.action))
+        return out
+
+    @property
+    def any_active(self) -> bool:
+        return any(self.active.values())

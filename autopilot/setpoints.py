@@ -1,0 +1,237 @@
+"""Reference generation for the vehicle modes and the offboard setpoint queue (DESIGN §4, §6.2).
+
+Everything here is in the paper's W frame (x north, y west, z up), SI units, vehicle time in
+integer microseconds; the MAVLink boundary (:mod:`autopilot.mavlink.offboard`) converts from
+NED. Pure classes: values in, values out.
+
+:class:`MotionProfile` makes the smooth references of hold, takeoff, land, RTL, reposition and
+mission legs: a jerk-limited, acceleration-limited, speed-limited chase of a target point. The
+state (p, v, a) is integrated exactly at each step (``p += v dt + a dt²/2``, ``v += a dt``), so
+the velocity and acceleration feed-forward are the derivatives of the position reference. The
+commanded velocity is PX4's "sqrt-linear" braking curve: ``k d`` near the target and
+``sqrt(2 a_b (d - a_b / 2k²))`` further out, capped at the speed limit, with the braking
+acceleration ``a_b`` half the limit so the jerk-limited acceleration can follow it without
+overshoot. Horizontal and vertical motion have separate limits (climb and descent differ).
+
+:class:`OffboardQueue` holds offboard setpoints in time order; one whose time lies ahead of
+the vehicle clock waits until then (so a script can fly a path identically at any sim speed).
+:class:`OffboardTracker` turns the applied setpoints into a Reference, honouring per axis which
+fields were given (PX4 offboard semantics): a given position is tracked as sent, with the given
+velocity and acceleration as feed-forward (zero if not given); a velocity-only axis integrates
+its position reference; an axis with neither holds its last reference.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.datatypes import Reference
+from autopilot.params import ParamStore
+
+__all__ = [
+    "MotionLimits",
+    "MotionProfile",
+    "AngleProfile",
+    "OffboardSetpoint",
+    "PitchSetpoint",
+    "OffboardQueue",
+    "OffboardTracker",
+    "wrap_pi",
+]
+
+
+def wrap_pi(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """Speed [m/s], acceleration [m/s²] and jerk [m/s³] limits of a generated reference."""
+
+    v_xy: float
+    v_up: float
+    v_down: float
+    a_xy: float
+    a_z: float
+    jerk: float
+
+    @classmethod
+    def from_params(cls, p: ParamStore, v_xy: float | None = None, v_up: float | None = None,
+                    v_down: float | None = None) -> MotionLimits:
+        """The MPC_* limits, with optional speed overrides (takeoff, land, mission speed)."""
+        return cls(v_xy=p["MPC_XY_CRUISE"] if v_xy is None else v_xy,
+                   v_up=p["MPC_Z_VEL_MAX_UP"] if v_up is None else v_up,
+                   v_down=p["MPC_Z_VEL_MAX_DN"] if v_down is None else v_down,
+                   a_xy=p["MPC_ACC_HOR"], a_z=p["MPC_ACC_VERT"], jerk=p["MPC_JERK_MAX"])
+
+
+def _chase_accel(e: np.ndarray, v: np.ndarray, a: np.ndarray, v_max: float, a_max: float,
+                 jerk: float, dt: float) -> np.ndarray:
+    """Next acceleration of a jerk/acc/speed-limited chase of the error ``e`` (any dimension).
+
+    Velocity gain k_v = jerk / a_max (the jerk-limited acceleration then settles within one
+    velocity-loop time constant), position gain k = k_v / 4 (critically damped), braking
+    acceleration a_b = a_max / 2.
+    """
+    k_v = jerk / a_max
+    k = 0.25 * k_v
+    a_b = 0.5 * a_max
+    d = float(np.linalg.norm(e))
+    lin = a_b / (k * k)
+    speed = k * d if d <= lin else math.sqrt(2.0 * a_b * (d - 0.5 * lin))
+    speed = min(speed, v_max)
+    v_des = e * (speed / d) if d > 0.0 else np.zeros_like(e)
+    a_des = k_v * (v_des - v)
+    n = float(np.linalg.norm(a_des))
+    if n > a_max:
+        a_des *= a_max / n
+    da = a_des - a
+    n = float(np.linalg.norm(da))
+    if n > jerk * dt:
+        da *= jerk * dt / n
+    return a + da
+
+
+class MotionProfile:
+    """Smooth 3-D reference that chases a target point under :class:`MotionLimits`."""
+
+    def __init__(self, pos_W, vel_W=None, acc_W=None):
+        self.pos = np.array(pos_W, dtype=float)
+        self.vel = np.zeros(3) if vel_W is None else np.array(vel_W, dtype=float)
+        self.acc = np.zeros(3) if acc_W is None else np.array(acc_W, dtype=float)
+
+    def step(self, target_W, dt: float, lim: MotionLimits) -> None:
+        """Advance by ``dt`` [s] toward ``target_W``."""
+        target = np.asarray(target_W, dtype=float)
+        a = np.empty(3)
+        a[:2] = _chase_accel(target[:2] - self.pos[:2], self.vel[:2], self.acc[:2],
+                             lim.v_xy, lim.a_xy, lim.jerk, dt)
+        ez = target[2:] - self.pos[2:]
+        vz_max = lim.v_up if ez[0] >= 0.0 else lim.v_down
+        a[2:] = _chase_accel(ez, self.vel[2:], self.acc[2:], vz_max, lim.a_z, lim.jerk, dt)
+        self.pos = self.pos + self.vel * dt + 0.5 * a * dt * dt
+        self.vel = self.vel + a * dt
+        self.acc = a
+
+    def distance(self, target_W) -> float:
+        return float(np.linalg.norm(np.asarray(target_W, dtype=float) - self.pos))
+
+
+class AngleProfile:
+    """Smooth 1-D angle reference [rad] (heading or pitch) chasing a target, wrapped at ±pi
+    when ``wrap`` is set. Limits: rate [rad/s], acceleration [rad/s²]; jerk = acc · k_j."""
+
+    def __init__(self, angle: float, rate: float = 0.0, acc: float = 0.0, wrap: bool = True):
+        self.angle, self.rate, self.acc, self.wrap = float(angle), float(rate), float(acc), wrap
+
+    def step(self, target: float, dt: float, rate_max: float, acc_max: float, jerk: float) -> None:
+        e = wrap_pi(target - self.angle) if self.wrap else target - self.angle
+        a = _chase_accel(np.array([e]), np.array([self.rate]), np.array([self.acc]),
+                         rate_max, acc_max, jerk, dt)[0]
+        self.angle = self.angle + self.rate * dt + 0.5 * a * dt * dt
+        if self.wrap:
+            self.angle = wrap_pi(self.angle)
+        self.rate += a * dt
+        self.acc = a
+
+
+@dataclass(frozen=True)
+class OffboardSetpoint:
+    """One SET_POSITION_TARGET_LOCAL_NED, converted to W. NaN marks a field not given
+    (type_mask ignore bit set). ``time_us`` is when it applies (vehicle time)."""
+
+    time_us: int
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    acc_W: np.ndarray
+    psi: float = math.nan
+    psi_dot: float = math.nan
+
+
+@dataclass(frozen=True)
+class PitchSetpoint:
+    """Body-pitch setpoint (SET_ATTITUDE_TARGET's pitch; paper θ = −pitch_FRD) [rad], and its
+    rate [rad/s] (NaN: not given)."""
+
+    time_us: int
+    theta: float
+    theta_dot: float = math.nan
+
+
+class OffboardQueue:
+    """Setpoints waiting for their time, in (time, arrival) order; bounded length."""
+
+    def __init__(self, max_len: int):
+        self.max_len = int(max_len)
+        self._heap: list[tuple[int, int, OffboardSetpoint | PitchSetpoint]] = []
+        self._seq = 0
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def push(self, sp: OffboardSetpoint | PitchSetpoint) -> bool:
+        """Queue ``sp``; False (refused) when full."""
+        if len(self._heap) >= self.max_len:
+            return False
+        heapq.heappush(self._heap, (sp.time_us, self._seq, sp))
+        self._seq += 1
+        return True
+
+    def pop_due(self, now_us: int) -> list[OffboardSetpoint | PitchSetpoint]:
+        """Every queued setpoint with time_us <= now_us, oldest first."""
+        out = []
+        while self._heap and self._heap[0][0] <= now_us:
+            out.append(heapq.heappop(self._heap)[2])
+        return out
+
+    def clear(self) -> None:
+        self._heap.clear()
+
+
+class OffboardTracker:
+    """The offboard Reference: the latest applied setpoint, per-axis semantics (module doc)."""
+
+    def __init__(self, ref: Reference):
+        self._pos = np.array(ref.pos_W, dtype=float)
+        self._vel_sp = np.full(3, math.nan)
+        self._acc_sp = np.full(3, math.nan)
+        self._pos_given = np.zeros(3, dtype=bool)
+        self._psi = float(ref.psi)
+        self._psi_dot_sp = math.nan
+        self._yaw_given = False
+        self._theta = float(ref.theta)
+        self._theta_dot = 0.0
+        self._t_last_us: int | None = None
+
+    def apply(self, sp: OffboardSetpoint | PitchSetpoint) -> None:
+        if isinstance(sp, PitchSetpoint):
+            self._theta = float(sp.theta)
+            self._theta_dot = 0.0 if math.isnan(sp.theta_dot) else float(sp.theta_dot)
+            return
+        given = ~np.isnan(sp.pos_W)
+        self._pos = np.where(given, sp.pos_W, self._pos)
+        self._pos_given = given
+        self._vel_sp = np.array(sp.vel_W, dtype=float)
+        self._acc_sp = np.array(sp.acc_W, dtype=float)
+        self._yaw_given = not math.isnan(sp.psi)
+        if self._yaw_given:
+            self._psi = wrap_pi(float(sp.psi))
+        self._psi_dot_sp = float(sp.psi_dot)
+
+    def reference(self, now_us: int) -> Reference:
+        """The reference at ``now_us``; velocity-only axes and yaw-rate-only heading integrate."""
+        dt = 0.0 if self._t_last_us is None else max(0, now_us - self._t_last_us) * 1e-6
+        self._t_last_us = now_us
+        vel = np.nan_to_num(self._vel_sp, nan=0.0)
+        integrate = ~self._pos_given & ~np.isnan(self._vel_sp)
+        self._pos = np.where(integrate, self._pos + vel * dt, self._pos)
+        psi_dot = 0.0 if math.isnan(self._psi_dot_sp) else self._psi_dot_sp
+        if not self._yaw_given:
+            self._psi = wrap_pi(self._psi + psi_dot * dt)
+        return Reference(pos_W=self._pos.copy(), vel_W=vel, acc_W=np.nan_to_num(self._acc_sp, nan=0.0),
+                         theta=self._theta, theta_dot=self._theta_dot, psi=self._psi, psi_dot=psi_dot)

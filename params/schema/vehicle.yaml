@@ -1,0 +1,216 @@
+# Navig8 vehicle state machine: modes, takeoff/land/RTL references, landed detection, failsafes
+# (DESIGN §6.2; docs/mavlink.md). Names follow PX4 where PX4 has the same concept, so that
+# ground stations and MAVSDK find what they look for (MAVSDK reads MIS_TAKEOFF_ALT).
+# Failsafe actions share one enum: 0 none (STATUSTEXT warning only), 1 hold (AUTO.LOITER),
+# 2 RTL, 3 land, 4 disarm (motors off at once, even in the air).
+group: vehicle
+params:
+  MIS_TAKEOFF_ALT:
+    default: 2.5
+    min: 0.5
+    max: 100.0
+    unit: m
+    description: Takeoff altitude above the takeoff point when NAV_TAKEOFF gives none (param7 NaN or 0).
+  MPC_TKO_SPEED:
+    default: 1.0
+    min: 0.1
+    max: 5.0
+    unit: m/s
+    description: Takeoff climb speed.
+  MPC_LAND_SPEED:
+    default: 0.5
+    min: 0.1
+    max: 3.0
+    unit: m/s
+    description: Landing descent speed (LAND mode, RTL final, mission land).
+  MPC_XY_CRUISE:
+    default: 2.0
+    min: 0.1
+    max: 15.0
+    unit: m/s
+    description: Horizontal speed of generated references (hold capture, reposition, RTL, mission default).
+  MPC_Z_VEL_MAX_UP:
+    default: 1.5
+    min: 0.1
+    max: 8.0
+    unit: m/s
+    description: Maximum climb speed of generated references (RTL climb, reposition, mission).
+  MPC_Z_VEL_MAX_DN:
+    default: 1.0
+    min: 0.1
+    max: 4.0
+    unit: m/s
+    description: Maximum descent speed of generated references (other than landing).
+  MPC_ACC_HOR:
+    default: 1.0
+    min: 0.1
+    max: 10.0
+    unit: m/s^2
+    description: Horizontal acceleration limit of generated references.
+  MPC_ACC_VERT:
+    default: 1.0
+    min: 0.1
+    max: 10.0
+    unit: m/s^2
+    description: Vertical acceleration limit of generated references.
+  MPC_JERK_MAX:
+    default: 4.0
+    min: 0.5
+    max: 100.0
+    unit: m/s^3
+    description: Jerk limit of generated references (rate of change of the acceleration feed-forward).
+  MPC_YAWR_MAX:
+    default: 0.8
+    min: 0.05
+    max: 5.0
+    unit: rad/s
+    description: Yaw-rate limit of generated heading references.
+  MPC_YAWACC_MAX:
+    default: 1.5
+    min: 0.1
+    max: 20.0
+    unit: rad/s^2
+    description: Yaw-acceleration limit of generated heading references.
+  MPC_PITR_MAX:
+    default: 0.5
+    min: 0.05
+    max: 5.0
+    unit: rad/s
+    description: Rate at which the body-pitch reference returns to level when leaving offboard.
+  MPC_PITACC_MAX:
+    default: 1.0
+    min: 0.05
+    max: 20.0
+    unit: rad/s^2
+    description: Angular-acceleration limit of the body-pitch reference when it returns to level.
+  NAV_ACC_RAD:
+    default: 0.3
+    min: 0.05
+    max: 10.0
+    unit: m
+    description: Acceptance radius for takeoff completion and RTL legs.
+  RTL_RETURN_ALT:
+    default: 5.0
+    min: 0.5
+    max: 100.0
+    unit: m
+    description: RTL climbs to at least this height above home before flying home.
+  LNDMC_ALT_GND:
+    default: 0.15
+    min: 0.01
+    max: 2.0
+    unit: m
+    description: Landed detection - estimated height above the ground plane (home altitude) below which the vehicle may be landed.
+  LNDMC_Z_VEL_MAX:
+    default: 0.25
+    min: 0.01
+    max: 2.0
+    unit: m/s
+    description: Landed detection - maximum vertical speed magnitude while landed.
+  LNDMC_TRIG_TIME:
+    default: 1.0
+    min: 0.0
+    max: 10.0
+    unit: s
+    description: Landed detection - time the landed conditions must hold (vehicle time).
+  COM_DISARM_LAND:
+    default: 1.0
+    min: 0.0
+    max: 20.0
+    unit: s
+    description: Auto-disarm delay after a landing (LAND, RTL, mission land) is detected as complete.
+  COM_DISARM_PRFLT:
+    default: 10.0
+    min: 0.0
+    max: 120.0
+    unit: s
+    description: Auto-disarm when armed on the ground without taking off for this long (0 disables).
+  COM_DL_LOSS_T:
+    default: 10.0
+    min: 1.0
+    max: 300.0
+    unit: s
+    description: Ground-station heartbeat loss timeout (only once a ground station has been seen; vehicle time).
+  NAV_DLL_ACT:
+    default: 0
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on ground-station heartbeat loss.
+  COM_OF_LOSS_T:
+    default: 1.0
+    min: 0.1
+    max: 60.0
+    unit: s
+    description: Offboard setpoint-stream loss timeout; also the freshness needed to enter OFFBOARD (vehicle time).
+  COM_OBL_ACT:
+    default: 1
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on offboard setpoint-stream loss while in OFFBOARD.
+  COM_OF_QUEUE_MAX:
+    default: 20000
+    min: 1
+    max: 200000
+    unit: "-"
+    type: int
+    description: Maximum number of offboard setpoints scheduled ahead (time_boot_ms in the future); more are refused.
+  COM_OF_AHEAD_MAX:
+    default: 300.0
+    min: 0.0
+    max: 3600.0
+    unit: s
+    description: A sender whose first setpoint is stamped further ahead of the vehicle clock than this is taken to use its own clock (e.g. MAVSDK) and its setpoints apply on receipt.
+  COM_SIM_LOSS_T:
+    default: 0.5
+    min: 0.05
+    max: 60.0
+    unit: s
+    description: Simulator link loss timeout (wall clock scaled by the speed factor; counted by the process shell).
+  COM_SIM_LOSS_ACT:
+    default: 4
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on simulator link loss.
+  COM_EKF_FAIL_T:
+    default: 0.5
+    min: 0.0
+    max: 30.0
+    unit: s
+    description: Time the estimator must report failure before the estimator failsafe acts (vehicle time).
+  COM_EKF_ACT:
+    default: 3
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on estimator failure.
+  GF_MAX_HOR_DIST:
+    default: 100.0
+    min: 0.0
+    max: 10000.0
+    unit: m
+    description: Geofence cylinder radius about home (0 disables the horizontal fence).
+  GF_MAX_VER_DIST:
+    default: 30.0
+    min: 0.0
+    max: 1000.0
+    unit: m
+    description: Geofence maximum height above home (0 disables the vertical fence).
+  GF_ACTION:
+    default: 2
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on a geofence breach.

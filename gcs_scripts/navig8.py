@@ -1,0 +1,137 @@
+"""``navig8``: the project's one command (issues 3 and 5).
+
+    navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden] [--feedback ekf|truth]
+                    [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
+    navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
+
+``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
+two processes, flies CASE with the matching ground-station script over MAVLink/UDP in
+lockstep at ``--speed max``, prints the RMSE table beside paper Table 4, writes the result
+JSON (``"transport": "udp"``) and the plots, and stops both processes. ``--in-process``
+steps the same plant and flight core in one Python loop, with no sockets
+(:mod:`gcs_scripts.inprocess`). ``sim`` starts the pair paced for a ground station and keeps
+it running until Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from gcs_scripts import scoring
+from gcs_scripts.flight_record import from_inprocess
+
+__all__ = ["main", "CASES", "WINDS"]
+
+CASES = ("paper", "hover", "sidestep", "pitch-hover", "climb-descent")
+WINDS = ("none", "paper", "paper-physical", "dryden")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="navig8", description="Navig8 SITL: fly cases, run the sim.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    fly = sub.add_parser("fly", help="fly a case and score it against paper Table 4")
+    fly.add_argument("case", choices=CASES)
+    fly.add_argument("--in-process", action="store_true",
+                     help="plant and autopilot core in one Python loop, no sockets (tests, tuning)")
+    fly.add_argument("--wind", choices=WINDS, default="none", help="wind model (default none)")
+    fly.add_argument("--feedback", choices=("ekf", "truth"), default="ekf",
+                     help="outer-loop feedback: ekf (default) or truth (the paper's noiseless setting)")
+    fly.add_argument("--seed", type=int, default=1, help="seed of the sensors and wind (default 1)")
+    fly.add_argument("--duration", type=float, default=None, metavar="S",
+                     help="path time to fly [s] (default: the case's duration, 150 s for paper)")
+    fly.add_argument("--json", type=Path, default=None, metavar="PATH",
+                     help="result JSON (default out/CASE-TRANSPORT.json)")
+    fly.add_argument("--plots", type=Path, default=Path("out/plots"), metavar="DIR",
+                     help="directory for the paper-style PNGs (default out/plots)")
+    fly.add_argument("--no-plots", action="store_true", help="do not write plots")
+    fly.add_argument("--params", type=Path, default=None, metavar="FILE",
+                     help="autopilot parameter values YAML (default params/autopilot.yaml; never modified)")
+    fly.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                     help="set a parameter for this flight (repeatable)")
+    fly.add_argument("--speed", default="max",
+                     help="UDP flight pacing: max or a real-time factor (default max)")
+    fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
+                     help="UDP flight: wall-clock limit for the whole flight [s]")
+    sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
+    sim.add_argument("--speed", default="1", help="real-time factor or max (default 1)")
+    sim.add_argument("--wind", choices=WINDS, default="none")
+    sim.add_argument("--seed", type=int, default=1)
+    sim.add_argument("--params", type=Path, default=None, metavar="FILE",
+                     help="autopilot parameter values YAML it loads and persists to")
+    return ap
+
+
+def _overrides(items: list[str]) -> dict[str, float]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"navig8: --set expects NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise SystemExit(f"navig8: --set {name}: not a number: {value!r}") from None
+    return out
+
+
+def _fly_in_process(args) -> int:
+    from autopilot.airframe import ConfigError
+    from autopilot.params import DEFAULT_VALUES_PATH, ParamError
+    from gcs_scripts.inprocess import fly_in_process
+
+    try:
+        res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
+                             duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
+                             param_overrides=_overrides(args.set))
+    except (ConfigError, ParamError) as exc:
+        print(f"navig8: {exc}", file=sys.stderr)
+        return 2
+    record = from_inprocess(res)
+    sat = int(res.saturated.sum())
+    return _report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat)
+
+
+def _report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int) -> int:
+    score = scoring.score_flight(record)
+    label = f"{transport}/{args.feedback}"
+    print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
+          f"transport={transport}; {sim_time_s:.1f} s simulated in {wall_time_s:.1f} s "
+          f"({sim_time_s / max(wall_time_s, 1e-9):.1f}x real time)")
+    print(scoring.format_table(score, label=label))
+    out = args.json or Path("out") / f"{args.case}-{transport}.json"
+    rec = scoring.result_json(case=args.case, transport=transport, feedback=args.feedback, wind=args.wind,
+                              seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
+                              saturated_steps=saturated)
+    scoring.write_json(out, rec)
+    print(f"result JSON: {out}")
+    if not args.no_plots:
+        from gcs_scripts.plots import write_all
+
+        paths = write_all(record, args.plots)
+        print(f"plots: {len(paths)} PNGs in {args.plots}/")
+    return 0
+
+
+def _fly_udp(args) -> int:
+    from gcs_scripts.session import fly_udp
+
+    return fly_udp(args, _report)
+
+
+def _sim(args) -> int:
+    from gcs_scripts.session import run_sim
+
+    return run_sim(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "fly":
+        return _fly_in_process(args) if args.in_process else _fly_udp(args)
+    return _sim(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

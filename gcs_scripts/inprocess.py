@@ -59,6 +59,8 @@ class InProcessResult:
     wind_force: np.ndarray   # (N, 3) wind force B
     v_ad: np.ndarray         # (N,) network output
     saturated: np.ndarray    # (N,) bool
+    core_us: np.ndarray      # (N,) wall µs of each autopilot step (EKF + controller + allocation)
+    plant_us: np.ndarray     # (N,) wall µs of each plant step (10 ms simulated)
     sim_time_s: float
     wall_time_s: float
 
@@ -136,10 +138,15 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     v_ad = np.zeros(n)
     sat = np.zeros(n, dtype=bool)
     tt = np.zeros(n)
+    core_us = np.zeros(n)
+    plant_us = np.zeros(n)
+    clock = time.perf_counter
     for k in range(n):
         t_path = (frame.time_us - t_offset) * 1e-6
         ref: Reference = traj.reference(t_path)
+        c0 = clock()
         out = core.step(frame, ref, armed=True)
+        core_us[k] = (clock() - c0) * 1e6
         tr = frame.truth
         tt[k] = t_path
         rec["pos"][k] = tr.pos_W
@@ -159,10 +166,13 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         if ctrl is not None:
             v_ad[k] = ctrl.v_ad
             sat[k] = ctrl.saturated
+        c0 = clock()
         frame = plant.step(out.cmd)
+        plant_us[k] = (clock() - c0) * 1e6
     wall = time.perf_counter() - wall0
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
-                           commands=cmds, v_ad=v_ad, saturated=sat, sim_time_s=duration_s,
+                           commands=cmds, v_ad=v_ad, saturated=sat, core_us=core_us, plant_us=plant_us,
+                           sim_time_s=duration_s,
                            wall_time_s=wall, **rec)
 
 

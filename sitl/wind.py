@@ -173,15 +173,29 @@ def child_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.rand
         for i in range(n)]
 
 
-def drag_force_B(A: float, areas_B: np.ndarray, wind_W: np.ndarray, vel_W: np.ndarray,
+def drag_force_B(A: float, areas_B, wind_W: np.ndarray, vel_W: np.ndarray,
                  R_WB: np.ndarray) -> np.ndarray:
     """Physical wind force on the cube, B frame [N] (module docstring).
 
     F_B,i = A S_i |v_rel| v_rel_B,i with v_rel_B = R_WBᵀ (wind_W - vel_W).
+
+    Parameters
+    ----------
+    A : pressure factor [N·s²/m⁴].
+    areas_B : the three per-axis areas (S_x, S_y, S_z) [m²] (a tuple is fastest).
+    wind_W, vel_W : wind and vehicle velocity, W frame [m/s], arrays of shape (3,).
+    R_WB : body-to-world rotation, (3, 3).
     """
-    v = (wind_W - vel_W) @ R_WB          # = R_WBᵀ (w - v), shape (3,)
-    speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return (A * speed) * areas_B * v
+    wx, wy, wz = wind_W.tolist()
+    vx, vy, vz = vel_W.tolist()
+    rx, ry, rz = wx - vx, wy - vy, wz - vz
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_WB.tolist()
+    bx = r00 * rx + r10 * ry + r20 * rz            # v_rel_B = R_WBᵀ v_rel_W, in scalars for speed
+    by = r01 * rx + r11 * ry + r21 * rz
+    bz = r02 * rx + r12 * ry + r22 * rz
+    k = A * math.sqrt(bx * bx + by * by + bz * bz)
+    sx, sy, sz = areas_B
+    return np.array([k * sx * bx, k * sy * by, k * sz * bz])
 
 
 class NoWind:

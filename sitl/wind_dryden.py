@@ -70,8 +70,8 @@ H_W20_M = 20.0 * FT_M
 H_LOW_MIN_FT = 10.0
 H_LOW_MAX_FT = 1000.0
 _SQRT3 = math.sqrt(3.0)
-_SERIES_BELOW = 0.1     # use the power series of γ(n, y) for y below this (no cancellation)
-_SERIES_TERMS = 10
+_SERIES_BELOW = 0.2     # use the power series of γ(n, y) for y below this (no cancellation)
+_SERIES_TERMS = 11
 
 
 def dryden_scales(h_m: float, w20: float, sigma: float | None) -> tuple[float, float, float, float, float]:
@@ -99,18 +99,29 @@ def dryden_scales(h_m: float, w20: float, sigma: float | None) -> tuple[float, f
     return L_u, L_u, L_w, sigma_uv, sigma_w
 
 
+def _series_coeffs(n: int) -> tuple[float, ...]:
+    """c_j = 1 / (j! (n + j)) of γ(n, y) = yⁿ Σ_j (-y)^j c_j."""
+    return tuple(1.0 / (math.factorial(j) * (n + j)) for j in range(_SERIES_TERMS))
+
+
+_C1, _C2, _C3 = _series_coeffs(1), _series_coeffs(2), _series_coeffs(3)
+
+
+def _alternating(c: tuple[float, ...], y: float) -> float:
+    """Σ_j (-y)^j c_j for the 11 coefficients c (Horner, unrolled for speed)."""
+    return c[0] - y * (c[1] - y * (c[2] - y * (c[3] - y * (c[4] - y * (c[5] - y * (
+        c[6] - y * (c[7] - y * (c[8] - y * (c[9] - y * c[10])))))))))
+
+
 def _lower_gammas(y: float) -> tuple[float, float, float]:
-    """γ(1, y), γ(2, y), γ(3, y): ∫₀^y sⁿ⁻¹ e^{-s} ds for n = 1, 2, 3, accurate for small y."""
+    """γ(1, y), γ(2, y), γ(3, y): ∫₀^y sⁿ⁻¹ e^{-s} ds for n = 1, 2, 3, accurate for small y.
+
+    Below ``_SERIES_BELOW`` the closed forms cancel (γ(3, y) ≈ y³/3 from terms of size 2y), so
+    the power series is used: 11 terms leave a relative error below 0.2¹¹/11! ≈ 5e-16; above,
+    the closed forms lose at most ~6 eps / y² ≈ 2e-14.
+    """
     if y < _SERIES_BELOW:
-        # γ(n, y) = yⁿ Σ_j (-y)^j / (j! (n + j))
-        g1 = g2 = g3 = 0.0
-        term = 1.0
-        for j in range(_SERIES_TERMS):
-            g1 += term / (1 + j)
-            g2 += term / (2 + j)
-            g3 += term / (3 + j)
-            term *= -y / (j + 1)
-        return g1 * y, g2 * y * y, g3 * y * y * y
+        return y * _alternating(_C1, y), y * y * _alternating(_C2, y), y * y * y * _alternating(_C3, y)
     e = math.exp(-y)
     return 1.0 - e, 1.0 - e * (1.0 + y), 2.0 - e * (y * y + 2.0 * y + 2.0)
 
@@ -156,7 +167,7 @@ class DrydenWind:
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
         self.p = params
         (self._rng,) = child_generators(seed, 1)
-        self._areas = params.areas_B()
+        self._areas = tuple(params.areas_B().tolist())
         self._c_az = math.cos(params.mean_azimuth)
         self._s_az = math.sin(params.mean_azimuth)
         n = self._rng.standard_normal(5)
@@ -207,7 +218,7 @@ class DiscreteGustWind:
 
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
         self.p = params
-        self._areas = params.areas_B()
+        self._areas = tuple(params.areas_B().tolist())
         self._c_az, self._s_az = math.cos(params.mean_azimuth), math.sin(params.mean_azimuth)
         self._c_g, self._s_g = math.cos(params.gust_azimuth), math.sin(params.gust_azimuth)
         self.last_speed = 0.0

@@ -120,7 +120,7 @@ class PaperPhysicalWind:
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
         self.p = params
         self.field = PaperWindField(params, seed)
-        self._areas = params.areas_B()
+        self._areas = tuple(params.areas_B().tolist())
         self.last_speed = 0.0
         self.last_azimuth = float(params.azimuth0)
 

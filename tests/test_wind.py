@@ -189,7 +189,7 @@ def test_dryden_scales_follow_mil_hdbk_1797_low_altitude_forms():
     assert dryden_scales(2.0, 10.0, 0.7)[3:] == (0.7, 0.7)
 
 
-@pytest.mark.parametrize("x", [1e-7, 1e-4, 0.01, 0.049, 0.051, 0.3, 2.0, 10.0])
+@pytest.mark.parametrize("x", [1e-7, 1e-4, 0.01, 0.099, 0.101, 0.3, 2.0, 10.0])
 def test_dryden_discretisation_preserves_the_stationary_covariance(x):
     # P = Φ P Φᵀ + Q_d with P = [[1/2, 1/4], [1/4, 1/4]] (unit output variance), and the
     # first-order step a² + b² = 1: exact for any dt/τ, in particular across the series switch.
@@ -202,6 +202,17 @@ def test_dryden_discretisation_preserves_the_stationary_covariance(x):
     assert c @ P @ c == pytest.approx(1.0, abs=1e-15)
     a, b = first_order_coeffs(x)
     assert a * a + b * b == pytest.approx(1.0, abs=1e-15)
+
+
+def test_incomplete_gammas_are_accurate_on_both_sides_of_the_series_switch():
+    from scipy.special import gamma, gammainc
+
+    from sitl.wind_dryden import _lower_gammas
+
+    for y in np.logspace(-8, 1.5, 400):
+        got = _lower_gammas(float(y))
+        want = [gammainc(n, y) * gamma(n) for n in (1, 2, 3)]
+        assert np.allclose(got, want, rtol=1e-13, atol=0.0), y
 
 
 def _simulate_unit_filters(dt: float, tau: float, n_filters: int, burn_s: float, keep_s: float,

@@ -17,7 +17,14 @@ from scipy.stats import chi2
 
 from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix
 from autopilot.estimation.ekf import PARAM_NAMES, EkfConfig, EkfHealth, Navig8EKF
-from autopilot.frames import R_from_euler, euler_from_quat, euler_rate_matrix_inv, quat_from_euler, w_from_ned
+from autopilot.frames import (
+    R_from_euler,
+    euler_from_quat,
+    euler_rate_matrix_inv,
+    quat_from_euler,
+    quat_to_R,
+    w_from_ned,
+)
 from autopilot.params import ParamStore, load_schema
 
 G = 9.81
@@ -90,7 +97,8 @@ class Run:
 
 
 def fly(tr: Truth, c: EkfConfig, latency_us: int = 10_000, outlier_step: int | None = None,
-        fix_stop_s: float = np.inf, start_s: float = 1.0, t_end_s: float | None = None) -> Run:
+        fix_stop_s: float = np.inf, start_s: float = 1.0, t_end_s: float | None = None,
+        fix_jump: tuple[float, np.ndarray] | None = None) -> Run:
     """Initialise at the truth at ``start_s`` and run: per 100 Hz step predict, mag, the fix measured
     ``latency_us`` ago (every 2nd step), baro (every 2nd step)."""
     ekf = Navig8EKF(c)
@@ -106,6 +114,8 @@ def fly(tr: Truth, c: EkfConfig, latency_us: int = 10_000, outlier_step: int | N
         km = k - lat
         if km > k0 and km % 2 == 0 and tr.t_us[km] * 1e-6 < fix_stop_s:
             z = tr.fix[km] + (np.array([1.0, 0.0, 0.0]) if km == outlier_step else 0.0)
+            if fix_jump is not None and tr.t_us[km] * 1e-6 >= fix_jump[0]:
+                z = z + fix_jump[1]
             ekf.update_position(PositionFix(int(tr.t_us[km]), z, np.full(3, 1e-4)))
         if k % 2 == 0:
             ekf.update_baro(BaroSample(t, float(tr.baro[k]), 1000.0))
@@ -217,6 +227,20 @@ def test_a_corrupted_imu_accel_bias_step_raises_diverged():
     assert any(d for t, d in flags if 10.0 < t < 12.0)
 
 
+def test_a_permanent_fix_jump_is_rejected_then_the_position_is_reset_to_the_fix():
+    tr = paper_truth()
+    jump = np.array([0.5, 0.0, 0.0])
+    r = fly(tr, cfg(), fix_jump=(5.0, jump), t_end_s=12.0)
+    h = r.ekf.health()
+    assert h.resets == 1 and not h.diverged and not h.starved
+    assert np.max(np.abs(r.pos_err[-100:] + jump)) < 0.03          # follows the new fix frame
+    bad_r = [t for t, h in r.health if h.starved or h.diverged]
+    assert bad_r and 5.0 < min(bad_r) and max(bad_r) < 6.0
+    no_reset = fly(tr, cfg(fix_reset=0), fix_jump=(5.0, jump), t_end_s=7.0)
+    bad_n = [t for t, h in no_reset.health if h.starved or h.diverged]
+    assert no_reset.ekf.health().resets == 0 and max(bad_n) > 6.9     # still rejecting without the reset
+
+
 def test_starved_imu_is_raised_when_only_other_sensors_advance():
     tr = paper_truth()
     ekf = Navig8EKF(cfg())
@@ -290,6 +314,9 @@ def test_nav_outputs_bias_corrected_rates_and_inertial_acceleration():
     assert np.max(np.abs(nav.omega_B - tr.omega[k])) < 0.015           # gyro noise 0.003, 5σ
     assert np.max(np.abs(nav.accel_W - tr.a[k])) < 0.2                 # accel noise 0.03, tilt
     assert np.linalg.norm(nav.q_WB) == pytest.approx(1.0)
+    np.testing.assert_allclose(nav.euler, euler_from_quat(nav.q_WB), atol=1e-12)
+    acc = quat_to_R(nav.q_WB) @ (tr.accel[k] - nav.accel_bias) - np.array([0.0, 0.0, G])
+    np.testing.assert_allclose(nav.accel_W, acc, atol=1e-12)
 
 
 def test_health_is_frozen_and_complete():

@@ -40,7 +40,7 @@ from scipy.stats import chi2
 from autopilot.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
-from autopilot.frames import euler_from_quat, quat_conj, quat_mul, quat_to_R
+from autopilot.frames import quat_conj, quat_mul
 
 __all__ = ["EkfConfig", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
@@ -55,8 +55,9 @@ PARAM_NAMES = {
     "div_reject": "EKF_DIV_REJECT", "div_nis": "EKF_DIV_NIS", "nis_window": "EKF_NIS_WINDOW",
     "align_time_s": "EKF_ALIGN_TIME", "p0_pos": "EKF_P0_POS", "p0_vel": "EKF_P0_VEL",
     "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
+    "fix_reset": "EKF_FIX_RESET",
 }
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window"}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset"}
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,7 @@ class EkfConfig:
     p0_att: float
     p0_gbias: float
     p0_abias: float
+    fix_reset: int
     delayed_fusion: bool = True
     backend: str = "numba"
 
@@ -162,7 +164,8 @@ class SensorHealth:
 class EkfHealth:
     """Estimator health (DESIGN §5): the autopilot acts on ``diverged`` and ``starved``.
 
-    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace its sum. starved_imu /
+    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace its sum; resets: position
+    resets to the fix (EKF_FIX_RESET); baro_offset_m: learnt barometer offset. starved_imu /
     starved_fix say which input is missing; diverged_reason names the first failed check.
     """
 
@@ -174,6 +177,7 @@ class EkfHealth:
     cov_diag: np.ndarray
     cov_trace: float
     baro_offset_m: float
+    resets: int
     starved_imu: bool
     starved_fix: bool
     starved: bool
@@ -263,10 +267,13 @@ class Navig8EKF:
         self._t_now = 0        # newest IMU stamp [us]
         self._t_latest = 0     # newest stamp of any sensor [us]
         self._t_init = 0
-        self._imu_now = None
+        self._gyro_now = np.zeros(3)
+        self._accel_now = np.array([0.0, 0.0, cfg.gravity])
+        self._nav_out = np.zeros(9)
         self._bb = 0.0
         self._pbb = cfg.baro_p0 ** 2
         self._t_bb: int | None = None
+        self._resets = 0
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -307,8 +314,8 @@ class Navig8EKF:
         P0 = aligned_covariance(al, c.p0_pos, c.p0_vel, c.p0_att, c.p0_abias, c.gyro_noise, c.accel_noise)
         pos = np.zeros(3) if pos_W is None else pos_W
         self.initialise(imu_samples[-1].time_us, pos, np.zeros(3), al.q_WB, al.gyro_bias, al.accel_bias, P0)
-        self._imu_now = imu_samples[-1]
-        self._gyro_d = np.asarray(imu_samples[-1].gyro_B, dtype=float)
+        self._gyro_now = self._gyro_d = np.asarray(imu_samples[-1].gyro_B, dtype=float)
+        self._accel_now = np.asarray(imu_samples[-1].accel_B, dtype=float)
 
     # --- prediction ---------------------------------------------------------------------------
     def predict(self, imu: ImuSample) -> None:
@@ -321,7 +328,8 @@ class Navig8EKF:
         if not self._initialised or t <= self._t_now:
             return
         self._t_now = t
-        self._imu_now = imu
+        self._gyro_now = np.asarray(imu.gyro_B, dtype=float)
+        self._accel_now = np.asarray(imu.accel_B, dtype=float)
         self._imu_buf.append(imu)
         t_target = t - self._horizon_us
         buf = self._imu_buf
@@ -409,6 +417,24 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
                                   st.gate)
         st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
+        if self._out[1] < 0.5 and self.cfg.fix_reset and st.consecutive >= self.cfg.div_reject:
+            last = st.last_accept_us if st.last_accept_us is not None else self._t_init
+            if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
+                self._reset_to_fix(z - self._xn[3:6] * dt_off, r)
+
+    def _reset_to_fix(self, pos_W: np.ndarray, r: np.ndarray) -> None:
+        """PX4-style recovery after the fix has been rejected for EKF_FIX_TOUT: position to the fix,
+        velocity and accelerometer-bias uncertainty back to their initial sigmas (decorrelated)."""
+        c = self.cfg
+        P = self.kf.P
+        self._xn[0:3] = pos_W
+        for sl, var in ((slice(0, 3), r), (slice(3, 6), np.full(3, c.p0_vel ** 2)),
+                        (slice(12, 15), np.full(3, c.p0_abias ** 2))):
+            P[sl, :] = 0.0
+            P[:, sl] = 0.0
+            P[sl, sl] = np.diag(var)
+        self._fix.consecutive = 0
+        self._resets += 1
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
         z = np.asarray(mag.field_B, dtype=float)
@@ -474,17 +500,11 @@ class Navig8EKF:
     def nav(self) -> NavState:
         """The estimate at the newest IMU time (output predictor)."""
         xo = self._xo
-        q = xo[M.I_Q:M.I_Q + 4].copy()
-        bg = xo[M.I_BG:M.I_BG + 3].copy()
-        ba = xo[M.I_BA:M.I_BA + 3].copy()
-        if self._imu_now is not None:
-            omega = np.asarray(self._imu_now.gyro_B, dtype=float) - bg
-            acc = quat_to_R(q) @ (np.asarray(self._imu_now.accel_B, dtype=float) - ba)
-            acc[2] -= self.cfg.gravity
-        else:
-            omega, acc = np.zeros(3), np.zeros(3)
-        return NavState(time_us=self._t_now, pos_W=xo[0:3].copy(), vel_W=xo[3:6].copy(), q_WB=q,
-                        euler=euler_from_quat(q), omega_B=omega, accel_W=acc, gyro_bias=bg, accel_bias=ba)
+        o = self._nav_out
+        M.nav_kernel(xo, self._gyro_now, self._accel_now, self.cfg.gravity, o)
+        return NavState(time_us=self._t_now, pos_W=xo[0:3].copy(), vel_W=xo[3:6].copy(), q_WB=xo[6:10].copy(),
+                        euler=(float(o[6]), float(o[7]), float(o[8])), omega_B=o[0:3].copy(),
+                        accel_W=o[3:6].copy(), gyro_bias=xo[10:13].copy(), accel_bias=xo[13:16].copy())
 
     def covariance_now(self) -> np.ndarray:
         """P propagated from the delayed epoch to the newest IMU time (tests, logging)."""
@@ -542,6 +562,7 @@ class Navig8EKF:
                  for s in (self._fix, self._mag)):
             reason = "innovation NIS average"
         return EkfHealth(time_us=now, initialised=self._initialised, fix=fix, mag=mag, baro=baro, cov_diag=d,
-                         cov_trace=float(d.sum()), baro_offset_m=self._bb, starved_imu=starved_imu,
+                         cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
+                         starved_imu=starved_imu,
                          starved_fix=starved_fix, starved=starved_imu or starved_fix,
                          diverged=bool(reason), diverged_reason=reason)

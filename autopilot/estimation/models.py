@@ -35,7 +35,7 @@ from numba import njit
 
 __all__ = [
     "N_ERR", "N_NOM", "I_P", "I_V", "I_Q", "I_BG", "I_BA", "E_P", "E_V", "E_TH", "E_BG", "E_BA",
-    "propagate_nominal", "predict_kernel", "fuse_fix", "fuse_mag", "fuse_baro", "inject_reset",
+    "propagate_nominal", "predict_kernel", "nav_kernel", "fuse_fix", "fuse_mag", "fuse_baro", "inject_reset",
     "F_matrix", "Q_diag", "H_fix", "h_fix", "H_mag", "h_mag", "H_baro", "h_baro", "reset_jacobian",
 ]
 
@@ -161,6 +161,23 @@ def predict_kernel(xn, P, gyro, accel, dt, g, q_diag, F, FP):
             P[i, j] = s
             P[j, i] = s
     propagate_nominal(xn, gyro, accel, dt, g)
+
+
+@njit(cache=True)
+def nav_kernel(xo, gyro, accel, g, out):
+    """Outputs of the state ``xo`` with the newest IMU sample into ``out`` (9): ``ω_B = ω_m - b_g``
+    (0:3), ``a_W = R (f_m - b_a) + g_W`` (3:6), ZYX Euler ``(φ, θ, ψ)`` (6:9, frames.euler_from_quat)."""
+    R = np.empty((3, 3))
+    _R_of_q(xo, R)
+    ax, ay, az = accel[0] - xo[13], accel[1] - xo[14], accel[2] - xo[15]
+    for i in range(3):
+        out[i] = gyro[i] - xo[10 + i]
+        out[3 + i] = R[i, 0] * ax + R[i, 1] * ay + R[i, 2] * az
+    out[5] -= g
+    w, x, y, z = xo[6], xo[7], xo[8], xo[9]
+    out[6] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    out[7] = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    out[8] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 # --- update machinery -------------------------------------------------------------------------

@@ -167,3 +167,11 @@ params:
     max: 10.0
     unit: m/s^2
     description: Initial accelerometer bias 1 sigma.
+  EKF_FIX_RESET:
+    default: 1
+    min: 0
+    max: 1
+    unit: "-"
+    type: int
+    values: {0: "never", 1: "reset position to the fix"}
+    description: After EKF_DIV_REJECT consecutive fix rejections spanning EKF_FIX_TOUT, reset position to the fix and re-open the velocity and accel-bias uncertainty.

@@ -49,6 +49,8 @@ _MAX_DATAGRAM = 65535
 #: Log the first few malformed packets, then one in this many.
 _BAD_LOG_FIRST = 5
 _BAD_LOG_EVERY = 1000
+#: Longest single blocking wait [s], so a stop request (SIGTERM) is honoured promptly.
+_MAX_WAIT_S = 0.1
 _ID_ACT = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 
@@ -258,7 +260,7 @@ class HilServer:
         """Read one datagram (waiting up to ``timeout_s``) and handle its messages."""
         try:
             if timeout_s > 0:
-                self._sock.settimeout(timeout_s)
+                self._sock.settimeout(min(timeout_s, _MAX_WAIT_S))
             else:
                 self._sock.setblocking(False)
             data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
@@ -270,7 +272,7 @@ class HilServer:
         if bad:
             self._count_bad(bad, addr)
         for m in msgs:
-            mid = m.id
+            mid = m.get_msgId()
             if mid == _ID_ACT:
                 self._last_rx = self._clock()
                 self._peer = addr

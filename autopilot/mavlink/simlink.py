@@ -184,7 +184,7 @@ class SimLink:
             self._queue.extend((m, addr) for m in msgs)
 
     def _handle(self, msg, addr) -> SimStep | None:
-        mid = msg.id
+        mid = msg.get_msgId()  # not .id: HIL_SENSOR and HIL_GPS have an "id" field
         if mid == _ID_SENSOR:
             return self._on_sensor(msg, addr)
         if mid == _ID_TRUTH:

@@ -1,0 +1,243 @@
+"""The lockstep simulator link end to end: the real ``python -m sitl`` over loopback UDP, with a
+test-side pymavlink peer (and the autopilot's own SimLink) as the autopilot (DESIGN §6.1)."""
+
+from __future__ import annotations
+
+import re
+import time
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+from e2e_util import REPO_ROOT, UdpPeer, start_module
+
+from autopilot.datatypes import ActuatorCommand
+from autopilot.geo import Home
+from autopilot.mavlink.hil_codec import encode_actuators, mavlink
+from autopilot.mavlink.simlink import SimLink
+from sitl.truthlog import read_truth_log
+
+pytestmark = pytest.mark.e2e
+
+STEP_US = 10_000
+HOME = Home(51.0784, -114.1340, 1111.0)  # params/sim.yaml
+ZERO = ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
+_CMD_RX = re.compile(r"w1=(\S+) tail=(\S+) w3=(\S+) a1=(\S+) a3=(\S+)")
+
+
+@pytest.fixture
+def fast_sim(tmp_path):
+    """params/sim.yaml with short link timeouts (re-send 0.2 s, autopilot silence 1 s)."""
+    text = (REPO_ROOT / "params" / "sim.yaml").read_text()
+    text = re.sub(r"resend_timeout_s: \{value: [0-9.]+", "resend_timeout_s: {value: 0.2", text)
+    text = re.sub(r"autopilot_timeout_s: \{value: [0-9.]+", "autopilot_timeout_s: {value: 1.0", text)
+    path = tmp_path / "sim_fast.yaml"
+    path.write_text(text)
+    return str(path)
+
+
+def heartbeat_msg():
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_TRICOPTER, mavlink.MAV_AUTOPILOT_GENERIC,
+                                             0, 0, mavlink.MAV_STATE_ACTIVE, 3)
+
+
+@contextmanager
+def sitl_with_peer(*args: str):
+    """A peer socket and ``python -m sitl`` aimed at it; yields (peer, proc, plant_addr)."""
+    with UdpPeer() as peer, start_module("sitl", ["--autopilot", f"127.0.0.1:{peer.port}", *args]) as proc:
+        port = int(proc.wait_for_line(r"listening on \S+:(\d+)").group(1))
+        yield peer, proc, ("127.0.0.1", port)
+
+
+def trim_command(proc) -> ActuatorCommand:
+    m = proc.wait_for_line(r"initial hover trim")
+    vals = [float(v) for v in _CMD_RX.search(m.string).groups()]
+    return ActuatorCommand(0, *vals, True)
+
+
+def answer(peer, addr, t_us: int, cmd: ActuatorCommand = ZERO) -> None:
+    c = cmd
+    peer.send(encode_actuators(ActuatorCommand(t_us, c.w1, c.tail, c.w3, c.a1, c.a3, c.armed)), addr)
+
+
+def run_steps(peer, addr, n: int, cmd: ActuatorCommand = ZERO, timeout_s: float = 5.0):
+    """Answer n HIL_SENSORs; return every message received, in order."""
+    seen = []
+    sensors = 0
+    while sensors < n:
+        got = peer.recv(timeout_s)
+        assert got is not None, f"plant stopped after {sensors} steps"
+        seen.append(got[0])
+        if got[0].get_type() == "HIL_SENSOR":
+            sensors += 1
+            answer(peer, got[1], got[0].time_usec, cmd)
+    return seen
+
+
+def start_stepping(peer, addr) -> None:
+    peer.wait_for("HEARTBEAT", timeout_s=10)
+    peer.send(heartbeat_msg(), addr)
+
+
+def test_plant_only_heartbeats_until_the_autopilot_heartbeat_then_steps_from_zero():
+    with sitl_with_peer("--duration", "5") as (peer, proc, addr):
+        peer.wait_for("HEARTBEAT", timeout_s=10)
+        t_end = time.monotonic() + 1.3
+        types = []
+        while time.monotonic() < t_end:
+            got = peer.recv(t_end - time.monotonic())
+            if got:
+                types.append(got[0].get_type())
+        assert types and set(types) == {"HEARTBEAT"}, types
+        assert len(types) <= 2  # 1 Hz
+        peer.send(heartbeat_msg(), addr)
+        first, _ = peer.wait_for("HIL_SENSOR", timeout_s=5)
+        assert first.time_usec == 0
+        proc.wait_for_line(r"autopilot HEARTBEAT from .*: stepping")
+
+
+def test_steps_advance_by_exactly_one_step_with_fix_and_truth_before_hil_sensor():
+    with sitl_with_peer("--duration", "5") as (peer, proc, addr):
+        start_stepping(peer, addr)
+        seen = run_steps(peer, addr, 60)
+    sensor_t = [m.time_usec for m in seen if m.get_type() == "HIL_SENSOR"]
+    assert sensor_t == [i * STEP_US for i in range(60)]
+    # every step: ground truth (and the fix when due) first, HIL_SENSOR last, same time stamp
+    step_msgs: list = []
+    fixes = 0
+    for m in seen:
+        if m.get_type() == "HEARTBEAT":
+            continue
+        if m.get_type() != "HIL_SENSOR":
+            step_msgs.append(m)
+            continue
+        kinds = [x.get_type() for x in step_msgs]
+        assert "HIL_STATE_QUATERNION" in kinds and kinds[-1] == "HIL_STATE_QUATERNION"
+        hsq = step_msgs[-1]
+        assert hsq.time_usec == m.time_usec
+        for x in step_msgs:
+            if x.get_type() == "VISION_POSITION_ESTIMATE":
+                fixes += 1
+                assert x.usec <= m.time_usec  # stamped at measurement time (latency)
+        assert m.fields_updated & 0b111111 == 0b111111
+        step_msgs = []
+    assert 25 <= fixes <= 31  # 50 Hz fix over 60 steps at 100 Hz
+
+
+def test_lockstep_holds_a_withheld_reply_gets_the_same_sample_again(fast_sim):
+    with sitl_with_peer("--duration", "10", "--sim", fast_sim) as (peer, proc, addr):
+        start_stepping(peer, addr)
+        run_steps(peer, addr, 5)                                # t = 0 .. 40 ms answered
+        fresh, src = peer.wait_for("HIL_SENSOR", timeout_s=3)   # t = 50 ms: withheld
+        t0 = time.monotonic()
+        assert fresh.time_usec == 5 * STEP_US
+        again, _ = peer.wait_for("HIL_SENSOR", timeout_s=3)     # re-sent, same time stamp
+        waited = time.monotonic() - t0
+        assert again.time_usec == 5 * STEP_US
+        assert again.get_payload() == fresh.get_payload()
+        assert 0.1 < waited < 1.0  # resend_timeout_s = 0.2
+        # a stale answer (wrong time) does not step the plant either
+        answer(peer, src, 4 * STEP_US)
+        again2, _ = peer.wait_for("HIL_SENSOR", timeout_s=3)
+        assert again2.time_usec == 5 * STEP_US
+        answer(peer, src, 5 * STEP_US)
+        nxt, _ = peer.wait_for("HIL_SENSOR", timeout_s=3)
+        assert nxt.time_usec == 6 * STEP_US
+
+
+def test_malformed_and_unrelated_packets_are_counted_and_ignored():
+    with sitl_with_peer("--duration", "10") as (peer, proc, addr):
+        start_stepping(peer, addr)
+        run_steps(peer, addr, 3)
+        peer.send_raw(b"\xfd\x09garbage-not-mavlink", addr)
+        peer.send_raw(b"\x00" * 300, addr)
+        peer.send(mavlink.MAVLink_statustext_message(6, b"hello"), addr)
+        seen = run_steps(peer, addr, 20)
+        assert [m.time_usec for m in seen if m.get_type() == "HIL_SENSOR"][-1] == 22 * STEP_US
+        proc.wait_for_line(r"malformed packet")
+        assert proc.popen.poll() is None
+
+
+def _flight(tmp_path, name: str, speed: str, n_steps: int):
+    log = tmp_path / f"{name}.csv"
+    args = ("--seed", "7", "--wind", "dryden", "--initial", "hover:0,0,5", "--speed", speed,
+            "--duration", str(n_steps * STEP_US / 1e6), "--truth-log", str(log))
+    with sitl_with_peer(*args) as (peer, proc, addr):
+        cmd = trim_command(proc)
+        start_stepping(peer, addr)
+        seen = run_steps(peer, addr, n_steps, cmd)
+        assert proc.wait_exit(10) == 0
+    truth_payloads = [m.get_payload() for m in seen if m.get_type() == "HIL_STATE_QUATERNION"]
+    return log.read_bytes(), truth_payloads
+
+
+def test_two_runs_are_bit_identical_whatever_the_pacing(tmp_path):
+    log_a, hsq_a = _flight(tmp_path, "a", "max", 150)
+    log_b, hsq_b = _flight(tmp_path, "b", "5", 150)
+    assert hsq_a == hsq_b and len(hsq_a) == 150
+    assert log_a == log_b
+    tr = read_truth_log(tmp_path / "a.csv")
+    assert len(tr) == 151 and tr.time_s[-1] == pytest.approx(1.5)  # t = 0 .. the state after the last step
+    assert np.all(np.abs(tr.pos_W[:, 2] - 5.0) < 0.1)   # the trim holds against light turbulence
+    assert np.any(tr.wind_speed > 0)
+
+
+def test_speed_one_paces_simulation_time_to_the_wall_clock():
+    with sitl_with_peer("--speed", "1", "--duration", "1.0") as (peer, proc, addr):
+        start_stepping(peer, addr)
+        first, _ = peer.wait_for("HIL_SENSOR", timeout_s=5)
+        t0 = time.monotonic()
+        answer(peer, addr, first.time_usec)
+        run_steps(peer, addr, 99)
+        elapsed = time.monotonic() - t0
+    assert 0.8 < elapsed < 1.6
+
+
+@pytest.mark.parametrize("mode", ["reset", "continue"])
+def test_plant_survives_an_autopilot_restart_and_says_what_it_did(mode, fast_sim):
+    with sitl_with_peer("--on-reconnect", mode, "--duration", "20", "--sim", fast_sim) as (peer, proc, addr):
+        start_stepping(peer, addr)
+        run_steps(peer, addr, 30)                       # t = 0 .. 0.29 s answered
+        proc.wait_for_line(r"autopilot silent", timeout_s=6)
+        with UdpPeer() as new_peer:                     # a new autopilot, elsewhere
+            new_peer.send(heartbeat_msg(), addr)
+            first, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
+            if mode == "reset":
+                assert first.time_usec == 0
+                proc.wait_for_line(r"plant reset to its initial state")
+            else:
+                assert first.time_usec == 30 * STEP_US
+                proc.wait_for_line(r"continuing from t = 0.300 s")
+            answer(new_peer, addr, first.time_usec)
+            nxt, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
+            assert nxt.time_usec == first.time_usec + STEP_US
+
+
+def test_simlink_flies_the_real_plant_in_lockstep():
+    with SimLink("127.0.0.1", 0, sysid=1, compid=1, home=HOME, auto_answer_resends=True) as link, \
+            start_module("sitl", ["--autopilot", f"127.0.0.1:{link.port}", "--initial", "hover:1,2,5",
+                                  "--duration", "1.0", "--noiseless"]) as proc:
+        cmd = trim_command(proc)
+        frames = []
+        deadline = time.monotonic() + 20
+        while len(frames) < 100 and time.monotonic() < deadline:
+            step = link.poll(0.2)
+            link.heartbeat(time.monotonic())
+            if step is None:
+                continue
+            assert step.is_new and not step.plant_restarted
+            frames.append(step.frame)
+            link.send_actuators(ActuatorCommand(step.frame.time_us, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3,
+                                                True))
+        assert proc.wait_exit(10) == 0
+        assert link.bad_packets == 0 and link.plant_address is not None
+    assert [f.time_us for f in frames] == [i * STEP_US for i in range(100)]
+    last = frames[-1]
+    assert last.truth.time_us == last.time_us
+    np.testing.assert_allclose(last.truth.pos_W, [1.0, 2.0, 5.0], atol=0.02)   # the trim holds
+    np.testing.assert_allclose(last.imu.accel_B, [0, 0, 9.81], atol=0.05)      # hovering: ~ +g in B
+    fixes = [f.fix for f in frames if f.fix is not None]
+    assert len(fixes) >= 45
+    np.testing.assert_allclose(fixes[-1].pos_W, [1.0, 2.0, 5.0], atol=0.02)
+    assert sum(f.mag is not None for f in frames) == 100
+    assert 45 <= sum(f.baro is not None for f in frames) <= 51

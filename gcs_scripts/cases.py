@@ -22,10 +22,18 @@ from gcs_scripts import plots, scoring
 from gcs_scripts.cli import add_connection_args, guarded
 from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
 from gcs_scripts.flight import FlightPlan, FlightTimes, fly_case
-from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.flight_record import FlightRecord, write_csv
 from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
 
-__all__ = ["CaseResult", "run_case", "case_main", "score_source", "TRUTH_STREAM_HZ"]
+__all__ = [
+    "CaseResult",
+    "run_case",
+    "fly_and_score",
+    "case_main",
+    "case_parser",
+    "score_source",
+    "TRUTH_STREAM_HZ",
+]
 
 #: Rate requested for the forwarded ground truth (HIL_STATE_QUATERNION) [Hz].
 TRUTH_STREAM_HZ = 100.0
@@ -94,6 +102,39 @@ def score_source(
     ), "estimate"
 
 
+def fly_and_score(
+    v: Vehicle,
+    trajectory,
+    plan: FlightPlan,
+    *,
+    timeout_s: float,
+    truth_csv: str | None = None,
+    progress=print,
+) -> tuple[FlightTimes, FlightRecord, str, scoring.Score]:
+    """On an open vehicle: fly ``trajectory`` (:func:`fly_case`) and score it against the best truth.
+
+    Returns the phase times, the record, its truth source and the score; prints the table.
+    """
+    rec = TelemetryRecorder()
+    v.listeners.append(rec)
+    try:
+        _request_streams(v)
+        times = fly_case(v, trajectory, plan, timeout_s=timeout_s)
+    finally:
+        v.listeners.remove(rec)
+    record, source = score_source(rec, times, trajectory, truth_csv, trajectory.name)
+    score = scoring.score_flight(record)
+    if progress is not None:
+        if source == "estimate":
+            progress("WARNING: no ground truth received; scored against the autopilot's own estimate")
+        progress(
+            f"{trajectory.name}: path from vehicle time {times.path_start_ms / 1000:.3f} s, "
+            f"scored against {source}"
+        )
+        progress(scoring.format_table(score))
+    return times, record, source, score
+
+
 def run_case(
     case: str,
     *,
@@ -103,6 +144,7 @@ def run_case(
     truth_csv: str | None = None,
     json_path: str | None = None,
     plots_dir: str | None = None,
+    csv_path: str | None = None,
     feedback: str = "unknown",
     wind: str = "unknown",
     seed: int = 0,
@@ -115,33 +157,25 @@ def run_case(
 
     ``feedback``, ``wind`` and ``seed`` describe how the processes were started; they go into
     the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
-    (:func:`autopilot.trajectory.make_trajectory`).
+    (:func:`autopilot.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV.
     """
     wall0 = time.monotonic()
+    traj = make_trajectory(
+        case,
+        np.array([0.0, 0.0, plan.hover_height_m]),
+        duration_s=duration_s,
+        distance_m=distance_m,
+        theta_target_rad=theta_target_rad,
+    )
     v = connect(connect_str, timeout_s=timeout_s, progress=progress)
     try:
-        rec = TelemetryRecorder()
-        v.listeners.append(rec)
-        _request_streams(v)
         vt0 = v.clock.now()
-        traj = make_trajectory(
-            case,
-            np.array([0.0, 0.0, plan.hover_height_m]),
-            duration_s=duration_s,
-            distance_m=distance_m,
-            theta_target_rad=theta_target_rad,
+        times, record, source, score = fly_and_score(
+            v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress
         )
-        times = fly_case(v, traj, plan, timeout_s=timeout_s)
         sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
     finally:
         v.close()
-    record, source = score_source(rec, times, traj, truth_csv, case)
-    score = scoring.score_flight(record)
-    if progress is not None:
-        if source == "estimate":
-            progress("WARNING: no ground truth received; scored against the autopilot's own estimate")
-        progress(f"{case}: scored against {source}")
-        progress(scoring.format_table(score))
     sat = int(np.sum(record.saturated)) if record.saturated is not None else 0
     result = scoring.result_json(
         case=case,
@@ -157,6 +191,8 @@ def run_case(
     result["truth_source"] = source
     if json_path:
         scoring.write_json(json_path, result)
+    if csv_path:
+        write_csv(record, csv_path)
     if plots_dir:
         for p in plots.write_all(record, plots_dir):
             if progress is not None:
@@ -206,6 +242,7 @@ def case_parser(
     )
     p.add_argument("--json", default=None, metavar="PATH", help="write the result JSON here")
     p.add_argument("--plots", default=None, metavar="DIR", help="write the paper-style PNGs here")
+    p.add_argument("--csv", default=None, metavar="PATH", help="write the flight record CSV here")
     p.add_argument("--feedback", default="unknown", help="label for the JSON: how the autopilot was started")
     p.add_argument("--wind", default="unknown", help="label for the JSON: the plant's wind model")
     p.add_argument("--seed", type=int, default=0, help="label for the JSON: the plant's seed")
@@ -237,6 +274,7 @@ def case_main(case: str, argv: list[str] | None, description: str, prog: str, ex
             truth_csv=a.truth_csv,
             json_path=a.json,
             plots_dir=a.plots,
+            csv_path=a.csv,
             feedback=a.feedback,
             wind=a.wind,
             seed=a.seed,

@@ -10,10 +10,11 @@ start; negative before it).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FlightRecord", "from_inprocess"]
+__all__ = ["FlightRecord", "from_inprocess", "write_csv", "read_csv", "CSV_GROUPS"]
 
 
 def _as(name: str, value, shape_tail: tuple[int, ...], n: int | None, dtype=float):
@@ -126,3 +127,55 @@ def from_inprocess(result) -> FlightRecord:
         saturated=getattr(result, "saturated", None),
         case=getattr(result, "case", ""),
     )
+
+
+#: CSV column groups: FlightRecord field -> its columns (optional groups only when recorded).
+CSV_GROUPS: dict[str, tuple[str, ...]] = {
+    "t_s": ("t_s",),
+    "pos_W": ("x", "y", "z"),
+    "euler": ("phi", "theta", "psi"),
+    "pos_d_W": ("x_d", "y_d", "z_d"),
+    "euler_d": ("phi_d", "theta_d", "psi_d"),
+    "vel_W": ("vx", "vy", "vz"),
+    "actuators": ("omega1", "omega2", "omega3", "alpha1", "alpha3"),
+    "commands": ("cmd_w1", "cmd_tail", "cmd_w3", "cmd_a1", "cmd_a3"),
+    "wind_vel_W": ("wind_x", "wind_y", "wind_z"),
+    "wind_force_B": ("wind_fx", "wind_fy", "wind_fz"),
+    "saturated": ("saturated",),
+}
+
+
+def write_csv(record: FlightRecord, path: str | Path) -> Path:
+    """Write a FlightRecord as CSV (header = the columns of the groups recorded; full precision)."""
+    cols, blocks = [], []
+    for name, group in CSV_GROUPS.items():
+        value = getattr(record, name)
+        if value is not None:
+            cols.extend(group)
+            blocks.append(np.asarray(value, dtype=float).reshape(len(record), -1))
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    data = np.hstack(blocks) if blocks else np.zeros((0, 0))
+    np.savetxt(p, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    return p
+
+
+def read_csv(path: str | Path, case: str = "") -> FlightRecord:
+    """Read a CSV written by :func:`write_csv` back (header checked group by group)."""
+    p = Path(path)
+    with open(p) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        data = np.zeros((0, len(header)))
+    at = {c: i for i, c in enumerate(header)}
+    values = {}
+    for name, group in CSV_GROUPS.items():
+        if all(c in at for c in group):
+            block = data[:, [at[c] for c in group]]
+            values[name] = block[:, 0] if len(group) == 1 else block
+        elif name in ("t_s", "pos_W", "euler", "pos_d_W", "euler_d"):
+            raise ValueError(f"{p}: not a flight record CSV (missing {group})")
+    if "saturated" in values:
+        values["saturated"] = values["saturated"] != 0
+    return FlightRecord(case=case, **values)

@@ -43,3 +43,25 @@ def test_write_all_writes_every_figure_non_empty(tmp_path):
 def test_write_all_skips_figures_without_data(tmp_path):
     names = {p.name for p in plots.write_all(_record(with_wind=False), tmp_path)}
     assert names == {"fig05_position.png", "fig06_attitude.png", "fig07_path3d.png", "fig12_errors.png"}
+
+
+def test_flight_record_csv_round_trips_exactly(tmp_path):
+    from gcs_scripts.flight_record import read_csv, write_csv
+
+    rec = _record(with_wind=True)
+    back = read_csv(write_csv(rec, tmp_path / "f.csv"), case="paper")
+    for name in ("t_s", "pos_W", "euler", "pos_d_W", "actuators", "commands", "wind_vel_W", "saturated"):
+        assert np.array_equal(getattr(back, name), getattr(rec, name))
+    assert np.array_equal(np.isnan(back.euler_d), np.isnan(rec.euler_d))
+    assert back.vel_W is None
+
+
+def test_report_turns_a_record_csv_into_figures(tmp_path):
+    from gcs_scripts import report
+    from gcs_scripts.flight_record import write_csv
+
+    path = write_csv(_record(with_wind=False), tmp_path / "f.csv")
+    lines = []
+    paths = report.run(str(path), out_dir=str(tmp_path / "png"), progress=lines.append)
+    assert len(paths) == 4 and all(p.stat().st_size > 0 for p in paths)
+    assert "paper Table 4" in lines[0]

@@ -1,0 +1,108 @@
+"""Every ground-station script: --help works, and with no vehicle it fails fast and clearly."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+SCRIPTS = [
+    "fly_paper",
+    "hover",
+    "sidestep",
+    "pitch_hover",
+    "climb_descent",
+    "mission",
+    "params",
+    "tune",
+    "record",
+    "report",
+]
+
+#: arguments that make each script try to talk to a vehicle
+NEEDS_VEHICLE = {
+    "fly_paper": [],
+    "hover": [],
+    "sidestep": [],
+    "pitch_hover": [],
+    "climb_descent": [],
+    "mission": ["MISSION"],
+    "params": ["list"],
+    "tune": ["NI_LAT_Y_P", "1", "2"],
+    "record": ["--csv", "x.csv", "--duration", "1"],
+}
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _run(args, cwd, timeout=60):
+    return subprocess.run(
+        [sys.executable, "-m", *args], capture_output=True, text=True, timeout=timeout, cwd=cwd
+    )
+
+
+def _main(script):
+    import importlib
+
+    return importlib.import_module(f"gcs_scripts.{script}").main
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_every_script_has_help(script, capsys):
+    with pytest.raises(SystemExit) as info:
+        _main(script)(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage:" in out
+    if script != "report":
+        assert "--connect" in out and "--timeout" in out
+
+
+@pytest.mark.parametrize("script", sorted(NEEDS_VEHICLE))
+def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers(
+    script, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    args = list(NEEDS_VEHICLE[script])
+    if script == "mission":
+        (tmp_path / "m.yaml").write_text("items:\n  - {cmd: takeoff, alt: 3}\n  - {cmd: land}\n")
+        args = ["m.yaml"]
+    port = _free_udp_port()
+    t0 = time.monotonic()
+    code = _main(script)(["--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
+    assert time.monotonic() - t0 < 5
+    assert code == 1
+    assert "no vehicle" in capsys.readouterr().err
+
+
+def test_a_script_process_without_a_vehicle_exits_1_without_a_traceback(tmp_path):
+    port = _free_udp_port()
+    r = _run(["gcs_scripts.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"], tmp_path)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "no vehicle" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_usage_exits_2():
+    with pytest.raises(SystemExit) as info:
+        _main("params")(["frobnicate"])
+    assert info.value.code == 2
+
+
+def test_report_without_a_file_fails_clearly(tmp_path, capsys):
+    assert _main("report")([str(tmp_path / "missing.tlog")]) == 1
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_in_process_main_functions_are_importable():
+    import importlib
+
+    for script in SCRIPTS:
+        mod = importlib.import_module(f"gcs_scripts.{script}")
+        assert callable(mod.main) and callable(mod.run)

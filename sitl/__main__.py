@@ -19,6 +19,7 @@ from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import HilCodec
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
+from sitl.trim import TrimError
 from sitl.truthlog import TruthLog
 
 __all__ = ["main", "build_parser"]
@@ -151,6 +152,11 @@ def _build_plant(args, cfg: dict):
     return Plant(af, cfg, wind, sensors)
 
 
+def _fail(text: str) -> None:
+    """One line on stderr (YAML parser messages span several lines: joined)."""
+    sys.stderr.write(f"{PROG}: error: {' '.join(text.split())}\n")
+
+
 def _say(text: str) -> None:
     print(text, flush=True)
 
@@ -166,11 +172,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.initial is not None:
             state0 = plant.hover_trim_state(np.array(args.initial), 0.0, 0.0)
             plant.reset(state0)
-    except ConfigError as exc:
-        sys.stderr.write(f"{PROG}: error: {exc}\n")
-        return EXIT_USAGE
-    except ValueError as exc:  # e.g. no trim within the limits
-        sys.stderr.write(f"{PROG}: error: {exc}\n")
+    except (ConfigError, TrimError) as exc:
+        _fail(str(exc))
         return EXIT_USAGE
     if state0 is not None:
         cmd = plant.hover_trim(0.0, 0.0).command
@@ -179,14 +182,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         log = TruthLog(args.truth_log) if args.truth_log else None
     except OSError as exc:
-        sys.stderr.write(f"{PROG}: error: cannot write the truth log: {exc}\n")
+        _fail(f"cannot write the truth log: {exc}")
         return EXIT_USAGE
     try:
         server = HilServer(plant, link_cfg, HilCodec(home), args.autopilot, bind=("0.0.0.0", args.port),
                            speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
                            truth_log=log, out=_say)
     except OSError as exc:
-        sys.stderr.write(f"{PROG}: error: cannot bind UDP port {args.port}: {exc}\n")
+        _fail(f"cannot bind UDP port {args.port}: {exc}")
         if log is not None:
             log.close()
         return EXIT_RUNTIME

@@ -16,20 +16,23 @@ MAV_MISSION_UNSUPPORTED_FRAME for the frame):
 
 =========================  ===================================================================
 NAV_WAYPOINT (16)          fly to x/y/z; param1 hold time [s] after reaching; param2 acceptance
-                           radius [m] (sphere; 0 -> MIS_ACC_RAD); param3 ignored; param4 yaw
+                           radius [m] (sphere; 0 -> NAV_ACC_RAD); param3 ignored; param4 yaw
                            [deg, NED, clockwise from north] at the waypoint, NaN -> MIS_YAW_MODE
                            (0 hold the current heading, 1 face the waypoint while farther than the
                            acceptance radius).
 NAV_TAKEOFF (22)           climb vertically from where the item starts to altitude z (lat/lon are
                            ignored: the Navig8 takes off straight up); z <= 0 in a relative frame
-                           -> MIS_TAKEOFF_ALT; param4 yaw as above. Reached within MIS_ALT_ACC.
+                           -> MIS_TAKEOFF_ALT; param4 yaw as above. Reached within NAV_ACC_RAD
+                           of the altitude.
 NAV_LAND (21)              descend at x/y (lat = lon = 0 in a global frame: where the item starts)
-                           to the ground altitude z; reached when below z + MIS_LAND_ALT with
-                           |v_z| < MIS_LAND_VZ.
-NAV_RETURN_TO_LAUNCH (20)  climb to MIS_RTL_ALT if lower, fly above home, land there.
+                           to the ground altitude z; reached when below z + LNDMC_ALT_GND with
+                           |v_z| < LNDMC_Z_VEL_MAX (the vehicle's landed thresholds, without its
+                           LNDMC_TRIG_TIME wait, so the item is reported before auto-disarm).
+NAV_RETURN_TO_LAUNCH (20)  climb to RTL_RETURN_ALT if lower, fly above home, land there.
 DO_CHANGE_SPEED (178)      param1 speed type 0 (air) or 1 (ground) -> horizontal cruise speed
-                           param2 [m/s] (-1 no change, -2 back to MIS_SPEED), clamped to
-                           MIS_SPEED_MAX; types 2/3 (climb/descent) are refused (INVALID_PARAM1).
+                           param2 [m/s] (-1 no change, -2 back to the vehicle default
+                           MPC_XY_CRUISE), clamped to MIS_SPEED_MAX; types 2/3 (climb/descent)
+                           are refused (INVALID_PARAM1).
 =========================  ===================================================================
 
 Frames for NAV items: MAV_FRAME_GLOBAL(_INT) (altitude AMSL), MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT)
@@ -272,7 +275,8 @@ class MissionStep:
 
     target_pos_W : position to hold or fly to, or None (no mission: hold where you are).
     yaw : heading setpoint ψ_W, or None (keep the current one).
-    speed : horizontal cruise speed [m/s] for 'fly', None for the vehicle's own default.
+    speed : horizontal cruise speed [m/s] for 'fly' set by DO_CHANGE_SPEED; None: the vehicle's
+        own default (MPC_XY_CRUISE; its takeoff/land speeds for 'takeoff'/'land').
     action : 'fly' | 'takeoff' | 'land' | 'done'.
     reached : sequence numbers of items completed during this step (for MISSION_ITEM_REACHED).
     current_seq : the item being executed (the last item once done).
@@ -302,28 +306,42 @@ class MissionExecutor:
         self._plan_version = -1
         self._current_version = -1
         self._yaw = 0.0
-        self._speed = 0.0
+        self._speed: float | None = None
         self._last_target: np.ndarray | None = None
+        self._last_step: MissionStep | None = None
         self._enter_item()
 
     def has_mission(self) -> bool:
         return self.store.count() > 0
 
     def start(self, now_us: int, nav) -> None:
-        """Begin (or resume) at the store's current item, holding the present heading."""
+        """Begin (or resume) at the store's current item, holding the present heading.
+
+        ``nav`` may be None (no estimate yet): the heading then starts at 0 and the first
+        :meth:`update` with a nav state begins the item.
+        """
         if self.store.state == M.MISSION_STATE_COMPLETE:
             self.store.current_seq = 0
         self._sync_versions()
         self._seq = self.store.current_seq
-        self._yaw = float(nav.euler[2])
-        self._speed = self._cruise_default()
-        self._last_target = np.array(nav.pos_W, dtype=float)
+        self._yaw = float(nav.euler[2]) if nav is not None else 0.0
+        self._speed = None
+        self._last_target = np.array(nav.pos_W, dtype=float) if nav is not None else None
+        self._last_step = None
         self._enter_item()
         if self.has_mission():
             self.store.state = M.MISSION_STATE_ACTIVE
 
     def update(self, now_us: int, nav) -> MissionStep:
-        """One step: advance over completed items and return what to fly now."""
+        """One step: advance over completed items and return what to fly now.
+
+        With ``nav`` None (no estimate) nothing advances: the previous step is repeated.
+        """
+        step = self._update(now_us, nav)
+        self._last_step = step
+        return step
+
+    def _update(self, now_us: int, nav) -> MissionStep:
         changed = (self.store.plan_version, self.store.current_version) != (self._plan_version,
                                                                              self._current_version)
         if changed:
@@ -335,6 +353,11 @@ class MissionExecutor:
         items = self.store.items()
         if not items:
             return MissionStep(None, None, None, "done", (), 0)
+        if nav is None:
+            last = self._last_step
+            if last is None:
+                return MissionStep(self._last_target, self._yaw, self._speed, "fly", (), self._seq)
+            return MissionStep(last.target_pos_W, last.yaw, last.speed, last.action, (), last.current_seq)
         reached: list[int] = []
         for _ in range(len(items) + 1):  # each item is looked at once per step at most
             if self._seq >= len(items):
@@ -367,9 +390,6 @@ class MissionExecutor:
         self._rtl_alt = 0.0
         self._held = False
 
-    def _cruise_default(self) -> float:
-        return min(self.params["MIS_SPEED"], self.params["MIS_SPEED_MAX"])
-
     def _yaw_for(self, item: MissionItem, pos: np.ndarray, target: np.ndarray, radius: float) -> float:
         if math.isfinite(item.param4):
             self._yaw = -math.radians(item.param4)  # ψ_W = −yaw_NED (DESIGN §2)
@@ -386,13 +406,13 @@ class MissionExecutor:
         cmd = item.command
         if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
             if item.param2 == _DEFAULT_SPEED:
-                self._speed = self._cruise_default()
+                self._speed = None
             elif item.param2 > 0:
                 self._speed = min(item.param2, self.params["MIS_SPEED_MAX"])
             return MissionStep(self._last_target, self._yaw, self._speed, "fly", (), item.seq), True
         if cmd == M.MAV_CMD_NAV_WAYPOINT:
             target = item_target_W(item, self.home)
-            radius = item.param2 if item.param2 > 0 else self.params["MIS_ACC_RAD"]
+            radius = item.param2 if item.param2 > 0 else self.params["NAV_ACC_RAD"]
             yaw = self._yaw_for(item, pos, target, radius)
             if self._reached_us is None and np.linalg.norm(pos - target) <= radius:
                 self._reached_us = now_us
@@ -404,7 +424,7 @@ class MissionExecutor:
                 alt = self.params["MIS_TAKEOFF_ALT"]
             target = np.array([self._item_start[0], self._item_start[1], alt])
             yaw = self._yaw_for(item, pos, target, math.inf)
-            done = abs(pos[2] - alt) <= self.params["MIS_ALT_ACC"]
+            done = abs(pos[2] - alt) <= self.params["NAV_ACC_RAD"]
             return self._fly(target, yaw, "takeoff", cruise=False), done
         if cmd == M.MAV_CMD_NAV_LAND:
             target = item_target_W(item, self.home)
@@ -423,13 +443,14 @@ class MissionExecutor:
 
     def _landed(self, nav, ground_z: float) -> bool:
         pos_z, vel_z = float(nav.pos_W[2]), float(nav.vel_W[2])
-        return pos_z - ground_z <= self.params["MIS_LAND_ALT"] and abs(vel_z) <= self.params["MIS_LAND_VZ"]
+        p = self.params
+        return pos_z - ground_z <= p["LNDMC_ALT_GND"] and abs(vel_z) <= p["LNDMC_Z_VEL_MAX"]
 
     def _rtl(self, pos: np.ndarray, nav) -> tuple[MissionStep, bool]:
-        """Climb to MIS_RTL_ALT if lower (phase 0), fly above home (1), land at home (2)."""
-        acc = self.params["MIS_ACC_RAD"]
+        """Climb to RTL_RETURN_ALT if lower (phase 0), fly above home (1), land at home (2)."""
+        acc = self.params["NAV_ACC_RAD"]
         if self._rtl_phase == 0:
-            self._rtl_alt = max(float(self._item_start[2]), self.params["MIS_RTL_ALT"])
+            self._rtl_alt = max(float(self._item_start[2]), self.params["RTL_RETURN_ALT"])
             target = np.array([self._item_start[0], self._item_start[1], self._rtl_alt])
             if np.linalg.norm(pos - target) > acc:
                 return self._fly(target, self._yaw, "fly"), False

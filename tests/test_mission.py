@@ -23,15 +23,18 @@ from autopilot.params import SCHEMA_DIR, ParamSpec, ParamStore, load_schema
 HOME = Home(47.397742, 8.545594, 488.0)
 LAT, LON = round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7)
 DT_US = 10_000
-TAKEOFF_ALT = 2.5
 REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+# The vehicle parameters the executor reads (declared in vehicle.yaml); stand-ins if absent.
+VEHICLE_PARAMS = {"MIS_TAKEOFF_ALT": (2.5, 0.5, 100.0, "m"), "NAV_ACC_RAD": (0.3, 0.05, 10.0, "m"),
+                  "RTL_RETURN_ALT": (5.0, 0.5, 100.0, "m"), "LNDMC_ALT_GND": (0.15, 0.01, 2.0, "m"),
+                  "LNDMC_Z_VEL_MAX": (0.25, 0.01, 2.0, "m/s")}
 
 
 def make_params(**overrides) -> ParamStore:
     specs = load_schema(SCHEMA_DIR)
-    if "MIS_TAKEOFF_ALT" not in specs:  # declared in vehicle.yaml by the vehicle module
-        specs["MIS_TAKEOFF_ALT"] = ParamSpec("MIS_TAKEOFF_ALT", "vehicle", TAKEOFF_ALT, 0.5, 100.0, "m",
-                                             "takeoff altitude (test stand-in)")
+    for name, (default, lo, hi, unit) in VEHICLE_PARAMS.items():
+        if name not in specs:
+            specs[name] = ParamSpec(name, "vehicle", default, lo, hi, unit, f"{name} (test stand-in)")
     store = ParamStore(specs, None, persist=False)
     for k, v in overrides.items():
         store.set(k, v)
@@ -165,16 +168,16 @@ def test_yaw_mode_1_faces_the_waypoint_while_far():
     assert step.yaw == pytest.approx(math.pi / 2)  # west is +y in W: psi_W = +pi/2
 
 
-def test_acceptance_radius_zero_uses_mis_acc_rad_as_a_sphere():
+def test_acceptance_radius_zero_uses_nav_acc_rad_as_a_sphere():
     items = [MissionItem(0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, x=100_000, y=0, z=-2.0),
              MissionItem(1, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, x=0, y=0, z=-2.0)]
-    ex, _ = executor_for(items, MIS_ACC_RAD=0.5)
+    ex, _ = executor_for(items, NAV_ACC_RAD=0.5)
     ex.start(0, nav((0, 0, 2.0)))
     assert ex.update(DT_US, nav((10.0, 0.3, 2.0 + 0.45))).reached == ()  # 0.54 m away
     assert ex.update(2 * DT_US, nav((10.0, 0.3, 2.0 + 0.35))).reached == (0,)  # 0.46 m away
 
 
-def test_change_speed_sets_the_cruise_speed_clamped_and_minus_2_restores_the_default():
+def test_change_speed_sets_the_cruise_speed_clamped_and_minus_2_restores_the_vehicle_default():
     local = M.MAV_FRAME_LOCAL_NED
     items = [MissionItem(0, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=1.5),
              MissionItem(1, local, M.MAV_CMD_NAV_WAYPOINT, x=20_000, y=0, z=-2.0),
@@ -182,11 +185,11 @@ def test_change_speed_sets_the_cruise_speed_clamped_and_minus_2_restores_the_def
              MissionItem(3, local, M.MAV_CMD_NAV_WAYPOINT, x=0, y=0, z=-2.0),
              MissionItem(4, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, param1=0, param2=-2),
              MissionItem(5, local, M.MAV_CMD_NAV_WAYPOINT, x=20_000, y=0, z=-2.0)]
-    ex, _ = executor_for(items, MIS_SPEED=2.0, MIS_SPEED_MAX=4.0)
+    ex, _ = executor_for(items, MIS_SPEED_MAX=4.0)
     steps, reached = fly(ex, SimNav((0, 0, 2.0)))
     flying = [s for _, s in steps if s.action == "fly"]
     speed = {seq: {s.speed for s in flying if s.current_seq == seq} for seq in (1, 3, 5)}
-    assert speed == {1: {1.5}, 3: {4.0}, 5: {2.0}}
+    assert speed == {1: {1.5}, 3: {4.0}, 5: {None}}  # None: the vehicle's MPC_XY_CRUISE
     assert [seq for seq, _ in reached] == [0, 1, 2, 3, 4, 5]  # DO items are reported as reached too
 
 
@@ -196,7 +199,7 @@ def test_takeoff_altitude_zero_uses_mis_takeoff_alt_and_climbs_vertically():
     ex.start(0, nav((1.0, 2.0, 0.0)))
     step = ex.update(DT_US, nav((1.0, 2.0, 0.0)))
     assert step.action == "takeoff" and step.speed is None
-    np.testing.assert_allclose(step.target_pos_W, [1.0, 2.0, TAKEOFF_ALT])
+    np.testing.assert_allclose(step.target_pos_W, [1.0, 2.0, ex.params["MIS_TAKEOFF_ALT"]])
 
 
 def test_land_is_reached_only_when_down_and_slow():
@@ -207,13 +210,14 @@ def test_land_is_reached_only_when_down_and_slow():
     assert step.action == "land"
     np.testing.assert_allclose(step.target_pos_W, [3.0, 4.0, 0.0])  # lat = lon = 0: land where we are
     assert ex.update(2 * DT_US, nav((3.0, 4.0, 0.05), vel=(0, 0, -0.5))).reached == ()
-    assert ex.update(3 * DT_US, nav((3.0, 4.0, 0.05), vel=(0, 0, -0.05))).reached == (0,)
+    assert ex.update(3 * DT_US, nav((3.0, 4.0, 0.3), vel=(0, 0, -0.05))).reached == ()
+    assert ex.update(4 * DT_US, nav((3.0, 4.0, 0.05), vel=(0, 0, -0.05))).reached == (0,)
 
 
 def test_return_to_launch_climbs_flies_home_and_lands():
     items = [MissionItem(0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, x=80_000, y=30_000, z=-1.0),
              MissionItem(1, REL, M.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
-    ex, _ = executor_for(items, MIS_RTL_ALT=3.0)
+    ex, _ = executor_for(items, RTL_RETURN_ALT=3.0)
     steps, reached = fly(ex, SimNav((0, 0, 1.0)))
     rtl = [s for _, s in steps if s.current_seq == 1 and s.action != "done"]
     assert rtl[0].target_pos_W[2] == pytest.approx(3.0)  # climb first, where the item began
@@ -288,3 +292,14 @@ def test_do_items_take_any_frame_and_nav_items_need_a_position_frame():
     assert validate_item(wp, M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_UNSUPPORTED_FRAME
     for item in five_items():
         assert validate_item(item, M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_ACCEPTED
+
+
+def test_without_a_nav_estimate_nothing_advances_and_the_last_step_is_repeated():
+    ex, store = executor_for(five_items())
+    ex.start(0, None)
+    first = ex.update(DT_US, None)
+    assert first.reached == () and first.current_seq == 0
+    step = ex.update(2 * DT_US, nav((0, 0, 0)))
+    again = ex.update(3 * DT_US, None)
+    assert (again.action, again.current_seq, again.reached) == (step.action, step.current_seq, ())
+    np.testing.assert_array_equal(again.target_pos_W, step.target_pos_W)

@@ -242,3 +242,27 @@ def test_plant_paper_path_first_30s_with_truth_feedback_beats_table4(af):
     assert rmse[0] < 0.05
     assert np.all(rmse[1:] < table4[1:]), rmse
     assert sat == 0
+
+
+# --- the actuator model (closed-form discretisation) ---------------------------------------------
+
+def test_servo_closed_form_matches_fine_integration_of_the_rate_limited_lag(af):
+    from autopilot.control.actuator_model import servo_step
+
+    tau, r = af.servo_tau, af.servo_rate_max
+    for a0, cmd in ((0.0, 1.0), (0.5, 0.45), (-0.2, -1.4), (1.0, 0.99), (0.0, 0.21)):
+        a, h = a0, 1e-6
+        for _ in range(int(DT / h)):
+            a += max(-r, min(r, (cmd - a) / tau)) * h
+        assert servo_step(a0, cmd, DT, tau, r) == pytest.approx(a, abs=1e-5)
+
+
+def test_motor_model_is_the_exact_first_order_step(af):
+    m = ActuatorModel(af, DT)
+    m.reset(ActuatorState(3000.0, 0.0, 3000.0, 0.0, 0.0))
+    m.step(5000.0, 1000.0, 4000.0, 0.0, 0.0)
+    d = math.exp(-DT / af.motor_tau)
+    s = m.state
+    assert s.omega1 == pytest.approx(5000 + (3000 - 5000) * d)
+    assert s.omega2 == pytest.approx(1000 * (1 - d)) and s.omega3 == pytest.approx(4000 + (3000 - 4000) * d)
+    assert np.allclose(m.v, af.K @ af.U_from_actuators(s.omega1, s.omega2 * abs(s.omega2), s.omega3, 0, 0))

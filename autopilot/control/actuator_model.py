@@ -26,8 +26,12 @@ from autopilot.datatypes import ActuatorState
 __all__ = ["ActuatorModel", "servo_step"]
 
 
-def servo_step(alpha: float, cmd: float, dt: float, tau: float, rate_max: float) -> float:
-    """Exact solution over ``dt`` of α̇ = clip((cmd − α)/τ, −r, r) [rad]."""
+def servo_step(alpha: float, cmd: float, dt: float, tau: float, rate_max: float,
+               decay: float | None = None) -> float:
+    """Exact solution over ``dt`` of α̇ = clip((cmd − α)/τ, −r, r) [rad].
+
+    ``decay`` may pass a precomputed e^(−dt/τ).
+    """
     e = cmd - alpha
     band = rate_max * tau
     ae = abs(e)
@@ -36,7 +40,7 @@ def servo_step(alpha: float, cmd: float, dt: float, tau: float, rate_max: float)
         if t1 >= dt:
             return alpha + math.copysign(rate_max * dt, e)
         return cmd - math.copysign(band, e) * math.exp(-(dt - t1) / tau)
-    return cmd - e * math.exp(-dt / tau)
+    return cmd - e * (math.exp(-dt / tau) if decay is None else decay)
 
 
 class ActuatorModel:
@@ -55,24 +59,29 @@ class ActuatorModel:
         self.dt_s = float(dt_s)
         self._decay = math.exp(-self.dt_s / airframe.motor_tau)
         self._tau_s = airframe.servo_tau
+        self._servo_decay = math.exp(-self.dt_s / airframe.servo_tau)
         self._rate = airframe.servo_rate_max
         self._K = airframe.K
         self._kY = airframe.k_T_main * math.sin(airframe.dihedral)
-        self.state = ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)
         self._set(0.0, 0.0, 0.0, 0.0, 0.0)
 
     def _set(self, w1: float, w2: float, w3: float, a1: float, a3: float) -> None:
         self._w1, self._w2, self._w3, self._a1, self._a3 = w1, w2, w3, a1, a3
         s1, s3 = w1 * w1, w3 * w3
-        self.U = np.array([s1 * math.cos(a1), s1 * math.sin(a1), s3 * math.cos(a3), s3 * math.sin(a3),
-                           w2 * abs(w2)])
+        u1, u3 = s1 * math.cos(a1), s3 * math.cos(a3)
+        self.U = np.array((u1, s1 * math.sin(a1), u3, s3 * math.sin(a3), w2 * abs(w2)))
         self.v = self._K @ self.U  # [L M N X Z] in the controller's model (Eq. 6-8)
         # Side force of the dihedral, not in K (DESIGN §3.3): Y = k_T sin γ (u3 − u1).
-        self.Y = self._kY * (self.U[2] - self.U[0])
+        self.Y = self._kY * (u3 - u1)
+
+    @property
+    def state(self) -> ActuatorState:
+        """The modelled actuator state now."""
+        return ActuatorState(omega1=self._w1, omega2=self._w2, omega3=self._w3, alpha1=self._a1,
+                             alpha3=self._a3)
 
     def reset(self, state: ActuatorState) -> None:
         """Set the modelled actuators to ``state`` (a steady state, e.g. the hover trim)."""
-        self.state = state
         self._set(state.omega1, state.omega2, state.omega3, state.alpha1, state.alpha3)
 
     def step(self, omega1_cmd: float, omega2_cmd: float, omega3_cmd: float,
@@ -82,8 +91,7 @@ class ActuatorModel:
         w1 = omega1_cmd + (self._w1 - omega1_cmd) * d
         w2 = omega2_cmd + (self._w2 - omega2_cmd) * d
         w3 = omega3_cmd + (self._w3 - omega3_cmd) * d
-        a1 = servo_step(self._a1, alpha1_cmd, self.dt_s, self._tau_s, self._rate)
-        a3 = servo_step(self._a3, alpha3_cmd, self.dt_s, self._tau_s, self._rate)
+        a1 = servo_step(self._a1, alpha1_cmd, self.dt_s, self._tau_s, self._rate, self._servo_decay)
+        a3 = servo_step(self._a3, alpha3_cmd, self.dt_s, self._tau_s, self._rate, self._servo_decay)
         self._set(w1, w2, w3, a1, a3)
-        self.state = ActuatorState(omega1=w1, omega2=w2, omega3=w3, alpha1=a1, alpha3=a3)
         return self.v

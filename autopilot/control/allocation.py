@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -56,9 +57,8 @@ class AllocationLimits:
     tail_reversible: bool = True
 
 
-@dataclass(frozen=True, slots=True)
-class AllocationResult:
-    """One allocation.
+class AllocationResult(NamedTuple):
+    """One allocation (an immutable typed tuple: cheaper to build than a frozen dataclass).
 
     U : (5,) the allocated U (feasible).
     omega1, omega3 : main rotor speeds [rad/s]; omega2 : signed tail speed [rad/s].
@@ -81,7 +81,7 @@ class AllocationResult:
 
 def actuators_from_U(U) -> tuple[float, float, float, float, float]:
     """Eq. 10: U → (ω1, α1, ω3, α3, ω2 signed) [rad/s, rad]."""
-    u1, u2, u3, u4, u5 = (float(v) for v in U)
+    u1, u2, u3, u4, u5 = U.tolist() if isinstance(U, np.ndarray) else (float(v) for v in U)
     w1 = math.sqrt(math.hypot(u1, u2))
     w3 = math.sqrt(math.hypot(u3, u4))
     w2 = math.copysign(math.sqrt(abs(u5)), u5)
@@ -131,7 +131,7 @@ class Allocator:
 
     def feasible(self, U) -> bool:
         """True when U respects every actuator limit."""
-        u1, u2, u3, u4, u5 = U
+        u1, u2, u3, u4, u5 = U.tolist() if isinstance(U, np.ndarray) else U
         if not (self._rotor_ok(u1, u2) and self._rotor_ok(u3, u4)):
             return False
         lo = -self.r_tail if self.tail_reversible else 0.0
@@ -176,11 +176,13 @@ class Allocator:
 
     def allocate(self, v) -> AllocationResult:
         """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring."""
-        U = self.K_inv @ v
+        U = self.K_inv @ v  # Eq. 9
         saturated = not self.feasible(U)
         if saturated:
             U = self.wls(v)
-        achieved = self.K @ U if saturated else np.asarray(v, dtype=float).copy()
+            achieved = self.K @ U
+        else:
+            achieved = np.array(v, dtype=float)
         return self.result_from_U(U, achieved, saturated)
 
     def result_from_U(self, U, achieved, saturated: bool) -> AllocationResult:

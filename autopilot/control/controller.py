@@ -201,18 +201,17 @@ class CascadeController:
         # 1. actuator model under the held command -> [L M N X Z] the actuators make now
         v_model = self.actuators.step(*self._act_cmd)
         # 2. the INDI filter, 12 channels
-        gb, ab = nav.gyro_bias, nav.accel_bias
-        p, q, r = gyro_B[0] - gb[0], gyro_B[1] - gb[1], gyro_B[2] - gb[2]
+        gyro = gyro_B - nav.gyro_bias
+        p, q, r = gyro.tolist()
         phi, theta, psi = nav.euler
         sf = math.sin(phi)
-        x = np.array((p, q, r, accel_B[0] - ab[0], accel_B[1] - ab[1], accel_B[2] - ab[2],
-                      v_model[0], v_model[1], v_model[2], v_model[3], v_model[4], sf))
+        x = np.concatenate((gyro, accel_B - nav.accel_bias, v_model, (sf,)))
         yf = self.filter.update(x)
-        dyf = self.filter.derivative()
+        dyf = self.filter.derivative().tolist()
         model_f = self.filter.midpoint() if self.gains.filter_sync else yf
         yl = yf.tolist()
         ml = model_f.tolist()
-        wd0 = (float(dyf[0]), float(dyf[1]), float(dyf[2]))        # Ω̇_0
+        wd0 = (dyf[0], dyf[1], dyf[2])                               # Ω̇_0
         tau0 = (ml[6], ml[7], ml[8])                                 # τ_0
         u0 = (ml[9], ml[10])                                         # û_0 = (X_0, Z_0)
         # measured inertial acceleration: filtered specific force (B) rotated to W, plus gravity

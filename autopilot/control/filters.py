@@ -18,6 +18,10 @@ realised in transposed direct form II (two state words per channel)::
 
     y = b0 x + s1;   s1 ← b1 x − a1 y + s2;   s2 ← b2 x − a2 y
 
+computed as one 3×3 matrix product on the stacked (x, s1, s2) of all channels::
+
+    [y, s1, s2]ᵀ ← [[b0, 1, 0], [b1 − a1 b0, −a1, 1], [b2 − a2 b0, −a2, 0]] [x, s1, s2]ᵀ
+
 The derivative is the backward difference of the filter's last two outputs,
 ẏ_k = (y_k − y_{k−1}) / dt (Paparazzi ``stabilization_indi``); :meth:`midpoint` gives the
 mean of the same two outputs, which sits at the same instant (t_k − dt/2) as that derivative.
@@ -59,6 +63,9 @@ class LowPass2:
         self._b0, self._b1, self._b2 = (float(v) for v in self.b)
         self._a1, self._a2 = float(self.a[1]), float(self.a[2])
         self._inv_dt = 1.0 / self.dt_s
+        b0, b1, b2, a1, a2 = self._b0, self._b1, self._b2, self._a1, self._a2
+        self._C = np.array([[b0, 1.0, 0.0], [b1 - a1 * b0, -a1, 1.0], [b2 - a2 * b0, -a2, 0.0]])
+        self._Z = np.zeros((3, self.n))  # rows: x, s1, s2
         self.reset(np.zeros(self.n))
 
     def reset(self, x0) -> None:
@@ -68,18 +75,20 @@ class LowPass2:
         s1 = (1 − b0) x0, s2 = (b2 − a2) x0.
         """
         x0 = np.array(x0, dtype=float).reshape(self.n)
-        self._s1 = (1.0 - self._b0) * x0
-        self._s2 = (self._b2 - self._a2) * x0
+        self._Z[0] = x0
+        self._Z[1] = (1.0 - self._b0) * x0
+        self._Z[2] = (self._b2 - self._a2) * x0
         self._y = x0.copy()
         self._y_prev = x0.copy()
 
     def update(self, x) -> np.ndarray:
         """Filter one sample ``x`` (shape (n,)); returns the new output y_k (shape (n,))."""
-        y = self._b0 * x + self._s1
-        self._s1 = self._b1 * x - self._a1 * y + self._s2
-        self._s2 = self._b2 * x - self._a2 * y
+        Z = self._Z
+        Z[0] = x
+        out = self._C @ Z
+        Z[1:] = out[1:]
         self._y_prev = self._y
-        self._y = y
+        self._y = y = out[0]
         return y
 
     @property

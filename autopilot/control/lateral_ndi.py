@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
@@ -60,9 +61,11 @@ class LateralGains:
     phi_max: float = math.radians(45.0)
 
 
-@dataclass(frozen=True, slots=True)
-class LateralOutput:
-    """One lateral step: φ_d [rad], u_y [-], v and v_ad [m/s²], ε = (e, ė) [m, m/s]."""
+class LateralOutput(NamedTuple):
+    """One lateral step (immutable typed tuple).
+
+    φ_d [rad], u_y [-], v and v_ad [m/s²], ε = (e, ė) [m, m/s].
+    """
 
     phi_d: float
     u_y: float

@@ -88,14 +88,17 @@ class SigmaPiNetwork:
         self.beta = np.zeros(self.n_weights)
 
     def basis(self, e: float, ref_pos, forces, pos) -> np.ndarray:
-        """β (n_weights,) from e [m], (x_d, y_d, z_d) [m], (X, Y, Z) [N], (x0, y0, z0) [m]."""
-        c1 = np.array((0.1, e, e * e))
-        c2 = 0.01 * np.array((ref_pos[0], ref_pos[1], ref_pos[2], forces[0], forces[1], forces[2]))
+        """β (n_weights,) from e [m], (x_d, y_d, z_d) [m], (X, Y, Z) [N], (x0, y0, z0) [m].
+
+        Same order as kron(kron(c1, c2), c3); the factor 0.01 of c2 is folded into c1.
+        """
         if self.n_c3 == 4:
             c3 = np.array((pos[0], pos[1], pos[2], 1.0))
         else:
             c3 = np.array((pos[0], pos[1], pos[2]))
-        return np.multiply.outer(np.multiply.outer(c1, c2), c3).ravel()
+        c23 = np.array((ref_pos[0], ref_pos[1], ref_pos[2], forces[0], forces[1], forces[2]))[:, None] * c3
+        c1 = np.array((0.001, 0.01 * e, 0.01 * e * e))  # 0.01 · (0.1, e, e²)
+        return (c1[:, None] * c23.ravel()).ravel()
 
     def output(self, beta: np.ndarray) -> float:
         """v_ad = Wᵀβ clipped to ±v_max [m/s²]; 0 when disabled."""
@@ -119,9 +122,10 @@ class SigmaPiNetwork:
         gain = p.gamma * dt_s
         if p.normalise:
             gain /= 1.0 + float(beta @ beta)
-        W = self.W - gain * (s * beta + p.kappa * abs(s) * self.W)
-        n = math.sqrt(float(W @ W))
-        if n > p.w_max:  # projection onto ‖W‖ ≤ W_max
-            W *= p.w_max / n
+        # W ← W − Γ dt (β εᵀPB + κ |εᵀPB| W), written as two scaled vectors
+        W = (1.0 - gain * p.kappa * abs(s)) * self.W - (gain * s) * beta
+        n2 = float(W @ W)
+        if n2 > p.w_max * p.w_max:  # projection onto ‖W‖ ≤ W_max
+            W *= p.w_max / math.sqrt(n2)
         self.W = W
         return True

@@ -33,7 +33,9 @@ rates. The reported variances (``var_m2``, ``eph_m``, ``epv_m``) stay the config
 values so an estimator fed with them stays well conditioned.
 
 Determinism: six child generators of the seed (turn-on bias, IMU, magnetometer, barometer,
-fix, GPS), so enabling one sensor does not change another's noise.
+fix, GPS), so enabling one sensor does not change another's noise. Normals are drawn in
+blocks (the same stream as per-step draws: numpy's ``standard_normal`` does not depend on the
+chunking) and the arithmetic is scalar, which keeps a call near 10 µs.
 """
 
 from __future__ import annotations
@@ -144,30 +146,64 @@ class RateSchedule:
         return True
 
 
+class _Normals:
+    """Standard normals from one generator, drawn in blocks and handed out as floats.
+
+    numpy's ``standard_normal`` gives the same sequence however it is chunked, so this is the
+    generator's own stream, only cheaper per sample than a call per step."""
+
+    def __init__(self, rng: np.random.Generator, block: int) -> None:
+        self._rng = rng
+        self._block = block
+        self._buf: list[float] = []
+        self._i = 0
+
+    def take(self, n: int) -> list[float]:
+        """The next ``n`` normals."""
+        i = self._i
+        if i + n > len(self._buf):
+            self._buf = self._buf[i:] + self._rng.standard_normal(self._block).tolist()
+            i = 0
+        self._i = i + n
+        return self._buf[i:i + n]
+
+
+_NORMAL_BLOCK = 1200      # normals drawn per generator call (100 IMU steps)
+
+
 class SensorSuite:
     """All plant sensors; see the module docstring for the models."""
 
     def __init__(self, params: SensorParams, home: Home, seed: int | np.random.SeedSequence) -> None:
         self.p = params
         self.home = home
-        (rng_bias, self._rng_imu, self._rng_mag, self._rng_baro,
-         self._rng_fix, self._rng_gps) = child_generators(seed, 6)
+        rng_bias, *rngs = child_generators(seed, 6)
+        self._n_imu, self._n_mag, self._n_baro, self._n_fix, self._n_gps = (
+            _Normals(r, _NORMAL_BLOCK) for r in rngs)
         quiet = params.noiseless
         bg, ba = params.gyro_bias0, params.accel_bias0
-        self.gyro_bias = np.zeros(3) if quiet else rng_bias.uniform(-bg, bg, 3)
-        self.accel_bias = np.zeros(3) if quiet else rng_bias.uniform(-ba, ba, 3)
+        self._bias = [0.0] * 6                     # (gyro xyz, accel xyz) biases
+        if not quiet:
+            self._bias = rng_bias.uniform(-bg, bg, 3).tolist() + rng_bias.uniform(-ba, ba, 3).tolist()
         self.baro_drift = 0.0
         self._field_W = w_from_ned(params.mag_field_ned)
         self._latency_us = 0 if quiet else round(params.fix_latency * US_PER_S)
         self._fix_var = np.full(3, params.fix_noise ** 2)
         self._fix_queue = deque()
         self._restart_schedules()
-        # per-sample noise scales, zero when noiseless
-        k = 0.0 if quiet else 1.0
-        self._imu_sig = k * np.array([params.gyro_noise] * 3 + [params.accel_noise] * 3)
-        self._imu_rw = k * np.array([params.gyro_bias_rw] * 3 + [params.accel_bias_rw] * 3)
-        self._gps_sig = k * np.array([params.gps_noise, params.gps_noise, params.gps_noise_v,
-                                      params.gps_vel_noise, params.gps_vel_noise, params.gps_vel_noise])
+        self._imu_sig = (params.gyro_noise,) * 3 + (params.accel_noise,) * 3
+        self._imu_rw = (params.gyro_bias_rw,) * 3 + (params.accel_bias_rw,) * 3
+        self._gps_sig = (params.gps_noise,) * 2 + (params.gps_noise_v,) + (params.gps_vel_noise,) * 3
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The current gyro bias [rad/s], B frame."""
+        return np.array(self._bias[:3])
+
+    @property
+    def accel_bias(self) -> np.ndarray:
+        """The current accelerometer bias [m/s²], B frame."""
+        return np.array(self._bias[3:])
 
     def _restart_schedules(self) -> None:
         """Time went backwards (the plant was reset): restart the rate schedules and drop the
@@ -186,7 +222,7 @@ class SensorSuite:
         """Sample every sensor due at ``time_us`` [µs] from ``truth`` and the specific force [m/s², B].
 
         Returns ``(imu, mag, baro, fix, gps)``; the IMU is always present, the others are None
-        when not due (or, for GPS, disabled).
+        when not due (or, for GPS, disabled). Returned arrays are new (the caller may keep them).
         """
         p = self.p
         quiet = p.noiseless
@@ -195,26 +231,33 @@ class SensorSuite:
         dt = 0.0 if self._t_last_us is None else (time_us - self._t_last_us) / US_PER_S
         self._t_last_us = time_us
 
-        # --- IMU: bias random walk, then white noise --------------------------------------
+        # --- IMU: bias random walk, then white noise (scalar math: 3-vectors are cheaper so) --
         if quiet:
             imu = ImuSample(time_us, np.array(truth.omega_B, dtype=float),
                             np.array(specific_force_B, dtype=float))
         else:
-            n = self._rng_imu.standard_normal(12)
+            n = self._n_imu.take(12)
+            b = self._bias
             if dt > 0.0:
-                walk = math.sqrt(dt) * self._imu_rw * n[6:]
-                self.gyro_bias = self.gyro_bias + walk[:3]
-                self.accel_bias = self.accel_bias + walk[3:]
-            noise = self._imu_sig * n[:6]
-            imu = ImuSample(time_us, truth.omega_B + self.gyro_bias + noise[:3],
-                            specific_force_B + self.accel_bias + noise[3:])
+                sq = math.sqrt(dt)
+                rw = self._imu_rw
+                for i in range(6):
+                    b[i] += sq * rw[i] * n[6 + i]                        # random walk, σ √dt
+            sig = self._imu_sig
+            wx, wy, wz = truth.omega_B.tolist()
+            fx, fy, fz = specific_force_B.tolist()
+            imu = ImuSample(time_us,
+                            np.array([wx + b[0] + sig[0] * n[0], wy + b[1] + sig[1] * n[1],
+                                      wz + b[2] + sig[2] * n[2]]),
+                            np.array([fx + b[3] + sig[3] * n[3], fy + b[4] + sig[4] * n[4],
+                                      fz + b[5] + sig[5] * n[5]]))
 
         # --- magnetometer --------------------------------------------------------------
         mag = None
         if self._mag.due(time_us):
             field_B = _rotate_into_body(truth.q_WB, self._field_W)   # R_WBᵀ field_W
             if not quiet:
-                field_B = field_B + p.mag_noise * self._rng_mag.standard_normal(3)
+                field_B += p.mag_noise * np.array(self._n_mag.take(3))
             mag = MagSample(time_us, field_B)
 
         # --- barometer ----------------------------------------------------------------
@@ -222,20 +265,22 @@ class SensorSuite:
         if self._baro.due(time_us):
             alt = float(truth.pos_W[2])
             if not quiet:
-                nb = self._rng_baro.standard_normal(2)
+                nb = self._n_baro.take(2)
                 if self._t_last_baro_us is not None:
                     dtb = (time_us - self._t_last_baro_us) / US_PER_S
-                    self.baro_drift += p.baro_drift_rw * math.sqrt(dtb) * float(nb[1])
-                alt += self.baro_drift + p.baro_noise * float(nb[0])
+                    self.baro_drift += p.baro_drift_rw * math.sqrt(dtb) * nb[1]
+                alt += self.baro_drift + p.baro_noise * nb[0]
             self._t_last_baro_us = time_us
             baro = BaroSample(time_us, alt, isa_pressure_hpa(self.home.alt_m + alt))
 
         # --- position fix: measure now, deliver after the latency -----------------------
         if self._fix.due(time_us):
-            pos = np.array(truth.pos_W, dtype=float)
+            x, y, z = truth.pos_W.tolist()
             if not quiet:
-                pos = pos + p.fix_noise * self._rng_fix.standard_normal(3)
-            self._fix_queue.append((time_us, pos))
+                nf = self._n_fix.take(3)
+                s = p.fix_noise
+                x, y, z = x + s * nf[0], y + s * nf[1], z + s * nf[2]
+            self._fix_queue.append((time_us, np.array([x, y, z])))
         fix = None
         while self._fix_queue and self._fix_queue[0][0] + self._latency_us <= time_us:
             t_meas, pos = self._fix_queue.popleft()
@@ -244,15 +289,16 @@ class SensorSuite:
         # --- GPS --------------------------------------------------------------------------
         gps = None
         if p.gps_enabled and self._gps.due(time_us):
-            pos_W = np.array(truth.pos_W, dtype=float)
-            vel_W = np.array(truth.vel_W, dtype=float)
+            x, y, z = truth.pos_W.tolist()
+            vx, vy, vz = truth.vel_W.tolist()
             if not quiet:
-                ng = self._gps_sig * self._rng_gps.standard_normal(6)
-                pos_W = pos_W + ng[:3]
-                vel_W = vel_W + ng[3:]
+                ng = self._n_gps.take(6)
+                s = self._gps_sig
+                x, y, z = x + s[0] * ng[0], y + s[1] * ng[1], z + s[2] * ng[2]
+                vx, vy, vz = vx + s[3] * ng[3], vy + s[4] * ng[4], vz + s[5] * ng[5]
             # W -> NED: (x, y, z)_NED = (x, -y, -z)_W (autopilot.frames.ned_from_w)
-            lat, lon, alt = self.home.to_global(float(pos_W[0]), -float(pos_W[1]), -float(pos_W[2]))
-            gps = GpsFix(time_us, lat, lon, alt, vel_W, p.gps_noise, p.gps_noise_v)
+            lat, lon, alt = self.home.to_global(x, -y, -z)
+            gps = GpsFix(time_us, lat, lon, alt, np.array([vx, vy, vz]), p.gps_noise, p.gps_noise_v)
 
         return imu, mag, baro, fix, gps
 

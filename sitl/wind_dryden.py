@@ -180,7 +180,7 @@ class DrydenWind:
         self._t_last: float | None = None
         self.last_speed = 0.0
         self.last_azimuth = float(params.mean_azimuth)
-        self.last_turbulence = np.zeros(3)    # (u, v, w) [m/s], for logging and tests
+        self._turb = (0.0, 0.0, 0.0)
 
     def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -192,25 +192,31 @@ class DrydenWind:
         dt = 0.0 if self._t_last is None else t_s - self._t_last
         self._t_last = t_s
         if dt > 0.0:
-            rx, ry, rz = mx - vel_W[0], my - vel_W[1], -vel_W[2]
-            V = math.sqrt(rx * rx + ry * ry + rz * rz)
+            vx, vy, vz = vel_W.tolist()
+            rx, ry = mx - vx, my - vy
+            V = math.sqrt(rx * rx + ry * ry + vz * vz)
             V = V if V > p.dryden_min_airspeed else p.dryden_min_airspeed
-            n = self._rng.standard_normal(5)
+            n0, n1, n2, n3, n4 = self._rng.standard_normal(5).tolist()
             a, b = first_order_coeffs(dt * V / L_u)
-            self._u = a * self._u + b * float(n[0])
-            self._v1, self._v2 = second_order_update(self._v1, self._v2, second_order_coeffs(dt * V / L_v),
-                                                     float(n[1]), float(n[2]))
-            self._w1, self._w2 = second_order_update(self._w1, self._w2, second_order_coeffs(dt * V / L_w),
-                                                     float(n[3]), float(n[4]))
+            self._u = a * self._u + b * n0
+            cv, cw = second_order_coeffs(dt * V / L_v), second_order_coeffs(dt * V / L_w)
+            self._v1, self._v2 = second_order_update(self._v1, self._v2, cv, n1, n2)
+            self._w1, self._w2 = second_order_update(self._w1, self._w2, cw, n3, n4)
         u = sig_uv * self._u
         v = sig_uv * (_SQRT3 * self._v1 + (1.0 - _SQRT3) * self._v2)
         w = sig_w * (_SQRT3 * self._w1 + (1.0 - _SQRT3) * self._w2)
-        self.last_turbulence = np.array([u, v, w])
+        self._turb = (u, v, w)
         c, s = self._c_az, self._s_az
-        wind_W = np.array([mx + c * u - s * v, my + s * u + c * v, w])
-        self.last_speed = math.sqrt(wind_W[0] ** 2 + wind_W[1] ** 2 + wind_W[2] ** 2)
-        self.last_azimuth = math.atan2(wind_W[1], wind_W[0])
+        wx, wy = mx + c * u - s * v, my + s * u + c * v
+        self.last_speed = math.sqrt(wx * wx + wy * wy + w * w)
+        self.last_azimuth = math.atan2(wy, wx)
+        wind_W = np.array([wx, wy, w])
         return drag_force_B(p.A, self._areas, wind_W, vel_W, R_WB), wind_W
+
+    @property
+    def last_turbulence(self) -> np.ndarray:
+        """The turbulence (u, v, w) of the latest update [m/s] (u along the mean wind, w up)."""
+        return np.array(self._turb)
 
 
 class DiscreteGustWind:

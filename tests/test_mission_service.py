@@ -260,18 +260,59 @@ def test_a_lost_final_ack_is_repeated_when_the_last_item_is_re_sent(svc):
     assert of(out(svc), "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
 
 
-def test_uploads_from_two_peers_are_separate_transfers(svc):
-    a, b = five_item_mission(), five_item_mission()[:3]
+def test_a_second_peer_is_denied_while_a_plan_is_being_uploaded_but_other_plans_proceed(svc):
+    a = five_item_mission()
+    fence = [MissionItem(0, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, param1=50.0,
+                         x=473977000, y=85455000, mission_type=M.MAV_MISSION_TYPE_FENCE)]
     svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, len(a), MT)), GCS, 0)
-    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, len(b), MT)), API, 0)
-    svc.outbox.drain()
-    for i in range(3):
-        svc.handle(wire(a[i].to_msg(SYSID, COMPID)), GCS, 0)
-        svc.handle(wire(b[i].to_msg(SYSID, COMPID)), API, 0)
-    assert svc.store.items() == tuple(b)
-    for i in range(3, 5):
-        svc.handle(wire(a[i].to_msg(SYSID, COMPID)), GCS, 0)
-    assert svc.store.items() == tuple(a)
+    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, 3, MT)), API, 0)
+    assert of(out(svc, API), "MISSION_ACK")[0].type == M.MAV_MISSION_DENIED
+    assert upload(svc, fence, peer=API, mission_type=M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    for it in a:
+        svc.handle(wire(it.to_msg(SYSID, COMPID)), GCS, 0)
+    assert of(out(svc, GCS), "MISSION_ACK")[-1].type == M.MAV_MISSION_ACCEPTED
+    assert svc.store.items() == tuple(a) and svc.store.items(M.MAV_MISSION_TYPE_FENCE) == tuple(fence)
+    assert upload(svc, a[:2], peer=API).type == M.MAV_MISSION_ACCEPTED  # free again once finished
+
+
+def test_a_mission_uploaded_over_the_protocol_is_flown_and_reported():
+    from autopilot.datatypes import NavState
+    from autopilot.mission import MissionExecutor
+    from autopilot.params import ParamStore
+
+    store = MissionStore()
+    svc = MissionService(store, Outbox(), SYSID, COMPID, HOME)
+    local = M.MAV_FRAME_LOCAL_NED
+    items = [MissionItem(0, local, M.MAV_CMD_NAV_WAYPOINT, x=0, y=0, z=-2.0),
+             MissionItem(1, local, M.MAV_CMD_NAV_WAYPOINT, x=20_000, y=0, z=-2.0),
+             MissionItem(2, local, M.MAV_CMD_NAV_WAYPOINT, x=20_000, y=20_000, z=-2.0)]
+    upload(svc, items)
+    ex = MissionExecutor(store, HOME, ParamStore.load(values_path=None, persist=False))
+    z3 = np.zeros(3)
+    pos = np.array([0.0, 0.0, 0.5])
+
+    def nav(t):
+        return NavState(t, pos.copy(), z3, np.array([1.0, 0, 0, 0]), (0.0, 0.0, 0.0), z3, z3, z3, z3)
+
+    ex.start(0, nav(0))
+    currents, reached = [], []
+    for k in range(1, 2000):
+        t = k * 10_000
+        step = ex.update(t, nav(t))
+        for seq in step.reached:
+            svc.item_reached(seq)
+        svc.tick(t)
+        for m in out(svc):
+            if m.get_type() == "MISSION_CURRENT" and (not currents or currents[-1] != m.seq):
+                currents.append(m.seq)
+            if m.get_type() == "MISSION_ITEM_REACHED":
+                reached.append(m.seq)
+        if step.action == "done":
+            break
+        d = step.target_pos_W - pos
+        pos += d * min(1.0, 0.02 / max(np.linalg.norm(d), 1e-9))  # 2 m/s
+    assert reached == [0, 1, 2] and currents == [0, 1, 2]
+    assert store.state == M.MISSION_STATE_COMPLETE
 
 
 def test_download_out_of_range_request_is_invalid_sequence(svc):

@@ -12,6 +12,8 @@ Operations, as the spec defines them (the vehicle is the server):
   (MISSION_ACK MAV_MISSION_OPERATION_CANCELLED and a STATUSTEXT), keeping the old plan. A repeat
   of the final item after the upload completed gets the ACCEPTED ack again (our ack was lost).
   MISSION_COUNT = 0 clears the plan. A count above the store's limit gets MAV_MISSION_NO_SPACE.
+  One upload per plan at a time: a second peer's MISSION_COUNT for a plan that another peer is
+  uploading gets MAV_MISSION_DENIED (a new MISSION_COUNT from the same peer restarts its upload).
   A MISSION_ACK from the GCS during its upload cancels it.
 * Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT(i) -> MISSION_ITEM_INT(i)
   ... -> MISSION_ACK (from the GCS). Items come from a snapshot taken at MISSION_COUNT, so a
@@ -182,8 +184,12 @@ class MissionService:
         mtype = msg.mission_type
         self._uploads.pop(peer, None)
         self._completed.pop(peer, None)
+        busy = any(up.mission_type == mtype for p, up in self._uploads.items() if p != peer)
         if mtype not in SUPPORTED_MISSION_TYPES:
             self._ack(peer, src, M.MAV_MISSION_UNSUPPORTED, mtype)
+        elif busy:
+            self._ack(peer, src, M.MAV_MISSION_DENIED, mtype)
+            self._statustext("Mission upload denied: another upload of this plan is in progress")
         elif msg.count > self.store.max_items:
             self._ack(peer, src, M.MAV_MISSION_NO_SPACE, mtype)
         elif msg.count == 0:

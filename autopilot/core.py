@@ -156,22 +156,20 @@ class FlightCore:
             self.ekf.update_baro(frame.baro)
         return self.ekf.nav()
 
-    def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
-        """Estimate, then control toward ``ref`` (``None`` or disarmed: rotors off).
-
-        The estimator runs whatever the arming state, so the vehicle is aligned and
-        converged before it is armed.
-        """
+    def estimate(self, frame: SensorFrame) -> NavState | None:
+        """Run the estimator on this frame; the feedback the outer loops will use (None until
+        aligned). The estimator runs whatever the arming state, so the vehicle is aligned and
+        converged before it is armed."""
         self._refresh_gains()
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
-        if self.feedback == "truth":
-            nav = nav_from_truth(frame.truth)
-        else:
-            nav = ekf_nav
+        return nav_from_truth(frame.truth) if self.feedback == "truth" else ekf_nav
+
+    def control(self, frame: SensorFrame, nav: NavState | None, ref: Reference | None,
+                armed: bool) -> CoreOutput:
+        """Control toward ``ref`` from ``nav`` (``ref`` None or disarmed: rotors off)."""
         t = frame.time_us
         if nav is None or not self.aligned:
-            cmd = self._hold(t)
-            out = CoreOutput(cmd=cmd, nav=nav, control=None, aligned=False)
+            out = CoreOutput(cmd=self._hold(t), nav=nav, control=None, aligned=False)
         elif ref is None or not armed:
             self._controller_ready = False
             out = CoreOutput(cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav,
@@ -187,6 +185,20 @@ class FlightCore:
             out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
         self.last = out
         return out
+
+    def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
+        """:meth:`estimate` then :meth:`control` (the in-process loop's whole step)."""
+        return self.control(frame, self.estimate(frame), ref, armed)
+
+    @property
+    def estimator_ok(self) -> bool:
+        """Aligned, and (with EKF feedback) neither diverged nor starved."""
+        if not self.aligned:
+            return False
+        if self.feedback == "truth":
+            return True
+        h = self.ekf.health()
+        return not (h.diverged or h.starved)
 
     def _hold(self, t: int) -> ActuatorCommand:
         h = self._hold_cmd

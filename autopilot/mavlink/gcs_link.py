@@ -1,0 +1,140 @@
+"""Ground-station UDP links, PX4-SITL style (DESIGN §6.2).
+
+PX4 SITL binds one UDP port per link and sends to a well-known remote port: the ground
+station link sends to 14550 (QGroundControl, MAVProxy listen there), the API link to 14540
+(MAVSDK, pymavlink scripts). Whoever sends us a packet becomes a peer of that link and gets
+everything the link broadcasts, so a client on any port works once it has spoken.
+
+Each link has its own MAVLink 2 encoder (own sequence numbers) and one parser per peer
+(parsing is stateful). Optional MAVLink 2 signing: with a secret key, outgoing packets are
+signed and unsigned incoming packets are dropped (except HEARTBEAT and RADIO_STATUS, as the
+signing specification allows), keeping unauthorised senders out.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+__all__ = ["GcsLink", "parse_hostport"]
+
+_MAX_DATAGRAM = 65535
+_UNSIGNED_OK = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
+
+
+def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
+    """``HOST:PORT`` or ``PORT`` -> (host, port); ValueError with a clear message otherwise."""
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = default_host, text
+    try:
+        p = int(port)
+    except ValueError:
+        raise ValueError(f"expected HOST:PORT, got {text!r}") from None
+    if not 0 <= p <= 65535:
+        raise ValueError(f"port out of range in {text!r}")
+    return host or default_host, p
+
+
+@dataclass
+class _Peer:
+    parser: mavlink.MAVLink
+    last_rx_wall: float
+
+
+class GcsLink:
+    """One UDP ground-station link.
+
+    Parameters
+    ----------
+    name : "gcs" or "api" (for messages).
+    bind : (host, port) to bind; port 0 picks a free port.
+    remote : (host, port) to send to before any peer has spoken (14550 / 14540), or None.
+    sysid, compid : our identity.
+    signing_key : 32-byte secret for MAVLink 2 signing, or None.
+    """
+
+    def __init__(self, name: str, bind: tuple[str, int], remote: tuple[str, int] | None, sysid: int,
+                 compid: int, signing_key: bytes | None = None):
+        self.name = name
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(bind)
+        self.sock.setblocking(False)
+        self.remote = remote
+        self.sysid, self.compid = sysid, compid
+        self._signing_key = signing_key
+        self.encoder = self._new_mav(sysid, compid)
+        if signing_key is not None:
+            self.encoder.signing.secret_key = signing_key
+            self.encoder.signing.sign_outgoing = True
+            self.encoder.signing.link_id = 1
+            self.encoder.signing.timestamp = int(time.time() * 1e5)
+        self.peers: dict[tuple[str, int], _Peer] = {}
+        self.bad_packets = 0
+        self.unsigned_dropped = 0
+
+    @staticmethod
+    def _new_mav(sysid: int, compid: int) -> mavlink.MAVLink:
+        m = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        m.robust_parsing = True
+        return m
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def destinations(self) -> list[tuple[str, int]]:
+        dests = list(self.peers)
+        if self.remote is not None and self.remote not in self.peers:
+            dests.append(self.remote)
+        return dests
+
+    def receive(self) -> list[tuple[mavlink.MAVLink_message, tuple[str, int]]]:
+        """Drain the socket; decoded messages with their sender. Bad packets are counted."""
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                return out
+            peer = self.peers.get(addr)
+            if peer is None:
+                parser = self._new_mav(self.sysid, self.compid)
+                if self._signing_key is not None:
+                    parser.signing.secret_key = self._signing_key
+                    parser.signing.allow_unsigned_callback = lambda _m, msgid: msgid in _UNSIGNED_OK
+                peer = _Peer(parser, time.monotonic())
+            try:
+                msgs = peer.parser.parse_buffer(data) or []
+            except Exception:  # pymavlink raises assorted errors on garbage
+                self.bad_packets += 1
+                continue
+            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            self.bad_packets += len(msgs) - len(good)
+            if good:
+                peer.last_rx_wall = time.monotonic()
+                self.peers[addr] = peer
+            for m in good:
+                out.append((m, addr))
+        return out
+
+    def send(self, msg: mavlink.MAVLink_message, dest: tuple[str, int] | None = None) -> None:
+        """Pack once and send to ``dest`` or to every destination of the link."""
+        buf = msg.pack(self.encoder)
+        for d in ([dest] if dest is not None else self.destinations()):
+            try:
+                self.sock.sendto(buf, d)
+            except OSError:
+                pass  # nobody listening (ICMP port unreachable): UDP is fire-and-forget
+
+    def close(self) -> None:
+        self.sock.close()

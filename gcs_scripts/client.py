@@ -136,6 +136,7 @@ def connect(
     except OSError as err:
         raise NoVehicle(f"cannot open {conn_str!r}: {err}") from err
     vehicle = Vehicle(conn, progress=progress)
+    vehicle.send_heartbeats = not isinstance(conn, mavutil.mavlogfile)  # a log replay is read-only
     try:
         vehicle.wait_heartbeat(timeout_s)
     except NoVehicle:
@@ -172,6 +173,9 @@ class Vehicle(ParamMissionMixin):
         self.listeners: list[Callable[[object], None]] = []
         #: called after every pump (e.g. a setpoint stream that must keep flowing during waits)
         self.pump_hooks: list[Callable[[], None]] = []
+        #: send a GCS HEARTBEAT at 1 Hz (wall), as a ground station does
+        self.send_heartbeats = True
+        self._last_heartbeat_sent = -math.inf
 
     # --- link ---------------------------------------------------------------------------------
 
@@ -184,6 +188,10 @@ class Vehicle(ParamMissionMixin):
 
         The :attr:`pump_hooks` run after every pump, message or not.
         """
+        now = time.monotonic()
+        if self.send_heartbeats and self.target_system and now - self._last_heartbeat_sent >= 1.0:
+            self._last_heartbeat_sent = now
+            self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
         if msg is not None and msg.get_type() != "BAD_DATA":
             self._absorb(msg)
@@ -463,17 +471,21 @@ class Vehicle(ParamMissionMixin):
         vel_ned: Sequence[float],
         acc_ned: Sequence[float],
         yaw_rad: float,
+        *,
+        yaw_rate_rad_s: float | None = None,
         pitch_rad: float | None = None,
+        pitch_rate_rad_s: float | None = None,
     ) -> None:
-        """Stream one offboard setpoint, all NED (DESIGN §6.2).
+        """Stream one offboard setpoint, all NED / FRD (DESIGN §6.2; docs/mavlink.md "Offboard").
 
-        SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with position, velocity,
-        acceleration feed-forward and yaw (yaw rate ignored); when ``pitch_rad`` (MAVLink
-        pitch, nose up positive) is given, also SET_ATTITUDE_TARGET carrying that pitch with
-        the same yaw (roll, body rates and thrust ignored). A ``time_boot_ms`` ahead of the
-        vehicle clock schedules the setpoint for that instant.
+        SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with position [m], velocity [m/s]
+        and acceleration [m/s²] feed-forward, yaw [rad] and, if given, the yaw rate [rad/s]
+        as its feed-forward. When ``pitch_rad`` (MAVLink pitch, nose up positive) is given, also
+        SET_ATTITUDE_TARGET carrying that pitch (and ``pitch_rate_rad_s`` as body pitch rate);
+        the autopilot ignores its roll, yaw and thrust. A ``time_boot_ms`` ahead of the vehicle
+        clock schedules the setpoint for that instant.
         """
-        mask = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+        mask = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE if yaw_rate_rad_s is None else 0
         self.conn.mav.set_position_target_local_ned_send(
             int(time_boot_ms),
             self.target_system,
@@ -484,18 +496,19 @@ class Vehicle(ParamMissionMixin):
             *(float(v) for v in vel_ned),
             *(float(v) for v in acc_ned),
             float(yaw_rad),
-            0.0,
+            0.0 if yaw_rate_rad_s is None else float(yaw_rate_rad_s),
         )
         if pitch_rad is not None:
-            from autopilot.frames import quat_from_euler  # same ZYX convention on the FRD/NED side
+            from autopilot.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
 
             q = quat_from_euler(0.0, float(pitch_rad), float(yaw_rad))
             att_mask = (
                 mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                 | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
                 | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
             )
+            if pitch_rate_rad_s is None:
+                att_mask |= mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
             self.conn.mav.set_attitude_target_send(
                 int(time_boot_ms),
                 self.target_system,
@@ -503,7 +516,7 @@ class Vehicle(ParamMissionMixin):
                 att_mask,
                 [float(c) for c in q],
                 0.0,
-                0.0,
+                0.0 if pitch_rate_rad_s is None else float(pitch_rate_rad_s),
                 0.0,
                 0.0,
             )

@@ -30,6 +30,7 @@ from autopilot.trajectory import Trajectory, min_jerk
 from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [
+    "NedSetpoint",
     "FlightPlan",
     "FlightTimes",
     "SetpointStream",
@@ -75,15 +76,34 @@ class FlightTimes:
     path_end_ms: int
 
 
-def setpoint_ned(ref: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
-    """(pos, vel, acc NED, yaw NED, MAVLink pitch) of a paper-frame reference (DESIGN §2)."""
+@dataclass(frozen=True)
+class NedSetpoint:
+    """One offboard setpoint as MAVLink carries it: NED [m, m/s, m/s²], yaw about down and
+    MAVLink (nose-up) pitch [rad], with their rates [rad/s]."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    yaw: float
+    yaw_rate: float
+    pitch: float
+    pitch_rate: float
+
+
+def setpoint_ned(ref: Reference) -> NedSetpoint:
+    """The MAVLink setpoint of a paper-frame reference (DESIGN §2: ψ_NED = −ψ, θ_FRD = −θ).
+
+    The body pitch rate stands for θ̇: roll is near zero on these paths (q = θ̇ cos φ + ...).
+    """
     _, pitch, yaw = frames.euler_ned_from_w(0.0, ref.theta, ref.psi)
-    return (
+    return NedSetpoint(
         frames.ned_from_w(ref.pos_W),
         frames.ned_from_w(ref.vel_W),
         frames.ned_from_w(ref.acc_W),
         yaw,
+        -ref.psi_dot,
         pitch,
+        -ref.theta_dot,
     )
 
 
@@ -197,9 +217,16 @@ class SetpointStream:
         if now_ms is None:
             return
         while self.time_ms(self.k) <= now_ms + self.lead_ms:
-            pos, vel, acc, yaw, pitch = setpoint_ned(self._reference(self.k))
+            sp = setpoint_ned(self._reference(self.k))
             self.vehicle.send_position_target(
-                self.time_ms(self.k), pos, vel, acc, yaw, pitch if self.send_pitch else None
+                self.time_ms(self.k),
+                sp.pos,
+                sp.vel,
+                sp.acc,
+                sp.yaw,
+                yaw_rate_rad_s=sp.yaw_rate,
+                pitch_rad=sp.pitch if self.send_pitch else None,
+                pitch_rate_rad_s=sp.pitch_rate if self.send_pitch else None,
             )
             self.k += 1
             self.sent += 1

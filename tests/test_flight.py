@@ -17,8 +17,19 @@ class FakeVehicle:
         self.pump_hooks = []
         self.sent = []
 
-    def send_position_target(self, t_ms, pos, vel, acc, yaw, pitch):
-        self.sent.append((t_ms, np.array(pos), np.array(vel), np.array(acc), yaw, pitch))
+    def send_position_target(self, t_ms, pos, vel, acc, yaw, *, yaw_rate_rad_s, pitch_rad, pitch_rate_rad_s):
+        self.sent.append(
+            (
+                t_ms,
+                np.array(pos),
+                np.array(vel),
+                np.array(acc),
+                yaw,
+                pitch_rad,
+                yaw_rate_rad_s,
+                pitch_rate_rad_s,
+            )
+        )
 
     def advance(self, ms):
         self.time_boot_ms += ms
@@ -54,23 +65,25 @@ def test_an_appended_segment_starts_right_after_what_was_sent_and_is_exact():
     by_time = {x[0]: x for x in v.sent}
     assert len(by_time) == len(v.sent)  # no time sent twice
     for t_path in (0.0, 3.3, 10.0):
-        pos, vel, acc, yaw, pitch = setpoint_ned(traj.reference(t_path))
+        sp = setpoint_ned(traj.reference(t_path))
         got = by_time[start_ms + int(round(t_path * 1000))]
-        assert np.allclose(got[1], pos) and np.allclose(got[2], vel) and np.allclose(got[3], acc)
-        assert got[4] == pytest.approx(yaw) and got[5] == pytest.approx(pitch)
+        assert np.allclose(got[1], sp.pos) and np.allclose(got[2], sp.vel) and np.allclose(got[3], sp.acc)
+        assert got[4] == pytest.approx(sp.yaw) and got[5] == pytest.approx(sp.pitch)
+        assert got[6] == pytest.approx(sp.yaw_rate) and got[7] == pytest.approx(sp.pitch_rate)
     # past the end the stream holds the end pose at rest
     after = by_time[end_ms + 500]
-    end_pos = setpoint_ned(traj.reference(10.0))[0]
+    end_pos = setpoint_ned(traj.reference(10.0)).pos
     assert np.allclose(after[1], end_pos) and np.allclose(after[2], 0.0)
 
 
 def test_setpoints_are_ned_and_mavlink_pitch():
     traj = make_trajectory("paper", (0.0, 0.0, 5.0))
     ref = traj.reference(5.0)
-    pos, vel, acc, yaw, pitch = setpoint_ned(ref)
-    assert pos[0] == pytest.approx(ref.pos_W[0]) and pos[1] == pytest.approx(-ref.pos_W[1])
-    assert pos[2] == pytest.approx(-ref.pos_W[2]) and vel[2] == pytest.approx(-ref.vel_W[2])
-    assert yaw == pytest.approx(-ref.psi) and pitch == pytest.approx(-ref.theta)
+    sp = setpoint_ned(ref)
+    assert sp.pos[0] == pytest.approx(ref.pos_W[0]) and sp.pos[1] == pytest.approx(-ref.pos_W[1])
+    assert sp.pos[2] == pytest.approx(-ref.pos_W[2]) and sp.vel[2] == pytest.approx(-ref.vel_W[2])
+    assert sp.yaw == pytest.approx(-ref.psi) and sp.pitch == pytest.approx(-ref.theta)
+    assert sp.yaw_rate == pytest.approx(-ref.psi_dot) and sp.pitch_rate == pytest.approx(-ref.theta_dot)
 
 
 def test_the_transfer_arrives_at_rest_at_the_start():
@@ -83,3 +96,50 @@ def test_the_transfer_arrives_at_rest_at_the_start():
     mid_fd = (f(4.001).pos_W - f(3.999).pos_W) / 0.002
     assert np.allclose(mid_fd, f(4.0).vel_W, atol=1e-5)
     assert math.isfinite(f(100.0).psi)
+
+
+def test_what_the_client_sends_decodes_on_the_autopilot_side_to_the_reference():
+    """Client encoding -> wire -> autopilot.mavlink.offboard decoding: the paper-frame reference back."""
+    from pymavlink.dialects.v20 import common as M
+
+    from autopilot.mavlink.offboard import pitch_setpoint_from_msg, position_setpoint_from_msg
+    from gcs_scripts.client import Vehicle
+
+    class Capture:
+        def __init__(self):
+            self.buf = bytearray()
+
+        def write(self, b):
+            self.buf += b
+
+    cap = Capture()
+
+    class Conn:
+        mav = M.MAVLink(cap, srcSystem=245, srcComponent=190)
+
+    v = Vehicle(Conn(), progress=None)
+    v.target_system, v.target_component = 1, 1
+    ref = make_trajectory("paper", (0.0, 0.0, 5.0)).reference(37.0)
+    sp = setpoint_ned(ref)
+    v.send_position_target(
+        123_456,
+        sp.pos,
+        sp.vel,
+        sp.acc,
+        sp.yaw,
+        yaw_rate_rad_s=sp.yaw_rate,
+        pitch_rad=sp.pitch,
+        pitch_rate_rad_s=sp.pitch_rate,
+    )
+    msgs = M.MAVLink(None).parse_buffer(bytes(cap.buf))
+    pos_msg = next(m for m in msgs if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED")
+    att_msg = next(m for m in msgs if m.get_type() == "SET_ATTITUDE_TARGET")
+    assert pos_msg.time_boot_ms == att_msg.time_boot_ms == 123_456
+    p = position_setpoint_from_msg(pos_msg, 0)
+    th = pitch_setpoint_from_msg(att_msg, 0)
+    assert np.allclose(p.pos_W, ref.pos_W, atol=1e-5) and np.allclose(p.vel_W, ref.vel_W, atol=1e-6)
+    assert np.allclose(p.acc_W, ref.acc_W, atol=1e-6)
+    assert p.psi == pytest.approx(ref.psi, abs=1e-6) and p.psi_dot == pytest.approx(ref.psi_dot, abs=1e-7)
+    assert th.theta == pytest.approx(ref.theta, abs=1e-6) and th.theta_dot == pytest.approx(
+        ref.theta_dot, abs=1e-7
+    )

@@ -247,6 +247,19 @@ def test_mission_current_streams_at_1_hz_of_vehicle_time(svc):
     assert times == [0, 1_000_000, 2_000_000, 3_000_000]
 
 
+def test_a_started_mission_is_reported_paused_while_out_of_mission_mode(svc):
+    upload(svc, five_item_mission())
+    svc.store.state = M.MISSION_STATE_ACTIVE
+    svc.mission_mode = 2
+    svc.send_mission_current(0)
+    (cur,) = of(out(svc), "MISSION_CURRENT")
+    assert (cur.mission_state, cur.mission_mode) == (M.MISSION_STATE_PAUSED, 2)
+    svc.mission_mode = 1
+    svc.send_mission_current(0)
+    (cur,) = of(out(svc), "MISSION_CURRENT")
+    assert (cur.mission_state, cur.mission_mode) == (M.MISSION_STATE_ACTIVE, 1)
+
+
 def test_item_reached_is_broadcast(svc):
     svc.item_reached(2)
     (m,) = of(out(svc, API), "MISSION_ITEM_REACHED")

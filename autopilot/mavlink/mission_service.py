@@ -29,6 +29,9 @@ Operations, as the spec defines them (the vehicle is the server):
   sent at once when the current item or the plan changes. ``total`` is UINT16_MAX with no
   mission. After the last item, seq stays at the last item (as PX4 does; MAVSDK expects it).
 * MISSION_ITEM_REACHED: :meth:`MissionService.item_reached` (the shell passes MissionStep.reached).
+* ``mission_mode`` (attribute, for MISSION_CURRENT): the shell sets 1 while the vehicle is in
+  AUTO.MISSION and 2 otherwise (0, the default, means unknown); a started mission is reported
+  MISSION_STATE_PAUSED while the vehicle is out of mission mode.
 
 Mission types: MAV_MISSION_TYPE_MISSION is executed; FENCE and RALLY plans are stored and
 returned (items must be fence / rally commands, else MAV_MISSION_UNSUPPORTED), for the geofence
@@ -312,7 +315,10 @@ class MissionService:
     # --- plumbing ---------------------------------------------------------------------------
     def _current_tuple(self) -> tuple[int, int, int]:
         n = self.store.count()
-        return (min(self.store.current_seq, max(n - 1, 0)), n if n else UINT16_MAX, self.store.state)
+        state = self.store.state
+        if state == M.MISSION_STATE_ACTIVE and self.mission_mode == 2:
+            state = M.MISSION_STATE_PAUSED  # started, but the vehicle left mission mode
+        return (min(self.store.current_seq, max(n - 1, 0)), n if n else UINT16_MAX, state)
 
     def _ack(self, peer, src, result: int, mission_type: int) -> None:
         self.outbox.reply(peer, M.MAVLink_mission_ack_message(src[0], src[1], result, mission_type))

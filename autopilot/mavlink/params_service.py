@@ -29,6 +29,9 @@ bytewise (the capability the autopilot advertises, MAV_PROTOCOL_CAPABILITY_PARAM
 BYTEWISE), i.e. the float's four bytes are re-read as that integer type; 64-bit types cannot
 travel in a float field and are refused.
 
+PX4's off-spec parameter-hash PARAM_VALUE (``param_index`` INT16_MAX, "_HASH_CHECK") is not
+sent: ground stations then simply download the whole list, which is small here.
+
 Addressing: requests are served when ``target_system`` is ours or 0 and ``target_component``
 is ours or ``MAV_COMP_ID_ALL`` (0); all ``PARAM_VALUE`` output is broadcast
 (:meth:`Outbox.send`), as the spec requires. Names are 16 characters, NUL-padded when

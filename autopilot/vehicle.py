@@ -120,6 +120,16 @@ class Vehicle:
         self._off_pitch_sp: PitchSetpoint | None = None
         self._tracker: OffboardTracker | None = None
         self._mission_step = None
+        self._mission_landing = False
+
+    @property
+    def failsafe_active(self) -> bool:
+        return self._fs.any_active
+
+    @property
+    def nav(self) -> NavState | None:
+        """The latest NavState given to :meth:`step`."""
+        return self._nav
 
     # --- events ---------------------------------------------------------------------------
     def _event(self, text: str, severity: int = A.MAV_SEVERITY_INFO) -> None:
@@ -282,6 +292,7 @@ class Vehicle:
         prev = self.mode
         self.mode = mode
         self._phase, self._speed, self._land_done_us = "", None, None
+        self._mission_landing = False
         self._target_psi = self._last_ref.psi if self._last_ref is not None else self._nav_psi()
         if mode in (FlightMode.LOITER, FlightMode.POSCTL):
             self._target = None if self.landed else self._nav_pos()
@@ -375,8 +386,7 @@ class Vehicle:
     def _landing(self) -> bool:
         if self.mode is FlightMode.LAND or (self.mode is FlightMode.RTL and self._phase == "land"):
             return True
-        step = self._mission_step
-        return self.mode is FlightMode.MISSION and step is not None and step.action == "land"
+        return self.mode is FlightMode.MISSION and self._mission_landing
 
     def _failsafes(self, now_us: int) -> None:
         pos = None if self._nav is None else self._nav.pos_W
@@ -504,23 +514,32 @@ class Vehicle:
         return ref
 
     def _mission_ref(self, now_us: int, dt: float) -> Reference | None:
+        """AUTO.MISSION: follow the executor's MissionStep. A mission that ends with a landing
+        stays in AUTO.MISSION until the landed detector confirms and auto-disarm follows;
+        otherwise 'done' switches to AUTO.LOITER (PX4 behaviour)."""
         p = self.params
         if self.mission is None:
             return None
         step = self.mission.update(now_us, self._nav)
         self._mission_step = step
-        if step.action == "done":
+        if step.action == "done" and not self._mission_landing:
             self.intended_mode = FlightMode.LOITER
             self._enter(FlightMode.LOITER)
             self._event("Mission finished")
-            return self._reference(now_us, dt) if not self.landed else None
-        target = self._nav_pos() if step.target_pos_W is None else np.asarray(step.target_pos_W, dtype=float)
-        if step.action == "land":
+            return self._reference(now_us, dt)
+        self._mission_landing = step.action in ("land", "done")
+        if self._mission_landing:
             if self.landed:
                 return None
-            target = np.array([target[0], target[1], 0.0])
+            if step.action == "land" or self._target is None:
+                t = self._nav_pos() if step.target_pos_W is None else np.asarray(step.target_pos_W, float)
+                self._target = np.array([t[0], t[1], min(float(t[2]), 0.0) if step.target_pos_W is not None
+                                         else 0.0])
             lim = MotionLimits.from_params(p, v_down=p["MPC_LAND_SPEED"])
-        elif step.action == "takeoff":
+            return self._profile_ref(self._target, dt, lim, step.yaw)
+        target = self._nav_pos() if step.target_pos_W is None else np.asarray(step.target_pos_W, dtype=float)
+        self._target = target
+        if step.action == "takeoff":
             lim = MotionLimits.from_params(p, v_up=p["MPC_TKO_SPEED"])
         else:
             lim = MotionLimits.from_params(p, v_xy=step.speed if step.speed else None)

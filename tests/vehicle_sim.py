@@ -81,3 +81,71 @@ def ready_vehicle(mission=None, **overrides) -> tuple[Vehicle, PerfectPlant]:
     plant = PerfectPlant(v)
     plant.run(1.0)
     return v, plant
+
+
+# --- MAVLink service stack -------------------------------------------------------------------
+from pymavlink.dialects.v20 import development as dev  # noqa: E402
+
+from autopilot.mavlink.commands import CommandService  # noqa: E402
+from autopilot.mavlink.heartbeat import HeartbeatService  # noqa: E402
+from autopilot.mavlink.messages import MessageRegistry  # noqa: E402
+from autopilot.mavlink.offboard import OffboardService  # noqa: E402
+from autopilot.mavlink.service import Outbox  # noqa: E402
+from autopilot.mavlink.telemetry import TelemetryService  # noqa: E402
+
+SYSID = 1
+GCS = ("127.0.0.1", 14550)
+
+
+def wire(msg, src=(255, 190)):
+    """Pack ``msg`` with a MAVLink 2 encoder as ``src`` and decode it back (as received)."""
+    enc = dev.MAVLink(None, srcSystem=src[0], srcComponent=src[1])
+    buf = msg.pack(enc)
+    return dev.MAVLink(None).decode(bytearray(buf))
+
+
+class Stack:
+    """Vehicle + services wired as the shell would, with a PerfectPlant stepping them."""
+
+    def __init__(self, mission=None, **overrides):
+        self.v, self.plant = ready_vehicle(mission=mission, **overrides)
+        self.params = self.v.params
+        self.outbox = Outbox()
+        self.registry = MessageRegistry(self.outbox)
+        self.heartbeat = HeartbeatService(self.outbox, self.registry, self.v, self.params, SYSID)
+        self.commands = CommandService(self.outbox, self.registry, self.v, HOME, SYSID)
+        self.offboard = OffboardService(self.outbox, self.v, self.params, SYSID)
+        self.telemetry = TelemetryService(self.outbox, self.registry, self.params, HOME)
+        self.services = [self.heartbeat, self.offboard, self.commands, self.telemetry, self.registry]
+
+    def send(self, msg, peer=GCS, src=(255, 190)) -> bool:
+        m = wire(msg, src)
+        return any(s.handle(m, peer, self.plant.t) for s in self.services)
+
+    def step(self, snapshot_fn=None):
+        from autopilot.mavlink.telemetry import TelemetrySnapshot
+        out = self.plant.step()
+        snap = snapshot_fn(out) if snapshot_fn else TelemetrySnapshot(out.time_us, self.v.nav, out)
+        self.telemetry.update(snap)
+        for s in self.services:
+            s.tick(out.time_us)
+        return out
+
+    def run(self, seconds: float, snapshot_fn=None):
+        for _ in range(int(round(seconds * 1e6 / DT_US))):
+            self.step(snapshot_fn)
+
+    def drain(self):
+        return [m for _, m in self.outbox.drain()]
+
+    def command(self, cmd, *params, src=(255, 190)):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(dev.MAVLink_command_long_message(SYSID, 1, cmd, 0, *p), src=src)
+        acks = [m for m in self.drain_keep() if m.get_type() == "COMMAND_ACK" and m.command == cmd]
+        assert len(acks) == 1, acks
+        return acks[0].result
+
+    def drain_keep(self):
+        """Drain the outbox; remember the messages in ``self.last`` too."""
+        self.last = self.drain()
+        return self.last

@@ -1,0 +1,134 @@
+"""Message streams and one-shot message requests (MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE).
+
+mavlink.io, "Message Interval" and "Request Message" (command protocol): a ground station sets
+a stream's interval in µs (``-1`` disables it, ``0`` restores the default rate) or asks for one
+instance of a message; the vehicle ACKs the command, then emits the message. Services register
+what they can produce here:
+
+* :meth:`MessageRegistry.register_stream` — a periodic message with a default rate (a callable,
+  so a rate parameter takes effect live), emitted by :meth:`MessageRegistry.tick` in vehicle
+  time to every ground-station peer. A stream is also requestable.
+* :meth:`MessageRegistry.register_message_provider` — a message that can be requested (e.g.
+  AUTOPILOT_VERSION, AVAILABLE_MODES with its index in param2).
+
+The registry is itself a :class:`~autopilot.mavlink.service.Service` (``handle`` consumes
+nothing; ``tick`` emits the due streams): the shell ticks it once per vehicle step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from autopilot.mavlink.service import Outbox, Peer, mavlink
+
+__all__ = ["MessageRequest", "MessageRegistry", "StreamFn", "ProviderFn"]
+
+US_PER_S = 1_000_000
+
+
+@dataclass(frozen=True)
+class MessageRequest:
+    """A MAV_CMD_REQUEST_MESSAGE: ``params`` are param2..param6 (message-specific)."""
+
+    msg_id: int
+    params: tuple[float, ...]
+    now_us: int
+    peer: Peer | None = None
+
+
+#: A stream produces the messages to send now (possibly none, e.g. no data yet).
+StreamFn = Callable[[int], list]
+#: A provider answers a request; raise ValueError for invalid request parameters.
+ProviderFn = Callable[[MessageRequest], list]
+
+
+@dataclass
+class _Stream:
+    fn: StreamFn
+    default_hz: Callable[[], float]
+    fixed: bool
+    interval_us: int | None = None  # None: default rate; -1: off
+    next_us: int | None = None
+
+
+class MessageRegistry:
+    """Streams and providers by MAVLink message id (module doc)."""
+
+    def __init__(self, outbox: Outbox):
+        self.outbox = outbox
+        self._streams: dict[int, _Stream] = {}
+        self._providers: dict[int, ProviderFn] = {}
+
+    # --- registration ------------------------------------------------------------------------
+    def register_message_provider(self, msg_id: int, fn: ProviderFn) -> None:
+        self._providers[int(msg_id)] = fn
+
+    def register_stream(self, msg_id: int, fn: StreamFn, default_hz: float | Callable[[], float],
+                        fixed: bool = False) -> None:
+        """``fixed`` streams (HEARTBEAT) refuse interval changes."""
+        rate = default_hz if callable(default_hz) else (lambda hz=float(default_hz): hz)
+        self._streams[int(msg_id)] = _Stream(fn, rate, fixed)
+        self._providers.setdefault(int(msg_id), lambda req, f=fn: f(req.now_us))
+
+    # --- commands ----------------------------------------------------------------------------
+    def interval_us(self, msg_id: int) -> int:
+        """Current interval [µs] of a stream (-1 off), as MESSAGE_INTERVAL reports it."""
+        s = self._streams[int(msg_id)]
+        if s.interval_us is not None:
+            return s.interval_us
+        hz = s.default_hz()
+        return -1 if hz <= 0 else int(round(US_PER_S / hz))
+
+    def set_interval(self, msg_id: int, interval_us: float) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL; returns the MAV_RESULT."""
+        s = self._streams.get(int(msg_id))
+        if s is None or interval_us != interval_us or interval_us < -1:
+            return mavlink.MAV_RESULT_DENIED
+        if s.fixed:
+            return mavlink.MAV_RESULT_DENIED
+        if interval_us == 0:
+            s.interval_us = None
+        elif interval_us == -1:
+            s.interval_us = -1
+        else:
+            s.interval_us = max(1, int(round(interval_us)))
+        s.next_us = None
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def request(self, req: MessageRequest) -> tuple[int, list]:
+        """MAV_CMD_REQUEST_MESSAGE: (MAV_RESULT, messages to send after the ACK)."""
+        fn = self._providers.get(int(req.msg_id))
+        if fn is None:
+            return mavlink.MAV_RESULT_DENIED, []
+        try:
+            msgs = fn(req)
+        except ValueError:
+            return mavlink.MAV_RESULT_DENIED, []
+        if not msgs:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []
+        return mavlink.MAV_RESULT_ACCEPTED, list(msgs)
+
+    def has(self, msg_id: int) -> bool:
+        return int(msg_id) in self._providers
+
+    # --- Service -----------------------------------------------------------------------------
+    def handle(self, msg, peer: Peer, now_us: int) -> bool:
+        return False
+
+    def tick(self, now_us: int) -> None:
+        """Emit every stream that is due (vehicle time)."""
+        for sid, s in self._streams.items():
+            interval = self.interval_us(sid)
+            if interval <= 0:
+                s.next_us = None
+                continue
+            if s.next_us is None:
+                s.next_us = now_us
+            if now_us < s.next_us:
+                continue
+            for m in s.fn(now_us):
+                self.outbox.send(m)
+            s.next_us += interval
+            if s.next_us <= now_us:  # fell behind (coarse ticks): do not burst
+                s.next_us = now_us + interval

@@ -1,0 +1,138 @@
+"""Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (DESIGN §6.2).
+
+mavlink.io "Offboard Control" / PX4 offboard mode conventions:
+
+* SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED (x north, y east, z down about home):
+  position, velocity, acceleration feed-forward, yaw, yaw rate. ``type_mask``
+  (POSITION_TARGET_TYPEMASK) is honoured per axis: bits 0-2 ignore x/y/z, 3-5 vx/vy/vz, 6-8
+  ax/ay/az, 10 yaw, 11 yaw rate; a NaN in a used field counts as ignored. Bit 9 (FORCE_SET,
+  accelerations are forces) is not supported: with it set the accelerations are ignored.
+  Other frames are refused (a STATUSTEXT warning, nothing applied). See
+  :class:`autopilot.setpoints.OffboardTracker` for how partial setpoints are flown.
+* The body-pitch setpoint of this tilt-rotor (it can hover pitched, paper §5) comes from
+  SET_ATTITUDE_TARGET: the pitch of ``q`` (ZYX Euler of the NED<-FRD quaternion) is the
+  pitch setpoint, θ_W = −pitch_FRD (DESIGN §2); ``body_pitch_rate`` (unless
+  BODY_PITCH_RATE_IGNORE) is its rate feed-forward. **Roll, yaw, the roll/yaw rates and the
+  thrust are ignored**: roll is made by the lateral loop and heading comes from
+  SET_POSITION_TARGET_LOCAL_NED. With ATTITUDE_IGNORE set nothing is applied. The pitch holds
+  until the next one and returns to level when OFFBOARD is left.
+* Entering OFFBOARD needs a setpoint received within COM_OF_LOSS_T (PX4: stream before switch);
+  in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers the COM_OBL_ACT failsafe (vehicle time).
+* Scheduling ahead: a setpoint whose ``time_boot_ms`` lies ahead of the vehicle clock (the
+  HIL_SENSOR clock, the same one telemetry stamps ``time_boot_ms`` with) is queued and applied
+  at that time, so a script flies a path identically at any simulation speed. A sender whose
+  first setpoint is more than COM_OF_AHEAD_MAX ahead is taken to stamp with its own unrelated
+  clock (MAVSDK uses its host's monotonic clock): its setpoints apply on receipt.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.frames import euler_from_quat, w_from_ned
+from autopilot.mavlink.heartbeat import statustext
+from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
+from autopilot.params import ParamStore
+from autopilot.setpoints import OffboardSetpoint, PitchSetpoint
+from autopilot.vehicle import Vehicle
+
+__all__ = ["OffboardService", "position_setpoint_from_msg", "pitch_setpoint_from_msg"]
+
+M = mavlink
+US_PER_MS = 1000
+FORCE_SET = M.POSITION_TARGET_TYPEMASK_FORCE_SET
+YAW_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+YAW_RATE_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+
+
+def _masked(values, mask: int, first_bit: int) -> np.ndarray:
+    out = np.array(values, dtype=float)
+    for i in range(3):
+        if mask & (1 << (first_bit + i)):
+            out[i] = math.nan
+    return out
+
+
+def position_setpoint_from_msg(msg, time_us: int) -> OffboardSetpoint:
+    """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) -> W-frame setpoint applying at ``time_us``."""
+    m = int(msg.type_mask)
+    pos = _masked((msg.x, msg.y, msg.z), m, 0)
+    vel = _masked((msg.vx, msg.vy, msg.vz), m, 3)
+    acc = _masked((msg.afx, msg.afy, msg.afz), m | (0b111 << 6 if m & FORCE_SET else 0), 6)
+    yaw = math.nan if m & YAW_IGNORE else float(msg.yaw)
+    yaw_rate = math.nan if m & YAW_RATE_IGNORE else float(msg.yaw_rate)
+    return OffboardSetpoint(time_us=time_us, pos_W=w_from_ned(pos), vel_W=w_from_ned(vel),
+                            acc_W=w_from_ned(acc), psi=-yaw, psi_dot=-yaw_rate)
+
+
+def pitch_setpoint_from_msg(msg, time_us: int) -> PitchSetpoint | None:
+    """SET_ATTITUDE_TARGET -> pitch setpoint (roll, yaw, thrust ignored), or None if the
+    attitude is marked ignored or not finite."""
+    m = int(msg.type_mask)
+    if m & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+        return None
+    q = np.array(msg.q, dtype=float)
+    n = float(np.linalg.norm(q))
+    if not np.isfinite(q).all() or n == 0.0:
+        return None
+    _, pitch_frd, _ = euler_from_quat(q / n)
+    rate = math.nan if m & M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE else -float(msg.body_pitch_rate)
+    return PitchSetpoint(time_us=time_us, theta=-pitch_frd, theta_dot=rate)
+
+
+class OffboardService:
+    """Feeds offboard setpoints to the Vehicle (module doc).
+
+    Parameters
+    ----------
+    outbox : for STATUSTEXT warnings.
+    vehicle : the Vehicle (``offboard_setpoint``).
+    params : COM_OF_AHEAD_MAX.
+    sysid, compid : ours.
+    """
+
+    def __init__(self, outbox: Outbox, vehicle: Vehicle, params: ParamStore, sysid: int,
+                 compid: int = M.MAV_COMP_ID_AUTOPILOT1):
+        self.outbox, self.vehicle, self.params = outbox, vehicle, params
+        self.sysid, self.compid = sysid, compid
+        self._own_clock: dict[tuple, bool] = {}  # sender -> stamps with an unrelated clock
+        self._warned_frame = False
+
+    def _time_us(self, msg, peer: Peer, now_us: int) -> int:
+        t = int(msg.time_boot_ms) * US_PER_MS
+        key = (peer, msg.get_srcSystem(), msg.get_srcComponent())
+        if key not in self._own_clock:
+            own = t - now_us > self.params["COM_OF_AHEAD_MAX"] * 1e6
+            self._own_clock[key] = own
+            if own:
+                for m in statustext(f"Offboard: sender {key[1]}/{key[2]} clock unsynced, applying on receipt",
+                                    M.MAV_SEVERITY_WARNING):
+                    self.outbox.send(m)
+        return now_us if self._own_clock[key] else t
+
+    def handle(self, msg, peer: Peer, now_us: int) -> bool:
+        kind = msg.get_type()
+        if kind not in ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET"):
+            return False
+        if not addressed_to_us(msg.target_system, msg.target_component, self.sysid, self.compid):
+            return False
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            if msg.coordinate_frame != M.MAV_FRAME_LOCAL_NED:
+                if not self._warned_frame:
+                    self._warned_frame = True
+                    for m in statustext(f"Offboard: frame {msg.coordinate_frame} unsupported, use LOCAL_NED",
+                                        M.MAV_SEVERITY_WARNING):
+                        self.outbox.send(m)
+                return True
+            self.vehicle.offboard_setpoint(position_setpoint_from_msg(msg, self._time_us(msg, peer, now_us)),
+                                           now_us)
+            return True
+        sp = pitch_setpoint_from_msg(msg, self._time_us(msg, peer, now_us))
+        if sp is not None:
+            self.vehicle.offboard_setpoint(sp, now_us)
+        return True
+
+    def tick(self, now_us: int) -> None:
+        pass

@@ -1,0 +1,306 @@
+"""Telemetry streams (DESIGN §6.2; docs/mavlink.md "Telemetry").
+
+The shell fills one :class:`TelemetrySnapshot` per vehicle step and hands it to
+:meth:`TelemetryService.update`; the streams below are registered with the
+:class:`~autopilot.mavlink.messages.MessageRegistry` at their SR_* default rates (vehicle time),
+changeable with MAV_CMD_SET_MESSAGE_INTERVAL and requestable once with MAV_CMD_REQUEST_MESSAGE.
+Vehicle events go out as STATUSTEXT from :meth:`TelemetryService.tick`.
+
+Frames: the snapshot is in the paper frames (W z-up, B forward-left-up); every message is
+NED/FRD, converted with :mod:`autopilot.frames` (x_NED = x_W, y_NED = −y_W, z_NED = −z_W;
+roll = φ, pitch = −θ, yaw = −ψ; body rates FRD = (p, −q, −r)_B). Global positions are about
+the configured :class:`~autopilot.geo.Home` (the W origin); ``time_boot_ms`` is the vehicle
+clock (HIL_SENSOR time).
+
+=========================  ================  ===============================================
+message                    rate parameter    content
+=========================  ================  ===============================================
+SYS_STATUS                 SR_SYS_STATUS     sensor present/enabled/healthy bits, PREARM_CHECK
+ATTITUDE                   SR_ATTITUDE       roll/pitch/yaw NED, body rates FRD
+ATTITUDE_QUATERNION        SR_ATT_QUAT       q NED<-FRD (w, x, y, z)
+LOCAL_POSITION_NED         SR_LOCAL_POS      position and velocity about home
+GLOBAL_POSITION_INT        SR_GLOBAL_POS     lat/lon/alt AMSL, relative alt, velocity, heading
+HOME_POSITION              SR_HOME_POS       the home point (local origin)
+EXTENDED_SYS_STATE         SR_EXT_STATE      landed state; VTOL state undefined (multirotor)
+POSITION_TARGET_LOCAL_NED  SR_POS_TARGET     the reference being tracked
+SERVO_OUTPUT_RAW,          SR_ACTUATORS      actuator commands: rotors 1000 + 1000 w, signed
+ACTUATOR_OUTPUT_STATUS                       channels 1500 + 500 s [µs]; raw normalised values
+ESTIMATOR_STATUS           SR_EST_STATUS     solution flags, test ratios, accuracies
+NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_du0.., sat
+=========================  ================  ===============================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot.datatypes import ActuatorCommand, NavState
+from autopilot.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
+from autopilot.geo import Home
+from autopilot.mavlink.heartbeat import statustext
+from autopilot.mavlink.messages import MessageRegistry
+from autopilot.mavlink.service import Outbox, mavlink
+from autopilot.params import ParamStore
+from autopilot.vehicle import VehicleOutput
+
+__all__ = ["TelemetrySnapshot", "EstimatorSummary", "ControllerSummary", "SensorHealth", "TelemetryService",
+           "PWM_MIN", "PWM_MID", "PWM_SPAN"]
+
+M = mavlink
+PWM_MIN = 1000  # SERVO_OUTPUT_RAW convention [µs]: 1000 = off / -full, 2000 = full
+PWM_MID = 1500
+PWM_SPAN = 1000
+UINT16_MAX = 65535
+NAME_LEN = 10  # NAMED_VALUE_FLOAT.name is char[10]
+POS_TARGET_MASK_ALL_USED = 0  # the reference always carries position, velocity, acc, yaw, yaw rate
+
+
+@dataclass(frozen=True)
+class EstimatorSummary:
+    """Estimator health for SYS_STATUS / ESTIMATOR_STATUS. Variances in W (SI); test ratios
+    are innovation / gate (< 1 passes); NaN = not available."""
+
+    ok: bool
+    attitude_ok: bool
+    velocity_ok: bool
+    position_ok: bool
+    pos_var_m2: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    vel_var: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    att_var_rad2: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    vel_ratio: float = math.nan
+    pos_horiz_ratio: float = math.nan
+    pos_vert_ratio: float = math.nan
+    mag_ratio: float = math.nan
+
+
+@dataclass(frozen=True)
+class SensorHealth:
+    """Which simulated sensors are delivering (present) and plausible (healthy)."""
+
+    gyro: bool = True
+    accel: bool = True
+    mag: bool = True
+    baro: bool = True
+    vision: bool = True
+    gps_present: bool = False
+    gps: bool = False
+
+
+@dataclass(frozen=True)
+class ControllerSummary:
+    """Controller internals: the lateral adaptive term v_ad (paper §4.2.3), the INDI
+    increments (one per actuator channel), the saturation flag, the actuator command sent."""
+
+    v_ad: float
+    increments: tuple[float, ...]
+    saturated: bool
+    actuators: ActuatorCommand | None
+
+
+@dataclass(frozen=True)
+class TelemetrySnapshot:
+    """Everything telemetry reads, filled by the shell once per vehicle step."""
+
+    time_us: int
+    nav: NavState | None
+    vehicle: VehicleOutput | None
+    estimator: EstimatorSummary | None = None
+    controller: ControllerSummary | None = None
+    sensors: SensorHealth | None = None
+
+
+def _ms(t_us: int) -> int:
+    return (int(t_us) // 1000) & 0xFFFFFFFF
+
+
+def _f(x) -> float:
+    return float(x) if x is not None and math.isfinite(float(x)) else math.nan
+
+
+class TelemetryService:
+    """Streams the snapshot (module doc). ``update`` each step, ``tick`` after it."""
+
+    def __init__(self, outbox: Outbox, registry: MessageRegistry, params: ParamStore, home: Home):
+        self.outbox, self.registry, self.params, self.home = outbox, registry, params, home
+        self.snap: TelemetrySnapshot | None = None
+        self._pending_events: list = []
+        streams = [
+            (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, "SR_SYS_STATUS"),
+            (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, "SR_ATTITUDE"),
+            (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, self.attitude_quaternion, "SR_ATT_QUAT"),
+            (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.local_position, "SR_LOCAL_POS"),
+            (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, self.global_position, "SR_GLOBAL_POS"),
+            (M.MAVLINK_MSG_ID_HOME_POSITION, self.home_position, "SR_HOME_POS"),
+            (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, self.extended_sys_state, "SR_EXT_STATE"),
+            (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target, "SR_POS_TARGET"),
+            (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, "SR_ACTUATORS"),
+            (M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, self.actuator_output_status, "SR_ACTUATORS"),
+            (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, self.estimator_status, "SR_EST_STATUS"),
+            (M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, self.named_values, "SR_NAMED_VALUE"),
+        ]
+        for msg_id, fn, rate in streams:
+            registry.register_stream(msg_id, lambda now, fn=fn: fn(), lambda rate=rate: params[rate])
+
+    # --- Service ----------------------------------------------------------------------------
+    def update(self, snap: TelemetrySnapshot) -> None:
+        self.snap = snap
+        if snap.vehicle is not None:
+            self._pending_events.extend(snap.vehicle.events)
+
+    def handle(self, msg, peer, now_us: int) -> bool:
+        return False
+
+    def tick(self, now_us: int) -> None:
+        """STATUSTEXT for the vehicle events since the last tick (streams: the registry)."""
+        events, self._pending_events = self._pending_events, []
+        for e in events:
+            for m in statustext(e.text, e.severity):
+                self.outbox.send(m)
+
+    # --- messages (each returns a list: empty when there is nothing to say yet) ----------------
+    def sys_status(self) -> list:
+        s = self.snap
+        if s is None:
+            return []
+        sens = s.sensors or SensorHealth()
+        v, est = s.vehicle, s.estimator
+        bits = {M.MAV_SYS_STATUS_SENSOR_3D_GYRO: sens.gyro, M.MAV_SYS_STATUS_SENSOR_3D_ACCEL: sens.accel,
+                M.MAV_SYS_STATUS_SENSOR_3D_MAG: sens.mag,
+                M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: sens.baro,
+                M.MAV_SYS_STATUS_SENSOR_VISION_POSITION: sens.vision}
+        present = sum(bits)
+        health = sum(b for b, ok in bits.items() if ok)
+        if sens.gps_present:
+            present |= M.MAV_SYS_STATUS_SENSOR_GPS
+            health |= M.MAV_SYS_STATUS_SENSOR_GPS if sens.gps else 0
+        enabled = present | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK
+        control = (M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                   | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                   | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                   | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+        present |= control | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK
+        if v is not None and v.armed:
+            enabled |= control
+        saturated = s.controller is not None and s.controller.saturated
+        health |= control & ~(M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS if saturated else 0)
+        if est is not None and est.ok:
+            health |= M.MAV_SYS_STATUS_AHRS
+        if v is not None and v.prearm_ok:
+            health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        return [M.MAVLink_sys_status_message(present, enabled, health, 0, UINT16_MAX, -1, -1,
+                                             0, 0, 0, 0, 0, 0)]
+
+    def attitude(self) -> list:
+        n = self.snap.nav if self.snap else None
+        if n is None:
+            return []
+        roll, pitch, yaw = euler_ned_from_w(*n.euler)
+        p, q, r = frd_from_b(n.omega_B)
+        return [M.MAVLink_attitude_message(_ms(n.time_us), roll, pitch, yaw, p, q, r)]
+
+    def attitude_quaternion(self) -> list:
+        n = self.snap.nav if self.snap else None
+        if n is None:
+            return []
+        q = quat_ned_from_w(n.q_WB)
+        p, qq, r = frd_from_b(n.omega_B)
+        return [M.MAVLink_attitude_quaternion_message(_ms(n.time_us), *map(float, q), p, qq, r,
+                                                      [1.0, 0.0, 0.0, 0.0])]
+
+    def local_position(self) -> list:
+        n = self.snap.nav if self.snap else None
+        if n is None:
+            return []
+        x, y, z = ned_from_w(n.pos_W)
+        vx, vy, vz = ned_from_w(n.vel_W)
+        return [M.MAVLink_local_position_ned_message(_ms(n.time_us), x, y, z, vx, vy, vz)]
+
+    def global_position(self) -> list:
+        n = self.snap.nav if self.snap else None
+        if n is None:
+            return []
+        north, east, down = ned_from_w(n.pos_W)
+        lat, lon, alt = self.home.to_global(north, east, down)
+        vx, vy, vz = ned_from_w(n.vel_W)
+        yaw = euler_ned_from_w(*n.euler)[2]
+        hdg = int(round(math.degrees(yaw) * 100.0)) % 36000
+        return [M.MAVLink_global_position_int_message(
+            _ms(n.time_us), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
+            int(round(-down * 1000.0)), int(round(vx * 100.0)), int(round(vy * 100.0)),
+            int(round(vz * 100.0)), hdg)]
+
+    def home_position(self) -> list:
+        h = self.home
+        t = self.snap.time_us if self.snap else 0
+        return [M.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
+                                                int(round(h.alt_m * 1000.0)), 0.0, 0.0, 0.0,
+                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(t))]
+
+    def extended_sys_state(self) -> list:
+        v = self.snap.vehicle if self.snap else None
+        landed = M.MAV_LANDED_STATE_UNDEFINED if v is None else v.landed_state
+        return [M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)]
+
+    def position_target(self) -> list:
+        s = self.snap
+        if s is None or s.vehicle is None or s.vehicle.ref is None:
+            return []
+        r = s.vehicle.ref
+        x, y, z = ned_from_w(r.pos_W)
+        vx, vy, vz = ned_from_w(r.vel_W)
+        ax, ay, az = ned_from_w(r.acc_W)
+        return [M.MAVLink_position_target_local_ned_message(
+            _ms(s.time_us), M.MAV_FRAME_LOCAL_NED, POS_TARGET_MASK_ALL_USED, x, y, z, vx, vy, vz, ax, ay, az,
+            -float(r.psi), -float(r.psi_dot))]
+
+    def _actuators(self) -> ActuatorCommand | None:
+        c = self.snap.controller if self.snap else None
+        return None if c is None else c.actuators
+
+    def servo_output_raw(self) -> list:
+        a = self._actuators()
+        if a is None:
+            return []
+        unsigned = [a.w1, a.w3]
+        pwm = [PWM_MIN + PWM_SPAN * min(max(u, 0.0), 1.0) for u in unsigned]
+        signed = [PWM_MID + 0.5 * PWM_SPAN * min(max(s, -1.0), 1.0) for s in (a.tail, a.a1, a.a3)]
+        ch = [int(round(v)) for v in (pwm[0], signed[0], pwm[1], signed[1], signed[2])]
+        return [M.MAVLink_servo_output_raw_message(int(a.time_us) & 0xFFFFFFFF, 0, *ch, 0, 0, 0)]
+
+    def actuator_output_status(self) -> list:
+        a = self._actuators()
+        if a is None:
+            return []
+        vals = [float(x) for x in a.as_array()] + [0.0] * 27
+        return [M.MAVLink_actuator_output_status_message(int(a.time_us), len(a.as_array()), vals)]
+
+    def estimator_status(self) -> list:
+        s = self.snap
+        if s is None or s.estimator is None:
+            return []
+        e = s.estimator
+        flags = 0
+        if e.attitude_ok:
+            flags |= M.ESTIMATOR_ATTITUDE
+        if e.velocity_ok:
+            flags |= M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_VELOCITY_VERT
+        if e.position_ok:
+            flags |= M.ESTIMATOR_POS_HORIZ_REL | M.ESTIMATOR_POS_VERT_ABS | M.ESTIMATOR_PRED_POS_HORIZ_REL
+        var = e.pos_var_m2
+        h_acc = math.sqrt(var[0] + var[1]) if all(map(math.isfinite, var)) else math.nan
+        v_acc = math.sqrt(var[2]) if math.isfinite(var[2]) else math.nan
+        return [M.MAVLink_estimator_status_message(
+            int(s.time_us), flags, _f(e.vel_ratio), _f(e.pos_horiz_ratio), _f(e.pos_vert_ratio),
+            _f(e.mag_ratio), math.nan, math.nan, h_acc, v_acc)]
+
+    def named_values(self) -> list:
+        s = self.snap
+        if s is None or s.controller is None:
+            return []
+        c, t = s.controller, _ms(s.time_us)
+        items = [("v_ad", c.v_ad)] + [(f"indi_du{i}", du) for i, du in enumerate(c.increments)]
+        items.append(("sat", 1.0 if c.saturated else 0.0))
+        return [M.MAVLink_named_value_float_message(t, name.encode()[:NAME_LEN], float(val))
+                for name, val in items]
+

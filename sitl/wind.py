@@ -21,8 +21,11 @@ substeps. Models:
 
 Determinism: every model draws from its own ``numpy.random.Generator(PCG64(...))``,
 one child :class:`numpy.random.SeedSequence` per random process, so the same seed gives the
-same wind bit for bit, and a model's wind field as a function of time does not depend on
-the step size (draws happen at the field's own event times, in a fixed order per process).
+same wind bit for bit. The paper's field (and the gust) as a function of time does not even
+depend on the step size: its draws happen at the field's own event times, one generator per
+process. Dryden turbulence is white-noise driven, so its realisation depends on dt (its
+statistics do not). Time must increase between calls; after a jump back the models carry on
+(no replay) and stay within their envelopes.
 
 Physical drag (``paper-physical``, ``dryden``, ``gust``): the paper's cube with one area per
 body axis, ``S_B = (S_f, S_l, S_top)``, and the paper's pressure factor ``A = ρ/2``::

@@ -69,3 +69,14 @@ def test_pass_through_follows_the_reference_exactly():
     lat = _lat(rm_omega=0.0)
     lat.update(0.0, 0.0, 0.7, 0.2, -0.1, (0, 0, 0), 0.0, 0.0, M * G, (0, 0.7, 0), (0, 0, 0), 0, 0)
     assert (lat.y_rm, lat.vy_rm, lat.ay_rm) == (0.7, 0.2, -0.1)
+
+
+def test_modelled_side_force_is_cancelled_by_the_ndi():
+    # a +Y side force in level hover pushes +y; with it in f, the law leans against it (φ_d > 0)
+    Y = 0.02
+    with_y = _lat().update(0.0, 0.0, 0.0, 0.0, 0.0, (0, 0, 0), 0.0, Y, M * G, (0, 0, 0), (0, 0, 0), 0, 0)
+    assert M * G * -math.sin(with_y.phi_d) / M + Y / M == pytest.approx(0.0, abs=1e-12)
+    gains = LateralGains(k_p=0.9, k_d=1.4, use_side_force=False)
+    paper = LateralNdi(M, gains, SigmaPiNetwork(NetworkParams(enabled=False), 0.9, 1.4), 0.01)
+    out = paper.update(0.0, 0.0, 0.0, 0.0, 0.0, (0, 0, 0), 0.0, Y, M * G, (0, 0, 0), (0, 0, 0), 0, 0)
+    assert out.phi_d == 0.0

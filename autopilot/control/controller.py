@@ -72,7 +72,7 @@ class ControlGains:
                                    i_limit=p("NI_POS_I_LIM"), g_damp=p("NI_POS_G_DAMP")),
             lateral=LateralGains(k_p=p("NI_LAT_Y_P"), k_d=p("NI_LAT_Y_D"), law=int(p("NI_LAT_LAW")),
                                  rm_omega=p("NI_LAT_RM_W"), rm_zeta=p("NI_LAT_RM_Z"),
-                                 phi_max=rad(p("NI_PHI_MAX"))),
+                                 phi_max=rad(p("NI_PHI_MAX")), use_side_force=bool(p("NI_LAT_YMODEL"))),
             network=NetworkParams(enabled=bool(p("NI_NN_EN")), gamma=p("NI_NN_GAMMA"), e0=p("NI_NN_E0"),
                                   kappa=p("NI_NN_KAPPA"), w_max=p("NI_NN_WMAX"), v_max=p("NI_NN_VMAX"),
                                   bias=bool(p("NI_NN_BIAS")), normalise=bool(p("NI_NN_NORM"))),

@@ -11,7 +11,10 @@ Pseudo-control (Eq. 32)::
 
 Inversion:
 
-* ``law = 0`` NDI (paper): u_y = (v − f)/g;
+* ``law = 0`` NDI (paper): u_y = (v − f)/g; with ``use_side_force`` the modelled side force Y of
+  the dihedral (DESIGN §3.3; the paper drops it) enters f as Y (sφ sθ sψ + cφ cψ)/m — it is
+  what the vehicle trims with a small roll against (≈ 4e-4 rad in hover), otherwise a
+  steady 4 mm lateral offset that the network's dead zone leaves in place;
 * ``law = 1`` INDI: u_y = sin φ_f + (v − ÿ_f)/g, with ÿ_f the measured lateral inertial
   acceleration and sin φ_f the roll, both through the INDI low-pass (supplied by the caller).
 
@@ -51,6 +54,7 @@ class LateralGains:
     rm_omega : reference-model natural frequency [rad/s]; 0 = pass-through.
     rm_zeta : reference-model damping [-].
     phi_max : limit on |φ_d| [rad].
+    use_side_force : include the modelled side force Y in f (NDI law).
     """
 
     k_p: float
@@ -59,6 +63,7 @@ class LateralGains:
     rm_omega: float = 0.0
     rm_zeta: float = 1.0
     phi_max: float = math.radians(45.0)
+    use_side_force: bool = True
 
 
 class LateralOutput(NamedTuple):
@@ -150,8 +155,11 @@ class LateralNdi:
         if abs(g) < _G_MIN:
             g = math.copysign(_G_MIN, g) if g != 0.0 else -_G_MIN
         if g_.law == LAW_NDI:
-            f = (X * math.cos(theta) * sp + Z * math.cos(phi) * math.sin(theta) * sp) / m
-            u_y = (v - f) / g
+            cf, st = math.cos(phi), math.sin(theta)
+            f = X * math.cos(theta) * sp + Z * cf * st * sp  # Eq. 29 (times m)
+            if g_.use_side_force:
+                f += Y * (math.sin(phi) * st * sp + cf * cp)
+            u_y = (v - f / m) / g
         else:
             u_y = sin_phi_f + (v - ay_f) / g
         u_y = max(-self._sin_max, min(self._sin_max, u_y))

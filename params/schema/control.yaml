@@ -116,6 +116,14 @@ params:
     type: int
     values: {0: "NDI (paper Eq. 28-32)", 1: "INDI, u_y = sin(phi_f) + (v - ydd_f)/g (beyond the paper)"}
     description: Lateral inversion law.
+  NI_LAT_YMODEL:
+    default: 1
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "f as the paper (side force dropped)", 1: "modelled dihedral side force Y included in f"}
+    description: Include the actuator model's side force Y = k_T sin(gamma)(u3 - u1) in the lateral NDI's f (beyond the paper; removes the trim-roll offset).
   NI_LAT_RM_W:
     default: 0.0
     min: 0.0

@@ -314,3 +314,13 @@ def test_make_wind_rejects_unknown_models_and_bad_settings(cfg):
         make_wind("paper", {k: v for k, v in cfg.items() if k != "V0"}, 0)
     with pytest.raises(ConfigError):
         make_wind("paper", dict(cfg, gust_fall_time=20.0), 0)
+
+
+@pytest.mark.parametrize("name", WIND_MODELS)
+def test_time_going_back_does_not_fail_and_stays_in_the_envelope(cfg, name):
+    model = make_wind(name, cfg, 3)
+    times = np.concatenate([link_times(30.0, 10_000), link_times(30.0, 10_000)])   # a plant reset at 30 s
+    F, W, V, az = run(model, times)
+    assert np.all(np.isfinite(F)) and np.all(np.isfinite(W))
+    if name == "paper":
+        assert V.min() >= 2.1 - 1e-12 and V.max() <= 5.0 + 1e-12 and np.all(np.diff(az) >= 0.0)

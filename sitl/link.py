@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from autopilot.airframe import ConfigError
 from autopilot.datatypes import ActuatorCommand, SensorFrame
-from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, mavlink, new_parser, pack, parse_datagram
+from autopilot.mavlink.hil_codec import HilCodec, WireParser, decode_actuators, mavlink, new_parser, pack
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 
@@ -150,6 +150,7 @@ class HilServer:
         self._clock = clock
         self._sleep = sleep
         self._mav = new_parser(SIM_SYSID, SIM_COMPID)
+        self._rx = WireParser(new_parser(SIM_SYSID, SIM_COMPID))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(bind)
         self._peer = autopilot
@@ -268,7 +269,7 @@ class HilServer:
             return
         except OSError:  # e.g. ICMP port unreachable reported as ConnectionRefused/Reset
             return
-        msgs, bad = parse_datagram(self._mav, data)
+        msgs, bad = self._rx.parse(data)
         if bad:
             self._count_bad(bad, addr)
         for m in msgs:

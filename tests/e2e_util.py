@@ -36,7 +36,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.hil_codec import new_parser, pack, parse_datagram
+from autopilot.mavlink.hil_codec import WireParser, new_parser, pack
 
 __all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "UdpPeer"]
 
@@ -186,6 +186,7 @@ class UdpPeer:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.mav = new_parser(sysid, compid)
+        self._rx = WireParser(new_parser(sysid, compid))
         self.bad_packets = 0
         self._pending: list[tuple[mavlink.MAVLink_message, tuple[str, int]]] = []
 
@@ -205,7 +206,7 @@ class UdpPeer:
                 data, addr = self.sock.recvfrom(65535)
             except (TimeoutError, BlockingIOError):
                 return None
-            msgs, bad = parse_datagram(self.mav, data)
+            msgs, bad = self._rx.parse(data)
             self.bad_packets += bad
             self._pending.extend((m, addr) for m in msgs)
         return self._pending.pop(0)

@@ -26,10 +26,12 @@ from autopilot.mavlink.hil_codec import (
     FIELDS_MAG,
     LOCKSTEP_FLAG,
     HilCodec,
+    WireParser,
     decode_actuators,
     encode_actuators,
     mavlink,
     new_parser,
+    pack,
     parse_datagram,
 )
 
@@ -220,3 +222,44 @@ def test_parse_datagram_counts_garbage_and_truncation_without_raising():
     assert parse_datagram(mav, bytes(bad_crc))[1] >= 1
     msgs, bad = parse_datagram(mav, good)  # the parser recovered
     assert bad == 0 and msgs[0].get_type() == "HIL_ACTUATOR_CONTROLS"
+
+
+def _all_link_messages():
+    codec = HilCodec(HOME)
+    msgs = codec.encode_frame(make_frame())
+    msgs.append(encode_actuators(ActuatorCommand(4_560_000, 0.61, -0.3, 0.59, 0.1, -0.2, True)))
+    msgs.append(encode_actuators(ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False)))
+    msgs.append(mavlink.MAVLink_heartbeat_message(15, 0, 0, 0, 4, 3))
+    msgs.append(mavlink.MAVLink_statustext_message(6, b"not on the fast path"))
+    return msgs
+
+
+def test_fast_wire_parser_agrees_with_pymavlink_field_for_field():
+    tx = new_parser(7, 51)
+    data = [pack(tx, m) for m in _all_link_messages()]
+    fast = WireParser(new_parser(0, 0))
+    for d in data:
+        (ref,), bad_ref = parse_datagram(new_parser(0, 0), d)
+        (got,), bad = fast.parse(d)
+        assert bad == bad_ref == 0
+        assert got.get_type() == ref.get_type() and got.get_msgId() == ref.get_msgId()
+        assert (got.get_srcSystem(), got.get_srcComponent(), got.get_seq()) == (7, 51, ref.get_seq())
+        assert got.get_payload() == ref.get_payload()
+        for name in ref.get_fieldnames():
+            a, b = getattr(got, name), getattr(ref, name)
+            assert a == b or (a != a and b != b) or np.allclose(a, b, equal_nan=True), name
+    # several messages in one datagram, garbage between them
+    msgs, bad = fast.parse(b"".join(data[:3]) + b"\x01\x02" + data[3])
+    assert [m.get_type() for m in msgs][:3] == [m.get_type() for m in _all_link_messages()[:3]]
+    assert bad >= 1
+
+
+def test_fast_wire_parser_rejects_bad_crc_and_truncation():
+    good = pack(new_parser(1, 1), encode_actuators(ActuatorCommand(5, 0.5, 0, 0.5, 0, 0, True)))
+    fast = WireParser(new_parser(0, 0))
+    broken = bytearray(good)
+    broken[15] ^= 0x40
+    assert fast.parse(bytes(broken)) == ([], 1)
+    assert fast.parse(good[:-3])[0] == []
+    assert fast.parse(good[:-3])[1] >= 1
+    assert fast.parse(good)[0][0].time_usec == 5

@@ -33,8 +33,10 @@ Messages (PX4 simulator interface, mavlink.io common set):
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
+from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import frames
@@ -64,6 +66,7 @@ __all__ = [
     "new_parser",
     "pack",
     "parse_datagram",
+    "WireParser",
 ]
 
 #: PX4 ``SensorSource`` bits of HIL_SENSOR.fields_updated (simulator_mavlink.cpp).
@@ -317,3 +320,81 @@ def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVL
     mav.buf_index = 0
     mav.expected_length = mavlink.HEADER_LEN_V1 + 2
     return good, bad
+
+
+class _FastSpec:
+    """Pre-computed decoding plan of one message type (pymavlink's field order and arrays)."""
+
+    __slots__ = ("cls", "crc_extra", "unpacker", "size", "plan", "flat")
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.crc_extra = bytes([cls.crc_extra])
+        self.unpacker = cls.unpacker
+        self.size = cls.unpacker.size
+        starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
+        self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
+        self.flat = all(n == 1 for n in cls.lengths) and list(cls.orders) == list(range(len(cls.orders)))
+
+
+_FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
+    mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_hil_state_quaternion_message,
+    mavlink.MAVLink_vision_position_estimate_message, mavlink.MAVLink_hil_gps_message,
+    mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message)}
+_V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
+_V2_OVERHEAD = 12  # 10 header + 2 checksum
+
+
+class WireParser:
+    """MAVLink 2 datagram parser with a fast path for the simulator-link messages.
+
+    Unsigned MAVLink 2 frames of HEARTBEAT and the five HIL messages are checked (length,
+    CRC with the message's CRC_EXTRA) and unpacked here, into the same pymavlink message
+    objects pymavlink would build, at a fraction of its cost; anything else (MAVLink 1,
+    signed frames, other messages, garbage) goes through :func:`parse_datagram`.
+    """
+
+    def __init__(self, mav: mavlink.MAVLink) -> None:
+        self.mav = mav
+
+    def parse(self, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:
+        """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`."""
+        out: list[mavlink.MAVLink_message] = []
+        bad = 0
+        i, n = 0, len(data)
+        while i < n:
+            if n - i < _V2_OVERHEAD or data[i] != mavlink.PROTOCOL_MARKER_V2 or data[i + 2] != 0:
+                msgs, b = parse_datagram(self.mav, data[i:])
+                return out + msgs, bad + b
+            _, plen, _, compat, seq, sysid, compid, lo, hi = _V2_HEADER.unpack_from(data, i)
+            end = i + _V2_OVERHEAD + plen
+            spec = _FAST.get(lo | (hi << 16))
+            if end > n or spec is None or plen > spec.size:
+                msgs, b = parse_datagram(self.mav, data[i:min(end, n)] if spec is None else data[i:])
+                out += msgs
+                bad += b
+                if end > n or spec is not None:
+                    return out, bad
+                i = end
+                continue
+            crc = data[end - 2] | (data[end - 1] << 8)
+            if crc16.mcrf4xx(spec.crc_extra, crc16.mcrf4xx(data[i + 1:end - 2])) != crc:
+                bad += 1
+                i = end
+                continue
+            payload = data[i + 10:end - 2]
+            if plen < spec.size:  # MAVLink 2 trims trailing zero bytes
+                payload = payload + bytes(spec.size - plen)
+            t = spec.unpacker.unpack(payload)
+            if spec.flat:
+                m = spec.cls(*t)
+            else:
+                m = spec.cls(*[t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])
+            buf = bytearray(data[i:end])
+            m._msgbuf = buf
+            m._payload = buf[6:-2]
+            m._crc = crc
+            m._header = mavlink.MAVLink_header(lo | (hi << 16), 0, compat, plen, seq, sysid, compid)
+            out.append(m)
+            i = end
+        return out, bad

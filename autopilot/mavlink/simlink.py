@@ -38,11 +38,11 @@ from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
 from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
     HilCodec,
+    WireParser,
     encode_actuators,
     mavlink,
     new_parser,
     pack,
-    parse_datagram,
 )
 
 __all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
@@ -109,6 +109,7 @@ class SimLink:
         self._hb_period = 1.0 / heartbeat_hz
         self._clock = clock
         self._mav = new_parser(sysid, compid)
+        self._rx = WireParser(new_parser(sysid, compid))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((bind_host, port))
         self._queue: deque = deque()
@@ -179,7 +180,7 @@ class SimLink:
                 return None
             except ConnectionResetError:  # ICMP port unreachable surfaced on some platforms
                 continue
-            msgs, bad = parse_datagram(self._mav, data)
+            msgs, bad = self._rx.parse(data)
             self.bad_packets += bad
             self._queue.extend((m, addr) for m in msgs)
 

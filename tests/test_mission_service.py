@@ -233,6 +233,12 @@ def test_set_current_by_message_and_by_command_broadcasts_mission_current(svc):
     cmd = M.MAVLink_command_long_message(SYSID, COMPID, set_current, 0, 7, 0, 0, 0, 0, 0, 0)
     svc.handle(wire(cmd), GCS, 0)
     assert of(out(svc), "COMMAND_ACK")[0].result == M.MAV_RESULT_FAILED and svc.store.current_seq == 1
+    cmd = M.MAVLink_command_long_message(SYSID, COMPID, set_current, 0, math.nan, 0, 0, 0, 0, 0, 0)
+    svc.handle(wire(cmd), GCS, 0)
+    assert of(out(svc), "COMMAND_ACK")[0].result == M.MAV_RESULT_FAILED and svc.store.current_seq == 1
+    cmd = M.MAVLink_command_long_message(SYSID, COMPID, set_current, 0, -1, 1, 0, 0, 0, 0, 0)  # reset only
+    svc.handle(wire(cmd), GCS, 0)
+    assert of(out(svc), "COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED and svc.store.current_seq == 1
     other = M.MAVLink_command_long_message(SYSID, COMPID, M.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0)
     assert not svc.handle(wire(other), GCS, 0)  # other commands are not ours
 

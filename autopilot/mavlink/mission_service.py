@@ -45,6 +45,7 @@ retries). A shell running faster than real time may pass longer values.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -171,8 +172,11 @@ class MissionService:
         """MAV_CMD_DO_SET_MISSION_CURRENT (for a command service): returns the MAV_RESULT."""
         if reset not in (0, 1):
             return M.MAV_RESULT_DENIED
+        if not math.isfinite(seq) or seq != int(seq):
+            self._statustext(f"Set current item {seq}: not a whole number")
+            return M.MAV_RESULT_FAILED
         target = self.store.current_seq if seq == -1 else int(seq)
-        if seq != int(seq) or not 0 <= target < self.store.count():
+        if not 0 <= target < self.store.count():
             self._statustext(f"Set current item {seq:g} refused: mission has {self.store.count()} items")
             return M.MAV_RESULT_FAILED
         self.store.set_current(target)

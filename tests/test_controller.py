@@ -266,3 +266,22 @@ def test_motor_model_is_the_exact_first_order_step(af):
     assert s.omega1 == pytest.approx(5000 + (3000 - 5000) * d)
     assert s.omega2 == pytest.approx(1000 * (1 - d)) and s.omega3 == pytest.approx(4000 + (3000 - 4000) * d)
     assert np.allclose(m.v, af.K @ af.U_from_actuators(s.omega1, s.omega2 * abs(s.omega2), s.omega3, 0, 0))
+
+
+def test_set_gains_in_flight_keeps_the_state_and_changes_the_law(af):
+    store = ParamStore.load(values_path=None, persist=False)
+    c = CascadeController(af, ControlGains.from_params(store), DT)
+    nav = _nav(pos=(0.0, 0.3, 2.0))
+    ref = make_trajectory("hover", (0.0, 0.0, 2.0)).reference(0.0)
+    f_B = np.array([0.0, 0.0, af.gravity])
+    for _ in range(30):
+        c.update(nav, Z3, f_B, ref)
+    W, act = c.network.W.copy(), c.actuators.state
+    assert np.any(W)
+    store.set("NI_PHI_MAX", 10.0)
+    store.set("NI_FILT_HZ", 15.0)
+    c.set_gains(ControlGains.from_params(store))
+    assert np.array_equal(c.network.W, W) and c.actuators.state == act
+    assert c.filter.cutoff_hz == 15.0
+    out = c.update(_nav(pos=(0.0, 50.0, 2.0)), Z3, f_B, ref)
+    assert abs(out.phi_d) == pytest.approx(math.radians(10.0), rel=1e-6)

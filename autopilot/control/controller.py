@@ -153,6 +153,36 @@ class CascadeController:
         self._theta_cap = min(gains.theta_max, airframe.tilt_max)
         self.reset_to_hover()
 
+    def set_gains(self, gains: ControlGains) -> None:
+        """Apply new gains in flight, keeping the dynamic state (PX4 ``parameters_updated``).
+
+        Kept: the actuator model, the integrators, the lateral reference model, the network
+        weights (zeroed only if their number changes, i.e. NI_NN_BIAS toggled), the saturation
+        flag. A new filter cut-off rebuilds the filter in steady state at its present output
+        (for one step the differentiated gyro reads zero).
+        """
+        old = self.gains
+        self.gains = gains
+        if gains.filter_hz != old.filter_hz:
+            y = self.filter.output.copy()
+            self.filter = LowPass2(gains.filter_hz, self.dt_s, 12)
+            self.filter.reset(y)
+        if gains.allocation != old.allocation:
+            self.allocator = Allocator(self.af, gains.allocation)
+        self.attitude = AttitudeIndi(self.af.inertia, gains.attitude)
+        i_x, i_z = self.position.i_x, self.position.i_z
+        self.position = PositionIndi(self.af.mass, gains.position, self.dt_s)
+        lim = gains.position.i_limit
+        self.position.i_x, self.position.i_z = max(-lim, min(lim, i_x)), max(-lim, min(lim, i_z))
+        W = self.network.W
+        self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
+        if W.shape == self.network.W.shape:
+            self.network.W = W
+        rm = (self.lateral.y_rm, self.lateral.vy_rm, self.lateral.ay_rm)
+        self.lateral = LateralNdi(self.af.mass, gains.lateral, self.network, self.dt_s)
+        self.lateral.y_rm, self.lateral.vy_rm, self.lateral.ay_rm = rm
+        self._theta_cap = min(gains.theta_max, self.af.tilt_max)
+
     # --- initialisation ---------------------------------------------------------------------
     def reset_to_hover(self) -> None:
         """Reset at rest, level, at the controller model's hover trim (origin, zero biases)."""

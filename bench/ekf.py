@@ -6,7 +6,7 @@ Measures, on a seeded noisy sensor stream of a slow circle at the default rates 
 every 100 Hz step, fix and baro every 2nd step):
 
 * ``isolated``: each public call alone -- ``predict``, ``update_position``, ``update_mag``,
-  ``update_baro`` (fused, EKF_BARO_MODE = 2), ``nav`` -- with fusion at arrival
+  ``update_baro`` (fused, EKF_BARO_MODE = 2), ``nav``, ``flags``, ``health`` -- with fusion at arrival
   (``delayed_fusion=False``) so each call does exactly its own work;
 * ``step``: one whole 100 Hz step with the default fusion horizon (predict + the step's
   updates, wherever the horizon makes them run), median and mean, and with ``nav()``;
@@ -59,7 +59,7 @@ def bench_isolated(cfg: EkfConfig, data, n: int) -> dict:
     p0, v0, q0, imu, mag, fix, baro = data
     ekf = Navig8EKF(cfg.replace(delayed_fusion=False, baro_mode=2))
     ekf.initialise(0, p0, v0, q0)
-    tp, tf, tm, tb, tn = [], [], [], [], []
+    tp, tf, tm, tb, tn, th, tg = [], [], [], [], [], [], []
     clk = time.perf_counter_ns
     for k in range(1, n):
         t0 = clk()
@@ -79,11 +79,18 @@ def bench_isolated(cfg: EkfConfig, data, n: int) -> dict:
             tb.append(t2 - t1)
         t0 = clk()
         ekf.nav()
-        tn.append(clk() - t0)
+        t1 = clk()
+        ekf.flags()
+        t2 = clk()
+        ekf.health()
+        t3 = clk()
+        tn.append(t1 - t0)
+        tg.append(t2 - t1)
+        th.append(t3 - t2)
     h = ekf.health()
     assert not h.diverged, h.diverged_reason
     res = {"predict_us": _med(tp), "update_mag_us": _med(tm), "update_position_us": _med(tf),
-           "update_baro_us": _med(tb), "nav_us": _med(tn)}
+           "update_baro_us": _med(tb), "nav_us": _med(tn), "flags_us": _med(tg), "health_us": _med(th)}
     res["sum_per_step_us"] = (res["predict_us"] + res["update_mag_us"]
                               + 0.5 * (res["update_position_us"] + res["update_baro_us"]))
     return res

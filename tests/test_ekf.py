@@ -321,6 +321,8 @@ def test_nav_outputs_bias_corrected_rates_and_inertial_acceleration():
 
 def test_health_is_frozen_and_complete():
     h = nominal_run().ekf.health()
+    f = nominal_run().ekf.flags()
+    assert (f.diverged, f.starved, f.reason) == (h.diverged, h.starved, h.diverged_reason)
     assert isinstance(h, EkfHealth)
     with pytest.raises(dataclasses.FrozenInstanceError):
         h.diverged = True

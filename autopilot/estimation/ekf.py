@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field, fields
+from typing import NamedTuple
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -42,7 +43,7 @@ from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.frames import quat_conj, quat_mul
 
-__all__ = ["EkfConfig", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
+__all__ = ["EkfConfig", "EkfFlags", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
 #: EkfConfig field -> parameter name (params/schema/estimator.yaml)
 PARAM_NAMES = {
@@ -136,6 +137,17 @@ class EkfConfig:
         vals = {f.name: getattr(self, f.name) for f in fields(self)}
         vals.update(changes)
         return EkfConfig(**vals)
+
+
+class EkfFlags(NamedTuple):
+    """What the autopilot acts on each step (a subset of :class:`EkfHealth`)."""
+
+    diverged: bool
+    starved: bool
+    reason: str
+
+
+_COV_REASONS = ("", "non-finite state or covariance", "position covariance", "attitude covariance")
 
 
 @dataclass(frozen=True, slots=True)
@@ -274,6 +286,8 @@ class Navig8EKF:
         self._pbb = cfg.baro_p0 ** 2
         self._t_bb: int | None = None
         self._resets = 0
+        self._div_pos_var = cfg.div_pos_sd ** 2
+        self._div_att_var = cfg.div_att_sd ** 2
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -539,30 +553,35 @@ class Navig8EKF:
         dx = self.error_state(truth_pos, truth_vel, truth_q, truth_bg, truth_ba)
         return float(dx @ np.linalg.solve(self.covariance_now(), dx))
 
-    def health(self) -> EkfHealth:
-        """Health at the newest stamp seen (any sensor)."""
+    def flags(self) -> EkfFlags:
+        """The cheap per-step part of :meth:`health`: (diverged, starved, reason)."""
+        starved_imu, starved_fix, reason = self._checks()
+        return EkfFlags(bool(reason), starved_imu or starved_fix, reason)
+
+    def _checks(self) -> tuple[bool, bool, str]:
         c = self.cfg
         now = self._t_latest
-        P = self.kf.P
-        d = np.diag(P).copy()
-        fix, mag, baro = (s.snapshot(now) for s in (self._fix, self._mag, self._baro))
         starved_imu = (now - self._t_now) * 1e-6 > c.imu_timeout_s
         last_fix = self._fix.last_accept_us if self._fix.last_accept_us is not None else self._t_init
         starved_fix = (now - last_fix) * 1e-6 > c.fix_timeout_s
-        reason = ""
-        if not (np.all(np.isfinite(self._xn)) and np.all(np.isfinite(P))):
-            reason = "non-finite state or covariance"
-        elif d[0:3].max() > c.div_pos_sd ** 2:
-            reason = "position covariance"
-        elif d[6:9].max() > c.div_att_sd ** 2:
-            reason = "attitude covariance"
+        code = M.cov_check(self._xn, self.kf.P, self._div_pos_var, self._div_att_var)
+        reason = _COV_REASONS[code]
+        if reason:
+            pass
         elif max(self._fix.consecutive, self._mag.consecutive) >= c.div_reject:
             reason = "consecutive rejections"
         elif any(s.accepted >= c.nis_window and s.nis_avg > c.div_nis * s.dof
                  for s in (self._fix, self._mag)):
             reason = "innovation NIS average"
-        return EkfHealth(time_us=now, initialised=self._initialised, fix=fix, mag=mag, baro=baro, cov_diag=d,
+        return starved_imu, starved_fix, reason
+
+    def health(self) -> EkfHealth:
+        """Health at the newest stamp seen (any sensor)."""
+        now = self._t_latest
+        d = np.diag(self.kf.P).copy()
+        starved_imu, starved_fix, reason = self._checks()
+        return EkfHealth(time_us=now, initialised=self._initialised, fix=self._fix.snapshot(now),
+                         mag=self._mag.snapshot(now), baro=self._baro.snapshot(now), cov_diag=d,
                          cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
-                         starved_imu=starved_imu,
-                         starved_fix=starved_fix, starved=starved_imu or starved_fix,
+                         starved_imu=starved_imu, starved_fix=starved_fix, starved=starved_imu or starved_fix,
                          diverged=bool(reason), diverged_reason=reason)

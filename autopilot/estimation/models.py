@@ -35,7 +35,8 @@ from numba import njit
 
 __all__ = [
     "N_ERR", "N_NOM", "I_P", "I_V", "I_Q", "I_BG", "I_BA", "E_P", "E_V", "E_TH", "E_BG", "E_BA",
-    "propagate_nominal", "predict_kernel", "nav_kernel", "fuse_fix", "fuse_mag", "fuse_baro", "inject_reset",
+    "propagate_nominal", "predict_kernel", "nav_kernel", "cov_check", "fuse_fix", "fuse_mag", "fuse_baro",
+    "inject_reset",
     "F_matrix", "Q_diag", "H_fix", "h_fix", "H_mag", "h_mag", "H_baro", "h_baro", "reset_jacobian",
 ]
 
@@ -180,6 +181,26 @@ def nav_kernel(xo, gyro, accel, g, out):
     out[8] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+@njit(cache=True)
+def cov_check(xn, P, pos_var_max, att_var_max):
+    """0 if healthy; 1 non-finite state or P; 2 a position variance > pos_var_max; 3 an attitude
+    variance > att_var_max."""
+    for i in range(N_NOM):
+        if not math.isfinite(xn[i]):
+            return 1
+    for i in range(N_ERR):
+        for j in range(N_ERR):
+            if not math.isfinite(P[i, j]):
+                return 1
+    for i in range(3):
+        if P[i, i] > pos_var_max:
+            return 2
+    for i in range(6, 9):
+        if P[i, i] > att_var_max:
+            return 3
+    return 0
+
+
 # --- update machinery -------------------------------------------------------------------------
 
 @njit(cache=True)
@@ -208,13 +229,47 @@ def inject_reset(xn, P, dx):
 
 
 @njit(cache=True)
+def _inv_small(S):
+    """Inverse of a 1x1, 2x2 or 3x3 symmetric matrix (adjugate / determinant)."""
+    m = S.shape[0]
+    if m == 1:
+        return np.full((1, 1), 1.0 / S[0, 0])
+    if m == 3:
+        a, b, c = S[0, 0], S[0, 1], S[0, 2]
+        d, e, f = S[1, 0], S[1, 1], S[1, 2]
+        g, h, k = S[2, 0], S[2, 1], S[2, 2]
+        A, B, C = e * k - f * h, -(d * k - f * g), d * h - e * g
+        det = a * A + b * B + c * C
+        Si = np.empty((3, 3))
+        Si[0, 0], Si[1, 0], Si[2, 0] = A / det, B / det, C / det
+        Si[0, 1], Si[1, 1], Si[2, 1] = -(b * k - c * h) / det, (a * k - c * g) / det, -(a * h - b * g) / det
+        Si[0, 2], Si[1, 2], Si[2, 2] = (b * f - c * e) / det, -(a * f - c * d) / det, (a * e - b * d) / det
+        return Si
+    return np.linalg.inv(S)
+
+
+@njit(cache=True)
 def _fuse(xn, P, H, y, R, gate, out):
-    """Gated EKF update with the Joseph form; out = (nis, accepted)."""
+    """Gated EKF update with the Joseph form ``P ← (I-KH) P (I-KH)ᵀ + K R Kᵀ``, evaluated through
+    the structure of ``A = I - KH`` (``A P = P - K (P Hᵀ)ᵀ``, ``(A P) Aᵀ = A P - (A P Hᵀ) Kᵀ``, P
+    symmetric) and skipping H's zeros; out = (nis, accepted)."""
     m = H.shape[0]
     n = N_ERR
-    PHt = P @ H.T
-    S = H @ PHt + R
-    Si = np.linalg.inv(S)
+    PHt = np.zeros((n, m))
+    for a in range(m):
+        for k in range(n):
+            h = H[a, k]
+            if h != 0.0:
+                for i in range(n):
+                    PHt[i, a] += P[i, k] * h
+    S = R.copy()
+    for a in range(m):
+        for k in range(n):
+            h = H[a, k]
+            if h != 0.0:
+                for b in range(m):
+                    S[a, b] += h * PHt[k, b]
+    Si = _inv_small(S)
     nis = 0.0
     for a in range(m):
         for b in range(m):
@@ -224,17 +279,47 @@ def _fuse(xn, P, H, y, R, gate, out):
         out[1] = 0.0
         return
     out[1] = 1.0
-    K = PHt @ Si
-    dx = K @ y
-    IKH = -K @ H
+    K = np.zeros((n, m))
+    dx = np.zeros(n)
     for i in range(n):
-        IKH[i, i] += 1.0
-    Pn = IKH @ P @ IKH.T + K @ R @ K.T        # Joseph form
+        for a in range(m):
+            s = 0.0
+            for b in range(m):
+                s += PHt[i, b] * Si[b, a]
+            K[i, a] = s
+            dx[i] += s * y[a]
+    AP = P.copy()                             # A P = P - K (P Hᵀ)ᵀ
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for a in range(m):
+                s += K[i, a] * PHt[j, a]
+            AP[i, j] -= s
+    APHt = np.zeros((n, m))
+    for a in range(m):
+        for k in range(n):
+            h = H[a, k]
+            if h != 0.0:
+                for i in range(n):
+                    APHt[i, a] += AP[i, k] * h
+    KR = np.zeros((n, m))
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for b in range(m):
+                s += K[i, b] * R[b, a]
+            KR[i, a] = s
     for i in range(n):
         for j in range(i, n):
-            s = 0.5 * (Pn[i, j] + Pn[j, i])
-            P[i, j] = s
-            P[j, i] = s
+            s = AP[i, j]
+            for a in range(m):
+                s += -APHt[i, a] * K[j, a] + KR[i, a] * K[j, a]
+            s2 = AP[j, i]
+            for a in range(m):
+                s2 += -APHt[j, a] * K[i, a] + KR[j, a] * K[i, a]
+            v = 0.5 * (s + s2)
+            P[i, j] = v
+            P[j, i] = v
     inject_reset(xn, P, dx)
 
 

@@ -59,9 +59,9 @@ from autopilot.mavlink.service import mavlink
 from autopilot.params import ParamStore
 
 __all__ = [
-    "MissionItem", "MissionStore", "MissionStep", "MissionExecutor", "validate_item", "item_target_W",
-    "SUPPORTED_MISSION_TYPES", "NAV_COMMANDS", "DO_COMMANDS", "NAV_FRAMES", "GLOBAL_FRAMES",
-    "LAT_LON_SCALE", "LOCAL_XY_SCALE",
+    "MissionItem", "MissionStore", "MissionStep", "MissionExecutor", "ItemError", "validate_item",
+    "item_target_W", "SUPPORTED_MISSION_TYPES", "NAV_COMMANDS", "DO_COMMANDS", "NAV_FRAMES", "GLOBAL_FRAMES",
+    "RELATIVE_FRAMES", "LAT_LON_SCALE", "LOCAL_XY_SCALE",
 ]
 
 M = mavlink
@@ -82,6 +82,15 @@ FENCE_COMMANDS = frozenset({
 RALLY_COMMANDS = frozenset({M.MAV_CMD_NAV_RALLY_POINT})
 SUPPORTED_MISSION_TYPES = (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY)
 _NO_CHANGE, _DEFAULT_SPEED = -1.0, -2.0  # DO_CHANGE_SPEED param2 sentinels (common.xml)
+_XY_OPTIONAL = frozenset({M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_RETURN_TO_LAUNCH})
+
+
+class ItemError(ValueError):
+    """A mission item that cannot be represented; ``result`` is the MAV_MISSION_RESULT to answer."""
+
+    def __init__(self, result: int, message: str):
+        super().__init__(message)
+        self.result = result
 
 
 def _f32(x: float) -> float:
@@ -135,15 +144,25 @@ class MissionItem:
 
     @classmethod
     def from_msg(cls, msg) -> MissionItem:
-        """From a MISSION_ITEM_INT, or a legacy MISSION_ITEM (float x/y, scaled here)."""
+        """From a MISSION_ITEM_INT, or a legacy MISSION_ITEM (float x/y, scaled here).
+
+        A legacy item's NaN x/y ("not given") becomes 0 for NAV_TAKEOFF/NAV_LAND/NAV_RETURN_TO_LAUNCH
+        (their x/y = 0 means "here") and for non-positional frames; elsewhere it raises
+        :class:`ItemError` with the MAV_MISSION_RESULT to answer.
+        """
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
+            here_ok = msg.command in _XY_OPTIONAL or msg.frame not in NAV_FRAMES
+            for value, result in ((x, M.MAV_MISSION_INVALID_PARAM5_X), (y, M.MAV_MISSION_INVALID_PARAM6_Y)):
+                if not math.isfinite(value) and not here_ok:
+                    raise ItemError(result, f"item {msg.seq}: x/y must be finite")
+            x, y = (v if math.isfinite(v) else 0.0 for v in (x, y))
+            scale = 1.0
             if msg.frame in GLOBAL_FRAMES | RELATIVE_FRAMES:
-                x, y = round(x * LAT_LON_SCALE), round(y * LAT_LON_SCALE)
+                scale = LAT_LON_SCALE
             elif msg.frame == M.MAV_FRAME_LOCAL_NED:
-                x, y = round(x * LOCAL_XY_SCALE), round(y * LOCAL_XY_SCALE)
-            else:
-                x, y = round(x), round(y)
+                scale = LOCAL_XY_SCALE
+            x, y = round(x * scale), round(y * scale)
         return cls(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                    autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
                    param4=msg.param4, x=x, y=y, z=msg.z, mission_type=getattr(msg, "mission_type", 0))

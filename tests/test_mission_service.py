@@ -115,6 +115,18 @@ def test_legacy_mission_item_and_mission_request_are_served_as_the_int_variants(
     assert (item.x, item.y, item.z) == (round(lat32 * 1e7), round(lon32 * 1e7), 5.0)
 
 
+def test_a_legacy_item_with_nan_position_is_here_for_takeoff_and_refused_for_a_waypoint(svc):
+    def legacy(seq, cmd, lat):
+        return M.MAVLink_mission_item_message(SYSID, COMPID, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, cmd, 0, 1,
+                                              0, 0, 0, math.nan, lat, math.nan, 5.0, MT)
+    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, 2, MT)), GCS, 0)
+    svc.handle(wire(legacy(0, M.MAV_CMD_NAV_TAKEOFF, math.nan)), GCS, 0)
+    assert of(out(svc), "MISSION_REQUEST_INT")[-1].seq == 1
+    svc.handle(wire(legacy(1, M.MAV_CMD_NAV_WAYPOINT, 47.4)), GCS, 0)
+    assert of(out(svc), "MISSION_ACK")[0].type == M.MAV_MISSION_INVALID_PARAM6_Y
+    assert svc.store.count() == 0
+
+
 def test_out_of_sequence_item_is_dropped_and_the_expected_one_re_requested(svc):
     items = five_item_mission()
     svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, 5, MT)), GCS, 0)

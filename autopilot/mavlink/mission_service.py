@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 
 from autopilot.geo import Home
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.mission import SUPPORTED_MISSION_TYPES, MissionItem, MissionStore, validate_item
+from autopilot.mission import SUPPORTED_MISSION_TYPES, ItemError, MissionItem, MissionStore, validate_item
 
 __all__ = ["MissionService", "DEFAULT_TIMEOUT_US", "ITEM_TIMEOUT_US", "MAX_RETRIES",
            "MISSION_CURRENT_PERIOD_US"]
@@ -222,12 +222,15 @@ class MissionService:
         if msg.seq > expected:
             self._request(peer, up, now_us)  # out of sequence: drop it, re-request the expected one
             return
-        item = MissionItem.from_msg(msg)
-        result = validate_item(item, up.mission_type)
+        try:
+            item = MissionItem.from_msg(msg)
+            result = validate_item(item, up.mission_type)
+        except ItemError as exc:
+            item, result = None, exc.result
         if result != M.MAV_MISSION_ACCEPTED:
             del self._uploads[peer]
             self._ack(peer, up.src, result, up.mission_type)
-            self._statustext(f"Mission item {item.seq} (cmd {item.command}) refused, old plan kept")
+            self._statustext(f"Mission item {msg.seq} (cmd {msg.command}) refused, old plan kept")
             return
         up.items.append(item)
         up.retries = 0

@@ -49,7 +49,7 @@ home:
 wind:
   model:          {value: none,   unit: "-", description: "none | paper | paper-physical | dryden | gust"}
   V0:             {value: 5.0,    unit: m/s, description: "reference wind speed at h0 (paper Fig. 9 peak)"}
-  h0:             {value: 6.0,    unit: m,   description: "reference height of the power-law profile: the top of the paper path flown at 5 m +- 1 m, so the wind peaks at V0 = 5 m/s as in paper Fig. 9"}
+  h0:             {value: 5.0,    unit: m,   description: "reference height of the power-law profile (the hover height of the paper path)"}
   P:              {value: 0.143,  unit: "-", description: "power-law exponent (1/7, open terrain)"}
   h_min:          {value: 0.1,    unit: m,   description: "height clamp of the wind profiles (DESIGN 3.5: h >= 0.1 m)"}
   gust_min_ratio: {value: 0.42,   unit: "-", description: "lower bound of the seeded gust envelope (2.1/5)"}

@@ -47,11 +47,14 @@ CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_P
 
 def statustext(text: str, severity: int = M.MAV_SEVERITY_INFO, msg_id: int = 0) -> list:
     """STATUSTEXT message(s) for ``text``: split in 50-character chunks when longer, with the
-    MAVLink 2 ``id``/``chunk_seq`` fields (``msg_id`` must then be non-zero, 1..65535)."""
+    MAVLink 2 ``id``/``chunk_seq`` fields (``msg_id``: 1..65535, unique per text; mavlink.io
+    "STATUSTEXT": a chunk shorter than 50 characters ends the text)."""
     raw = text.encode("utf-8", "replace")
     if len(raw) <= STATUSTEXT_LEN:
         return [M.MAVLink_statustext_message(severity, raw, 0, 0)]
     chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw), STATUSTEXT_LEN)]
+    if len(chunks[-1]) == STATUSTEXT_LEN:
+        chunks.append(b"")  # a full last chunk needs an empty (NUL) terminator chunk
     ident = msg_id if msg_id else 1
     return [M.MAVLink_statustext_message(severity, c, ident, k) for k, c in enumerate(chunks)]
 

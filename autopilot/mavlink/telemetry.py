@@ -125,6 +125,7 @@ class TelemetryService:
         self.outbox, self.registry, self.params, self.home = outbox, registry, params, home
         self.snap: TelemetrySnapshot | None = None
         self._pending_events: list = []
+        self._text_id = 0  # STATUSTEXT.id for chunked texts
         streams = [
             (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, "SR_SYS_STATUS"),
             (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, "SR_ATTITUDE"),
@@ -155,7 +156,8 @@ class TelemetryService:
         """STATUSTEXT for the vehicle events since the last tick (streams: the registry)."""
         events, self._pending_events = self._pending_events, []
         for e in events:
-            for m in statustext(e.text, e.severity):
+            self._text_id = self._text_id % UINT16_MAX + 1
+            for m in statustext(e.text, e.severity, self._text_id):
                 self.outbox.send(m)
 
     # --- messages (each returns a list: empty when there is nothing to say yet) ----------------

@@ -1,0 +1,197 @@
+"""Telemetry: NED/FRD conversion, global positions about home, SYS_STATUS bits, stream rates."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import development as dev
+from vehicle_sim import HOME, Stack, nav_at, wire
+
+from autopilot.datatypes import ActuatorCommand
+from autopilot.mavlink.telemetry import (
+    ControllerSummary,
+    EstimatorSummary,
+    SensorHealth,
+    TelemetrySnapshot,
+)
+
+M = dev
+EST = EstimatorSummary(ok=True, attitude_ok=True, velocity_ok=True, position_ok=True,
+                       pos_var_m2=(1e-4, 1e-4, 4e-4), vel_ratio=0.1, pos_horiz_ratio=0.2, pos_vert_ratio=0.3,
+                       mag_ratio=0.4)
+CMD = ActuatorCommand(time_us=10_000, w1=0.5, tail=-0.2, w3=0.6, a1=0.1, a3=-1.0, armed=True)
+CTRL = ControllerSummary(v_ad=0.12, increments=(0.01, -0.02, 0.03, 0.0, 0.0), saturated=False, actuators=CMD)
+
+
+def full(stack):
+    return lambda out: TelemetrySnapshot(out.time_us, stack.v.nav, out, EST, CTRL, SensorHealth())
+
+
+def one(stack, kind, snap=None):
+    if snap is not None:
+        stack.telemetry.update(snap)
+    fn = {"ATTITUDE": stack.telemetry.attitude, "LOCAL_POSITION_NED": stack.telemetry.local_position,
+          "GLOBAL_POSITION_INT": stack.telemetry.global_position, "SYS_STATUS": stack.telemetry.sys_status,
+          "ATTITUDE_QUATERNION": stack.telemetry.attitude_quaternion}[kind]
+    msgs = fn()
+    assert len(msgs) == 1
+    return wire(msgs[0])
+
+
+def test_attitude_is_reported_in_ned_frd():
+    s = Stack()
+    n = nav_at(123_456_000, (1.0, 2.0, 3.0), psi=0.3, theta=0.2)
+    n = type(n)(**{**{f: getattr(n, f) for f in n.__slots__}, "omega_B": np.array([0.1, 0.2, 0.3])})
+    a = one(s, "ATTITUDE", TelemetrySnapshot(n.time_us, n, None))
+    assert a.time_boot_ms == 123_456
+    assert math.isclose(a.pitch, -0.2, abs_tol=1e-6) and math.isclose(a.yaw, -0.3, abs_tol=1e-6)
+    assert math.isclose(a.rollspeed, 0.1, abs_tol=1e-6) and math.isclose(a.pitchspeed, -0.2, abs_tol=1e-6)
+    assert math.isclose(a.yawspeed, -0.3, abs_tol=1e-6)
+    q = one(s, "ATTITUDE_QUATERNION")
+    assert math.isclose(math.sqrt(q.q1**2 + q.q2**2 + q.q3**2 + q.q4**2), 1.0, rel_tol=1e-6)
+
+
+def test_local_and_global_position_are_about_home():
+    s = Stack()
+    n = nav_at(1_000_000, (10.0, -5.0, 2.0), vel=(1.0, -0.5, 0.2), psi=-math.pi / 2)  # 5 m east, 2 m up
+    snap = TelemetrySnapshot(n.time_us, n, None)
+    lp = one(s, "LOCAL_POSITION_NED", snap)
+    np.testing.assert_allclose([lp.x, lp.y, lp.z, lp.vx, lp.vy, lp.vz], [10, 5, -2, 1, 0.5, -0.2], rtol=1e-6)
+    g = one(s, "GLOBAL_POSITION_INT")
+    lat, lon, alt = HOME.to_global(10.0, 5.0, -2.0)
+    assert g.lat == round(lat * 1e7) and g.lon == round(lon * 1e7)
+    assert g.alt == round(alt * 1000) and g.relative_alt == 2000
+    assert (g.vx, g.vy, g.vz) == (100, 50, -20)
+    assert g.hdg == 9000  # yaw_NED = +90 deg: facing east
+
+
+def test_sys_status_has_sensor_bits_and_prearm_check():
+    s = Stack()
+    s.step(full(s))
+    st = one(s, "SYS_STATUS")
+    for bit in (M.MAV_SYS_STATUS_SENSOR_3D_GYRO, M.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+                M.MAV_SYS_STATUS_SENSOR_3D_MAG,
+                M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, M.MAV_SYS_STATUS_SENSOR_VISION_POSITION,
+                M.MAV_SYS_STATUS_AHRS, M.MAV_SYS_STATUS_PREARM_CHECK):
+        assert st.onboard_control_sensors_present & bit
+        assert st.onboard_control_sensors_enabled & bit
+        assert st.onboard_control_sensors_health & bit
+    assert not st.onboard_control_sensors_enabled & M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS  # disarmed
+    s.plant.estimator_ok = False
+    out = s.plant.step()
+    st = one(s, "SYS_STATUS", TelemetrySnapshot(out.time_us, s.v.nav, out,
+                                                EstimatorSummary(False, False, False, False),
+                                                CTRL, SensorHealth(mag=False)))
+    assert not st.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    assert not st.onboard_control_sensors_health & M.MAV_SYS_STATUS_AHRS
+    assert not st.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_3D_MAG
+
+
+def test_streams_run_at_their_default_rates_in_vehicle_time():
+    s = Stack()
+    s.drain()
+    s.run(2.0, full(s))
+    counts = {}
+    for m in s.drain():
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    p = s.params
+    assert counts["ATTITUDE"] == 2 * p["SR_ATTITUDE"]
+    assert counts["LOCAL_POSITION_NED"] == 2 * p["SR_LOCAL_POS"]
+    assert counts["SYS_STATUS"] == 2 * p["SR_SYS_STATUS"]
+    assert counts["EXTENDED_SYS_STATE"] == 2 * p["SR_EXT_STATE"]
+    assert counts["HEARTBEAT"] == 2
+    assert counts["NAMED_VALUE_FLOAT"] == 2 * p["SR_NAMED_VALUE"] * 7  # v_ad, 5 increments, sat
+
+
+def test_a_rate_parameter_takes_effect_live():
+    s = Stack()
+    s.params.set("SR_ATTITUDE", 5.0)
+    s.drain()
+    s.run(2.0)
+    assert sum(m.get_type() == "ATTITUDE" for m in s.drain()) == 10
+
+
+def test_every_stream_encodes_with_a_mavlink2_encoder():
+    s = Stack()
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.run(2.0, full(s))
+    kinds = set()
+    for m in s.drain():
+        wire(m)
+        kinds.add(m.get_type())
+    for k in ("SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+              "HOME_POSITION", "EXTENDED_SYS_STATE", "POSITION_TARGET_LOCAL_NED", "SERVO_OUTPUT_RAW",
+              "ACTUATOR_OUTPUT_STATUS", "ESTIMATOR_STATUS", "NAMED_VALUE_FLOAT", "HEARTBEAT", "STATUSTEXT",
+              "CURRENT_MODE"):
+        assert k in kinds, k
+
+
+def test_extended_sys_state_reports_the_landed_state():
+    s = Stack()
+    s.step()
+    e = s.telemetry.extended_sys_state()[0]
+    assert e.landed_state == M.MAV_LANDED_STATE_ON_GROUND and e.vtol_state == M.MAV_VTOL_STATE_UNDEFINED
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.step()
+    assert s.telemetry.extended_sys_state()[0].landed_state == M.MAV_LANDED_STATE_TAKEOFF
+    s.run(8.0)
+    assert s.telemetry.extended_sys_state()[0].landed_state == M.MAV_LANDED_STATE_IN_AIR
+
+
+def test_position_target_echoes_the_reference_in_ned():
+    s = Stack()
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.run(1.0)
+    t = wire(s.telemetry.position_target()[0])
+    r = s.plant.outputs[-1].ref
+    assert t.coordinate_frame == M.MAV_FRAME_LOCAL_NED and t.type_mask == 0
+    assert math.isclose(t.z, -r.pos_W[2], rel_tol=1e-6) and math.isclose(t.vz, -r.vel_W[2], rel_tol=1e-6)
+
+
+def test_actuator_outputs_map_the_command():
+    s = Stack()
+    s.step(full(s))
+    raw = wire(s.telemetry.servo_output_raw()[0])
+    assert (raw.servo1_raw, raw.servo2_raw, raw.servo3_raw, raw.servo4_raw, raw.servo5_raw) == \
+        (1500, 1400, 1600, 1550, 1000)
+    st = wire(s.telemetry.actuator_output_status()[0])
+    assert st.active == 5
+    np.testing.assert_allclose(st.actuator[:5], CMD.as_array(), rtol=1e-6)
+
+
+def test_estimator_status_carries_flags_and_ratios():
+    s = Stack()
+    s.step(full(s))
+    e = wire(s.telemetry.estimator_status()[0])
+    assert e.flags & M.ESTIMATOR_ATTITUDE and e.flags & M.ESTIMATOR_POS_HORIZ_REL
+    assert math.isclose(e.pos_horiz_ratio, 0.2, rel_tol=1e-6)
+    assert math.isclose(e.pos_horiz_accuracy, math.sqrt(2e-4), rel_tol=1e-5)
+
+
+def test_named_values_carry_controller_internals():
+    s = Stack()
+    s.step(full(s))
+    vals = {m.name: m.value for m in map(wire, s.telemetry.named_values())}
+    assert math.isclose(vals["v_ad"], 0.12, rel_tol=1e-6) and vals["sat"] == 0.0
+    assert math.isclose(vals["indi_du1"], -0.02, rel_tol=1e-6)
+
+
+def test_vehicle_events_become_statustext():
+    s = Stack()
+    s.drain()
+    s.v.arm(s.plant.t)
+    s.step()
+    texts = [(m.severity, m.text) for m in s.drain() if m.get_type() == "STATUSTEXT"]
+    assert any(t == "Armed" for _, t in texts)
+
+
+def test_long_statustext_is_chunked():
+    from autopilot.mavlink.heartbeat import statustext
+    msgs = statustext("y" * 100, msg_id=7)
+    assert [m.chunk_seq for m in msgs] == [0, 1, 2] and msgs[-1].text == ""
+    for m in msgs:
+        wire(m)

@@ -6,7 +6,7 @@ first. It sends from its own bound port (ephemeral unless ``--port``)::
     WAITING   HEARTBEAT every 1/heartbeat_hz wall seconds (no simulation time flows yet)
               until the autopilot's HEARTBEAT arrives; then
     STEPPING  per step: position fix, GPS and ground truth first, HIL_SENSOR last (the step
-              trigger); wait for the HIL_ACTUATOR_CONTROLS whose time_usec equals that
+              trigger), in one datagram; wait for the HIL_ACTUATOR_CONTROLS whose time_usec equals that
               HIL_SENSOR's (stale replies are dropped); no reply within resend_timeout_s
               (wall) -> re-send the same packets, same time_usec; only then Plant.step(cmd).
               Autopilot silent for autopilot_timeout_s (wall) -> say so, back to WAITING;
@@ -290,13 +290,18 @@ class HilServer:
 
     # --- helpers ------------------------------------------------------------------------------
     def _encode(self, frame: SensorFrame) -> list[bytes]:
-        """Packets of one step (HIL_SENSOR last), logged to the truth log once per step."""
+        """Packets of one step (HIL_SENSOR last), logged to the truth log once per step.
+
+        They go out as one datagram (MAVLink allows several messages per datagram; the order
+        is kept): one send and one receive per step instead of three of each, which is most
+        of the link's cost on loopback.
+        """
         if self.truth_log is not None:
             self.truth_log.write(frame.truth, self.plant.actuator_state, self.plant.wind_velocity_W,
                                  self.plant.wind_force_B)
         with_truth = self._step_index % self.cfg.truth_every == 0
         airspeed = _norm(frame.truth.vel_W, self.plant.wind_velocity_W)
-        return [pack(self._mav, m) for m in self.codec.encode_frame(frame, airspeed, with_truth)]
+        return [b"".join(pack(self._mav, m) for m in self.codec.encode_frame(frame, airspeed, with_truth))]
 
     def _send_all(self, packets: list[bytes]) -> None:
         for p in packets:

@@ -145,6 +145,7 @@ def run_case(
     json_path: str | None = None,
     plots_dir: str | None = None,
     csv_path: str | None = None,
+    tlog_path: str | None = None,
     feedback: str = "unknown",
     wind: str = "unknown",
     seed: int = 0,
@@ -157,7 +158,8 @@ def run_case(
 
     ``feedback``, ``wind`` and ``seed`` describe how the processes were started; they go into
     the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
-    (:func:`autopilot.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV.
+    (:func:`autopilot.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
+    ``tlog_path`` a telemetry log of the flight.
     """
     wall0 = time.monotonic()
     traj = make_trajectory(
@@ -168,6 +170,12 @@ def run_case(
         theta_target_rad=theta_target_rad,
     )
     v = connect(connect_str, timeout_s=timeout_s, progress=progress)
+    tlog = None
+    if tlog_path:
+        from gcs_scripts.record import TlogWriter
+
+        tlog = TlogWriter(tlog_path)
+        v.listeners.append(tlog)
     try:
         vt0 = v.clock.now()
         times, record, source, score = fly_and_score(
@@ -175,6 +183,8 @@ def run_case(
         )
         sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
     finally:
+        if tlog is not None:
+            tlog.close()
         v.close()
     sat = int(np.sum(record.saturated)) if record.saturated is not None else 0
     result = scoring.result_json(
@@ -243,6 +253,7 @@ def case_parser(
     p.add_argument("--json", default=None, metavar="PATH", help="write the result JSON here")
     p.add_argument("--plots", default=None, metavar="DIR", help="write the paper-style PNGs here")
     p.add_argument("--csv", default=None, metavar="PATH", help="write the flight record CSV here")
+    p.add_argument("--tlog", default=None, metavar="PATH", help="write the flight's telemetry log here")
     p.add_argument("--feedback", default="unknown", help="label for the JSON: how the autopilot was started")
     p.add_argument("--wind", default="unknown", help="label for the JSON: the plant's wind model")
     p.add_argument("--seed", type=int, default=0, help="label for the JSON: the plant's seed")
@@ -275,6 +286,7 @@ def case_main(case: str, argv: list[str] | None, description: str, prog: str, ex
             json_path=a.json,
             plots_dir=a.plots,
             csv_path=a.csv,
+            tlog_path=a.tlog,
             feedback=a.feedback,
             wind=a.wind,
             seed=a.seed,

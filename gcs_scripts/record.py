@@ -13,6 +13,8 @@ own target telemetry (POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET).
 from __future__ import annotations
 
 import argparse
+import struct
+import time
 from pathlib import Path
 
 from gcs_scripts.cases import TRUTH_STREAM_HZ
@@ -21,7 +23,27 @@ from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
 from gcs_scripts.flight_record import write_csv
 from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
 
-__all__ = ["run", "main"]
+__all__ = ["run", "main", "TlogWriter"]
+
+
+class TlogWriter:
+    """A :attr:`Vehicle.listeners` callback writing each message as a tlog record: the 8-byte
+    big-endian wall time [µs] then the message's wire bytes (what mavlogdump.py reads).
+    pymavlink's own ``setup_logfile`` does not log on UDP links, hence this."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "wb")
+        self.count = 0
+
+    def __call__(self, msg) -> None:
+        if not self._f.closed:
+            self._f.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + bytes(msg.get_msgbuf()))
+            self.count += 1
+
+    def close(self) -> None:
+        self._f.close()
 
 
 def _record_until(v: Vehicle, duration_s: float | None, until_disarmed: bool, timeout_s: float) -> None:
@@ -57,10 +79,11 @@ def run(
     v = connect(connect_str, timeout_s=timeout_s, progress=None)
     rec = TelemetryRecorder()
     v.listeners.append(rec)
+    writer = None
     try:
-        if tlog:
-            Path(tlog).parent.mkdir(parents=True, exist_ok=True)
-            v.conn.setup_logfile(tlog)
+        writer = TlogWriter(tlog) if tlog else None
+        if writer is not None:
+            v.listeners.append(writer)
         for cmd, params in (
             (mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION]),
             (
@@ -77,8 +100,8 @@ def run(
         except KeyboardInterrupt:
             progress("stopped by the user")
     finally:
-        if v.conn.logfile is not None:
-            v.conn.logfile.close()
+        if writer is not None:
+            writer.close()
         v.close()
     if tlog:
         progress(f"wrote {tlog}")

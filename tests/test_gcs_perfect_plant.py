@@ -1,0 +1,180 @@
+"""The ground-station flight cards against the autopilot's real services over UDP, with a
+perfect plant (tests/vehicle_sim.py: the vehicle is where its reference says).
+
+No controller, no estimator, no second process: this isolates the scripts' side of every
+microservice (commands, modes, offboard scheduling ahead of the vehicle clock, parameters,
+missions) and runs in a couple of seconds. The real-process flights are in test_gcs_e2e.py.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import threading
+
+import numpy as np
+import pytest
+from vehicle_sim import HOME, SYSID, Stack
+
+from autopilot.mavlink.gcs_link import GcsLink
+from autopilot.mavlink.mission_service import MissionService
+from autopilot.mavlink.params_service import ParamService
+from autopilot.mission import MissionExecutor, MissionStore
+from autopilot.trajectory import make_trajectory
+from gcs_scripts import client
+from gcs_scripts.flight import FlightPlan, fly_case
+from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
+from gcs_scripts.scoring import score_flight
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class UdpStack(threading.Thread):
+    """Vehicle + services + one GcsLink, stepped as fast as it goes (lockstep-free 'speed max')."""
+
+    def __init__(self, gcs_port: int):
+        super().__init__(daemon=True)
+        self.store = MissionStore()
+        self.stack = Stack()
+        self.stack.v.mission = MissionExecutor(self.store, HOME, self.stack.params)
+        self.mission_svc = MissionService(self.store, self.stack.outbox, SYSID, 1, HOME)
+        self.params_svc = ParamService(self.stack.params, self.stack.outbox, SYSID, 1, 25)
+        self.services = [self.mission_svc, self.params_svc, *self.stack.services]
+        self.link = GcsLink("api", ("127.0.0.1", 0), ("127.0.0.1", gcs_port), SYSID, 1)
+        self.stop_event = threading.Event()
+
+    def run(self):
+        while not self.stop_event.is_set():
+            select.select([self.link.sock], [], [], 0.0005)
+            for msg, peer in self.link.receive():
+                for s in self.services:
+                    if s.handle(msg, peer, self.stack.plant.t):
+                        break
+            out = self.stack.step()
+            step = out.mission_step
+            for seq in getattr(step, "reached", ()) or ():
+                self.mission_svc.item_reached(seq)
+            for s in (self.mission_svc, self.params_svc):
+                s.tick(out.time_us)
+            for peer, msg in self.stack.outbox.drain():
+                self.link.send(msg, peer)
+        self.link.close()
+
+
+@pytest.fixture
+def vehicle():
+    port = _free_udp_port()
+    ap = UdpStack(port)
+    ap.start()
+    v = client.connect(f"udpin:127.0.0.1:{port}", timeout_s=5, progress=None)
+    yield v, ap
+    ap.stop_event.set()
+    ap.join(2.0)
+    v.close()
+
+
+def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
+    v, _ = vehicle
+    v.arm()
+    v.takeoff(2.0)
+    v.wait_altitude(1.95, 2.05, hold_s=1.0, timeout_s=30)
+    v.change_mode("LAND")
+    v.wait_landed(timeout_s=30)
+    v.wait_disarmed(timeout_s=30)
+    assert not v.armed
+
+
+def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle):
+    v, _ = vehicle
+    rec = TelemetryRecorder()
+    v.listeners.append(rec)
+    traj = make_trajectory("sidestep", (0.0, 0.0, 3.0), distance_m=2.0, start_s=1.0, move_s=3.0)
+    plan = FlightPlan(hover_height_m=3.0, transfer_s=2.0, settle_s=1.0, lead_s=1.0)
+    times = fly_case(v, traj, plan, timeout_s=30)
+    assert times.path_end_ms - times.path_start_ms == pytest.approx(traj.duration_s * 1000, abs=10)
+    # the perfect plant is where the applied setpoint says: with setpoints applied at their
+    # time_boot_ms the estimate equals the reference up to float32 and one 10 ms step
+    record = flight_from_telemetry(
+        rec,
+        "estimate",
+        path_start_s=times.path_start_ms / 1000,
+        reference_at=traj.reference,
+        duration_s=traj.duration_s,
+    )
+    s = score_flight(record)
+    assert s.max_abs_error["y"] < 2.0 * 0.01 * 1.0  # |v_max| (1 m/s) over one step, with margin
+    assert s.rmse["x"] < 1e-4 and s.rmse["z"] < 1e-4
+    assert record.pos_W[-1, 1] == pytest.approx(2.0, abs=1e-3)
+    assert not v.armed  # landed and auto-disarmed
+
+
+def test_params_round_trip_against_the_service(vehicle):
+    v, ap = vehicle
+    values = v.fetch_all_params(timeout_s=10)
+    assert list(values) == ap.stack.params.names()
+    assert v.set_param("MIS_TAKEOFF_ALT", 3.25) == pytest.approx(3.25)
+    assert ap.stack.params["MIS_TAKEOFF_ALT"] == pytest.approx(3.25)
+
+
+def test_a_mission_is_flown_with_every_item_reached_in_order(vehicle, tmp_path):
+    from gcs_scripts import mission
+
+    f = tmp_path / "m.yaml"
+    f.write_text(
+        "items:\n"
+        "  - {cmd: takeoff, alt: 3}\n"
+        "  - {cmd: waypoint, frame: local, north: 3, east: 0, alt: 3, radius: 0.3}\n"
+        "  - {cmd: waypoint, frame: local, north: 3, east: 3, alt: 3, radius: 0.3}\n"
+        "  - {cmd: land}\n"
+    )
+    v, _ = vehicle
+    items = mission.load_items(str(f))
+    v.clear_mission()
+    v.upload_mission(items)
+    report = mission.fly_mission(v, items, timeout_s=60, progress=lambda _s: None)
+    assert list(report.reached) == [0, 1, 2, 3] and report.landed
+    got = v.download_mission()
+    assert all(a.same_as(b) for a, b in zip(items, got))
+    assert np.allclose(v.position_ned()[:2], [3.0, 3.0], atol=0.5)
+
+
+def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from gcs_scripts import record
+
+    port = _free_udp_port()
+    ap = UdpStack(port)
+    ap.start()
+    try:
+        tlog = tmp_path / "flight.tlog"
+        assert (
+            record.run(
+                connect_str=f"udpin:127.0.0.1:{port}",
+                timeout_s=5,
+                tlog=str(tlog),
+                csv=None,
+                duration_s=2.0,
+                until_disarmed=False,
+                progress=lambda _s: None,
+            )
+            == 0
+        )
+    finally:
+        ap.stop_event.set()
+        ap.join(2.0)
+    dump = Path(sys.executable).parent / "mavlogdump.py"
+    r = subprocess.run(
+        [sys.executable, str(dump), "--types", "HEARTBEAT", str(tlog)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("HEARTBEAT") >= 2

@@ -404,7 +404,7 @@ class Vehicle:
             else:
                 mode = {FailsafeAction.HOLD: FlightMode.LOITER, FailsafeAction.RTL: FlightMode.RTL,
                         FailsafeAction.LAND: FlightMode.LAND}[act]
-                if mode is not self.mode:
+                if mode is not self.mode or mode is FlightMode.LOITER:  # a hold re-captures
                     self._enter(mode)
 
     def _auto_disarm(self, now_us: int, ref: Reference | None) -> None:

@@ -1,0 +1,146 @@
+"""Failsafes: each condition fires once, after its vehicle-time timeout, with its configured action."""
+
+from __future__ import annotations
+
+import numpy as np
+from pymavlink.dialects.v20 import development as dev
+from vehicle_sim import Stack, params, ready_vehicle
+
+from autopilot.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
+from autopilot.modes import FlightMode
+
+M = dev
+S = 1_000_000
+
+
+def inputs(now_us, **kw):
+    base = dict(gcs_last_us=None, offboard_active=False, offboard_last_us=None, sim_link_ok=True,
+                estimator_ok=True, pos_W=np.zeros(3))
+    base.update(kw)
+    return FailsafeInputs(now_us=now_us, **base)
+
+
+def flying(**overrides):
+    v, plant = ready_vehicle(**overrides)
+    v.arm(plant.t)
+    v.takeoff(2.0)
+    plant.run_until(lambda o: o.mode is FlightMode.LOITER, 20.0)
+    return v, plant
+
+
+def test_monitor_fires_on_the_edge_only():
+    fs = FailsafeMonitor(params())
+    assert fs.update(inputs(0, sim_link_ok=False))[0].condition == "sim_link_loss"
+    assert fs.update(inputs(10_000, sim_link_ok=False)) == []
+    assert fs.update(inputs(20_000)) == []
+    assert fs.update(inputs(30_000, sim_link_ok=False))[0].condition == "sim_link_loss"
+
+
+def test_monitor_orders_triggers_by_severity():
+    fs = FailsafeMonitor(params(GF_ACTION=1, COM_SIM_LOSS_ACT=4))
+    trig = fs.update(inputs(0, sim_link_ok=False, pos_W=np.array([500.0, 0.0, 1.0])))
+    assert [t.action for t in trig] == [FailsafeAction.DISARM, FailsafeAction.HOLD]
+
+
+def test_gcs_loss_counts_only_once_a_gcs_was_seen():
+    fs = FailsafeMonitor(params())
+    assert fs.update(inputs(100 * S)) == []
+    trig = fs.update(inputs(100 * S, gcs_last_us=80 * S))  # 20 s > COM_DL_LOSS_T = 10 s
+    assert trig[0].condition == "gcs_loss"
+
+
+def test_gcs_loss_triggers_the_configured_action_after_timeout():
+    v, plant = flying(NAV_DLL_ACT=2, COM_DL_LOSS_T=3.0)
+    v.notify_gcs_heartbeat(plant.t)
+    plant.run(2.9)
+    assert v.mode is FlightMode.LOITER
+    plant.run(0.2)
+    assert v.mode is FlightMode.RTL
+
+
+def test_gcs_loss_default_action_only_warns():
+    v, plant = flying(COM_DL_LOSS_T=1.0)
+    v.notify_gcs_heartbeat(plant.t)
+    plant.run(1.5)
+    assert v.mode is FlightMode.LOITER and v.armed
+    assert any("Ground station link lost" in str(e) for o in plant.outputs[-60:] for e in o.events)
+
+
+def test_offboard_loss_action_is_configurable():
+    s = Stack(COM_OBL_ACT=3)
+    msg = M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                          0, 0, -2, 0, 0, 0, 0, 0, 0, 0, 0)
+    s.send(msg)
+    s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    s.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+    for _ in range(300):
+        s.send(msg)
+        s.step()
+    s.run(s.params["COM_OF_LOSS_T"] + 0.05)
+    assert s.v.mode is FlightMode.LAND
+
+
+def test_sim_link_loss_disarms_by_default():
+    v, plant = flying()
+    plant.sim_ok = False
+    plant.step()
+    assert not v.armed
+
+
+def test_estimator_failure_lands_after_its_timeout():
+    v, plant = flying(COM_EKF_FAIL_T=0.5)
+    plant.estimator_ok = False
+    plant.run(0.45)
+    assert v.mode is FlightMode.LOITER
+    plant.run(0.1)
+    assert v.mode is FlightMode.LAND
+
+
+def test_estimator_not_yet_converged_is_not_a_failure():
+    fs = FailsafeMonitor(params())
+    for k in range(500):
+        assert fs.update(inputs(k * 10_000, estimator_ok=False)) == []
+
+
+def test_geofence_radius_breach_returns_home():
+    v, plant = flying(GF_MAX_HOR_DIST=5.0)
+    v.reposition(np.array([8.0, 0.0, 2.0]))
+    plant.run_until(lambda o: o.mode is FlightMode.RTL, 20.0)
+    assert 5.0 < np.hypot(*plant.pos[:2]) < 5.1
+    plant.run_until(lambda o: not o.armed, 60.0)
+    assert np.hypot(*plant.pos[:2]) < 0.05
+
+
+def test_geofence_altitude_breach_holds_when_configured():
+    v, plant = flying(GF_MAX_VER_DIST=4.0, GF_ACTION=1)
+    v.reposition(np.array([np.nan, np.nan, 6.0]))
+    plant.run_until(lambda o: "geofence" in o.failsafes, 20.0)
+    assert v.mode is FlightMode.LOITER and plant.pos[2] < 4.1
+    plant.run(6.0)
+    assert plant.pos[2] < 4.6  # held near the breach point
+
+
+def test_failsafe_while_disarmed_only_warns():
+    v, plant = ready_vehicle()
+    plant.sim_ok = False
+    out = plant.step()
+    assert not out.armed and out.mode is FlightMode.LOITER
+    assert any("Simulator link lost" in str(e) for e in out.events)
+
+
+def test_failsafe_on_the_ground_disarms():
+    v, plant = ready_vehicle(COM_EKF_FAIL_T=0.0)
+    v.arm(plant.t)
+    plant.estimator_ok = False
+    plant.step()
+    assert not v.armed
+
+
+def test_heartbeat_is_critical_while_a_failsafe_is_active():
+    s = Stack(NAV_DLL_ACT=0, COM_DL_LOSS_T=1.0)
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.run(6.0)
+    s.v.notify_gcs_heartbeat(s.plant.t)
+    s.run(2.0)
+    assert s.heartbeat.heartbeat().system_status == M.MAV_STATE_CRITICAL

@@ -88,10 +88,14 @@ def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
     assert not v.armed
 
 
-def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle):
+def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
+    from gcs_scripts import report
+    from gcs_scripts.record import TlogWriter
+
     v, _ = vehicle
     rec = TelemetryRecorder()
-    v.listeners.append(rec)
+    tlog = TlogWriter(tmp_path / "f.tlog")
+    v.listeners += [rec, tlog]
     traj = make_trajectory("sidestep", (0.0, 0.0, 3.0), distance_m=2.0, start_s=1.0, move_s=3.0)
     plan = FlightPlan(hover_height_m=3.0, transfer_s=2.0, settle_s=1.0, lead_s=1.0)
     times = fly_case(v, traj, plan, timeout_s=30)
@@ -110,6 +114,10 @@ def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle):
     assert s.rmse["x"] < 1e-4 and s.rmse["z"] < 1e-4
     assert record.pos_W[-1, 1] == pytest.approx(2.0, abs=1e-3)
     assert not v.armed  # landed and auto-disarmed
+    tlog.close()
+    replay = report.load_flight(tmp_path / "f.tlog")  # desired from the autopilot's target telemetry
+    assert len(replay) > 100 and np.isfinite(replay.pos_d_W).all()
+    assert replay.pos_W[:, 1].max() == pytest.approx(2.0, abs=1e-3)
 
 
 def test_params_round_trip_against_the_service(vehicle):

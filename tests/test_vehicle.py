@@ -250,3 +250,23 @@ def test_mission_is_flown_through_the_executor_and_lands():
     assert out.landed and abs(plant.pos[0] - 4.0) < 0.1
     speeds = [o.ref.vel_W[0] for o in plant.outputs if o.ref is not None]
     assert max(speeds) <= 1.0 + 1e-9  # the mission speed limits the leg
+
+
+def test_mission_flown_with_the_real_executor_lands_and_disarms():
+    from autopilot.mission import MissionExecutor, MissionItem, MissionStore
+
+    v, plant = ready_vehicle()
+    store = MissionStore.from_params(v.params)
+    local = mavlink.MAV_FRAME_LOCAL_NED
+    store.replace([
+        MissionItem(0, local, mavlink.MAV_CMD_NAV_TAKEOFF, z=-2.0, param4=math.nan),
+        MissionItem(1, local, mavlink.MAV_CMD_NAV_WAYPOINT, x=30_000, y=0, z=-2.0, param4=math.nan),  # 3 m N
+        MissionItem(2, local, mavlink.MAV_CMD_NAV_LAND, x=30_000, y=0, z=0.0, param4=math.nan),
+    ])
+    v.mission = MissionExecutor(store, HOME, v.params)
+    assert v.set_flight_mode(FlightMode.MISSION) == ACC
+    assert v.arm(plant.t) == ACC
+    out = plant.run_until(lambda o: not o.armed, 90.0)
+    reached = {s for o in plant.outputs if o.mission_step is not None for s in o.mission_step.reached}
+    assert {0, 1} <= reached
+    assert out.landed and abs(plant.pos[0] - 3.0) < 0.05 and abs(plant.pos[1]) < 0.05

@@ -22,7 +22,7 @@ params:
     values:
       0: hold the current heading
       1: face the waypoint being flown to
-    unit: ""
+    unit: enum
     description: >-
       Heading used for mission items whose yaw (param4) is NaN. With 1 the heading follows the
       direction to the target while farther than the acceptance radius, then holds.
@@ -31,7 +31,7 @@ params:
     min: 1
     max: 65535
     type: int
-    unit: ""
+    unit: items
     description: >-
       Largest plan (items per mission type) accepted on upload; a larger MISSION_COUNT is answered
       MAV_MISSION_NO_SPACE.

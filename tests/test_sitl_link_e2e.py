@@ -241,3 +241,99 @@ def test_simlink_flies_the_real_plant_in_lockstep():
     np.testing.assert_allclose(fixes[-1].pos_W, [1.0, 2.0, 5.0], atol=0.02)
     assert sum(f.mag is not None for f in frames) == 100
     assert 45 <= sum(f.baro is not None for f in frames) <= 51
+
+
+# --- the autopilot end against a scripted plant (no processes) ------------------------------
+
+def _scripted_frame(t_us: int):
+    from test_hil_codec import make_frame
+
+    return make_frame(t=t_us, with_gps=False, with_fix=t_us >= 10_000)  # fix stamped 10 ms earlier
+
+
+@contextmanager
+def simlink_and_fake_plant(**kw):
+    from autopilot.mavlink.hil_codec import HilCodec
+
+    with SimLink("127.0.0.1", 0, home=HOME, **kw) as link, UdpPeer(compid=51) as plant:
+        codec = HilCodec(HOME)
+        to_link = ("127.0.0.1", link.port)
+
+        def send_step(t_us: int) -> None:
+            for m in codec.encode_frame(_scripted_frame(t_us)):
+                plant.send(m, to_link)
+
+        plant.send(heartbeat_msg(), to_link)
+        yield link, plant, send_step
+
+
+def test_simlink_greets_the_plant_and_answers_each_step_once_with_its_time():
+    with simlink_and_fake_plant() as (link, plant, send_step):
+        assert link.poll(0.5) is None and link.plant_address == ("127.0.0.1", plant.port)
+        assert link.heartbeat(time.monotonic())           # due at once for a new plant
+        assert not link.heartbeat(time.monotonic())       # then 1 Hz
+        plant.wait_for("HEARTBEAT", timeout_s=2)
+        send_step(20_000)
+        step = link.poll(1.0)
+        assert step.is_new and not step.plant_restarted and step.frame.time_us == 20_000
+        assert step.frame.fix.time_us == 10_000 and step.frame.truth.time_us == 20_000
+        link.send_actuators(ActuatorCommand(20_000, 0.5, 0.1, 0.5, 0.0, 0.0, True))
+        ans, _ = plant.wait_for("HIL_ACTUATOR_CONTROLS", timeout_s=2)
+        assert ans.time_usec == 20_000 and ans.flags & 1 and ans.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_simlink_answers_a_resend_again_without_a_new_step():
+    with simlink_and_fake_plant() as (link, plant, send_step):
+        send_step(10_000)
+        step = link.poll(1.0)
+        link.send_actuators(ActuatorCommand(step.frame.time_us, 0.5, 0.0, 0.5, 0.0, 0.0, True))
+        first, _ = plant.wait_for("HIL_ACTUATOR_CONTROLS", timeout_s=2)
+        send_step(10_000)                                  # the plant did not hear us: re-send
+        assert link.poll(0.3) is None                      # not a new step ...
+        again, _ = plant.wait_for("HIL_ACTUATOR_CONTROLS", timeout_s=2)
+        assert again.get_payload() == first.get_payload()  # ... the same answer again
+        assert link.resends == 1
+
+
+def test_simlink_without_auto_answer_returns_the_resend_as_not_new():
+    with simlink_and_fake_plant(auto_answer_resends=False) as (link, plant, send_step):
+        send_step(0)
+        assert link.poll(1.0).is_new
+        send_step(0)
+        step = link.poll(1.0)
+        assert step is not None and not step.is_new
+
+
+def test_simlink_reports_a_plant_restart_when_time_goes_back():
+    with simlink_and_fake_plant() as (link, plant, send_step):
+        for t in (0, 10_000, 20_000):
+            send_step(t)
+            step = link.poll(1.0)
+            link.send_actuators(ActuatorCommand(t, 0, 0, 0, 0, 0, False))
+        send_step(0)
+        step = link.poll(1.0)
+        assert step.is_new and step.plant_restarted and link.restarts == 1
+
+
+def test_simlink_flags_link_loss_in_vehicle_time_scaled_by_the_speed_factor():
+    now = [100.0]
+    with simlink_and_fake_plant(link_timeout_s=1.0, speed_factor=10.0, clock=lambda: now[0]) as (
+            link, plant, send_step):
+        assert not link.link_lost()                         # never connected: not lost
+        send_step(0)
+        while link.poll(0.0) is None:
+            time.sleep(0.01)
+        now[0] += 0.09
+        assert not link.link_lost()                         # 0.9 s of vehicle time
+        now[0] += 0.02
+        assert link.link_lost()                             # 1.1 s of vehicle time
+
+
+def test_simlink_counts_malformed_packets_and_ignores_other_messages():
+    with simlink_and_fake_plant() as (link, plant, send_step):
+        to_link = ("127.0.0.1", link.port)
+        plant.send_raw(b"\xfd\x30\x00garbage", to_link)
+        plant.send(mavlink.MAVLink_statustext_message(6, b"hi"), to_link)
+        send_step(0)
+        assert link.poll(1.0).frame.time_us == 0
+        assert link.bad_packets >= 1 and link.ignored_messages == 1

@@ -108,3 +108,35 @@ def test_tilt_limit_is_respected(af):
     assert res.saturated and alloc.feasible(res.U)
     assert abs(res.alpha1) <= math.radians(30.0) + 1e-9 and abs(res.alpha3) <= math.radians(30.0) + 1e-9
     assert abs(res.cmd[3]) <= 1 + 1e-12
+
+
+def test_active_set_solver_matches_scipy_bvls():
+    from scipy.optimize import lsq_linear
+
+    from autopilot.control.allocation import bvls_active_set
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        A = rng.normal(size=(5, 5)) * rng.uniform(0.1, 100, size=(5, 1))
+        b = rng.normal(size=5) * 10
+        lb = -rng.uniform(0.1, 1, 5)
+        ub = rng.uniform(0.1, 1, 5)
+        ref = lsq_linear(A, b, bounds=(lb, ub), method="bvls").x
+        x0 = np.clip(np.linalg.solve(A, b), lb, ub)
+        x = bvls_active_set(A.T @ A, A.T @ b, lb, ub, x0)
+        cost = np.sum((A @ x - b) ** 2)
+        cost_ref = np.sum((A @ ref - b) ** 2)
+        assert np.all(x >= lb - 1e-12) and np.all(x <= ub + 1e-12)
+        assert cost <= cost_ref * (1 + 1e-7) + 1e-9
+
+
+def test_both_solvers_allocate_alike(af):
+    fast = Allocator(af, AllocationLimits())
+    ref = Allocator(af, AllocationLimits(), solver="scipy")
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        v = np.array([*rng.normal(0, 2, 3), rng.normal(0, 40), rng.uniform(-20, 150)])
+        a, b = fast.allocate(v), ref.allocate(v)
+        assert a.saturated == b.saturated
+        assert np.allclose(a.achieved[:3], b.achieved[:3], atol=1e-3)
+        assert np.allclose(a.achieved[3:], b.achieved[3:], atol=0.05)

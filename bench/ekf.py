@@ -10,7 +10,11 @@ every 100 Hz step, fix and baro every 2nd step):
   (``delayed_fusion=False``) so each call does exactly its own work;
 * ``step``: one whole 100 Hz step with the default fusion horizon (predict + the step's
   updates, wherever the horizon makes them run), median and mean, and with ``nav()``;
-* the same for the filterpy reference backend.
+* the same for the filterpy reference backend;
+* with ``--closed-loop``: the EKF's consistency on the real plant, in the loop (the in-process
+  flight of ``navig8 fly paper --in-process``: sitl plant and sensors, paper wind, FlightCore with
+  EKF feedback): average NEES against the plant truth (biases from the sensor suite), position and
+  attitude RMS error, NIS per sensor.
 """
 
 from __future__ import annotations
@@ -120,11 +124,69 @@ def bench_step(cfg: EkfConfig, data, n: int) -> dict:
             "step_with_nav_median_us": _med(tsn)}
 
 
+class _NoWind:
+    """Zero wind for the alignment phase (as gcs_scripts.inprocess does)."""
+
+    def update(self, t_s, pos_W, vel_W, R_WB):
+        z = np.zeros(3)
+        return z, z
+
+
+def closed_loop(wind: str, seed: int, duration_s: float) -> dict:
+    """EKF consistency in the in-process closed loop on the paper path."""
+    from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+    from autopilot.core import FlightCore
+    from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
+    from autopilot.trajectory import make_trajectory
+    from gcs_scripts.inprocess import HOVER_HEIGHT_M
+    from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+    from sitl.plant import Plant
+
+    airframe = Airframe.from_yaml(DEFAULT_AIRFRAME_PATH)
+    sim = load_sim_config(DEFAULT_SIM_PATH)
+    params = ParamStore.load(values_path=DEFAULT_VALUES_PATH, persist=False)
+    traj = make_trajectory("paper", np.array([0.0, 0.0, HOVER_HEIGHT_M]), tilt_max_rad=airframe.tilt_max)
+    plant = Plant.from_sim(airframe, sim, wind, seed)
+    ref0 = traj.reference(0.0)
+    trim = plant.hover_trim(ref0.theta, ref0.psi)
+    plant.reset(plant.hover_trim_state(ref0.pos_W, ref0.theta, ref0.psi))
+    dt = 1.0 / float(sim["link"]["imu_rate_hz"])
+    core = FlightCore(airframe, params, w_from_ned(np.asarray(sim["sensors"]["mag_field_ned"], dtype=float)),
+                      dt, feedback="ekf")
+    core.reset(trim.command, trim.actuators)
+    real_wind, plant.wind = plant.wind, _NoWind()
+    frame = plant.frame()
+    while not core.aligned:
+        frame = plant.step(core.step(frame, None, armed=True).cmd)
+    plant.wind = real_wind
+    t0 = plant.time_us
+    nees, ep, ea = [], [], []
+    for _ in range(int(round(duration_s / dt)) + 1):
+        out = core.step(frame, traj.reference((frame.time_us - t0) * 1e-6), armed=True)
+        tr = frame.truth
+        truth = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
+        dx = core.ekf.error_state(*truth)
+        nees.append(core.ekf.nees(*truth))
+        ep.append(dx[0:3])
+        ea.append(dx[6:9])
+        frame = plant.step(out.cmd)
+    ep, ea = np.array(ep), np.array(ea)
+    h = core.ekf.health()
+    return {"wind": wind, "seed": seed, "duration_s": duration_s, "nees_avg": float(np.mean(nees)),
+            "pos_rms_m": float(np.sqrt(np.mean(np.sum(ep ** 2, 1)))),
+            "att_rms_deg": float(np.degrees(np.sqrt(np.mean(np.sum(ea ** 2, 1))))),
+            "nis_fix": h.fix.nis_mean, "nis_mag": h.mag.nis_mean, "nis_baro": h.baro.nis_mean,
+            "rejected": {"fix": h.fix.rejected, "mag": h.mag.rejected, "baro": h.baro.rejected},
+            "diverged": h.diverged, "starved": h.starved}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "ekf.json"))
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--closed-loop", action="store_true", help="also the closed-loop consistency run")
+    ap.add_argument("--wind", default="paper", help="wind of the closed-loop run (default paper)")
     args = ap.parse_args(argv)
     data = stream(args.steps, args.seed)
     cfg = EkfConfig.defaults(MAG_W, G)
@@ -139,6 +201,8 @@ def main(argv=None) -> int:
     fp = cfg.replace(backend="filterpy")
     nf = min(args.steps, 2000)
     out["filterpy"] = {"isolated": bench_isolated(fp, data, nf), "step": bench_step(fp, data, nf)}
+    if args.closed_loop:
+        out["closed_loop"] = closed_loop(args.wind, args.seed, 150.0)
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")

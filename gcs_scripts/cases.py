@@ -35,6 +35,8 @@ __all__ = [
     "TRUTH_STREAM_HZ",
 ]
 
+#: The autopilot's control (lockstep) rate [Hz], to scale sampled saturation to steps.
+CONTROL_RATE_HZ = 100.0
 #: Rate requested for the forwarded ground truth (HIL_STATE_QUATERNION) [Hz].
 TRUTH_STREAM_HZ = 100.0
 
@@ -110,12 +112,14 @@ def fly_and_score(
     timeout_s: float,
     truth_csv: str | None = None,
     progress=print,
+    rec: TelemetryRecorder | None = None,
 ) -> tuple[FlightTimes, FlightRecord, str, scoring.Score]:
     """On an open vehicle: fly ``trajectory`` (:func:`fly_case`) and score it against the best truth.
 
     Returns the phase times, the record, its truth source and the score; prints the table.
+    ``rec`` (optional) is the recorder to fill, for callers that want the raw telemetry too.
     """
-    rec = TelemetryRecorder()
+    rec = TelemetryRecorder() if rec is None else rec
     v.listeners.append(rec)
     try:
         _request_streams(v)
@@ -178,8 +182,9 @@ def run_case(
         v.listeners.append(tlog)
     try:
         vt0 = v.clock.now()
+        rec = TelemetryRecorder()
         times, record, source, score = fly_and_score(
-            v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress
+            v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress, rec=rec
         )
         sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
     finally:
@@ -187,6 +192,11 @@ def run_case(
             tlog.close()
         v.close()
     sat = int(np.sum(record.saturated)) if record.saturated is not None else 0
+    sat_fraction = rec.saturated_fraction(times.path_start_ms / 1000.0, times.path_end_ms / 1000.0)
+    if record.saturated is None and sat_fraction is not None:
+        # the autopilot samples its saturation flag (NAMED_VALUE_FLOAT "sat") slower than it
+        # steps: scale the sampled fraction to the path's control steps (an estimate)
+        sat = int(round(sat_fraction * traj.duration_s * CONTROL_RATE_HZ))
     result = scoring.result_json(
         case=case,
         transport="udp",
@@ -199,6 +209,7 @@ def run_case(
         saturated_steps=sat,
     )
     result["truth_source"] = source
+    result["saturated_fraction"] = sat_fraction
     if json_path:
         scoring.write_json(json_path, result)
     if csv_path:

@@ -122,14 +122,21 @@ class TelemetryRecorder:
     ``truth`` rows: (sim time [s], x, y, z W, phi, theta, psi) from HIL_STATE_QUATERNION;
     ``estimate`` rows: the same from LOCAL_POSITION_NED and the latest ATTITUDE;
     ``target`` rows: (time [s], x, y, z W, yaw psi [rad]) from POSITION_TARGET_LOCAL_NED;
-    ``pitch_target`` rows: (time [s], theta_d) from ATTITUDE_TARGET.
+    ``pitch_target`` rows: (time [s], theta_d) from ATTITUDE_TARGET;
+    ``saturation`` rows: (time [s], 0/1) from the autopilot's NAMED_VALUE_FLOAT "sat".
     """
+
+    def saturated_fraction(self, t_from_s: float, t_to_s: float) -> float | None:
+        """Fraction of the "sat" samples in [t_from_s, t_to_s] that report saturation (None: none)."""
+        vals = [v for t, v in self.saturation if t_from_s <= t <= t_to_s]
+        return None if not vals else float(np.mean(np.asarray(vals) > 0.5))
 
     home: Home | None = None
     truth: list[tuple[float, ...]] = field(default_factory=list)
     estimate: list[tuple[float, ...]] = field(default_factory=list)
     target: list[tuple[float, ...]] = field(default_factory=list)
     pitch_target: list[tuple[float, ...]] = field(default_factory=list)
+    saturation: list[tuple[float, float]] = field(default_factory=list)
     _att: tuple[float, float, float] | None = None
 
     def __call__(self, msg) -> None:
@@ -148,6 +155,8 @@ class TelemetryRecorder:
             self.estimate.append((msg.time_boot_ms * 1e-3, msg.x, -msg.y, -msg.z, *self._att))
         elif kind == "POSITION_TARGET_LOCAL_NED":
             self.target.append((msg.time_boot_ms * 1e-3, msg.x, -msg.y, -msg.z, -msg.yaw))
+        elif kind == "NAMED_VALUE_FLOAT" and msg.name == "sat":
+            self.saturation.append((msg.time_boot_ms * 1e-3, float(msg.value)))
         elif kind == "ATTITUDE_TARGET":
             q = frames.quat_w_from_ned(np.asarray(msg.q, dtype=float))
             self.pitch_target.append((msg.time_boot_ms * 1e-3, frames.euler_from_quat(q)[1]))

@@ -186,3 +186,35 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("HEARTBEAT") >= 2
+
+
+def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
+    import json
+
+    from gcs_scripts.cases import run_case
+    from gcs_scripts.scoring import RESULT_KEYS
+
+    port = _free_udp_port()
+    ap = UdpStack(port)
+    ap.start()
+    try:
+        plan = FlightPlan(hover_height_m=2.0, transfer_s=1.0, settle_s=0.5, lead_s=1.0)
+        r = run_case(
+            "hover",
+            connect_str=f"udpin:127.0.0.1:{port}",
+            timeout_s=20,
+            plan=plan,
+            duration_s=3.0,
+            json_path=str(tmp_path / "r.json"),
+            plots_dir=str(tmp_path / "png"),
+            csv_path=str(tmp_path / "f.csv"),
+            progress=None,
+        )
+    finally:
+        ap.stop_event.set()
+        ap.join(2.0)
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert all(k in data for k in RESULT_KEYS) and data["transport"] == "udp" and data["case"] == "hover"
+    assert data["truth_source"] == "estimate"  # the perfect plant forwards no ground truth
+    assert r.score.rmse["z"] < 1e-3
+    assert len(list((tmp_path / "png").glob("*.png"))) >= 4 and (tmp_path / "f.csv").stat().st_size > 0

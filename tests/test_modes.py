@@ -126,3 +126,15 @@ def test_gcs_heartbeat_is_tracked_only_from_ground_stations():
     assert s.heartbeat.gcs_peers == {}
     s.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
     assert len(s.heartbeat.gcs_peers) == 1
+
+
+def test_docs_modes_table_matches_the_encoding():
+    from pathlib import Path
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "mavlink.md").read_text()
+    rows = [r for r in doc.splitlines() if r.startswith("| ") and r.count("|") >= 7]
+    found = {}
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        if len(cells) >= 4 and cells[1].isdigit() and cells[2].isdigit() and cells[3].isdigit():
+            found[(int(cells[1]), int(cells[2]))] = int(cells[3])
+    assert found == {(m.main, m.sub): m.custom_mode for m in FlightMode}

@@ -31,8 +31,7 @@ is tested against (tests/test_ekf.py), and about 4x slower (bench/ekf.py).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field, fields
-from typing import NamedTuple
+from dataclasses import dataclass, field
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -41,194 +40,11 @@ from scipy.stats import chi2
 from autopilot.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
+from autopilot.estimation.config import PARAM_NAMES, EkfConfig
+from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, SensorHealth, SensorStats
 from autopilot.frames import quat_conj, quat_mul
 
 __all__ = ["EkfConfig", "EkfFlags", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
-
-#: EkfConfig field -> parameter name (params/schema/estimator.yaml)
-PARAM_NAMES = {
-    "gyro_noise": "EKF_GYR_NOISE", "accel_noise": "EKF_ACC_NOISE", "gyro_bias_rw": "EKF_GYR_BRW",
-    "accel_bias_rw": "EKF_ACC_BRW", "fix_noise": "EKF_FIX_NOISE", "mag_noise": "EKF_MAG_NOISE",
-    "baro_noise": "EKF_BARO_NOISE", "baro_drift_rw": "EKF_BARO_DRIFT", "baro_p0": "EKF_BARO_P0",
-    "baro_mode": "EKF_BARO_MODE", "fix_gate_p": "EKF_FIX_GATE", "mag_gate_p": "EKF_MAG_GATE",
-    "baro_gate_p": "EKF_BARO_GATE", "horizon_s": "EKF_HORIZON", "imu_timeout_s": "EKF_IMU_TOUT",
-    "fix_timeout_s": "EKF_FIX_TOUT", "div_pos_sd": "EKF_DIV_POS_SD", "div_att_sd": "EKF_DIV_ATT_SD",
-    "div_reject": "EKF_DIV_REJECT", "div_nis": "EKF_DIV_NIS", "nis_window": "EKF_NIS_WINDOW",
-    "align_time_s": "EKF_ALIGN_TIME", "p0_pos": "EKF_P0_POS", "p0_vel": "EKF_P0_VEL",
-    "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
-    "fix_reset": "EKF_FIX_RESET",
-}
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset"}
-
-
-@dataclass(frozen=True)
-class EkfConfig:
-    """Estimator settings (SI; each documented with its parameter in estimator.yaml).
-
-    ``mag_field_W`` (3,) [gauss] and ``gravity`` [m/s²] come from the vehicle/sim config.
-    ``delayed_fusion`` and ``backend`` are study/test switches, not flight parameters.
-    """
-
-    mag_field_W: np.ndarray
-    gravity: float
-    gyro_noise: float
-    accel_noise: float
-    gyro_bias_rw: float
-    accel_bias_rw: float
-    fix_noise: float
-    mag_noise: float
-    baro_noise: float
-    baro_drift_rw: float
-    baro_p0: float
-    baro_mode: int
-    fix_gate_p: float
-    mag_gate_p: float
-    baro_gate_p: float
-    horizon_s: float
-    imu_timeout_s: float
-    fix_timeout_s: float
-    div_pos_sd: float
-    div_att_sd: float
-    div_reject: int
-    div_nis: float
-    nis_window: int
-    align_time_s: float
-    p0_pos: float
-    p0_vel: float
-    p0_att: float
-    p0_gbias: float
-    p0_abias: float
-    fix_reset: int
-    delayed_fusion: bool = True
-    backend: str = "numba"
-
-    def __post_init__(self):
-        if self.backend not in ("numba", "filterpy"):
-            raise ValueError(f"EkfConfig.backend must be 'numba' or 'filterpy', got {self.backend!r}")
-        if self.baro_mode not in (0, 1, 2):
-            raise ValueError(f"EkfConfig.baro_mode must be 0, 1 or 2, got {self.baro_mode!r}")
-        object.__setattr__(self, "mag_field_W", np.asarray(self.mag_field_W, dtype=float).reshape(3))
-
-    @classmethod
-    def from_params(cls, store, mag_field_W, gravity: float, delayed_fusion: bool = True,
-                    backend: str = "numba") -> EkfConfig:
-        """From an :class:`autopilot.params.ParamStore` holding the estimator group."""
-        vals = {}
-        for f, name in PARAM_NAMES.items():
-            v = store.get(name)
-            vals[f] = int(v) if f in _INT_FIELDS else float(v)
-        return cls(mag_field_W=np.asarray(mag_field_W, dtype=float), gravity=float(gravity),
-                   delayed_fusion=delayed_fusion, backend=backend, **vals)
-
-    @classmethod
-    def defaults(cls, mag_field_W, gravity: float, delayed_fusion: bool = True,
-                 backend: str = "numba") -> EkfConfig:
-        """The schema defaults (params/schema/*.yaml)."""
-        from autopilot.params import ParamStore, load_schema
-        return cls.from_params(ParamStore(load_schema(), None, persist=False), mag_field_W, gravity,
-                               delayed_fusion, backend)
-
-    def replace(self, **changes) -> EkfConfig:
-        """A copy with some fields changed (names checked)."""
-        known = {f.name for f in fields(self)}
-        bad = sorted(set(changes) - known)
-        if bad:
-            raise TypeError(f"EkfConfig has no fields {bad}")
-        vals = {f.name: getattr(self, f.name) for f in fields(self)}
-        vals.update(changes)
-        return EkfConfig(**vals)
-
-
-class EkfFlags(NamedTuple):
-    """What the autopilot acts on each step (a subset of :class:`EkfHealth`)."""
-
-    diverged: bool
-    starved: bool
-    reason: str
-
-
-_COV_REASONS = ("", "non-finite state or covariance", "position covariance", "attitude covariance")
-
-
-@dataclass(frozen=True, slots=True)
-class SensorHealth:
-    """Innovation statistics of one sensor.
-
-    nis : latest normalised innovation squared; nis_avg : exponential running average of the
-    accepted ones (window EKF_NIS_WINDOW); nis_mean : mean of all accepted; test_ratio : latest
-    nis / gate (> 1 rejected); accepted, rejected, stale : counts; consecutive_rejected;
-    since_accept_s : time since the last accepted one [s] (inf if never).
-    """
-
-    dof: int
-    nis: float
-    nis_avg: float
-    nis_mean: float
-    test_ratio: float
-    accepted: int
-    rejected: int
-    stale: int
-    consecutive_rejected: int
-    since_accept_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class EkfHealth:
-    """Estimator health (DESIGN §5): the autopilot acts on ``diverged`` and ``starved``.
-
-    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace its sum; resets: position
-    resets to the fix (EKF_FIX_RESET); baro_offset_m: learnt barometer offset. starved_imu /
-    starved_fix say which input is missing; diverged_reason names the first failed check.
-    """
-
-    time_us: int
-    initialised: bool
-    fix: SensorHealth
-    mag: SensorHealth
-    baro: SensorHealth
-    cov_diag: np.ndarray
-    cov_trace: float
-    baro_offset_m: float
-    resets: int
-    starved_imu: bool
-    starved_fix: bool
-    starved: bool
-    diverged: bool
-    diverged_reason: str
-
-
-@dataclass
-class _Stats:
-    dof: int
-    gate: float
-    alpha: float
-    nis: float = float("nan")
-    nis_avg: float = float("nan")
-    nis_sum: float = 0.0
-    accepted: int = 0
-    rejected: int = 0
-    stale: int = 0
-    consecutive: int = 0
-    last_accept_us: int | None = None
-
-    def record(self, nis: float, accepted: bool, t_us: int) -> None:
-        self.nis = nis
-        if accepted:
-            self.accepted += 1
-            self.consecutive = 0
-            self.nis_sum += nis
-            self.nis_avg = nis if self.accepted == 1 else self.nis_avg + self.alpha * (nis - self.nis_avg)
-            self.last_accept_us = t_us
-        else:
-            self.rejected += 1
-            self.consecutive += 1
-
-    def snapshot(self, now_us: int) -> SensorHealth:
-        since = float("inf") if self.last_accept_us is None else (now_us - self.last_accept_us) * 1e-6
-        return SensorHealth(dof=self.dof, nis=self.nis, nis_avg=self.nis_avg,
-                            nis_mean=self.nis_sum / self.accepted if self.accepted else float("nan"),
-                            test_ratio=self.nis / self.gate, accepted=self.accepted, rejected=self.rejected,
-                            stale=self.stale, consecutive_rejected=self.consecutive, since_accept_s=since)
 
 
 @dataclass
@@ -264,9 +80,9 @@ class Navig8EKF:
         self._qd = np.zeros(M.N_ERR)
         self._horizon_us = int(round(cfg.horizon_s * 1e6)) if cfg.delayed_fusion else 0
         alpha = 1.0 / cfg.nis_window
-        self._fix = _Stats(3, float(chi2.ppf(cfg.fix_gate_p, 3)), alpha)
-        self._mag = _Stats(3, float(chi2.ppf(cfg.mag_gate_p, 3)), alpha)
-        self._baro = _Stats(1, float(chi2.ppf(cfg.baro_gate_p, 1)), alpha)
+        self._fix = SensorStats(3, float(chi2.ppf(cfg.fix_gate_p, 3)), alpha)
+        self._mag = SensorStats(3, float(chi2.ppf(cfg.mag_gate_p, 3)), alpha)
+        self._baro = SensorStats(1, float(chi2.ppf(cfg.baro_gate_p, 1)), alpha)
         self._fix_floor = cfg.fix_noise ** 2
         self._mag_r = cfg.mag_noise ** 2
         self._baro_r = cfg.baro_noise ** 2
@@ -403,7 +219,7 @@ class Navig8EKF:
             return
         self._arrive(baro, self._qbaro, self._baro, self._fuse_baro)
 
-    def _arrive(self, m, queue: _Queue, stats: _Stats, fuse) -> None:
+    def _arrive(self, m, queue: _Queue, stats: SensorStats, fuse) -> None:
         t = m.time_us
         if t > self._t_latest:
             self._t_latest = t
@@ -565,7 +381,7 @@ class Navig8EKF:
         last_fix = self._fix.last_accept_us if self._fix.last_accept_us is not None else self._t_init
         starved_fix = (now - last_fix) * 1e-6 > c.fix_timeout_s
         code = M.cov_check(self._xn, self.kf.P, self._div_pos_var, self._div_att_var)
-        reason = _COV_REASONS[code]
+        reason = COV_REASONS[code]
         if reason:
             pass
         elif max(self._fix.consecutive, self._mag.consecutive) >= c.div_reject:

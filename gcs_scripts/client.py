@@ -229,8 +229,10 @@ class Vehicle(ParamMissionMixin):
         timeout_s: float,
         description: str,
         hold_s: float = 0.0,
+        quiet: bool = False,
     ):
-        """:func:`wait_and_maintain` on this vehicle's clock and progress sink."""
+        """:func:`wait_and_maintain` on this vehicle's clock and progress sink (``quiet``: no
+        per-second progress lines, for waits that report their own progress)."""
         return wait_and_maintain(
             getter,
             validator,
@@ -238,7 +240,7 @@ class Vehicle(ParamMissionMixin):
             description=description,
             clock=self.clock.now,
             minimum_duration_s=hold_s,
-            progress=self.progress,
+            progress=None if quiet else self.progress,
             stall_timeout_s=self.stall_timeout_s,
         )
 

@@ -268,7 +268,9 @@ def fly_reference(
 
     # vehicle-time budget: the segment, the lead before it, and a margin; a stall raises sooner
     budget = duration_s + (start_ms - (vehicle.time_boot_ms or start_ms)) / 1000.0 + 30.0
-    vehicle.wait(getter, lambda now: now >= end_ms, timeout_s=max(budget, 1.0), description=description)
+    vehicle.wait(
+        getter, lambda now: now >= end_ms, timeout_s=max(budget, 1.0), description=description, quiet=True
+    )
     return start_ms, end_ms
 
 

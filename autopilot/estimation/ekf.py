@@ -108,7 +108,18 @@ class Navig8EKF:
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
                    P0: np.ndarray | None = None) -> None:
-        """Start from a given state at ``time_us``; P0 (15x15) defaults to the EKF_P0_* sigmas."""
+        """Start the filter from a given state.
+
+        Parameters
+        ----------
+        time_us : the state's time [µs] (sensor clock); later samples must be newer.
+        pos_W, vel_W : (3,) position [m] and velocity [m/s], W frame.
+        q_WB : (4,) attitude quaternion (w, x, y, z), body to world.
+        gyro_bias, accel_bias : (3,) initial bias estimates [rad/s], [m/s²] (zeros if None).
+        P0 : (15, 15) initial error covariance; default diagonal from EKF_P0_POS/VEL/ATT/GBIAS/ABIAS.
+
+        Buffered IMU samples and queued measurements are dropped; the statistics are kept.
+        """
         c = self.cfg
         xn = np.zeros(M.N_NOM)
         xn[M.I_P:M.I_P + 3] = pos_W
@@ -127,17 +138,33 @@ class Navig8EKF:
         self._t_d = self._t_now = self._t_init = int(time_us)
         self._t_latest = max(self._t_latest, int(time_us))
         self._imu_buf.clear()
+        for q in (self._qfix, self._qmag, self._qbaro):
+            q.items.clear()
         self._initialised = True
 
     def align(self, imu_samples, mag_samples, pos_W=None) -> None:
-        """Stationary alignment (align.py) over samples spanning at least EKF_ALIGN_TIME; the filter
-        starts at the last IMU stamp with zero velocity at ``pos_W`` (zeros if None)."""
+        """Stationary alignment (align.py): gyro bias = mean gyro, attitude by TRIAD from the mean
+        specific force and field, vertical accel bias from ``|f̄| - g``, P0 with the tilt / accel-bias
+        correlation.
+
+        Parameters
+        ----------
+        imu_samples : sequence of ImuSample covering at least EKF_ALIGN_TIME (N samples at rate r
+            cover N / r seconds), vehicle at rest.
+        mag_samples : sequence of MagSample over the same window.
+        pos_W : (3,) position [m] (e.g. the first fix); zeros if None (EKF_P0_POS applies).
+
+        The filter starts at the last IMU stamp with zero velocity. Raises ValueError on too
+        short a window.
+        """
         imu_samples, mag_samples = list(imu_samples), list(mag_samples)
         if not imu_samples or not mag_samples:
             raise ValueError("align: needs IMU and magnetometer samples")
+        n = len(imu_samples)
         span = (imu_samples[-1].time_us - imu_samples[0].time_us) * 1e-6
-        if span + 1e-9 < self.cfg.align_time_s * (1 - 1.0 / max(len(imu_samples), 1)):
-            raise ValueError(f"align: {span:.3f} s of samples, EKF_ALIGN_TIME is {self.cfg.align_time_s} s")
+        covered = span * n / (n - 1) if n > 1 else 0.0
+        if covered < self.cfg.align_time_s - 1e-6:
+            raise ValueError(f"align: {covered:.3f} s of samples; EKF_ALIGN_TIME {self.cfg.align_time_s} s")
         c = self.cfg
         al = align_stationary([s.gyro_B for s in imu_samples], [s.accel_B for s in imu_samples],
                               [m.field_B for m in mag_samples], c.mag_field_W, c.gravity)
@@ -149,9 +176,13 @@ class Navig8EKF:
 
     # --- prediction ---------------------------------------------------------------------------
     def predict(self, imu: ImuSample) -> None:
-        """Buffer one IMU sample; advance the delayed filter to ``newest - horizon``, fusing the
-        queued measurements it reaches; refresh the output. Ignored before initialisation and
-        for stamps not after the previous one."""
+        """Take one IMU sample (gyro [rad/s], specific force [m/s²], B frame, stamped ``time_us``).
+
+        Buffers it, advances the delayed filter to ``newest - EKF_HORIZON`` (propagating the
+        nominal state and P, and fusing the queued measurements it reaches at their stamps), and
+        refreshes the output predictor. Ignored before initialisation and for a stamp not after the
+        previous one.
+        """
         t = imu.time_us
         if t > self._t_latest:
             self._t_latest = t
@@ -193,7 +224,13 @@ class Navig8EKF:
             items = q.items
             while items and items[0].time_us <= self._t_d:
                 m = items.popleft()
+                if self._t_d - m.time_us > dt_us:
+                    self._stats_of(q).stale += 1      # older than one IMU period: not fusable here
+                    continue
                 fuse(m, (m.time_us - self._t_d) * 1e-6)
+
+    def _stats_of(self, q: _Queue) -> SensorStats:
+        return self._fix if q is self._qfix else self._mag if q is self._qmag else self._baro
 
     def _refresh_output(self) -> None:
         xo = self._xo
@@ -206,15 +243,19 @@ class Navig8EKF:
 
     # --- updates --------------------------------------------------------------------------------
     def update_position(self, fix: PositionFix) -> None:
-        """Position fix (W) measured at ``fix.time_us``; R = max(var_m2, EKF_FIX_NOISE²) per axis."""
+        """Position fix: ``pos_W`` (3,) [m] measured at ``fix.time_us`` (it may arrive late, up to
+        EKF_HORIZON); R = diag(max(var_m2, EKF_FIX_NOISE²)) [m²]. Gated at EKF_FIX_GATE (3 DOF)."""
         self._arrive(fix, self._qfix, self._fix, self._fuse_fix)
 
     def update_mag(self, mag: MagSample) -> None:
-        """Magnetometer field (B) at ``mag.time_us``; 3-axis update against EKF mag_field_W."""
+        """Magnetometer: ``field_B`` (3,) [gauss] at ``mag.time_us``; 3-axis update against
+        ``cfg.mag_field_W``, R = EKF_MAG_NOISE² I. Gated at EKF_MAG_GATE (3 DOF)."""
         self._arrive(mag, self._qmag, self._mag, self._fuse_mag)
 
     def update_baro(self, baro: BaroSample) -> None:
-        """Barometric altitude at ``baro.time_us`` (EKF_BARO_MODE decides its use)."""
+        """Barometer: ``alt_m`` [m, W z] at ``baro.time_us``. EKF_BARO_MODE: 0 ignored; 1 the offset
+        is learnt while fixes are fused and the altitude fused only when the fix is starved; 2 always
+        fused (R = EKF_BARO_NOISE² + offset variance). Gated at EKF_BARO_GATE (1 DOF)."""
         if self.cfg.baro_mode == 0:
             return
         self._arrive(baro, self._qbaro, self._baro, self._fuse_baro)
@@ -328,7 +369,9 @@ class Navig8EKF:
 
     # --- outputs --------------------------------------------------------------------------------
     def nav(self) -> NavState:
-        """The estimate at the newest IMU time (output predictor)."""
+        """The estimate at the newest IMU time (output predictor): position, velocity, attitude,
+        Euler angles, bias-corrected body rate (newest gyro), inertial acceleration
+        ``R (f_m - b_a) + g_W`` and the bias estimates."""
         xo = self._xo
         o = self._nav_out
         M.nav_kernel(xo, self._gyro_now, self._accel_now, self.cfg.gravity, o)
@@ -364,8 +407,14 @@ class Navig8EKF:
                                np.asarray(truth_bg) - xo[10:13], np.asarray(truth_ba) - xo[13:16]])
 
     def nees(self, truth_pos, truth_vel, truth_q, truth_bg, truth_ba) -> float:
-        """Normalised estimation error squared of the output state against the truth at the newest
-        IMU time (15 DOF)."""
+        """Normalised estimation error squared ``δxᵀ P⁻¹ δx`` (15 DOF) of the output state against
+        the truth at the newest IMU time (P propagated there, :meth:`covariance_now`).
+
+        Parameters
+        ----------
+        truth_pos, truth_vel : (3,) [m], [m/s] W; truth_q : (4,) q_WB; truth_bg, truth_ba : (3,)
+            the sensor's true gyro [rad/s] and accelerometer [m/s²] biases.
+        """
         dx = self.error_state(truth_pos, truth_vel, truth_q, truth_bg, truth_ba)
         return float(dx @ np.linalg.solve(self.covariance_now(), dx))
 

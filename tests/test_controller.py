@@ -285,3 +285,36 @@ def test_set_gains_in_flight_keeps_the_state_and_changes_the_law(af):
     assert c.filter.cutoff_hz == 15.0
     out = c.update(_nav(pos=(0.0, 50.0, 2.0)), Z3, f_B, ref)
     assert abs(out.phi_d) == pytest.approx(math.radians(10.0), rel=1e-6)
+
+
+def test_heading_frame_option_tracks_a_diagonal_step_at_yaw_90_deg(af):
+    """At ψ = 90° the paper's decomposition is singular (g = −Z cψ/m = 0; it diverges there);
+    the heading-frame inversion (NI_POS_FRAME = 1) flies it."""
+    import dataclasses
+
+    from autopilot.datatypes import Reference
+    from autopilot.trajectory import min_jerk
+    from sitl.config import load_sim_config
+    from sitl.plant import Plant
+    from sitl.wind import NoWind
+
+    psi = math.pi / 2
+    plant = Plant(af, load_sim_config(), NoWind(), _TruthImu())
+    o = np.array([0.0, 0.0, 5.0])
+    start = plant.hover_trim_state(o, 0.0, psi)
+    plant.reset(start)
+    gains = dataclasses.replace(ControlGains.defaults(), heading_frame=True)
+    c = CascadeController(af, gains, plant.dt_s)
+    fr = plant.frame()
+    c.reset(_truth_nav(fr.truth), start.actuators)
+    errs = []
+    for k in range(1200):
+        s, sd, sdd = min_jerk(k * plant.dt_s, 1.0, 4.0)
+        ref = Reference(o + (s, s, 0.0), np.array((sd, sd, 0.0)), np.array((sdd, sdd, 0.0)), psi=psi)
+        nav = _truth_nav(fr.truth)
+        out = c.update(nav, fr.imu.gyro_B, fr.imu.accel_B, ref)
+        errs.append(ref.pos_W - nav.pos_W)
+        fr = plant.step(out.actuator_command(fr.time_us, True))
+    errs = np.abs(np.array(errs))
+    assert np.max(errs) < 0.1
+    assert np.max(errs[-100:]) < 0.01

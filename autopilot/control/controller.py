@@ -8,6 +8,8 @@ Per step (order matters; the INDI increments need the actuators' state *now*)::
        → Ω̇_0 = d/dt gyro_f, f_B,f, τ_0, û_0 (same filter, same delay; Smeur et al. 2016)
     3. x, z:  PID → x̂̈_des → position INDI (Eq. 27) → X, Z
     4. y:     reference model + PD − v_ad (sigma-pi) → NDI or INDI → φ_d
+       (NI_POS_FRAME = 1: the x and y pseudo-controls are rotated into the heading frame first
+       and 3-4 invert there; regular at ψ = ±90°, where the paper's decomposition is singular)
     5. φ_d, θ_d, ψ_d: cascade PD → Ω̇_des → attitude INDI (Eq. 20) → L, M, N
     6. allocation [L M N X Z] → U → channels (saturation: attitude first)
 
@@ -47,6 +49,8 @@ class ControlGains:
     filter_hz : INDI low-pass cut-off [Hz]; filter_sync : pair the differentiated gyro with
     the mean of the last two filtered model outputs (True) or with the latest one (False).
     theta_max : cap on |θ_d| [rad].
+    heading_frame : invert x/y in the heading frame (regular at ψ = ±90°) instead of the
+    paper's world-frame decomposition.
     """
 
     attitude: AttitudeGains
@@ -57,6 +61,7 @@ class ControlGains:
     filter_hz: float
     filter_sync: bool
     theta_max: float
+    heading_frame: bool = False
 
     @classmethod
     def from_params(cls, store) -> ControlGains:
@@ -81,6 +86,7 @@ class ControlGains:
             filter_hz=p("NI_FILT_HZ"),
             filter_sync=bool(p("NI_FILT_SYNC")),
             theta_max=rad(p("NI_THETA_MAX")),
+            heading_frame=bool(p("NI_POS_FRAME")),
         )
 
     @classmethod
@@ -258,16 +264,28 @@ class CascadeController:
         rp, rv, ra = ref.pos_W.tolist(), ref.vel_W.tolist(), ref.acc_W.tolist()
         axd, azd = self.position.accel_des(pos[0], pos[2], vel[0], vel[2], rp[0], rp[2], rv[0], rv[2],
                                            ra[0], ra[2], integrate=not self._saturated)
-        X, Z = self.position.forces((axd, azd), (ax0, az0), u0, phi, theta, psi)
-        # 4. lateral loop -> phi_d
-        lat = self.lateral.update(pos[1], vel[1], rp[1], rv[1], ra[1], nav.euler, X, self.actuators.Y, Z,
-                                  rp, pos, yl[11], ay0)
+        Y_model = self.actuators.Y
+        if not self.gains.heading_frame:
+            # paper decomposition (Eq. 27, 28-32): x, z by X, Z; world y by roll
+            X, Z = self.position.forces((axd, azd), (ax0, az0), u0, phi, theta, psi)
+            # 4. lateral loop -> phi_d
+            v, v_ad, _, _ = self.lateral.pseudo_control(pos[1], vel[1], rp[1], rv[1], ra[1], (X, Y_model, Z),
+                                                        rp, pos)
+            phi_d, _ = self.lateral.invert_world(v, nav.euler, X, Y_model, Z, yl[11], ay0)
+        else:
+            # heading frame: rotate the world (x, y) pseudo-controls and measurements by −ψ
+            v, v_ad, _, _ = self.lateral.pseudo_control(pos[1], vel[1], rp[1], rv[1], ra[1],
+                                                        (u0[0], Y_model, u0[1]), rp, pos)
+            axh, ayh = cp * axd + sp * v, -sp * axd + cp * v
+            ax0h, ay0h = cp * ax0 + sp * ay0, -sp * ax0 + cp * ay0
+            X, Z = self.position.forces_heading((axh, azd), (ax0h, az0), u0, phi, theta)
+            phi_d, _ = self.lateral.invert_heading(ayh, phi, Y_model, Z, yl[11], ay0h)
         # 5. attitude INDI
         th_d, th_dd, th_ddd = ref.theta, ref.theta_dot, ref.theta_ddot
         cap = self._theta_cap
         if abs(th_d) > cap:
             th_d, th_dd, th_ddd = math.copysign(cap, th_d), 0.0, 0.0
-        wdes = self.attitude.angular_accel_des(nav.euler, (p, q, r), (lat.phi_d, th_d, ref.psi),
+        wdes = self.attitude.angular_accel_des(nav.euler, (p, q, r), (phi_d, th_d, ref.psi),
                                                (0.0, th_dd, ref.psi_dot), (0.0, th_ddd, ref.psi_ddot))
         tau = self.attitude.moment(wdes, wd0, tau0)
         demand = np.array((tau[0], tau[1], tau[2], X, Z))
@@ -278,8 +296,8 @@ class CascadeController:
         self._saturated = res.saturated
         self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3)
         out = ControlOutput(
-            cmd=res.cmd, U=res.U, demand=demand, achieved=res.achieved, phi_d=lat.phi_d, theta_d=th_d,
-            v_ad=lat.v_ad, accel_des=(axd, lat.v, azd),
+            cmd=res.cmd, U=res.U, demand=demand, achieved=res.achieved, phi_d=phi_d, theta_d=th_d,
+            v_ad=v_ad, accel_des=(axd, v, azd),
             delta_tau=(tau[0] - tau0[0], tau[1] - tau0[1], tau[2] - tau0[2]),
             delta_force=(X - u0[0], Z - u0[1]), omega_dot_des=wdes, omega_dot_0=wd0,
             saturated=res.saturated)

@@ -20,6 +20,11 @@ Inversion:
 
 Then φ_d = asin(clip(u_y, ±sin φ_max)) with φ_max ≤ 90° (default 45°).
 
+Heading-frame option (beyond the paper; the controller's ``NI_POS_FRAME = 1``): the world x, y
+pseudo-controls are rotated by −ψ into the heading frame, where ÿ_h = (Y cφ − Z sφ)/m is
+inverted for φ (:meth:`LateralNdi.invert_heading`); the paper's g = −Z cψ/m vanishes at
+ψ = ±90°, this one never does.
+
 Reference model: ÿ_rm = ω_rm² (y_d − y_rm) − 2 ζ_rm ω_rm ẏ_rm, discretised exactly (zero-order
 hold on y_d, matrix exponential computed once). ω_rm = 0 selects pass-through
 (y_rm, ẏ_rm, ÿ_rm) = (y_d, ẏ_d, ÿ_d), right for the smooth trajectories of
@@ -126,10 +131,59 @@ class LateralNdi:
         self.vy_rm = A[1][0] * y + A[1][1] * v + B[1] * y_d
         self.ay_rm = w * w * (y_d - self.y_rm) - 2 * self.gains.rm_zeta * w * self.vy_rm
 
+    def pseudo_control(self, y: float, vy: float, y_d: float, vy_d: float, ay_d: float,
+                       forces, ref_pos, pos) -> tuple[float, float, float, float]:
+        """Reference model, PD and network (Eq. 32): returns (v, v_ad, e, ė) [m/s², m/s², m, m/s].
+
+        ``forces`` = (X, Y, Z) [N] feed the network's c2; the weights are updated here.
+        """
+        g_ = self.gains
+        self._reference(y_d, vy_d, ay_d)
+        e0, e1 = self.y_rm - y, self.vy_rm - vy
+        net = self.network
+        v_ad = net.output(net.basis(e0, ref_pos, forces, pos))
+        v = self.ay_rm + g_.k_p * e0 + g_.k_d * e1 - v_ad  # Eq. 32
+        net.update(e0, e1, self.dt_s)
+        return v, v_ad, e0, e1
+
+    def _clip_roll(self, u_y: float) -> tuple[float, float]:
+        u_y = max(-self._sin_max, min(self._sin_max, u_y))
+        return math.asin(u_y), u_y
+
+    def invert_world(self, v: float, euler, X: float, Y: float, Z: float, sin_phi_f: float,
+                     ay_f: float) -> tuple[float, float]:
+        """The paper's inversion for the world-y acceleration ``v``: returns (φ_d, u_y)."""
+        phi, theta, psi = euler
+        sp, cp = math.sin(psi), math.cos(psi)
+        m = self.mass
+        g = -Z * cp / m
+        if abs(g) < _G_MIN:
+            g = math.copysign(_G_MIN, g) if g != 0.0 else -_G_MIN
+        if self.gains.law == LAW_NDI:
+            cf, st = math.cos(phi), math.sin(theta)
+            f = X * math.cos(theta) * sp + Z * cf * st * sp  # Eq. 29 (times m)
+            if self.gains.use_side_force:
+                f += Y * (math.sin(phi) * st * sp + cf * cp)
+            return self._clip_roll((v - f / m) / g)
+        return self._clip_roll(sin_phi_f + (v - ay_f) / g)
+
+    def invert_heading(self, ay_h: float, phi: float, Y: float, Z: float, sin_phi_f: float,
+                       ay_h_f: float) -> tuple[float, float]:
+        """Inversion in the heading frame (x_h forward, y_h left, level): ÿ_h = (Y cφ − Z sφ)/m,
+        g_h = −Z/m, defined at every heading. Returns (φ_d, u_y) for the desired ``ay_h``."""
+        m = self.mass
+        g = -Z / m
+        if abs(g) < _G_MIN:
+            g = math.copysign(_G_MIN, g) if g != 0.0 else -_G_MIN
+        if self.gains.law == LAW_NDI:
+            f = Y * math.cos(phi) / m if self.gains.use_side_force else 0.0
+            return self._clip_roll((ay_h - f) / g)
+        return self._clip_roll(sin_phi_f + (ay_h - ay_h_f) / g)
+
     def update(self, y: float, vy: float, y_d: float, vy_d: float, ay_d: float,
                euler, X: float, Y: float, Z: float, ref_pos, pos,
                sin_phi_f: float, ay_f: float) -> LateralOutput:
-        """One step of the lateral law.
+        """One step of the lateral law in the paper's (world-frame) form.
 
         Parameters
         ----------
@@ -140,27 +194,6 @@ class LateralNdi:
         ref_pos, pos : (x_d, y_d, z_d) and (x, y, z) [m], the network inputs.
         sin_phi_f, ay_f : filtered sin φ and lateral inertial acceleration (INDI law only).
         """
-        g_ = self.gains
-        self._reference(y_d, vy_d, ay_d)
-        e0, e1 = self.y_rm - y, self.vy_rm - vy
-        net = self.network
-        beta = net.basis(e0, ref_pos, (X, Y, Z), pos)
-        v_ad = net.output(beta)
-        v = self.ay_rm + g_.k_p * e0 + g_.k_d * e1 - v_ad  # Eq. 32
-        net.update(e0, e1, self.dt_s)
-        phi, theta, psi = euler
-        sp, cp = math.sin(psi), math.cos(psi)
-        m = self.mass
-        g = -Z * cp / m
-        if abs(g) < _G_MIN:
-            g = math.copysign(_G_MIN, g) if g != 0.0 else -_G_MIN
-        if g_.law == LAW_NDI:
-            cf, st = math.cos(phi), math.sin(theta)
-            f = X * math.cos(theta) * sp + Z * cf * st * sp  # Eq. 29 (times m)
-            if g_.use_side_force:
-                f += Y * (math.sin(phi) * st * sp + cf * cp)
-            u_y = (v - f / m) / g
-        else:
-            u_y = sin_phi_f + (v - ay_f) / g
-        u_y = max(-self._sin_max, min(self._sin_max, u_y))
-        return LateralOutput(phi_d=math.asin(u_y), u_y=u_y, v=v, v_ad=v_ad, eps=(e0, e1))
+        v, v_ad, e0, e1 = self.pseudo_control(y, vy, y_d, vy_d, ay_d, (X, Y, Z), ref_pos, pos)
+        phi_d, u_y = self.invert_world(v, euler, X, Y, Z, sin_phi_f, ay_f)
+        return LateralOutput(phi_d=phi_d, u_y=u_y, v=v, v_ad=v_ad, eps=(e0, e1))

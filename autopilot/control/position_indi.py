@@ -19,8 +19,15 @@ The singularity: det G = (cφcψ + sφsθsψ)/m² vanishes near ψ = ±90° (the
 world is then reached only through the lateral loop). G⁻¹ = adj(G)/det is replaced by the
 damped inverse adj(G) det/(det² + λ²) with λ = ``g_damp``/m²: identical to G⁻¹ to 1 part in
 (det m²/g_damp)² away from the singularity (1e-4 at |cψ| = 0.5 with g_damp = 0.005),
-bounded gain 1/(2λ) at it. (A heading-frame decomposition would remove the singularity; see
-the module report: not implemented.)
+bounded gain 1/(2λ) at it.
+
+Heading-frame option (beyond the paper, :meth:`PositionIndi.forces_heading`): with the
+desired and measured accelerations rotated by −ψ into the heading frame (x_h forward, level),
+ẍ_h = (X cθ + Z cφ sθ)/m and z̈ = (−X sθ + Z cφ cθ)/m − g, so
+
+    G_h = (1/m) [[cθ, cφ sθ], [−sθ, cφ cθ]],   det G_h = cφ/m²
+
+which is regular at every heading (singular only at φ = ±90°).
 """
 
 from __future__ import annotations
@@ -101,5 +108,17 @@ class PositionIndi:
         det = g11 * g22 - g12 * g21
         k = det / (det * det + self._lam * self._lam)
         dax, daz = accel_des[0] - accel_0[0], accel_des[1] - accel_0[1]
+        return (u_0[0] + k * (g22 * dax - g12 * daz),
+                u_0[1] + k * (-g21 * dax + g11 * daz))
+
+    def forces_heading(self, accel_des_h, accel_0_h, u_0, phi: float, theta: float) -> tuple[float, float]:
+        """û = û_0 + G_h⁻¹ (x̂̈_des − x̂̈_0) in the heading frame (x_h, z) [N] (module docstring)."""
+        cf = math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        m = self.mass
+        g11, g12, g21, g22 = ct / m, cf * st / m, -st / m, cf * ct / m
+        det = g11 * g22 - g12 * g21
+        k = det / (det * det + self._lam * self._lam)
+        dax, daz = accel_des_h[0] - accel_0_h[0], accel_des_h[1] - accel_0_h[1]
         return (u_0[0] + k * (g22 * dax - g12 * daz),
                 u_0[1] + k * (-g21 * dax + g11 * daz))

@@ -95,6 +95,14 @@ params:
     max: 1.0
     unit: "-"
     description: Damping lambda*m^2 of the position-INDI G inverse, adj(G)det/(det^2+lambda^2); guards det G = 0 near psi = +-90 deg.
+  NI_POS_FRAME:
+    default: 0
+    min: 0
+    max: 1
+    unit: enum
+    type: int
+    values: {0: "world frame (paper: x by X/Z, y by roll; singular at psi = +-90 deg)", 1: "heading frame (x/y pseudo-controls rotated by -psi; regular at every heading)"}
+    description: Frame in which the x/y position loops are inverted (beyond the paper when 1).
   # --- lateral loop (DESIGN §4.4, §4.7) -------------------------------------------------------
   NI_LAT_Y_P:
     default: 0.9

@@ -183,7 +183,7 @@ class ParamService:
             value = _decode_set_value(msg.param_value, int(msg.param_type))
             self.store.set(name, value)
         except ParamError as exc:
-            self.outbox.send(_statustext(f"Param set refused: {exc}"))
+            self.outbox.send(_statustext(str(exc)))  # names the parameter and why; fits in 50 chars
             if self.param_error:
                 self._send_param_error(name, -1, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
         if not self._announced:  # unchanged (refused, or the same value): echo the stored value

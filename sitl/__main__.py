@@ -172,6 +172,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.initial is not None:
             state0 = plant.hover_trim_state(np.array(args.initial), 0.0, 0.0)
             plant.reset(state0)
+
+        def fresh_plant():
+            """The plant as at start-up (same seed: wind and noise streams restart too)."""
+            try:
+                p = _build_plant(args, cfg)
+            except (ConfigError, TrimError) as exc:   # a YAML edited while running
+                why = " ".join(str(exc).split())
+                _say(f"sitl: cannot rebuild the plant ({why}); resetting its state only")
+                server.plant.reset(state0)
+                return server.plant
+            p.reset(state0)
+            return p
     except (ConfigError, TrimError) as exc:
         _fail(str(exc))
         return EXIT_USAGE
@@ -187,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         server = HilServer(plant, link_cfg, HilCodec(home), args.autopilot, bind=("0.0.0.0", args.port),
                            speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
+                           plant_factory=fresh_plant,
                            truth_log=log, out=_say)
     except OSError as exc:
         _fail(f"cannot bind UDP port {args.port}: {exc}")
@@ -205,7 +218,8 @@ def main(argv: list[str] | None = None) -> int:
         server.close()
         if log is not None:
             log.close()
-    _say(f"sitl: stopped at t = {plant.time_us / 1e6:.3f} s: {stats.steps} steps, {stats.resends} re-sends, "
+    _say(f"sitl: stopped at t = {server.plant.time_us / 1e6:.3f} s: {stats.steps} steps, "
+         f"{stats.resends} re-sends, "
          f"{stats.stale_replies} stale replies, {stats.bad_packets} bad packets, "
          f"{stats.reconnects} reconnects")
     return 0

@@ -124,6 +124,9 @@ class HilServer:
     speed : None (as fast as possible) or the real-time factor (> 0).
     on_reconnect : "reset" or "continue".
     state0 : initial plant state for resets (None = the plant's resting state).
+    plant_factory : optional; builds a fresh plant (same seed, same initial state) for a
+        reset, so a run after a reconnect is bit-identical to a fresh start (wind and
+        sensor noise streams included). Without it, ``plant.reset(state0)`` is used.
     truth_log : optional :class:`sitl.truthlog.TruthLog`, one row per simulated step.
     out : one-line status printer.
     clock, sleep : wall clock and sleeper (injectable for tests).
@@ -131,7 +134,8 @@ class HilServer:
 
     def __init__(self, plant, cfg: LinkConfig, codec: HilCodec, autopilot: tuple[str, int],
                  bind: tuple[str, int] = ("0.0.0.0", 0), speed: float | None = None,
-                 on_reconnect: str = "reset", state0=None, truth_log: TruthLog | None = None,
+                 on_reconnect: str = "reset", state0=None, plant_factory: Callable[[], object] | None = None,
+                 truth_log: TruthLog | None = None,
                  out: Callable[[str], None] = print, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep) -> None:
         if on_reconnect not in RECONNECT_MODES:
@@ -144,6 +148,7 @@ class HilServer:
         self.speed = speed
         self.on_reconnect = on_reconnect
         self.state0 = state0
+        self.plant_factory = plant_factory
         self.truth_log = truth_log
         self.stats = LinkStats()
         self._out = out
@@ -198,7 +203,10 @@ class HilServer:
                 if not self._wait_for_autopilot(first=False):
                     break
                 if self.on_reconnect == "reset":
-                    self.plant.reset(self.state0)
+                    if self.plant_factory is not None:
+                        self.plant = self.plant_factory()
+                    else:
+                        self.plant.reset(self.state0)
                     self._step_index = 0
                     frame = self.plant.frame()
                     packets = self._encode(frame)

@@ -193,24 +193,35 @@ def test_speed_one_paces_simulation_time_to_the_wall_clock():
     assert 0.8 < elapsed < 1.6
 
 
+def _payloads(seen, kind: str) -> list[bytes]:
+    return [m.get_payload() for m in seen if m.get_type() == kind]
+
+
 @pytest.mark.parametrize("mode", ["reset", "continue"])
 def test_plant_survives_an_autopilot_restart_and_says_what_it_did(mode, fast_sim):
-    with sitl_with_peer("--on-reconnect", mode, "--duration", "20", "--sim", fast_sim) as (peer, proc, addr):
+    args = ("--on-reconnect", mode, "--duration", "20", "--sim", fast_sim, "--wind", "dryden",
+            "--initial", "hover:0,0,5", "--seed", "3")
+    with sitl_with_peer(*args) as (peer, proc, addr):
+        cmd = trim_command(proc)
         start_stepping(peer, addr)
-        run_steps(peer, addr, 30)                       # t = 0 .. 0.29 s answered
+        before = run_steps(peer, addr, 30, cmd)         # t = 0 .. 0.29 s answered
         proc.wait_for_line(r"autopilot silent", timeout_s=6)
         with UdpPeer() as new_peer:                     # a new autopilot, elsewhere
             new_peer.send(heartbeat_msg(), addr)
-            first, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
             if mode == "reset":
-                assert first.time_usec == 0
                 proc.wait_for_line(r"plant reset to its initial state")
+                after = run_steps(new_peer, addr, 30, cmd)
+                assert [m.time_usec for m in after if m.get_type() == "HIL_SENSOR"][0] == 0
+                # a fresh start: truth, wind and sensor noise exactly as the first time
+                assert _payloads(after, "HIL_SENSOR") == _payloads(before, "HIL_SENSOR")
+                assert _payloads(after, "HIL_STATE_QUATERNION") == _payloads(before, "HIL_STATE_QUATERNION")
             else:
-                assert first.time_usec == 30 * STEP_US
                 proc.wait_for_line(r"continuing from t = 0.300 s")
-            answer(new_peer, addr, first.time_usec)
-            nxt, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
-            assert nxt.time_usec == first.time_usec + STEP_US
+                first, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
+                assert first.time_usec == 30 * STEP_US
+                answer(new_peer, addr, first.time_usec, cmd)
+                nxt, _ = new_peer.wait_for("HIL_SENSOR", timeout_s=5)
+                assert nxt.time_usec == first.time_usec + STEP_US
 
 
 def test_simlink_flies_the_real_plant_in_lockstep():

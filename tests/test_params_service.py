@@ -155,13 +155,26 @@ def test_set_of_an_unknown_name_gets_a_statustext_only_and_changes_nothing(svc, 
     svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"NO_SUCH", 1.0, 9)), GCS, 0)
     out = drain(svc)
     assert store.snapshot() == before and values(out) == [] and len(statustexts(out)) == 1
+    assert [m.get_type() for m in out] == ["STATUSTEXT", "PARAM_ERROR"]
 
 
-def test_param_error_is_sent_only_when_enabled(store):
-    svc = ParamService(store, Outbox(), SYSID, COMPID, 10, param_error=True)
+def test_refusals_also_get_a_param_error_to_the_requester_before_the_echo(svc, store):
     svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"NO_SUCH", 1.0, 9)), GCS, 0)
-    (err,) = [m for m in drain(svc) if m.get_type() == "PARAM_ERROR"]
-    assert err.error == M.MAV_PARAM_ERROR_DOES_NOT_EXIST
+    ((peer, err),) = [(p, m) for p, m in svc.outbox.drain() if m.get_type() == "PARAM_ERROR"]
+    assert peer == GCS and err.error == M.MAV_PARAM_ERROR_DOES_NOT_EXIST and err.param_id == "NO_SUCH"
+    assert (err.target_system, err.target_component) == (255, 190)
+    svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"TST_P001", 1e6, 9)), GCS, 0)
+    kinds = [m.get_type() for _, m in svc.outbox.drain()]
+    assert kinds.index("PARAM_ERROR") < kinds.index("PARAM_VALUE")
+    svc.handle(wire(M.MAVLink_param_request_read_message(SYSID, COMPID, b"NO_SUCH", -1)), GCS, 0)
+    errors = [m.error for m in drain(svc) if m.get_type() == "PARAM_ERROR"]
+    assert errors == [M.MAV_PARAM_ERROR_DOES_NOT_EXIST]
+
+
+def test_param_error_can_be_turned_off(store):
+    svc = ParamService(store, Outbox(), SYSID, COMPID, 10, param_error=False)
+    svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"NO_SUCH", 1.0, 9)), GCS, 0)
+    assert [m.get_type() for m in drain(svc)] == ["STATUSTEXT"]
 
 
 def test_an_integer_param_type_is_decoded_bytewise(svc, store):

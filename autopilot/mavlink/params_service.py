@@ -14,13 +14,15 @@ Serves the :class:`autopilot.params.ParamStore` to ground stations:
   (non-finite, out of range, not a whole number for an integer parameter, or an
   unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why.
 
-Unknown names (decision, per the spec): the spec's "older" behaviour is to ignore a
-``PARAM_SET``/``PARAM_REQUEST_READ`` for a parameter that does not exist, with the
-recommendation that the drone "should emit STATUS_TEXT"; PX4 does the same. There is no
-value to put in a ``PARAM_VALUE``, so we send only ``STATUSTEXT`` (severity ERROR). The
-newer ``PARAM_ERROR`` message is still marked work-in-progress in common.xml ("should NOT
-be used in stable production environments"), so it is sent only when the service is built
-with ``param_error=True``.
+Unknown names (decision, per the spec): there is no value to put in a ``PARAM_VALUE``, so none
+is sent (the spec's older behaviour, also PX4's: ignore the request), but a ``STATUSTEXT``
+(severity ERROR) says why, as the spec recommends. Per the spec's newer text ("if PARAM_ERROR
+is supported, it should be sent for any error, alongside PARAM_VALUE if its value can be
+known") every refusal also gets a ``PARAM_ERROR`` to the requester (DOES_NOT_EXIST or
+VALUE_OUT_OF_RANGE), sent before the PARAM_VALUE echo. PARAM_ERROR is still marked
+work-in-progress in common.xml, but MAVSDK 4 uses it: with it a refused ``set_param_float``
+fails at once with VALUE_OUT_OF_RANGE instead of retrying five times and timing out (measured
+with MAVSDK 4.1.0). ``param_error=False`` turns it off; other clients ignore the message.
 
 Encoding: every parameter is ``MAV_PARAM_TYPE_REAL32``; for a float the bytewise and
 C-cast encodings are the same bits, so ``PARAM_VALUE.param_value`` is simply the stored
@@ -109,11 +111,11 @@ class ParamService:
     sysid, compid : our system and component id (requests for others are ignored).
     rate_per_tick : PARAM_VALUE messages sent per :meth:`tick` while a list is streaming.
         At a 100 Hz vehicle step, 25 per tick streams 2500 parameters/s of vehicle time.
-    param_error : also send the (work-in-progress) PARAM_ERROR message on errors.
+    param_error : also answer refusals with the (work-in-progress) PARAM_ERROR message.
     """
 
     def __init__(self, store: ParamStore, outbox: Outbox, sysid: int, compid: int, rate_per_tick: int,
-                 *, param_error: bool = False):
+                 *, param_error: bool = True):
         if rate_per_tick < 1:
             raise ValueError(f"rate_per_tick must be >= 1, got {rate_per_tick}")
         self.store = store
@@ -124,6 +126,8 @@ class ParamService:
         self.param_error = param_error
         self._next_index: int | None = None  # next index of a streaming list, None when idle
         self._announced = False  # set by the change listener during a PARAM_SET
+        self._peer: Peer | None = None  # the requester being answered (for PARAM_ERROR)
+        self._src = (0, 0)
         store.on_change(self._on_store_change)
 
     # --- Service interface ------------------------------------------------------------------
@@ -134,6 +138,7 @@ class ParamService:
             return False
         if not addressed_to_us(msg.target_system, msg.target_component, self.sysid, self.compid):
             return False
+        self._peer, self._src = peer, (msg.get_srcSystem(), msg.get_srcComponent())
         if kind == "PARAM_REQUEST_LIST":
             self._next_index = 0
         elif kind == "PARAM_REQUEST_READ":
@@ -201,6 +206,10 @@ class ParamService:
             self._send_param_error(name, index, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)
 
     def _send_param_error(self, name: str, index: int, error: int) -> None:
-        self.outbox.send(mavlink.MAVLink_param_error_message(
-            target_system=0, target_component=0, param_id=name.encode("ascii", "replace"),
-            param_index=max(-1, min(index, 32767)), error=error))
+        msg = mavlink.MAVLink_param_error_message(
+            target_system=self._src[0], target_component=self._src[1],
+            param_id=name.encode("ascii", "replace"), param_index=max(-1, min(index, 32767)), error=error)
+        if self._peer is None:
+            self.outbox.send(msg)
+        else:
+            self.outbox.reply(self._peer, msg)

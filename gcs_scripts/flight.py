@@ -274,9 +274,18 @@ def fly_reference(
     return start_ms, end_ms
 
 
+#: Modes a landed vehicle may be left in that refuse arming (after an auto-land, an RTL).
+_NO_ARM_MODES = ("LAND", "RTL")
+
+
 def arm_when_ready(vehicle: Vehicle, timeout_s: float) -> None:
-    """Arm, re-trying while the vehicle refuses (pre-arm checks such as estimator alignment)."""
+    """Arm, re-trying while the vehicle refuses (pre-arm checks such as estimator alignment).
+
+    A vehicle left in LAND or RTL by a previous flight is first switched to LOITER (hold).
+    """
     t_end = vehicle.clock.now() + timeout_s
+    if vehicle.mode in _NO_ARM_MODES:
+        vehicle.change_mode("LOITER", timeout_s=timeout_s)
     while True:
         try:
             vehicle.arm(timeout_s=max(1.0, min(5.0, t_end - vehicle.clock.now())))

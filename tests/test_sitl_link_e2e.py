@@ -224,10 +224,13 @@ def test_plant_survives_an_autopilot_restart_and_says_what_it_did(mode, fast_sim
                 assert nxt.time_usec == first.time_usec + STEP_US
 
 
-def test_simlink_flies_the_real_plant_in_lockstep():
+def test_simlink_flies_the_real_plant_in_lockstep(tmp_path):
+    sim = tmp_path / "sim_gps.yaml"
+    text = (REPO_ROOT / "params" / "sim.yaml").read_text()
+    sim.write_text(re.sub(r"gps_enabled: +\{value: false", "gps_enabled: {value: true", text))
     with SimLink("127.0.0.1", 0, sysid=1, compid=1, home=HOME, auto_answer_resends=True) as link, \
             start_module("sitl", ["--autopilot", f"127.0.0.1:{link.port}", "--initial", "hover:1,2,5",
-                                  "--duration", "1.0", "--noiseless"]) as proc:
+                                  "--duration", "1.0", "--noiseless", "--sim", str(sim)]) as proc:
         cmd = trim_command(proc)
         frames = []
         deadline = time.monotonic() + 20
@@ -251,6 +254,10 @@ def test_simlink_flies_the_real_plant_in_lockstep():
     assert len(fixes) >= 45
     np.testing.assert_allclose(fixes[-1].pos_W, [1.0, 2.0, 5.0], atol=0.02)
     assert sum(f.mag is not None for f in frames) == 100
+    gps = [f.gps for f in frames if f.gps is not None]
+    assert 9 <= len(gps) <= 11                                                  # 10 Hz
+    north, east, down = HOME.to_local(gps[-1].lat_deg, gps[-1].lon_deg, gps[-1].alt_m)
+    np.testing.assert_allclose([north, -east, -down], [1.0, 2.0, 5.0], atol=0.02)  # W = (N, -E, -D)
     assert 45 <= sum(f.baro is not None for f in frames) <= 51
 
 

@@ -136,6 +136,11 @@ class SimLink:
         """The bound UDP port."""
         return self._sock.getsockname()[1]
 
+    def fileno(self) -> int:
+        """The socket's descriptor, for ``select``/``selectors`` with the ground-station sockets
+        (then call ``poll(0)`` when it is readable)."""
+        return self._sock.fileno()
+
     @property
     def plant_address(self) -> tuple[str, int] | None:
         """Where the plant speaks from (learnt from its packets), or None before it has."""

@@ -244,12 +244,14 @@ class CascadeController:
         x = np.concatenate((gyro, accel_B - nav.accel_bias, v_model, (sf,)))
         yf = self.filter.update(x)
         dyf = self.filter.derivative().tolist()
+        # τ_0 pairs with Ω̇_0 = (y_k − y_{k−1})/dt, which sits at t_k − dt/2 (NI_FILT_SYNC = 1 takes
+        # the model moment at that instant); û_0 pairs with the filtered accelerometer y_k itself.
         model_f = self.filter.midpoint() if self.gains.filter_sync else yf
         yl = yf.tolist()
         ml = model_f.tolist()
         wd0 = (dyf[0], dyf[1], dyf[2])                               # Ω̇_0
         tau0 = (ml[6], ml[7], ml[8])                                 # τ_0
-        u0 = (ml[9], ml[10])                                         # û_0 = (X_0, Z_0)
+        u0 = (yl[9], yl[10])                                         # û_0 = (X_0, Z_0)
         # measured inertial acceleration: filtered specific force (B) rotated to W, plus gravity
         cf = math.cos(phi)
         st, ct = math.sin(theta), math.cos(theta)

@@ -141,7 +141,7 @@ class LateralNdi:
         self._reference(y_d, vy_d, ay_d)
         e0, e1 = self.y_rm - y, self.vy_rm - vy
         net = self.network
-        v_ad = net.output(net.basis(e0, ref_pos, forces, pos))
+        v_ad = net.output(net.basis(e0, ref_pos, forces, pos)) if net.params.enabled else 0.0
         v = self.ay_rm + g_.k_p * e0 + g_.k_d * e1 - v_ad  # Eq. 32
         net.update(e0, e1, self.dt_s)
         return v, v_ad, e0, e1

@@ -40,6 +40,8 @@ __all__ = [
     "PitchSetpoint",
     "OffboardQueue",
     "OffboardTracker",
+    "ReferenceShaper",
+    "OffboardInput",
     "wrap_pi",
 ]
 
@@ -235,3 +237,102 @@ class OffboardTracker:
             self._psi = wrap_pi(self._psi + psi_dot * dt)
         return Reference(pos_W=self._pos.copy(), vel_W=vel, acc_W=np.nan_to_num(self._acc_sp, nan=0.0),
                          theta=self._theta, theta_dot=self._theta_dot, psi=self._psi, psi_dot=psi_dot)
+
+
+class ReferenceShaper:
+    """The smooth Reference of the non-offboard modes: a :class:`MotionProfile` for the position
+    and :class:`AngleProfile` s for the heading (toward a target) and the body pitch (toward
+    level). Seeded from the previous reference when there is one (continuity across mode
+    changes, e.g. leaving OFFBOARD), else from the estimate at rest."""
+
+    def __init__(self, params: ParamStore):
+        self.params = params
+        self.profile: MotionProfile | None = None
+        self._yaw: AngleProfile | None = None
+        self._theta: AngleProfile | None = None
+
+    def reset(self) -> None:
+        self.profile = self._yaw = self._theta = None
+
+    def seed(self, last: Reference | None, pos_W, psi: float) -> None:
+        """Start from ``last`` (or at rest at ``pos_W`` facing ``psi``) unless already running."""
+        if self.profile is not None:
+            return
+        if last is not None:
+            self.profile = MotionProfile(last.pos_W, last.vel_W, last.acc_W)
+            self._yaw = AngleProfile(last.psi, last.psi_dot, last.psi_ddot)
+            self._theta = AngleProfile(last.theta, last.theta_dot, last.theta_ddot, wrap=False)
+        else:
+            self.profile = MotionProfile(pos_W)
+            self._yaw = AngleProfile(psi)
+            self._theta = AngleProfile(0.0, wrap=False)
+
+    def step(self, target_W, psi_target: float, dt: float, lim: MotionLimits) -> Reference:
+        """Advance toward ``target_W`` / ``psi_target`` with the pitch returning to level."""
+        p = self.params
+        jerk_ratio = p["MPC_JERK_MAX"] / p["MPC_ACC_HOR"]  # angle jerk = angle acc * (jerk / acc)
+        self.profile.step(target_W, dt, lim)
+        yaw_acc, pit_acc = p["MPC_YAWACC_MAX"], p["MPC_PITACC_MAX"]
+        self._yaw.step(psi_target, dt, p["MPC_YAWR_MAX"], yaw_acc, yaw_acc * jerk_ratio)
+        self._theta.step(0.0, dt, p["MPC_PITR_MAX"], pit_acc, pit_acc * jerk_ratio)
+        pr, y, th = self.profile, self._yaw, self._theta
+        return Reference(pos_W=pr.pos.copy(), vel_W=pr.vel.copy(), acc_W=pr.acc.copy(),
+                         theta=th.angle, theta_dot=th.rate, theta_ddot=th.acc,
+                         psi=y.angle, psi_dot=y.rate, psi_ddot=y.acc)
+
+    def distance(self, target_W) -> float:
+        return self.profile.distance(target_W)
+
+
+class OffboardInput:
+    """Everything offboard on the vehicle side: the schedule queue, the latest applied position
+    and pitch setpoints, the stream's last activity (receipt or application, vehicle time) and,
+    while OFFBOARD is active, the tracker that turns them into the Reference."""
+
+    def __init__(self, queue_len: int):
+        self.queue = OffboardQueue(queue_len)
+        self.last_us: int | None = None
+        self._pos_sp: OffboardSetpoint | None = None
+        self._pitch_sp: PitchSetpoint | None = None
+        self.tracker: OffboardTracker | None = None
+
+    def receive(self, sp: OffboardSetpoint | PitchSetpoint, now_us: int) -> bool:
+        """A setpoint arrived: apply it now or queue it for ``sp.time_us``; False if dropped."""
+        self.last_us = now_us if self.last_us is None else max(self.last_us, now_us)
+        if sp.time_us <= now_us:
+            self._apply(sp)
+            return True
+        return self.queue.push(sp)
+
+    def advance(self, now_us: int) -> None:
+        """Apply every queued setpoint that has become due."""
+        for sp in self.queue.pop_due(now_us):
+            self._apply(sp)
+
+    def _apply(self, sp: OffboardSetpoint | PitchSetpoint) -> None:
+        if isinstance(sp, PitchSetpoint):
+            self._pitch_sp = sp
+        else:
+            self._pos_sp = sp
+        if self.last_us is None or sp.time_us > self.last_us:
+            self.last_us = sp.time_us
+        if self.tracker is not None:
+            self.tracker.apply(sp)
+
+    def stream_ok(self, now_us: int | None, timeout_s: float) -> bool:
+        return self.last_us is not None and now_us is not None and now_us - self.last_us <= timeout_s * 1e6
+
+    def start(self, ref: Reference) -> None:
+        """(Re)start tracking from ``ref`` with the latest setpoints."""
+        self.tracker = OffboardTracker(ref)
+        for sp in (self._pos_sp, self._pitch_sp):
+            if sp is not None:
+                self.tracker.apply(sp)
+
+    def stop(self) -> None:
+        self.tracker = None
+
+    def clear(self) -> None:
+        self.queue.clear()
+        self.last_us = None
+        self.tracker = None

@@ -28,17 +28,10 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.datatypes import NavState, Reference
 from autopilot.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
 from autopilot.geo import Home
+from autopilot.land_detector import LandDetector
 from autopilot.modes import FlightMode, mode_from_px4
 from autopilot.params import ParamStore
-from autopilot.setpoints import (
-    AngleProfile,
-    MotionLimits,
-    MotionProfile,
-    OffboardQueue,
-    OffboardSetpoint,
-    OffboardTracker,
-    PitchSetpoint,
-)
+from autopilot.setpoints import MotionLimits, OffboardInput, OffboardSetpoint, PitchSetpoint, ReferenceShaper
 
 __all__ = ["Vehicle", "VehicleOutput", "VehicleEvent", "MissionSource", "FORCE_MAGIC"]
 
@@ -94,33 +87,30 @@ class Vehicle:
         self.params, self.home, self.mission = params, home, mission
         self.mode = self.intended_mode = FlightMode.LOITER
         self.armed = False
-        self.landed = True
         self._now_us: int | None = None
         self._nav: NavState | None = None
         self._est_ok = False
         self._sim_ok = False
-        self._landed_cand_us: int | None = None
+        self._land = LandDetector(params)
         self._land_done_us: int | None = None
         self._idle_since_us: int | None = None
         self._events: list[VehicleEvent] = []
         self._fs = FailsafeMonitor(params)
         self._gcs_last_us: int | None = None
-        self._profile: MotionProfile | None = None
-        self._yaw: AngleProfile | None = None
-        self._theta: AngleProfile | None = None
+        self._shaper = ReferenceShaper(params)
         self._last_ref: Reference | None = None
         self._target: np.ndarray | None = None  # hold / takeoff / land / leg target, W
         self._target_psi: float | None = None
         self._speed: float | None = None  # reposition / mission speed override [m/s]
         self._takeoff_alt: float | None = None
         self._phase = ""  # RTL: climb | return | land; TAKEOFF: climb
-        self._queue = OffboardQueue(int(params["COM_OF_QUEUE_MAX"]))
-        self._off_last_us: int | None = None
-        self._off_pos_sp: OffboardSetpoint | None = None
-        self._off_pitch_sp: PitchSetpoint | None = None
-        self._tracker: OffboardTracker | None = None
+        self._off = OffboardInput(int(params["COM_OF_QUEUE_MAX"]))
         self._mission_step = None
         self._mission_landing = False
+
+    @property
+    def landed(self) -> bool:
+        return self._land.landed
 
     @property
     def failsafe_active(self) -> bool:
@@ -145,24 +135,10 @@ class Vehicle:
     def offboard_setpoint(self, sp: OffboardSetpoint | PitchSetpoint, now_us: int) -> bool:
         """Queue a setpoint (applied at ``sp.time_us``, at once if not ahead). False if the
         queue is full (COM_OF_QUEUE_MAX) and the setpoint was dropped."""
-        self._off_last_us = now_us if self._off_last_us is None else max(self._off_last_us, now_us)
-        if sp.time_us <= now_us:
-            self._apply_setpoint(sp)
-            return True
-        if not self._queue.push(sp):
+        if not self._off.receive(sp, now_us):
             self._event("Offboard queue full, setpoint dropped", A.MAV_SEVERITY_WARNING)
             return False
         return True
-
-    def _apply_setpoint(self, sp: OffboardSetpoint | PitchSetpoint) -> None:
-        if isinstance(sp, PitchSetpoint):
-            self._off_pitch_sp = sp
-        else:
-            self._off_pos_sp = sp
-        if self._off_last_us is None or sp.time_us > self._off_last_us:
-            self._off_last_us = sp.time_us
-        if self._tracker is not None:
-            self._tracker.apply(sp)
 
     # --- pre-arm --------------------------------------------------------------------------
     def prearm_failures(self) -> tuple[str, ...]:
@@ -185,9 +161,7 @@ class Vehicle:
         return self.mission is not None and self.mission.has_mission()
 
     def _offboard_stream_ok(self) -> bool:
-        if self._off_last_us is None or self._now_us is None:
-            return False
-        return self._now_us - self._off_last_us <= self.params["COM_OF_LOSS_T"] * 1e6
+        return self._off.stream_ok(self._now_us, self.params["COM_OF_LOSS_T"])
 
     # --- commands (each returns a MAV_RESULT) -----------------------------------------------
     def arm(self, now_us: int, force: bool = False) -> int:
@@ -309,14 +283,11 @@ class Vehicle:
         elif mode is FlightMode.TAKEOFF:
             self._target, self._phase = None, "climb"
         elif mode is FlightMode.OFFBOARD:
-            self._tracker = OffboardTracker(self._last_ref or self._hold_reference())
-            for sp in (self._off_pos_sp, self._off_pitch_sp):
-                if sp is not None:
-                    self._tracker.apply(sp)
+            self._off.start(self._last_ref or self._hold_reference())
         elif mode is FlightMode.MISSION and self.armed and self.mission is not None:
             self.mission.start(self._now_us or 0, self._nav)
         if prev is FlightMode.OFFBOARD and mode is not FlightMode.OFFBOARD:
-            self._tracker = None
+            self._off.stop()
         self._event(f"Mode {mode.name}")
 
     def _hold_reference(self) -> Reference:
@@ -324,25 +295,26 @@ class Vehicle:
         return Reference(pos_W=self._nav_pos(), vel_W=z3, acc_W=z3, psi=self._nav_psi())
 
     def _reset_reference(self) -> None:
-        self._profile = self._yaw = self._theta = None
+        self._shaper.reset()
         self._last_ref = None
-        self._tracker = None
+        self._off.stop()
         if self.mode is FlightMode.OFFBOARD:
-            self._tracker = OffboardTracker(self._hold_reference())
-            for sp in (self._off_pos_sp, self._off_pitch_sp):
-                if sp is not None:
-                    self._tracker.apply(sp)
+            self._off.start(self._hold_reference())
 
     # --- the step ----------------------------------------------------------------------------
     def step(self, now_us: int, nav: NavState | None, estimator_ok: bool, sim_link_ok: bool) -> VehicleOutput:
-        """Advance the state machine to ``now_us`` and produce this step's reference."""
-        dt = 0.0 if self._now_us is None else max(0, now_us - self._now_us) * 1e-6
+        """Advance the state machine to ``now_us`` and produce this step's reference.
+
+        A clock that goes back (the simulator restarted) re-initialises the vehicle: disarmed,
+        offboard queue and timers cleared, mode kept."""
+        if self._now_us is not None and now_us < self._now_us:
+            self._restart_clock(now_us)
+        dt = 0.0 if self._now_us is None else (now_us - self._now_us) * 1e-6
         self._now_us = now_us
         if nav is not None:
             self._nav = nav
         self._est_ok, self._sim_ok = bool(estimator_ok), bool(sim_link_ok)
-        for sp in self._queue.pop_due(now_us):
-            self._apply_setpoint(sp)
+        self._off.advance(now_us)
         self._update_landed(now_us)
         self._failsafes(now_us)
         ref = self._reference(now_us, dt) if self.armed else None
@@ -359,21 +331,22 @@ class Vehicle:
             failsafes=tuple(n for n, a in self._fs.active.items() if a),
             mission_step=self._mission_step if self.mode is FlightMode.MISSION else None)
 
+    def _restart_clock(self, now_us: int) -> None:
+        self._event("Vehicle clock went back (simulator restart): re-initialised", A.MAV_SEVERITY_WARNING)
+        if self.armed:
+            self.armed = False
+            self._event("Disarmed (clock reset)")
+        self._off.clear()
+        self._land.reset()
+        self._fs = FailsafeMonitor(self.params)
+        if self._gcs_last_us is not None:
+            self._gcs_last_us = now_us
+        self._idle_since_us = self._land_done_us = None
+        self._reset_reference()
+        self._now_us = None
+
     def _update_landed(self, now_us: int) -> None:
-        if self._nav is None:
-            return
-        p = self.params
-        cond = (self._nav.pos_W[2] < p["LNDMC_ALT_GND"]
-                and abs(self._nav.vel_W[2]) < p["LNDMC_Z_VEL_MAX"])
-        if not cond:
-            self._landed_cand_us = None
-            if self.landed:
-                self.landed = False
-            return
-        if self._landed_cand_us is None:
-            self._landed_cand_us = now_us
-        if not self.landed and now_us - self._landed_cand_us >= p["LNDMC_TRIG_TIME"] * 1e6:
-            self.landed = True
+        if self._land.update(now_us, self._nav):
             self._event("Landing detected")
 
     def _landed_state(self) -> int:
@@ -392,7 +365,7 @@ class Vehicle:
         pos = None if self._nav is None else self._nav.pos_W
         triggers = self._fs.update(FailsafeInputs(
             now_us=now_us, gcs_last_us=self._gcs_last_us, offboard_active=self.mode is FlightMode.OFFBOARD,
-            offboard_last_us=self._off_last_us, sim_link_ok=self._sim_ok, estimator_ok=self._est_ok,
+            offboard_last_us=self._off.last_us, sim_link_ok=self._sim_ok, estimator_ok=self._est_ok,
             pos_W=pos))
         for i, t in enumerate(triggers):
             act = t.action if self.armed else FailsafeAction.NONE
@@ -427,42 +400,19 @@ class Vehicle:
             self._idle_since_us = None
 
     # --- reference generation ------------------------------------------------------------------
-    def _ensure_profiles(self) -> None:
-        r = self._last_ref
-        if self._profile is None:
-            if r is not None:
-                self._profile = MotionProfile(r.pos_W, r.vel_W, r.acc_W)
-            else:
-                self._profile = MotionProfile(self._nav_pos())
-        if self._yaw is None:
-            self._yaw = (AngleProfile(r.psi, r.psi_dot, r.psi_ddot) if r is not None
-                         else AngleProfile(self._nav_psi()))
-        if self._theta is None:
-            self._theta = (AngleProfile(r.theta, r.theta_dot, r.theta_ddot, wrap=False) if r is not None
-                           else AngleProfile(0.0, wrap=False))
-
     def _profile_ref(self, target, dt: float, lim: MotionLimits, psi: float | None) -> Reference:
-        self._ensure_profiles()
-        p = self.params
-        jerk_ratio = p["MPC_JERK_MAX"] / p["MPC_ACC_HOR"]
-        self._profile.step(target, dt, lim)
+        self._shaper.seed(self._last_ref, self._nav_pos(), self._nav_psi())
         if psi is not None:
             self._target_psi = psi
-        self._yaw.step(self._target_psi, dt, p["MPC_YAWR_MAX"], p["MPC_YAWACC_MAX"],
-                       p["MPC_YAWACC_MAX"] * jerk_ratio)
-        self._theta.step(0.0, dt, p["MPC_PITR_MAX"], p["MPC_PITACC_MAX"], p["MPC_PITACC_MAX"] * jerk_ratio)
-        pr, y, th = self._profile, self._yaw, self._theta
-        return Reference(pos_W=pr.pos.copy(), vel_W=pr.vel.copy(), acc_W=pr.acc.copy(),
-                         theta=th.angle, theta_dot=th.rate, theta_ddot=th.acc,
-                         psi=y.angle, psi_dot=y.rate, psi_ddot=y.acc)
+        return self._shaper.step(target, self._target_psi, dt, lim)
 
     def _reference(self, now_us: int, dt: float) -> Reference | None:
         p = self.params
         lim = MotionLimits.from_params(p, v_xy=self._speed)
         if self.mode is FlightMode.OFFBOARD:
-            if self._tracker is None:
-                self._reset_reference()
-            return self._tracker.reference(now_us)
+            if self._off.tracker is None:
+                self._off.start(self._last_ref or self._hold_reference())
+            return self._off.tracker.reference(now_us)
         if self.mode in (FlightMode.LOITER, FlightMode.POSCTL):
             if self.landed:  # holding on the ground: idle (a flying hold is never "landed")
                 self._target = None
@@ -479,7 +429,7 @@ class Vehicle:
             tko = MotionLimits.from_params(p, v_up=p["MPC_TKO_SPEED"])
             ref = self._profile_ref(self._target, dt, tko, None)
             if (self._nav is not None and abs(self._nav.pos_W[2] - self._target[2]) < p["NAV_ACC_RAD"]
-                    and self._profile.distance(self._target) < p["NAV_ACC_RAD"]):
+                    and self._shaper.distance(self._target) < p["NAV_ACC_RAD"]):
                 target = self._target
                 self._enter(FlightMode.LOITER)
                 self.intended_mode = FlightMode.LOITER
@@ -504,7 +454,7 @@ class Vehicle:
         if self._phase == "land":
             return self._land_ref(dt)
         ref = self._profile_ref(self._target, dt, lim, None)
-        if self._profile.distance(self._target) < p["NAV_ACC_RAD"]:
+        if self._shaper.distance(self._target) < p["NAV_ACC_RAD"]:
             if self._phase == "climb":
                 self._phase = "return"
                 self._target = np.array([0.0, 0.0, self._target[2]])

@@ -212,4 +212,5 @@ def test_full_queue_drops_setpoints():
     t0 = s.plant.t // 1000
     for k in range(1, 6):
         s.send(sp(t0 + 1000 * k, POS_ONLY, (float(k), 0.0, -2.0)))
-    assert len(s.v._queue) == 3
+    texts = [str(e) for e in s.step().events]
+    assert texts.count("Offboard queue full, setpoint dropped") == 2

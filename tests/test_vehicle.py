@@ -270,3 +270,13 @@ def test_mission_flown_with_the_real_executor_lands_and_disarms():
     reached = {s for o in plant.outputs if o.mission_step is not None for s in o.mission_step.reached}
     assert {0, 1} <= reached
     assert out.landed and abs(plant.pos[0] - 3.0) < 0.05 and abs(plant.pos[1]) < 0.05
+
+
+def test_clock_going_back_reinitialises_and_disarms():
+    v, plant = ready_vehicle()
+    takeoff(v, plant)
+    plant.t = 0  # the simulator restarted
+    out = plant.step()
+    assert not out.armed and any("clock went back" in str(e) for e in out.events)
+    plant.run(2.0)
+    assert v.arm(plant.t) == ACC

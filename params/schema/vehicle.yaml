@@ -161,11 +161,11 @@ params:
     type: int
     description: Maximum number of offboard setpoints scheduled ahead (time_boot_ms in the future); more are refused.
   COM_OF_AHEAD_MAX:
-    default: 300.0
+    default: 10.0
     min: 0.0
     max: 3600.0
     unit: s
-    description: A sender whose first setpoint is stamped further ahead of the vehicle clock than this is taken to use its own clock (e.g. MAVSDK) and its setpoints apply on receipt.
+    description: A sender whose first setpoint is stamped further ahead of the vehicle clock than this is taken to use its own clock (MAVSDK stamps with its host's monotonic clock) and its setpoints apply on receipt; later setpoints of a synchronised sender may lie any time ahead.
   COM_SIM_LOSS_T:
     default: 0.5
     min: 0.05

@@ -252,6 +252,42 @@ def test_starved_imu_is_raised_when_only_other_sensors_advance():
     assert ekf.health().starved_imu
 
 
+def test_a_non_finite_imu_sample_is_dropped_and_a_nan_fix_is_rejected():
+    tr = paper_truth()
+    ekf = Navig8EKF(cfg())
+    ekf.initialise(0, tr.p[0], tr.v[0], tr.q[0])
+    for k in range(1, 20):
+        gyro = np.array([np.nan, 0.0, 0.0]) if k == 10 else tr.gyro[k]
+        ekf.predict(ImuSample(int(tr.t_us[k]), gyro, tr.accel[k]))
+        ekf.update_mag(MagSample(int(tr.t_us[k]), tr.mag[k]))
+    ekf.update_position(PositionFix(int(tr.t_us[19]), np.array([np.nan, 0.0, 0.0]), np.full(3, 1e-4)))
+    for k in range(20, 25):
+        ekf.predict(ImuSample(int(tr.t_us[k]), tr.gyro[k], tr.accel[k]))
+    h = ekf.health()
+    assert h.imu_rejected == 1 and h.fix.rejected == 1
+    assert not h.diverged and np.all(np.isfinite(ekf.nav().pos_W))
+
+
+def test_measurements_arriving_out_of_order_are_fused_at_their_stamps():
+    tr = paper_truth()
+    runs = []
+    for swap in (False, True):
+        ekf = Navig8EKF(cfg())
+        ekf.initialise(0, tr.p[0], tr.v[0], tr.q[0])
+        for k in range(1, 200):
+            ekf.predict(ImuSample(int(tr.t_us[k]), tr.gyro[k], tr.accel[k]))
+            mags = [MagSample(int(tr.t_us[k]), tr.mag[k])]
+            if k % 2 == 1 and k > 1:
+                mags.append(MagSample(int(tr.t_us[k - 1]), tr.mag[k - 1]))  # late by one step
+                mags = mags[::-1] if swap else mags
+            elif k % 2 == 0:
+                mags = []                                                     # held back one step
+            for m in mags:
+                ekf.update_mag(m)
+        runs.append(ekf.nav())
+    np.testing.assert_allclose(runs[0].q_WB, runs[1].q_WB, atol=1e-14)
+
+
 # --- alignment ----------------------------------------------------------------------------------
 
 def test_stationary_alignment_recovers_gyro_bias_and_attitude():

@@ -102,6 +102,7 @@ class Navig8EKF:
         self._pbb = cfg.baro_p0 ** 2
         self._t_bb: int | None = None
         self._resets = 0
+        self._imu_rejected = 0
         self._div_pos_var = cfg.div_pos_sd ** 2
         self._div_att_var = cfg.div_att_sd ** 2
 
@@ -188,9 +189,14 @@ class Navig8EKF:
             self._t_latest = t
         if not self._initialised or t <= self._t_now:
             return
+        g = np.asarray(imu.gyro_B, dtype=float)
+        a = np.asarray(imu.accel_B, dtype=float)
+        if not M.all_finite(g, a):
+            self._imu_rejected += 1           # a NaN/inf sample is dropped (starved_imu if it lasts)
+            return
         self._t_now = t
-        self._gyro_now = np.asarray(imu.gyro_B, dtype=float)
-        self._accel_now = np.asarray(imu.accel_B, dtype=float)
+        self._gyro_now = g
+        self._accel_now = a
         self._imu_buf.append(imu)
         t_target = t - self._horizon_us
         buf = self._imu_buf
@@ -448,5 +454,6 @@ class Navig8EKF:
         return EkfHealth(time_us=now, initialised=self._initialised, fix=self._fix.snapshot(now),
                          mag=self._mag.snapshot(now), baro=self._baro.snapshot(now), cov_diag=d,
                          cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
+                         imu_rejected=self._imu_rejected,
                          starved_imu=starved_imu, starved_fix=starved_fix, starved=starved_imu or starved_fix,
                          diverged=bool(reason), diverged_reason=reason)

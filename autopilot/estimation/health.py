@@ -47,9 +47,10 @@ class SensorHealth:
 class EkfHealth:
     """Estimator health (DESIGN §5): the autopilot acts on ``diverged`` and ``starved``.
 
-    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace its sum; resets: position
-    resets to the fix (EKF_FIX_RESET); baro_offset_m: learnt barometer offset. starved_imu /
-    starved_fix say which input is missing; diverged_reason names the first failed check.
+    cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace : its sum.
+    resets : position resets to the fix (EKF_FIX_RESET); imu_rejected : non-finite IMU samples
+    dropped; baro_offset_m : the learnt barometer offset [m]. starved_imu / starved_fix say which
+    input is missing; diverged_reason names the first failed check.
     """
 
     time_us: int
@@ -61,6 +62,7 @@ class EkfHealth:
     cov_trace: float
     baro_offset_m: float
     resets: int
+    imu_rejected: int
     starved_imu: bool
     starved_fix: bool
     starved: bool

@@ -35,8 +35,8 @@ from numba import njit
 
 __all__ = [
     "N_ERR", "N_NOM", "I_P", "I_V", "I_Q", "I_BG", "I_BA", "E_P", "E_V", "E_TH", "E_BG", "E_BA",
-    "propagate_nominal", "predict_kernel", "nav_kernel", "cov_check", "fuse_fix", "fuse_mag", "fuse_baro",
-    "inject_reset",
+    "propagate_nominal", "predict_kernel", "nav_kernel", "cov_check", "all_finite",
+    "fuse_fix", "fuse_mag", "fuse_baro", "inject_reset",
     "F_matrix", "Q_diag", "H_fix", "h_fix", "H_mag", "h_mag", "H_baro", "h_baro", "reset_jacobian",
 ]
 
@@ -179,6 +179,18 @@ def nav_kernel(xo, gyro, accel, g, out):
     out[6] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     out[7] = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     out[8] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+@njit(cache=True)
+def all_finite(a, b):
+    """True if every element of the 1-D arrays a and b is finite."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    for i in range(b.shape[0]):
+        if not math.isfinite(b[i]):
+            return False
+    return True
 
 
 @njit(cache=True)

@@ -203,3 +203,9 @@ def test_every_command_gets_exactly_one_ack():
         s.send(M.MAVLink_command_long_message(SYSID, 1, cmd, 0, 0, 0, 0, 0, 0, 0, 0))
         acks = [m for m in s.drain() if m.get_type() == "COMMAND_ACK"]
         assert len(acks) == 1 and acks[0].command == cmd
+
+
+def test_legacy_get_home_position_is_answered():
+    s = Stack()
+    assert s.command(M.MAV_CMD_GET_HOME_POSITION) == ACC
+    assert [m.get_type() for m in s.last].count("HOME_POSITION") == 1

@@ -16,8 +16,9 @@ COMMAND_INT z: altitude above the takeoff point; NaN or 0 -> MIS_TAKEOFF_ALT; CO
 MAV_FRAME_GLOBAL(_INT) gives it AMSL), NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_SET_MODE (PX4 form:
 param1 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode),
 DO_SET_STANDARD_MODE, SET_MESSAGE_INTERVAL, REQUEST_MESSAGE (ACK first, then the message, to the
-requester), REQUEST_AUTOPILOT_CAPABILITIES (legacy), DO_REPOSITION (lat/lon/alt; COMMAND_LONG
-altitude AMSL, COMMAND_INT per frame; NaN / INT32_MAX = keep), MISSION_START (AUTO.MISSION).
+requester), REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION (legacy forms of REQUEST_MESSAGE),
+DO_REPOSITION (lat/lon/alt; COMMAND_LONG altitude AMSL, COMMAND_INT per frame; NaN / INT32_MAX =
+keep), MISSION_START (AUTO.MISSION).
 The legacy SET_MODE message is honoured too and acknowledged as DO_SET_MODE, as PX4 does.
 Other services may claim further commands with :meth:`CommandService.register_command_handler`;
 a service that consumes its own COMMAND_LONGs (the mission service's DO_SET_MISSION_CURRENT)
@@ -109,7 +110,9 @@ class CommandService:
         if req.command == M.MAV_CMD_REQUEST_MESSAGE:
             self._request_message(req)
         elif req.command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._request_capabilities(req)
+            self._request_legacy(req, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        elif req.command == M.MAV_CMD_GET_HOME_POSITION:
+            self._request_legacy(req, M.MAVLINK_MSG_ID_HOME_POSITION)
         else:
             fn = self._handlers.get(req.command)
             self._ack(req, M.MAV_RESULT_UNSUPPORTED if fn is None else int(fn(req)))
@@ -192,12 +195,15 @@ class CommandService:
         for m in msgs:
             self.outbox.reply(r.peer, m)
 
-    def _request_capabilities(self, r: CommandRequest) -> None:
-        if r.params[0] not in (0.0, 1.0):
+    def _request_legacy(self, r: CommandRequest, msg_id: int) -> None:
+        """REQUEST_AUTOPILOT_CAPABILITIES (param1 1 = send; 0 = nothing) and GET_HOME_POSITION."""
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION and r.params[0] not in (0.0, 1.0):
             self._ack(r, M.MAV_RESULT_DENIED)
             return
-        result, msgs = (M.MAV_RESULT_ACCEPTED, []) if r.params[0] == 0.0 else self.registry.request(
-            MessageRequest(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, (), r.now_us, r.peer))
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION and r.params[0] == 0.0:
+            self._ack(r, M.MAV_RESULT_ACCEPTED)
+            return
+        result, msgs = self.registry.request(MessageRequest(msg_id, (), r.now_us, r.peer))
         self._ack(r, result)
         for m in msgs:
             self.outbox.reply(r.peer, m)

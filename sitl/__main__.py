@@ -120,6 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--on-reconnect", choices=RECONNECT_MODES, default="reset",
                    help="when the autopilot returns after a silence: reset the plant (default) or continue")
     p.add_argument("--noiseless", action="store_true", help="turn every sensor noise, bias and latency off")
+    p.add_argument("--precise-truth", action="store_true",
+                   help="also send the ground truth as ODOMETRY at float32 precision (HIL_STATE_QUATERNION "
+                        "quantises position to ~1 cm and velocity to 1 cm/s), for truth-feedback test runs; "
+                        "not for PX4, which would fuse it as vision")
     return p
 
 
@@ -200,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         server = HilServer(plant, link_cfg, HilCodec(home), args.autopilot, bind=("0.0.0.0", args.port),
                            speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
                            plant_factory=fresh_plant,
-                           truth_log=log, out=_say)
+                           truth_log=log, precise_truth=args.precise_truth, out=_say)
     except OSError as exc:
         _fail(f"cannot bind UDP port {args.port}: {exc}")
         if log is not None:

@@ -128,6 +128,7 @@ class HilServer:
         reset, so a run after a reconnect is bit-identical to a fresh start (wind and
         sensor noise streams included). Without it, ``plant.reset(state0)`` is used.
     truth_log : optional :class:`sitl.truthlog.TruthLog`, one row per simulated step.
+    precise_truth : also send the truth as ODOMETRY (float32; see :mod:`autopilot.mavlink.hil_codec`).
     out : one-line status printer.
     clock, sleep : wall clock and sleeper (injectable for tests).
     """
@@ -135,7 +136,7 @@ class HilServer:
     def __init__(self, plant, cfg: LinkConfig, codec: HilCodec, autopilot: tuple[str, int],
                  bind: tuple[str, int] = ("0.0.0.0", 0), speed: float | None = None,
                  on_reconnect: str = "reset", state0=None, plant_factory: Callable[[], object] | None = None,
-                 truth_log: TruthLog | None = None,
+                 truth_log: TruthLog | None = None, precise_truth: bool = False,
                  out: Callable[[str], None] = print, clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep) -> None:
         if on_reconnect not in RECONNECT_MODES:
@@ -150,6 +151,7 @@ class HilServer:
         self.state0 = state0
         self.plant_factory = plant_factory
         self.truth_log = truth_log
+        self.precise_truth = precise_truth
         self.stats = LinkStats()
         self._out = out
         self._clock = clock
@@ -309,7 +311,8 @@ class HilServer:
                                  self.plant.wind_force_B)
         with_truth = self._step_index % self.cfg.truth_every == 0
         airspeed = _norm(frame.truth.vel_W, self.plant.wind_velocity_W)
-        return [b"".join(pack(self._mav, m) for m in self.codec.encode_frame(frame, airspeed, with_truth))]
+        msgs = self.codec.encode_frame(frame, airspeed, with_truth, self.precise_truth)
+        return [b"".join(pack(self._mav, m) for m in msgs)]
 
     def _send_all(self, packets: list[bytes]) -> None:
         for p in packets:

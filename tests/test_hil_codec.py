@@ -165,6 +165,20 @@ def test_truth_round_trip_float32_attitude_and_wire_quantised_motion():
     np.testing.assert_allclose(t.accel_W, f.truth.accel_W, atol=0.005)       # 1 mG
 
 
+def test_precise_truth_round_trip_within_float32_and_its_place_in_the_step():
+    f = make_frame()
+    codec = HilCodec(HOME)
+    msg = wire(codec.encode_truth_odometry(f.truth))
+    assert msg.frame_id == msg.child_frame_id == mavlink.MAV_FRAME_LOCAL_NED
+    assert (msg.x, msg.y, msg.z) == pytest.approx((3.2, 1.7, -2.4), rel=F32)
+    t = codec.decode_truth_odometry(msg, f.truth.accel_W)
+    for a, b in ((t.pos_W, f.truth.pos_W), (t.vel_W, f.truth.vel_W), (t.q_WB, f.truth.q_WB),
+                 (t.omega_B, f.truth.omega_B)):
+        np.testing.assert_allclose(a, b, rtol=F32, atol=1e-7)
+    names = [m.get_type() for m in codec.encode_frame(f, precise_truth=True)]
+    assert names[-3:] == ["HIL_STATE_QUATERNION", "ODOMETRY", "HIL_SENSOR"]
+
+
 def test_euler_angles_of_decoded_truth_match_the_paper_frames():
     f = make_frame()
     codec = HilCodec(HOME)
@@ -226,7 +240,7 @@ def test_parse_datagram_counts_garbage_and_truncation_without_raising():
 
 def _all_link_messages():
     codec = HilCodec(HOME)
-    msgs = codec.encode_frame(make_frame())
+    msgs = codec.encode_frame(make_frame(), precise_truth=True)
     msgs.append(encode_actuators(ActuatorCommand(4_560_000, 0.61, -0.3, 0.59, 0.1, -0.2, True)))
     msgs.append(encode_actuators(ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False)))
     msgs.append(mavlink.MAVLink_heartbeat_message(15, 0, 0, 0, 4, 3))

@@ -230,7 +230,8 @@ def test_simlink_flies_the_real_plant_in_lockstep(tmp_path):
     sim.write_text(re.sub(r"gps_enabled: +\{value: false", "gps_enabled: {value: true", text))
     with SimLink("127.0.0.1", 0, sysid=1, compid=1, home=HOME, auto_answer_resends=True) as link, \
             start_module("sitl", ["--autopilot", f"127.0.0.1:{link.port}", "--initial", "hover:1,2,5",
-                                  "--duration", "1.0", "--noiseless", "--sim", str(sim)]) as proc:
+                                  "--duration", "1.0", "--noiseless", "--sim", str(sim), "--precise-truth",
+                                  "--truth-log", str(tmp_path / "truth.csv")]) as proc:
         cmd = trim_command(proc)
         frames = []
         deadline = time.monotonic() + 20
@@ -249,6 +250,10 @@ def test_simlink_flies_the_real_plant_in_lockstep(tmp_path):
     last = frames[-1]
     assert last.truth.time_us == last.time_us
     np.testing.assert_allclose(last.truth.pos_W, [1.0, 2.0, 5.0], atol=0.02)   # the trim holds
+    log = read_truth_log(tmp_path / "truth.csv")                                # precise truth = log
+    k = int(np.argmin(np.abs(log.time_s - last.time_us / 1e6)))
+    np.testing.assert_allclose(last.truth.pos_W, log.pos_W[k], rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(last.truth.vel_W, log.vel_W[k], rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(last.imu.accel_B, [0, 0, 9.81], atol=0.05)      # hovering: ~ +g in B
     fixes = [f.fix for f in frames if f.fix is not None]
     assert len(fixes) >= 45

@@ -24,6 +24,10 @@ Messages (PX4 simulator interface, mavlink.io common set):
   FRD -> NED (w, x, y, z), body rates FRD, lat/lon [degE7] and alt [mm AMSL] about the home,
   velocity [cm/s] NED, inertial acceleration [mG] NED. The wire quantises position to about
   1 cm horizontally (1e-7 deg), 1 mm vertically, velocity to 1 cm/s, acceleration to 1 mG.
+* ODOMETRY (optional, "precise truth"): the same ground truth at float32 precision (position
+  and velocity NED, both frame ids MAV_FRAME_LOCAL_NED, quaternion, body rates FRD), sent right
+  after HIL_STATE_QUATERNION when the plant is asked to; the decoder takes the acceleration
+  from HIL_STATE_QUATERNION. For truth-feedback test runs; a PX4 would fuse it as vision.
 * HIL_ACTUATOR_CONTROLS (the answer): controls[0] = w1, [1] = tail s, [2] = w3, [3] = a1,
   [4] = a3 (the :class:`~autopilot.datatypes.ActuatorCommand` channel map); ``mode`` carries
   MAV_MODE_FLAG_SAFETY_ARMED when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes the
@@ -132,9 +136,10 @@ class HilCodec:
         self.sensor_id = sensor_id
 
     # --- plant -> autopilot -------------------------------------------------------------
-    def encode_frame(self, frame: SensorFrame, airspeed_mps: float = 0.0,
-                     with_truth: bool = True) -> list[mavlink.MAVLink_message]:
-        """All messages of one step in send order: fix, GPS, truth, and HIL_SENSOR last."""
+    def encode_frame(self, frame: SensorFrame, airspeed_mps: float = 0.0, with_truth: bool = True,
+                     precise_truth: bool = False) -> list[mavlink.MAVLink_message]:
+        """All messages of one step in send order: fix, GPS, truth (HIL_STATE_QUATERNION, then
+        ODOMETRY if ``precise_truth``), and HIL_SENSOR last."""
         out: list[mavlink.MAVLink_message] = []
         if frame.fix is not None:
             out.append(self.encode_fix(frame.fix))
@@ -142,6 +147,8 @@ class HilCodec:
             out.append(self.encode_gps(frame.gps))
         if with_truth:
             out.append(self.encode_truth(frame.truth, airspeed_mps))
+            if precise_truth:
+                out.append(self.encode_truth_odometry(frame.truth))
         out.append(self.encode_sensor(frame.imu, frame.mag, frame.baro))
         return out
 
@@ -201,6 +208,29 @@ class HilCodec:
             truth.time_us, q, w[0], w[1], w[2], int(round(lat * _DEGE7)), int(round(lon * _DEGE7)),
             int(round(alt * 1000.0)), _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0),
             tas, tas, _i16(a[0]), _i16(a[1]), _i16(a[2]))
+
+    def encode_truth_odometry(self, truth: TruthState) -> mavlink.MAVLink_odometry_message:
+        """ODOMETRY carrying the ground truth at float32 precision (NED position and velocity)."""
+        p = frames.ned_from_w(truth.pos_W).tolist()
+        v = frames.ned_from_w(truth.vel_W).tolist()
+        w = frames.frd_from_b(truth.omega_B).tolist()
+        unknown = [math.nan] + [0.0] * 20
+        return mavlink.MAVLink_odometry_message(
+            truth.time_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, p[0], p[1], p[2],
+            frames.quat_ned_from_w(truth.q_WB).tolist(), v[0], v[1], v[2], w[0], w[1], w[2], unknown, unknown,
+            0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
+
+    def decode_truth_odometry(self, msg, accel_W: np.ndarray) -> TruthState:
+        """ODOMETRY (as :meth:`encode_truth_odometry` writes it) -> TruthState; ``accel_W`` is
+        taken from the step's HIL_STATE_QUATERNION."""
+        return TruthState(
+            time_us=msg.time_usec,
+            pos_W=frames.w_from_ned((msg.x, msg.y, msg.z)),
+            vel_W=frames.w_from_ned((msg.vx, msg.vy, msg.vz)),
+            q_WB=frames.quat_w_from_ned(msg.q),
+            omega_B=frames.b_from_frd((msg.rollspeed, msg.pitchspeed, msg.yawspeed)),
+            accel_W=accel_W,
+        )
 
     def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
         """HIL_SENSOR -> (imu, mag or None, baro or None), paper frames."""
@@ -340,7 +370,8 @@ class _FastSpec:
 _FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
     mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_hil_state_quaternion_message,
     mavlink.MAVLink_vision_position_estimate_message, mavlink.MAVLink_hil_gps_message,
-    mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message)}
+    mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message,
+    mavlink.MAVLink_odometry_message)}
 _V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
 _V2_OVERHEAD = 12  # 10 header + 2 checksum
 

@@ -54,6 +54,7 @@ _ID_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 _ID_FIX = mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE
 _ID_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
 _ID_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_ID_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 
 
@@ -62,7 +63,9 @@ class SimStep:
     """One sensor step from the plant.
 
     frame : the decoded step (paper frames); ``frame.truth`` is the latest ground truth
-        (``time_us == -1`` and NaN before the first HIL_STATE_QUATERNION).
+        (``time_us == -1`` and NaN before the first HIL_STATE_QUATERNION), at float32
+        precision when the plant also sends it as ODOMETRY (``--precise-truth``), else with
+        HIL_STATE_QUATERNION's quantisation (about 1 cm, 1 cm/s).
     is_new : False for a re-sent sample already delivered (answer again, do not step).
     plant_restarted : the sample's time went backwards: the plant was reset or restarted.
     """
@@ -199,6 +202,13 @@ class SimLink:
             self._fix = msg
         elif mid == _ID_GPS:
             self._gps = msg
+        elif mid == _ID_ODOMETRY:
+            # precise truth: follows the step's HIL_STATE_QUATERNION, which gives the acceleration
+            t = self._truth
+            if t is not None and t.time_us == msg.time_usec:
+                self._truth = self.codec.decode_truth_odometry(msg, t.accel_W)
+            else:
+                self.ignored_messages += 1
         elif mid == _ID_HEARTBEAT:
             self._learn_plant(addr)
         else:

@@ -100,3 +100,19 @@ def test_normalised_update_is_smaller_by_one_plus_beta_squared():
         n.update(0.5, 0.1, 0.01)
     bb = float(a.beta @ a.beta)
     assert np.allclose(b.W * (1 + bb), a.W)
+
+
+@pytest.mark.parametrize("bias,normalise", [(True, False), (False, False), (True, True)])
+def test_compiled_step_equals_basis_output_update(bias, normalise):
+    p = NetworkParams(bias=bias, normalise=normalise, gamma=50.0, w_max=0.5)
+    a, b = SigmaPiNetwork(p, 0.9, 1.4), SigmaPiNetwork(p, 0.9, 1.4)
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        e, ed = rng.normal(0, 0.3, 2)
+        rp, F, pos = rng.normal(0, 3, 3), rng.normal(0, 20, 3), rng.normal(0, 3, 3)
+        va = a.output(a.basis(e, rp, F, pos))
+        a.update(e, ed, 0.01)
+        vb = b.step(e, ed, rp, F, pos, 0.01)
+        assert vb == pytest.approx(va, rel=1e-9, abs=1e-12)
+    assert np.allclose(a.W, b.W, rtol=1e-9, atol=1e-12)
+    assert np.linalg.norm(b.W) <= 0.5 + 1e-9

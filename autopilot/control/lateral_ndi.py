@@ -140,10 +140,8 @@ class LateralNdi:
         g_ = self.gains
         self._reference(y_d, vy_d, ay_d)
         e0, e1 = self.y_rm - y, self.vy_rm - vy
-        net = self.network
-        v_ad = net.output(net.basis(e0, ref_pos, forces, pos)) if net.params.enabled else 0.0
+        v_ad = self.network.step(e0, e1, ref_pos, forces, pos, self.dt_s)  # output, then update
         v = self.ay_rm + g_.k_p * e0 + g_.k_d * e1 - v_ad  # Eq. 32
-        net.update(e0, e1, self.dt_s)
         return v, v_ad, e0, e1
 
     def _clip_roll(self, u_y: float) -> tuple[float, float]:

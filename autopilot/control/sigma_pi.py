@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["NetworkParams", "SigmaPiNetwork", "lyapunov_P"]
 
@@ -86,6 +87,7 @@ class SigmaPiNetwork:
         """Zero the weights."""
         self.W = np.zeros(self.n_weights)
         self.beta = np.zeros(self.n_weights)
+        self._c = np.zeros(9)
 
     def basis(self, e: float, ref_pos, forces, pos) -> np.ndarray:
         """β (n_weights,) from e [m], (x_d, y_d, z_d) [m], (X, Y, Z) [N], (x0, y0, z0) [m].
@@ -129,3 +131,56 @@ class SigmaPiNetwork:
             W *= p.w_max / math.sqrt(n2)
         self.W = W
         return True
+
+    def step(self, e: float, e_dot: float, ref_pos, forces, pos, dt_s: float) -> float:
+        """:meth:`basis`, :meth:`output` and :meth:`update` in one compiled call (the hot path).
+
+        ``e``, ``e_dot`` are ε = (y_rm − y, ẏ_rm − ẏ); the output uses the weights before the
+        update, as the three-call sequence does. Returns v_ad [m/s²] (0 when disabled).
+        """
+        p = self.params
+        if not p.enabled:
+            return 0.0
+        c = self._c
+        c[0], c[1], c[2] = ref_pos[0], ref_pos[1], ref_pos[2]
+        c[3], c[4], c[5] = forces[0], forces[1], forces[2]
+        c[6], c[7], c[8] = pos[0], pos[1], pos[2]
+        return _network_step(self.W, self.beta, c, e, e_dot, self.n_c3 == 4, p.gamma * dt_s, p.kappa,
+                             p.w_max, p.v_max, p.e0, self._p11, self._p12, self._p22, p.normalise)
+
+
+@njit(cache=True)
+def _network_step(W, beta, c, e, e_dot, bias, gain, kappa, w_max, v_max, e0, p11, p12, p22,
+                  normalise):  # pragma: no cover - compiled by numba
+    """Fill β, return clip(Wᵀβ), then update W in place (see the module docstring)."""
+    c1 = (0.001, 0.01 * e, 0.01 * e * e)
+    n3 = 4 if bias else 3
+    k = 0
+    v = 0.0
+    bb = 0.0
+    for i in range(3):
+        for j in range(6):
+            a = c1[i] * c[j]
+            for m in range(n3):
+                b = a * (c[6 + m] if m < 3 else 1.0)
+                beta[k] = b
+                v += W[k] * b
+                bb += b * b
+                k += 1
+    v = max(-v_max, min(v_max, v))
+    if p11 * e * e + 2.0 * p12 * e * e_dot + p22 * e_dot * e_dot <= e0:
+        return v
+    s = e * p12 + e_dot * p22
+    if normalise:
+        gain /= 1.0 + bb
+    decay = 1.0 - gain * kappa * abs(s)
+    gs = gain * s
+    n2 = 0.0
+    for k in range(W.shape[0]):
+        W[k] = decay * W[k] - gs * beta[k]
+        n2 += W[k] * W[k]
+    if n2 > w_max * w_max:
+        r = w_max / math.sqrt(n2)
+        for k in range(W.shape[0]):
+            W[k] *= r
+    return v

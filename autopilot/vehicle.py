@@ -13,7 +13,8 @@ descends at MPC_LAND_SPEED and disarms COM_DISARM_LAND after touchdown; AUTO.RTL
 RTL_RETURN_ALT, flies home and lands; AUTO.MISSION follows
 :class:`autopilot.mission.MissionExecutor`; OFFBOARD tracks the setpoints of
 :mod:`autopilot.setpoints`. Armed on the ground in a hold mode the reference is None (motors
-idle) and the vehicle disarms after COM_DISARM_PRFLT, as PX4 does.
+idle) and the vehicle disarms after COM_DISARM_PRFLT, as PX4 does; any landing (the land
+detector firing while armed, in any mode) disarms after COM_DISARM_LAND.
 """
 
 from __future__ import annotations
@@ -93,6 +94,7 @@ class Vehicle:
         self._sim_ok = False
         self._land = LandDetector(params)
         self._land_done_us: int | None = None
+        self._touched_down = False  # the land detector fired while armed (a landing, any mode)
         self._idle_since_us: int | None = None
         self._events: list[VehicleEvent] = []
         self._fs = FailsafeMonitor(params)
@@ -172,6 +174,7 @@ class Vehicle:
             self._event("Arming denied: " + ", ".join(fails), A.MAV_SEVERITY_CRITICAL)
             return A.MAV_RESULT_TEMPORARILY_REJECTED
         self.armed = True
+        self._touched_down = False
         self._idle_since_us = now_us
         self._land_done_us = None
         self._reset_reference()
@@ -348,6 +351,9 @@ class Vehicle:
     def _update_landed(self, now_us: int) -> None:
         if self._land.update(now_us, self._nav):
             self._event("Landing detected")
+            self._touched_down = self.armed
+        elif not self.landed:
+            self._touched_down = False
 
     def _landed_state(self) -> int:
         if self.armed and self.mode is FlightMode.TAKEOFF and self._phase == "climb":
@@ -384,7 +390,7 @@ class Vehicle:
         if not self.armed:
             return
         p = self.params
-        if self.landed and self._landing():
+        if self.landed and (self._landing() or self._touched_down):  # PX4: disarm after any landing
             if self._land_done_us is None:
                 self._land_done_us = now_us
                 self._event("Landed")

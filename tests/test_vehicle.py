@@ -280,3 +280,12 @@ def test_clock_going_back_reinitialises_and_disarms():
     assert not out.armed and any("clock went back" in str(e) for e in out.events)
     plant.run(2.0)
     assert v.arm(plant.t) == ACC
+
+
+def test_landing_in_any_mode_ends_in_auto_disarm():
+    v, plant = ready_vehicle()
+    takeoff(v, plant)
+    plant.pos = np.array([0.0, 0.0, 0.05])  # touched down (e.g. an offboard descent)
+    v.reposition(np.array([0.0, 0.0, 0.0]))
+    out = plant.run_until(lambda o: not o.armed, 10.0)
+    assert out.mode is FlightMode.LOITER and out.landed

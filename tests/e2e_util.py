@@ -7,6 +7,7 @@
   ``python -m autopilot ...`` in its own process group, collect stdout/stderr lines in
   background threads, :meth:`Proc.wait_for_line` with a bounded timeout, and on exit
   SIGTERM then SIGKILL the whole group. An ``atexit`` hook kills anything left over.
+* :func:`start_sitl` - the plant aimed at a port, returning the process and its address.
 * :class:`UdpPeer` - a test-side MAVLink 2 endpoint on a raw UDP socket with pymavlink's
   parser: ``recv(timeout)``, ``wait_for(type, timeout, predicate)``, ``send(msg, addr)``.
 
@@ -38,7 +39,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.hil_codec import WireParser, new_parser, pack
 
-__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "UdpPeer"]
+__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
@@ -171,6 +172,20 @@ def start_module(module: str, args: Sequence[str] = (), env: dict | None = None,
                  cwd: Path | None = None) -> Proc:
     """Start ``python -m <module> <args>`` with this interpreter (e.g. "sitl", "autopilot")."""
     return Proc([sys.executable, "-m", module, *args], env=env, cwd=cwd)
+
+
+def start_sitl(autopilot_port: int, args: Sequence[str] = (), host: str = "127.0.0.1",
+               timeout_s: float = START_TIMEOUT_S) -> tuple[Proc, tuple[str, int]]:
+    """Start ``python -m sitl --autopilot host:autopilot_port <args>`` on an ephemeral port of
+    its own; return the process and the plant's address (read from its "listening on" line).
+    Use the process as a context manager (or call ``stop()``) to clean up."""
+    proc = start_module("sitl", ["--autopilot", f"{host}:{autopilot_port}", *args])
+    try:
+        port = int(proc.wait_for_line(r"listening on \S+:(\d+)", timeout_s).group(1))
+    except BaseException:
+        proc.stop()
+        raise
+    return proc, (host, port)
 
 
 @atexit.register

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from e2e_util import REPO_ROOT, UdpPeer, start_module
+from e2e_util import REPO_ROOT, UdpPeer, start_module, start_sitl
 
 from autopilot.datatypes import ActuatorCommand
 from autopilot.geo import Home
@@ -44,9 +44,10 @@ def heartbeat_msg():
 @contextmanager
 def sitl_with_peer(*args: str):
     """A peer socket and ``python -m sitl`` aimed at it; yields (peer, proc, plant_addr)."""
-    with UdpPeer() as peer, start_module("sitl", ["--autopilot", f"127.0.0.1:{peer.port}", *args]) as proc:
-        port = int(proc.wait_for_line(r"listening on \S+:(\d+)").group(1))
-        yield peer, proc, ("127.0.0.1", port)
+    with UdpPeer() as peer:
+        proc, addr = start_sitl(peer.port, args)
+        with proc:
+            yield peer, proc, addr
 
 
 def trim_command(proc) -> ActuatorCommand:

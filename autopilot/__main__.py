@@ -1,0 +1,235 @@
+"""``python -m autopilot`` / ``navig8-autopilot``: the autopilot process shell (DESIGN §6).
+
+Parses the command line, builds :class:`autopilot.app.Autopilot`, runs its loop until
+SIGINT/SIGTERM. Ports follow PX4 SITL: the simulator connects to UDP 4560; ground-station
+telemetry goes from UDP 18570 to 14550 (QGroundControl, MAVProxy) and API telemetry from
+14580 to 14540 (MAVSDK, pymavlink scripts). ``--instance N`` adds N to every port and sets
+the system id to N + 1, so several vehicles run side by side. Bad arguments or a bad YAML file
+give a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.airframe import DEFAULT_AIRFRAME_PATH, PARAMS_DIR, ConfigError, load_yaml_file
+from autopilot.geo import Home
+from autopilot.mavlink.gcs_link import parse_hostport
+from autopilot.params import DEFAULT_VALUES_PATH, ParamError
+
+DEFAULT_SIM_CONFIG = PARAMS_DIR / "sim.yaml"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # exit 2 with one line, as argparse does, but without the usage dump
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="navig8-autopilot", description="Navig8 autopilot process (MAVLink, PX4-SITL style).")
+    ap.add_argument(
+        "--instance", type=int, default=0, help="instance N: every port + N, sysid N+1 (default 0)"
+    )
+    ap.add_argument(
+        "--sim-port", type=int, default=None, help="UDP port the plant steps us on (default 4560+N)"
+    )
+    ap.add_argument(
+        "--sim-host", default="127.0.0.1", help="address to bind for the plant (default 127.0.0.1)"
+    )
+    ap.add_argument(
+        "--gcs",
+        default=None,
+        metavar="HOST:PORT",
+        help="ground-station destination (default 127.0.0.1:14550+N); 'none' to disable",
+    )
+    ap.add_argument(
+        "--gcs-bind",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="local port of the GCS link (default 18570+N; 0 = any free port)",
+    )
+    ap.add_argument(
+        "--api",
+        default=None,
+        metavar="HOST:PORT",
+        help="API destination, MAVSDK/pymavlink (default 127.0.0.1:14540+N); 'none' to disable",
+    )
+    ap.add_argument(
+        "--api-bind",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="local port of the API link (default 14580+N; 0 = any free port)",
+    )
+    ap.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default 1+N)")
+    ap.add_argument(
+        "--params",
+        type=Path,
+        default=DEFAULT_VALUES_PATH,
+        metavar="FILE",
+        help="parameter values YAML it loads and persists to (default params/autopilot.yaml)",
+    )
+    ap.add_argument(
+        "--airframe",
+        type=Path,
+        default=DEFAULT_AIRFRAME_PATH,
+        metavar="FILE",
+        help="airframe YAML (default params/navig8.yaml)",
+    )
+    ap.add_argument(
+        "--sim-config",
+        type=Path,
+        default=DEFAULT_SIM_CONFIG,
+        metavar="FILE",
+        help="sim YAML for home, earth field and IMU rate (default params/sim.yaml)",
+    )
+    ap.add_argument(
+        "--feedback",
+        choices=("ekf", "truth"),
+        default="ekf",
+        help="outer-loop feedback: ekf (default) or truth (test mode: HIL_STATE_QUATERNION)",
+    )
+    ap.add_argument(
+        "--speed",
+        default="1",
+        metavar="max|FACTOR",
+        help="expected simulation speed, scales wall-clock link timeouts (default 1)",
+    )
+    ap.add_argument(
+        "--sim-timeout",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="simulator silence (vehicle seconds at --speed) that counts as link loss (default 2)",
+    )
+    ap.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="HEX|PASSPHRASE",
+        help="enable MAVLink 2 signing: 64 hex digits, or a passphrase hashed with SHA-256",
+    )
+    return ap
+
+
+def _signing_key(text: str | None) -> bytes | None:
+    if text is None:
+        return None
+    try:
+        key = bytes.fromhex(text)
+        if len(key) == 32:
+            return key
+    except ValueError:
+        pass
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def _remote(text: str | None, default_port: int) -> tuple[str, int] | None:
+    if text is None:
+        return ("127.0.0.1", default_port)
+    if text.lower() == "none":
+        return None
+    return parse_hostport(text)
+
+
+def config_from_args(args):
+    from autopilot.app import AutopilotConfig
+
+    n = args.instance
+    if n < 0 or n > 200:
+        raise ValueError("--instance must be in [0, 200]")
+    sysid = args.sysid if args.sysid is not None else n + 1
+    if not 1 <= sysid <= 255:
+        raise ValueError("--sysid must be in [1, 255]")
+    if args.speed == "max":
+        speed = 50.0
+    else:
+        try:
+            speed = float(args.speed)
+        except ValueError:
+            raise ValueError(f"--speed expects max or a positive number, got {args.speed!r}") from None
+        if not speed > 0:
+            raise ValueError("--speed must be > 0")
+    sim = load_yaml_file(args.sim_config)
+    try:
+        home_s = {k: v["value"] for k, v in sim["home"].items()}
+        home = Home(float(home_s["lat_deg"]), float(home_s["lon_deg"]), float(home_s["alt_m"]))
+        mag_ned = np.asarray(sim["sensors"]["mag_field_ned"]["value"], dtype=float).reshape(3)
+        imu_rate = float(sim["link"]["imu_rate_hz"]["value"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{args.sim_config}: needs home.lat_deg/lon_deg/alt_m, sensors.mag_field_ned, "
+            f"link.imu_rate_hz ({exc})"
+        ) from exc
+    from autopilot.app import mag_field_from_ned
+
+    def port(v, default):
+        p = default + n if v is None else v
+        if not 0 <= p <= 65535:
+            raise ValueError(f"port {p} out of range")
+        return p
+
+    return AutopilotConfig(
+        sim_bind=(args.sim_host, port(args.sim_port, 4560)),
+        gcs_bind=("0.0.0.0", port(args.gcs_bind, 18570)),
+        gcs_remote=_remote(args.gcs, 14550 + n),
+        api_bind=("0.0.0.0", port(args.api_bind, 14580)),
+        api_remote=_remote(args.api, 14540 + n),
+        sysid=sysid,
+        params_path=args.params,
+        airframe_path=args.airframe,
+        home=home,
+        mag_field_W=mag_field_from_ned(mag_ned),
+        imu_rate_hz=imu_rate,
+        feedback=args.feedback,
+        speed_hint=speed,
+        sim_timeout_s=args.sim_timeout,
+        signing_key=_signing_key(args.signing_key),
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    prog = "navig8-autopilot"
+    try:
+        cfg = config_from_args(args)
+        from autopilot.app import Autopilot
+
+        ap = Autopilot(cfg)
+    except (ConfigError, ParamError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{prog}: error: cannot open a socket: {exc}", file=sys.stderr)
+        return 2
+    stop = {"flag": False}
+
+    def _stop(signum, frame):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    print(f"{prog}: sysid {cfg.sysid}, feedback {cfg.feedback}, params {cfg.params_path}", flush=True)
+    print(f"{prog}: simulator link: listening on udp {cfg.sim_bind[0]}:{ap.sim.port}", flush=True)
+    print(f"{prog}: GCS link: udp :{ap.gcs.port} -> {cfg.gcs_remote}", flush=True)
+    print(f"{prog}: API link: udp :{ap.api.port} -> {cfg.api_remote}", flush=True)
+    print(f"{prog}: ready", flush=True)
+    try:
+        ap.run(stop=lambda: stop["flag"])
+    finally:
+        ap.close()
+        if ap.steps:
+            print(
+                f"{prog}: {ap.steps} steps, {1e6 * ap.step_cpu_s / ap.steps:.0f} µs CPU per step", flush=True
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

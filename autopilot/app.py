@@ -1,0 +1,293 @@
+"""The autopilot process: the flight core, the vehicle and the MAVLink services, wired (DESIGN §6, §8).
+
+One loop, driven by the plant (DESIGN §6.1): every *new* HIL_SENSOR is one vehicle step::
+
+    frame -> FlightCore.estimate -> Vehicle.step (mode, reference, failsafes)
+          -> FlightCore.control -> HIL_ACTUATOR_CONTROLS        (sent first: the plant waits on it)
+          -> telemetry snapshot, vehicle-time services tick -> ground stations
+
+The vehicle clock is HIL_SENSOR ``time_usec``; vehicle-time services (heartbeat, telemetry
+streams, commands, offboard, failsafes) tick on it. Services whose timeouts guard a
+ground-station *transfer* over a wall-clock link (parameter streaming, the mission transfer
+protocol) tick on the wall clock instead, every loop iteration, so a parameter download or a
+mission upload works at any simulation speed and while the plant is absent. Before the plant
+appears and after it is lost, HEARTBEAT goes out at 1 Hz wall so ground stations still see
+the vehicle.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.airframe import Airframe, ConfigError
+from autopilot.core import FlightCore
+from autopilot.datatypes import ActuatorCommand, ActuatorState, SensorFrame
+from autopilot.geo import Home
+from autopilot.mavlink.commands import CommandService
+from autopilot.mavlink.gcs_link import GcsLink
+from autopilot.mavlink.heartbeat import HeartbeatService, statustext
+from autopilot.mavlink.messages import MessageRegistry
+from autopilot.mavlink.mission_service import MissionService
+from autopilot.mavlink.offboard import OffboardService
+from autopilot.mavlink.params_service import ParamService
+from autopilot.mavlink.service import Outbox, mavlink
+from autopilot.mavlink.simlink import SimLink
+from autopilot.mavlink.telemetry import (
+    ControllerSummary,
+    EstimatorSummary,
+    SensorHealth,
+    TelemetryService,
+    TelemetrySnapshot,
+)
+from autopilot.mission import MissionExecutor, MissionStore
+from autopilot.params import ParamStore
+from autopilot.vehicle import Vehicle
+
+__all__ = ["AutopilotConfig", "Autopilot"]
+
+#: Parameters streamed per wall-clock tick of the loop (~20 ms): the whole list in well under 0.1 s.
+PARAMS_PER_TICK = 40
+
+
+@dataclass(frozen=True)
+class AutopilotConfig:
+    """Everything the process needs, from the command line (``autopilot.__main__``)."""
+
+    sim_bind: tuple[str, int]
+    gcs_bind: tuple[str, int]
+    gcs_remote: tuple[str, int] | None
+    api_bind: tuple[str, int]
+    api_remote: tuple[str, int] | None
+    sysid: int
+    params_path: Path
+    airframe_path: Path
+    home: Home
+    mag_field_W: np.ndarray
+    imu_rate_hz: float
+    feedback: str
+    speed_hint: float
+    sim_timeout_s: float
+    signing_key: bytes | None
+    persist: bool = True
+
+
+def _us(t_s: float) -> int:
+    return int(t_s * 1e6)
+
+
+class Autopilot:
+    """The whole autopilot process minus argument parsing."""
+
+    compid = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+    def __init__(self, cfg: AutopilotConfig):
+        self.cfg = cfg
+        self.airframe = Airframe.from_yaml(cfg.airframe_path)
+        self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist)
+        self.dt_s = 1.0 / cfg.imu_rate_hz
+        self.core = FlightCore(self.airframe, self.params, cfg.mag_field_W, self.dt_s, feedback=cfg.feedback)
+        self.core.reset(
+            ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)
+        )
+        self.home = cfg.home
+        self.missions = MissionStore.from_params(self.params)
+        self.executor = MissionExecutor(self.missions, self.home, self.params)
+        self.vehicle = Vehicle(self.params, self.home, self.executor)
+        self.outbox = Outbox()
+        self.registry = MessageRegistry(self.outbox)
+        sysid, compid = cfg.sysid, self.compid
+        # Dispatch order matters: the mission service sees DO_SET_MISSION_CURRENT before the
+        # command service answers it.
+        self.mission_service = MissionService(self.missions, self.outbox, sysid, compid, self.home)
+        self.param_service = ParamService(self.params, self.outbox, sysid, compid, PARAMS_PER_TICK)
+        self.heartbeat = HeartbeatService(
+            self.outbox, self.registry, self.vehicle, self.params, sysid, compid
+        )
+        self.commands = CommandService(self.outbox, self.registry, self.vehicle, self.home, sysid, compid)
+        self.offboard = OffboardService(self.outbox, self.vehicle, self.params, sysid, compid)
+        self.telemetry = TelemetryService(self.outbox, self.registry, self.params, self.home)
+        self.commands.register_command_handler(
+            mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
+            lambda r: self.mission_service.set_current_command(int(r.param1), int(r.param2), self._now_us),
+        )
+        self.vehicle_services = [self.heartbeat, self.commands, self.offboard, self.telemetry, self.registry]
+        self.wall_services = [self.param_service, self.mission_service]
+        self.sim = SimLink(
+            cfg.sim_bind[0],
+            cfg.sim_bind[1],
+            sysid,
+            compid,
+            home=self.home,
+            link_timeout_s=cfg.sim_timeout_s,
+            speed_factor=cfg.speed_hint,
+        )
+        self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
+        self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
+        self.links = [self.gcs, self.api]
+        self._peer_link: dict = {}
+        self._now_us = 0
+        self._stepped = False
+        self._sim_lost_reported = False
+        self._next_wall_hb = 0.0
+        self.steps = 0
+        self.step_cpu_s = 0.0
+
+    # --- messages out --------------------------------------------------------------------------
+    def _flush(self) -> None:
+        for peer, msg in self.outbox.drain():
+            if peer is None:
+                for link in self.links:
+                    link.send(msg)
+            else:
+                link = self._peer_link.get(peer)
+                if link is not None:
+                    link.send(msg, peer)
+
+    def _statustext(self, text: str, severity: int) -> None:
+        for m in statustext(text, severity):
+            self.outbox.send(m)
+
+    # --- messages in ---------------------------------------------------------------------------
+    def _receive_gcs(self) -> None:
+        wall_us = _us(time.monotonic())
+        for link in self.links:
+            for msg, peer in link.receive():
+                self._peer_link[peer] = link
+                for svc in self.wall_services:
+                    if svc.handle(msg, peer, wall_us):
+                        break
+                else:
+                    for svc in self.vehicle_services:
+                        if svc.handle(msg, peer, self._now_us):
+                            break
+
+    # --- one vehicle step ------------------------------------------------------------------------
+    def _step(self, frame: SensorFrame, restarted: bool) -> None:
+        c0 = time.process_time()
+        if restarted:
+            self._statustext(
+                "Simulator restarted: estimator and vehicle re-initialised", mavlink.MAV_SEVERITY_WARNING
+            )
+            self.core.reset(
+                ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)
+            )
+            self.vehicle.clock_reset(frame.time_us) if hasattr(self.vehicle, "clock_reset") else None
+        self._now_us = now = frame.time_us
+        nav = self.core.estimate(frame)
+        est_ok = self.core.estimator_ok
+        vout = self.vehicle.step(now, nav, est_ok, True)
+        out = self.core.control(frame, nav, vout.ref, vout.armed)
+        self.sim.send_actuators(out.cmd)
+        # --- ground-station side, after the plant has its answer ---
+        self.mission_service.mission_mode = 1 if vout.mode.name == "MISSION" else 2
+        if vout.mission_step is not None:
+            for seq in vout.mission_step.reached:
+                self.mission_service.item_reached(seq)
+        ctrl = out.control
+        csum = None
+        if ctrl is not None:
+            csum = ControllerSummary(
+                v_ad=float(ctrl.v_ad),
+                increments=tuple(float(v) for v in (*ctrl.delta_tau, *ctrl.delta_force)),
+                saturated=bool(ctrl.saturated),
+                actuators=out.cmd,
+            )
+        self.telemetry.update(
+            TelemetrySnapshot(
+                time_us=now,
+                nav=nav,
+                vehicle=vout,
+                estimator=self._estimator_summary(est_ok),
+                controller=csum,
+                sensors=self._sensor_health(frame),
+            )
+        )
+        for svc in self.vehicle_services:
+            svc.tick(now)
+        self.steps += 1
+        self.step_cpu_s += time.process_time() - c0
+
+    def _estimator_summary(self, ok: bool) -> EstimatorSummary:
+        if self.core.feedback == "truth" or not self.core.aligned:
+            return EstimatorSummary(ok=ok, attitude_ok=ok, velocity_ok=ok, position_ok=ok)
+        h = self.core.ekf.health()
+        d = h.cov_diag
+        return EstimatorSummary(
+            ok=ok,
+            attitude_ok=ok,
+            velocity_ok=ok,
+            position_ok=ok and not h.starved_fix,
+            pos_var_m2=tuple(float(v) for v in d[0:3]),
+            vel_var=tuple(float(v) for v in d[3:6]),
+            att_var_rad2=tuple(float(v) for v in d[6:9]),
+            pos_horiz_ratio=float(getattr(h.fix, "test_ratio", float("nan"))),
+            mag_ratio=float(getattr(h.mag, "test_ratio", float("nan"))),
+        )
+
+    @staticmethod
+    def _sensor_health(frame: SensorFrame) -> SensorHealth:
+        return SensorHealth(
+            gyro=True,
+            accel=True,
+            mag=True,
+            baro=True,
+            vision=True,
+            gps_present=frame.gps is not None,
+            gps=frame.gps is not None,
+        )
+
+    # --- the loop ------------------------------------------------------------------------------
+    def poll_once(self, timeout_s: float = 0.02) -> None:
+        """Wait for any input up to ``timeout_s``, then do all the work it brings."""
+        rlist = [self.sim.fileno()] + [link.fileno() for link in self.links]
+        try:
+            ready, _, _ = select.select(rlist, [], [], timeout_s)
+        except InterruptedError:
+            ready = []
+        if any(fd != self.sim.fileno() for fd in ready):
+            self._receive_gcs()
+        wall = time.monotonic()
+        self.sim.heartbeat(wall)
+        if self.sim.fileno() in ready:
+            while True:
+                step = self.sim.poll(0.0)
+                if step is None:
+                    break
+                if step.is_new:
+                    self._step(step.frame, step.plant_restarted)
+                    self._stepped = True
+                    self._sim_lost_reported = False
+        if self.sim.link_lost(wall) and self._stepped and not self._sim_lost_reported:
+            self._sim_lost_reported = True
+            self._statustext("Simulator link lost: no sensor data", mavlink.MAV_SEVERITY_CRITICAL)
+            if hasattr(self.vehicle, "sim_link_lost"):
+                self.vehicle.sim_link_lost(self._now_us)
+        wall_us = _us(wall)
+        for svc in self.wall_services:
+            svc.tick(wall_us)
+        if (not self._stepped or self._sim_lost_reported) and wall >= self._next_wall_hb:
+            self._next_wall_hb = wall + 1.0
+            self.outbox.send(self.heartbeat.heartbeat())
+        self._flush()
+
+    def run(self, stop=lambda: False) -> None:
+        while not stop():
+            self.poll_once()
+
+    def close(self) -> None:
+        self.sim.close()
+        for link in self.links:
+            link.close()
+
+
+def mag_field_from_ned(field_ned) -> np.ndarray:
+    return frames.w_from_ned(np.asarray(field_ned, dtype=float))
+
+
+__all__ += ["ConfigError", "mag_field_from_ned"]

@@ -148,7 +148,7 @@ def nominal_run() -> Run:
 def test_average_nees_is_inside_the_95_percent_band_for_15_dof():
     r = nominal_run()
     assert NEES_BAND[0] < r.nees.mean() < NEES_BAND[1], r.nees.mean()
-    assert 10.0 < r.nees.mean() < 20.0        # and near 15 (measured 15.7)
+    assert 10.0 < r.nees.mean() < 20.0        # and near 15 (measured 15.1)
 
 
 def test_attitude_error_is_below_half_a_degree_rms():
@@ -174,7 +174,7 @@ def test_a_20ms_late_fix_fused_at_its_stamp_keeps_consistency_and_naive_fusion_l
     delayed = fly(tr, cfg(), latency_us=20_000, t_end_s=40.0)
     naive = fly(tr, cfg(delayed_fusion=False), latency_us=20_000, t_end_s=40.0)
     assert NEES_BAND[0] < delayed.nees.mean() < NEES_BAND[1]
-    assert naive.nees.mean() > 3 * delayed.nees.mean()        # measured 117 against 14.7
+    assert naive.nees.mean() > 3 * delayed.nees.mean()        # measured 119 against 15.3
     assert rms(naive.pos_err) > 2 * rms(delayed.pos_err)
 
 

@@ -89,11 +89,14 @@ def _q_mul_exp(xn, rx, ry, rz):
 
 @njit(cache=True)
 def propagate_nominal(xn, gyro, accel, dt, g):
-    """Advance the nominal state by one IMU sample held over ``dt`` (in place).
+    """Advance the nominal state by one IMU sample, measured at the end of the step ``dt`` (in place).
 
-    ``p += v dt + ½ a_W dt²``, ``v += a_W dt`` with ``a_W = R (f_m - b_a) + g_W``, and
-    ``q ← q ⊗ Exp((ω_m - b_g) dt)``; biases are constant.
+    ``q ← q ⊗ Exp((ω_m - b_g) dt)`` first, then, with the rotation at the sample's time,
+    ``a_W = R(q) (f_m - b_a) + g_W``, ``p += v dt + ½ a_W dt²``, ``v += a_W dt``; biases constant.
+    (Rotating the specific force with the attitude of the start of the step instead would tilt
+    gravity by ``ω dt``: 5 mm/s² at 0.05 rad/s, an unmodelled acceleration error.)
     """
+    _q_mul_exp(xn, (gyro[0] - xn[10]) * dt, (gyro[1] - xn[11]) * dt, (gyro[2] - xn[12]) * dt)
     R = np.empty((3, 3))
     _R_of_q(xn, R)
     ax, ay, az = accel[0] - xn[13], accel[1] - xn[14], accel[2] - xn[15]
@@ -103,7 +106,6 @@ def propagate_nominal(xn, gyro, accel, dt, g):
             aw -= g
         xn[i] += xn[3 + i] * dt + 0.5 * aw * dt * dt
         xn[3 + i] += aw * dt
-    _q_mul_exp(xn, (gyro[0] - xn[10]) * dt, (gyro[1] - xn[11]) * dt, (gyro[2] - xn[12]) * dt)
 
 
 @njit(cache=True)

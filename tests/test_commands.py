@@ -209,3 +209,12 @@ def test_legacy_get_home_position_is_answered():
     s = Stack()
     assert s.command(M.MAV_CMD_GET_HOME_POSITION) == ACC
     assert [m.get_type() for m in s.last].count("HOME_POSITION") == 1
+
+
+def test_registered_handler_answers_its_command():
+    s = Stack()
+    seen = []
+    s.commands.register_command_handler(M.MAV_CMD_DO_SET_MISSION_CURRENT,
+                                        lambda r: seen.append((r.param1, r.param2)) or ACC)
+    assert s.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3, 1) == ACC
+    assert seen == [(3.0, 1.0)]

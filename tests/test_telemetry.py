@@ -177,7 +177,7 @@ def test_named_values_carry_controller_internals():
     s.step(full(s))
     vals = {m.name: m.value for m in map(wire, s.telemetry.named_values())}
     assert math.isclose(vals["v_ad"], 0.12, rel_tol=1e-6) and vals["sat"] == 0.0
-    assert math.isclose(vals["indi_du1"], -0.02, rel_tol=1e-6)
+    assert math.isclose(vals["indi_dM"], -0.02, rel_tol=1e-6)
 
 
 def test_vehicle_events_become_statustext():
@@ -195,3 +195,18 @@ def test_long_statustext_is_chunked():
     assert [m.chunk_seq for m in msgs] == [0, 1, 2] and msgs[-1].text == ""
     for m in msgs:
         wire(m)
+
+
+def test_summaries_are_built_from_the_ekf_health_and_control_output():
+    from types import SimpleNamespace as NS
+
+    sensor = NS(test_ratio=0.5)
+    h = NS(initialised=True, diverged=False, starved=False, starved_imu=False, starved_fix=False,
+           cov_diag=np.arange(15) * 1e-3, fix=sensor, baro=NS(test_ratio=0.25), mag=NS(test_ratio=0.75))
+    e = EstimatorSummary.from_ekf_health(h)
+    assert e.ok and e.position_ok and e.pos_var_m2 == (0.0, 1e-3, 2e-3) and e.att_var_rad2[0] == 6e-3
+    assert (e.pos_horiz_ratio, e.pos_vert_ratio, e.mag_ratio) == (0.5, 0.25, 0.75)
+    assert not EstimatorSummary.from_ekf_health(NS(**{**vars(h), "diverged": True})).ok
+    c = ControllerSummary.from_control(NS(v_ad=0.3, delta_tau=(1.0, 2.0, 3.0), delta_force=(4.0, 5.0),
+                                          saturated=True), CMD)
+    assert c.increments == (1.0, 2.0, 3.0, 4.0, 5.0) and c.saturated and c.actuators is CMD

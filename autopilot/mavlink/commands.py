@@ -67,6 +67,15 @@ class CommandRequest:
     def is_int(self) -> bool:
         return self.frame is not None
 
+    # the COMMAND_LONG field names, for handlers registered by other services
+    param1 = property(lambda self: self.params[0])
+    param2 = property(lambda self: self.params[1])
+    param3 = property(lambda self: self.params[2])
+    param4 = property(lambda self: self.params[3])
+    param5 = property(lambda self: self.params[4])
+    param6 = property(lambda self: self.params[5])
+    param7 = property(lambda self: self.params[6])
+
 
 class CommandService:
     """COMMAND_LONG / COMMAND_INT / SET_MODE for the Vehicle (module doc)."""

@@ -26,7 +26,7 @@ POSITION_TARGET_LOCAL_NED  SR_POS_TARGET     the reference being tracked
 SERVO_OUTPUT_RAW,          SR_ACTUATORS      actuator commands: rotors 1000 + 1000 w, signed
 ACTUATOR_OUTPUT_STATUS                       channels 1500 + 500 s [µs]; raw normalised values
 ESTIMATOR_STATUS           SR_EST_STATUS     solution flags, test ratios, accuracies
-NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_du0.., sat
+NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL..indi_dZ, sat
 =========================  ================  ===============================================
 """
 
@@ -53,6 +53,8 @@ PWM_MID = 1500
 PWM_SPAN = 1000
 UINT16_MAX = 65535
 NAME_LEN = 10  # NAMED_VALUE_FLOAT.name is char[10]
+#: NAMED_VALUE_FLOAT names of the INDI increments (ΔL, ΔM, ΔN body moments, ΔX, ΔZ forces).
+INCREMENT_NAMES = ("indi_dL", "indi_dM", "indi_dN", "indi_dX", "indi_dZ")
 POS_TARGET_MASK_ALL_USED = 0  # the reference always carries position, velocity, acc, yaw, yaw rate
 
 
@@ -72,6 +74,19 @@ class EstimatorSummary:
     pos_horiz_ratio: float = math.nan
     pos_vert_ratio: float = math.nan
     mag_ratio: float = math.nan
+
+    @classmethod
+    def from_ekf_health(cls, h) -> EstimatorSummary:
+        """From :class:`autopilot.estimation.health.EkfHealth` (duck-typed): the error-state
+        covariance diagonal is ``δp (0:3), δv (3:6), δθ (6:9), ...``; the fix, baro and mag
+        test ratios map to the horizontal position, vertical position and mag ratios."""
+        d = [float(x) for x in h.cov_diag]
+        up = bool(h.initialised) and not h.diverged
+        return cls(ok=up and not h.starved, attitude_ok=up and not h.starved_imu,
+                   velocity_ok=up and not h.starved, position_ok=up and not h.starved_fix,
+                   pos_var_m2=tuple(d[0:3]), vel_var=tuple(d[3:6]), att_var_rad2=tuple(d[6:9]),
+                   pos_horiz_ratio=float(h.fix.test_ratio), pos_vert_ratio=float(h.baro.test_ratio),
+                   mag_ratio=float(h.mag.test_ratio))
 
 
 @dataclass(frozen=True)
@@ -96,6 +111,14 @@ class ControllerSummary:
     increments: tuple[float, ...]
     saturated: bool
     actuators: ActuatorCommand | None
+    increment_names: tuple[str, ...] = INCREMENT_NAMES
+
+    @classmethod
+    def from_control(cls, c, actuators: ActuatorCommand | None) -> ControllerSummary:
+        """From :class:`autopilot.control.controller.ControlOutput` (duck-typed): the INDI
+        increments are Δτ = (ΔL, ΔM, ΔN) [N·m] and (ΔX, ΔZ) [N] (paper Eq. 17, 24)."""
+        return cls(v_ad=float(c.v_ad), increments=tuple(float(x) for x in (*c.delta_tau, *c.delta_force)),
+                   saturated=bool(c.saturated), actuators=actuators)
 
 
 @dataclass(frozen=True)
@@ -301,7 +324,9 @@ class TelemetryService:
         if s is None or s.controller is None:
             return []
         c, t = s.controller, _ms(s.time_us)
-        items = [("v_ad", c.v_ad)] + [(f"indi_du{i}", du) for i, du in enumerate(c.increments)]
+        names = c.increment_names if len(c.increment_names) == len(c.increments) else \
+            tuple(f"indi_du{i}" for i in range(len(c.increments)))
+        items = [("v_ad", c.v_ad), *zip(names, c.increments)]
         items.append(("sat", 1.0 if c.saturated else 0.0))
         return [M.MAVLink_named_value_float_message(t, name.encode()[:NAME_LEN], float(val))
                 for name, val in items]

@@ -102,6 +102,9 @@ def test_non_finite_input_holds_the_last_command(af):
     good = c.update(nav, Z3, np.array([0, 0, af.gravity]), ref)
     bad = c.update(nav, np.array([np.nan, 0, 0]), np.array([0, 0, af.gravity]), ref)
     assert not bad.valid and bad.cmd == good.cmd
+    # the bad sample left no trace in the filters, integrators or weights: the next step is sound
+    again = c.update(nav, Z3, np.array([0, 0, af.gravity]), ref)
+    assert again.valid and np.allclose(again.cmd, good.cmd, atol=1e-9)
 
 
 def test_theta_reference_is_capped(af):

@@ -242,6 +242,13 @@ class CascadeController:
         phi, theta, psi = nav.euler
         sf = math.sin(phi)
         x = np.concatenate((gyro, accel_B - nav.accel_bias, v_model, (sf,)))
+        pos = nav.pos_W.tolist()
+        vel = nav.vel_W.tolist()
+        rp, rv, ra = ref.pos_W.tolist(), ref.vel_W.tolist(), ref.acc_W.tolist()
+        check = float(x.sum()) + sum(pos) + sum(vel) + theta + psi + sum(rp) + sum(rv) + sum(ra)
+        if not math.isfinite(check + ref.theta + ref.theta_dot + ref.theta_ddot
+                             + ref.psi + ref.psi_dot + ref.psi_ddot):
+            return self._hold(np.full(5, math.nan))  # no state touched: filters, integrators, weights
         yf = self.filter.update(x)
         dyf = self.filter.derivative().tolist()
         # τ_0 pairs with Ω̇_0 = (y_k − y_{k−1})/dt, which sits at t_k − dt/2 (NI_FILT_SYNC = 1 takes
@@ -261,9 +268,6 @@ class CascadeController:
         ay0 = ct * sp * fx + (sf * st * sp + cf * cp) * fy + (cf * st * sp - sf * cp) * fz
         az0 = -st * fx + sf * ct * fy + cf * ct * fz - self._g
         # 3. x, z position INDI
-        pos = nav.pos_W.tolist()
-        vel = nav.vel_W.tolist()
-        rp, rv, ra = ref.pos_W.tolist(), ref.vel_W.tolist(), ref.acc_W.tolist()
         axd, azd = self.position.accel_des(pos[0], pos[2], vel[0], vel[2], rp[0], rp[2], rv[0], rv[2],
                                            ra[0], ra[2], integrate=not self._saturated)
         Y_model = self.actuators.Y
@@ -307,7 +311,8 @@ class CascadeController:
         return out
 
     def _hold(self, demand: np.ndarray) -> ControlOutput:
-        """Non-finite demand: hold the last command (or hover trim) and flag it."""
+        """Non-finite input or demand: hold the last command (or the modelled actuators) and
+        flag it; the actuator model keeps following the held command."""
         U = self.actuators.U.copy()
         res = self.allocator.result_from_U(U, self.allocator.K @ U, True)
         res_cmd = self._last.cmd if self._last is not None else res.cmd

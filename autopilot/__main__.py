@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=2.0,
         metavar="S",
-        help="simulator silence (vehicle seconds at --speed) that counts as link loss (default 2)",
+        help="simulator silence (vehicle seconds at --speed) that counts as link loss (default COM_SIM_LOSS_T)",
     )
     ap.add_argument(
         "--signing-key",

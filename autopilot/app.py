@@ -177,11 +177,11 @@ class Autopilot:
             self.core.reset(
                 ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)
             )
-            self.vehicle.clock_reset(frame.time_us) if hasattr(self.vehicle, "clock_reset") else None
         self._now_us = now = frame.time_us
         nav = self.core.estimate(frame)
         est_ok = self.core.estimator_ok
-        vout = self.vehicle.step(now, nav, est_ok, True)
+        sim_ok = not self._sim_lost_reported  # the first step after a loss reports it (failsafe action)
+        vout = self.vehicle.step(now, nav, est_ok, sim_ok)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         # --- ground-station side, after the plant has its answer ---
@@ -262,12 +262,12 @@ class Autopilot:
                 if step.is_new:
                     self._step(step.frame, step.plant_restarted)
                     self._stepped = True
-                    self._sim_lost_reported = False
+                    if self._sim_lost_reported:
+                        self._sim_lost_reported = False
+                        self._statustext("Simulator link back", mavlink.MAV_SEVERITY_INFO)
         if self.sim.link_lost(wall) and self._stepped and not self._sim_lost_reported:
             self._sim_lost_reported = True
             self._statustext("Simulator link lost: no sensor data", mavlink.MAV_SEVERITY_CRITICAL)
-            if hasattr(self.vehicle, "sim_link_lost"):
-                self.vehicle.sim_link_lost(self._now_us)
         wall_us = _us(wall)
         for svc in self.wall_services:
             svc.tick(wall_us)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import signal
+import socket
 import sys
 
 import numpy as np
@@ -195,13 +196,18 @@ def main(argv: list[str] | None = None) -> int:
         cmd = plant.hover_trim(0.0, 0.0).command
         _say(f"sitl: initial hover trim at {args.initial}: command w1={cmd.w1!r} tail={cmd.tail!r} "
              f"w3={cmd.w3!r} a1={cmd.a1!r} a3={cmd.a3!r}")
+    try:   # resolve once: a name in sendto() would be looked up on every packet
+        autopilot = (socket.gethostbyname(args.autopilot[0]), args.autopilot[1])
+    except OSError as exc:
+        _fail(f"--autopilot: cannot resolve {args.autopilot[0]!r}: {exc}")
+        return EXIT_USAGE
     try:
         log = TruthLog(args.truth_log) if args.truth_log else None
     except OSError as exc:
         _fail(f"cannot write the truth log: {exc}")
         return EXIT_USAGE
     try:
-        server = HilServer(plant, link_cfg, HilCodec(home), args.autopilot, bind=("0.0.0.0", args.port),
+        server = HilServer(plant, link_cfg, HilCodec(home), autopilot, bind=("0.0.0.0", args.port),
                            speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
                            plant_factory=fresh_plant,
                            truth_log=log, precise_truth=args.precise_truth, out=_say)
@@ -214,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: server.request_stop())
     host, port = server.address
     speed = "max" if args.speed is None else f"{args.speed:g}x"
-    _say(f"sitl: listening on {host}:{port}, sending to {args.autopilot[0]}:{args.autopilot[1]} "
+    _say(f"sitl: listening on {host}:{port}, sending to {autopilot[0]}:{autopilot[1]} "
          f"(seed {args.seed}, speed {speed}, step {1e6 / link_cfg.imu_rate_hz:.0f} us)")
     try:
         stats = server.run(args.duration)

@@ -88,6 +88,11 @@ def test_bad_sim_yaml_exits_two_with_one_line(tmp_path, capsys, edit, fragment):
     assert_one_line_error(rc, capsys.readouterr().err, fragment)
 
 
+def test_an_unresolvable_autopilot_host_exits_two_with_one_line(capsys):
+    rc = main(["--autopilot", "no-such-host.invalid:4560"])
+    assert_one_line_error(rc, capsys.readouterr().err, "cannot resolve")
+
+
 def test_missing_files_exit_two_with_one_line(tmp_path, capsys):
     rc = main(["--sim", str(tmp_path / "nope.yaml")])
     assert_one_line_error(rc, capsys.readouterr().err, "no such file")

@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=2.0,
         metavar="S",
-        help="simulator silence (vehicle seconds at --speed) that counts as link loss (default COM_SIM_LOSS_T)",
+        help="simulator silence counted as link loss [vehicle s, scaled by --speed] (default COM_SIM_LOSS_T)",
     )
     ap.add_argument(
         "--signing-key",
@@ -226,7 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.close()
         if ap.steps:
             print(
-                f"{prog}: {ap.steps} steps, {1e6 * ap.step_cpu_s / ap.steps:.0f} µs CPU per step", flush=True
+                f"{prog}: {ap.steps} steps, {1e6 * ap.step_wall_s / ap.steps:.0f} µs per step"
+                " (autopilot side, wall)",
+                flush=True,
             )
     return 0
 

@@ -136,7 +136,7 @@ class Autopilot:
         self._sim_lost_reported = False
         self._next_wall_hb = 0.0
         self.steps = 0
-        self.step_cpu_s = 0.0
+        self.step_wall_s = 0.0
 
     # --- messages out --------------------------------------------------------------------------
     def _flush(self) -> None:
@@ -169,7 +169,7 @@ class Autopilot:
 
     # --- one vehicle step ------------------------------------------------------------------------
     def _step(self, frame: SensorFrame, restarted: bool) -> None:
-        c0 = time.process_time()
+        c0 = time.perf_counter()
         if restarted:
             self._statustext(
                 "Simulator restarted: estimator and vehicle re-initialised", mavlink.MAV_SEVERITY_WARNING
@@ -211,12 +211,12 @@ class Autopilot:
         for svc in self.vehicle_services:
             svc.tick(now)
         self.steps += 1
-        self.step_cpu_s += time.process_time() - c0
+        self.step_wall_s += time.perf_counter() - c0
 
     def _estimator_summary(self, ok: bool) -> EstimatorSummary:
         if self.core.feedback == "truth" or not self.core.aligned:
             return EstimatorSummary(ok=ok, attitude_ok=ok, velocity_ok=ok, position_ok=ok)
-        h = self.core.ekf.health()
+        h = self.core.health()
         d = h.cov_diag
         return EstimatorSummary(
             ok=ok,

@@ -88,8 +88,9 @@ class FlightCore:
     feedback : {"ekf", "truth"}
     """
 
-    def __init__(self, airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float,
-                 feedback: str = "ekf"):
+    def __init__(
+        self, airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float, feedback: str = "ekf"
+    ):
         if feedback not in FEEDBACK_MODES:
             raise ValueError(f"feedback must be one of {FEEDBACK_MODES}, got {feedback!r}")
         self.airframe = airframe
@@ -107,6 +108,7 @@ class FlightCore:
         self.aligned = False
         self._hold_cmd: ActuatorCommand | None = None
         self._controller_ready = False
+        self._health = None
         self.last: CoreOutput | None = None
 
     # --- configuration ------------------------------------------------------------------
@@ -161,23 +163,36 @@ class FlightCore:
         aligned). The estimator runs whatever the arming state, so the vehicle is aligned and
         converged before it is armed."""
         self._refresh_gains()
+        self._health = None
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
         return nav_from_truth(frame.truth) if self.feedback == "truth" else ekf_nav
 
-    def control(self, frame: SensorFrame, nav: NavState | None, ref: Reference | None,
-                armed: bool) -> CoreOutput:
+    def health(self):
+        """The EKF's health at this step (computed once per step, then cached)."""
+        if self._health is None:
+            self._health = self.ekf.health()
+        return self._health
+
+    def control(
+        self, frame: SensorFrame, nav: NavState | None, ref: Reference | None, armed: bool
+    ) -> CoreOutput:
         """Control toward ``ref`` from ``nav`` (``ref`` None or disarmed: rotors off)."""
         t = frame.time_us
         if nav is None or not self.aligned:
             out = CoreOutput(cmd=self._hold(t), nav=nav, control=None, aligned=False)
         elif ref is None or not armed:
             self._controller_ready = False
-            out = CoreOutput(cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav,
-                             control=None, aligned=True)
+            out = CoreOutput(
+                cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav, control=None, aligned=True
+            )
         else:
             if not self._controller_ready:
-                self.controller.reset(nav, self._hold_state if self._hold_state is not None
-                                      else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0))
+                self.controller.reset(
+                    nav,
+                    self._hold_state
+                    if self._hold_state is not None
+                    else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
+                )
                 self._controller_ready = True
             ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
             w1, tail, w3, a1, a3 = (float(v) for v in ctrl.cmd)
@@ -197,7 +212,7 @@ class FlightCore:
             return False
         if self.feedback == "truth":
             return True
-        h = self.ekf.health()
+        h = self.health()
         return not (h.diverged or h.starved)
 
     def _hold(self, t: int) -> ActuatorCommand:

@@ -14,7 +14,8 @@ Cases (``make_trajectory(name, ...)``):
   ``move_s``, starting at ``start_s``, then hold.
 * ``pitch-hover`` — position held; θ ramps by minimum jerk to ``theta_target_rad`` over
   ``move_s`` from ``start_s`` and holds. |θ_target| is capped to ``tilt_max − margin``
-  (holding θ in place needs a tilt of about −θ, DESIGN §3.1).
+  (holding θ in place needs a tilt of about −θ, DESIGN §3.1; the default 7° margin gives 83°,
+  the largest pitch measured to hold on the full plant with the default limits).
 * ``climb-descent`` — minimum-jerk climb of ``distance_m``, hold ``hold_s``, descend back.
 """
 
@@ -77,7 +78,7 @@ def _ref(o, p, v, a, th=(0.0, 0.0, 0.0), ps=(0.0, 0.0, 0.0)) -> Reference:
 def make_trajectory(name: str, origin_W, *, duration_s: float | None = None, distance_m: float = 2.0,
                     start_s: float = 2.0, move_s: float = 5.0, hold_s: float = 5.0,
                     theta_target_rad: float = 0.8, tilt_max_rad: float = math.pi / 2,
-                    tilt_margin_rad: float = math.radians(5.0)) -> Trajectory:
+                    tilt_margin_rad: float = math.radians(7.0)) -> Trajectory:
     """Build a reference case (see the module docstring).
 
     Parameters

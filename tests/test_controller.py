@@ -112,7 +112,7 @@ def test_theta_reference_is_capped(af):
     nav = _nav()
     ref = make_trajectory("pitch-hover", nav.pos_W, theta_target_rad=1.55, tilt_margin_rad=0.0)
     out = c.update(nav, Z3, np.array([0, 0, af.gravity]), ref.reference(ref.duration_s))
-    assert out.theta_d == pytest.approx(math.radians(85), rel=1e-6)
+    assert out.theta_d == pytest.approx(math.radians(83), rel=1e-6)
 
 
 # --- closed loop on a small rigid-body model of our own (full rotor forces of DESIGN §3.3) ----------

@@ -41,11 +41,11 @@ params:
     unit: 1/s
     description: Yaw rate gain (Euler-rate error -> angular acceleration), paper Table 2.
   NI_THETA_MAX:
-    default: 85.0
+    default: 83.0
     min: 0.0
     max: 89.0
     unit: deg
-    description: Cap on the commanded pitch |theta_d| (also never above the airframe tilt_max, since holding theta needs a tilt of about -theta; the Euler kinematics are singular at 90 deg).
+    description: Cap on the commanded pitch |theta_d| (never above the airframe tilt_max either). Holding theta needs a tilt of about -theta (-89 deg at theta = 1.46 rad on the full plant); measured with the default limits, 1.45 rad (83 deg) holds and 1.46 saturates the tilt.
   # --- position INDI for x and z (DESIGN §4.3) -----------------------------------------------
   NI_POS_X_P:
     default: 3.1

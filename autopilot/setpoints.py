@@ -72,69 +72,98 @@ class MotionLimits:
                    a_xy=p["MPC_ACC_HOR"], a_z=p["MPC_ACC_VERT"], jerk=p["MPC_JERK_MAX"])
 
 
-def _chase_accel(e: np.ndarray, v: np.ndarray, a: np.ndarray, v_max: float, a_max: float,
-                 jerk: float, dt: float) -> np.ndarray:
-    """Next acceleration of a jerk/acc/speed-limited chase of the error ``e`` (any dimension).
-
-    Velocity gain k_v = jerk / a_max (the jerk-limited acceleration then settles within one
-    velocity-loop time constant), position gain k = k_v / 4 (critically damped), braking
-    acceleration a_b = a_max / 2.
-    """
+def _gains(a_max: float, jerk: float) -> tuple[float, float, float, float]:
+    """(k_v, k, a_b, d_lin) of the chase: velocity gain k_v = jerk / a_max (the jerk-limited
+    acceleration then settles within one velocity-loop time constant), position gain k = k_v / 4
+    (critically damped), braking acceleration a_b = a_max / 2, and the distance a_b / k² where
+    the linear and square-root braking curves meet."""
     k_v = jerk / a_max
     k = 0.25 * k_v
     a_b = 0.5 * a_max
-    d = float(np.linalg.norm(e))
-    lin = a_b / (k * k)
-    speed = k * d if d <= lin else math.sqrt(2.0 * a_b * (d - 0.5 * lin))
-    speed = min(speed, v_max)
-    v_des = e * (speed / d) if d > 0.0 else np.zeros_like(e)
-    a_des = k_v * (v_des - v)
-    n = float(np.linalg.norm(a_des))
+    return k_v, k, a_b, a_b / (k * k)
+
+
+def _speed(d: float, k: float, a_b: float, d_lin: float, v_max: float) -> float:
+    """PX4 sqrt-linear braking speed at distance ``d`` from the target, capped at ``v_max``."""
+    return min(k * d if d <= d_lin else math.sqrt(2.0 * a_b * (d - 0.5 * d_lin)), v_max)
+
+
+def _chase1(e: float, v: float, a: float, v_max: float, a_max: float, jerk: float, dt: float) -> float:
+    """Next acceleration of a jerk/acc/speed-limited 1-D chase of the error ``e`` (plain floats:
+    this runs every step, where small numpy arrays cost more than the maths)."""
+    k_v, k, a_b, d_lin = _gains(a_max, jerk)
+    v_des = math.copysign(_speed(abs(e), k, a_b, d_lin, v_max), e)
+    a_des = max(-a_max, min(a_max, k_v * (v_des - v)))
+    step = jerk * dt
+    return a + max(-step, min(step, a_des - a))
+
+
+def _chase2(ex: float, ey: float, v: tuple[float, float], a: tuple[float, float], v_max: float,
+            a_max: float, jerk: float, dt: float) -> tuple[float, float]:
+    """The 2-D (horizontal) chase: as :func:`_chase1`, with the limits on vector norms."""
+    k_v, k, a_b, d_lin = _gains(a_max, jerk)
+    d = math.hypot(ex, ey)
+    scale = _speed(d, k, a_b, d_lin, v_max) / d if d > 0.0 else 0.0
+    ax, ay = k_v * (ex * scale - v[0]), k_v * (ey * scale - v[1])
+    n = math.hypot(ax, ay)
     if n > a_max:
-        a_des *= a_max / n
-    da = a_des - a
-    n = float(np.linalg.norm(da))
-    if n > jerk * dt:
-        da *= jerk * dt / n
-    return a + da
+        ax, ay = ax * a_max / n, ay * a_max / n
+    dx, dy = ax - a[0], ay - a[1]
+    n = math.hypot(dx, dy)
+    step = jerk * dt
+    if n > step:
+        dx, dy = dx * step / n, dy * step / n
+    return a[0] + dx, a[1] + dy
 
 
 class MotionProfile:
-    """Smooth 3-D reference that chases a target point under :class:`MotionLimits`."""
+    """Smooth 3-D reference that chases a target point under :class:`MotionLimits`.
+    ``pos``, ``vel``, ``acc`` are (3,) arrays (W frame)."""
 
     def __init__(self, pos_W, vel_W=None, acc_W=None):
-        self.pos = np.array(pos_W, dtype=float)
-        self.vel = np.zeros(3) if vel_W is None else np.array(vel_W, dtype=float)
-        self.acc = np.zeros(3) if acc_W is None else np.array(acc_W, dtype=float)
+        self._p = [float(x) for x in pos_W]
+        self._v = [0.0, 0.0, 0.0] if vel_W is None else [float(x) for x in vel_W]
+        self._a = [0.0, 0.0, 0.0] if acc_W is None else [float(x) for x in acc_W]
+
+    @property
+    def pos(self) -> np.ndarray:
+        return np.array(self._p)
+
+    @property
+    def vel(self) -> np.ndarray:
+        return np.array(self._v)
+
+    @property
+    def acc(self) -> np.ndarray:
+        return np.array(self._a)
 
     def step(self, target_W, dt: float, lim: MotionLimits) -> None:
         """Advance by ``dt`` [s] toward ``target_W``."""
-        target = np.asarray(target_W, dtype=float)
-        a = np.empty(3)
-        a[:2] = _chase_accel(target[:2] - self.pos[:2], self.vel[:2], self.acc[:2],
-                             lim.v_xy, lim.a_xy, lim.jerk, dt)
-        ez = target[2:] - self.pos[2:]
-        vz_max = lim.v_up if ez[0] >= 0.0 else lim.v_down
-        a[2:] = _chase_accel(ez, self.vel[2:], self.acc[2:], vz_max, lim.a_z, lim.jerk, dt)
-        self.pos = self.pos + self.vel * dt + 0.5 * a * dt * dt
-        self.vel = self.vel + a * dt
-        self.acc = a
+        tx, ty, tz = (float(x) for x in target_W)
+        p, v, a = self._p, self._v, self._a
+        axy = _chase2(tx - p[0], ty - p[1], (v[0], v[1]), (a[0], a[1]), lim.v_xy, lim.a_xy, lim.jerk, dt)
+        ez = tz - p[2]
+        az = _chase1(ez, v[2], a[2], lim.v_up if ez >= 0.0 else lim.v_down, lim.a_z, lim.jerk, dt)
+        acc = (axy[0], axy[1], az)
+        half_dt2 = 0.5 * dt * dt
+        self._p = [pi + vi * dt + ai * half_dt2 for pi, vi, ai in zip(p, v, acc)]
+        self._v = [vi + ai * dt for vi, ai in zip(v, acc)]
+        self._a = list(acc)
 
     def distance(self, target_W) -> float:
-        return float(np.linalg.norm(np.asarray(target_W, dtype=float) - self.pos))
+        return math.dist(self._p, [float(x) for x in target_W])
 
 
 class AngleProfile:
     """Smooth 1-D angle reference [rad] (heading or pitch) chasing a target, wrapped at ±pi
-    when ``wrap`` is set. Limits: rate [rad/s], acceleration [rad/s²]; jerk = acc · k_j."""
+    when ``wrap`` is set. Limits: rate [rad/s], acceleration [rad/s²], jerk [rad/s³]."""
 
     def __init__(self, angle: float, rate: float = 0.0, acc: float = 0.0, wrap: bool = True):
         self.angle, self.rate, self.acc, self.wrap = float(angle), float(rate), float(acc), wrap
 
     def step(self, target: float, dt: float, rate_max: float, acc_max: float, jerk: float) -> None:
         e = wrap_pi(target - self.angle) if self.wrap else target - self.angle
-        a = _chase_accel(np.array([e]), np.array([self.rate]), np.array([self.acc]),
-                         rate_max, acc_max, jerk, dt)[0]
+        a = _chase1(e, self.rate, self.acc, rate_max, acc_max, jerk, dt)
         self.angle = self.angle + self.rate * dt + 0.5 * a * dt * dt
         if self.wrap:
             self.angle = wrap_pi(self.angle)
@@ -276,7 +305,7 @@ class ReferenceShaper:
         self._yaw.step(psi_target, dt, p["MPC_YAWR_MAX"], yaw_acc, yaw_acc * jerk_ratio)
         self._theta.step(0.0, dt, p["MPC_PITR_MAX"], pit_acc, pit_acc * jerk_ratio)
         pr, y, th = self.profile, self._yaw, self._theta
-        return Reference(pos_W=pr.pos.copy(), vel_W=pr.vel.copy(), acc_W=pr.acc.copy(),
+        return Reference(pos_W=pr.pos, vel_W=pr.vel, acc_W=pr.acc,
                          theta=th.angle, theta_dot=th.rate, theta_ddot=th.acc,
                          psi=y.angle, psi_dot=y.rate, psi_ddot=y.acc)
 

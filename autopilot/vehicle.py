@@ -30,7 +30,7 @@ from autopilot.datatypes import NavState, Reference
 from autopilot.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
 from autopilot.geo import Home
 from autopilot.land_detector import LandDetector
-from autopilot.modes import FlightMode, mode_from_px4
+from autopilot.modes import FlightMode, mode_from_px4, mode_info
 from autopilot.params import ParamStore
 from autopilot.setpoints import MotionLimits, OffboardInput, OffboardSetpoint, PitchSetpoint, ReferenceShaper
 
@@ -291,7 +291,7 @@ class Vehicle:
             self.mission.start(self._now_us or 0, self._nav)
         if prev is FlightMode.OFFBOARD and mode is not FlightMode.OFFBOARD:
             self._off.stop()
-        self._event(f"Mode {mode.name}")
+        self._event(f"Mode {mode_info(mode).name}")
 
     def _hold_reference(self) -> Reference:
         z3 = np.zeros(3)

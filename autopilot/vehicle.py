@@ -286,6 +286,7 @@ class Vehicle:
         elif mode is FlightMode.TAKEOFF:
             self._target, self._phase = None, "climb"
         elif mode is FlightMode.OFFBOARD:
+            self._shaper.reset()  # leaving OFFBOARD re-seeds it from the offboard reference
             self._off.start(self._last_ref or self._hold_reference())
         elif mode is FlightMode.MISSION and self.armed and self.mission is not None:
             self.mission.start(self._now_us or 0, self._nav)

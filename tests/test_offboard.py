@@ -214,3 +214,20 @@ def test_full_queue_drops_setpoints():
         s.send(sp(t0 + 1000 * k, POS_ONLY, (float(k), 0.0, -2.0)))
     texts = [str(e) for e in s.step().events]
     assert texts.count("Offboard queue full, setpoint dropped") == 2
+
+
+def test_leaving_offboard_in_flight_continues_from_the_offboard_reference():
+    s = Stack()
+    s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    s.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 2.0)
+    s.run(8.0)
+    assert s.v.mode is FlightMode.LOITER
+    s.send(sp(0, POS_ONLY, (3.0, 0.0, -2.0)))
+    assert s.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0) == M.MAV_RESULT_ACCEPTED
+    stream(s, 2.0, POS_ONLY, (3.0, 0.0, -2.0))
+    before = s.plant.outputs[-1].ref
+    s.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, 4, 3)
+    after = s.step().ref
+    assert np.linalg.norm(after.pos_W - before.pos_W) < 1e-3  # no jump back to the old hold point
+    s.run(5.0)
+    np.testing.assert_allclose(s.plant.pos, [3.0, 0.0, 2.0], atol=1e-3)

@@ -325,6 +325,8 @@ class Vehicle:
         self._auto_disarm(now_us, ref)
         if not self.armed:
             ref = None
+        if ref is None:
+            self._shaper.reset()  # idle: the next reference starts from the estimate at rest
         self._last_ref = ref
         events, self._events = tuple(self._events), []
         fails = self.prearm_failures()

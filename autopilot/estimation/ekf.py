@@ -25,7 +25,14 @@ offset-corrected altitude is fused (R = noise² + offset variance) when the fix 
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
-is tested against (tests/test_ekf.py), and about 4x slower (bench/ekf.py).
+is tested against (tests/test_ekf.py), and 10-25x slower (bench/ekf.py: predict 80 µs against 7,
+3-axis mag update 200 µs against 8). With the numba backend ``kf`` holds only the covariance
+``kf.P`` (its ``x`` stays zero; ``y``, ``S``, ``K`` are not filled); the per-sensor NIS and test
+ratios are in :meth:`Navig8EKF.health`.
+
+Rejected ideas, measured: a heading-only magnetometer update (tilt from the accelerometer and the
+fix alone) let tilt and horizontal accelerometer bias trade off inconsistently on the paper path
+(NEES 150, roll error 1.4° against a 0.16° sigma) -- the 3-axis update is kept.
 """
 
 from __future__ import annotations

@@ -218,3 +218,16 @@ def test_registered_handler_answers_its_command():
                                         lambda r: seen.append((r.param1, r.param2)) or ACC)
     assert s.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3, 1) == ACC
     assert seen == [(3.0, 1.0)]
+
+
+def test_retransmitted_command_is_answered_with_the_first_result_not_redone():
+    s = Stack()
+    s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    takeoff = (0, 0, 0, math.nan, math.nan, math.nan, 2.0)
+    s.send(M.MAVLink_command_long_message(SYSID, 1, M.MAV_CMD_NAV_TAKEOFF, 0, *takeoff))
+    s.run(3.0)  # the vehicle is climbing: a fresh takeoff would be rejected
+    s.drain()
+    s.send(M.MAVLink_command_long_message(SYSID, 1, M.MAV_CMD_NAV_TAKEOFF, 1, *takeoff))
+    acks = [m for m in s.drain() if m.get_type() == "COMMAND_ACK"]
+    assert len(acks) == 1 and acks[0].result == ACC
+    assert s.command(M.MAV_CMD_NAV_TAKEOFF, *takeoff) == TMP  # a new command (confirmation 0) is judged anew

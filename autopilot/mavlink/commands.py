@@ -20,6 +20,9 @@ requester), REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION (legacy forms o
 DO_REPOSITION (lat/lon/alt; COMMAND_LONG altitude AMSL, COMMAND_INT per frame; NaN / INT32_MAX =
 keep), MISSION_START (AUTO.MISSION).
 The legacy SET_MODE message is honoured too and acknowledged as DO_SET_MODE, as PX4 does.
+A COMMAND_LONG retransmission (``confirmation`` > 0, same sender, command and parameters as
+the last one executed) is answered with the first result and not executed again, so a lost ACK
+never turns an accepted takeoff into a rejected one.
 Other services may claim further commands with :meth:`CommandService.register_command_handler`;
 a service that consumes its own COMMAND_LONGs (the mission service's DO_SET_MISSION_CURRENT)
 must be dispatched before this one, which answers everything it sees.
@@ -96,6 +99,8 @@ class CommandService:
             M.MAV_CMD_MISSION_START: self._mission_start,
         }
 
+        self._last_action: tuple[tuple, int] | None = None  # (sender + command + params, result)
+
     def register_command_handler(self, command: int, fn: Callable[[CommandRequest], int]) -> None:
         """Let another service implement ``command``; ``fn`` returns the MAV_RESULT."""
         self._handlers[int(command)] = fn
@@ -123,8 +128,15 @@ class CommandService:
         elif req.command == M.MAV_CMD_GET_HOME_POSITION:
             self._request_legacy(req, M.MAVLINK_MSG_ID_HOME_POSITION)
         else:
+            key = (peer, src, req.command, tuple("nan" if x != x else x for x in req.params))
+            last = self._last_action
+            if kind == "COMMAND_LONG" and msg.confirmation > 0 and last is not None and last[0] == key:
+                self._ack(req, last[1])  # a retransmission (our ACK was lost): answer, don't redo
+                return True
             fn = self._handlers.get(req.command)
-            self._ack(req, M.MAV_RESULT_UNSUPPORTED if fn is None else int(fn(req)))
+            result = M.MAV_RESULT_UNSUPPORTED if fn is None else int(fn(req))
+            self._last_action = (key, result)
+            self._ack(req, result)
         return True
 
     def tick(self, now_us: int) -> None:

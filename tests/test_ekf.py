@@ -359,6 +359,7 @@ def test_health_is_frozen_and_complete():
     h = nominal_run().ekf.health()
     f = nominal_run().ekf.flags()
     assert (f.diverged, f.starved, f.reason) == (h.diverged, h.starved, h.diverged_reason)
+    assert nominal_run().ekf.health() is h                              # cached until the next input
     assert isinstance(h, EkfHealth)
     with pytest.raises(dataclasses.FrozenInstanceError):
         h.diverged = True

@@ -110,6 +110,9 @@ class Navig8EKF:
         self._t_bb: int | None = None
         self._resets = 0
         self._imu_rejected = 0
+        self._version = 0                     # bumped by every input; health() is cached on it
+        self._health: EkfHealth | None = None
+        self._health_version = -1
         self._div_pos_var = cfg.div_pos_sd ** 2
         self._div_att_var = cfg.div_att_sd ** 2
 
@@ -143,6 +146,7 @@ class Navig8EKF:
         self._xo[:] = xn
         self.kf.P = np.array(P0, dtype=float, order="C")
         self.kf.x = np.zeros(M.N_ERR)
+        self._version += 1
         self._t_d = self._t_now = self._t_init = int(time_us)
         self._t_latest = max(self._t_latest, int(time_us))
         self._imu_buf.clear()
@@ -192,6 +196,7 @@ class Navig8EKF:
         previous one.
         """
         t = imu.time_us
+        self._version += 1
         if t > self._t_latest:
             self._t_latest = t
         if not self._initialised or t <= self._t_now:
@@ -275,6 +280,7 @@ class Navig8EKF:
 
     def _arrive(self, m, queue: _Queue, stats: SensorStats, fuse) -> None:
         t = m.time_us
+        self._version += 1
         if t > self._t_latest:
             self._t_latest = t
         if not self._initialised:
@@ -454,13 +460,17 @@ class Navig8EKF:
         return starved_imu, starved_fix, reason
 
     def health(self) -> EkfHealth:
-        """Health at the newest stamp seen (any sensor)."""
+        """Health at the newest stamp seen (any sensor); the same object until the next input."""
+        if self._health_version == self._version and self._health is not None:
+            return self._health
         now = self._t_latest
         d = np.diag(self.kf.P).copy()
         starved_imu, starved_fix, reason = self._checks()
-        return EkfHealth(time_us=now, initialised=self._initialised, fix=self._fix.snapshot(now),
-                         mag=self._mag.snapshot(now), baro=self._baro.snapshot(now), cov_diag=d,
-                         cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
-                         imu_rejected=self._imu_rejected,
-                         starved_imu=starved_imu, starved_fix=starved_fix, starved=starved_imu or starved_fix,
-                         diverged=bool(reason), diverged_reason=reason)
+        self._health_version = self._version
+        self._health = EkfHealth(
+            time_us=now, initialised=self._initialised, fix=self._fix.snapshot(now),
+            mag=self._mag.snapshot(now), baro=self._baro.snapshot(now), cov_diag=d,
+            cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
+            imu_rejected=self._imu_rejected, starved_imu=starved_imu, starved_fix=starved_fix,
+            starved=starved_imu or starved_fix, diverged=bool(reason), diverged_reason=reason)
+        return self._health

@@ -117,13 +117,17 @@ params:
     unit: 1/s
     description: y velocity D gain k_d of the lateral NDI (also defines P of Eq. 41), paper Table 2.
   NI_LAT_LAW:
-    default: 0
+    default: 1
     min: 0
     max: 1
     unit: enum
     type: int
     values: {0: "NDI (paper Eq. 28-32)", 1: "INDI, u_y = sin(phi_f) + (v - ydd_f)/g (beyond the paper)"}
-    description: Lateral inversion law.
+    description: >-
+      Lateral inversion law. Default INDI (DESIGN 4.7, measured in-process on the paper path
+      in paper wind with the EKF: y RMSE 1.07 cm against 2.11 cm for the paper's NDI with the
+      network; 60 s hover in wind 1.44 against 3.61 cm). 0 reproduces the paper's NDI +
+      sigma-pi law.
   NI_LAT_YMODEL:
     default: 1
     min: 0

@@ -327,18 +327,39 @@ class Vehicle(ParamMissionMixin):
             raise CommandFailed(command, ack.result)
         return ack.result
 
+    # Getters for the waits: pump once, return a readable value (None before any message),
+    # so progress lines and WaitTimeout.last_value say what the vehicle reports.
+    def _arming_state(self) -> str | None:
+        hb = self.latest("HEARTBEAT")
+        return (
+            None
+            if hb is None
+            else ("armed" if hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED else "disarmed")
+        )
+
+    def _mode_now(self) -> str | None:
+        hb = self.latest("HEARTBEAT")
+        return None if hb is None else mode_name(hb.custom_mode)
+
+    def _altitude(self) -> float | None:
+        m = self.latest("LOCAL_POSITION_NED")
+        return None if m is None else round(-m.z, 3)
+
+    def _position(self) -> np.ndarray | None:
+        m = self.latest("LOCAL_POSITION_NED")
+        return None if m is None else np.array([m.x, m.y, m.z])
+
+    def _landed_state(self) -> str | None:
+        m = self.latest("EXTENDED_SYS_STATE")
+        return None if m is None else mavlink.enums["MAV_LANDED_STATE"][m.landed_state].name
+
     def arm(self, timeout_s: float = 10.0) -> None:
         """Arm (MAV_CMD_COMPONENT_ARM_DISARM) and wait until the heartbeat shows it."""
         self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1], timeout_s=timeout_s)
-        self.wait(
-            lambda: self.latest("HEARTBEAT"),
-            lambda hb: bool(hb.base_mode & 128),
-            timeout_s=timeout_s,
-            description="armed",
-        )
+        self.wait(self._arming_state, lambda s: s == "armed", timeout_s=timeout_s, description="armed")
 
     def disarm(self, timeout_s: float = 10.0, force: bool = False) -> None:
-        """Disarm and wait until the heartbeat shows it."""
+        """Disarm and wait until the heartbeat shows it (``force``: also in the air)."""
         self.command_long(
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0, 21196 if force else 0], timeout_s=timeout_s
         )
@@ -346,15 +367,10 @@ class Vehicle(ParamMissionMixin):
 
     def wait_disarmed(self, timeout_s: float = 30.0) -> None:
         """Wait until the heartbeat shows the vehicle disarmed (e.g. after a landing)."""
-        self.wait(
-            lambda: self.latest("HEARTBEAT"),
-            lambda hb: not hb.base_mode & 128,
-            timeout_s=timeout_s,
-            description="disarmed",
-        )
+        self.wait(self._arming_state, lambda s: s == "disarmed", timeout_s=timeout_s, description="disarmed")
 
     def takeoff(self, alt_m: float, timeout_s: float = 10.0) -> None:
-        """MAV_CMD_NAV_TAKEOFF to ``alt_m`` above home (param7); does not wait for the climb."""
+        """MAV_CMD_NAV_TAKEOFF to ``alt_m`` above the takeoff point (param7); does not wait for the climb."""
         self.command_long(
             mavlink.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, math.nan, math.nan, math.nan, alt_m], timeout_s=timeout_s
         )
@@ -387,13 +403,10 @@ class Vehicle(ParamMissionMixin):
                     0,
                 )
                 state["sent"] = time.monotonic()
-            return self.latest("HEARTBEAT")
+            return self._mode_now()
 
         self.wait(
-            getter,
-            lambda hb: mode_name(hb.custom_mode) == mode_name(want),
-            timeout_s=timeout_s,
-            description=f"mode {name.upper()}",
+            getter, lambda m: m == mode_name(want), timeout_s=timeout_s, description=f"mode {name.upper()}"
         )
 
     def set_message_interval(self, msg_id: int, rate_hz: float, timeout_s: float = 5.0) -> None:
@@ -405,38 +418,32 @@ class Vehicle(ParamMissionMixin):
 
     def wait_altitude(self, lo_m: float, hi_m: float, hold_s: float = 0.0, timeout_s: float = 30.0) -> float:
         """Wait until the altitude above home (−z of LOCAL_POSITION_NED) is in [lo, hi] for hold_s."""
-        m = self.wait(
-            lambda: self.latest("LOCAL_POSITION_NED"),
-            lambda p: lo_m <= -p.z <= hi_m,
+        return self.wait(
+            self._altitude,
+            lambda a: lo_m <= a <= hi_m,
             timeout_s=timeout_s,
             hold_s=hold_s,
             description=f"altitude in [{lo_m:g}, {hi_m:g}] m",
         )
-        return -m.z
 
     def wait_position(
         self, target_ned: Sequence[float], tolerance_m: float, hold_s: float = 0.0, timeout_s: float = 30.0
     ) -> np.ndarray:
         """Wait until LOCAL_POSITION_NED is within ``tolerance_m`` of ``target_ned`` for ``hold_s``."""
         target = np.asarray(target_ned, dtype=float)
-
-        def close(p):
-            return float(np.linalg.norm(np.array([p.x, p.y, p.z]) - target)) <= tolerance_m
-
-        m = self.wait(
-            lambda: self.latest("LOCAL_POSITION_NED"),
-            close,
+        return self.wait(
+            self._position,
+            lambda p: float(np.linalg.norm(p - target)) <= tolerance_m,
             timeout_s=timeout_s,
             hold_s=hold_s,
             description=f"position within {tolerance_m:g} m of NED {np.round(target, 3).tolist()}",
         )
-        return np.array([m.x, m.y, m.z])
 
     def wait_landed(self, timeout_s: float = 60.0) -> None:
         """Wait until EXTENDED_SYS_STATE reports MAV_LANDED_STATE_ON_GROUND."""
         self.wait(
-            lambda: self.latest("EXTENDED_SYS_STATE"),
-            lambda m: m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
+            self._landed_state,
+            lambda s: s == "MAV_LANDED_STATE_ON_GROUND",
             timeout_s=timeout_s,
             description="landed",
         )

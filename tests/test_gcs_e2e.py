@@ -26,7 +26,6 @@ class Pair:
     def __init__(self, tmp_path, wind: str = "none", seed: int = 1):
         self.sim_port = free_udp_port()
         self.api_port = free_udp_port()
-        self.gcs_port = free_udp_port()
         self.truth = tmp_path / "truth.csv"
         self.params = tmp_path / "autopilot.yaml"
         src = REPO_ROOT / "params" / "autopilot.yaml"
@@ -39,12 +38,16 @@ class Pair:
             [
                 "--sim-port",
                 str(self.sim_port),
+                "--gcs",
+                "none",
                 "--api",
                 f"127.0.0.1:{self.api_port}",
-                "--gcs",
-                f"127.0.0.1:{self.gcs_port}",
+                "--api-bind",
+                "0",
                 "--params",
                 str(self.params),
+                "--speed",
+                "max",
             ],
         )
         self.sitl = start_module(

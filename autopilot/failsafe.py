@@ -19,7 +19,10 @@ geofence               horizontal distance from home >             none         
 =====================  ==========================================  ================  ===========
 
 A trigger is an edge: it fires once when its condition becomes true and re-arms when the
-condition clears. Actions are ordered by severity (none < hold < RTL < land < disarm).
+condition clears. The ground-station and offboard links run on the sender's wall clock: their
+timeouts are multiplied by ``link_time_scale`` (vehicle seconds per wall second, >= 1, set by
+the shell from the simulation speed), as DESIGN §6.2 / issue 4 ask ("wall-clock links are
+scaled by the speed factor"). Actions are ordered by severity (none < hold < RTL < land < disarm).
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ class FailsafeInputs:
     sim_link_ok: bool
     estimator_ok: bool
     pos_W: np.ndarray | None  # about home (W origin), ground plane z = 0
+    link_time_scale: float = 1.0  # vehicle seconds per wall second, for the wall-clock links
 
 
 @dataclass(frozen=True)
@@ -96,9 +100,10 @@ class FailsafeMonitor:
 
     def _conditions(self, x: FailsafeInputs) -> dict[str, bool]:
         p = self.params
-        gcs = x.gcs_last_us is not None and x.now_us - x.gcs_last_us > self._timeout_us("COM_DL_LOSS_T")
+        k = max(1.0, x.link_time_scale)
+        gcs = x.gcs_last_us is not None and x.now_us - x.gcs_last_us > k * self._timeout_us("COM_DL_LOSS_T")
         off = x.offboard_active and (x.offboard_last_us is None
-                                     or x.now_us - x.offboard_last_us > self._timeout_us("COM_OF_LOSS_T"))
+                                     or x.now_us - x.offboard_last_us > k * self._timeout_us("COM_OF_LOSS_T"))
         if x.estimator_ok:
             self._ekf_bad_since = None
             self._ekf_was_ok = True

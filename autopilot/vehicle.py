@@ -109,6 +109,14 @@ class Vehicle:
         self._off = OffboardInput(int(params["COM_OF_QUEUE_MAX"]))
         self._mission_step = None
         self._mission_landing = False
+        self.link_time_scale = 1.0  # see set_link_time_scale
+
+    def set_link_time_scale(self, scale: float) -> None:
+        """Vehicle seconds per wall second (the simulation speed factor, >= 1). The timeouts
+        that wait on a ground station's wall clock -- GCS heartbeat loss, offboard stream loss
+        and freshness, the pre-flight auto-disarm (the gap between a script's arm and takeoff)
+        -- are multiplied by it, so a script behaves the same at any simulation speed."""
+        self.link_time_scale = max(1.0, float(scale))
 
     @property
     def landed(self) -> bool:
@@ -163,7 +171,7 @@ class Vehicle:
         return self.mission is not None and self.mission.has_mission()
 
     def _offboard_stream_ok(self) -> bool:
-        return self._off.stream_ok(self._now_us, self.params["COM_OF_LOSS_T"])
+        return self._off.stream_ok(self._now_us, self.params["COM_OF_LOSS_T"] * self.link_time_scale)
 
     # --- commands (each returns a MAV_RESULT) -----------------------------------------------
     def arm(self, now_us: int, force: bool = False) -> int:
@@ -375,7 +383,7 @@ class Vehicle:
         triggers = self._fs.update(FailsafeInputs(
             now_us=now_us, gcs_last_us=self._gcs_last_us, offboard_active=self.mode is FlightMode.OFFBOARD,
             offboard_last_us=self._off.last_us, sim_link_ok=self._sim_ok, estimator_ok=self._est_ok,
-            pos_W=pos))
+            pos_W=pos, link_time_scale=self.link_time_scale))
         for i, t in enumerate(triggers):
             act = t.action if self.armed else FailsafeAction.NONE
             self._event(f"Failsafe: {t.text} - {act.name.lower()}", A.MAV_SEVERITY_CRITICAL)
@@ -403,7 +411,7 @@ class Vehicle:
         if self.landed and ref is None and p["COM_DISARM_PRFLT"] > 0:
             if self._idle_since_us is None:
                 self._idle_since_us = now_us
-            if now_us - self._idle_since_us >= p["COM_DISARM_PRFLT"] * 1e6:
+            if now_us - self._idle_since_us >= p["COM_DISARM_PRFLT"] * self.link_time_scale * 1e6:
                 self.disarm(now_us, reason="no takeoff")
         else:
             self._idle_since_us = None

@@ -144,3 +144,23 @@ def test_heartbeat_is_critical_while_a_failsafe_is_active():
     s.v.notify_gcs_heartbeat(s.plant.t)
     s.run(2.0)
     assert s.heartbeat.heartbeat().system_status == M.MAV_STATE_CRITICAL
+
+
+def test_wall_clock_link_timeouts_scale_with_the_speed_factor():
+    v, plant = flying(NAV_DLL_ACT=1, COM_DL_LOSS_T=2.0)
+    v.set_link_time_scale(5.0)  # the sim runs 5x faster than the ground station's clock
+    v.notify_gcs_heartbeat(plant.t)
+    plant.run(9.5)
+    assert "gcs_loss" not in plant.outputs[-1].failsafes
+    plant.run(1.0)
+    assert "gcs_loss" in plant.outputs[-1].failsafes
+
+
+def test_preflight_auto_disarm_scales_with_the_speed_factor():
+    v, plant = ready_vehicle(COM_DISARM_PRFLT=1.0)
+    v.set_link_time_scale(4.0)
+    v.arm(plant.t)
+    plant.run(3.5)
+    assert v.armed
+    plant.run(1.0)
+    assert not v.armed

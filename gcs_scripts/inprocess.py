@@ -61,6 +61,8 @@ class InProcessResult:
     saturated: np.ndarray    # (N,) bool
     core_us: np.ndarray      # (N,) wall µs of each autopilot step (EKF + controller + allocation)
     plant_us: np.ndarray     # (N,) wall µs of each plant step (10 ms simulated)
+    nees: np.ndarray         # (M,) EKF NEES (15 DOF) every ``nees_every`` steps (empty if off)
+    est_err: np.ndarray      # (M, 15) EKF error state: truth minus estimate (pos, vel, att, bg, ba)
     sim_time_s: float
     wall_time_s: float
 
@@ -81,7 +83,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    duration_s: float | None = None, params_path=DEFAULT_VALUES_PATH,
                    airframe_path=DEFAULT_AIRFRAME_PATH, sim_path=DEFAULT_SIM_PATH,
                    param_overrides: dict[str, float] | None = None,
-                   noiseless: bool | None = None) -> InProcessResult:
+                   noiseless: bool | None = None, nees_every: int = 0, theta_target_rad: float = 0.8,
+                   distance_m: float = 2.0) -> InProcessResult:
     """Fly ``case`` in-process and record it.
 
     Parameters
@@ -94,6 +97,9 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     param_overrides : parameter values set before the flight (never persisted).
     noiseless : force the sensors noiseless (default: noiseless with truth feedback, as the
         paper's MATLAB setting; noisy with the EKF).
+    theta_target_rad, distance_m : the pitch-hover target and the sidestep/climb distance.
+    nees_every : with EKF feedback, record the EKF's NEES and error state against the plant's
+        truth (and its sensors' true biases) every this many steps (0: off).
     """
     airframe = Airframe.from_yaml(airframe_path)
     sim = load_sim_config(sim_path)
@@ -103,7 +109,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     params = ParamStore.load(values_path=params_path, persist=False)
     for name, value in (param_overrides or {}).items():
         params.set(name, value)
-    traj = make_trajectory(case, np.array([0.0, 0.0, HOVER_HEIGHT_M]), tilt_max_rad=airframe.tilt_max)
+    traj = make_trajectory(case, np.array([0.0, 0.0, HOVER_HEIGHT_M]), tilt_max_rad=airframe.tilt_max,
+                           theta_target_rad=theta_target_rad, distance_m=distance_m)
     duration_s = traj.duration_s if duration_s is None else float(duration_s)
 
     plant = Plant.from_sim(airframe, sim, wind, seed)
@@ -141,6 +148,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     core_us = np.zeros(n)
     plant_us = np.zeros(n)
     clock = time.perf_counter
+    nees, est_err = [], []
+    check_ekf = nees_every > 0 and feedback == "ekf"
     for k in range(n):
         t_path = (frame.time_us - t_offset) * 1e-6
         ref: Reference = traj.reference(t_path)
@@ -166,12 +175,17 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         if ctrl is not None:
             v_ad[k] = ctrl.v_ad
             sat[k] = ctrl.saturated
+        if check_ekf and k % nees_every == 0:
+            args = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
+            nees.append(core.ekf.nees(*args))
+            est_err.append(core.ekf.error_state(*args))
         c0 = clock()
         frame = plant.step(out.cmd)
         plant_us[k] = (clock() - c0) * 1e6
     wall = time.perf_counter() - wall0
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
                            commands=cmds, v_ad=v_ad, saturated=sat, core_us=core_us, plant_us=plant_us,
+                           nees=np.array(nees), est_err=np.array(est_err).reshape(-1, 15),
                            sim_time_s=duration_s,
                            wall_time_s=wall, **rec)
 

@@ -1,0 +1,87 @@
+"""Issue 3 acceptance, flown in-process: the real plant and the flight core, no sockets.
+
+Each test is a flight card: fly a case with ``gcs_scripts.inprocess.fly_in_process`` and
+assert what the issue demands. Start: hovering at the full-plant trim at the path's start
+point, 5 m above the ground; EKF feedback aligns there first (DESIGN §4.7, §7).
+Figures measured when these were written are in the comments (seed 1).
+"""
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from gcs_scripts.flight_record import from_inprocess
+from gcs_scripts.inprocess import fly_in_process
+from gcs_scripts.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
+
+pytestmark = pytest.mark.slow
+
+
+def _score(res, t_from_s=0.0):
+    return score_flight(from_inprocess(res), t_from_s=t_from_s)
+
+
+def _assert_beats_table4(score):
+    worse = {k: (score.rmse[k], PAPER_TABLE4_RMSE[k]) for k in AXES if score.rmse[k] > PAPER_TABLE4_RMSE[k]}
+    assert not worse, f"RMSE above paper Table 4 (ours, paper): {worse}"
+
+
+@pytest.mark.parametrize("wind", ["paper", "none"], ids=["test2-wind", "test1-calm"])
+def test_paper_path_with_the_ekf_in_the_loop_beats_table4_and_the_ekf_is_consistent(wind):
+    # measured, Test 2: x 0.0213, y 0.0107, z 0.0032, theta 0.0008, psi 0.0019;
+    # NEES 13.6, position error 4.0 mm RMS, attitude error 0.13 deg RMS
+    res = fly_in_process("paper", wind=wind, feedback="ekf", seed=1, nees_every=10)
+    _assert_beats_table4(_score(res))
+    lo, hi = chi2.ppf(0.025, 15), chi2.ppf(0.975, 15)
+    assert lo < res.nees.mean() < hi, res.nees.mean()
+    pos_rms = np.sqrt(np.mean(np.sum(res.est_err[:, 0:3] ** 2, axis=1)))
+    att_rms = np.degrees(np.sqrt(np.mean(np.sum(res.est_err[:, 6:9] ** 2, axis=1))))
+    assert pos_rms < 0.01, pos_rms
+    assert att_rms < 0.5, att_rms
+
+
+@pytest.mark.parametrize("wind", ["paper", "none"], ids=["test2-wind", "test1-calm"])
+def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
+    # DESIGN §4.7 prototype (truth, NDI): x 0.021, y 0.024, z 0.0014, theta 0.0004, psi 0.0001
+    s = _score(fly_in_process("paper", wind=wind, feedback="truth", seed=1))
+    _assert_beats_table4(s)
+    assert s.rmse["x"] < 0.025 and s.rmse["z"] < 0.003 and s.rmse["theta"] < 0.001
+
+
+def test_the_sigma_pi_network_cuts_paper_ndi_lateral_error_by_30_percent_in_wind():
+    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0211 with the network, 0.0700 without
+    on = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
+                               param_overrides={"NI_LAT_LAW": 0}))
+    off = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
+                                param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 0}))
+    assert on.rmse["y"] <= 0.7 * off.rmse["y"], (on.rmse["y"], off.rmse["y"])
+    _assert_beats_table4(on)
+
+
+def test_hover_in_paper_wind_holds_position_within_3cm_rms_on_every_axis():
+    # default INDI lateral law: x 0.0056, y 0.0144, z 0.0036 (paper NDI + network: y 0.0361)
+    s = _score(fly_in_process("hover", wind="paper", feedback="ekf", seed=1, duration_s=60.0))
+    assert max(s.rmse["x"], s.rmse["y"], s.rmse["z"]) <= 0.03, s.rmse
+
+
+@pytest.mark.parametrize("theta", [0.8, 1.45])
+def test_pitch_hover_with_truth_feedback_holds_position_within_2cm_once_the_ramp_is_over(theta):
+    # the ramp is 2 s + 5 s (autopilot.trajectory defaults); 1.45 rad is the largest pitch
+    # that holds with the default limits (1.46 saturates the tilt); measured peak 3.6 mm at 0.8
+    res = fly_in_process("pitch-hover", wind="none", feedback="truth", seed=1, theta_target_rad=theta)
+    rec = from_inprocess(res).window(8.0, None)
+    err = np.linalg.norm(rec.pos_W - rec.pos_d_W, axis=1)
+    assert err.max() < 0.02, err.max()
+    assert abs(rec.euler[-1, 1] - theta) < 0.01
+
+
+def test_pitch_hover_with_the_ekf_holds_position_within_2cm_rms_and_3cm_peak():
+    # With the EKF the lateral loop (Table 2: y P 0.9, no I) follows the estimator's slow,
+    # unobservable-in-hover tilt error (~0.1 deg -> g * 0.0017 rad / 0.9 ~ 2 cm):
+    # measured 1.1 cm RMS, 2.4 cm peak in y at theta_d = 0.8 (the same as a level hover).
+    res = fly_in_process("pitch-hover", wind="none", feedback="ekf", seed=1, theta_target_rad=0.8)
+    rec = from_inprocess(res).window(8.0, None)
+    err = np.linalg.norm(rec.pos_W - rec.pos_d_W, axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.02
+    assert err.max() < 0.03, err.max()
+    assert abs(rec.euler[-1, 1] - 0.8) < 0.01

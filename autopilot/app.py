@@ -99,6 +99,9 @@ class Autopilot:
         self.missions = MissionStore.from_params(self.params)
         self.executor = MissionExecutor(self.missions, self.home, self.params)
         self.vehicle = Vehicle(self.params, self.home, self.executor)
+        # ground-station timeouts (GCS heartbeat, offboard stream, pre-flight disarm) wait on a
+        # wall clock: scale them by the expected simulation speed
+        self.vehicle.set_link_time_scale(cfg.speed_hint)
         self.outbox = Outbox()
         self.registry = MessageRegistry(self.outbox)
         sysid, compid = cfg.sysid, self.compid

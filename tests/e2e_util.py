@@ -37,9 +37,10 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.hil_codec import WireParser, new_parser, pack
+from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
 
-__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer"]
+__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer",
+           "SimRelay", "AutopilotSitl", "PAIR_SIM_TIMEOUT_S"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
@@ -254,3 +255,173 @@ class UdpPeer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+# --- the autopilot and the plant as a pair, for the autopilot end-to-end tests -------------------
+#: Simulator-link silence the autopilot counts as link loss [vehicle s]; with ``--speed max``
+#: (a speed hint of 50) this is 0.5 s of wall time, well above any scheduling hiccup of a loaded
+#: machine, so only a plant that really stopped trips it.
+PAIR_SIM_TIMEOUT_S = 25.0
+
+
+class SimRelay:
+    """A UDP relay between the plant and the autopilot's simulator port, in a thread.
+
+    The plant is aimed at :attr:`port`; datagrams from the plant go to the autopilot with the
+    message types in :attr:`drop` removed (e.g. ``{"VISION_POSITION_ESTIMATE"}``: the position
+    fix disappears), everything from the autopilot goes back to the plant unchanged.
+    """
+
+    def __init__(self, autopilot_addr: tuple[str, int], host: str = "127.0.0.1") -> None:
+        self.autopilot_addr = autopilot_addr
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, 0))
+        self.sock.settimeout(0.05)
+        self.drop: set[str] = set()
+        self.dropped = 0
+        self._plant: tuple[str, int] | None = None
+        self._mav = new_parser(1, 1)
+        self._running = True
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def _filtered(self, data: bytes) -> bytes:
+        drop = self.drop
+        if not drop:
+            return data
+        msgs, _bad = parse_datagram(self._mav, data)
+        kept = [m for m in msgs if m.get_type() not in drop]
+        self.dropped += len(msgs) - len(kept)
+        return b"".join(bytes(m.get_msgbuf()) for m in kept)
+
+    def _run(self) -> None:
+        while self._running:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError, ConnectionResetError):
+                continue
+            except OSError:
+                return
+            try:
+                if addr == self.autopilot_addr:
+                    if self._plant is not None:
+                        self.sock.sendto(data, self._plant)
+                else:
+                    self._plant = addr
+                    out = self._filtered(data)
+                    if out:
+                        self.sock.sendto(out, self.autopilot_addr)
+            except OSError:
+                continue
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(STOP_TIMEOUT_S)
+        self.sock.close()
+
+
+class AutopilotSitl:
+    """``python -m autopilot`` and ``python -m sitl`` wired on free loopback ports.
+
+    Both processes start at once (the plant greets the autopilot until it answers), so a pair
+    is up in the time of the slower start. The autopilot loads and persists ``params_path``;
+    telemetry goes to the API port only (``--gcs none``), where :meth:`connect` listens.
+    :meth:`stop` (also the context-manager exit) always stops everything.
+
+    Parameters
+    ----------
+    params_path : the autopilot's values YAML (created as an empty mapping if missing).
+    autopilot_args, sitl_args : extra command-line arguments of each process.
+    relay : put a :class:`SimRelay` between the plant and the autopilot (:attr:`relay`).
+    """
+
+    def __init__(self, params_path: Path, *, autopilot_args: Sequence[str] = (),
+                 sitl_args: Sequence[str] = (), relay: bool = False) -> None:
+        self.params_path = Path(params_path)
+        if not self.params_path.exists():
+            self.params_path.write_text("{}\n")
+        self.sim_port = free_udp_port()
+        self.api_port = free_udp_port()
+        self.autopilot_args = list(autopilot_args)
+        self.sitl_args = list(sitl_args)
+        self.relay = SimRelay(("127.0.0.1", self.sim_port)) if relay else None
+        self.autopilot: Proc | None = None
+        self.sitl: Proc | None = None
+
+    @property
+    def api_connect(self) -> str:
+        """The pymavlink connection string of the API link."""
+        return f"udpin:127.0.0.1:{self.api_port}"
+
+    def _autopilot_argv(self) -> list[str]:
+        return ["--sim-port", str(self.sim_port), "--gcs", "none", "--gcs-bind", "0",
+                "--api", f"127.0.0.1:{self.api_port}", "--api-bind", "0",
+                "--params", str(self.params_path), "--speed", "max",
+                "--sim-timeout", str(PAIR_SIM_TIMEOUT_S), *self.autopilot_args]
+
+    def _sitl_argv(self) -> list[str]:
+        port = self.relay.port if self.relay is not None else self.sim_port
+        return ["--autopilot", f"127.0.0.1:{port}", "--speed", "max", "--wind", "none", "--seed", "1",
+                *self.sitl_args]
+
+    def start(self) -> AutopilotSitl:
+        try:
+            self.start_autopilot(wait=False)
+            self.start_plant(wait=False)
+            self.autopilot.wait_for_line(r"ready")
+            self.sitl.wait_for_line(r"stepping")
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def start_autopilot(self, wait: bool = True) -> Proc:
+        """(Re)start the autopilot process on the same ports and params file."""
+        self.autopilot = start_module("autopilot", self._autopilot_argv())
+        if wait:
+            self.autopilot.wait_for_line(r"ready")
+        return self.autopilot
+
+    def start_plant(self, wait: bool = True, args: Sequence[str] = ()) -> Proc:
+        """(Re)start the plant aimed at the same autopilot port; ``wait``: until it steps."""
+        self.sitl = start_module("sitl", [*self._sitl_argv(), *args])
+        if wait:
+            self.sitl.wait_for_line(r"stepping")
+        return self.sitl
+
+    def stop_plant(self) -> None:
+        if self.sitl is not None:
+            self.sitl.stop()
+
+    def stop_autopilot(self) -> int | None:
+        return None if self.autopilot is None else self.autopilot.stop()
+
+    def connect(self, timeout_s: float = 20.0):
+        """A :class:`gcs_scripts.client.Vehicle` on the API link (silent progress)."""
+        from gcs_scripts import client
+
+        return client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
+
+    def tails(self) -> str:
+        out = []
+        for name, p in (("autopilot", self.autopilot), ("sitl", self.sitl)):
+            if p is not None:
+                out.append(f"--- {name} (exit {p.popen.poll()}) ---\n{p.tail(30)}")
+        return "\n".join(out)
+
+    def stop(self) -> None:
+        for p in (self.sitl, self.autopilot):
+            if p is not None:
+                p.stop()
+        if self.relay is not None:
+            self.relay.close()
+
+    def __enter__(self) -> AutopilotSitl:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

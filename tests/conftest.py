@@ -1,0 +1,32 @@
+"""Shared fixtures: the autopilot and the plant as real processes, always stopped afterwards."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from e2e_util import AutopilotSitl
+
+
+@pytest.fixture
+def start_pair(tmp_path):
+    """Factory: ``start_pair(params={...}, autopilot_args=[...], sitl_args=[...], relay=False)``.
+
+    Writes ``params`` to a private values file in ``tmp_path`` (``tmp_path/<name>``), starts
+    ``python -m autopilot`` and ``python -m sitl`` on free ports and returns the started
+    :class:`e2e_util.AutopilotSitl`. Every pair is stopped when the test ends, however it
+    ends; the processes' last output is printed (pytest shows it when the test failed).
+    """
+    pairs: list[AutopilotSitl] = []
+
+    def start(params: dict[str, float] | None = None, *, autopilot_args=(), sitl_args=(), relay=False,
+              name: str = "autopilot.yaml") -> AutopilotSitl:
+        path = tmp_path / name
+        path.write_text(yaml.safe_dump({k: float(v) for k, v in (params or {}).items()}))
+        pair = AutopilotSitl(path, autopilot_args=autopilot_args, sitl_args=sitl_args, relay=relay)
+        pairs.append(pair)
+        return pair.start()
+
+    yield start
+    for pair in pairs:
+        pair.stop()
+        print(pair.tails())

@@ -30,6 +30,7 @@ from autopilot.trajectory import Trajectory, min_jerk
 from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [
+    "wait_stream",
     "NedSetpoint",
     "FlightPlan",
     "FlightTimes",
@@ -56,6 +57,10 @@ class FlightPlan:
     rate_hz : setpoint rate [Hz] (the autopilot's control rate is the natural choice).
     send_pitch : also send the body pitch setpoint (SET_ATTITUDE_TARGET).
     land : land and wait for the disarm at the end.
+    start_grid_s : the path starts at a vehicle time that is a whole multiple of this [s]
+        (the settle is stretched to it), so the plant's time-driven inputs (wind gusts and
+        azimuth steps, sensor noise) meet the path at the same phase whatever the vehicle time
+        the mode changes happened to land at; 0 disables.
     """
 
     hover_height_m: float = 5.0
@@ -65,6 +70,7 @@ class FlightPlan:
     rate_hz: float = 100.0
     send_pitch: bool = True
     land: bool = True
+    start_grid_s: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -237,25 +243,19 @@ class SetpointStream:
             self.vehicle.pump_hooks.remove(self.send_due)
 
 
-def fly_reference(
-    vehicle: Vehicle,
-    stream: SetpointStream,
-    reference_at: ReferenceFn,
-    duration_s: float,
-    *,
-    description: str = "reference",
-    progress_every_s: float = 10.0,
-) -> tuple[int, int]:
-    """Append ``reference_at`` (t in [0, duration_s]) to the stream and wait until the vehicle
-    clock passes its end. Returns the segment's (start, end) vehicle times [ms].
+def wait_stream(
+    vehicle: Vehicle, start_ms: int, end_ms: int, *, description: str, progress_every_s: float = 10.0
+) -> None:
+    """Pump (so the stream flows) until the vehicle clock reaches ``end_ms``; report progress
+    every ``progress_every_s`` of vehicle time from ``start_ms``.
 
     Raises
     ------
     WaitTimeout
         If the vehicle clock stalls (link or plant lost) while streaming.
     """
-    start_ms, end_ms = stream.append(reference_at, duration_s)
     next_report = [0.0]
+    duration_s = (end_ms - start_ms) / 1000.0
 
     def getter():
         vehicle.pump()
@@ -266,11 +266,26 @@ def fly_reference(
             vehicle.progress(f"{description}: t = {t_rel:6.1f} / {duration_s:g} s")
         return now_ms
 
-    # vehicle-time budget: the segment, the lead before it, and a margin; a stall raises sooner
-    budget = duration_s + (start_ms - (vehicle.time_boot_ms or start_ms)) / 1000.0 + 30.0
+    # vehicle-time budget: up to the end plus a margin; a stall raises much sooner
+    budget = (end_ms - (vehicle.time_boot_ms or start_ms)) / 1000.0 + 30.0
     vehicle.wait(
         getter, lambda now: now >= end_ms, timeout_s=max(budget, 1.0), description=description, quiet=True
     )
+
+
+def fly_reference(
+    vehicle: Vehicle,
+    stream: SetpointStream,
+    reference_at: ReferenceFn,
+    duration_s: float,
+    *,
+    description: str = "reference",
+    progress_every_s: float = 10.0,
+) -> tuple[int, int]:
+    """Append ``reference_at`` (t in [0, duration_s]) to the stream and wait until the vehicle
+    clock passes its end. Returns the segment's (start, end) vehicle times [ms]."""
+    start_ms, end_ms = stream.append(reference_at, duration_s)
+    wait_stream(vehicle, start_ms, end_ms, description=description, progress_every_s=progress_every_s)
     return start_ms, end_ms
 
 
@@ -313,9 +328,13 @@ def fly_case(
     att = vehicle.messages.get("ATTITUDE")
     psi0 = 0.0 if att is None else frames.euler_w_from_ned(att.roll, att.pitch, att.yaw)[2]
     # Offboard entry needs a stream already flowing: hold here, then switch mode.
+    period_ms = 1000.0 / plan.rate_hz
+    origin_ms = (vehicle.time_boot_ms or 0) + 20
+    if float(period_ms).is_integer():  # put the setpoint grid on the vehicle's step times
+        origin_ms = int(math.ceil(origin_ms / period_ms) * period_ms)
     stream = SetpointStream(
         vehicle,
-        (vehicle.time_boot_ms or 0) + 20,
+        origin_ms,
         hold_reference(pos_W, psi0),
         lead_s=plan.lead_s,
         rate_hz=plan.rate_hz,
@@ -326,29 +345,27 @@ def fly_case(
         vehicle.change_mode("OFFBOARD", timeout_s=timeout_s)
         offboard_ms = vehicle.time_boot_ms or 0
         start = trajectory.reference(0.0)
-        fly_reference(
-            vehicle,
-            stream,
-            transfer_reference(pos_W, psi0, start, plan.transfer_s),
-            plan.transfer_s,
-            description="move to the start",
-            progress_every_s=1e9,
+        # the whole schedule at once: transfer, settle (stretched to the start grid), path
+        move_ms, settle_ms = stream.append(
+            transfer_reference(pos_W, psi0, start, plan.transfer_s), plan.transfer_s
         )
-        fly_reference(
-            vehicle,
-            stream,
-            hold_reference(start.pos_W, start.psi, start.theta),
-            plan.settle_s,
-            description="settle at the start",
-            progress_every_s=1e9,
+        settle_ms += int(round(period_ms))
+        path_ms = settle_ms + int(round(plan.settle_s * 1000.0))
+        grid_ms = int(round(plan.start_grid_s * 1000.0))
+        if grid_ms > 0:
+            path_ms = int(math.ceil(path_ms / grid_ms) * grid_ms)
+        steps = max(0, int(round((path_ms - settle_ms) / period_ms)) - 1)
+        stream.append(hold_reference(start.pos_W, start.psi, start.theta), steps * period_ms / 1000.0)
+        path_ms, end_ms = stream.append(trajectory.reference, trajectory.duration_s)
+        wait_stream(
+            vehicle, move_ms, path_ms, description="move to the start and settle", progress_every_s=1e9
         )
-        path_ms, end_ms = fly_reference(
-            vehicle,
-            stream,
-            trajectory.reference,
-            trajectory.duration_s,
-            description=f"{trajectory.name} path",
-        )
+        if vehicle.progress is not None:
+            vehicle.progress(
+                f"flying {trajectory.name} for {trajectory.duration_s:g} s from vehicle time "
+                f"{path_ms / 1000:.2f} s"
+            )
+        wait_stream(vehicle, path_ms, end_ms, description=f"{trajectory.name} path")
         if plan.land:
             vehicle.land(timeout_s=timeout_s)
     finally:

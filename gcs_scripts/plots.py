@@ -178,9 +178,15 @@ def plot_commands(flight: FlightRecord, path: Path) -> Path:
     return _save(fig, path)
 
 
-def write_all(flight: FlightRecord, out_dir: str | Path) -> list[Path]:
-    """Write every figure the record has data for into ``out_dir``; return their paths."""
+def write_all(flight: FlightRecord, out_dir: str | Path, t_from_s: float | None = 0.0) -> list[Path]:
+    """Write every figure the record has data for into ``out_dir``; return their paths.
+
+    As the paper, the figures show the path (from path time ``t_from_s``, default 0; None
+    keeps the approach: take-off, transfer, settle).
+    """
     out = Path(out_dir)
+    if t_from_s is not None and len(flight) and flight.t_s[-1] > t_from_s:
+        flight = flight.window(t_from_s, None)
     figures = [
         ("fig05_position.png", plot_position, True),
         ("fig06_attitude.png", plot_attitude, True),

@@ -195,8 +195,8 @@ class FlightCore:
                 )
                 self._controller_ready = True
             ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
-            w1, tail, w3, a1, a3 = (float(v) for v in ctrl.cmd)
-            cmd = ActuatorCommand(t, w1, tail, w3, a1, a3, True)
+            c = ctrl.cmd
+            cmd = ActuatorCommand(t, float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4]), True)
             out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
         self.last = out
         return out

@@ -138,10 +138,12 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     t_offset = plant.time_us
 
     n = int(round(duration_s / dt)) + 1
-    rec = {k: np.zeros((n, 3)) for k in ("pos", "vel", "euler", "pos_d", "euler_d", "est_pos",
-                                          "est_euler", "wind_vel", "wind_force")}
-    act = np.zeros((n, 5))
-    cmds = np.zeros((n, 5))
+    # per-step records go to lists (appends are cheaper than numpy row writes); stacked after the loop
+    keys = ("pos", "vel", "q", "pos_d", "euler_d", "est_pos", "est_euler", "wind_vel", "wind_force", "act",
+            "cmds")
+    lists: dict[str, list] = {k: [] for k in keys}
+    (l_pos, l_vel, l_q, l_pos_d, l_euler_d, l_est_pos, l_est_euler, l_wind_vel, l_wind_force, l_act,
+     l_cmds) = (lists[k] for k in keys)
     v_ad = np.zeros(n)
     sat = np.zeros(n, dtype=bool)
     tt = np.zeros(n)
@@ -150,6 +152,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     clock = time.perf_counter
     nees, est_err = [], []
     check_ekf = nees_every > 0 and feedback == "ekf"
+    zero3 = (0.0, 0.0, 0.0)
     for k in range(n):
         t_path = (frame.time_us - t_offset) * 1e-6
         ref: Reference = traj.reference(t_path)
@@ -158,20 +161,24 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         core_us[k] = (clock() - c0) * 1e6
         tr = frame.truth
         tt[k] = t_path
-        rec["pos"][k] = tr.pos_W
-        rec["vel"][k] = tr.vel_W
-        rec["euler"][k] = frames.euler_from_quat(tr.q_WB)
-        rec["pos_d"][k] = ref.pos_W
+        l_pos.append(tr.pos_W)
+        l_vel.append(tr.vel_W)
+        l_q.append(tr.q_WB)
+        l_pos_d.append(ref.pos_W)
         ctrl = out.control
-        rec["euler_d"][k] = (ctrl.phi_d if ctrl is not None else 0.0, ref.theta, ref.psi)
-        if out.nav is not None:
-            rec["est_pos"][k] = out.nav.pos_W
-            rec["est_euler"][k] = out.nav.euler
-        a = plant.actuator_state
-        act[k] = (a.omega1, a.omega2, a.omega3, a.alpha1, a.alpha3)
-        cmds[k] = out.cmd.as_array()
-        rec["wind_vel"][k] = plant.wind_velocity_W
-        rec["wind_force"][k] = plant.wind_force_B
+        l_euler_d.append((ctrl.phi_d if ctrl is not None else 0.0, ref.theta, ref.psi))
+        nav = out.nav
+        if nav is not None:
+            l_est_pos.append(nav.pos_W)
+            l_est_euler.append(nav.euler)
+        else:
+            l_est_pos.append(zero3)
+            l_est_euler.append(zero3)
+        l_act.append(plant.actuator_state)
+        c = out.cmd
+        l_cmds.append((c.w1, c.tail, c.w3, c.a1, c.a3))
+        l_wind_vel.append(plant.wind_velocity_W)
+        l_wind_force.append(plant.wind_force_B)
         if ctrl is not None:
             v_ad[k] = ctrl.v_ad
             sat[k] = ctrl.saturated
@@ -182,6 +189,13 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         c0 = clock()
         frame = plant.step(out.cmd)
         plant_us[k] = (clock() - c0) * 1e6
+    rec = {k: np.array(lists[k], dtype=float).reshape(n, 3) for k in ("pos", "vel", "pos_d", "euler_d",
+                                                                      "est_pos", "est_euler", "wind_vel",
+                                                                      "wind_force")}
+    rec["euler"] = np.array([frames.euler_from_quat(q) for q in l_q], dtype=float).reshape(n, 3)
+    act = np.array([(a.omega1, a.omega2, a.omega3, a.alpha1, a.alpha3) for a in l_act],
+                   dtype=float).reshape(n, 5)
+    cmds = np.array(l_cmds, dtype=float).reshape(n, 5)
     wall = time.perf_counter() - wall0
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
                            commands=cmds, v_ad=v_ad, saturated=sat, core_us=core_us, plant_us=plant_us,

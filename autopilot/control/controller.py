@@ -156,6 +156,7 @@ class CascadeController:
         self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
         self.lateral = LateralNdi(airframe.mass, gains.lateral, self.network, self.dt_s)
         self._g = airframe.gravity
+        self._inv_dt = 1.0 / self.dt_s  # the filter's derivative factor (LowPass2: 1 / dt)
         self._theta_cap = min(gains.theta_max, airframe.tilt_max)
         self.reset_to_hover()
 
@@ -237,27 +238,30 @@ class CascadeController:
         # 1. actuator model under the held command -> [L M N X Z] the actuators make now
         v_model = self.actuators.step(*self._act_cmd)
         # 2. the INDI filter, 12 channels
-        gyro = gyro_B - nav.gyro_bias
-        p, q, r = gyro.tolist()
+        # (plain floats: the same IEEE operations as the array expressions, without the array overhead)
+        gb, bg = gyro_B.tolist(), nav.gyro_bias.tolist()
+        ab, ba = accel_B.tolist(), nav.accel_bias.tolist()
+        p, q, r = gb[0] - bg[0], gb[1] - bg[1], gb[2] - bg[2]
         phi, theta, psi = nav.euler
         sf = math.sin(phi)
-        x = np.concatenate((gyro, accel_B - nav.accel_bias, v_model, (sf,)))
+        x = [p, q, r, ab[0] - ba[0], ab[1] - ba[1], ab[2] - ba[2], *v_model.tolist(), sf]
         pos = nav.pos_W.tolist()
         vel = nav.vel_W.tolist()
         rp, rv, ra = ref.pos_W.tolist(), ref.vel_W.tolist(), ref.acc_W.tolist()
-        check = float(x.sum()) + sum(pos) + sum(vel) + theta + psi + sum(rp) + sum(rv) + sum(ra)
+        check = sum(x) + sum(pos) + sum(vel) + theta + psi + sum(rp) + sum(rv) + sum(ra)
         if not math.isfinite(check + ref.theta + ref.theta_dot + ref.theta_ddot
                              + ref.psi + ref.psi_dot + ref.psi_ddot):
             return self._hold(np.full(5, math.nan))  # no state touched: filters, integrators, weights
-        yf = self.filter.update(x)
-        dyf = self.filter.derivative().tolist()
+        yl, ypl = self.filter.update_lists(x)
+        inv_dt = self._inv_dt
+        wd0 = ((yl[0] - ypl[0]) * inv_dt, (yl[1] - ypl[1]) * inv_dt, (yl[2] - ypl[2]) * inv_dt)  # Ω̇_0
         # τ_0 pairs with Ω̇_0 = (y_k − y_{k−1})/dt, which sits at t_k − dt/2 (NI_FILT_SYNC = 1 takes
-        # the model moment at that instant); û_0 pairs with the filtered accelerometer y_k itself.
-        model_f = self.filter.midpoint() if self.gains.filter_sync else yf
-        yl = yf.tolist()
-        ml = model_f.tolist()
-        wd0 = (dyf[0], dyf[1], dyf[2])                               # Ω̇_0
-        tau0 = (ml[6], ml[7], ml[8])                                 # τ_0
+        # the model moment at that instant, the filter's midpoint); û_0 pairs with the filtered
+        # accelerometer y_k itself.
+        if self.gains.filter_sync:
+            tau0 = (0.5 * (yl[6] + ypl[6]), 0.5 * (yl[7] + ypl[7]), 0.5 * (yl[8] + ypl[8]))  # τ_0
+        else:
+            tau0 = (yl[6], yl[7], yl[8])
         u0 = (yl[9], yl[10])                                         # û_0 = (X_0, Z_0)
         # measured inertial acceleration: filtered specific force (B) rotated to W, plus gravity
         cf = math.cos(phi)

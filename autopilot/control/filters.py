@@ -91,6 +91,13 @@ class LowPass2:
         self._y = y = out[0]
         return y
 
+    def update_lists(self, x) -> tuple[list, list]:
+        """:meth:`update`, returning (y_k, y_{k−1}) as lists of floats (the controller's hot path:
+        derivative and midpoint are then a few scalar operations, the same IEEE operations as
+        :meth:`derivative` and :meth:`midpoint`)."""
+        prev = self._y.tolist()
+        return self.update(x).tolist(), prev
+
     @property
     def output(self) -> np.ndarray:
         """The latest output y_k (shape (n,))."""

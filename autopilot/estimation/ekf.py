@@ -37,6 +37,7 @@ fix alone) let tilt and horizontal accelerometer bias trade off inconsistently o
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -52,6 +53,17 @@ from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, Sensor
 from autopilot.frames import quat_conj, quat_mul
 
 __all__ = ["EkfConfig", "EkfFlags", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
+
+
+_isfinite = math.isfinite
+
+
+def _all_finite(values: list) -> bool:
+    """True if every float of ``values`` is finite (plain Python: cheaper than a compiled call)."""
+    for v in values:
+        if not _isfinite(v):
+            return False
+    return True
 
 
 @dataclass
@@ -95,6 +107,8 @@ class Navig8EKF:
         self._baro_r = cfg.baro_noise ** 2
         self._imu_buf: deque = deque()
         self._qfix, self._qmag, self._qbaro = _Queue(), _Queue(), _Queue()
+        self._fusers = ((self._qfix, self._fuse_fix), (self._qmag, self._fuse_mag),
+                        (self._qbaro, self._fuse_baro))
         self._initialised = False
         self._t_d = 0          # delayed filter epoch [us]
         self._dt_d_us = 0      # last IMU period seen by the delayed filter [us]
@@ -203,7 +217,7 @@ class Navig8EKF:
             return
         g = np.asarray(imu.gyro_B, dtype=float)
         a = np.asarray(imu.accel_B, dtype=float)
-        if not M.all_finite(g, a):
+        if not _all_finite(g.tolist() + a.tolist()):
             self._imu_rejected += 1           # a NaN/inf sample is dropped (starved_imu if it lasts)
             return
         self._t_now = t
@@ -237,8 +251,7 @@ class Navig8EKF:
         self._t_d = imu.time_us
         self._dt_d_us = dt_us
         self._gyro_d = g
-        for q, fuse in ((self._qfix, self._fuse_fix), (self._qmag, self._fuse_mag),
-                        (self._qbaro, self._fuse_baro)):
+        for q, fuse in self._fusers:
             items = q.items
             while items and items[0].time_us <= self._t_d:
                 m = items.popleft()
@@ -391,12 +404,15 @@ class Navig8EKF:
         """The estimate at the newest IMU time (output predictor): position, velocity, attitude,
         Euler angles, bias-corrected body rate (newest gyro), inertial acceleration
         ``R (f_m - b_a) + g_W`` and the bias estimates."""
-        xo = self._xo
         o = self._nav_out
-        M.nav_kernel(xo, self._gyro_now, self._accel_now, self.cfg.gravity, o)
-        return NavState(time_us=self._t_now, pos_W=xo[0:3].copy(), vel_W=xo[3:6].copy(), q_WB=xo[6:10].copy(),
-                        euler=(float(o[6]), float(o[7]), float(o[8])), omega_B=o[0:3].copy(),
-                        accel_W=o[3:6].copy(), gyro_bias=xo[10:13].copy(), accel_bias=xo[13:16].copy())
+        M.nav_kernel(self._xo, self._gyro_now, self._accel_now, self.cfg.gravity, o)
+        # one copy of each buffer, then views into the copies (never written again): 2 copies, not 7
+        xo = self._xo.copy()
+        oc = o.copy()
+        e = oc[6:9].tolist()
+        return NavState(time_us=self._t_now, pos_W=xo[0:3], vel_W=xo[3:6], q_WB=xo[6:10],
+                        euler=(e[0], e[1], e[2]), omega_B=oc[0:3], accel_W=oc[3:6], gyro_bias=xo[10:13],
+                        accel_bias=xo[13:16])
 
     def covariance_now(self) -> np.ndarray:
         """P propagated from the delayed epoch to the newest IMU time (tests, logging)."""

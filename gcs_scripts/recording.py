@@ -51,12 +51,13 @@ def desired_along(
 
 
 def _unique_increasing(t: np.ndarray) -> np.ndarray:
-    """Indices keeping the first sample of each strictly increasing run (drops repeats)."""
-    keep = np.concatenate([[True], np.diff(t) > 0]) if len(t) else np.zeros(0, dtype=bool)
-    idx = np.flatnonzero(keep)
-    # a reset (time going back) keeps only the last run
-    back = np.flatnonzero(np.diff(t[idx]) <= 0)
-    return idx[back[-1] + 1 :] if len(back) else idx
+    """Indices of the samples after the last reset (time going back), repeats dropped."""
+    if len(t) == 0:
+        return np.zeros(0, dtype=int)
+    back = np.flatnonzero(np.diff(t) < 0)
+    start = int(back[-1]) + 1 if len(back) else 0
+    keep = np.concatenate([[True], np.diff(t[start:]) > 0])
+    return start + np.flatnonzero(keep)
 
 
 def flight_from_samples(

@@ -53,6 +53,9 @@ __all__ = ["AutopilotConfig", "Autopilot"]
 
 #: Parameters streamed per wall-clock tick of the loop (~20 ms): the whole list in well under 0.1 s.
 PARAMS_PER_TICK = 40
+#: Longest a step is held waiting for a scheduled offboard setpoint [s wall] (the plant
+#: re-sends after 0.5 s and gives the autopilot up after 3 s).
+AWAIT_SETPOINT_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -136,6 +139,7 @@ class Autopilot:
         self._peer_link: dict = {}
         self._now_us = 0
         self._stepped = False
+        self._await_gave_up: int | None = None
         self._sim_lost_reported = False
         self._next_wall_hb = 0.0
         self.steps = 0
@@ -263,6 +267,7 @@ class Autopilot:
                 if step is None:
                     break
                 if step.is_new:
+                    self._await_setpoints(step.frame.time_us)
                     self._step(step.frame, step.plant_restarted)
                     self._stepped = True
                     if self._sim_lost_reported:
@@ -278,6 +283,25 @@ class Autopilot:
             self._next_wall_hb = wall + 1.0
             self.outbox.send(self.heartbeat.heartbeat())
         self._flush()
+
+    def _await_setpoints(self, t_us: int) -> None:
+        """Hold the step (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream
+        has not covered ``t_us`` yet (Vehicle.awaiting_setpoints). After one timeout, do not
+        wait again until a new scheduled setpoint arrives: a stopped script costs one wait."""
+        v = self.vehicle
+        if not v.awaiting_setpoints(t_us) or self._await_gave_up == v.offboard_scheduled_until_us:
+            return
+        deadline = time.monotonic() + AWAIT_SETPOINT_S
+        fds = [link.fileno() for link in self.links]
+        while v.awaiting_setpoints(t_us):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self._await_gave_up = v.offboard_scheduled_until_us
+                return
+            ready, _, _ = select.select(fds, [], [], min(left, 0.01))
+            if ready:
+                self._receive_gcs()
+            self._flush()
 
     def run(self, stop=lambda: False) -> None:
         while not stop():

@@ -324,6 +324,8 @@ class OffboardInput:
         self._pos_sp: OffboardSetpoint | None = None
         self._pitch_sp: PitchSetpoint | None = None
         self.tracker: OffboardTracker | None = None
+        #: the latest time a *scheduled* (ahead-of-the-clock) position setpoint was queued for
+        self.scheduled_until_us: int | None = None
 
     def receive(self, sp: OffboardSetpoint | PitchSetpoint, now_us: int) -> bool:
         """A setpoint arrived: apply it now or queue it for ``sp.time_us``; False if dropped."""
@@ -331,7 +333,12 @@ class OffboardInput:
         if sp.time_us <= now_us:
             self._apply(sp)
             return True
-        return self.queue.push(sp)
+        if not self.queue.push(sp):
+            return False
+        if isinstance(sp, OffboardSetpoint) and (self.scheduled_until_us is None
+                                                 or sp.time_us > self.scheduled_until_us):
+            self.scheduled_until_us = sp.time_us
+        return True
 
     def advance(self, now_us: int) -> None:
         """Apply every queued setpoint that has become due."""
@@ -365,3 +372,4 @@ class OffboardInput:
         self.queue.clear()
         self.last_us = None
         self.tracker = None
+        self.scheduled_until_us = None

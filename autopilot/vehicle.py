@@ -150,6 +150,23 @@ class Vehicle:
             return False
         return True
 
+    def awaiting_setpoints(self, now_us: int) -> bool:
+        """True while a scheduled offboard stream has not yet covered ``now_us``.
+
+        In OFFBOARD, armed, with setpoints that were being scheduled ahead of the vehicle
+        clock (``time_boot_ms`` in the future) but none yet for this step, the shell holds the
+        step briefly (bounded in wall time) so the ground station can catch up: a script's
+        flight is then the same at any simulation speed and machine load (DESIGN §6.2).
+        """
+        until = self._off.scheduled_until_us
+        return (self.armed and self.mode is FlightMode.OFFBOARD and until is not None
+                and until < now_us)
+
+    @property
+    def offboard_scheduled_until_us(self) -> int | None:
+        """The latest time a scheduled offboard position setpoint was queued for."""
+        return self._off.scheduled_until_us
+
     # --- pre-arm --------------------------------------------------------------------------
     def prearm_failures(self) -> tuple[str, ...]:
         out = []

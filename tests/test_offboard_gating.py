@@ -1,0 +1,44 @@
+"""Setpoint-gated lockstep: a scheduled offboard stream that falls behind holds the step.
+
+The shell (autopilot.app) asks Vehicle.awaiting_setpoints before each step; these tests pin
+down when that is true, so a script's flight is the same at any speed and machine load.
+"""
+
+from __future__ import annotations
+
+from test_offboard import POS_ONLY, sp, start_offboard
+from vehicle_sim import Stack
+
+
+def test_a_scheduled_stream_that_covers_the_step_does_not_hold_it():
+    s = Stack()
+    start_offboard(s)
+    now_ms = s.plant.t // 1000
+    s.send(sp(now_ms + 500, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.awaiting_setpoints(s.plant.t + 10_000)
+
+
+def test_a_scheduled_stream_that_fell_behind_holds_the_step_until_it_catches_up():
+    s = Stack()
+    start_offboard(s)
+    now_ms = s.plant.t // 1000
+    s.send(sp(now_ms + 50, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert s.v.awaiting_setpoints(s.plant.t + 60_000)       # the schedule ends before this step
+    s.send(sp(now_ms + 60, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.awaiting_setpoints(s.plant.t + 60_000)   # covered again
+
+
+def test_setpoints_applied_on_receipt_never_hold_the_step():
+    s = Stack()
+    start_offboard(s)                   # time_boot_ms 0: applied on receipt, not scheduled
+    for _ in range(20):
+        s.send(sp(0, POS_ONLY, (0.0, 0.0, -2.0)))
+        s.step()
+    assert not s.v.awaiting_setpoints(s.plant.t + 10_000)
+
+
+def test_outside_offboard_nothing_is_held():
+    s = Stack()
+    now_ms = s.plant.t // 1000
+    s.send(sp(now_ms + 50, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.awaiting_setpoints(s.plant.t + 100_000)

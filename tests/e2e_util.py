@@ -40,7 +40,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
 
 __all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer",
-           "SimRelay", "AutopilotSitl", "PAIR_SIM_TIMEOUT_S"]
+           "SimRelay", "AutopilotSitl", "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
@@ -262,6 +262,8 @@ class UdpPeer:
 #: (a speed hint of 50) this is 0.5 s of wall time, well above any scheduling hiccup of a loaded
 #: machine, so only a plant that really stopped trips it.
 PAIR_SIM_TIMEOUT_S = 25.0
+#: Wall seconds without vehicle-time progress before a pair's wait gives up.
+PAIR_STALL_TIMEOUT_S = 60.0
 
 
 class SimRelay:
@@ -400,11 +402,25 @@ class AutopilotSitl:
     def stop_autopilot(self) -> int | None:
         return None if self.autopilot is None else self.autopilot.stop()
 
-    def connect(self, timeout_s: float = 20.0):
-        """A :class:`gcs_scripts.client.Vehicle` on the API link (silent progress)."""
+    def connect(self, timeout_s: float = 20.0, ready: bool = True):
+        """A :class:`gcs_scripts.client.Vehicle` on the API link (silent progress).
+
+        ``ready``: also wait until SYS_STATUS reports the pre-arm checks healthy (estimator
+        aligned and converged), so a flight card can arm at once. The vehicle clock may stall
+        for a while at the start (the plant's first physics call loads its compiled kernel,
+        seconds on a loaded machine): waits give up only after :data:`PAIR_STALL_TIMEOUT_S`
+        wall seconds without vehicle-time progress.
+        """
         from gcs_scripts import client
 
-        return client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
+        v = client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
+        v.stall_timeout_s = PAIR_STALL_TIMEOUT_S
+        if ready:
+            prearm = client.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            v.wait(lambda: v.latest("SYS_STATUS"),
+                   lambda m: bool(m.onboard_control_sensors_health & prearm),
+                   timeout_s=timeout_s, description="pre-arm checks healthy")
+        return v
 
     def tails(self) -> str:
         out = []

@@ -356,7 +356,7 @@ def test_simulator_link_loss_is_reported_without_a_hang_and_a_restarted_plant_re
     assert v.get_param("MPC_LAND_SPEED") == pytest.approx(0.5)  # still served
     n1 = len(v.statustexts)
     pair.start_plant()
-    wait_statustext(v, "re-initialised", since=n1, timeout_s=10)
+    wait_statustext(v, "Simulator restarted", since=n1, timeout_s=10)
     v.wait_disarmed(timeout_s=10)  # COM_SIM_LOSS_ACT 4: disarm
     v.wait_landed(timeout_s=20)
     take_off(v)  # the new flight starts from a clean state

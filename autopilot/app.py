@@ -80,6 +80,14 @@ class AutopilotConfig:
     persist: bool = True
 
 
+#: The two sensor-health summaries the loop reports (immutable, so built once): every simulated
+#: sensor present and healthy, with or without GPS.
+_SENSORS_GPS = SensorHealth(gyro=True, accel=True, mag=True, baro=True, vision=True, gps_present=True,
+                            gps=True)
+_SENSORS_NO_GPS = SensorHealth(gyro=True, accel=True, mag=True, baro=True, vision=True, gps_present=False,
+                               gps=False)
+
+
 def _us(t_s: float) -> int:
     return int(t_s * 1e6)
 
@@ -107,6 +115,9 @@ class Autopilot:
         self.vehicle.set_link_time_scale(cfg.speed_hint)
         self.outbox = Outbox()
         self.registry = MessageRegistry(self.outbox)
+        # every stream's default rate is a parameter (or a constant): read each once, again after a change
+        self.registry.use_rate_cache(True)
+        self.params.on_change(lambda name, value: self.registry.invalidate_rates())
         sysid, compid = cfg.sysid, self.compid
         # Dispatch order matters: the mission service sees DO_SET_MISSION_CURRENT before the
         # command service answers it.
@@ -223,31 +234,23 @@ class Autopilot:
     def _estimator_summary(self, ok: bool) -> EstimatorSummary:
         if self.core.feedback == "truth" or not self.core.aligned:
             return EstimatorSummary(ok=ok, attitude_ok=ok, velocity_ok=ok, position_ok=ok)
-        h = self.core.health()
-        d = h.cov_diag
+        h = self.core.status()  # the values of health() this step, without the whole EkfHealth
+        d = h.cov_diag.tolist()
         return EstimatorSummary(
             ok=ok,
             attitude_ok=ok,
             velocity_ok=ok,
             position_ok=ok and not h.starved_fix,
-            pos_var_m2=tuple(float(v) for v in d[0:3]),
-            vel_var=tuple(float(v) for v in d[3:6]),
-            att_var_rad2=tuple(float(v) for v in d[6:9]),
-            pos_horiz_ratio=float(getattr(h.fix, "test_ratio", float("nan"))),
-            mag_ratio=float(getattr(h.mag, "test_ratio", float("nan"))),
+            pos_var_m2=(d[0], d[1], d[2]),
+            vel_var=(d[3], d[4], d[5]),
+            att_var_rad2=(d[6], d[7], d[8]),
+            pos_horiz_ratio=float(h.fix_ratio),
+            mag_ratio=float(h.mag_ratio),
         )
 
     @staticmethod
     def _sensor_health(frame: SensorFrame) -> SensorHealth:
-        return SensorHealth(
-            gyro=True,
-            accel=True,
-            mag=True,
-            baro=True,
-            vision=True,
-            gps_present=frame.gps is not None,
-            gps=frame.gps is not None,
-        )
+        return _SENSORS_GPS if frame.gps is not None else _SENSORS_NO_GPS
 
     # --- the loop ------------------------------------------------------------------------------
     def poll_once(self, timeout_s: float = 0.02) -> None:

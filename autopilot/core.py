@@ -109,6 +109,7 @@ class FlightCore:
         self._hold_cmd: ActuatorCommand | None = None
         self._controller_ready = False
         self._health = None
+        self._status = None
         self.last: CoreOutput | None = None
 
     # --- configuration ------------------------------------------------------------------
@@ -164,6 +165,7 @@ class FlightCore:
         converged before it is armed."""
         self._refresh_gains()
         self._health = None
+        self._status = None
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
         return nav_from_truth(frame.truth) if self.feedback == "truth" else ekf_nav
 
@@ -172,6 +174,13 @@ class FlightCore:
         if self._health is None:
             self._health = self.ekf.health()
         return self._health
+
+    def status(self):
+        """The EKF's cheap status at this step (:meth:`Navig8EKF.status`: flags, P diagonal, test
+        ratios; computed once per step, then cached)."""
+        if self._status is None:
+            self._status = self.ekf.status()
+        return self._status
 
     def control(
         self, frame: SensorFrame, nav: NavState | None, ref: Reference | None, armed: bool
@@ -212,8 +221,8 @@ class FlightCore:
             return False
         if self.feedback == "truth":
             return True
-        h = self.health()
-        return not (h.diverged or h.starved)
+        s = self.status()  # the flags of health(), without building the whole EkfHealth
+        return not (s.diverged or s.starved)
 
     def _hold(self, t: int) -> ActuatorCommand:
         h = self._hold_cmd

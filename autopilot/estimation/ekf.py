@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -52,7 +53,7 @@ from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, SensorHealth, SensorStats
 from autopilot.frames import quat_conj, quat_mul
 
-__all__ = ["EkfConfig", "EkfFlags", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
+__all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
 
 _isfinite = math.isfinite
@@ -64,6 +65,21 @@ def _all_finite(values: list) -> bool:
         if not _isfinite(v):
             return False
     return True
+
+
+class EkfStatus(NamedTuple):
+    """The cheap per-step view of the filter (what the autopilot acts on and telemetry summarises):
+    the :class:`EkfHealth` flags, the P diagonal at the delayed epoch and the fix and magnetometer
+    test ratios (latest NIS / gate), without the per-sensor snapshots."""
+
+    diverged: bool
+    starved: bool
+    starved_imu: bool
+    starved_fix: bool
+    reason: str
+    cov_diag: np.ndarray
+    fix_ratio: float
+    mag_ratio: float
 
 
 @dataclass
@@ -457,6 +473,14 @@ class Navig8EKF:
         """The cheap per-step part of :meth:`health`: (diverged, starved, reason)."""
         starved_imu, starved_fix, reason = self._checks()
         return EkfFlags(bool(reason), starved_imu or starved_fix, reason)
+
+    def status(self) -> EkfStatus:
+        """Flags, P diagonal and test ratios now (the same values :meth:`health` reports), at a
+        fraction of its cost."""
+        starved_imu, starved_fix, reason = self._checks()
+        return EkfStatus(bool(reason), starved_imu or starved_fix, starved_imu, starved_fix, reason,
+                         np.diag(self.kf.P).copy(), self._fix.nis / self._fix.gate,
+                         self._mag.nis / self._mag.gate)
 
     def _checks(self) -> tuple[bool, bool, str]:
         c = self.cfg

@@ -59,6 +59,7 @@ class MessageRegistry:
         self.outbox = outbox
         self._streams: dict[int, _Stream] = {}
         self._providers: dict[int, ProviderFn] = {}
+        self._rate_cache: dict[int, int] | None = None  # default intervals [µs], when caching is on
 
     # --- registration ------------------------------------------------------------------------
     def register_message_provider(self, msg_id: int, fn: ProviderFn) -> None:
@@ -72,11 +73,33 @@ class MessageRegistry:
         self._providers.setdefault(int(msg_id), lambda req, f=fn: f(req.now_us))
 
     # --- commands ----------------------------------------------------------------------------
+    def use_rate_cache(self, on: bool) -> None:
+        """Cache each stream's default interval (read once, until :meth:`invalidate_rates`). Only for
+        default rates that change through something that calls :meth:`invalidate_rates` (the shell
+        wires it to the parameter store's change listener); off by default."""
+        self._rate_cache = {} if on else None
+
+    def invalidate_rates(self) -> None:
+        """Forget the cached default intervals (a rate parameter may have changed)."""
+        if self._rate_cache is not None:
+            self._rate_cache.clear()
+
     def interval_us(self, msg_id: int) -> int:
         """Current interval [µs] of a stream (-1 off), as MESSAGE_INTERVAL reports it."""
-        s = self._streams[int(msg_id)]
+        key = int(msg_id)
+        s = self._streams[key]
         if s.interval_us is not None:
             return s.interval_us
+        cache = self._rate_cache
+        if cache is not None:
+            v = cache.get(key)
+            if v is None:
+                v = cache[key] = self._default_interval_us(s)
+            return v
+        return self._default_interval_us(s)
+
+    @staticmethod
+    def _default_interval_us(s: _Stream) -> int:
         hz = s.default_hz()
         return -1 if hz <= 0 else int(round(US_PER_S / hz))
 
@@ -118,8 +141,9 @@ class MessageRegistry:
 
     def tick(self, now_us: int) -> None:
         """Emit every stream that is due (vehicle time)."""
+        interval_us = self.interval_us
         for sid, s in self._streams.items():
-            interval = self.interval_us(sid)
+            interval = interval_us(sid)
             if interval <= 0:
                 s.next_us = None
                 continue

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from e2e_util import REPO_ROOT, free_udp_port, start_module
 
-from autopilot.trajectory import make_trajectory
 from gcs_scripts import client
 from gcs_scripts.cases import run_case
 from gcs_scripts.flight import FlightPlan
@@ -156,41 +155,5 @@ def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
     assert report.reached[-1] == 3 and list(report.reached) == sorted(report.reached)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("wind", ["none", "paper"])
-def test_fly_paper_over_udp_beats_paper_table4(tmp_path, wind):
-    from gcs_scripts import fly_paper
-    from gcs_scripts.scoring import PAPER_TABLE4_RMSE
-
-    p = Pair(tmp_path, wind=wind, seed=1)
-    try:
-        r = fly_paper.run(
-            "paper",
-            connect_str=p.connect,
-            timeout_s=60,
-            plan=FlightPlan(),
-            truth_csv=None,
-            json_path=str(tmp_path / "paper.json"),
-            wind=wind,
-            feedback="ekf",
-            seed=1,
-            progress=None,
-        )
-        p.stop()
-        # score again against the complete truth log, now that the plant has closed it
-        from gcs_scripts.cases import score_source
-        from gcs_scripts.recording import TelemetryRecorder
-        from gcs_scripts.scoring import score_flight
-
-        traj = make_trajectory("paper", (0.0, 0.0, 5.0))
-        record, source = score_source(TelemetryRecorder(), r.times, traj, p.truth, "paper")
-        assert source == "truth-csv"
-        score = score_flight(record)
-    except Exception:
-        print(p.tails())
-        raise
-    finally:
-        p.stop()
-    assert r.truth_source in ("hil-state", "estimate", "truth-csv")
-    for k, ref in PAPER_TABLE4_RMSE.items():
-        assert score.rmse[k] <= ref, (k, score.rmse)
+# The paper flights over UDP against Table 4 are tests/test_flights_e2e.py (navig8 fly paper, which
+# runs gcs_scripts.cases.run_case): not repeated here, to keep the suite inside its time budget.

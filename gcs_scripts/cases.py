@@ -210,6 +210,9 @@ def run_case(
     )
     result["truth_source"] = source
     result["saturated_fraction"] = sat_fraction
+    # where the path lies on the vehicle (= simulation) clock, for report.py on the truth CSV
+    result["path_start_s"] = times.path_start_ms / 1000.0
+    result["path_end_s"] = times.path_end_ms / 1000.0
     if json_path:
         scoring.write_json(json_path, result)
     if csv_path:

@@ -124,7 +124,9 @@ class TelemetryRecorder:
     ``estimate`` rows: the same from LOCAL_POSITION_NED and the latest ATTITUDE;
     ``target`` rows: (time [s], x, y, z W, yaw psi [rad]) from POSITION_TARGET_LOCAL_NED;
     ``pitch_target`` rows: (time [s], theta_d) from ATTITUDE_TARGET;
-    ``saturation`` rows: (time [s], 0/1) from the autopilot's NAMED_VALUE_FLOAT "sat".
+    ``saturation`` rows: (time [s], 0/1) from the autopilot's NAMED_VALUE_FLOAT "sat";
+    ``commands`` rows: (time [s], w1, tail, w3, a1, a3) from ACTUATOR_OUTPUT_STATUS (normalised,
+    the HIL_ACTUATOR_CONTROLS order).
     """
 
     def saturated_fraction(self, t_from_s: float, t_to_s: float) -> float | None:
@@ -138,6 +140,7 @@ class TelemetryRecorder:
     target: list[tuple[float, ...]] = field(default_factory=list)
     pitch_target: list[tuple[float, ...]] = field(default_factory=list)
     saturation: list[tuple[float, float]] = field(default_factory=list)
+    commands: list[tuple[float, ...]] = field(default_factory=list)
     _att: tuple[float, float, float] | None = None
 
     def __call__(self, msg) -> None:
@@ -156,6 +159,8 @@ class TelemetryRecorder:
             self.estimate.append((msg.time_boot_ms * 1e-3, msg.x, -msg.y, -msg.z, *self._att))
         elif kind == "POSITION_TARGET_LOCAL_NED":
             self.target.append((msg.time_boot_ms * 1e-3, msg.x, -msg.y, -msg.z, -msg.yaw))
+        elif kind == "ACTUATOR_OUTPUT_STATUS" and msg.active >= 5:
+            self.commands.append((msg.time_usec * 1e-6, *[float(v) for v in msg.actuator[:5]]))
         elif kind == "NAMED_VALUE_FLOAT" and msg.name == "sat":
             self.saturation.append((msg.time_boot_ms * 1e-3, float(msg.value)))
         elif kind == "ATTITUDE_TARGET":
@@ -217,4 +222,14 @@ def flight_from_telemetry(
         pos_d_W=tgt[j, 1:4],
         euler_d=eul_d,
         case=case,
+        commands=_held(rec.commands, rows[:, 0], 6),
     )
+
+
+def _held(samples: list[tuple[float, ...]], t: np.ndarray, width: int) -> np.ndarray | None:
+    """Sample-and-hold ``samples`` (time first) onto times ``t``; None when there are none."""
+    data = np.asarray(samples, dtype=float).reshape(-1, width)
+    if len(data) == 0:
+        return None
+    j = np.clip(np.searchsorted(data[:, 0], t, side="right") - 1, 0, len(data) - 1)
+    return data[j, 1:]

@@ -102,6 +102,14 @@ def test_without_a_trajectory_the_desired_state_is_the_autopilots_target():
             )
         )
         rec(_wire(M.MAVLink_local_position_ned_message(k * 100 + 50, 1.0 * k, 0, -5, 0, 0, 0)))
+        rec(
+            _wire(
+                M.MAVLink_actuator_output_status_message(
+                    k * 100_000, 5, [0.5 + 0.1 * k, 0.2, 0.5, 0, 0] + [0] * 27
+                )
+            )
+        )
     f = flight_from_telemetry(rec, "estimate")
     assert np.allclose(f.pos_d_W[:, 0], [0, 1, 2, 3, 4]) and np.allclose(f.pos_d_W[:, 2], 5.0)
     assert np.allclose(f.euler_d[:, 2], -0.2)
+    assert np.allclose(f.commands[:, 0], [0.5, 0.6, 0.7, 0.8, 0.9])  # held onto the state times

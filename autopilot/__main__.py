@@ -203,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
 
         ap = Autopilot(cfg)
     except (ConfigError, ParamError, ValueError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        # one line: YAML parser messages span several
+        print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"{prog}: error: cannot open a socket: {exc}", file=sys.stderr)

@@ -2,7 +2,7 @@
 
     python -m gcs_scripts.report flight.tlog --out plots/            # desired = the autopilot's targets
     python -m gcs_scripts.report flight.csv --out plots/             # a record.py / fly_*.py CSV
-    python -m gcs_scripts.report truth.csv --case paper --path-start 42.17 --out plots/
+    python -m gcs_scripts.report truth.csv --case paper --path-start 30 --out plots/  # JSON path_start_s
 
 Inputs: a .tlog (replayed through the telemetry recorder: forwarded truth if present, else
 the estimate, against POSITION_TARGET_LOCAL_NED / ATTITUDE_TARGET), a FlightRecord CSV, or the
@@ -45,6 +45,7 @@ def load_flight(
     path_start_s: float | None = None,
     height_m: float = 5.0,
     source: str | None = None,
+    duration_s: float | None = None,
 ) -> FlightRecord:
     """Read a .tlog, a FlightRecord CSV or a plant truth CSV into a FlightRecord."""
     p = Path(path)
@@ -61,7 +62,7 @@ def load_flight(
         from autopilot.trajectory import make_trajectory
         from sitl.truthlog import read_truth_log
 
-        traj = make_trajectory(case, np.array([0.0, 0.0, height_m]))
+        traj = make_trajectory(case, np.array([0.0, 0.0, height_m]), duration_s=duration_s)
         return flight_from_truth_trace(
             read_truth_log(p),
             path_start_s=path_start_s,
@@ -80,10 +81,17 @@ def run(
     path_start_s: float | None = None,
     height_m: float = 5.0,
     source: str | None = None,
+    duration_s: float | None = None,
     progress=print,
 ) -> list[Path]:
-    """Write the figures of ``log`` into ``out_dir`` and print its RMSE table; return the PNG paths."""
-    flight = load_flight(log, case=case, path_start_s=path_start_s, height_m=height_m, source=source)
+    """Write the figures of ``log`` into ``out_dir`` and print its RMSE table; return the PNG paths.
+
+    For a truth CSV, ``case``, ``path_start_s`` (the case JSON's ``path_start_s``) and, if the
+    flight was shortened, ``duration_s`` say which trajectory was flown and when.
+    """
+    flight = load_flight(
+        log, case=case, path_start_s=path_start_s, height_m=height_m, source=source, duration_s=duration_s
+    )
     if len(flight) == 0:
         raise ValueError(f"{log}: no samples")
     progress(scoring.format_table(scoring.score_flight(flight, t_from_s=0.0 if flight.t_s[-1] > 0 else None)))
@@ -104,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--height", type=float, default=5.0, metavar="M", help="hover height of the case (default 5)"
     )
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="path duration (truth CSV)")
     p.add_argument("--source", choices=("truth", "estimate"), default=None, help="tlog: which state to plot")
     a = p.parse_args(argv)
     from gcs_scripts.cli import guarded
@@ -117,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                 path_start_s=a.path_start,
                 height_m=a.height,
                 source=a.source,
+                duration_s=a.duration,
             ),
             0,
         )[1],

@@ -62,13 +62,17 @@ def run(
     plan: FlightPlan,
     duration_s: float | None = None,
     truth_csv: str | None = None,
+    verbose: bool = False,
     progress=print,
 ) -> list[TuneRow]:
-    """Fly ``case`` once per value of parameter ``name``; restore it; print and return the table."""
+    """Fly ``case`` once per value of parameter ``name``; restore it; print and return the table.
+
+    ``verbose`` also prints the vehicle's STATUSTEXTs and the waits' progress (off by default,
+    for a clean progress bar)."""
     if not values:
         raise ValueError("give at least one value")
     traj = make_trajectory(case, np.array([0.0, 0.0, plan.hover_height_m]), duration_s=duration_s)
-    v = connect(connect_str, timeout_s=timeout_s, progress=None)
+    v = connect(connect_str, timeout_s=timeout_s, progress=tqdm.write if verbose else None)
     rows: list[TuneRow] = []
     try:
         original = v.get_param(name, timeout_s=timeout_s)
@@ -100,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--height", type=float, default=5.0, metavar="M", help="hover height (default 5 m)")
     p.add_argument("--lead", type=float, default=2.0, metavar="S", help="setpoint lead, vehicle seconds")
     p.add_argument("--truth-csv", default=None, metavar="FILE", help="the plant's --truth-log CSV")
+    p.add_argument("--verbose", action="store_true", help="print vehicle messages and wait progress")
     a = p.parse_args(argv)
     plan = FlightPlan(hover_height_m=a.height, lead_s=a.lead)
     return guarded(
@@ -113,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                 plan=plan,
                 duration_s=a.duration,
                 truth_csv=a.truth_csv,
+                verbose=a.verbose,
             ),
             0,
         )[1],

@@ -28,10 +28,11 @@ import pytest
 from autopilot.params import DEFAULT_VALUES_PATH
 from autopilot.trajectory import make_trajectory
 from gcs_scripts import client, navig8
-from gcs_scripts.cases import fly_and_score
-from gcs_scripts.flight import FlightPlan, arm_when_ready
+from gcs_scripts.cases import score_source
+from gcs_scripts.flight import FlightPlan, arm_when_ready, fly_case
 from gcs_scripts.mission import load_items
-from gcs_scripts.scoring import PAPER_TABLE4_RMSE, Score
+from gcs_scripts.recording import TelemetryRecorder
+from gcs_scripts.scoring import PAPER_TABLE4_RMSE, Score, score_flight
 from gcs_scripts.session import SitlPair
 from sitl.truthlog import read_truth_log
 
@@ -41,8 +42,12 @@ pytestmark = pytest.mark.e2e
 CONNECT_TIMEOUT_S = 30.0
 #: Vehicle seconds any single wait of a flight card may take.
 WAIT_TIMEOUT_S = 60.0
-#: The short manoeuvre of the parameter test: 3 m hover height, brief transfer and settle.
-SHORT_PLAN = FlightPlan(hover_height_m=3.0, transfer_s=2.0, settle_s=2.0, lead_s=1.0)
+#: The short manoeuvre of the parameter test: 3 m hover height, brief transfer and settle, no
+#: landing (the score needs only the path; the pair is stopped right after it).
+SHORT_PLAN = FlightPlan(hover_height_m=3.0, transfer_s=2.0, settle_s=2.0, lead_s=1.0, land=False)
+#: The sidestep's path time: the 2 m minimum-jerk step from 2 s to 7 s, then 10 s of hold, in
+#: which a soft lateral gain shows as a slow creep onto the new position [s].
+SIDESTEP_S = 17.0
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -83,22 +88,22 @@ def user_params_untouched():
 
 def fly_case_scored(pair: SitlPair, case: str, plan: FlightPlan, *, params: dict[str, float] | None = None,
                     duration_s: float | None = None) -> Score:
-    """Flight card: connect, set ``params`` over MAVLink (each echoed back), fly ``case`` and
-    land (:func:`gcs_scripts.flight.fly_case`), stop the pair; the path phase's score against
-    the truth CSV."""
+    """Flight card: connect, set ``params`` over MAVLink (each echoed back), fly ``case``
+    (:func:`gcs_scripts.flight.fly_case`), stop the pair at once (a pair left running keeps
+    stepping at --speed max and eats the CPU); the path phase's score against the truth CSV."""
+    trajectory = make_trajectory(case, (0.0, 0.0, plan.hover_height_m), duration_s=duration_s)
     v = client.connect(pair.api_connect, timeout_s=CONNECT_TIMEOUT_S, progress=None)
     try:
         for name, value in (params or {}).items():
             assert v.set_param(name, value) == pytest.approx(value, rel=1e-6)
             assert v.get_param(name) == pytest.approx(value, rel=1e-6)
-        trajectory = make_trajectory(case, (0.0, 0.0, plan.hover_height_m), duration_s=duration_s)
-        _, _, source, score = fly_and_score(v, trajectory, plan, timeout_s=WAIT_TIMEOUT_S,
-                                            truth_csv=str(pair.truth_log), progress=None)
+        times = fly_case(v, trajectory, plan, timeout_s=WAIT_TIMEOUT_S)
     finally:
         v.close()
-        pair.stop()  # at once: a pair left running keeps stepping at --speed max and eats the CPU
+        pair.stop()  # also closes the truth log
+    record, source = score_source(TelemetryRecorder(), times, trajectory, pair.truth_log, case)
     assert source == "truth-csv", f"scored against {source}, not the plant's ground truth"
-    return score
+    return score_flight(record)
 
 
 # --- paper Test 1 and Test 2 -------------------------------------------------------------------
@@ -200,10 +205,11 @@ MIN_RELATIVE_CHANGE = 0.5
 
 def test_a_gain_set_over_mavlink_changes_the_flight_beyond_run_to_run_scatter(start_pair,
                                                                               user_params_untouched):
-    base = fly_case_scored(start_pair("base"), "sidestep", SHORT_PLAN)
-    repeat = fly_case_scored(start_pair("repeat"), "sidestep", SHORT_PLAN)
     name, value = EDITED_GAIN
-    edited = fly_case_scored(start_pair("edited"), "sidestep", SHORT_PLAN, params={name: value})
+    base = fly_case_scored(start_pair("base"), "sidestep", SHORT_PLAN, duration_s=SIDESTEP_S)
+    repeat = fly_case_scored(start_pair("repeat"), "sidestep", SHORT_PLAN, duration_s=SIDESTEP_S)
+    edited = fly_case_scored(start_pair("edited"), "sidestep", SHORT_PLAN, duration_s=SIDESTEP_S,
+                             params={name: value})
 
     scatter = abs(repeat.rmse["y"] - base.rmse["y"])
     effect = edited.rmse["y"] - base.rmse["y"]

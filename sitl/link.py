@@ -34,7 +34,15 @@ from dataclasses import dataclass
 
 from autopilot.airframe import ConfigError
 from autopilot.datatypes import ActuatorCommand, SensorFrame
-from autopilot.mavlink.hil_codec import HilCodec, WireParser, decode_actuators, mavlink, new_parser, pack
+from autopilot.mavlink.hil_codec import (
+    HilCodec,
+    WireParser,
+    decode_actuators,
+    decode_actuators_raw,
+    mavlink,
+    new_parser,
+    pack,
+)
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 
@@ -157,7 +165,7 @@ class HilServer:
         self._clock = clock
         self._sleep = sleep
         self._mav = new_parser(SIM_SYSID, SIM_COMPID)
-        self._rx = WireParser(new_parser(SIM_SYSID, SIM_COMPID))
+        self._rx = WireParser(new_parser(SIM_SYSID, SIM_COMPID), raw_ids=frozenset((_ID_ACT,)))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(bind)
         self._peer = autopilot
@@ -283,12 +291,17 @@ class HilServer:
         if bad:
             self._count_bad(bad, addr)
         for m in msgs:
-            mid = m.get_msgId()
+            raw = None
+            if type(m) is tuple:  # (HIL_ACTUATOR_CONTROLS id, raw payload: time_usec first)
+                mid, raw = m
+            else:
+                mid = m.get_msgId()
             if mid == _ID_ACT:
                 self._last_rx = self._clock()
                 self._peer = addr
-                if want_time_us is not None and m.time_usec == want_time_us and self._reply is None:
-                    self._reply = decode_actuators(m)
+                t_us = raw[0] if raw is not None else m.time_usec
+                if want_time_us is not None and t_us == want_time_us and self._reply is None:
+                    self._reply = decode_actuators_raw(raw) if raw is not None else decode_actuators(m)
                 else:
                     self.stats.stale_replies += 1
             elif mid == _ID_HEARTBEAT:
@@ -311,8 +324,7 @@ class HilServer:
                                  self.plant.wind_force_B)
         with_truth = self._step_index % self.cfg.truth_every == 0
         airspeed = _norm(frame.truth.vel_W, self.plant.wind_velocity_W)
-        msgs = self.codec.encode_frame(frame, airspeed, with_truth, self.precise_truth)
-        return [b"".join(pack(self._mav, m) for m in msgs)]
+        return [self.codec.encode_frame_bytes(self._mav, frame, airspeed, with_truth, self.precise_truth)]
 
     def _send_all(self, packets: list[bytes]) -> None:
         for p in packets:

@@ -73,3 +73,126 @@ def test_registry_rate_cache_follows_invalidation():
         reg.tick(t)
     sent = [m for _, m in outbox.drain()]
     assert sent == list(range(0, 20_001, 5_000))
+
+
+# --- simulator link: direct struct packing and raw decoding against pymavlink ------------------
+
+def _random_frames(n=200, seed=5):
+    from autopilot.datatypes import (
+        BaroSample,
+        GpsFix,
+        ImuSample,
+        MagSample,
+        PositionFix,
+        SensorFrame,
+        TruthState,
+    )
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        t = 1_000_000 + 10_000 * k
+        v3 = lambda s=1.0: rng.normal(scale=s, size=3)  # noqa: E731
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        gyro, acc = v3(), v3(5.0)
+        if k % 17 == 3:
+            gyro[1] = np.nan
+        if k % 23 == 5:
+            acc[:] = 0.0
+        out.append(SensorFrame(
+            time_us=t, imu=ImuSample(t, gyro, acc),
+            mag=MagSample(t, v3(0.3)) if k % 2 else None,
+            baro=BaroSample(t, float(rng.normal(5.0)), float(rng.normal(1000.0))) if k % 3 else None,
+            fix=PositionFix(t - 10_000, v3(10.0), np.full(3, 1e-4)) if k % 2 == 0 else None,
+            gps=GpsFix(t, 47.4 + 1e-5 * k, 8.5, 500.0, v3(), 0.3, 0.5) if k % 5 == 0 else None,
+            truth=TruthState(t, v3(10.0), v3(3.0), q, v3(), v3(2.0))))
+    return out
+
+
+def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
+    from autopilot.geo import Home
+    from autopilot.mavlink.hil_codec import HilCodec, new_parser, pack
+
+    codec = HilCodec(Home(47.397742, 8.545594, 488.0))
+    slow, fast = new_parser(7, 8), new_parser(7, 8)
+    for k, f in enumerate(_random_frames()):
+        args = (float(k) * 0.37, k % 3 != 0, k % 7 == 0)
+        ref = b"".join(pack(slow, m) for m in codec.encode_frame(f, *args))
+        assert codec.encode_frame_bytes(fast, f, *args) == ref
+        assert fast.seq == slow.seq
+
+
+def test_raw_decoders_give_what_the_message_decoders_give():
+    from autopilot.geo import Home
+    from autopilot.mavlink.hil_codec import HilCodec, WireParser, mavlink, new_parser
+
+    codec = HilCodec(Home(47.397742, 8.545594, 488.0))
+    tx = new_parser(1, 1)
+    ids = frozenset((mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE,
+                     mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION))
+    obj, raw = WireParser(new_parser(2, 2)), WireParser(new_parser(2, 2), raw_ids=ids)
+    for f in _random_frames():
+        data = codec.encode_frame_bytes(tx, f, 1.0)
+        msgs, bad = obj.parse(data)
+        items, bad_raw = raw.parse(data)
+        assert bad == bad_raw == 0 and len(msgs) == len(items)
+        by_id = {m.get_msgId(): m for m in msgs}
+        raw_by_id = {(it[0] if type(it) is tuple else it.get_msgId()): it for it in items}
+        sensor = by_id[mavlink.MAVLINK_MSG_ID_HIL_SENSOR]
+        fix = by_id.get(mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE)
+        gps = by_id.get(mavlink.MAVLINK_MSG_ID_HIL_GPS)
+        truth = codec.decode_truth(by_id[mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION])
+        truth_raw = codec.decode_truth_raw(raw_by_id[mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION][1])
+        a = codec.decode_frame(sensor, fix, gps, truth)
+        rfix = raw_by_id.get(mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE)
+        b = codec.decode_frame_raw(raw_by_id[mavlink.MAVLINK_MSG_ID_HIL_SENSOR][1],
+                                   None if rfix is None else rfix[1], gps, truth_raw)
+        _assert_same(a, b)
+
+
+def _assert_same(a, b):
+    import dataclasses
+
+    assert type(a) is type(b)
+    if dataclasses.is_dataclass(a):
+        for fld in dataclasses.fields(a):
+            _assert_same(getattr(a, fld.name), getattr(b, fld.name))
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        assert a.tobytes() == b.tobytes()           # bit for bit, NaNs included
+    elif isinstance(a, float):
+        assert np.array([a]).tobytes() == np.array([b]).tobytes()
+    else:
+        assert a == b
+
+
+def test_actuator_bytes_and_raw_decoding_match_pymavlink():
+    from autopilot.datatypes import ActuatorCommand
+    from autopilot.mavlink.hil_codec import (
+        WireParser,
+        decode_actuators,
+        decode_actuators_raw,
+        encode_actuators,
+        encode_actuators_bytes,
+        mavlink,
+        new_parser,
+        pack,
+    )
+
+    rng = np.random.default_rng(9)
+    slow, fast = new_parser(1, 1), new_parser(1, 1)
+    obj = WireParser(new_parser(2, 2))
+    raw = WireParser(new_parser(2, 2), raw_ids=frozenset((mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS,)))
+    for k in range(300):
+        c = rng.normal(scale=0.8, size=5).tolist()
+        if k % 11 == 0:
+            c[k % 5] = float("nan")
+        if k % 13 == 0:
+            c = [0.0] * 5
+        cmd = ActuatorCommand(10_000 * k, *c, armed=bool(k % 2))
+        data = encode_actuators_bytes(fast, cmd)
+        assert data == pack(slow, encode_actuators(cmd))
+        (m,), _ = obj.parse(data)
+        ((mid, t),), _ = raw.parse(data)
+        assert decode_actuators_raw(t) == decode_actuators(m)

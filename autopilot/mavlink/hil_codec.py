@@ -66,7 +66,9 @@ __all__ = [
     "UNKNOWN_TRUTH",
     "HilCodec",
     "encode_actuators",
+    "encode_actuators_bytes",
     "decode_actuators",
+    "decode_actuators_raw",
     "new_parser",
     "pack",
     "parse_datagram",
@@ -282,7 +284,178 @@ class HilCodec:
         )
 
 
+    # --- the lean path: wire bytes and raw payload tuples, no pymavlink message objects ------
+    def encode_frame_bytes(self, mav: mavlink.MAVLink, frame: SensorFrame, airspeed_mps: float = 0.0,
+                           with_truth: bool = True, precise_truth: bool = False) -> bytes:
+        """One datagram with the messages of :meth:`encode_frame`, packed from ``mav`` (advancing its
+        sequence per message): byte for byte ``b"".join(pack(mav, m) for m in encode_frame(...))``,
+        with HIL_SENSOR, VISION_POSITION_ESTIMATE and HIL_STATE_QUATERNION packed directly."""
+        if mav.signing.sign_outgoing:
+            return b"".join(pack(mav, m) for m in self.encode_frame(frame, airspeed_mps, with_truth,
+                                                                    precise_truth))
+        parts = []
+        if frame.fix is not None:
+            parts.append(self._fix_bytes(mav, frame.fix))
+        if frame.gps is not None:
+            parts.append(pack(mav, self.encode_gps(frame.gps)))
+        if with_truth:
+            parts.append(self._truth_bytes(mav, frame.truth, airspeed_mps))
+            if precise_truth:
+                parts.append(pack(mav, self.encode_truth_odometry(frame.truth)))
+        parts.append(self._sensor_bytes(mav, frame.imu, frame.mag, frame.baro))
+        return b"".join(parts)
+
+    def _sensor_bytes(self, mav, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> bytes:
+        # the arithmetic of encode_sensor (frames.frd_from_b multiplies by (1, -1, -1))
+        a0, a1, a2 = _floats(imu.accel_B)
+        g0, g1, g2 = _floats(imu.gyro_B)
+        fields = FIELDS_ACCEL | FIELDS_GYRO
+        m0 = m1 = m2 = math.nan
+        if mag is not None:
+            m0, m1, m2 = _floats(mag.field_B)
+            m0, m1, m2 = m0 * 1.0, m1 * -1.0, m2 * -1.0
+            fields |= FIELDS_MAG
+        p_hpa = alt_amsl = temp_c = math.nan
+        if baro is not None:
+            p_hpa = baro.pressure_hpa
+            alt_amsl = self.home.alt_m + baro.alt_m
+            temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
+            fields |= FIELDS_BARO
+        payload = _S_SENSOR.pack(imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
+                                 m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
+        return _frame_v2(mav, _ID_SENSOR, _CRC_SENSOR, payload)
+
+    def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
+        x, y, z = _floats(fix.pos_W)
+        var = [float(v) for v in fix.var_m2]
+        cov = [0.0] * 21
+        cov[0], cov[6], cov[11] = var[0], var[1], var[2]
+        cov[15] = cov[18] = cov[20] = math.nan
+        payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, math.nan, math.nan, math.nan, *cov,
+                              reset_counter)
+        return _frame_v2(mav, _ID_FIX, _CRC_FIX, payload)
+
+    def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
+        # the arithmetic of encode_truth
+        x, y, z = _floats(truth.pos_W)
+        lat, lon, alt = self.home.to_global(x * 1.0, y * -1.0, z * -1.0)
+        q0, q1, q2, q3 = _floats(truth.q_WB)
+        w0, w1, w2 = _floats(truth.omega_B)
+        v0, v1, v2 = _floats(truth.vel_W)
+        c0, c1, c2 = _floats(truth.accel_W)
+        k = 1000.0 / G0_STANDARD
+        tas = _u16(airspeed_mps * 100.0)
+        payload = _S_TRUTH.pack(
+            truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
+            int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
+            _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
+            _i16(c1 * -1.0 * k),
+            _i16(c2 * -1.0 * k))
+        return _frame_v2(mav, _ID_TRUTH, _CRC_TRUTH, payload)
+
+    def decode_sensor_raw(self, t: tuple) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
+        """:meth:`decode_sensor` of a raw HIL_SENSOR payload tuple (:class:`WireParser` ``raw_ids``)."""
+        time_us, xa, ya, za, xg, yg, zg, xm, ym, zm, p_hpa, _, p_alt, _, f, _ = t
+        imu = ImuSample(time_us, np.array((xg * 1.0, yg * -1.0, zg * -1.0)),
+                        np.array((xa * 1.0, ya * -1.0, za * -1.0)))
+        mag = None
+        if f & FIELDS_MAG == FIELDS_MAG:
+            mag = MagSample(time_us, np.array((xm * 1.0, ym * -1.0, zm * -1.0)))
+        baro = None
+        if f & FIELDS_BARO == FIELDS_BARO:
+            baro = BaroSample(time_us, p_alt - self.home.alt_m, p_hpa)
+        return imu, mag, baro
+
+    def decode_fix_raw(self, t: tuple) -> PositionFix:
+        """:meth:`decode_fix` of a raw VISION_POSITION_ESTIMATE payload tuple."""
+        return PositionFix(t[0], np.array((t[1] * 1.0, t[2] * -1.0, t[3] * -1.0)),
+                           np.array((t[7], t[13], t[18]), dtype=float))
+
+    def decode_truth_raw(self, t: tuple) -> TruthState:
+        """:meth:`decode_truth` of a raw HIL_STATE_QUATERNION payload tuple."""
+        (time_us, q0, q1, q2, q3, p, q, r, lat, lon, alt, vx, vy, vz, _, _, xa, ya, za) = t
+        n, e, d = self.home.to_local(lat / _DEGE7, lon / _DEGE7, alt / 1000.0)
+        k = G0_STANDARD / 1000.0
+        return TruthState(
+            time_us=time_us,
+            pos_W=np.array((n * 1.0, e * -1.0, d * -1.0)),
+            vel_W=np.array((vx / 100.0 * 1.0, vy / 100.0 * -1.0, vz / 100.0 * -1.0)),
+            q_WB=np.array((float(q0), float(q1), -float(q2), -float(q3))),
+            omega_B=np.array((p * 1.0, q * -1.0, r * -1.0)),
+            accel_W=np.array((float(xa) * 1.0 * k, float(ya) * -1.0 * k, float(za) * -1.0 * k)),
+        )
+
+    def decode_frame_raw(self, sensor: tuple, fix: tuple | None = None, gps_msg=None,
+                         truth: TruthState | None = None) -> SensorFrame:
+        """:meth:`decode_frame` from raw HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples."""
+        imu, mag, baro = self.decode_sensor_raw(sensor)
+        return SensorFrame(
+            time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
+            fix=None if fix is None else self.decode_fix_raw(fix),
+            gps=None if gps_msg is None else self.decode_gps(gps_msg),
+            truth=UNKNOWN_TRUTH if truth is None else truth,
+        )
+
+
+def _floats(v) -> list:
+    """A 3- or 4-vector as a list of Python floats."""
+    return v.tolist() if type(v) is np.ndarray and v.dtype == np.float64 else [float(x) for x in v]
+
+
+_ID_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
+_ID_FIX = mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE
+_ID_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_ID_ACT = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+_S_SENSOR = mavlink.MAVLink_hil_sensor_message.unpacker
+_S_FIX = mavlink.MAVLink_vision_position_estimate_message.unpacker
+_S_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.unpacker
+_S_ACT = mavlink.MAVLink_hil_actuator_controls_message.unpacker
+_CRC_SENSOR = bytes([mavlink.MAVLink_hil_sensor_message.crc_extra])
+_CRC_FIX = bytes([mavlink.MAVLink_vision_position_estimate_message.crc_extra])
+_CRC_TRUTH = bytes([mavlink.MAVLink_hil_state_quaternion_message.crc_extra])
+_CRC_ACT = bytes([mavlink.MAVLink_hil_actuator_controls_message.crc_extra])
+_ZEROS_11 = (0.0,) * (_N_CONTROLS - 5)
+
+
+def _frame_v2(mav: mavlink.MAVLink, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
+    """An unsigned MAVLink 2 frame of ``payload`` from ``mav``'s identity, as pymavlink's ``_pack``
+    builds it (trailing zero bytes trimmed, at least one kept); advances ``mav.seq`` as :func:`pack`."""
+    body = payload.rstrip(b"\x00") or payload[:1]
+    head = _V2_HEADER.pack(mavlink.PROTOCOL_MARKER_V2, len(body), 0, 0, mav.seq, mav.srcSystem,
+                           mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16)
+    crc = crc16.mcrf4xx(crc_extra, crc16.mcrf4xx(head[1:] + body))
+    mav.seq = (mav.seq + 1) % 256
+    return head + body + _CRC_STRUCT.pack(crc)
+
+
+_CRC_STRUCT = struct.Struct("<H")
+
+
 # --- autopilot -> plant -------------------------------------------------------------------
+
+def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
+    """``pack(mav, encode_actuators(cmd))``, byte for byte, packed directly."""
+    if mav.signing.sign_outgoing:
+        return pack(mav, encode_actuators(cmd))
+    mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
+    if cmd.armed:
+        mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    payload = _S_ACT.pack(cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11,
+                          mode)
+    return _frame_v2(mav, _ID_ACT, _CRC_ACT, payload)
+
+
+def decode_actuators_raw(t: tuple) -> ActuatorCommand:
+    """:func:`decode_actuators` of a raw HIL_ACTUATOR_CONTROLS payload tuple
+    (time_usec, flags, controls[16], mode)."""
+    return ActuatorCommand(
+        time_us=t[0],
+        w1=_finite_clip(t[2], 0.0, 1.0), tail=_finite_clip(t[3], -1.0, 1.0),
+        w3=_finite_clip(t[4], 0.0, 1.0), a1=_finite_clip(t[5], -1.0, 1.0),
+        a3=_finite_clip(t[6], -1.0, 1.0),
+        armed=bool(t[18] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+    )
+
 
 def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
     """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
@@ -385,12 +558,19 @@ class WireParser:
     signed frames, other messages, garbage) goes through :func:`parse_datagram`.
     """
 
-    def __init__(self, mav: mavlink.MAVLink) -> None:
+    def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset()) -> None:
         self.mav = mav
+        self.raw_ids = raw_ids
 
-    def parse(self, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:
-        """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`."""
-        out: list[mavlink.MAVLink_message] = []
+    def parse(self, data: bytes) -> tuple[list, int]:
+        """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`.
+
+        Messages whose id is in ``raw_ids`` come as ``(msg_id, payload_tuple)`` (the struct fields in
+        wire order, arrays flattened) instead of message objects: the decoders' ``*_raw`` methods
+        take those.
+        """
+        out: list = []
+        raw_ids = self.raw_ids
         bad = 0
         i, n = 0, len(data)
         while i < n:
@@ -417,6 +597,11 @@ class WireParser:
             if plen < spec.size:  # MAVLink 2 trims trailing zero bytes
                 payload = payload + bytes(spec.size - plen)
             t = spec.unpacker.unpack(payload)
+            msg_id = lo | (hi << 16)
+            if msg_id in raw_ids:
+                out.append((msg_id, t))
+                i = end
+                continue
             if spec.flat:
                 m = spec.cls(*t)
             else:

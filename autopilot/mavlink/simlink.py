@@ -39,7 +39,7 @@ from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
     HilCodec,
     WireParser,
-    encode_actuators,
+    encode_actuators_bytes,
     mavlink,
     new_parser,
     pack,
@@ -112,7 +112,8 @@ class SimLink:
         self._hb_period = 1.0 / heartbeat_hz
         self._clock = clock
         self._mav = new_parser(sysid, compid)
-        self._rx = WireParser(new_parser(sysid, compid))
+        # the step's messages come as raw payload tuples (decoded by the codec's *_raw methods)
+        self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((bind_host, port))
         self._queue: deque = deque()
@@ -193,14 +194,17 @@ class SimLink:
             self._queue.extend((m, addr) for m in msgs)
 
     def _handle(self, msg, addr) -> SimStep | None:
+        if type(msg) is tuple:  # (msg_id, raw payload) of HIL_SENSOR, the fix or the truth
+            mid, raw = msg
+            if mid == _ID_SENSOR:
+                return self._on_sensor(raw, addr)
+            if mid == _ID_TRUTH:
+                self._truth = self.codec.decode_truth_raw(raw)
+            else:
+                self._fix = raw
+            return None
         mid = msg.get_msgId()  # not .id: HIL_SENSOR and HIL_GPS have an "id" field
-        if mid == _ID_SENSOR:
-            return self._on_sensor(msg, addr)
-        if mid == _ID_TRUTH:
-            self._truth = self.codec.decode_truth(msg)
-        elif mid == _ID_FIX:
-            self._fix = msg
-        elif mid == _ID_GPS:
+        if mid == _ID_GPS:
             self._gps = msg
         elif mid == _ID_ODOMETRY:
             # precise truth: follows the step's HIL_STATE_QUATERNION, which gives the acceleration
@@ -220,10 +224,11 @@ class SimLink:
             self._plant = addr
             self._next_hb = 0.0  # greet a new plant at once: it waits for our HEARTBEAT
 
-    def _on_sensor(self, msg, addr) -> SimStep | None:
+    def _on_sensor(self, msg: tuple, addr) -> SimStep | None:
+        """``msg``: the raw HIL_SENSOR payload (time_usec first)."""
         self._learn_plant(addr)
         self._last_sensor_wall = self._clock()
-        t = msg.time_usec
+        t = msg[0]
         fix, gps = self._fix, self._gps
         self._fix = self._gps = None
         restarted = False
@@ -234,19 +239,19 @@ class SimLink:
                     if self._answered_time_us == t and self._answer is not None:
                         self._sock.sendto(self._answer, self._plant)
                     return None
-                return SimStep(self.codec.decode_frame(msg, fix, gps, self._truth), False, False)
+                return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), False, False)
             if t < self._last_time_us:
                 restarted = True
                 self.restarts += 1
                 self._answered_time_us = None
                 self._answer = None
         self._last_time_us = t
-        return SimStep(self.codec.decode_frame(msg, fix, gps, self._truth), True, restarted)
+        return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), True, restarted)
 
     # --- sending ----------------------------------------------------------------------------
     def send_actuators(self, cmd: ActuatorCommand) -> None:
         """Answer the step ``cmd.time_us`` with HIL_ACTUATOR_CONTROLS (lockstep flag set)."""
-        packet = pack(self._mav, encode_actuators(cmd))
+        packet = encode_actuators_bytes(self._mav, cmd)
         self._answered_time_us = cmd.time_us
         self._answer = packet
         if self._plant is None:

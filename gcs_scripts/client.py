@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_scripts.client_protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
+from gcs_scripts.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
 from gcs_scripts.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
 
 mavlink = mavutil.mavlink
@@ -63,23 +64,6 @@ POLL_S = 0.02
 #: Resend interval for commands and mode changes while no answer arrives [s, wall].
 RESEND_S = 0.5
 
-#: PX4 custom modes: name -> (main_mode, sub_mode) (px4_custom_mode.h).
-PX4_MODES: dict[str, tuple[int, int]] = {
-    "MANUAL": (1, 0),
-    "ALTCTL": (2, 0),
-    "POSCTL": (3, 0),
-    "READY": (4, 1),
-    "TAKEOFF": (4, 2),
-    "LOITER": (4, 3),
-    "MISSION": (4, 4),
-    "RTL": (4, 5),
-    "LAND": (4, 6),
-    "ACRO": (5, 0),
-    "OFFBOARD": (6, 0),
-    "STABILIZED": (7, 0),
-}
-_ALIASES = {"HOLD": "LOITER", "POSITION": "POSCTL", "AUTO": "MISSION"}
-
 
 class NoVehicle(ConnectionError):
     """No autopilot heartbeat arrived within the connection timeout."""
@@ -95,24 +79,6 @@ class CommandFailed(RuntimeError):
         )
         rname = "no answer" if result is None else mavlink.enums["MAV_RESULT"][result].name
         super().__init__(f"{cname} failed: {rname}")
-
-
-def custom_mode_of(name: str) -> int:
-    """PX4 custom_mode word of a mode name (case-insensitive; HOLD = LOITER)."""
-    key = _ALIASES.get(name.upper(), name.upper())
-    if key not in PX4_MODES:
-        raise ValueError(f"unknown mode {name!r}; known: {', '.join(sorted(PX4_MODES))}")
-    main, sub = PX4_MODES[key]
-    return (main << 16) | (sub << 24)
-
-
-def mode_name(custom_mode: int) -> str:
-    """Name of a PX4 custom_mode word ("UNKNOWN(0x...)" if not one of :data:`PX4_MODES`)."""
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    for name, (m, s) in PX4_MODES.items():
-        if m == main and (s == sub or (s == 0 and main != 4)):
-            return name
-    return f"UNKNOWN(0x{custom_mode:08x})"
 
 
 def connect(

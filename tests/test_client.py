@@ -256,3 +256,19 @@ def test_flight_card_arm_mode_and_params_against_a_fake_autopilot(fake_vehicle):
     with pytest.raises(client.CommandFailed, match="UNSUPPORTED"):
         v.command_long(31000)
     assert v.clock.has_vehicle_time
+
+
+def test_mode_words_match_the_documented_autopilot_table():
+    # docs/mavlink.md "Modes": the numbers the autopilot sends and MAVSDK/QGC decode
+    documented = {
+        "POSCTL": 196608,
+        "LOITER": 50593792,
+        "TAKEOFF": 33816576,
+        "LAND": 100925440,
+        "RTL": 84148224,
+        "MISSION": 67371008,
+        "OFFBOARD": 393216,
+    }
+    for name, word in documented.items():
+        assert client.custom_mode_of(name) == word
+        assert client.mode_name(word) == name

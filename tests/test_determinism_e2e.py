@@ -12,9 +12,9 @@ Why 20 s of path and not 150 s: a wall-clock dependency shows at the step where 
 the flight never re-converges to the bit, so a divergence appears within the first steps of
 the phase that has it. 20 s of path keeps every phase of the flight in the comparison (on the
 ground, arming, takeoff, OFFBOARD entry, the transfer to the path start, the settle, the path
-with its yaw and pitch motion, the landing and the auto-disarm: about 47 s of vehicle time,
-4 700 steps), while the pair of flights stays well under a minute of wall time (the paced one
-is the slow one); the full 150 s path is flown by tests/test_flights_e2e.py.
+with its yaw and pitch motion, the landing and the auto-disarm: about 65 s of vehicle time,
+6 500 steps), while the pair of flights stays around a minute of wall time (the paced one is
+the slow one); the full 150 s path is flown by tests/test_flights_e2e.py.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ pytestmark = pytest.mark.e2e
 
 #: Path time flown [s] (see the module docstring).
 PATH_S = 20.0
-#: The paced run's real-time factor: slower than this 2-core machine runs the pair even
-#: when loaded, so the pacing really sleeps.
-PACED_SPEED = "4"
+#: The paced run's real-time factor: below what this 2-core machine reaches with the pair under
+#: the suite's load (5-6x at a load average of 5, bench/loop.py), so the pacing really sleeps.
+PACED_SPEED = "3"
 SEED = 1
 WIND = "paper"
 #: Vehicle seconds any single wait of the flight card may take.

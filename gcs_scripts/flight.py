@@ -66,7 +66,7 @@ class FlightPlan:
     hover_height_m: float = 5.0
     transfer_s: float = 8.0
     settle_s: float = 5.0
-    lead_s: float = 1.0
+    lead_s: float = 2.0
     rate_hz: float = 100.0
     send_pitch: bool = True
     land: bool = True

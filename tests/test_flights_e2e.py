@@ -193,6 +193,9 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
 
 
 # --- a parameter edit that changes the flight ----------------------------------------------------
+# Two flights with the same seed and parameters are not bit-identical today (the ARM, TAKEOFF,
+# mode and LAND commands take effect at the step they arrive, which the wall clock decides; see
+# tests/test_determinism_e2e.py), so the noise floor is measured by a repeat flight.
 
 #: The gain edited and its value: the lateral loop's position gain k_p (NI_LAT_Y_P, default 0.9
 #: 1/s^2, paper Table 2) cut to a third, which should let the sidestep lag visibly in y.

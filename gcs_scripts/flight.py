@@ -80,6 +80,7 @@ class FlightTimes:
     offboard_ms: int
     path_start_ms: int
     path_end_ms: int
+    late_setpoints: int = 0  # sent at or after their own time: the script fell behind the vehicle
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,7 @@ class SetpointStream:
         # segments: (first grid index, duration in grid steps or None = open-ended, reference)
         self.segments: list[tuple[int, int | None, ReferenceFn]] = [(0, None, first)]
         self.sent = 0
+        self.late = 0  # setpoints sent when their time had already come (the stream fell behind)
         vehicle.pump_hooks.append(self.send_due)
 
     def time_ms(self, k: int) -> int:
@@ -223,6 +225,8 @@ class SetpointStream:
         if now_ms is None:
             return
         while self.time_ms(self.k) <= now_ms + self.lead_ms:
+            if self.time_ms(self.k) <= now_ms:
+                self.late += 1
             sp = setpoint_ned(self._reference(self.k))
             self.vehicle.send_position_target(
                 self.time_ms(self.k),
@@ -373,4 +377,11 @@ def fly_case(
     if plan.land:
         vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
         vehicle.wait_disarmed(timeout_s=timeout_s)
-    return FlightTimes(offboard_ms=offboard_ms, path_start_ms=path_ms, path_end_ms=end_ms)
+    if stream.late and vehicle.progress is not None:
+        vehicle.progress(
+            f"WARNING: {stream.late} setpoints went out at or after their time (the script fell "
+            f"behind the vehicle clock); raise the lead for a speed-independent flight"
+        )
+    return FlightTimes(
+        offboard_ms=offboard_ms, path_start_ms=path_ms, path_end_ms=end_ms, late_setpoints=stream.late
+    )

@@ -101,6 +101,7 @@ def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
     times = fly_case(v, traj, plan, timeout_s=30)
     assert times.path_end_ms - times.path_start_ms == pytest.approx(traj.duration_s * 1000, abs=10)
     assert times.path_start_ms % 10_000 == 0  # on the start grid (FlightPlan.start_grid_s)
+    assert times.late_setpoints == 0  # every setpoint went out ahead of its time
     # the perfect plant is where the applied setpoint says: with setpoints applied at their
     # time_boot_ms the estimate equals the reference up to float32 and one 10 ms step
     record = flight_from_telemetry(

@@ -69,20 +69,23 @@ def command_targets(cmd: ActuatorCommand, params: ActuatorParams, current: np.nd
     params : limits.
     current : (5,) present actuator state; a non-finite tilt channel holds ``current[3|4]``.
     """
-    def rotor(v: float, lo: float) -> float:
-        v = float(v)
-        return _clip(v, lo, 1.0) if math.isfinite(v) else 0.0
-
-    def tilt(v: float, now: float) -> float:
-        v = float(v)
-        return _clip(v, -1.0, 1.0) * params.tilt_max if math.isfinite(v) else now
-
     armed = bool(cmd.armed)
-    w1 = rotor(cmd.w1, 0.0) if armed else 0.0
-    s = rotor(cmd.tail, -1.0) if armed else 0.0
-    w3 = rotor(cmd.w3, 0.0) if armed else 0.0
-    return np.array([w1 * params.omega_main_max, s * params.omega_tail_max, w3 * params.omega_main_max,
-                     tilt(cmd.a1, float(current[3])), tilt(cmd.a3, float(current[4]))])
+    if armed:  # (no closures: this runs every step)
+        v = float(cmd.w1)
+        w1 = _clip(v, 0.0, 1.0) if math.isfinite(v) else 0.0
+        v = float(cmd.tail)
+        s = _clip(v, -1.0, 1.0) if math.isfinite(v) else 0.0
+        v = float(cmd.w3)
+        w3 = _clip(v, 0.0, 1.0) if math.isfinite(v) else 0.0
+    else:
+        w1 = s = w3 = 0.0
+    tilt_max = params.tilt_max
+    v = float(cmd.a1)
+    a1 = _clip(v, -1.0, 1.0) * tilt_max if math.isfinite(v) else float(current[3])
+    v = float(cmd.a3)
+    a3 = _clip(v, -1.0, 1.0) * tilt_max if math.isfinite(v) else float(current[4])
+    w_max = params.omega_main_max
+    return np.array([w1 * w_max, s * params.omega_tail_max, w3 * w_max, a1, a3])
 
 
 def actuator_step(act: np.ndarray, target: np.ndarray, params: ActuatorParams, h: float) -> np.ndarray:

@@ -183,7 +183,7 @@ class Plant:
     def step(self, cmd: ActuatorCommand) -> SensorFrame:
         """Advance exactly one link step with ``cmd`` held; return the frame at the new time."""
         t_s = self._time_us / US_PER_S
-        R = quat_to_R(self._x[6:10])
+        R = quat_to_R(self._x[6:10].tolist())  # floats: the same products, without numpy scalars
         force_B, wind_vel_W = self.wind.update(t_s, self._x[0:3].copy(), self._x[3:6].copy(), R)
         self._wind_force_B = np.array(force_B, dtype=float)
         self._wind_vel_W = np.array(wind_vel_W, dtype=float)
@@ -216,11 +216,11 @@ class Plant:
     @property
     def truth(self) -> TruthState:
         """Ground truth now (quaternion with w >= 0)."""
-        q = self._x[6:10].copy()
+        x = self._x.copy()  # one copy; the views below into it are never written
+        q = x[6:10]
         if q[0] < 0:
             q = -q
-        return TruthState(self._time_us, self._x[0:3].copy(), self._x[3:6].copy(), q, self._x[10:13].copy(),
-                          self._acc.copy())
+        return TruthState(self._time_us, x[0:3], x[3:6], q, x[10:13], self._acc.copy())
 
     @property
     def state(self) -> PlantState:

@@ -257,7 +257,11 @@ class SensorSuite:
         if self._mag.due(time_us):
             field_B = _rotate_into_body(truth.q_WB, self._field_W)   # R_WBᵀ field_W
             if not quiet:
-                field_B += p.mag_noise * np.array(self._n_mag.take(3))
+                # field + σ n per component in floats (the same operations as the array expression)
+                bx, by, bz = field_B.tolist()
+                nm = self._n_mag.take(3)
+                s = p.mag_noise
+                field_B = np.array([bx + s * nm[0], by + s * nm[1], bz + s * nm[2]])
             mag = MagSample(time_us, field_B)
 
         # --- barometer ----------------------------------------------------------------

@@ -20,6 +20,7 @@ from gcs_scripts.client import (
     ParamRejected,
     WaitTimeout,
 )
+from gcs_scripts.flight import FlightAborted
 
 __all__ = ["add_connection_args", "guarded", "EXIT_FAILED", "EXIT_USAGE"]
 
@@ -52,7 +53,15 @@ def guarded(fn: Callable[[], int | None], name: str) -> int:
     except NoVehicle as err:
         print(f"{name}: no vehicle: {err}", file=sys.stderr)
         return EXIT_FAILED
-    except (WaitTimeout, CommandFailed, ParamRejected, MissionError, ValueError, OSError) as err:
+    except (
+        WaitTimeout,
+        CommandFailed,
+        ParamRejected,
+        MissionError,
+        FlightAborted,
+        ValueError,
+        OSError,
+    ) as err:
         print(f"{name}: {type(err).__name__}: {err}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:

@@ -30,6 +30,7 @@ from autopilot.trajectory import Trajectory, min_jerk
 from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [
+    "FlightAborted",
     "wait_stream",
     "NedSetpoint",
     "FlightPlan",
@@ -247,14 +248,27 @@ class SetpointStream:
             self.vehicle.pump_hooks.remove(self.send_due)
 
 
+class FlightAborted(RuntimeError):
+    """The vehicle left the flight the script was flying (disarmed, or a failsafe changed the mode)."""
+
+
 def wait_stream(
-    vehicle: Vehicle, start_ms: int, end_ms: int, *, description: str, progress_every_s: float = 10.0
+    vehicle: Vehicle,
+    start_ms: int,
+    end_ms: int,
+    *,
+    description: str,
+    progress_every_s: float = 10.0,
+    mode: str | None = "OFFBOARD",
 ) -> None:
     """Pump (so the stream flows) until the vehicle clock reaches ``end_ms``; report progress
     every ``progress_every_s`` of vehicle time from ``start_ms``.
 
     Raises
     ------
+    FlightAborted
+        If the vehicle disarms or leaves ``mode`` (a failsafe) meanwhile: the rest of the
+        schedule would not be flown, so scoring it would be meaningless.
     WaitTimeout
         If the vehicle clock stalls (link or plant lost) while streaming.
     """
@@ -263,6 +277,15 @@ def wait_stream(
 
     def getter():
         vehicle.pump()
+        if not vehicle.armed:
+            raise FlightAborted(
+                f"{description}: the vehicle disarmed ({'; '.join(vehicle.statustexts[-3:])})"
+            )
+        if mode is not None and vehicle.mode != mode:
+            raise FlightAborted(
+                f"{description}: the vehicle left {mode} for {vehicle.mode} "
+                f"({'; '.join(vehicle.statustexts[-3:])})"
+            )
         now_ms = vehicle.time_boot_ms or 0
         t_rel = (now_ms - start_ms) / 1000.0
         if vehicle.progress is not None and t_rel >= next_report[0]:
@@ -325,6 +348,25 @@ def fly_case(
     """
     h = plan.hover_height_m
     arm_when_ready(vehicle, timeout_s)
+
+    def disarm_guard() -> None:  # any wait from here to the landing aborts if the vehicle disarms
+        if not vehicle.armed:
+            raise FlightAborted(f"the vehicle disarmed in flight ({'; '.join(vehicle.statustexts[-3:])})")
+
+    vehicle.pump_hooks.append(disarm_guard)
+    try:
+        times = _fly_armed(vehicle, trajectory, plan, timeout_s)
+    finally:
+        vehicle.pump_hooks.remove(disarm_guard)
+    if plan.land:
+        vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
+        vehicle.wait_disarmed(timeout_s=timeout_s)
+    return times
+
+
+def _fly_armed(vehicle: Vehicle, trajectory: Trajectory, plan: FlightPlan, timeout_s: float) -> FlightTimes:
+    """fly_case from the take-off to the landing command."""
+    h = plan.hover_height_m
     vehicle.takeoff(h, timeout_s=timeout_s)
     vehicle.wait_altitude(h - 0.25, h + 0.25, hold_s=1.0, timeout_s=timeout_s)
 
@@ -374,9 +416,6 @@ def fly_case(
             vehicle.land(timeout_s=timeout_s)
     finally:
         stream.close()
-    if plan.land:
-        vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
-        vehicle.wait_disarmed(timeout_s=timeout_s)
     if stream.late and vehicle.progress is not None:
         vehicle.progress(
             f"WARNING: {stream.late} setpoints went out at or after their time (the script fell "

@@ -36,8 +36,9 @@ def _free_udp_port() -> int:
 class UdpStack(threading.Thread):
     """Vehicle + services + one GcsLink, stepped as fast as it goes (lockstep-free 'speed max')."""
 
-    def __init__(self, gcs_port: int):
+    def __init__(self, gcs_port: int, disarm_at_us: int | None = None):
         super().__init__(daemon=True)
+        self.disarm_at_us = disarm_at_us  # force a disarm then (an in-flight failsafe)
         self.store = MissionStore()
         self.stack = Stack()
         self.stack.v.mission = MissionExecutor(self.store, HOME, self.stack.params)
@@ -54,6 +55,12 @@ class UdpStack(threading.Thread):
                 for s in self.services:
                     if s.handle(msg, peer, self.stack.plant.t):
                         break
+            if (
+                self.disarm_at_us is not None
+                and self.stack.plant.t >= self.disarm_at_us
+                and self.stack.v.armed
+            ):
+                self.stack.v.disarm(self.stack.plant.t, force=True, reason="test failsafe")
             out = self.stack.step()
             step = out.mission_step
             for seq in getattr(step, "reached", ()) or ():
@@ -220,3 +227,20 @@ def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
     assert data["truth_source"] == "estimate"  # the perfect plant forwards no ground truth
     assert r.score.rmse["z"] < 1e-3
     assert len(list((tmp_path / "png").glob("*.png"))) >= 4 and (tmp_path / "f.csv").stat().st_size > 0
+
+
+def test_a_disarm_in_flight_aborts_the_flight_card_instead_of_scoring_a_fall():
+    from gcs_scripts.flight import FlightAborted
+
+    port = _free_udp_port()
+    ap = UdpStack(port, disarm_at_us=6_000_000)
+    ap.start()
+    v = client.connect(f"udpin:127.0.0.1:{port}", timeout_s=5, progress=None)
+    try:
+        traj = make_trajectory("hover", (0.0, 0.0, 3.0), duration_s=20.0)
+        with pytest.raises(FlightAborted, match="disarmed"):
+            fly_case(v, traj, FlightPlan(hover_height_m=3.0, transfer_s=1.0, settle_s=1.0), timeout_s=30)
+    finally:
+        ap.stop_event.set()
+        ap.join(2.0)
+        v.close()

@@ -1,6 +1,6 @@
 """Ground-station flight cards against the real processes: ``python -m sitl`` + ``python -m autopilot``.
 
-Loopback UDP on free ports (parallel-safe), lockstep at --speed max, a temporary params file,
+Loopback UDP on free ports (parallel-safe), lockstep as fast as it goes, a temporary params file,
 every process stopped by the fixture (tests/e2e_util.py).
 """
 
@@ -43,10 +43,14 @@ class Pair:
                 f"127.0.0.1:{self.api_port}",
                 "--api-bind",
                 "0",
+                "--gcs-bind",
+                "0",
                 "--params",
                 str(self.params),
-                "--speed",
-                "max",
+                # lockstep: the plant falls silent only when this shared machine stalls; with
+                # --speed max the silence allowed is 0.5 s / 50 = 10 ms and flights get disarmed
+                "--sim-timeout",
+                "5",
             ],
         )
         self.sitl = start_module(

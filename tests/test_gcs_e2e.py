@@ -23,7 +23,6 @@ class Pair:
     """The two processes and the API connection string a script uses."""
 
     def __init__(self, tmp_path, wind: str = "none", seed: int = 1):
-        self.sim_port = free_udp_port()
         self.api_port = free_udp_port()
         self.truth = tmp_path / "truth.csv"
         self.params = tmp_path / "autopilot.yaml"
@@ -36,7 +35,7 @@ class Pair:
             "autopilot",
             [
                 "--sim-port",
-                str(self.sim_port),
+                "0",  # the autopilot binds a free port itself and prints it: no race for it
                 "--gcs",
                 "none",
                 "--api",
@@ -53,6 +52,12 @@ class Pair:
                 "5",
             ],
         )
+        try:
+            line = self.autopilot.wait_for_line(r"simulator link: listening on udp [\d.]+:(\d+)")
+        except BaseException:
+            self.autopilot.stop()
+            raise
+        self.sim_port = int(line.group(1))
         self.sitl = start_module(
             "sitl",
             [

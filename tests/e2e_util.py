@@ -430,9 +430,12 @@ class AutopilotSitl:
         return "\n".join(out)
 
     def stop(self) -> None:
-        for p in (self.sitl, self.autopilot):
-            if p is not None:
-                p.stop()
+        procs = [p for p in (self.sitl, self.autopilot) if p is not None]
+        for p in procs:  # both wind down at once
+            if p.popen.poll() is None:
+                p.signal(signal.SIGTERM)
+        for p in procs:
+            p.stop()
         if self.relay is not None:
             self.relay.close()
 

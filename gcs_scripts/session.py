@@ -142,6 +142,10 @@ class SitlPair:
             feedback,
             "--speed",
             str(speed),
+            # lockstep: the plant is silent only while this machine stalls; the autopilot's wall
+            # window is --sim-timeout / speed (max = 50x: 40 ms by default), so give it 2 s wall
+            "--sim-timeout",
+            f"{2.0 * (50.0 if str(speed) == 'max' else float(speed)):g}",
         ]
         self.sitl_argv = [
             py,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import random
 import re
 import signal
 import socket
@@ -40,7 +41,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
 
 __all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer",
-           "SimRelay", "AutopilotSitl", "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
+           "SimRelay", "AutopilotSitl", "free_static_udp_port", "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
@@ -266,6 +267,35 @@ PAIR_SIM_TIMEOUT_S = 25.0
 PAIR_STALL_TIMEOUT_S = 60.0
 
 
+#: Lowest port :func:`free_static_udp_port` picks from: above the MAVLink defaults (4560, 14540,
+#: 14550, 18570 and their instance offsets), which other runs send to.
+STATIC_PORT_MIN = 20000
+
+
+def free_static_udp_port(host: str = "127.0.0.1") -> int:
+    """A free UDP port *below* the kernel's ephemeral range, picked at random.
+
+    A port from :func:`free_udp_port` is handed to a process that binds it seconds later (after
+    its imports); meanwhile any process binding port 0 may be given the same port. The kernel
+    never hands out ports below ``ip_local_port_range``, so a port from there stays free
+    unless another test picks the very same one at random (about 1 in 12 000).
+    """
+    try:
+        lo = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        lo = 32768
+    rng = random.SystemRandom()
+    for _ in range(100):
+        port = rng.randrange(STATIC_PORT_MIN, max(lo, STATIC_PORT_MIN + 1000))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind((host, port))
+            except OSError:
+                continue
+            return port
+    return free_udp_port(host)
+
+
 class SimRelay:
     """A UDP relay between the plant and the autopilot's simulator port, in a thread.
 
@@ -346,8 +376,8 @@ class AutopilotSitl:
         self.params_path = Path(params_path)
         if not self.params_path.exists():
             self.params_path.write_text("{}\n")
-        self.sim_port = free_udp_port()
-        self.api_port = free_udp_port()
+        self.sim_port = free_static_udp_port()
+        self.api_port = free_static_udp_port()
         self.autopilot_args = list(autopilot_args)
         self.sitl_args = list(sitl_args)
         self.relay = SimRelay(("127.0.0.1", self.sim_port)) if relay else None

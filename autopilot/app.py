@@ -160,8 +160,15 @@ class Autopilot:
     def _flush(self) -> None:
         for peer, msg in self.outbox.drain():
             if peer is None:
+                packed: dict = {}  # links with the same pack key share one packing of the message
                 for link in self.links:
-                    link.send(msg)
+                    key = link.pack_key()
+                    buf = packed.get(key) if key is not None else None
+                    if buf is None:
+                        buf = msg.pack(link.encoder)
+                        if key is not None:
+                            packed[key] = buf
+                    link.send_bytes(buf)
             else:
                 link = self._peer_link.get(peer)
                 if link is not None:

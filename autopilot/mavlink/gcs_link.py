@@ -129,7 +129,18 @@ class GcsLink:
 
     def send(self, msg: mavlink.MAVLink_message, dest: tuple[str, int] | None = None) -> None:
         """Pack once and send to ``dest`` or to every destination of the link."""
-        buf = msg.pack(self.encoder)
+        self.send_bytes(msg.pack(self.encoder), dest)
+
+    def pack_key(self) -> tuple[int, int, int] | None:
+        """What this link's packing of a message depends on, (sysid, compid, seq), when it is unsigned
+        (links with equal keys pack a message into identical bytes); None when it signs."""
+        e = self.encoder
+        if e.signing.sign_outgoing:
+            return None
+        return e.srcSystem, e.srcComponent, e.seq
+
+    def send_bytes(self, buf: bytes, dest: tuple[str, int] | None = None) -> None:
+        """Send an already packed frame to ``dest`` or to every destination of the link."""
         for d in ([dest] if dest is not None else self.destinations()):
             try:
                 self.sock.sendto(buf, d)

@@ -326,6 +326,7 @@ def test_gcs_heartbeat_loss_fires_the_configured_action(start_pair):
 
 
 def test_offboard_setpoint_loss_fires_the_configured_action(start_pair):
+    # --speed 1 and a vehicle-time stream, as for the GCS link above
     pair = start_pair({"COM_OF_LOSS_T": 0.5, "COM_OBL_ACT": 3}, autopilot_args=["--speed", "1"])
     v = pair.connect()
     take_off(v)

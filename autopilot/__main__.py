@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--sim-timeout",
         type=float,
-        default=2.0,
+        default=None,
         metavar="S",
         help="simulator silence counted as link loss [vehicle s, scaled by --speed] (default COM_SIM_LOSS_T)",
     )
@@ -177,9 +177,15 @@ def config_from_args(args):
 
     return AutopilotConfig(
         sim_bind=(args.sim_host, port(args.sim_port, 4560)),
-        gcs_bind=("0.0.0.0", port(args.gcs_bind, 18570)),
+        gcs_bind=(
+            "0.0.0.0",
+            0 if args.gcs_bind is None and args.gcs == "none" else port(args.gcs_bind, 18570),
+        ),
         gcs_remote=_remote(args.gcs, 14550 + n),
-        api_bind=("0.0.0.0", port(args.api_bind, 14580)),
+        api_bind=(
+            "0.0.0.0",
+            0 if args.api_bind is None and args.api == "none" else port(args.api_bind, 14580),
+        ),
         api_remote=_remote(args.api, 14540 + n),
         sysid=sysid,
         params_path=args.params,

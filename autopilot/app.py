@@ -56,6 +56,9 @@ PARAMS_PER_TICK = 40
 #: Longest a step is held waiting for a scheduled offboard setpoint [s wall] (the plant
 #: re-sends after 0.5 s and gives the autopilot up after 3 s).
 AWAIT_SETPOINT_S = 1.0
+#: Shortest wall-clock simulator silence counted as link loss [s] (the plant re-sends a
+#: sample after 0.5 s of silence).
+SIM_LOSS_WALL_FLOOR_S = 1.5
 
 
 @dataclass(frozen=True)
@@ -75,7 +78,7 @@ class AutopilotConfig:
     imu_rate_hz: float
     feedback: str
     speed_hint: float
-    sim_timeout_s: float
+    sim_timeout_s: float | None
     signing_key: bytes | None
     persist: bool = True
 
@@ -141,8 +144,8 @@ class Autopilot:
             sysid,
             compid,
             home=self.home,
-            link_timeout_s=cfg.sim_timeout_s,
-            speed_factor=cfg.speed_hint,
+            link_timeout_s=self._sim_loss_wall_s(cfg),
+            speed_factor=1.0,
         )
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
@@ -155,6 +158,13 @@ class Autopilot:
         self._next_wall_hb = 0.0
         self.steps = 0
         self.step_wall_s = 0.0
+
+    def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
+        """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout
+        (``--sim-timeout`` or COM_SIM_LOSS_T) scaled by the expected speed, but never below
+        SIM_LOSS_WALL_FLOOR_S: in lockstep a stalled machine is not a lost link."""
+        t = cfg.sim_timeout_s if cfg.sim_timeout_s is not None else float(self.params["COM_SIM_LOSS_T"])
+        return max(t / cfg.speed_hint, SIM_LOSS_WALL_FLOOR_S)
 
     # --- messages out --------------------------------------------------------------------------
     def _flush(self) -> None:

@@ -192,7 +192,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     rec = {k: np.array(lists[k], dtype=float).reshape(n, 3) for k in ("pos", "vel", "pos_d", "euler_d",
                                                                       "est_pos", "est_euler", "wind_vel",
                                                                       "wind_force")}
-    rec["euler"] = np.array([frames.euler_from_quat(q) for q in l_q], dtype=float).reshape(n, 3)
+    # (from float lists: the same arithmetic as on the arrays' numpy scalars, much cheaper)
+    rec["euler"] = np.array([frames.euler_from_quat(q.tolist()) for q in l_q], dtype=float).reshape(n, 3)
     act = np.array([(a.omega1, a.omega2, a.omega3, a.alpha1, a.alpha3) for a in l_act],
                    dtype=float).reshape(n, 5)
     cmds = np.array(l_cmds, dtype=float).reshape(n, 5)

@@ -15,7 +15,9 @@ ground station, and measures:
 3. the µs spent per step on each side over the path phase: CPU time (utime + stime from
    /proc/PID/stat) of the autopilot process, of the plant process and of this ground-station
    process, divided by the steps simulated; plus the wall time per step and the autopilot's
-   own figure (its exit line: wall time inside its step, sockets excluded).
+   own figure (its exit line: wall time inside its step, sockets excluded). Lockstep is
+   serial, so 10 ms / (plant + autopilot CPU per step) estimates the factor an idle machine
+   reaches, whatever the load during the measurement.
 
 The path clock is read from the vehicle's ``time_boot_ms`` (the plant's simulation time): a
 listener samples (vehicle time, wall time, the three CPU times) every ``SAMPLE_EVERY_MS``
@@ -165,6 +167,10 @@ def run(*, duration_s: float, wind: str, seed: int, param_repeats: int, truth_lo
         "wall_us": 1e6 * wall_s / steps,
         "autopilot_reported_step_wall_us": ap_wall_us,
     }
+    # lockstep is serial: the plant waits for the answer, the autopilot for the next sample, so
+    # on an idle machine a step costs at least both sides' CPU (the autopilot's telemetry, sent
+    # after its answer, overlaps the plant): a load-independent estimate of the attainable factor
+    serial_us = per_step["autopilot_cpu_us"] + per_step["plant_cpu_us"]
     telemetry = "default" + (" + HIL_STATE_QUATERNION 100 Hz" if truth_log else "")
     return {
         "config": {"case": "paper", "path_s": duration_s, "wind": wind, "seed": seed, "feedback": "ekf",
@@ -173,6 +179,7 @@ def run(*, duration_s: float, wind: str, seed: int, param_repeats: int, truth_lo
         "realtime_factor": rtf,
         "target_realtime_factor": TARGET_REALTIME_FACTOR,
         "meets_realtime_target": rtf >= TARGET_REALTIME_FACTOR,
+        "cpu_bound_realtime_factor": 1000.0 * step_ms / serial_us,
         "path_phase": {"sim_s": sim_s, "wall_s": wall_s, "steps": steps,
                        "vehicle_ms": [a.vehicle_ms, b.vehicle_ms]},
         "param_download": params,
@@ -190,7 +197,8 @@ def _report(res: dict) -> str:
         f"two-process loop, paper path {res['config']['path_s']:g} s, wind {res['config']['wind']}, EKF, "
         f"{res['config']['telemetry']} telemetry, --speed max",
         f"  real-time factor (path phase): {res['realtime_factor']:.2f}x   target >= "
-        f"{TARGET_REALTIME_FACTOR:g}x: {ok[res['meets_realtime_target']]}",
+        f"{TARGET_REALTIME_FACTOR:g}x: {ok[res['meets_realtime_target']]}; CPU-bound on an idle machine "
+        f"(plant + autopilot CPU per step in series): {res['cpu_bound_realtime_factor']:.1f}x",
         f"  parameter download ({p['count']} params, {len(p['times_s'])} runs): median "
         f"{p['median_s']:.3f} s, max {p['max_s']:.3f} s   target < {TARGET_PARAM_DOWNLOAD_S:g} s: "
         f"{ok[p['meets_target']]}",

@@ -73,6 +73,7 @@ __all__ = [
     "pack",
     "parse_datagram",
     "WireParser",
+    "fast_specs",
 ]
 
 #: PX4 ``SensorSource`` bits of HIL_SENSOR.fields_updated (simulator_mavlink.cpp).
@@ -545,6 +546,14 @@ _FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
     mavlink.MAVLink_vision_position_estimate_message, mavlink.MAVLink_hil_gps_message,
     mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message,
     mavlink.MAVLink_odometry_message)}
+
+
+def fast_specs(classes) -> dict:
+    """The :class:`WireParser` plans of some pymavlink message classes (numeric fields only: char
+    arrays need pymavlink's string handling), by message id."""
+    return {c.id: _FastSpec(c) for c in classes}
+
+
 _V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
 _V2_OVERHEAD = 12  # 10 header + 2 checksum
 
@@ -558,9 +567,11 @@ class WireParser:
     signed frames, other messages, garbage) goes through :func:`parse_datagram`.
     """
 
-    def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset()) -> None:
+    def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset(),
+                 specs: dict | None = None) -> None:
         self.mav = mav
         self.raw_ids = raw_ids
+        self.specs = _FAST if specs is None else specs  # message id -> plan (see fast_specs)
 
     def parse(self, data: bytes) -> tuple[list, int]:
         """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`.
@@ -579,7 +590,7 @@ class WireParser:
                 return out + msgs, bad + b
             _, plen, _, compat, seq, sysid, compid, lo, hi = _V2_HEADER.unpack_from(data, i)
             end = i + _V2_OVERHEAD + plen
-            spec = _FAST.get(lo | (hi << 16))
+            spec = self.specs.get(lo | (hi << 16))
             if end > n or spec is None or plen > spec.size:
                 msgs, b = parse_datagram(self.mav, data[i:min(end, n)] if spec is None else data[i:])
                 out += msgs

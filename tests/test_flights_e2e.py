@@ -57,15 +57,16 @@ def _tails(pair: SitlPair, n: int = 15) -> str:
 
 @pytest.fixture
 def start_pair(tmp_path):
-    """``start_pair(name, **SitlPair options)``: a started pair with its truth CSV in tmp_path.
+    """``start_pair(name)``: a started pair (no wind, seed 1) with its truth CSV in tmp_path.
 
     Every pair is stopped at teardown (both process groups, SIGTERM then SIGKILL), and the
     processes' last output lines are printed (pytest shows them when the test failed).
     """
     pairs: list[SitlPair] = []
 
-    def start(name: str, **options) -> SitlPair:
-        pair = SitlPair(truth_log=tmp_path / f"{name}-truth.csv", params_values={}, **options)
+    def start(name: str) -> SitlPair:
+        pair = SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={},
+                        truth_log=tmp_path / f"{name}-truth.csv")
         pairs.append(pair)
         return pair.start()
 

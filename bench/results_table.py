@@ -17,9 +17,9 @@ from gcs_scripts.inprocess import fly_in_process
 from gcs_scripts.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
 
 RUNS = [
-    ("Test 1, no wind, truth, paper NDI + network", "none", "truth", {"NI_LAT_LAW": 0}),
-    ("Test 2, wind, truth, paper NDI + network", "paper", "truth", {"NI_LAT_LAW": 0}),
-    ("Test 2, wind, EKF, paper NDI + network", "paper", "ekf", {"NI_LAT_LAW": 0}),
+    ("Test 1, no wind, truth, paper NDI + network", "none", "truth", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
+    ("Test 2, wind, truth, paper NDI + network", "paper", "truth", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
+    ("Test 2, wind, EKF, paper NDI + network", "paper", "ekf", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
     ("Test 2, wind, EKF, paper NDI, network off", "paper", "ekf", {"NI_LAT_LAW": 0, "NI_NN_EN": 0}),
     ("Test 1, no wind, EKF, INDI lateral (default)", "none", "ekf", {}),
     ("Test 2, wind, EKF, INDI lateral (default)", "paper", "ekf", {}),

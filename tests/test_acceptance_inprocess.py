@@ -49,9 +49,9 @@ def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
 
 
 def test_the_sigma_pi_network_cuts_paper_ndi_lateral_error_by_30_percent_in_wind():
-    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0211 with the network, 0.0700 without
+    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0214 with the network, 0.0700 without
     on = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
-                               param_overrides={"NI_LAT_LAW": 0}))
+                               param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 1}))
     off = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
                                 param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 0}))
     assert on.rmse["y"] <= 0.7 * off.rmse["y"], (on.rmse["y"], off.rmse["y"])

@@ -39,7 +39,9 @@ def test_defaults_are_paper_table2_in_si_units():
     assert g.lateral.phi_max == pytest.approx(math.radians(45), rel=1e-6)
     n = g.network
     assert (n.gamma, n.e0, n.kappa, n.w_max, n.v_max) == pytest.approx((5, 1e-4, 0.01, 50, 3), rel=1e-6)
-    assert n.enabled and n.bias and not n.normalise
+    # the network is off by default (params/schema/control.yaml NI_NN_EN: it limit-cycles on
+    # aggressive lateral moves and adds nothing under the default INDI lateral law)
+    assert not n.enabled and n.bias and not n.normalise
 
 
 def test_every_control_parameter_is_used_by_from_params():
@@ -273,6 +275,7 @@ def test_motor_model_is_the_exact_first_order_step(af):
 
 def test_set_gains_in_flight_keeps_the_state_and_changes_the_law(af):
     store = ParamStore.load(values_path=None, persist=False)
+    store.set("NI_NN_EN", 1)  # the network's weights are part of the state that must survive
     c = CascadeController(af, ControlGains.from_params(store), DT)
     nav = _nav(pos=(0.0, 0.3, 2.0))
     ref = make_trajectory("hover", (0.0, 0.0, 2.0)).reference(0.0)

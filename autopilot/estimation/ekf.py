@@ -397,6 +397,24 @@ class Navig8EKF:
             self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
                                   M.h_baro(self._xn, dt_off), np.array([[r]]), st.gate)
         st.record(self._out[0], self._out[1] > 0.5, t)
+        if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
+            self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
+
+    def _reset_height_to_baro(self, z_W: float, r: float) -> None:
+        """With the fix gone the barometer is the only height aid: once it has been rejected
+        EKF_DIV_REJECT times in a row (a touchdown transient can push its innovation past the
+        gate, after which the vertical channel would integrate freely), reset the height to it
+        and reopen the vertical velocity and accelerometer-bias uncertainty, as the fix reset
+        does for the position."""
+        c = self.cfg
+        P = self.kf.P
+        self._xn[2] = z_W
+        for i, var in ((2, r), (5, c.p0_vel ** 2), (14, c.p0_abias ** 2)):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = var
+        self._baro.consecutive = 0
+        self._resets += 1
 
     def _filterpy_update(self, z, H, hx, R, gate) -> None:
         """Reference update through ExtendedKalmanFilter.update (Joseph form), gated first."""

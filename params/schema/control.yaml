@@ -156,13 +156,17 @@ params:
     description: Limit on the roll command |phi_d| made by the lateral loop.
   # --- sigma-pi network (DESIGN §4.4-4.5) ------------------------------------------------------
   NI_NN_EN:
-    default: 1
+    default: 0
     min: 0
     max: 1
     unit: bool
     type: int
     values: {0: "off (v_ad = 0)", 1: "on"}
-    description: Sigma-pi adaptive network switch.
+    description: >-
+      Sigma-pi adaptive network switch. Off by default: under the default INDI lateral law it
+      buys nothing (paper path in wind y 1.07 cm on, 1.13 cm off) and it limit-cycles on
+      aggressive lateral moves (3 m sidestep in 2.5 s, y RMSE 0.58 m on, 0.09 m off). The paper's
+      configuration is NI_LAT_LAW = 0 with NI_NN_EN = 1.
   NI_NN_GAMMA:
     default: 5.0
     min: 0.0

@@ -181,7 +181,8 @@ class SimLink:
             remaining = deadline - self._clock()
             try:
                 if remaining <= 0:
-                    self._sock.setblocking(False)
+                    if self._sock.gettimeout() != 0.0:  # (a syscall only when the mode changes)
+                        self._sock.setblocking(False)
                 else:
                     self._sock.settimeout(remaining)
                 data, addr = self._sock.recvfrom(_MAX_DATAGRAM)

@@ -36,6 +36,7 @@ from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.offboard import OffboardService
 from autopilot.mavlink.params_service import ParamService
+from autopilot.mavlink.schedule_gate import ScheduleGate
 from autopilot.mavlink.service import Outbox, mavlink
 from autopilot.mavlink.simlink import SimLink
 from autopilot.mavlink.telemetry import (
@@ -59,6 +60,8 @@ AWAIT_SETPOINT_S = 1.0
 #: Shortest wall-clock simulator silence counted as link loss [s] (the plant re-sends a
 #: sample after 0.5 s of silence).
 SIM_LOSS_WALL_FLOOR_S = 1.5
+#: HEARTBEAT period while a step is held for the ground station [s wall].
+HOLD_HEARTBEAT_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -153,7 +156,7 @@ class Autopilot:
         self._peer_link: dict = {}
         self._now_us = 0
         self._stepped = False
-        self._await_gave_up: int | None = None
+        self.gate = ScheduleGate(self.vehicle)
         self._sim_lost_reported = False
         self._next_wall_hb = 0.0
         self.steps = 0
@@ -194,13 +197,28 @@ class Autopilot:
         for link in self.links:
             for msg, peer in link.receive():
                 self._peer_link[peer] = link
-                for svc in self.wall_services:
-                    if svc.handle(msg, peer, wall_us):
-                        break
-                else:
-                    for svc in self.vehicle_services:
-                        if svc.handle(msg, peer, self._now_us):
-                            break
+                if self.gate.defer(msg, peer, self._now_us):
+                    continue
+                self._dispatch(msg, peer, wall_us)
+
+    def _dispatch(self, msg, peer, wall_us: int) -> None:
+        for svc in self.wall_services:
+            if svc.handle(msg, peer, wall_us):
+                return
+        for svc in self.vehicle_services:
+            if svc.handle(msg, peer, self._now_us):
+                return
+
+    def _run_deferred(self, t_us: int) -> None:
+        """Execute the commands the gate deferred, once step ``t_us`` lies past the schedule;
+        announce the result at once with a HEARTBEAT (arming state, mode): the vehicle clock,
+        which paces the heartbeat stream, is held here."""
+        items = self.gate.due(t_us)
+        if items:
+            wall_us = _us(time.monotonic())
+            for msg, peer in items:
+                self._dispatch(msg, peer, wall_us)
+            self.outbox.send(self.heartbeat.heartbeat())
 
     # --- one vehicle step ------------------------------------------------------------------------
     def _step(self, frame: SensorFrame, restarted: bool) -> None:
@@ -305,23 +323,31 @@ class Autopilot:
         self._flush()
 
     def _await_setpoints(self, t_us: int) -> None:
-        """Hold the step (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream
-        has not covered ``t_us`` yet (Vehicle.awaiting_setpoints). After one timeout, do not
-        wait again until a new scheduled setpoint arrives: a stopped script costs one wait."""
-        v = self.vehicle
-        if not v.awaiting_setpoints(t_us) or self._await_gave_up == v.offboard_scheduled_until_us:
-            return
-        deadline = time.monotonic() + AWAIT_SETPOINT_S
-        fds = [link.fileno() for link in self.links]
-        while v.awaiting_setpoints(t_us):
-            left = deadline - time.monotonic()
-            if left <= 0:
-                self._await_gave_up = v.offboard_scheduled_until_us
-                return
-            ready, _, _ = select.select(fds, [], [], min(left, 0.01))
-            if ready:
-                self._receive_gcs()
-            self._flush()
+        """Before stepping ``t_us``: run the deferred commands that are due, and hold the step
+        (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream has not covered it
+        (autopilot.mavlink.schedule_gate)."""
+        self._run_deferred(t_us)
+        if self.gate.holding(t_us):
+            deadline = time.monotonic() + AWAIT_SETPOINT_S
+            fds = [link.fileno() for link in self.links]
+            next_hb = time.monotonic() + HOLD_HEARTBEAT_S
+            while self.gate.holding(t_us):
+                now = time.monotonic()
+                left = deadline - now
+                if left <= 0:
+                    self.gate.give_up()
+                    break
+                ready, _, _ = select.select(fds, [], [], min(left, 0.01))
+                if ready:
+                    self._receive_gcs()
+                    self._run_deferred(t_us)
+                if now >= next_hb:  # ground stations see the state while the clock is held
+                    next_hb = now + HOLD_HEARTBEAT_S
+                    self.outbox.send(self.heartbeat.heartbeat())
+                self.sim.heartbeat(now)
+                self._flush()
+            self._run_deferred(t_us)
+        self._flush()
 
     def run(self, stop=lambda: False) -> None:
         while not stop():

@@ -153,14 +153,14 @@ class Vehicle:
     def awaiting_setpoints(self, now_us: int) -> bool:
         """True while a scheduled offboard stream has not yet covered ``now_us``.
 
-        In OFFBOARD, armed, with setpoints that were being scheduled ahead of the vehicle
-        clock (``time_boot_ms`` in the future) but none yet for this step, the shell holds the
-        step briefly (bounded in wall time) so the ground station can catch up: a script's
-        flight is then the same at any simulation speed and machine load (DESIGN §6.2).
+        With setpoints that were being scheduled ahead of the vehicle clock (``time_boot_ms``
+        in the future) but none yet for this step, in any mode, the shell holds the step
+        briefly (bounded in wall time) so the ground station can catch up, and executes the
+        commands it deferred to this point: a script's flight is then the same at any
+        simulation speed and machine load (DESIGN §6.2).
         """
         until = self._off.scheduled_until_us
-        return (self.armed and self.mode is FlightMode.OFFBOARD and until is not None
-                and until < now_us)
+        return until is not None and until < now_us
 
     @property
     def offboard_scheduled_until_us(self) -> int | None:
@@ -218,6 +218,7 @@ class Vehicle:
             return A.MAV_RESULT_TEMPORARILY_REJECTED
         self.armed = False
         self._reset_reference()
+        self._off.scheduled_until_us = None  # a disarm ends a scheduled flight: the gate lets go
         self._event("Disarmed" + (f" ({reason})" if reason else ""))
         return A.MAV_RESULT_ACCEPTED
 

@@ -58,6 +58,8 @@ class FlightPlan:
     rate_hz : setpoint rate [Hz] (the autopilot's control rate is the natural choice).
     send_pitch : also send the body pitch setpoint (SET_ATTITUDE_TARGET).
     land : land and wait for the disarm at the end.
+    takeoff_s : vehicle time from the take-off command to the switch to OFFBOARD [s] (the climb
+        to hover_height_m at MPC_TKO_SPEED, 1 m/s by default, plus a settle).
     start_grid_s : the path starts at a vehicle time that is a whole multiple of this [s]
         (the settle is stretched to it), so the plant's time-driven inputs (wind gusts and
         azimuth steps, sensor noise) meet the path at the same phase whatever the vehicle time
@@ -72,6 +74,7 @@ class FlightPlan:
     send_pitch: bool = True
     land: bool = True
     start_grid_s: float = 10.0
+    takeoff_s: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -187,7 +190,31 @@ class SetpointStream:
         self.segments: list[tuple[int, int | None, ReferenceFn]] = [(0, None, first)]
         self.sent = 0
         self.late = 0  # setpoints sent when their time had already come (the stream fell behind)
+        self.holds: list[int] = []  # planned hold points [ms]: nothing is sent past the first
         vehicle.pump_hooks.append(self.send_due)
+
+    def hold_at(self, t_ms: int) -> None:
+        """Plan a hold: send nothing later than ``t_ms`` until :meth:`release` (``t_ms``).
+
+        The autopilot executes the commands a scheduling ground station sends at the end of
+        its schedule, holding its clock there (autopilot.app ``_defer``), so a command sent
+        while the stream is held at a planned time takes effect on the same step at any
+        simulation speed and load. Plan the hold before the stream reaches it.
+        """
+        if t_ms < self.time_ms(self.k):
+            raise ValueError(f"hold at {t_ms} ms is already streamed past ({self.time_ms(self.k)} ms)")
+        self.holds.append(int(t_ms))
+        self.holds.sort()
+
+    def release(self, t_ms: int) -> None:
+        """Let the stream go on past the hold at ``t_ms``."""
+        self.holds.remove(int(t_ms))
+
+    def fill_to_hold(self) -> None:
+        """Send everything up to the first hold now (whatever the lead), so the schedule
+        ends exactly there before a command is sent."""
+        if self.holds:
+            self._send_until(self.holds[0], None)
 
     def time_ms(self, k: int) -> int:
         """Vehicle time of grid index k [ms]."""
@@ -221,12 +248,18 @@ class SetpointStream:
         raise AssertionError("grid index before the stream start")
 
     def send_due(self) -> None:
-        """Send every setpoint due within the lead (the pump hook)."""
+        """Send every setpoint due within the lead, never past a hold (the pump hook)."""
         now_ms = self.vehicle.time_boot_ms
         if now_ms is None:
             return
-        while self.time_ms(self.k) <= now_ms + self.lead_ms:
-            if self.time_ms(self.k) <= now_ms:
+        limit = now_ms + self.lead_ms
+        if self.holds:
+            limit = min(limit, self.holds[0])
+        self._send_until(limit, now_ms)
+
+    def _send_until(self, limit_ms: float, now_ms: int | None) -> None:
+        while self.time_ms(self.k) <= limit_ms:
+            if now_ms is not None and self.time_ms(self.k) <= now_ms:
                 self.late += 1
             sp = setpoint_ned(self._reference(self.k))
             self.vehicle.send_position_target(
@@ -345,75 +378,42 @@ def fly_case(
 
     ``trajectory`` must be built about the origin (0, 0, plan.hover_height_m) in W, e.g.
     ``make_trajectory(case, (0, 0, h))``. ``timeout_s`` bounds each non-streaming wait.
+
+    Deterministic by construction: the setpoint stream starts on the ground on a
+    ``start_grid_s`` grid, and every command (arm, take-off, OFFBOARD, land) is sent while
+    the stream is held at a planned vehicle time, where the autopilot executes it (it defers
+    a scheduling ground station's commands to the end of its schedule and holds its clock
+    there). Nothing the script observes feeds back into what it sends, so the flight is the
+    same, bit for bit, at any simulation speed and machine load.
     """
     h = plan.hover_height_m
-    arm_when_ready(vehicle, timeout_s)
-
-    def disarm_guard() -> None:  # any wait from here to the landing aborts if the vehicle disarms
-        if not vehicle.armed:
-            raise FlightAborted(f"the vehicle disarmed in flight ({'; '.join(vehicle.statustexts[-3:])})")
-
-    vehicle.pump_hooks.append(disarm_guard)
-    try:
-        times = _fly_armed(vehicle, trajectory, plan, timeout_s)
-    finally:
-        vehicle.pump_hooks.remove(disarm_guard)
-    if plan.land:
-        vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
-        vehicle.wait_disarmed(timeout_s=timeout_s)
-    return times
-
-
-def _fly_armed(vehicle: Vehicle, trajectory: Trajectory, plan: FlightPlan, timeout_s: float) -> FlightTimes:
-    """fly_case from the take-off to the landing command."""
-    h = plan.hover_height_m
-    vehicle.takeoff(h, timeout_s=timeout_s)
-    vehicle.wait_altitude(h - 0.25, h + 0.25, hold_s=1.0, timeout_s=timeout_s)
-
-    pos_W = frames.w_from_ned(vehicle.position_ned())
-    att = vehicle.messages.get("ATTITUDE")
-    psi0 = 0.0 if att is None else frames.euler_w_from_ned(att.roll, att.pitch, att.yaw)[2]
-    # Offboard entry needs a stream already flowing: hold here, then switch mode.
+    if vehicle.mode in _NO_ARM_MODES:
+        vehicle.change_mode("LOITER", timeout_s=timeout_s)
     period_ms = 1000.0 / plan.rate_hz
-    origin_ms = (vehicle.time_boot_ms or 0) + 20
-    if float(period_ms).is_integer():  # put the setpoint grid on the vehicle's step times
-        origin_ms = int(math.ceil(origin_ms / period_ms) * period_ms)
+    grid_ms = max(1, int(round(plan.start_grid_s * 1000.0)))
+    now_ms = vehicle.time_boot_ms or 0
+    origin_ms = int(math.ceil((now_ms + plan.lead_s * 1000.0 + period_ms) / grid_ms) * grid_ms)
+    hover = np.array([0.0, 0.0, h])
     stream = SetpointStream(
         vehicle,
         origin_ms,
-        hold_reference(pos_W, psi0),
+        hold_reference(hover, 0.0),
         lead_s=plan.lead_s,
         rate_hz=plan.rate_hz,
         send_pitch=plan.send_pitch,
     )
     try:
-        vehicle.wait_vehicle_time(0.5, reason="the offboard stream to flow before switching to OFFBOARD")
-        vehicle.change_mode("OFFBOARD", timeout_s=timeout_s)
-        offboard_ms = vehicle.time_boot_ms or 0
-        start = trajectory.reference(0.0)
-        # the whole schedule at once: transfer, settle (stretched to the start grid), path
-        move_ms, settle_ms = stream.append(
-            transfer_reference(pos_W, psi0, start, plan.transfer_s), plan.transfer_s
-        )
-        settle_ms += int(round(period_ms))
-        path_ms = settle_ms + int(round(plan.settle_s * 1000.0))
-        grid_ms = int(round(plan.start_grid_s * 1000.0))
-        if grid_ms > 0:
-            path_ms = int(math.ceil(path_ms / grid_ms) * grid_ms)
-        steps = max(0, int(round((path_ms - settle_ms) / period_ms)) - 1)
-        stream.append(hold_reference(start.pos_W, start.psi, start.theta), steps * period_ms / 1000.0)
-        path_ms, end_ms = stream.append(trajectory.reference, trajectory.duration_s)
-        wait_stream(
-            vehicle, move_ms, path_ms, description="move to the start and settle", progress_every_s=1e9
-        )
-        if vehicle.progress is not None:
-            vehicle.progress(
-                f"flying {trajectory.name} for {trajectory.duration_s:g} s from vehicle time "
-                f"{path_ms / 1000:.2f} s"
-            )
-        wait_stream(vehicle, path_ms, end_ms, description=f"{trajectory.name} path")
-        if plan.land:
-            vehicle.land(timeout_s=timeout_s)
+        t_ms = _arm_at(vehicle, stream, origin_ms + 1000, timeout_s)
+
+        def disarm_guard() -> None:  # any wait from here to the landing aborts if the vehicle disarms
+            if not vehicle.armed:
+                raise FlightAborted(f"the vehicle disarmed in flight ({'; '.join(vehicle.statustexts[-3:])})")
+
+        vehicle.pump_hooks.append(disarm_guard)
+        try:
+            times = _fly_armed(vehicle, stream, trajectory, plan, t_ms, timeout_s)
+        finally:
+            vehicle.pump_hooks.remove(disarm_guard)
     finally:
         stream.close()
     if stream.late and vehicle.progress is not None:
@@ -421,6 +421,96 @@ def _fly_armed(vehicle: Vehicle, trajectory: Trajectory, plan: FlightPlan, timeo
             f"WARNING: {stream.late} setpoints went out at or after their time (the script fell "
             f"behind the vehicle clock); raise the lead for a speed-independent flight"
         )
+    if plan.land:
+        vehicle.wait_landed(timeout_s=timeout_s + 2 * h)
+        vehicle.wait_disarmed(timeout_s=timeout_s)
     return FlightTimes(
-        offboard_ms=offboard_ms, path_start_ms=path_ms, path_end_ms=end_ms, late_setpoints=stream.late
+        offboard_ms=times.offboard_ms,
+        path_start_ms=times.path_start_ms,
+        path_end_ms=times.path_end_ms,
+        late_setpoints=stream.late,
     )
+
+
+def command_at(
+    stream: SetpointStream, t_ms: int, command: Callable[[float], object], next_hold_ms: int | None = None
+):
+    """Send ``command(timeout_s)`` (a command and its acknowledgement) with the stream held at
+    ``t_ms`` (planned with :meth:`SetpointStream.hold_at`), so it takes effect at that vehicle
+    time; its timeout covers the vehicle time left until the hold. Plan ``next_hold_ms``
+    before the stream is released."""
+    stream.fill_to_hold()
+    now_ms = stream.vehicle.time_boot_ms or 0
+    timeout_s = max(0.0, (t_ms - now_ms) / 1000.0) + 5.0
+    try:
+        return command(timeout_s)
+    finally:
+        if next_hold_ms is not None:
+            stream.hold_at(next_hold_ms)
+        stream.release(t_ms)
+
+
+def _arm_at(vehicle: Vehicle, stream: SetpointStream, t_ms: int, timeout_s: float) -> int:
+    """Arm at the planned time ``t_ms``; while the vehicle refuses (pre-arm checks), try again
+    1 s of vehicle time later. Returns the vehicle time it armed at [ms]."""
+    stream.hold_at(t_ms)
+    t_end = t_ms + int(timeout_s * 1000.0)
+    while True:
+        stream.fill_to_hold()
+        try:
+            vehicle.arm(timeout_s=max(0.0, (t_ms - (vehicle.time_boot_ms or 0)) / 1000.0) + 5.0)
+            return t_ms
+        except CommandFailed:
+            if t_ms >= t_end:
+                stream.release(t_ms)
+                raise
+            stream.hold_at(t_ms + 1000)
+            stream.release(t_ms)
+            t_ms += 1000
+
+
+def _fly_armed(
+    vehicle: Vehicle,
+    stream: SetpointStream,
+    trajectory: Trajectory,
+    plan: FlightPlan,
+    armed_ms: int,
+    timeout_s: float,
+) -> FlightTimes:
+    """fly_case from the take-off to the landing command, every command at a planned time."""
+    h = plan.hover_height_m
+    period_ms = 1000.0 / plan.rate_hz
+    t_takeoff = armed_ms + 1000
+    t_offboard = t_takeoff + int(round(plan.takeoff_s * 1000.0))
+    stream.hold_at(t_takeoff)
+    stream.release(armed_ms)
+    command_at(stream, t_takeoff, lambda t: vehicle.takeoff(h, timeout_s=t), next_hold_ms=t_offboard)
+    vehicle.wait_altitude(h - 0.25, h + 0.25, hold_s=1.0, timeout_s=timeout_s)
+    command_at(stream, t_offboard, lambda t: vehicle.change_mode("OFFBOARD", timeout_s=t))
+    offboard_ms = t_offboard
+    start = trajectory.reference(0.0)
+    hover = np.array([0.0, 0.0, h])
+    # the whole schedule at once: transfer, settle (stretched to the start grid), path
+    move_ms, settle_ms = stream.append(
+        transfer_reference(hover, 0.0, start, plan.transfer_s), plan.transfer_s
+    )
+    settle_ms += int(round(period_ms))
+    path_ms = settle_ms + int(round(plan.settle_s * 1000.0))
+    grid_ms = int(round(plan.start_grid_s * 1000.0))
+    if grid_ms > 0:
+        path_ms = int(math.ceil(path_ms / grid_ms) * grid_ms)
+    steps = max(0, int(round((path_ms - settle_ms) / period_ms)) - 1)
+    stream.append(hold_reference(start.pos_W, start.psi, start.theta), steps * period_ms / 1000.0)
+    path_ms, end_ms = stream.append(trajectory.reference, trajectory.duration_s)
+    if plan.land:
+        stream.hold_at(end_ms)
+    wait_stream(vehicle, move_ms, path_ms, description="move to the start and settle", progress_every_s=1e9)
+    if vehicle.progress is not None:
+        vehicle.progress(
+            f"flying {trajectory.name} for {trajectory.duration_s:g} s from vehicle time "
+            f"{path_ms / 1000:.2f} s"
+        )
+    wait_stream(vehicle, path_ms, end_ms, description=f"{trajectory.name} path")
+    if plan.land:
+        command_at(stream, end_ms, lambda t: vehicle.land(timeout_s=t))
+    return FlightTimes(offboard_ms=offboard_ms, path_start_ms=path_ms, path_end_ms=end_ms, late_setpoints=0)

@@ -178,6 +178,7 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
                timeout_s=WAIT_TIMEOUT_S * len(items), description=f"MISSION_ITEM_REACHED {len(items) - 1}")
         v.wait_landed(timeout_s=WAIT_TIMEOUT_S)
         v.wait_disarmed(timeout_s=WAIT_TIMEOUT_S)
+        v.wait_vehicle_time(1.0, reason="the rotors to spin down (motor time constant 0.03 s)")
     finally:
         v.close()
     pair.stop()  # closes the truth log
@@ -190,17 +191,18 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
     final = truth.pos_W[-1]
     assert np.linalg.norm(final[:2] - WAYPOINTS_W[-1, :2]) <= WAYPOINT_RADIUS_M + ESTIMATE_SLACK_M, final
     assert abs(final[2]) < 0.05 and np.allclose(truth.vel_W[-1], 0.0, atol=0.05), (final, truth.vel_W[-1])
-    assert np.all(truth.actuators[-1, :3] == 0.0), f"rotors still turning: {truth.actuators[-1]}"
+    # stopped: a first-order spin-down (tau 0.03 s) decays toward 0 without ever reaching it exactly
+    assert np.all(np.abs(truth.actuators[-1, :3]) < 1e-3), f"rotors still turning: {truth.actuators[-1]}"
 
 
 # --- a parameter edit that changes the flight ----------------------------------------------------
-# Two flights with the same seed and parameters are not bit-identical today (the ARM, TAKEOFF,
-# mode and LAND commands take effect at the step they arrive, which the wall clock decides; see
-# tests/test_determinism_e2e.py), so the noise floor is measured by a repeat flight.
+# The noise floor is measured by a repeat flight (with the setpoint-gated lockstep and commands
+# deferred to planned times, the repeat is now bit-identical: scatter 0).
 
-#: The gain edited and its value: the lateral loop's position gain k_p (NI_LAT_Y_P, default 0.9
-#: 1/s^2, paper Table 2) cut to a third, which should let the sidestep lag visibly in y.
-EDITED_GAIN = ("NI_LAT_Y_P", 0.3)
+#: The gain edited and its value: the lateral loop's damping k_d (NI_LAT_Y_D, default 1.4 1/s,
+#: paper Table 2) cut to 0.3, which leaves the sidestep under-damped: it rings in y (in-process,
+#: y RMSE 0.063 -> 0.288 m). (A third of k_p barely moves this sidestep: 0.063 -> 0.064 m.)
+EDITED_GAIN = ("NI_LAT_Y_D", 0.3)
 #: How much the edit must move the y RMSE, in multiples of the run-to-run scatter of two flights
 #: with the same seed and parameters, and at least (relative).
 BEYOND_SCATTER = 10.0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import select
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,12 +20,15 @@ from vehicle_sim import HOME, SYSID, Stack
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
+from autopilot.mavlink.schedule_gate import ScheduleGate
 from autopilot.mission import MissionExecutor, MissionStore
 from autopilot.trajectory import make_trajectory
 from gcs_scripts import client
 from gcs_scripts.flight import FlightPlan, fly_case
 from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
 from gcs_scripts.scoring import score_flight
+
+STEP_US = 10_000  # the Stack's vehicle step
 
 
 def _free_udp_port() -> int:
@@ -48,13 +52,30 @@ class UdpStack(threading.Thread):
         self.link = GcsLink("api", ("127.0.0.1", 0), ("127.0.0.1", gcs_port), SYSID, 1)
         self.stop_event = threading.Event()
 
+    def _dispatch(self, msg, peer):
+        for s in self.services:
+            if s.handle(msg, peer, self.stack.plant.t):
+                break
+
     def run(self):
+        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.app
+        held_since = None
         while not self.stop_event.is_set():
             select.select([self.link.sock], [], [], 0.0005)
             for msg, peer in self.link.receive():
-                for s in self.services:
-                    if s.handle(msg, peer, self.stack.plant.t):
-                        break
+                if not gate.defer(msg, peer, self.stack.plant.t):
+                    self._dispatch(msg, peer)
+            t_next = self.stack.plant.t + STEP_US
+            for msg, peer in gate.due(t_next):
+                self._dispatch(msg, peer)
+            if gate.holding(t_next):
+                held_since = held_since or time.monotonic()
+                if time.monotonic() - held_since < 1.0:
+                    for peer, msg in self.stack.outbox.drain():
+                        self.link.send(msg, peer)
+                    continue
+                gate.give_up()
+            held_since = None
             if (
                 self.disarm_at_us is not None
                 and self.stack.plant.t >= self.disarm_at_us
@@ -233,7 +254,8 @@ def test_a_disarm_in_flight_aborts_the_flight_card_instead_of_scoring_a_fall():
     from gcs_scripts.flight import FlightAborted
 
     port = _free_udp_port()
-    ap = UdpStack(port, disarm_at_us=6_000_000)
+    # fly_case arms at 11 s (start grid 10 s + 1 s) and takes off at 12 s: disarm at 16 s, in the climb
+    ap = UdpStack(port, disarm_at_us=16_000_000)
     ap.start()
     v = client.connect(f"udpin:127.0.0.1:{port}", timeout_s=5, progress=None)
     try:

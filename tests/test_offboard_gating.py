@@ -1,4 +1,4 @@
-"""Setpoint-gated lockstep: a scheduled offboard stream that falls behind holds the step.
+"""Setpoint-gated lockstep: a scheduled offboard stream that is not ahead holds the step.
 
 The shell (autopilot.app) asks Vehicle.awaiting_setpoints before each step; these tests pin
 down when that is true, so a script's flight is the same at any speed and machine load.
@@ -37,8 +37,17 @@ def test_setpoints_applied_on_receipt_never_hold_the_step():
     assert not s.v.awaiting_setpoints(s.plant.t + 10_000)
 
 
-def test_outside_offboard_nothing_is_held():
+def test_a_scheduled_stream_holds_the_step_in_any_mode_disarmed_included():
+    # a script streams from the ground so that its arming and mode changes, deferred to the
+    # end of its schedule by the shell, happen on planned steps
     s = Stack()
     now_ms = s.plant.t // 1000
     s.send(sp(now_ms + 50, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.armed
+    assert not s.v.awaiting_setpoints(s.plant.t + 50_000)
+    assert s.v.awaiting_setpoints(s.plant.t + 60_000)
+
+
+def test_without_a_scheduled_stream_nothing_is_held():
+    s = Stack()
     assert not s.v.awaiting_setpoints(s.plant.t + 100_000)

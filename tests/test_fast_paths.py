@@ -197,34 +197,3 @@ def test_actuator_bytes_and_raw_decoding_match_pymavlink():
         ((mid, t),), _ = raw.parse(data)
         assert decode_actuators_raw(t) == decode_actuators(m)
 
-
-def test_gcs_lean_parser_builds_the_messages_pymavlink_builds():
-    from autopilot.mavlink.gcs_link import _GCS_FAST
-    from autopilot.mavlink.hil_codec import WireParser, mavlink, new_parser
-
-    tx = new_parser(255, 190)
-    msgs = [
-        mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3),
-        mavlink.MAVLink_set_position_target_local_ned_message(123456, 1, 1, 1, 0b0000_1111_1111_1000, 1.5,
-                                                              -2.25, -5.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                                              0.3, 0.0),
-        mavlink.MAVLink_set_attitude_target_message(1000, 1, 1, 0b111, [1.0, 0.0, 0.1, 0.0], 0.0, 0.0, 0.0,
-                                                    0.5),
-        mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        mavlink.MAVLink_command_int_message(1, 1, 6, 192, 0, 0, 0.0, 0.0, 0.0, 0.0, 473977420, 85455940,
-                                            10.0),
-        mavlink.MAVLink_param_set_message(1, 1, b"MPC_XY_VEL_MAX", 5.0, 9),   # char field: pymavlink path
-    ]
-    for m in msgs:
-        data = m.pack(tx)
-        tx.seq = (tx.seq + 1) % 256
-        ref = new_parser(1, 1).parse_buffer(data)
-        got, bad = WireParser(new_parser(1, 1), specs=_GCS_FAST).parse(data)
-        assert bad == 0 and len(got) == len(ref) == 1
-        a, b = ref[0], got[0]
-        assert type(a) is type(b) and a.to_dict() == b.to_dict()
-        assert (a.get_srcSystem(), a.get_srcComponent(), a.get_seq()) == (b.get_srcSystem(),
-                                                                           b.get_srcComponent(), b.get_seq())
-        assert bytes(a.get_msgbuf()) == bytes(b.get_msgbuf())
-    got, bad = WireParser(new_parser(1, 1), specs=_GCS_FAST).parse(b"\xfd\x09garbage")
-    assert got == [] and bad >= 1

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.hil_codec import WireParser, fast_specs
-
 __all__ = ["GcsLink", "parse_hostport"]
 
 _MAX_DATAGRAM = 65535
@@ -41,19 +39,10 @@ def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int
     return host or default_host, p
 
 
-#: Messages a ground station streams, parsed by the lean :class:`WireParser` on unsigned links
-#: (numeric fields only; anything else goes through pymavlink as before).
-_GCS_FAST = fast_specs((
-    mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_set_position_target_local_ned_message,
-    mavlink.MAVLink_set_attitude_target_message, mavlink.MAVLink_command_long_message,
-    mavlink.MAVLink_command_int_message))
-
-
 @dataclass
 class _Peer:
     parser: mavlink.MAVLink
     last_rx_wall: float
-    wire: WireParser | None = None
 
 
 class GcsLink:
@@ -123,19 +112,14 @@ class GcsLink:
                 if self._signing_key is not None:
                     parser.signing.secret_key = self._signing_key
                     parser.signing.allow_unsigned_callback = lambda _m, msgid: msgid in _UNSIGNED_OK
-                peer = _Peer(parser, time.monotonic(),
-                             WireParser(parser, specs=_GCS_FAST) if self._signing_key is None else None)
-            if peer.wire is not None:  # unsigned link: the lean parser (pymavlink for the rest)
-                good, bad = peer.wire.parse(data)
-                self.bad_packets += bad
-            else:
-                try:
-                    msgs = peer.parser.parse_buffer(data) or []
-                except Exception:  # pymavlink raises assorted errors on garbage
-                    self.bad_packets += 1
-                    continue
-                good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-                self.bad_packets += len(msgs) - len(good)
+                peer = _Peer(parser, time.monotonic())
+            try:
+                msgs = peer.parser.parse_buffer(data) or []
+            except Exception:  # pymavlink raises assorted errors on garbage
+                self.bad_packets += 1
+                continue
+            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            self.bad_packets += len(msgs) - len(good)
             if good:
                 peer.last_rx_wall = time.monotonic()
                 self.peers[addr] = peer

@@ -118,7 +118,11 @@ def values_file(pair: AutopilotSitl) -> dict:
 # --- a shared pair for the tests that only read or are refused ------------------------------------
 @pytest.fixture(scope="module")
 def shared(tmp_path_factory):
-    pair = AutopilotSitl(tmp_path_factory.mktemp("shared") / "autopilot.yaml")
+    # paced at 2x: these tests send a request and wait a few vehicle seconds for the answer;
+    # at --speed max a connection left unread between tests would hold tens of vehicle
+    # seconds of old telemetry, and reading through it would spend that budget
+    pair = AutopilotSitl(tmp_path_factory.mktemp("shared") / "autopilot.yaml",
+                         autopilot_args=("--speed", "2"), sitl_args=("--speed", "2"))
     with pair:
         v = pair.connect()
         try:

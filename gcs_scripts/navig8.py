@@ -58,6 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--speed", default="1", help="real-time factor or max (default 1)")
     sim.add_argument("--wind", choices=WINDS, default="none")
     sim.add_argument("--seed", type=int, default=1)
+    sim.add_argument("--instance", type=int, default=0, metavar="N",
+                     help="PX4-style instance: every port + N, system id N + 1 (default 0)")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
     return ap

@@ -102,6 +102,7 @@ class SitlPair:
         initial: str = "ground",
         echo: bool = False,
         noiseless: bool = False,
+        instance: int = 0,
     ):
         self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
         src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
@@ -118,9 +119,10 @@ class SitlPair:
         if ports == "free":
             self.sim_port, self.api_port, self.gcs_port = free_udp_port(), free_udp_port(), 14550
             binds = ["--gcs-bind", "0", "--api-bind", "0"]
-        elif ports == "px4":
-            self.sim_port, self.api_port, self.gcs_port = 4560, 14540, 14550
-            binds = []
+        elif ports == "px4":  # PX4 SITL's ports, shifted by the instance number as PX4 does
+            n = int(instance)
+            self.sim_port, self.api_port, self.gcs_port = 4560 + n, 14540 + n, 14550 + n
+            binds = ["--instance", str(n)]
         else:
             raise ValueError(f"ports must be 'free' or 'px4', got {ports!r}")
         self.truth_log = truth_log
@@ -278,6 +280,7 @@ def run_sim(args) -> int:
         params_file=args.params,
         ports="px4",
         echo=True,
+        instance=args.instance,
     )
     stop = {"flag": False}
 
@@ -290,10 +293,10 @@ def run_sim(args) -> int:
         pair.start()
         print(
             "navig8 sim: running (Ctrl-C stops). Connect:\n"
-            "  QGroundControl: automatic on UDP 14550\n"
-            "  MAVProxy:       mavproxy.py --master=udpin:0.0.0.0:14550\n"
-            "  MAVSDK:         System().connect(system_address='udpin://0.0.0.0:14540')\n"
-            "  pymavlink:      mavutil.mavlink_connection('udpin:0.0.0.0:14540')",
+            f"  QGroundControl: automatic on UDP {pair.gcs_port}\n"
+            f"  MAVProxy:       mavproxy.py --master=udpin:0.0.0.0:{pair.gcs_port}\n"
+            f"  MAVSDK:         System().connect(system_address='udpin://0.0.0.0:{pair.api_port}')\n"
+            f"  pymavlink:      mavutil.mavlink_connection('udpin:0.0.0.0:{pair.api_port}')",
             flush=True,
         )
         while not stop["flag"] and pair.alive():

@@ -26,7 +26,7 @@ import numpy as np
 
 from autopilot import frames
 from autopilot.airframe import Airframe, ConfigError
-from autopilot.core import FlightCore
+from autopilot.core import FlightCore, warm_up
 from autopilot.datatypes import ActuatorCommand, ActuatorState, SensorFrame
 from autopilot.geo import Home
 from autopilot.mavlink.commands import CommandService
@@ -108,6 +108,8 @@ class Autopilot:
         self.airframe = Airframe.from_yaml(cfg.airframe_path)
         self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist)
         self.dt_s = 1.0 / cfg.imu_rate_hz
+        # compile the numba kernels now, before the plant is answered (autopilot.core.warm_up)
+        self.warm_up_s = warm_up(self.airframe, self.params, cfg.mag_field_W, self.dt_s)
         self.core = FlightCore(self.airframe, self.params, cfg.mag_field_W, self.dt_s, feedback=cfg.feedback)
         self.core.reset(
             ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)

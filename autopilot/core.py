@@ -41,7 +41,7 @@ from autopilot.datatypes import (
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
 from autopilot.params import ParamStore
 
-__all__ = ["FlightCore", "CoreOutput", "nav_from_truth", "FEEDBACK_MODES"]
+__all__ = ["FlightCore", "CoreOutput", "nav_from_truth", "warm_up", "FEEDBACK_MODES"]
 
 FEEDBACK_MODES = ("ekf", "truth")
 
@@ -229,3 +229,44 @@ class FlightCore:
         if h is None:
             return ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False)
         return ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, h.armed)
+
+
+def warm_up(airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float) -> float:
+    """Compile every numba kernel of the flight core before the process goes live.
+
+    A fresh checkout has no numba cache: the first call of each compiled kernel (EKF models,
+    the sigma-pi step, the bounded allocation) takes seconds, and a lockstep plant waiting
+    on its actuator answer would take the silence for a lost autopilot. This flies a
+    throwaway core for 1.5 s on synthetic samples at rest (alignment, EKF updates, the
+    controller with the network on, one saturated allocation). Returns the wall time spent [s].
+    """
+    import time
+
+    from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix, TruthState
+
+    t0 = time.perf_counter()
+    scratch = ParamStore(params.specs, None, persist=False)
+    scratch.set("NI_NN_EN", 1)
+    core = FlightCore(airframe, scratch, mag_field_W, dt_s, feedback="ekf")
+    core.reset(ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0))
+    g = airframe.gravity
+    z3, q0 = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+    ref = Reference(pos_W=np.array([0.0, 0.0, 1.0]), vel_W=z3, acc_W=z3)
+    dt_us = int(round(dt_s * 1e6))
+    mag_W = np.asarray(mag_field_W, dtype=float)
+    for k in range(1, int(round(1.5 / dt_s)) + 1):
+        t = k * dt_us
+        truth = TruthState(t, z3, z3, q0, z3, z3)
+        frame = SensorFrame(
+            time_us=t,
+            imu=ImuSample(t, z3.copy(), np.array([0.0, 0.0, g])),
+            mag=MagSample(t, mag_W.copy()),
+            baro=BaroSample(t, 0.0, 1013.25) if k % 2 else None,
+            fix=PositionFix(t, z3.copy(), np.full(3, 1e-4)) if k % 2 == 0 else None,
+            gps=None,
+            truth=truth,
+        )
+        core.step(frame, ref, armed=True)
+    core.health()
+    core.controller.allocator.allocate(np.array([5.0, 5.0, 5.0, 200.0, 200.0]))  # saturated path
+    return time.perf_counter() - t0

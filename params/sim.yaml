@@ -19,7 +19,7 @@ link:
   heartbeat_hz:   {value: 1.0,    unit: Hz,  description: "plant HEARTBEAT rate while waiting for the autopilot"}
   truth_rate_hz:  {value: 100,    unit: Hz,  description: "HIL_STATE_QUATERNION rate (ground truth, scoring only)"}
   resend_timeout_s: {value: 0.5,  unit: s,   description: "wall time without the step's HIL_ACTUATOR_CONTROLS before the same HIL_SENSOR is re-sent"}
-  autopilot_timeout_s: {value: 3.0, unit: s,  description: "wall time of autopilot silence after which the plant waits for a new HEARTBEAT (then --on-reconnect)"}
+  autopilot_timeout_s: {value: 10.0, unit: s,  description: "wall time of autopilot silence after which the plant waits for a new HEARTBEAT (then --on-reconnect); generous: a loaded 2-core machine can stall a process for seconds"}
 sensors:
   noiseless:      {value: false,  unit: bool, description: "turn every noise, bias and latency off"}
   gyro_noise:     {value: 0.003,  unit: rad/s, description: "gyro white noise per sample (1 sigma)"}

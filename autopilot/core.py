@@ -238,7 +238,8 @@ def warm_up(airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float) ->
     the sigma-pi step, the bounded allocation) takes seconds, and a lockstep plant waiting
     on its actuator answer would take the silence for a lost autopilot. This flies a
     throwaway core for 1.5 s on synthetic samples at rest (alignment, EKF updates, the
-    controller with the network on, one saturated allocation). Returns the wall time spent [s].
+    controller with the network on, one saturated allocation), then 0.8 s without the fix
+    (the barometer fusion). Returns the wall time spent [s].
     """
     import time
 
@@ -265,6 +266,20 @@ def warm_up(airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float) ->
             fix=PositionFix(t, z3.copy(), np.full(3, 1e-4)) if k % 2 == 0 else None,
             gps=None,
             truth=truth,
+        )
+        core.step(frame, ref, armed=True)
+    # then 0.8 s without the fix: the barometer fusion kernel (only used when the fix is gone)
+    n0 = int(round(1.5 / dt_s))
+    for k in range(n0 + 1, n0 + int(round(0.8 / dt_s)) + 1):
+        t = k * dt_us
+        frame = SensorFrame(
+            time_us=t,
+            imu=ImuSample(t, z3.copy(), np.array([0.0, 0.0, g])),
+            mag=MagSample(t, mag_W.copy()),
+            baro=BaroSample(t, 0.0, 1013.25),
+            fix=None,
+            gps=None,
+            truth=TruthState(t, z3, z3, q0, z3, z3),
         )
         core.step(frame, ref, armed=True)
     core.health()

@@ -80,7 +80,7 @@ def _sim_with(tmp_path, old: str, new: str):
 
 @pytest.mark.parametrize("edit,fragment", [
     (("resend_timeout_s: {value: 0.5", "resend_timeout_s: {value: -1"), "resend_timeout_s"),
-    (("autopilot_timeout_s: {value: 3.0", "autopilot_timout_s: {value: 3.0"), "link"),
+    (("autopilot_timeout_s: {value: 10.0", "autopilot_timout_s: {value: 10.0"), "link"),
     (("link:", "link: [1, 2]\nlink_old:"), "link"),
 ])
 def test_bad_sim_yaml_exits_two_with_one_line(tmp_path, capsys, edit, fragment):

@@ -192,7 +192,9 @@ class SitlPair:
         self.procs.append(proc)
         return proc
 
-    def start(self, timeout_s: float = 30.0) -> SitlPair:
+    def start(self, timeout_s: float = 120.0) -> SitlPair:
+        """Start both; the timeout covers a cold numba cache (the autopilot compiles its
+        kernels before it reports ready, ~20 s on a fresh checkout of a loaded machine)."""
         try:
             ap = self._spawn("autopilot", self.autopilot_argv)
             ap.wait_for("ready", timeout_s)

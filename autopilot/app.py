@@ -55,8 +55,9 @@ __all__ = ["AutopilotConfig", "Autopilot"]
 #: Parameters streamed per wall-clock tick of the loop (~20 ms): the whole list in well under 0.1 s.
 PARAMS_PER_TICK = 40
 #: Longest a step is held waiting for a scheduled offboard setpoint [s wall] (the plant
-#: re-sends after 0.5 s and gives the autopilot up after 3 s).
-AWAIT_SETPOINT_S = 1.0
+#: re-sends after 0.5 s and gives the autopilot up after 10 s; a loaded 2-core machine can
+#: keep a ground-station script off the CPU for over a second).
+AWAIT_SETPOINT_S = 3.0
 #: Shortest wall-clock simulator silence counted as link loss [s] (the plant re-sends a
 #: sample after 0.5 s of silence).
 SIM_LOSS_WALL_FLOOR_S = 1.5
@@ -347,6 +348,7 @@ class Autopilot:
                     next_hb = now + HOLD_HEARTBEAT_S
                     self.outbox.send(self.heartbeat.heartbeat())
                 self.sim.heartbeat(now)
+                self.sim.hold_alive(now)
                 self._flush()
             self._run_deferred(t_us)
         self._flush()

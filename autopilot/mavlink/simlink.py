@@ -155,6 +155,12 @@ class SimLink:
         """Simulation time of the last delivered sample [µs]."""
         return self._last_time_us
 
+    def hold_alive(self, now_wall: float) -> None:
+        """The caller is holding the plant on purpose (a step waiting for the ground station):
+        that silence is not a lost link."""
+        if self._last_sensor_wall is not None:
+            self._last_sensor_wall = max(self._last_sensor_wall, now_wall)
+
     def link_lost(self, now_wall: float | None = None) -> bool:
         """True when samples had been flowing and none came for ``link_timeout_s`` vehicle
         seconds (``link_timeout_s / speed_factor`` wall seconds). False before the first."""

@@ -385,6 +385,12 @@ class Vehicle:
             self._touched_down = False
 
     def _landed_state(self) -> int:
+        """MAV_LANDED_STATE. A disarmed vehicle reports ON_GROUND whatever the detector says (PX4:
+        "when not armed, consider to be landed"): an estimate drifting on the ground after the
+        disarm must not show a parked vehicle in the air. The detector itself keeps the
+        estimate's view, for the pre-arm check and a vehicle disarmed in the air."""
+        if not self.armed:
+            return A.MAV_LANDED_STATE_ON_GROUND
         if self.armed and self.mode is FlightMode.TAKEOFF and self._phase == "climb":
             return A.MAV_LANDED_STATE_TAKEOFF
         if self.armed and not self.landed and self._landing():

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 import os
+import select
+import socket
 import time
 from collections.abc import Callable, Sequence
 
@@ -63,6 +65,11 @@ GCS_SYSID = 245
 POLL_S = 0.02
 #: Resend interval for commands and mode changes while no answer arrives [s, wall].
 RESEND_S = 0.5
+#: Receive buffer asked for on the link socket [bytes]. At ``--speed max`` the vehicle's
+#: telemetry runs at many times its vehicle-time rate; with the kernel default (~200 small
+#: datagrams) a ground station descheduled for a fraction of a second loses the answers it
+#: waits for. Best effort: the kernel caps it at net.core.rmem_max.
+RX_BUFFER_BYTES = 4 * 1024 * 1024
 
 
 class NoVehicle(ConnectionError):
@@ -101,6 +108,7 @@ def connect(
         )
     except OSError as err:
         raise NoVehicle(f"cannot open {conn_str!r}: {err}") from err
+    enlarge_receive_buffer(conn)
     vehicle = Vehicle(conn, progress=progress)
     vehicle.send_heartbeats = not isinstance(conn, mavutil.mavlogfile)  # a log replay is read-only
     try:
@@ -109,6 +117,25 @@ def connect(
         conn.close()
         raise
     return vehicle
+
+
+def link_socket(conn) -> socket.socket | None:
+    """The UDP/TCP socket under a pymavlink connection, or None (serial port, log file)."""
+    sock = getattr(conn, "port", None)
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def enlarge_receive_buffer(conn, size: int = RX_BUFFER_BYTES) -> int | None:
+    """Ask for a ``size``-byte receive buffer on ``conn``'s socket; return what the kernel
+    granted (None without a socket). Never fails: a refused request keeps the default."""
+    sock = link_socket(conn)
+    if sock is None:
+        return None
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+    except OSError:
+        pass
+    return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
 
 
 class Vehicle(ParamMissionMixin):
@@ -208,7 +235,20 @@ class Vehicle(ParamMissionMixin):
             minimum_duration_s=hold_s,
             progress=None if quiet else self.progress,
             stall_timeout_s=self.stall_timeout_s,
+            backlog=self.backlog,
         )
+
+    def backlog(self) -> bool:
+        """True while received bytes wait to be read: parsed-but-unread data in pymavlink or
+        datagrams queued on the socket (a log replay has none: it is read at its own pace)."""
+        mav = getattr(self.conn, "mav", None)
+        if mav is not None and hasattr(mav, "buf_len") and mav.buf_len() >= max(mav.expected_length, 1):
+            return True  # a whole message already buffered by pymavlink
+        sock = link_socket(self.conn)
+        if sock is None:
+            return False
+        ready, _, _ = select.select([sock], [], [], 0.0)
+        return bool(ready)
 
     def wait_heartbeat(self, timeout_s: float) -> None:
         """Wait (wall time) for an autopilot HEARTBEAT and adopt its system/component ids."""

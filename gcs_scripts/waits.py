@@ -18,10 +18,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["WaitTimeout", "VehicleClock", "wait_and_maintain", "DEFAULT_STALL_TIMEOUT_S"]
+__all__ = ["WaitTimeout", "VehicleClock", "wait_and_maintain", "DEFAULT_STALL_TIMEOUT_S",
+           "DEFAULT_BACKLOG_GRACE_S"]
 
 #: Wall seconds without any vehicle-clock progress before a wait gives up.
 DEFAULT_STALL_TIMEOUT_S = 5.0
+#: Longest a spent wait budget is deferred while received messages are still unread [s, wall].
+DEFAULT_BACKLOG_GRACE_S = 5.0
 
 
 class WaitTimeout(TimeoutError):
@@ -100,6 +103,8 @@ def wait_and_maintain(
     progress: Callable[[str], None] | None = print,
     stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
     wall: Callable[[], float] = time.monotonic,
+    backlog: Callable[[], bool] | None = None,
+    backlog_grace_s: float = DEFAULT_BACKLOG_GRACE_S,
 ) -> Any:
     """Wait until ``validator(getter())`` holds for ``minimum_duration_s``; return that value.
 
@@ -115,6 +120,12 @@ def wait_and_maintain(
     progress : called with one line per clock second (None: silent).
     stall_timeout_s : wall seconds without ``clock`` advancing before giving up.
     wall : the wall clock for the stall watchdog.
+    backlog : True while received messages are still waiting to be read. The budget is then
+        not declared spent until they are read (for at most ``backlog_grace_s`` wall seconds
+        past it): a ground station that was descheduled for a while reads, first, what the
+        vehicle sent in that while, and a vehicle time stamp newer than the deadline must not
+        end the wait before the answer sent just before it has been seen.
+    backlog_grace_s : the most wall time the backlog may defer a spent budget [s].
 
     Raises
     ------
@@ -130,6 +141,7 @@ def wait_and_maintain(
     last_clock, last_clock_wall = t_start, wall()
     held_since: float | None = None
     last_value: Any = None
+    spent_wall: float | None = None  # wall time the budget was first found spent, with a backlog
     while True:
         value = getter()
         now = clock()
@@ -147,7 +159,12 @@ def wait_and_maintain(
             else:
                 held_since = None
         if now - t_start >= timeout_s:
-            raise WaitTimeout(description, timeout_s, last_value)
+            if backlog is None or not backlog():
+                raise WaitTimeout(description, timeout_s, last_value)
+            if spent_wall is None:
+                spent_wall = wall()
+            elif wall() - spent_wall > backlog_grace_s:
+                raise WaitTimeout(description, timeout_s, last_value)
         if progress is not None and now - last_tick >= 1.0:
             last_tick = now
             held = f", held {now - held_since:.1f}/{minimum_duration_s:g} s" if held_since is not None else ""

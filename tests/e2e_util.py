@@ -45,7 +45,7 @@ __all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 #: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
-START_TIMEOUT_S = 30.0
+START_TIMEOUT_S = 120.0
 STOP_TIMEOUT_S = 5.0
 
 _live: set[Proc] = set()

@@ -135,6 +135,42 @@ def test_wait_gives_up_when_the_vehicle_clock_stalls():
     assert time.monotonic() - t0 < 1.0
 
 
+def test_a_spent_budget_waits_for_the_backlog_to_be_read():
+    # A ground station that was descheduled reads a clock stamp past the deadline first
+    # (the clock jumps), then, still queued, the answer the vehicle sent before it.
+    def run(**kw):
+        script = iter([(0, 0.0), (0, 20.0), (1, 20.0)])  # (value, vehicle time) per read
+        clock = {"t": 0.0}
+
+        def getter():
+            v, clock["t"] = next(script)
+            return v
+
+        return wait_and_maintain(getter, lambda v: v == 1, timeout_s=10, description="answer",
+                                 clock=lambda: clock["t"], progress=None, **kw)
+
+    queued = iter([True, False])
+    assert run(backlog=lambda: next(queued)) == 1
+    # without a backlog reader the same jump ends the wait before the answer is read
+    with pytest.raises(WaitTimeout):
+        run()
+
+
+def test_a_backlog_that_never_drains_defers_the_timeout_only_for_the_grace():
+    wall = [0.0]
+
+    def getter():
+        wall[0] += 0.25
+        return 0
+
+    with pytest.raises(WaitTimeout) as info:
+        wait_and_maintain(getter, lambda v: False, timeout_s=1, description="never",
+                          clock=lambda: wall[0], progress=None, backlog=lambda: True,
+                          backlog_grace_s=2.0, wall=lambda: wall[0])
+    assert not info.value.stalled
+    assert 3.0 <= wall[0] <= 3.5  # 1 s budget + 2 s grace (+ one read)
+
+
 def test_wait_rejects_bad_arguments():
     with pytest.raises(ValueError):
         wait_and_maintain(lambda: 1, bool, timeout_s=0, description="x", clock=lambda: 0.0)
@@ -272,3 +308,52 @@ def test_mode_words_match_the_documented_autopilot_table():
     for name, word in documented.items():
         assert client.custom_mode_of(name) == word
         assert client.mode_name(word) == name
+
+
+def test_connect_asks_for_a_large_receive_buffer():
+    port = _free_udp_port()
+    conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
+    try:
+        before = conn.port.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+        granted = client.enlarge_receive_buffer(conn)
+        assert granted == conn.port.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+        assert granted >= before
+    finally:
+        conn.close()
+    assert client.enlarge_receive_buffer(object()) is None  # no socket: nothing to do
+
+
+def test_a_descheduled_client_still_sees_the_answer_behind_its_backlog():
+    # What a ground station finds after being descheduled at --speed max: 3 vehicle seconds of
+    # telemetry queued, then the ACK, then more. Waiting for the ACK with a 1 s budget, it reads
+    # stamps past its budget before it reaches the ACK; the answer must still count.
+    port = _free_udp_port()
+    conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
+    client.enlarge_receive_buffer(conn)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    enc = client.mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    try:
+        def send(msg):
+            tx.sendto(msg.pack(enc), ("127.0.0.1", port))
+
+        send(client.mavlink.MAVLink_heartbeat_message(13, 0, 0, 0, 3, 3))
+        v = client.Vehicle(conn, progress=None)
+        v.wait_heartbeat(5.0)
+        for t_ms in range(0, 3000, 10):
+            send(client.mavlink.MAVLink_local_position_ned_message(t_ms, 0, 0, -2, 0, 0, 0))
+        send(client.mavlink.MAVLink_command_ack_message(400, 0))
+        for t_ms in range(3000, 3100, 10):
+            send(client.mavlink.MAVLink_local_position_ned_message(t_ms, 0, 0, -2, 0, 0, 0))
+        time.sleep(0.1)
+        v.send_heartbeats = False
+        assert v.backlog()
+
+        def ack():
+            m = v.pump()
+            return m if m is not None and m.get_type() == "COMMAND_ACK" else None
+
+        got = v.wait(ack, lambda m: m.command == 400, timeout_s=1.0, description="ACK")
+        assert got.result == 0 and v.clock.vehicle_s == pytest.approx(2.99)
+    finally:
+        tx.close()
+        conn.close()

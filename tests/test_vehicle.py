@@ -55,6 +55,15 @@ def test_arm_is_denied_when_not_landed():
     assert v.arm(plant.t, force=True) == ACC
 
 
+def test_a_disarmed_vehicle_reports_on_ground_while_its_detector_says_in_the_air():
+    v, plant = ready_vehicle()
+    plant.pos = np.array([0.0, 0.0, 3.0])  # e.g. the estimate drifting after a disarm
+    out = plant.step()
+    assert not out.landed and not v.armed
+    assert out.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    assert v.arm(plant.t) == TMP  # the pre-arm check still sees the estimate
+
+
 def test_arm_is_denied_in_land_mode():
     v, plant = ready_vehicle()
     assert v.land() == ACC

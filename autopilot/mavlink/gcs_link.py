@@ -39,6 +39,10 @@ def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int
     return host or default_host, p
 
 
+#: Receive buffer asked for on each link socket [bytes] (see gcs_scripts.client.RX_BUFFER_BYTES).
+RX_BUFFER_BYTES = 4 * 1024 * 1024
+
+
 @dataclass
 class _Peer:
     parser: mavlink.MAVLink
@@ -62,6 +66,10 @@ class GcsLink:
         self.name = name
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:  # a script schedules setpoints in bursts; best effort, capped at net.core.rmem_max
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RX_BUFFER_BYTES)
+        except OSError:
+            pass
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.remote = remote

@@ -34,6 +34,8 @@ os.environ.setdefault("MAVLINK20", "1")  # speak MAVLink 2 from the first packet
 import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from autopilot.mavlink.sockets import RX_BUFFER_BYTES  # noqa: E402
+from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa: E402
 from gcs_scripts.client_protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
 from gcs_scripts.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
 from gcs_scripts.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
@@ -65,11 +67,6 @@ GCS_SYSID = 245
 POLL_S = 0.02
 #: Resend interval for commands and mode changes while no answer arrives [s, wall].
 RESEND_S = 0.5
-#: Receive buffer asked for on the link socket [bytes]. At ``--speed max`` the vehicle's
-#: telemetry runs at many times its vehicle-time rate; with the kernel default (~200 small
-#: datagrams) a ground station descheduled for a fraction of a second loses the answers it
-#: waits for. Best effort: the kernel caps it at net.core.rmem_max.
-RX_BUFFER_BYTES = 4 * 1024 * 1024
 
 
 class NoVehicle(ConnectionError):
@@ -126,16 +123,11 @@ def link_socket(conn) -> socket.socket | None:
 
 
 def enlarge_receive_buffer(conn, size: int = RX_BUFFER_BYTES) -> int | None:
-    """Ask for a ``size``-byte receive buffer on ``conn``'s socket; return what the kernel
-    granted (None without a socket). Never fails: a refused request keeps the default."""
+    """Ask for a ``size``-byte receive buffer on ``conn``'s socket (at ``--speed max`` the
+    telemetry runs at many times its vehicle-time rate: :mod:`autopilot.mavlink.sockets`);
+    return what the kernel granted, None without a socket. Never fails."""
     sock = link_socket(conn)
-    if sock is None:
-        return None
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
-    except OSError:
-        pass
-    return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    return None if sock is None else _enlarge(sock, size)
 
 
 class Vehicle(ParamMissionMixin):

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink.sockets import enlarge_receive_buffer
+
 __all__ = ["GcsLink", "parse_hostport"]
 
 _MAX_DATAGRAM = 65535
@@ -37,10 +39,6 @@ def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int
     if not 0 <= p <= 65535:
         raise ValueError(f"port out of range in {text!r}")
     return host or default_host, p
-
-
-#: Receive buffer asked for on each link socket [bytes] (see gcs_scripts.client.RX_BUFFER_BYTES).
-RX_BUFFER_BYTES = 4 * 1024 * 1024
 
 
 @dataclass
@@ -66,10 +64,7 @@ class GcsLink:
         self.name = name
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:  # a script schedules setpoints in bursts; best effort, capped at net.core.rmem_max
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RX_BUFFER_BYTES)
-        except OSError:
-            pass
+        enlarge_receive_buffer(self.sock)  # a script schedules setpoints in bursts (sockets.py)
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.remote = remote

@@ -164,6 +164,8 @@ class Autopilot:
         self._next_wall_hb = 0.0
         self.steps = 0
         self.step_wall_s = 0.0
+        self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
+        self._est_seen_ok = False  # healthy once: from then on, changes are reported
 
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout
@@ -236,6 +238,8 @@ class Autopilot:
         self._now_us = now = frame.time_us
         nav = self.core.estimate(frame)
         est_ok = self.core.estimator_ok
+        if est_ok != self._est_ok_reported:
+            self._report_estimator(est_ok)
         sim_ok = not self._sim_lost_reported  # the first step after a loss reports it (failsafe action)
         vout = self.vehicle.step(now, nav, est_ok, sim_ok)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
@@ -268,6 +272,24 @@ class Autopilot:
             svc.tick(now)
         self.steps += 1
         self.step_wall_s += time.perf_counter() - c0
+
+    def _report_estimator(self, ok: bool) -> None:
+        """STATUSTEXT on each estimator health change after it was first healthy, with the
+        EKF's reason (the failsafe's own text says only that the estimator failed)."""
+        was = self._est_ok_reported
+        self._est_ok_reported = ok
+        if was is None or not self._est_seen_ok:
+            self._est_seen_ok = ok
+            return
+        if ok:
+            self._statustext("Estimator healthy again", mavlink.MAV_SEVERITY_INFO)
+            return
+        why = "not aligned"
+        if self.core.aligned and self.core.feedback != "truth":
+            st = self.core.status()
+            starved = "fix starved" if st.starved_fix else "IMU starved" if st.starved_imu else "unhealthy"
+            why = st.reason or starved
+        self._statustext(f"Estimator unhealthy: {why}", mavlink.MAV_SEVERITY_WARNING)
 
     def _estimator_summary(self, ok: bool) -> EstimatorSummary:
         if self.core.feedback == "truth" or not self.core.aligned:

@@ -18,8 +18,10 @@ NAV_TAKEOFF (22)           climb vertically from where the item starts to altitu
                            ignored: the Navig8 takes off straight up); z <= 0 in a relative frame
                            -> MIS_TAKEOFF_ALT; param4 yaw as above. Reached within NAV_ACC_RAD
                            of the altitude.
-NAV_LAND (21)              descend at x/y (lat = lon = 0 in a global frame: where the item starts)
-                           to the ground altitude z; reached when below z + LNDMC_ALT_GND with
+NAV_LAND (21)              descend at x/y (lat = lon = 0 in a global frame: below the waypoint
+                           just reached when the item follows a NAV_WAYPOINT -- where PX4, which
+                           stops at a waypoint before a landing, touches down -- else where the
+                           item starts) to the ground altitude z; reached when below z + LNDMC_ALT_GND with
                            |v_z| < LNDMC_Z_VEL_MAX (the vehicle's landed thresholds, without its
                            LNDMC_TRIG_TIME wait, so the item is reported before auto-disarm).
 NAV_RETURN_TO_LAUNCH (20)  climb to RTL_RETURN_ALT if lower, fly above home, land there.
@@ -116,6 +118,7 @@ class MissionExecutor:
         self._speed: float | None = None
         self._last_target: np.ndarray | None = None
         self._last_step: MissionStep | None = None
+        self._waypoint_reached: np.ndarray | None = None  # the NAV_WAYPOINT just completed, if any
         self._enter_item()
 
     def has_mission(self) -> bool:
@@ -135,6 +138,7 @@ class MissionExecutor:
         self._speed = None
         self._last_target = np.array(nav.pos_W, dtype=float) if nav is not None else None
         self._last_step = None
+        self._waypoint_reached = None
         self._enter_item()
         if self.has_mission():
             self.store.state = M.MISSION_STATE_ACTIVE
@@ -196,6 +200,7 @@ class MissionExecutor:
         self._rtl_phase = 0
         self._rtl_alt = 0.0
         self._held = False
+        self._land_xy: np.ndarray | None = None  # where a position-less NAV_LAND descends
 
     def _yaw_for(self, item: MissionItem, pos: np.ndarray, target: np.ndarray, radius: float) -> float:
         if math.isfinite(item.param4):
@@ -224,7 +229,10 @@ class MissionExecutor:
             if self._reached_us is None and np.linalg.norm(pos - target) <= radius:
                 self._reached_us = now_us
             done = self._reached_us is not None and now_us - self._reached_us >= item.param1 * US_PER_S
+            self._waypoint_reached = target.copy() if done else None
             return self._fly(target, yaw, "fly"), done
+        if cmd != M.MAV_CMD_NAV_LAND:
+            self._waypoint_reached = None  # only a landing right after a waypoint lands below it
         if cmd == M.MAV_CMD_NAV_TAKEOFF:
             alt = float(item_target_W(item, self.home)[2])
             if alt <= 0 and item.frame != M.MAV_FRAME_GLOBAL and item.frame != M.MAV_FRAME_GLOBAL_INT:
@@ -236,7 +244,10 @@ class MissionExecutor:
         if cmd == M.MAV_CMD_NAV_LAND:
             target = item_target_W(item, self.home)
             if item.frame != M.MAV_FRAME_LOCAL_NED and item.x == 0 and item.y == 0:
-                target[:2] = self._item_start[:2]
+                if self._land_xy is None:  # fixed when the item starts
+                    wp = self._waypoint_reached
+                    self._land_xy = (wp if wp is not None else self._item_start)[:2].copy()
+                target[:2] = self._land_xy
             yaw = self._yaw_for(item, pos, target, math.inf)
             return self._fly(target, yaw, "land", cruise=False), self._landed(nav, target[2])
         if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:

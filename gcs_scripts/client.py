@@ -491,20 +491,11 @@ class Vehicle(ParamMissionMixin):
         SET_ATTITUDE_TARGET carrying that pitch (and ``pitch_rate_rad_s`` as body pitch rate);
         the autopilot ignores its roll, yaw and thrust. A ``time_boot_ms`` ahead of the vehicle
         clock schedules the setpoint for that instant.
+
+        The pitch goes first: the position setpoint closes a grid point (the autopilot holds
+        its clock until a scheduled stream covers the step, and counts position setpoints),
+        so both are in before the step they apply to runs (docs/mavlink.md "Offboard").
         """
-        mask = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE if yaw_rate_rad_s is None else 0
-        self.conn.mav.set_position_target_local_ned_send(
-            int(time_boot_ms),
-            self.target_system,
-            self.target_component,
-            mavlink.MAV_FRAME_LOCAL_NED,
-            mask,
-            *(float(v) for v in pos_ned),
-            *(float(v) for v in vel_ned),
-            *(float(v) for v in acc_ned),
-            float(yaw_rad),
-            0.0 if yaw_rate_rad_s is None else float(yaw_rate_rad_s),
-        )
         if pitch_rad is not None:
             from autopilot.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
 
@@ -527,3 +518,16 @@ class Vehicle(ParamMissionMixin):
                 0.0,
                 0.0,
             )
+        mask = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE if yaw_rate_rad_s is None else 0
+        self.conn.mav.set_position_target_local_ned_send(
+            int(time_boot_ms),
+            self.target_system,
+            self.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mask,
+            *(float(v) for v in pos_ned),
+            *(float(v) for v in vel_ned),
+            *(float(v) for v in acc_ned),
+            float(yaw_rad),
+            0.0 if yaw_rate_rad_s is None else float(yaw_rate_rad_s),
+        )

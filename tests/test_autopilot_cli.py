@@ -101,8 +101,6 @@ def test_instance_n_offsets_the_ports_and_sets_sysid_n_plus_1(tmp_path):
         ap.wait_for_line(r"API link: .*-> \('127\.0\.0\.1', 14543\)")
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN OPEN (issue 4): passes on a quiet machine; under CI load a "
-                   "landing once did not report landed within 30 s of vehicle time")
 def test_two_vehicles_fly_side_by_side_with_distinct_sysids_and_ports(tmp_path):
     a = AutopilotSitl(tmp_path / "a.yaml", autopilot_args=["--sysid", "7"])
     b = AutopilotSitl(tmp_path / "b.yaml", autopilot_args=["--sysid", "8"])

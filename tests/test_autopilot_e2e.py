@@ -384,9 +384,6 @@ def test_estimator_failure_when_the_position_fix_disappears_fires_the_configured
     v.close()
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN OPEN (issue 4): passes on a quiet machine; under CI load "
-                   "the RTL "
-                   "landing once did not report landed within 60 s of vehicle time")
 def test_geofence_breach_fires_the_configured_action(start_pair):
     pair = start_pair({"GF_MAX_HOR_DIST": 3.0, "GF_ACTION": 2})
     v = pair.connect()

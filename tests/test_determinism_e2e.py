@@ -78,8 +78,6 @@ def _phase(t_s: float, result) -> str:
     return "after the path (landing)"
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN OPEN (issue 5): passes on a quiet machine; under CI load the "
-                   "max-speed and paced truths still diverge in LOITER (~20.8 s) for a cause not yet found")
 def test_the_paper_flight_is_bit_identical_at_max_speed_and_paced(tmp_path):
     fast, fast_rows = _fly(tmp_path, "max")
     paced, paced_rows = _fly(tmp_path, PACED_SPEED)

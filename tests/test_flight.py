@@ -135,6 +135,9 @@ def test_what_the_client_sends_decodes_on_the_autopilot_side_to_the_reference():
     pos_msg = next(m for m in msgs if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED")
     att_msg = next(m for m in msgs if m.get_type() == "SET_ATTITUDE_TARGET")
     assert pos_msg.time_boot_ms == att_msg.time_boot_ms == 123_456
+    # the pitch goes first: the position setpoint is what tells the autopilot's schedule gate that
+    # the grid point is in, so the pitch of that point must already be there (determinism)
+    assert [m.get_type() for m in msgs] == ["SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"]
     p = position_setpoint_from_msg(pos_msg, 0)
     th = pitch_setpoint_from_msg(att_msg, 0)
     assert np.allclose(p.pos_W, ref.pos_W, atol=1e-5) and np.allclose(p.vel_W, ref.vel_W, atol=1e-6)

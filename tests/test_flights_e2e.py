@@ -154,8 +154,6 @@ WAYPOINT_RADIUS_M = 0.3
 ESTIMATE_SLACK_M = 0.1
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN OPEN (issue 5): passes on a quiet machine; under CI load the "
-                   "landing point was once 0.43 m from the last waypoint against a 0.40 m tolerance")
 def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(start_pair, tmp_path):
     pair = start_pair("mission")
     plan_file = tmp_path / "mission.yaml"

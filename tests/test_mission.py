@@ -214,6 +214,26 @@ def test_land_is_reached_only_when_down_and_slow():
     assert ex.update(4 * DT_US, nav((3.0, 4.0, 0.05), vel=(0, 0, -0.05))).reached == (0,)
 
 
+def test_a_land_after_a_waypoint_descends_below_the_waypoint_not_where_it_was_reached():
+    # reached on the 0.3 m sphere while still moving toward it: PX4 stops at a waypoint that a
+    # landing follows, so the touchdown point is the waypoint, whatever the arrival
+    items = [MissionItem(0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, param2=0.3, param4=math.nan,
+                         x=40_000, y=0, z=-3.0),
+             MissionItem(1, REL, M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=2.0),
+             MissionItem(2, REL, M.MAV_CMD_NAV_LAND, param4=math.nan)]
+    ex, _ = executor_for(items)
+    ex.start(0, nav((0.0, 0.0, 3.0)))
+    step = ex.update(DT_US, nav((3.8, 0.1, 3.0), vel=(1.0, 0.0, 0.0)))
+    assert step.reached == (0, 1) and step.action == "land"
+    np.testing.assert_allclose(step.target_pos_W, [4.0, 0.0, 0.0])
+    step = ex.update(2 * DT_US, nav((4.1, 0.1, 2.9)))
+    np.testing.assert_allclose(step.target_pos_W, [4.0, 0.0, 0.0])  # fixed for the whole item
+    # without a waypoint before it, a position-less landing descends where its item starts
+    ex, _ = executor_for([MissionItem(0, REL, M.MAV_CMD_NAV_LAND, param4=math.nan)])
+    ex.start(0, nav((3.8, 0.1, 3.0)))
+    np.testing.assert_allclose(ex.update(DT_US, nav((3.8, 0.1, 3.0))).target_pos_W, [3.8, 0.1, 0.0])
+
+
 def test_return_to_launch_climbs_flies_home_and_lands():
     items = [MissionItem(0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, x=80_000, y=30_000, z=-1.0),
              MissionItem(1, REL, M.MAV_CMD_NAV_RETURN_TO_LAUNCH)]

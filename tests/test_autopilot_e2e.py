@@ -377,6 +377,9 @@ def test_estimator_failure_when_the_position_fix_disappears_fires_the_configured
     n0 = len(v.statustexts)
     pair.relay.drop = {"VISION_POSITION_ESTIMATE"}
     wait_statustext(v, "Estimator failure", since=n0, timeout_s=5)
+    # the estimator's own reason comes first (the failsafe waits COM_EKF_FAIL_T): a starved fix
+    texts = v.statustexts[n0:]
+    assert any(t.startswith("Estimator unhealthy: fix starved") for t in texts), texts
     wait_mode(v, "LAND")
     v.wait_landed(timeout_s=40)
     v.wait_disarmed(timeout_s=10)

@@ -176,21 +176,23 @@ class Autopilot:
 
     # --- messages out --------------------------------------------------------------------------
     def _flush(self) -> None:
-        for peer, msg in self.outbox.drain():
+        """Pack what the services produced (each link its own sequence numbers; links whose frame
+        would be identical share one packing) and send it, one batch per destination."""
+        items = self.outbox.drain()
+        if not items:
+            return
+        links = self.links
+        for peer, msg in items:
             if peer is None:
-                packed: dict = {}  # links with the same pack key share one packing of the message
-                for link in self.links:
-                    key = link.pack_key()
-                    buf = packed.get(key) if key is not None else None
-                    if buf is None:
-                        buf = msg.pack(link.encoder)
-                        if key is not None:
-                            packed[key] = buf
-                    link.send_bytes(buf)
+                shared: dict = {}
+                for link in links:
+                    link.queue(link.encode(msg, shared))
             else:
                 link = self._peer_link.get(peer)
                 if link is not None:
-                    link.send(msg, peer)
+                    link.queue(link.encode(msg), peer)
+        for link in links:
+            link.flush()
 
     def _statustext(self, text: str, severity: int) -> None:
         for m in statustext(text, severity):

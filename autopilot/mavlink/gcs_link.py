@@ -5,10 +5,19 @@ station link sends to 14550 (QGroundControl, MAVProxy listen there), the API lin
 (MAVSDK, pymavlink scripts). Whoever sends us a packet becomes a peer of that link and gets
 everything the link broadcasts, so a client on any port works once it has spoken.
 
-Each link has its own MAVLink 2 encoder (own sequence numbers) and one parser per peer
-(parsing is stateful). Optional MAVLink 2 signing: with a secret key, outgoing packets are
-signed and unsigned incoming packets are dropped (except HEARTBEAT and RADIO_STATUS, as the
-signing specification allows), keeping unauthorised senders out.
+Each link has its own MAVLink 2 encoder (own sequence numbers, advancing with every frame
+the link packs) and one parser per peer. Optional MAVLink 2 signing: with a secret key,
+outgoing packets are signed and unsigned incoming packets are dropped (except HEARTBEAT and
+RADIO_STATUS, as the signing specification allows), keeping unauthorised senders out.
+
+Outgoing frames are queued per destination (:meth:`GcsLink.queue`) and go out at
+:meth:`GcsLink.flush` packed back to back into as few datagrams as fit in
+:data:`MAX_BATCH_BYTES` each, as PX4's UDP links do (one send per loop iteration instead of
+one per message; MAVLink allows several frames per datagram and every parser reads them in
+order). Incoming unsigned offboard setpoints, the bulk of a script's traffic, are decoded by
+:class:`autopilot.mavlink.hil_codec.WireParser`'s fast path into the same pymavlink message
+objects pymavlink builds; everything else, and every frame of a signing link, goes through
+pymavlink.
 """
 
 from __future__ import annotations
@@ -19,12 +28,20 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink.hil_codec import WireParser, fast_specs
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
-__all__ = ["GcsLink", "parse_hostport"]
+__all__ = ["GcsLink", "parse_hostport", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES"]
 
 _MAX_DATAGRAM = 65535
 _UNSIGNED_OK = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
+#: Largest batched datagram [bytes]: an Ethernet MTU (1500) less the IP and UDP headers, so a
+#: batch never fragments on a real network. A MAVLink 2 frame is at most 280 bytes.
+MAX_BATCH_BYTES = 1472
+#: Incoming messages decoded by the fast path (numeric fields only): the offboard setpoint stream.
+FAST_RX_MESSAGES = (mavlink.MAVLink_set_position_target_local_ned_message,
+                    mavlink.MAVLink_set_attitude_target_message)
+_FAST_RX = fast_specs(FAST_RX_MESSAGES)
 
 
 def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
@@ -45,6 +62,7 @@ def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int
 class _Peer:
     parser: mavlink.MAVLink
     last_rx_wall: float
+    wire: WireParser | None = None  # the fast path (unsigned links only)
 
 
 class GcsLink:
@@ -77,6 +95,7 @@ class GcsLink:
             self.encoder.signing.link_id = 1
             self.encoder.signing.timestamp = int(time.time() * 1e5)
         self.peers: dict[tuple[str, int], _Peer] = {}
+        self._pending: dict[tuple[str, int], list[bytes]] = {}  # frames queued per destination
         self.bad_packets = 0
         self.unsigned_dropped = 0
 
@@ -115,14 +134,21 @@ class GcsLink:
                 if self._signing_key is not None:
                     parser.signing.secret_key = self._signing_key
                     parser.signing.allow_unsigned_callback = lambda _m, msgid: msgid in _UNSIGNED_OK
-                peer = _Peer(parser, time.monotonic())
-            try:
-                msgs = peer.parser.parse_buffer(data) or []
-            except Exception:  # pymavlink raises assorted errors on garbage
-                self.bad_packets += 1
-                continue
-            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-            self.bad_packets += len(msgs) - len(good)
+                    wire = None
+                else:
+                    wire = WireParser(parser, specs=_FAST_RX)
+                peer = _Peer(parser, time.monotonic(), wire)
+            if peer.wire is not None:
+                good, bad = peer.wire.parse(data)
+                self.bad_packets += bad
+            else:
+                try:
+                    msgs = peer.parser.parse_buffer(data) or []
+                except Exception:  # pymavlink raises assorted errors on garbage
+                    self.bad_packets += 1
+                    continue
+                good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+                self.bad_packets += len(msgs) - len(good)
             if good:
                 peer.last_rx_wall = time.monotonic()
                 self.peers[addr] = peer
@@ -131,8 +157,9 @@ class GcsLink:
         return out
 
     def send(self, msg: mavlink.MAVLink_message, dest: tuple[str, int] | None = None) -> None:
-        """Pack once and send to ``dest`` or to every destination of the link."""
-        self.send_bytes(msg.pack(self.encoder), dest)
+        """Pack once (the link's next sequence number) and send at once to ``dest`` or to every
+        destination of the link."""
+        self.send_bytes(self.encode(msg), dest)
 
     def pack_key(self) -> tuple[int, int, int] | None:
         """What this link's packing of a message depends on, (sysid, compid, seq), when it is unsigned
@@ -142,13 +169,55 @@ class GcsLink:
             return None
         return e.srcSystem, e.srcComponent, e.seq
 
+    def encode(self, msg: mavlink.MAVLink_message, shared: dict | None = None) -> bytes:
+        """``msg`` as this link's next frame, advancing its sequence number. ``shared`` (a dict
+        the caller keeps for one message) lets links with equal :meth:`pack_key` reuse one packing."""
+        e = self.encoder
+        key = self.pack_key() if shared is not None else None
+        buf = shared.get(key) if key is not None else None
+        if buf is None:
+            buf = msg.pack(e)
+            if key is not None:
+                shared[key] = buf
+        e.seq = (e.seq + 1) % 256
+        return buf
+
+    def queue(self, buf: bytes, dest: tuple[str, int] | None = None) -> None:
+        """Queue a packed frame for ``dest`` or every destination of the link, until :meth:`flush`."""
+        pending = self._pending
+        for d in ([dest] if dest is not None else self.destinations()):
+            frames = pending.get(d)
+            if frames is None:
+                pending[d] = [buf]
+            else:
+                frames.append(buf)
+
+    def flush(self) -> None:
+        """Send the queued frames, in order, as few datagrams of at most MAX_BATCH_BYTES as hold them."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, {}
+        for d, frames in pending.items():
+            batch: list[bytes] = []
+            size = 0
+            for f in frames:
+                if size + len(f) > MAX_BATCH_BYTES and batch:
+                    self._sendto(b"".join(batch), d)
+                    batch, size = [], 0
+                batch.append(f)
+                size += len(f)
+            self._sendto(batch[0] if len(batch) == 1 else b"".join(batch), d)
+
     def send_bytes(self, buf: bytes, dest: tuple[str, int] | None = None) -> None:
         """Send an already packed frame to ``dest`` or to every destination of the link."""
         for d in ([dest] if dest is not None else self.destinations()):
-            try:
-                self.sock.sendto(buf, d)
-            except OSError:
-                pass  # nobody listening (ICMP port unreachable): UDP is fire-and-forget
+            self._sendto(buf, d)
+
+    def _sendto(self, buf: bytes, d: tuple[str, int]) -> None:
+        try:
+            self.sock.sendto(buf, d)
+        except OSError:
+            pass  # nobody listening (ICMP port unreachable): UDP is fire-and-forget
 
     def close(self) -> None:
         self.sock.close()

@@ -313,6 +313,11 @@ class ReferenceShaper:
         return self.profile.distance(target_W)
 
 
+#: A pitch schedule lagging the position schedule by more than this has stopped (the sender
+#: went on with positions only) and no longer holds the clock [µs].
+PITCH_SCHEDULE_LAG_US = 500_000
+
+
 class OffboardInput:
     """Everything offboard on the vehicle side: the schedule queue, the latest applied position
     and pitch setpoints, the stream's last activity (receipt or application, vehicle time) and,
@@ -324,8 +329,25 @@ class OffboardInput:
         self._pos_sp: OffboardSetpoint | None = None
         self._pitch_sp: PitchSetpoint | None = None
         self.tracker: OffboardTracker | None = None
-        #: the latest time a *scheduled* (ahead-of-the-clock) position setpoint was queued for
-        self.scheduled_until_us: int | None = None
+        #: the latest times a *scheduled* (ahead-of-the-clock) position / pitch setpoint was queued for
+        self.pos_until_us: int | None = None
+        self.pitch_until_us: int | None = None
+
+    @property
+    def scheduled_until_us(self) -> int | None:
+        """How far the scheduled stream covers the clock: the position schedule, or, while a
+        pitch schedule runs alongside it (within PITCH_SCHEDULE_LAG_US), the earlier of the two,
+        so a step never runs with its position setpoint in and its pitch not yet read, whatever
+        order the sender uses. A pitch schedule that fell further behind has stopped."""
+        pos, pitch = self.pos_until_us, self.pitch_until_us
+        if pos is None or pitch is None or pitch >= pos or pos - pitch > PITCH_SCHEDULE_LAG_US:
+            return pos
+        return pitch
+
+    @scheduled_until_us.setter
+    def scheduled_until_us(self, value: int | None) -> None:
+        """Set (None: end) both schedules, e.g. a disarm ends a scheduled flight."""
+        self.pos_until_us = self.pitch_until_us = value
 
     def receive(self, sp: OffboardSetpoint | PitchSetpoint, now_us: int) -> bool:
         """A setpoint arrived: apply it now or queue it for ``sp.time_us``; False if dropped."""
@@ -335,9 +357,11 @@ class OffboardInput:
             return True
         if not self.queue.push(sp):
             return False
-        if isinstance(sp, OffboardSetpoint) and (self.scheduled_until_us is None
-                                                 or sp.time_us > self.scheduled_until_us):
-            self.scheduled_until_us = sp.time_us
+        if isinstance(sp, OffboardSetpoint):
+            if self.pos_until_us is None or sp.time_us > self.pos_until_us:
+                self.pos_until_us = sp.time_us
+        elif self.pitch_until_us is None or sp.time_us > self.pitch_until_us:
+            self.pitch_until_us = sp.time_us
         return True
 
     def advance(self, now_us: int) -> None:
@@ -372,4 +396,4 @@ class OffboardInput:
         self.queue.clear()
         self.last_us = None
         self.tracker = None
-        self.scheduled_until_us = None
+        self.pos_until_us = self.pitch_until_us = None

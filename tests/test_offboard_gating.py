@@ -51,3 +51,43 @@ def test_a_scheduled_stream_holds_the_step_in_any_mode_disarmed_included():
 def test_without_a_scheduled_stream_nothing_is_held():
     s = Stack()
     assert not s.v.awaiting_setpoints(s.plant.t + 100_000)
+
+
+def _pitch(t_ms: int):
+    from pymavlink.dialects.v20 import common as M
+    from test_offboard import SYSID
+
+    return M.MAVLink_set_attitude_target_message(int(t_ms), SYSID, 1, 0b111, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0)
+
+
+def test_a_scheduled_pitch_sent_after_its_position_still_holds_the_step_until_it_is_in():
+    # a sender that schedules the pitch after the position of the same instant: the step must
+    # not run with the position in and the pitch not yet read (it would apply a step late)
+    s = Stack()
+    start_offboard(s)
+    t = s.plant.t // 1000 + 100
+    s.send(_pitch(t - 20))
+    s.send(sp(t - 20, POS_ONLY, (1.0, 0.0, -2.0)))
+    s.send(sp(t, POS_ONLY, (1.0, 0.0, -2.0)))   # the position of t is in, its pitch not yet
+    assert s.v.awaiting_setpoints(t * 1000)
+    s.send(_pitch(t))
+    assert not s.v.awaiting_setpoints(t * 1000)
+    # pitch first (the documented order): never held by the pitch
+    s.send(_pitch(t + 20))
+    assert s.v.awaiting_setpoints((t + 20) * 1000)  # the position of t + 20 is not in yet
+    s.send(sp(t + 20, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.awaiting_setpoints((t + 20) * 1000)
+
+
+def test_a_pitch_schedule_that_stopped_no_longer_holds_the_clock():
+    s = Stack()
+    start_offboard(s)
+    t = s.plant.t // 1000 + 100
+    s.send(_pitch(t))
+    s.send(sp(t, POS_ONLY, (1.0, 0.0, -2.0)))
+    for k in range(1, 40):  # positions only from here, 20 ms apart: 0.78 s past the last pitch
+        s.send(sp(t + 20 * k, POS_ONLY, (1.0, 0.0, -2.0)))
+    assert not s.v.awaiting_setpoints((t + 700) * 1000)
+    assert s.v.offboard_scheduled_until_us == (t + 780) * 1000
+    s.v.disarm(s.plant.t, force=True)  # a disarm ends both schedules
+    assert s.v.offboard_scheduled_until_us is None

@@ -79,8 +79,9 @@ def test_pitch_hover_with_the_ekf_holds_position_within_2cm_rms_and_3p5cm_peak()
     # NOT the 2 cm peak (met only with truth feedback, above): with the EKF the lateral
     # loop (Table 2: y P 0.9, no I) follows the estimator's slow, unobservable-in-hover tilt
     # error (~0.1 deg -> g * 0.0017 rad / 0.9 ~ 2 cm). Measured 1.1 cm RMS and a 2.4 cm peak
-    # with the network on, 3.03 cm peak with the default network off; this guards against
-    # regression, a lateral integrator is the fix (docs/decisions.md).
+    # with the network on, 3.03 cm peak with the default network off (seeds 2-4: 1.4, 2.2,
+    # 2.3 cm); this guards against regression. A lateral integrator does not fix it (a slow
+    # oscillation, not a bias: docs/decisions.md "Lateral stiffness with the EKF").
     res = fly_in_process("pitch-hover", wind="none", feedback="ekf", seed=1, theta_target_rad=0.8)
     rec = from_inprocess(res).window(8.0, None)
     err = np.linalg.norm(rec.pos_W - rec.pos_d_W, axis=1)

@@ -47,6 +47,7 @@ from autopilot.mavlink.telemetry import (
     TelemetrySnapshot,
 )
 from autopilot.mission import MissionExecutor, MissionStore
+from autopilot.modes import FlightMode
 from autopilot.params import ParamStore
 from autopilot.vehicle import Vehicle
 
@@ -247,29 +248,11 @@ class Autopilot:
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         # --- ground-station side, after the plant has its answer ---
-        self.mission_service.mission_mode = 1 if vout.mode.name == "MISSION" else 2
+        self.mission_service.mission_mode = 1 if vout.mode is FlightMode.MISSION else 2
         if vout.mission_step is not None:
             for seq in vout.mission_step.reached:
                 self.mission_service.item_reached(seq)
-        ctrl = out.control
-        csum = None
-        if ctrl is not None:
-            csum = ControllerSummary(
-                v_ad=float(ctrl.v_ad),
-                increments=tuple(float(v) for v in (*ctrl.delta_tau, *ctrl.delta_force)),
-                saturated=bool(ctrl.saturated),
-                actuators=out.cmd,
-            )
-        self.telemetry.update(
-            TelemetrySnapshot(
-                time_us=now,
-                nav=nav,
-                vehicle=vout,
-                estimator=self._estimator_summary(est_ok),
-                controller=csum,
-                sensors=self._sensor_health(frame),
-            )
-        )
+        self.telemetry.update_lazy(self._snapshot_builder(frame, nav, vout, est_ok, out), vout)
         for svc in self.vehicle_services:
             svc.tick(now)
         self.steps += 1
@@ -293,10 +276,35 @@ class Autopilot:
             why = st.reason or starved
         self._statustext(f"Estimator unhealthy: {why}", mavlink.MAV_SEVERITY_WARNING)
 
-    def _estimator_summary(self, ok: bool) -> EstimatorSummary:
-        if self.core.feedback == "truth" or not self.core.aligned:
+    def _snapshot_builder(self, frame: SensorFrame, nav, vout, est_ok: bool, out):
+        """A function building this step's TelemetrySnapshot, for TelemetryService.update_lazy: it
+        holds this step's values (the estimator status is this step's, cached by the core)."""
+        core = self.core
+        status = None if core.feedback == "truth" or not core.aligned else core.status()
+        sensors = self._sensor_health(frame)
+        now = frame.time_us
+
+        def build() -> TelemetrySnapshot:
+            ctrl = out.control
+            csum = None
+            if ctrl is not None:
+                csum = ControllerSummary(
+                    v_ad=float(ctrl.v_ad),
+                    increments=tuple(float(v) for v in (*ctrl.delta_tau, *ctrl.delta_force)),
+                    saturated=bool(ctrl.saturated),
+                    actuators=out.cmd,
+                )
+            return TelemetrySnapshot(time_us=now, nav=nav, vehicle=vout,
+                                     estimator=self._estimator_summary(est_ok, status), controller=csum,
+                                     sensors=sensors)
+
+        return build
+
+    @staticmethod
+    def _estimator_summary(ok: bool, h) -> EstimatorSummary:
+        """From the core's status of the step (None: truth feedback or not aligned)."""
+        if h is None:
             return EstimatorSummary(ok=ok, attitude_ok=ok, velocity_ok=ok, position_ok=ok)
-        h = self.core.status()  # the values of health() this step, without the whole EkfHealth
         d = h.cov_diag.tolist()
         return EstimatorSummary(
             ok=ok,

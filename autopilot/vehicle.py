@@ -449,7 +449,6 @@ class Vehicle:
 
     def _reference(self, now_us: int, dt: float) -> Reference | None:
         p = self.params
-        lim = MotionLimits.from_params(p, v_xy=self._speed)
         if self.mode is FlightMode.OFFBOARD:
             if self._off.tracker is None:
                 self._off.start(self._last_ref or self._hold_reference())
@@ -460,7 +459,7 @@ class Vehicle:
                 return None
             if self._target is None:
                 self._target = self._nav_pos()
-            return self._profile_ref(self._target, dt, lim, None)
+            return self._profile_ref(self._target, dt, MotionLimits.from_params(p, v_xy=self._speed), None)
         if self.mode is FlightMode.TAKEOFF:
             if self._target is None:
                 p0 = self._nav_pos()
@@ -479,7 +478,7 @@ class Vehicle:
         if self.mode is FlightMode.LAND:
             return self._land_ref(dt)
         if self.mode is FlightMode.RTL:
-            return self._rtl_ref(dt, lim)
+            return self._rtl_ref(dt, MotionLimits.from_params(p, v_xy=self._speed))
         if self.mode is FlightMode.MISSION:
             return self._mission_ref(now_us, dt)
         return None

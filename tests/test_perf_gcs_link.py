@@ -131,20 +131,36 @@ def test_queued_frames_go_out_batched_in_order_with_advancing_sequence_numbers()
         rx.close()
 
 
-def test_links_share_a_packing_only_while_their_sequence_numbers_agree():
+def test_links_pack_a_shared_payload_with_their_own_sequence_numbers():
     a = GcsLink("gcs", ("127.0.0.1", 0), None, SYSID, COMPID)
     b = GcsLink("api", ("127.0.0.1", 0), None, SYSID, COMPID)
     try:
         m = mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)
         shared: dict = {}
         fa, fb = a.encode(m, shared), b.encode(m, shared)
-        assert fa is fb and a.encoder.seq == b.encoder.seq == 1
+        assert fa == fb and a.encoder.seq == b.encoder.seq == 1
         a.encode(m)  # a reply on one link only
         shared = {}
         fa, fb = a.encode(m, shared), b.encode(m, shared)
         assert fa != fb
         p = mavlink.MAVLink(None)
         assert (p.parse_char(fa).get_seq(), p.parse_char(fb).get_seq()) == (2, 1)
+        ref = mavlink.MAVLink(None, srcSystem=SYSID, srcComponent=COMPID)
+        ref.seq = 1
+        assert fb == m.pack(ref)
     finally:
         a.close()
         b.close()
+
+
+def test_a_signing_link_signs_what_it_encodes():
+    key = bytes(range(32))
+    link = GcsLink("gcs", ("127.0.0.1", 0), None, SYSID, COMPID, signing_key=key)
+    try:
+        buf = link.encode(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3), {})
+        rx = mavlink.MAVLink(None)
+        rx.signing.secret_key = key
+        msg = rx.parse_char(buf)
+        assert msg.get_type() == "HEARTBEAT" and msg.get_signed() and link.encoder.seq == 1
+    finally:
+        link.close()

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink.fastpack import frame, trimmed_payload
 from autopilot.mavlink.hil_codec import WireParser, fast_specs
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
@@ -170,15 +171,19 @@ class GcsLink:
         return e.srcSystem, e.srcComponent, e.seq
 
     def encode(self, msg: mavlink.MAVLink_message, shared: dict | None = None) -> bytes:
-        """``msg`` as this link's next frame, advancing its sequence number. ``shared`` (a dict
-        the caller keeps for one message) lets links with equal :meth:`pack_key` reuse one packing."""
+        """``msg`` as this link's next frame, advancing its sequence number. ``shared`` (a dict the
+        caller keeps for one message across its links) holds the payload packed once for all of them.
+        Unsigned frames are framed by :mod:`autopilot.mavlink.fastpack` (byte for byte pymavlink's)."""
         e = self.encoder
-        key = self.pack_key() if shared is not None else None
-        buf = shared.get(key) if key is not None else None
-        if buf is None:
+        if e.signing.sign_outgoing:
             buf = msg.pack(e)
-            if key is not None:
-                shared[key] = buf
+        else:
+            body = None if shared is None else shared.get("body")
+            if body is None:
+                body = trimmed_payload(msg)
+                if shared is not None:
+                    shared["body"] = body
+            buf = frame(body, msg.get_msgId(), type(msg).crc_extra, e.seq, e.srcSystem, e.srcComponent)
         e.seq = (e.seq + 1) % 256
         return buf
 

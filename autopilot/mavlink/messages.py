@@ -25,6 +25,7 @@ from autopilot.mavlink.service import Outbox, Peer, mavlink
 __all__ = ["MessageRequest", "MessageRegistry", "StreamFn", "ProviderFn"]
 
 US_PER_S = 1_000_000
+_NEVER = float("inf")  # no stream running: nothing is due until an interval changes
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,9 @@ class MessageRegistry:
         self._streams: dict[int, _Stream] = {}
         self._providers: dict[int, ProviderFn] = {}
         self._rate_cache: dict[int, int] | None = None  # default intervals [µs], when caching is on
+        # with the rate cache on, the earliest next_us of the running streams: a tick before it
+        # has nothing to do (None: unknown, run the full tick; intervals changed or no cache)
+        self._wake_us: int | None = None
 
     # --- registration ------------------------------------------------------------------------
     def register_message_provider(self, msg_id: int, fn: ProviderFn) -> None:
@@ -70,6 +74,7 @@ class MessageRegistry:
         """``fixed`` streams (HEARTBEAT) refuse interval changes."""
         rate = default_hz if callable(default_hz) else (lambda hz=float(default_hz): hz)
         self._streams[int(msg_id)] = _Stream(fn, rate, fixed)
+        self._wake_us = None
         self._providers.setdefault(int(msg_id), lambda req, f=fn: f(req.now_us))
 
     # --- commands ----------------------------------------------------------------------------
@@ -78,11 +83,13 @@ class MessageRegistry:
         default rates that change through something that calls :meth:`invalidate_rates` (the shell
         wires it to the parameter store's change listener); off by default."""
         self._rate_cache = {} if on else None
+        self._wake_us = None
 
     def invalidate_rates(self) -> None:
         """Forget the cached default intervals (a rate parameter may have changed)."""
         if self._rate_cache is not None:
             self._rate_cache.clear()
+        self._wake_us = None
 
     def interval_us(self, msg_id: int) -> int:
         """Current interval [µs] of a stream (-1 off), as MESSAGE_INTERVAL reports it."""
@@ -117,6 +124,7 @@ class MessageRegistry:
         else:
             s.interval_us = max(1, int(round(interval_us)))
         s.next_us = None
+        self._wake_us = None
         return mavlink.MAV_RESULT_ACCEPTED
 
     def request(self, req: MessageRequest) -> tuple[int, list]:
@@ -140,7 +148,11 @@ class MessageRegistry:
         return False
 
     def tick(self, now_us: int) -> None:
-        """Emit every stream that is due (vehicle time)."""
+        """Emit every stream that is due (vehicle time). With the rate cache on, a tick before the
+        earliest due time returns at once (every stream would skip it)."""
+        wake = self._wake_us
+        if wake is not None and now_us < wake:
+            return
         interval_us = self.interval_us
         for sid, s in self._streams.items():
             interval = interval_us(sid)
@@ -156,3 +168,6 @@ class MessageRegistry:
             s.next_us += interval
             if s.next_us <= now_us:  # fell behind (coarse ticks): do not burst
                 s.next_us = now_us + interval
+        if self._rate_cache is not None:
+            self._wake_us = min((s.next_us for s in self._streams.values() if s.next_us is not None),
+                                default=_NEVER)

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from autopilot.frames import euler_from_quat, w_from_ned
+from autopilot.frames import euler_from_quat
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
 from autopilot.params import ParamStore
@@ -47,24 +47,26 @@ YAW_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 YAW_RATE_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
-def _masked(values, mask: int, first_bit: int) -> np.ndarray:
-    out = np.array(values, dtype=float)
-    for i in range(3):
-        if mask & (1 << (first_bit + i)):
-            out[i] = math.nan
-    return out
+#: NED -> W (frames.w_from_ned's diagonal), applied here in one multiplication per vector.
+_W_FROM_NED = np.array([1.0, -1.0, -1.0])
+_NAN = math.nan
+
+
+def _masked_w(a: float, b: float, c: float, mask: int, first_bit: int) -> np.ndarray:
+    """The NED vector (a, b, c) in W, NaN in each component whose ignore bit is set."""
+    return np.array((_NAN if mask & (1 << first_bit) else a, _NAN if mask & (2 << first_bit) else b,
+                     _NAN if mask & (4 << first_bit) else c), dtype=float) * _W_FROM_NED
 
 
 def position_setpoint_from_msg(msg, time_us: int) -> OffboardSetpoint:
     """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) -> W-frame setpoint applying at ``time_us``."""
     m = int(msg.type_mask)
-    pos = _masked((msg.x, msg.y, msg.z), m, 0)
-    vel = _masked((msg.vx, msg.vy, msg.vz), m, 3)
-    acc = _masked((msg.afx, msg.afy, msg.afz), m | (0b111 << 6 if m & FORCE_SET else 0), 6)
+    pos = _masked_w(msg.x, msg.y, msg.z, m, 0)
+    vel = _masked_w(msg.vx, msg.vy, msg.vz, m, 3)
+    acc = _masked_w(msg.afx, msg.afy, msg.afz, m | (0b111 << 6 if m & FORCE_SET else 0), 6)
     yaw = math.nan if m & YAW_IGNORE else float(msg.yaw)
     yaw_rate = math.nan if m & YAW_RATE_IGNORE else float(msg.yaw_rate)
-    return OffboardSetpoint(time_us=time_us, pos_W=w_from_ned(pos), vel_W=w_from_ned(vel),
-                            acc_W=w_from_ned(acc), psi=-yaw, psi_dot=-yaw_rate)
+    return OffboardSetpoint(time_us=time_us, pos_W=pos, vel_W=vel, acc_W=acc, psi=-yaw, psi_dot=-yaw_rate)
 
 
 def pitch_setpoint_from_msg(msg, time_us: int) -> PitchSetpoint | None:
@@ -73,11 +75,14 @@ def pitch_setpoint_from_msg(msg, time_us: int) -> PitchSetpoint | None:
     m = int(msg.type_mask)
     if m & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
         return None
-    q = np.array(msg.q, dtype=float)
-    n = float(np.linalg.norm(q))
-    if not np.isfinite(q).all() or n == 0.0:
+    q = [float(c) for c in msg.q]
+    if not all(map(math.isfinite, q)):
         return None
-    _, pitch_frd, _ = euler_from_quat(q / n)
+    qa = np.array(q)
+    n = math.sqrt(float(qa.dot(qa)))  # what np.linalg.norm computes for a vector
+    if n == 0.0:
+        return None
+    _, pitch_frd, _ = euler_from_quat([c / n for c in q])
     rate = math.nan if m & M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE else -float(msg.body_pitch_rate)
     return PitchSetpoint(time_us=time_us, theta=-pitch_frd, theta_dot=rate)
 

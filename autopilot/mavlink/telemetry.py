@@ -33,6 +33,7 @@ NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.datatypes import ActuatorCommand, NavState
@@ -146,7 +147,8 @@ class TelemetryService:
 
     def __init__(self, outbox: Outbox, registry: MessageRegistry, params: ParamStore, home: Home):
         self.outbox, self.registry, self.params, self.home = outbox, registry, params, home
-        self.snap: TelemetrySnapshot | None = None
+        self._snap: TelemetrySnapshot | None = None
+        self._build: Callable[[], TelemetrySnapshot] | None = None
         self._pending_events: list = []
         self._text_id = 0  # STATUSTEXT.id for chunked texts
         streams = [
@@ -167,10 +169,29 @@ class TelemetryService:
             registry.register_stream(msg_id, lambda now, fn=fn: fn(), lambda rate=rate: params[rate])
 
     # --- Service ----------------------------------------------------------------------------
+    @property
+    def snap(self) -> TelemetrySnapshot | None:
+        """The latest snapshot (built now if it was handed over lazily)."""
+        if self._build is not None:
+            self._snap, self._build = self._build(), None
+        return self._snap
+
+    @snap.setter
+    def snap(self, snap: TelemetrySnapshot | None) -> None:
+        self._snap, self._build = snap, None
+
     def update(self, snap: TelemetrySnapshot) -> None:
         self.snap = snap
         if snap.vehicle is not None:
             self._pending_events.extend(snap.vehicle.events)
+
+    def update_lazy(self, build: Callable[[], TelemetrySnapshot], vehicle: VehicleOutput | None) -> None:
+        """``update(build())``, except that ``build`` runs only when a stream or a request reads
+        the snapshot (most steps emit nothing). ``build`` must return this step's snapshot whenever
+        it is called (capture the step's values); ``vehicle`` is its VehicleOutput (the events)."""
+        self._snap, self._build = None, build
+        if vehicle is not None:
+            self._pending_events.extend(vehicle.events)
 
     def handle(self, msg, peer, now_us: int) -> bool:
         return False

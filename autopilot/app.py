@@ -64,6 +64,9 @@ AWAIT_SETPOINT_S = 3.0
 SIM_LOSS_WALL_FLOOR_S = 1.5
 #: HEARTBEAT period while a step is held for the ground station [s wall].
 HOLD_HEARTBEAT_S = 0.2
+#: The offboard setpoint messages, routed straight to the offboard service.
+_OFFBOARD_IDS = frozenset({mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                           mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET})
 
 
 @dataclass(frozen=True)
@@ -210,6 +213,11 @@ class Autopilot:
                 self._dispatch(msg, peer, wall_us)
 
     def _dispatch(self, msg, peer, wall_us: int) -> None:
+        if msg.get_msgId() in _OFFBOARD_IDS:
+            # the bulk of a script's traffic: of all the services only offboard consumes these
+            # (the others return False for them, untouched; tests/test_perf_fast_paths.py)
+            self.offboard.handle(msg, peer, self._now_us)
+            return
         for svc in self.wall_services:
             if svc.handle(msg, peer, wall_us):
                 return
@@ -255,6 +263,7 @@ class Autopilot:
         self.telemetry.update_lazy(self._snapshot_builder(frame, nav, vout, est_ok, out), vout)
         for svc in self.vehicle_services:
             svc.tick(now)
+        self._flush()  # while the plant computes the next step, not before this autopilot answers it
         self.steps += 1
         self.step_wall_s += time.perf_counter() - c0
 

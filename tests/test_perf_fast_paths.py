@@ -137,3 +137,25 @@ def test_registry_early_return_emits_exactly_what_the_full_tick_emits():
         fast.tick(t)
         full.tick(t)
     assert out_f.drain() == out_s.drain()
+
+
+def test_only_the_offboard_service_consumes_offboard_setpoints():
+    """autopilot.app routes SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET straight to the
+    offboard service: every other service must ignore them and send nothing."""
+    from autopilot.mavlink.mission_service import MissionService
+    from autopilot.mavlink.params_service import ParamService
+    from autopilot.mission import MissionStore
+    from tests.vehicle_sim import HOME, SYSID, Stack, wire
+
+    s = Stack()
+    others = [ParamService(s.params, s.outbox, SYSID, 1, 40),
+              MissionService(MissionStore.from_params(s.params), s.outbox, SYSID, 1, HOME),
+              s.heartbeat, s.commands, s.telemetry, s.registry]
+    msgs = [M.MAVLink_set_position_target_local_ned_message(5, SYSID, 1, M.MAV_FRAME_LOCAL_NED, 0,
+                                                            *([0.5] * 11)),
+            M.MAVLink_set_attitude_target_message(5, SYSID, 1, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5),
+            M.MAVLink_set_position_target_local_ned_message(5, 0, 0, M.MAV_FRAME_BODY_NED, 0, *([0.5] * 11))]
+    for m in msgs:
+        for svc in others:
+            assert svc.handle(wire(m), ("127.0.0.1", 5), 1_000) is False
+    assert s.outbox.drain() == []

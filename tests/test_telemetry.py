@@ -210,3 +210,25 @@ def test_summaries_are_built_from_the_ekf_health_and_control_output():
     c = ControllerSummary.from_control(NS(v_ad=0.3, delta_tau=(1.0, 2.0, 3.0), delta_force=(4.0, 5.0),
                                           saturated=True), CMD)
     assert c.increments == (1.0, 2.0, 3.0, 4.0, 5.0) and c.saturated and c.actuators is CMD
+
+
+def test_sys_status_reports_the_geofence_present_enabled_and_healthy_unless_breached():
+    import dataclasses
+
+    gf = M.MAV_SYS_STATUS_GEOFENCE
+
+    def bits(stack, out):
+        snap = TelemetrySnapshot(out.time_us, stack.v.nav, out, EST, CTRL, SensorHealth())
+        st = one(stack, "SYS_STATUS", snap)
+        return (bool(st.onboard_control_sensors_present & gf), bool(st.onboard_control_sensors_enabled & gf),
+                bool(st.onboard_control_sensors_health & gf))
+
+    s = Stack()  # defaults: GF_ACTION RTL, a 100 m cylinder, 30 m ceiling
+    out = s.plant.step()
+    assert bits(s, out) == (True, True, True)
+    assert bits(s, dataclasses.replace(out, failsafes=("geofence",))) == (True, True, False)
+    s = Stack(GF_MAX_HOR_DIST=0.0)  # the ceiling alone is a fence
+    assert bits(s, s.plant.step()) == (True, True, True)
+    for off in ({"GF_ACTION": 0}, {"GF_MAX_HOR_DIST": 0.0, "GF_MAX_VER_DIST": 0.0}):
+        s = Stack(**off)
+        assert bits(s, s.plant.step()) == (False, False, False)

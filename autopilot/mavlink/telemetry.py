@@ -15,7 +15,7 @@ clock (HIL_SENSOR time).
 =========================  ================  ===============================================
 message                    rate parameter    content
 =========================  ================  ===============================================
-SYS_STATUS                 SR_SYS_STATUS     sensor present/enabled/healthy bits, PREARM_CHECK
+SYS_STATUS                 SR_SYS_STATUS     sensor present/enabled/healthy bits, PREARM_CHECK, GEOFENCE
 ATTITUDE                   SR_ATTITUDE       roll/pitch/yaw NED, body rates FRD
 ATTITUDE_QUATERNION        SR_ATT_QUAT       q NED<-FRD (w, x, y, z)
 LOCAL_POSITION_NED         SR_LOCAL_POS      position and velocity about home
@@ -234,8 +234,18 @@ class TelemetryService:
             health |= M.MAV_SYS_STATUS_AHRS
         if v is not None and v.prearm_ok:
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        if self._geofence_on():  # PX4: present and enabled with a fence, healthy unless breached
+            present |= M.MAV_SYS_STATUS_GEOFENCE
+            enabled |= M.MAV_SYS_STATUS_GEOFENCE
+            if v is None or "geofence" not in v.failsafes:
+                health |= M.MAV_SYS_STATUS_GEOFENCE
         return [M.MAVLink_sys_status_message(present, enabled, health, 0, UINT16_MAX, -1, -1,
                                              0, 0, 0, 0, 0, 0)]
+
+    def _geofence_on(self) -> bool:
+        """A fence is set: an action (GF_ACTION not none) and a horizontal or vertical limit."""
+        p = self.params
+        return int(p["GF_ACTION"]) != 0 and (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0)
 
     def attitude(self) -> list:
         n = self.snap.nav if self.snap else None

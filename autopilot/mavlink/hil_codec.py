@@ -556,6 +556,7 @@ def fast_specs(classes) -> dict:
 
 _V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
 _V2_OVERHEAD = 12  # 10 header + 2 checksum
+_MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
 
 
 class WireParser:
@@ -582,15 +583,17 @@ class WireParser:
         """
         out: list = []
         raw_ids = self.raw_ids
+        specs = self.specs
         bad = 0
         i, n = 0, len(data)
         while i < n:
-            if n - i < _V2_OVERHEAD or data[i] != mavlink.PROTOCOL_MARKER_V2 or data[i + 2] != 0:
+            if n - i < _V2_OVERHEAD or data[i] != _MAGIC_V2 or data[i + 2] != 0:
                 msgs, b = parse_datagram(self.mav, data[i:])
                 return out + msgs, bad + b
             _, plen, _, compat, seq, sysid, compid, lo, hi = _V2_HEADER.unpack_from(data, i)
             end = i + _V2_OVERHEAD + plen
-            spec = self.specs.get(lo | (hi << 16))
+            msg_id = lo | (hi << 16)
+            spec = specs.get(msg_id)
             if end > n or spec is None or plen > spec.size:
                 msgs, b = parse_datagram(self.mav, data[i:min(end, n)] if spec is None else data[i:])
                 out += msgs
@@ -604,11 +607,10 @@ class WireParser:
                 bad += 1
                 i = end
                 continue
-            payload = data[i + 10:end - 2]
-            if plen < spec.size:  # MAVLink 2 trims trailing zero bytes
-                payload = payload + bytes(spec.size - plen)
-            t = spec.unpacker.unpack(payload)
-            msg_id = lo | (hi << 16)
+            if plen == spec.size:
+                t = spec.unpacker.unpack_from(data, i + 10)
+            else:  # MAVLink 2 trims trailing zero bytes
+                t = spec.unpacker.unpack(data[i + 10:end - 2] + bytes(spec.size - plen))
             if msg_id in raw_ids:
                 out.append((msg_id, t))
                 i = end
@@ -621,7 +623,7 @@ class WireParser:
             m._msgbuf = buf
             m._payload = buf[6:-2]
             m._crc = crc
-            m._header = mavlink.MAVLink_header(lo | (hi << 16), 0, compat, plen, seq, sysid, compid)
+            m._header = mavlink.MAVLink_header(msg_id, 0, compat, plen, seq, sysid, compid)
             out.append(m)
             i = end
         return out, bad

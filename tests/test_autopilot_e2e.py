@@ -20,6 +20,7 @@ from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, 
 from autopilot.params import ParamStore, load_schema
 from gcs_scripts.client import CommandFailed, MissionItem, Vehicle, mavlink, mode_name
 from sitl.config import load_sim_config
+from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e
 
@@ -387,8 +388,9 @@ def test_estimator_failure_when_the_position_fix_disappears_fires_the_configured
     v.close()
 
 
-def test_geofence_breach_fires_the_configured_action(start_pair):
-    pair = start_pair({"GF_MAX_HOR_DIST": 3.0, "GF_ACTION": 2})
+def test_geofence_breach_fires_the_configured_action(start_pair, tmp_path):
+    truth_log = tmp_path / "truth.csv"
+    pair = start_pair({"GF_MAX_HOR_DIST": 3.0, "GF_ACTION": 2}, sitl_args=["--truth-log", str(truth_log)])
     v = pair.connect()
     take_off(v)
     stream = SetpointStream(v, [0.0, 0.0, -HOVER_ALT_M]).start()
@@ -401,8 +403,12 @@ def test_geofence_breach_fires_the_configured_action(start_pair):
     wait_mode(v, "RTL")
     v.wait_landed(timeout_s=60)
     v.wait_disarmed(timeout_s=10)
-    assert np.linalg.norm(v.position_ned()[:2]) < 0.5  # returned home
     v.close()
+    pair.stop()  # closes the truth log
+    # returned home: judged on the plant's truth (the estimate is not trustworthy once disarmed on
+    # the ground: known open, see the closing note of this session)
+    final_W = read_truth_log(truth_log).pos_W[-1]
+    assert np.linalg.norm(final_W[:2]) < 0.5 and abs(final_W[2]) < 0.05, final_W
 
 
 # --- the simulator link, with the test as the plant -------------------------------------------------

@@ -22,6 +22,7 @@ into :class:`Vehicle`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -67,6 +68,34 @@ GCS_SYSID = 245
 POLL_S = 0.02
 #: Resend interval for commands and mode changes while no answer arrives [s, wall].
 RESEND_S = 0.5
+#: Largest datagram :meth:`Vehicle.batched` sends [bytes]: an Ethernet MTU less the IP and
+#: UDP headers, as the autopilot batches its own (autopilot.mavlink.gcs_link.MAX_BATCH_BYTES).
+MAX_BATCH_BYTES = 1472
+
+
+class _Collector:
+    """A stand-in for a pymavlink connection's ``file`` that keeps the packed frames."""
+
+    def __init__(self):
+        self.frames: list[bytes] = []
+
+    def write(self, buf) -> None:
+        self.frames.append(bytes(buf))
+
+    def datagrams(self, limit: int) -> list[bytes]:
+        """The frames joined in order into datagrams of at most ``limit`` bytes."""
+        out: list[bytes] = []
+        cur: list[bytes] = []
+        size = 0
+        for f in self.frames:
+            if cur and size + len(f) > limit:
+                out.append(b"".join(cur))
+                cur, size = [], 0
+            cur.append(f)
+            size += len(f)
+        if cur:
+            out.append(b"".join(cur))
+        return out
 
 
 class NoVehicle(ConnectionError):
@@ -470,6 +499,27 @@ class Vehicle(ParamMissionMixin):
         return self.wait(getter, condition or (lambda _m: True), timeout_s=timeout_s, description=msg_type)
 
     # --- offboard -----------------------------------------------------------------------------
+
+    @contextlib.contextmanager
+    def batched(self):
+        """Collect what is sent inside the block and send it on leaving, whole frames packed into
+        datagrams of at most MAX_BATCH_BYTES (a frame is never split; the receiver parses a
+        datagram's frames in order, as from the stream). One datagram instead of one per
+        message: a setpoint stream sent ahead in bursts costs the autopilot one wake-up per
+        burst, not two per step. Sequence numbers advance per message, as unbatched."""
+        mav = self.conn.mav
+        real = mav.file
+        if isinstance(real, _Collector):  # nested: the outer block sends
+            yield
+            return
+        box = _Collector()
+        mav.file = box
+        try:
+            yield
+        finally:
+            mav.file = real
+            for chunk in box.datagrams(MAX_BATCH_BYTES):
+                real.write(chunk)
 
     def send_position_target(
         self,

@@ -55,6 +55,9 @@ class FlightPlan:
     transfer_s : duration of the minimum-jerk move from the hover point to the case start [s].
     settle_s : hold at the case start before the path clock starts [s].
     lead_s : how far ahead of the vehicle clock setpoints are sent [s, vehicle time].
+    refill_s : the stream is topped up to ``lead_s`` once it has run down by this much [s, vehicle
+        time], in one burst of datagrams (:meth:`gcs_scripts.client.Vehicle.batched`); 0 sends
+        each setpoint as soon as the lead allows.
     rate_hz : setpoint rate [Hz] (the autopilot's control rate is the natural choice).
     send_pitch : also send the body pitch setpoint (SET_ATTITUDE_TARGET).
     land : land and wait for the disarm at the end.
@@ -70,6 +73,7 @@ class FlightPlan:
     transfer_s: float = 8.0
     settle_s: float = 5.0
     lead_s: float = 2.0
+    refill_s: float = 0.1
     rate_hz: float = 100.0
     send_pitch: bool = True
     land: bool = True
@@ -165,7 +169,7 @@ class SetpointStream:
     vehicle : the vehicle to stream to.
     start_ms : vehicle time of the first setpoint [ms].
     first : the first segment's reference (t from 0), held until another is appended.
-    lead_s, rate_hz, send_pitch : see :class:`FlightPlan`.
+    lead_s, refill_s, rate_hz, send_pitch : see :class:`FlightPlan`.
     """
 
     def __init__(
@@ -177,12 +181,14 @@ class SetpointStream:
         lead_s: float,
         rate_hz: float,
         send_pitch: bool,
+        refill_s: float = 0.0,
     ):
-        if rate_hz <= 0 or lead_s < 0:
-            raise ValueError("rate_hz must be > 0 and lead_s >= 0")
+        if rate_hz <= 0 or lead_s < 0 or not 0 <= refill_s <= lead_s:
+            raise ValueError("rate_hz must be > 0 and 0 <= refill_s <= lead_s")
         self.vehicle = vehicle
         self.period_ms = 1000.0 / rate_hz
         self.lead_ms = lead_s * 1000.0
+        self.refill_ms = refill_s * 1000.0
         self.send_pitch = send_pitch
         self.origin_ms = int(start_ms)
         self.k = 0  # next grid index to send
@@ -248,16 +254,26 @@ class SetpointStream:
         raise AssertionError("grid index before the stream start")
 
     def send_due(self) -> None:
-        """Send every setpoint due within the lead, never past a hold (the pump hook)."""
+        """The pump hook: once the stream has run down to ``lead_s - refill_s`` ahead of the
+        vehicle clock (or a hold is in reach), send every setpoint due within the lead, never
+        past a hold, in one burst."""
         now_ms = self.vehicle.time_boot_ms
         if now_ms is None:
             return
+        nxt = self.time_ms(self.k)
         limit = now_ms + self.lead_ms
-        if self.holds:
-            limit = min(limit, self.holds[0])
-        self._send_until(limit, now_ms)
+        if self.holds and self.holds[0] <= limit:
+            limit = self.holds[0]
+        elif nxt > limit - self.refill_ms:
+            return  # still more than lead - refill ahead
+        if nxt <= limit:
+            self._send_until(limit, now_ms)
 
     def _send_until(self, limit_ms: float, now_ms: int | None) -> None:
+        with self.vehicle.batched():
+            self._send_each(limit_ms, now_ms)
+
+    def _send_each(self, limit_ms: float, now_ms: int | None) -> None:
         while self.time_ms(self.k) <= limit_ms:
             if now_ms is not None and self.time_ms(self.k) <= now_ms:
                 self.late += 1
@@ -399,6 +415,7 @@ def fly_case(
         origin_ms,
         hold_reference(hover, 0.0),
         lead_s=plan.lead_s,
+        refill_s=min(plan.refill_s, plan.lead_s),
         rate_hz=plan.rate_hz,
         send_pitch=plan.send_pitch,
     )

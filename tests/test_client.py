@@ -357,3 +357,41 @@ def test_a_descheduled_client_still_sees_the_answer_behind_its_backlog():
     finally:
         tx.close()
         conn.close()
+
+
+def test_batched_sends_whole_frames_in_mtu_sized_datagrams_in_order_with_advancing_sequence_numbers():
+    from pymavlink import mavutil
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(2.0)
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{rx.getsockname()[1]}", source_system=245)
+    try:
+        v = client.Vehicle(conn, progress=None)
+        v.target_system, v.target_component = 1, 1
+        with v.batched():
+            for k in range(40):  # 40 setpoints with pitch: 80 frames, ~4.4 kB
+                v.send_position_target(1000 + 10 * k, [k, 0, -5], [0, 0, 0], [0, 0, 0], 0.0, pitch_rad=0.1)
+            with v.batched():  # nested blocks send with the outer one
+                v.send_position_target(2000, [0, 0, -5], [0, 0, 0], [0, 0, 0], 0.0)
+        sizes, frames = [], []
+        parser = mavutil.mavlink.MAVLink(None)
+        while len(frames) < 81:
+            data = rx.recv(65535)
+            sizes.append(len(data))
+            frames += parser.parse_buffer(data) or []
+        assert max(sizes) <= client.MAX_BATCH_BYTES and len(sizes) == 4
+        assert [m.get_type() for m in frames[:2]] == ["SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"]
+        pos = [m.time_boot_ms for m in frames if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+        assert pos == [1000 + 10 * k for k in range(40)] + [2000]
+        seqs = [m.get_seq() for m in frames]
+        assert seqs == [(seqs[0] + i) % 256 for i in range(81)]
+        rx.settimeout(0.2)
+        with pytest.raises(socket.timeout):
+            rx.recv(65535)  # nothing else: the frames went out once
+        v.send_position_target(3000, [0, 0, -5], [0, 0, 0], [0, 0, 0], 0.0)  # unbatched again
+        rx.settimeout(2.0)
+        assert parser.parse_buffer(rx.recv(65535))[0].time_boot_ms == 3000
+    finally:
+        conn.close()
+        rx.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -16,6 +17,12 @@ class FakeVehicle:
         self.time_boot_ms = 1000
         self.pump_hooks = []
         self.sent = []
+        self.bursts = []  # len(self.sent) at the end of each batched block
+
+    @contextlib.contextmanager
+    def batched(self):
+        yield
+        self.bursts.append(len(self.sent))
 
     def send_position_target(self, t_ms, pos, vel, acc, yaw, *, yaw_rate_rad_s, pitch_rad, pitch_rate_rad_s):
         self.sent.append(
@@ -50,6 +57,28 @@ def test_setpoints_go_out_ahead_of_the_vehicle_clock_on_a_fixed_grid():
     s.close()
     v.advance(1000)
     assert [x[0] for x in v.sent] == times  # closed: nothing more
+
+
+def test_with_a_refill_the_stream_is_topped_up_in_bursts_and_never_runs_below_lead_minus_refill():
+    v = FakeVehicle()
+    s = SetpointStream(v, 1020, hold_reference([0, 0, 5]), lead_s=0.5, rate_hz=100, send_pitch=True,
+                       refill_s=0.1)
+    v.advance(0)
+    assert v.bursts == [len(v.sent)] and v.sent[-1][0] == 1500
+    for _ in range(300):  # 3 s of 10 ms steps
+        v.advance(10)
+        assert v.sent[-1][0] >= v.time_boot_ms + 400  # lead - refill ahead, always
+    times = [x[0] for x in v.sent]
+    assert np.all(np.diff(times) == 10)  # the same grid as unbatched, nothing twice
+    sizes = np.diff([0, *v.bursts])
+    assert len(v.bursts) <= 32 and sizes[1:].min() >= 10  # ~every 100 ms, >= 10 setpoints each
+    s.hold_at(v.time_boot_ms + 10 + 500)  # a hold within reach is filled at once, whatever the refill
+    assert v.sent[-1][0] < s.holds[0]
+    v.advance(10)
+    assert v.sent[-1][0] == s.holds[0]
+    with pytest.raises(ValueError):
+        SetpointStream(v, 1020, hold_reference([0, 0, 5]), lead_s=0.5, rate_hz=100, send_pitch=True,
+                       refill_s=0.6)
 
 
 def test_an_appended_segment_starts_right_after_what_was_sent_and_is_exact():

@@ -225,13 +225,17 @@ class OffboardQueue:
 
 
 class OffboardTracker:
-    """The offboard Reference: the latest applied setpoint, per-axis semantics (module doc)."""
+    """The offboard Reference: the latest applied setpoint, per-axis semantics (module doc).
+
+    Per-axis state is kept as Python floats (three-element lists): this runs every vehicle
+    step, and numpy's per-call overhead on 3-vectors was most of its cost; the arithmetic is
+    the same IEEE double arithmetic, so the reference is bit-identical."""
 
     def __init__(self, ref: Reference):
-        self._pos = np.array(ref.pos_W, dtype=float)
-        self._vel_sp = np.full(3, math.nan)
-        self._acc_sp = np.full(3, math.nan)
-        self._pos_given = np.zeros(3, dtype=bool)
+        self._pos = [float(v) for v in ref.pos_W]
+        self._vel_sp = [math.nan] * 3
+        self._acc_sp = [math.nan] * 3
+        self._pos_given = [False] * 3
         self._psi = float(ref.psi)
         self._psi_dot_sp = math.nan
         self._yaw_given = False
@@ -244,11 +248,12 @@ class OffboardTracker:
             self._theta = float(sp.theta)
             self._theta_dot = 0.0 if math.isnan(sp.theta_dot) else float(sp.theta_dot)
             return
-        given = ~np.isnan(sp.pos_W)
-        self._pos = np.where(given, sp.pos_W, self._pos)
+        pos = [float(v) for v in sp.pos_W]
+        given = [not math.isnan(v) for v in pos]
+        self._pos = [pos[i] if given[i] else self._pos[i] for i in range(3)]
         self._pos_given = given
-        self._vel_sp = np.array(sp.vel_W, dtype=float)
-        self._acc_sp = np.array(sp.acc_W, dtype=float)
+        self._vel_sp = [float(v) for v in sp.vel_W]
+        self._acc_sp = [float(v) for v in sp.acc_W]
         self._yaw_given = not math.isnan(sp.psi)
         if self._yaw_given:
             self._psi = wrap_pi(float(sp.psi))
@@ -258,13 +263,16 @@ class OffboardTracker:
         """The reference at ``now_us``; velocity-only axes and yaw-rate-only heading integrate."""
         dt = 0.0 if self._t_last_us is None else max(0, now_us - self._t_last_us) * 1e-6
         self._t_last_us = now_us
-        vel = np.nan_to_num(self._vel_sp, nan=0.0)
-        integrate = ~self._pos_given & ~np.isnan(self._vel_sp)
-        self._pos = np.where(integrate, self._pos + vel * dt, self._pos)
+        vel = [0.0 if math.isnan(v) else v for v in self._vel_sp]
+        pos = self._pos
+        for i in range(3):
+            if not self._pos_given[i] and not math.isnan(self._vel_sp[i]):
+                pos[i] = pos[i] + vel[i] * dt
         psi_dot = 0.0 if math.isnan(self._psi_dot_sp) else self._psi_dot_sp
         if not self._yaw_given:
             self._psi = wrap_pi(self._psi + psi_dot * dt)
-        return Reference(pos_W=self._pos.copy(), vel_W=vel, acc_W=np.nan_to_num(self._acc_sp, nan=0.0),
+        acc = [0.0 if math.isnan(v) else v for v in self._acc_sp]
+        return Reference(pos_W=np.array(pos), vel_W=np.array(vel), acc_W=np.array(acc),
                          theta=self._theta, theta_dot=self._theta_dot, psi=self._psi, psi_dot=psi_dot)
 
 

@@ -28,7 +28,7 @@ def _assert_beats_table4(score):
 
 @pytest.mark.parametrize("wind", ["paper", "none"], ids=["test2-wind", "test1-calm"])
 def test_paper_path_with_the_ekf_in_the_loop_beats_table4_and_the_ekf_is_consistent(wind):
-    # measured, Test 2: x 0.0213, y 0.0107, z 0.0032, theta 0.0008, psi 0.0019;
+    # measured, Test 2: x 0.0214, y 0.0046, z 0.0032, theta 0.0008, psi 0.0019;
     # NEES 13.6, position error 4.0 mm RMS, attitude error 0.13 deg RMS
     res = fly_in_process("paper", wind=wind, feedback="ekf", seed=1, nees_every=10)
     _assert_beats_table4(_score(res))
@@ -49,7 +49,7 @@ def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
 
 
 def test_the_sigma_pi_network_cuts_paper_ndi_lateral_error_by_30_percent_in_wind():
-    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0214 with the network, 0.0700 without
+    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0171 with the network, 0.0557 without
     on = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
                                param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 1}))
     off = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
@@ -59,7 +59,8 @@ def test_the_sigma_pi_network_cuts_paper_ndi_lateral_error_by_30_percent_in_wind
 
 
 def test_hover_in_paper_wind_holds_position_within_3cm_rms_on_every_axis():
-    # default INDI lateral law: x 0.0056, y 0.0144, z 0.0036 (paper NDI + network: y 0.0361)
+    # default INDI lateral law: x 0.0056, y 0.0051, z 0.0036 (paper NDI + network: y 0.0361 before
+    # the roll P and heading-frame defaults of docs/decisions.md "Lateral stiffness with the EKF")
     s = _score(fly_in_process("hover", wind="paper", feedback="ekf", seed=1, duration_s=60.0))
     assert max(s.rmse["x"], s.rmse["y"], s.rmse["z"]) <= 0.03, s.rmse
 
@@ -75,16 +76,14 @@ def test_pitch_hover_with_truth_feedback_holds_position_within_2cm_once_the_ramp
     assert abs(rec.euler[-1, 1] - theta) < 0.01
 
 
-def test_pitch_hover_with_the_ekf_holds_position_within_2cm_rms_and_3p5cm_peak():
-    # NOT the 2 cm peak (met only with truth feedback, above): with the EKF the lateral
-    # loop (Table 2: y P 0.9, no I) follows the estimator's slow, unobservable-in-hover tilt
-    # error (~0.1 deg -> g * 0.0017 rad / 0.9 ~ 2 cm). Measured 1.1 cm RMS and a 2.4 cm peak
-    # with the network on, 3.03 cm peak with the default network off (seeds 2-4: 1.4, 2.2,
-    # 2.3 cm); this guards against regression. A lateral integrator does not fix it (a slow
-    # oscillation, not a bias: docs/decisions.md "Lateral stiffness with the EKF").
-    res = fly_in_process("pitch-hover", wind="none", feedback="ekf", seed=1, theta_target_rad=0.8)
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_pitch_hover_with_the_ekf_holds_position_within_2cm_once_the_ramp_is_over(seed):
+    # the bound with the EKF in the loop, on four sensor-noise seeds. Measured peaks of
+    # the 3-D error after t = 8 s: 1.79, 1.31, 1.26, 1.49 cm (RMS 0.75-0.82 cm); 3.0, 1.4, 2.2,
+    # 2.3 cm before the roll loop and the INDI lateral gains were stiffened and the x/y loops
+    # moved to the heading frame (docs/decisions.md "Lateral stiffness with the EKF").
+    res = fly_in_process("pitch-hover", wind="none", feedback="ekf", seed=seed, theta_target_rad=0.8)
     rec = from_inprocess(res).window(8.0, None)
     err = np.linalg.norm(rec.pos_W - rec.pos_d_W, axis=1)
-    assert np.sqrt(np.mean(err**2)) < 0.02
-    assert err.max() < 0.035, err.max()
+    assert err.max() < 0.02, err.max()
     assert abs(rec.euler[-1, 1] - 0.8) < 0.01

@@ -9,6 +9,7 @@ from autopilot.airframe import Airframe
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import trim_actuator_state
 from autopilot.control.controller import CascadeController, ControlGains
+from autopilot.control.lateral_ndi import LAW_INDI, LAW_NDI
 from autopilot.datatypes import ActuatorState, ImuSample, NavState
 from autopilot.frames import euler_from_quat, quat_from_rotvec, quat_mul, quat_to_R
 from autopilot.params import ParamStore
@@ -23,6 +24,11 @@ def af():
     return Airframe.from_yaml()
 
 
+def _default_values() -> dict:
+    store = ParamStore.load(values_path=None, persist=False)
+    return {n: store[n] for n in store.names()}
+
+
 def _nav(pos=(0.0, 0.0, 2.0), vel=Z3, q=(1.0, 0.0, 0.0, 0.0), omega=Z3, acc=Z3, bg=Z3, ba=Z3, t=0):
     q = np.asarray(q, dtype=float)
     return NavState(t, np.asarray(pos, float), np.asarray(vel, float), q, euler_from_quat(q),
@@ -30,12 +36,17 @@ def _nav(pos=(0.0, 0.0, 2.0), vel=Z3, q=(1.0, 0.0, 0.0, 0.0), omega=Z3, acc=Z3, 
                     np.asarray(ba, float))
 
 
-def test_defaults_are_paper_table2_in_si_units():
+def test_defaults_are_paper_table2_in_si_units_but_the_roll_p_and_the_indi_lateral_pair():
+    # beyond Table 2 (docs/decisions.md "Lateral stiffness with the EKF"): roll angle P 8 (2.9 in
+    # the paper) and the INDI lateral law's own y gains; the paper's NDI law keeps Table 2's y row
     g = ControlGains.defaults()
-    assert g.attitude.kp == pytest.approx((2.9, 2.0, 4.8)) and g.attitude.kd == pytest.approx((16, 13.3, 16))
+    assert g.attitude.kp == pytest.approx((8.0, 2.0, 4.8)) and g.attitude.kd == pytest.approx((16, 13.3, 16))
     p = g.position
     assert (p.kp_x, p.ki_x, p.kd_x, p.kp_z, p.ki_z, p.kd_z) == pytest.approx((3.1, 0.1, 2.7, 5.3, 1, 2.9))
-    assert (g.lateral.k_p, g.lateral.k_d) == pytest.approx((0.9, 1.4))
+    assert g.lateral.law == LAW_INDI and (g.lateral.k_p, g.lateral.k_d) == pytest.approx((9.0, 4.2))
+    ndi = ControlGains.from_params({**_default_values(), "NI_LAT_LAW": LAW_NDI})
+    assert (ndi.lateral.k_p, ndi.lateral.k_d) == pytest.approx((0.9, 1.4))
+    assert g.heading_frame
     assert g.lateral.phi_max == pytest.approx(math.radians(45), rel=1e-6)
     n = g.network
     assert (n.gamma, n.e0, n.kappa, n.w_max, n.v_max) == pytest.approx((5, 1e-4, 0.01, 50, 3), rel=1e-6)

@@ -33,7 +33,7 @@ from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import AllocationLimits, Allocator
 from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi
 from autopilot.control.filters import LowPass2
-from autopilot.control.lateral_ndi import LateralGains, LateralNdi
+from autopilot.control.lateral_ndi import LAW_INDI, LateralGains, LateralNdi
 from autopilot.control.position_indi import PositionGains, PositionIndi
 from autopilot.control.sigma_pi import NetworkParams, SigmaPiNetwork
 from autopilot.datatypes import ActuatorCommand, ActuatorState, NavState, Reference
@@ -69,13 +69,17 @@ class ControlGains:
         mapping name → value) to gains: the one place where deg → rad and int → bool happen."""
         p = store.__getitem__
         rad = math.radians
+        law = int(p("NI_LAT_LAW"))
+        # the paper's NDI law flies Table 2's y row; the INDI law its own, stiffer pair
+        ndi_y, indi_y = (p("NI_LAT_Y_P"), p("NI_LAT_Y_D")), (p("NI_LAT_INDI_P"), p("NI_LAT_INDI_D"))
+        k_y = indi_y if law == LAW_INDI else ndi_y
         return cls(
             attitude=AttitudeGains(kp=(p("NI_ATT_R_P"), p("NI_ATT_P_P"), p("NI_ATT_Y_P")),
                                    kd=(p("NI_ATT_R_D"), p("NI_ATT_P_D"), p("NI_ATT_Y_D"))),
             position=PositionGains(kp_x=p("NI_POS_X_P"), ki_x=p("NI_POS_X_I"), kd_x=p("NI_POS_X_D"),
                                    kp_z=p("NI_POS_Z_P"), ki_z=p("NI_POS_Z_I"), kd_z=p("NI_POS_Z_D"),
                                    i_limit=p("NI_POS_I_LIM"), g_damp=p("NI_POS_G_DAMP")),
-            lateral=LateralGains(k_p=p("NI_LAT_Y_P"), k_d=p("NI_LAT_Y_D"), law=int(p("NI_LAT_LAW")),
+            lateral=LateralGains(k_p=k_y[0], k_d=k_y[1], law=law,
                                  rm_omega=p("NI_LAT_RM_W"), rm_zeta=p("NI_LAT_RM_Z"),
                                  phi_max=rad(p("NI_PHI_MAX")), use_side_force=bool(p("NI_LAT_YMODEL"))),
             network=NetworkParams(enabled=bool(p("NI_NN_EN")), gamma=p("NI_NN_GAMMA"), e0=p("NI_NN_E0"),

@@ -5,11 +5,14 @@ group: control
 params:
   # --- attitude INDI (DESIGN §4.2): cascade reading of Table 2 -----------------------------
   NI_ATT_R_P:
-    default: 2.9
+    default: 8.0
     min: 0.0
     max: 50.0
     unit: 1/s
-    description: Roll angle P gain (angle error -> Euler-rate setpoint), paper Table 2.
+    description: >-
+      Roll angle P gain (angle error -> Euler-rate setpoint). Paper Table 2 has 2.9, which with
+      the rate gain 16 leaves the roll loop a slow pole at 3.8 rad/s; 8 puts it at 11.3 rad/s,
+      damping 0.71, fast enough to actuate the INDI lateral loop (docs/decisions.md).
   NI_ATT_R_D:
     default: 16.0
     min: 0.0
@@ -96,13 +99,17 @@ params:
     unit: "-"
     description: Damping lambda*m^2 of the position-INDI G inverse, adj(G)det/(det^2+lambda^2); guards det G = 0 near psi = +-90 deg.
   NI_POS_FRAME:
-    default: 0
+    default: 1
     min: 0
     max: 1
     unit: enum
     type: int
     values: {0: "world frame (paper: x by X/Z, y by roll; singular at psi = +-90 deg)", 1: "heading frame (x/y pseudo-controls rotated by -psi; regular at every heading)"}
-    description: Frame in which the x/y position loops are inverted (beyond the paper when 1).
+    description: >-
+      Frame in which the x/y position loops are inverted (beyond the paper when 1). Default 1: in the
+      world frame the x loop (by X) and the y loop (by roll) are coupled by tan^2(psi) and their
+      independent increments diverge past psi = 45 deg (the paper path reaches 57 deg) unless the
+      y loop is slow.
   # --- lateral loop (DESIGN §4.4, §4.7) -------------------------------------------------------
   NI_LAT_Y_P:
     default: 0.9
@@ -116,6 +123,21 @@ params:
     max: 50.0
     unit: 1/s
     description: y velocity D gain k_d of the lateral NDI (also defines P of Eq. 41), paper Table 2.
+  NI_LAT_INDI_P:
+    default: 9.0
+    min: 0.001
+    max: 50.0
+    unit: 1/s^2
+    description: >-
+      y position P gain of the INDI lateral law (NI_LAT_LAW = 1; also defines P of Eq. 41 then).
+      With NI_LAT_INDI_D: natural frequency 3 rad/s, damping 0.7, a quarter of the roll loop's;
+      stiff against the EKF's low-frequency lateral acceleration error (docs/decisions.md).
+  NI_LAT_INDI_D:
+    default: 4.2
+    min: 0.001
+    max: 50.0
+    unit: 1/s
+    description: y velocity D gain of the INDI lateral law (NI_LAT_LAW = 1; also defines P of Eq. 41 then).
   NI_LAT_LAW:
     default: 1
     min: 0
@@ -126,8 +148,8 @@ params:
     description: >-
       Lateral inversion law. Default INDI (DESIGN 4.7, measured in-process on the paper path
       in paper wind with the EKF: y RMSE 1.07 cm against 2.11 cm for the paper's NDI with the
-      network; 60 s hover in wind 1.44 against 3.61 cm). 0 reproduces the paper's NDI +
-      sigma-pi law.
+      network, both with Table 2 gains; 0.46 cm with NI_LAT_INDI_P/D and NI_ATT_R_P 8). 0
+      reproduces the paper's NDI + sigma-pi law (with NI_LAT_Y_P/D).
   NI_LAT_YMODEL:
     default: 1
     min: 0

@@ -38,6 +38,7 @@ from pymavlink import mavutil  # noqa: E402
 from autopilot.mavlink.sockets import RX_BUFFER_BYTES  # noqa: E402
 from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa: E402
 from gcs_scripts.client_protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
+from gcs_scripts.fastrx import FastReceiver  # noqa: E402
 from gcs_scripts.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
 from gcs_scripts.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
 
@@ -176,6 +177,8 @@ class Vehicle(ParamMissionMixin):
         stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
     ):
         self.conn = conn
+        #: the lazy telemetry receive path (gcs_scripts.fastrx), for UDP links
+        self._rx = FastReceiver(conn) if FastReceiver.usable(conn) else None
         self.progress = progress
         self.stall_timeout_s = stall_timeout_s
         self.clock = VehicleClock()
@@ -206,7 +209,11 @@ class Vehicle(ParamMissionMixin):
         if self.send_heartbeats and self.target_system and now - self._last_heartbeat_sent >= 1.0:
             self._last_heartbeat_sent = now
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
+        rx = self._rx
+        if rx is not None and (rx.pending or self.conn.mav.signing.secret_key is None):
+            msg = rx.recv(timeout_s)
+        else:
+            msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
         if msg is not None and msg.get_type() != "BAD_DATA":
             self._absorb(msg)
         else:
@@ -262,6 +269,8 @@ class Vehicle(ParamMissionMixin):
     def backlog(self) -> bool:
         """True while received bytes wait to be read: parsed-but-unread data in pymavlink or
         datagrams queued on the socket (a log replay has none: it is read at its own pace)."""
+        if self._rx is not None and self._rx.backlog():
+            return True  # frames split off a datagram, not yet handed out
         mav = getattr(self.conn, "mav", None)
         if mav is not None and hasattr(mav, "buf_len") and mav.buf_len() >= max(mav.expected_length, 1):
             return True  # a whole message already buffered by pymavlink

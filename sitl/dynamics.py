@@ -11,7 +11,16 @@ State ``x`` (13,): ``pos_W`` [0:3] m, ``vel_W`` [3:6] m/s (world z-up), ``q_WB``
     I = [[Ixx, 0, −Ixz], [0, Iyy, 0], [−Ixz, 0, Izz]]
 
 ``F_ext`` is a body-frame force at the CoM (wind), held over a link step; the contact
-wrench is :mod:`sitl.ground`'s. The specific force (accelerometer truth) is ``F_B / m``.
+wrench is :mod:`sitl.ground`'s. The specific force is ``F_B / m``.
+
+Accelerometer: :meth:`Dynamics.advance` returns the specific force *averaged over the link
+step* (the RK4 stages' values with RK4's weights, over every substep: the step's body-frame
+delta velocity over its length), as an IMU's integrating, anti-aliased output is and as PX4's
+EKF2 consumes it (delta velocities). A point sample at the end of each 10 ms step aliases the
+millisecond contact spikes of a touchdown into the 100 Hz IMU stream, and the estimator, which
+integrates the samples, then jumps off the position fix (a run of rejected fixes at every
+landing). The inertial acceleration ``acc`` stays the final state's (the truth of
+HIL_STATE_QUATERNION).
 
 Integration: fixed-step classical RK4 at the physics rate; the quaternion is normalised
 after every step. The actuators advance by their exact discretisation (:mod:`sitl.actuators`)
@@ -175,7 +184,8 @@ def _rhs(x, act, prm, fext, dx, sf):
 @njit(cache=True, fastmath=False)
 def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
     """Advance ``x`` and ``act`` in place by ``n_sub`` RK4 steps of ``h``; then write the
-    specific force ``sf`` (B) and inertial acceleration ``acc`` (W) at the final state."""
+    specific force ``sf`` (B) averaged over the interval (module docstring, "Accelerometer") and
+    the inertial acceleration ``acc`` (W) at the final state."""
     motor_decay = math.exp(-h / prm[P_MTAU])
     motor_decay_mid = math.exp(-0.5 * h / prm[P_MTAU])
     servo_gain = 1.0 - math.exp(-h / prm[P_STAU])
@@ -189,6 +199,7 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
     xs = np.empty(N_STATE)
     a1 = np.empty(5)
     am = np.empty(5)
+    s0 = s1 = s2 = 0.0  # sum over the substeps of the RK4-weighted stage specific forces
     for _ in range(n_sub):
         for i in range(3):  # exact first-order motor step (end and midpoint of the step)
             a1[i] = target[i] + (act[i] - target[i]) * motor_decay
@@ -201,15 +212,19 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
             dlt = min(max(dlt, -0.5 * dmax), 0.5 * dmax)
             am[i] = min(max(act[i] + dlt, -tmax), tmax)
         _rhs(x, act, prm, fext, k1, sf)
+        s0, s1, s2 = s0 + sf[0], s1 + sf[1], s2 + sf[2]
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k1[i]
         _rhs(xs, am, prm, fext, k2, sf)
+        s0, s1, s2 = s0 + 2.0 * sf[0], s1 + 2.0 * sf[1], s2 + 2.0 * sf[2]
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k2[i]
         _rhs(xs, am, prm, fext, k3, sf)
+        s0, s1, s2 = s0 + 2.0 * sf[0], s1 + 2.0 * sf[1], s2 + 2.0 * sf[2]
         for i in range(N_STATE):
             xs[i] = x[i] + h * k3[i]
         _rhs(xs, a1, prm, fext, k4, sf)
+        s0, s1, s2 = s0 + sf[0], s1 + sf[1], s2 + sf[2]
         for i in range(N_STATE):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         qn = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
@@ -219,6 +234,9 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
             act[i] = a1[i]
     _rhs(x, act, prm, fext, k1, sf)
     acc[0], acc[1], acc[2] = k1[3], k1[4], k1[5]
+    if n_sub > 0:
+        w = 1.0 / (6.0 * n_sub)
+        sf[0], sf[1], sf[2] = s0 * w, s1 * w, s2 * w
 
 
 def _as_python(fn, **overrides):
@@ -265,18 +283,20 @@ def rhs_reference(x: np.ndarray, act: np.ndarray, af: Airframe, ground: GroundPa
 
 
 def _advance_reference(x, act, target, af, ground, actp, fext, h, n_sub, sf, acc):
+    sf_sum = np.zeros(3)  # the accelerometer: the interval's mean specific force (RK4 weights)
     for _ in range(n_sub):
         a1 = actuator_step(act, target, actp, h)
         am = actuator_step(act, target, actp, 0.5 * h)
-        k1 = rhs_reference(x, act, af, ground, fext)[0]
-        k2 = rhs_reference(x + 0.5 * h * k1, am, af, ground, fext)[0]
-        k3 = rhs_reference(x + 0.5 * h * k2, am, af, ground, fext)[0]
-        k4 = rhs_reference(x + h * k3, a1, af, ground, fext)[0]
+        k1, f1 = rhs_reference(x, act, af, ground, fext)
+        k2, f2 = rhs_reference(x + 0.5 * h * k1, am, af, ground, fext)
+        k3, f3 = rhs_reference(x + 0.5 * h * k2, am, af, ground, fext)
+        k4, f4 = rhs_reference(x + h * k3, a1, af, ground, fext)
         x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         x[6:10] /= np.linalg.norm(x[6:10])
         act[:] = a1
+        sf_sum += (f1 + 2.0 * f2 + 2.0 * f3 + f4) / 6.0
     dx, sfe = rhs_reference(x, act, af, ground, fext)
-    sf[:] = sfe
+    sf[:] = sf_sum / n_sub if n_sub > 0 else sfe
     acc[:] = dx[3:6]
 
 

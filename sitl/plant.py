@@ -235,7 +235,7 @@ class Plant:
 
     @property
     def specific_force_B(self) -> np.ndarray:
-        """True specific force in B [m/s²] (accelerometer truth; (0, 0, +g) at rest)."""
+        """True specific force in B [m/s²], the last step's mean (accelerometer truth; (0, 0, +g) at rest)."""
         return self._sf.copy()
 
     @property

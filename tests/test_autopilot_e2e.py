@@ -403,12 +403,15 @@ def test_geofence_breach_fires_the_configured_action(start_pair, tmp_path):
     wait_mode(v, "RTL")
     v.wait_landed(timeout_s=60)
     v.wait_disarmed(timeout_s=10)
+    est_ned = v.position_ned()
     v.close()
     pair.stop()  # closes the truth log
-    # returned home: judged on the plant's truth (the estimate is not trustworthy once disarmed on
-    # the ground: known open, see the closing note of this session)
+    # returned home, on the plant's truth; and the estimate, parked, agrees with it (it drifted
+    # 0.4-0.85 m off after the touchdown while the accelerometer was an end-of-step sample)
     final_W = read_truth_log(truth_log).pos_W[-1]
     assert np.linalg.norm(final_W[:2]) < 0.5 and abs(final_W[2]) < 0.05, final_W
+    est_W = np.array([est_ned[0], -est_ned[1], -est_ned[2]])
+    assert np.linalg.norm(est_W - final_W) < 0.05, (est_W, final_W)
 
 
 # --- the simulator link, with the test as the plant -------------------------------------------------

@@ -170,3 +170,25 @@ def test_rk4_at_1kHz_matches_a_10x_finer_rk4_on_a_manoeuvre():
 def test_unknown_backend_is_rejected():
     with pytest.raises(ValueError):
         Dynamics(AF, GROUND, 1000.0, "euler")
+
+
+def test_the_accelerometer_is_the_steps_mean_specific_force_so_a_touchdown_integrates_exactly():
+    # a level drop onto the ground at 0.5 m/s, rotors off: the contact spike lasts milliseconds.
+    # The mean specific force over each 10 ms step integrates to the step's velocity change (the
+    # vehicle stays level, so body z is world z); an end-of-step sample does not (it aliases).
+    dyn = Dynamics(AF, GROUND, 1000.0, "numba")
+    x = np.zeros(N_STATE)
+    x[6], x[2], x[5] = 1.0, 0.02, -0.5
+    act = np.zeros(5)
+    T = 0.01
+    worst_mean, worst_point = 0.0, 0.0
+    for _ in range(30):
+        vz0 = x[5]
+        sf, _ = dyn.advance(x, act, np.zeros(5), np.zeros(3), 10)
+        point = dyn.derivatives(x, act, np.zeros(3))[1]
+        dv = x[5] - vz0
+        worst_mean = max(worst_mean, abs((sf[2] - AF.gravity) * T - dv))
+        worst_point = max(worst_point, abs((point[2] - AF.gravity) * T - dv))
+    assert abs(x[5]) < 0.05 and x[2] > -0.01  # came to rest on the feet
+    assert worst_mean < 1e-4 * 0.5  # RK4's own quadrature of the contact force
+    assert worst_point > 0.05  # the point sample misses most of the impulse in some step

@@ -378,7 +378,8 @@ class Vehicle:
         self._now_us = None
 
     def _update_landed(self, now_us: int) -> None:
-        if self._land.update(now_us, self._nav):
+        idle = self.armed and self._last_ref is None  # armed at ground idle the previous step
+        if self._land.update(now_us, self._nav, idle=idle):
             self._event("Landing detected")
             self._touched_down = self.armed
         elif not self.landed:

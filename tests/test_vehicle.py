@@ -298,3 +298,34 @@ def test_landing_in_any_mode_ends_in_auto_disarm():
     v.reposition(np.array([0.0, 0.0, 0.0]))
     out = plant.run_until(lambda o: not o.armed, 10.0)
     assert out.mode is FlightMode.LOITER and out.landed
+
+
+def test_after_a_landing_an_estimate_jump_does_not_lift_the_idle_vehicle_back_into_the_air():
+    # the touchdown shock can throw the estimate up for a moment (a rejected fix, a spike on the
+    # accelerometer); at ground idle the vehicle cannot climb, so it stays landed and disarms,
+    # rather than re-engaging the controller on the ground (which tipped the vehicle over)
+    v, plant = ready_vehicle()
+    takeoff(v, plant)
+    assert v.land() == ACC
+    plant.run_until(lambda o: o.landed, 30.0)
+    for _ in range(5):  # the estimate jumps: 0.5 m up, climbing at 1 m/s
+        out = v.step(plant.t, nav_jump(plant), True, True)
+        plant.t += DT_US
+        assert out.landed and out.ref is None and out.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    out = plant.run_until(lambda o: not o.armed, 30.0)
+    assert out.landed and any("Disarmed" in str(e) for o in plant.outputs[-3:] for e in o.events)
+
+
+def test_an_idle_vehicle_disarmed_in_the_air_still_counts_as_in_the_air_until_it_is_down():
+    v, plant = ready_vehicle()
+    takeoff(v, plant)
+    v.disarm(plant.t, force=True)
+    plant.pos = np.array([0.0, 0.0, 2.0])
+    out = v.step(plant.t, plant.nav(), True, True)
+    assert not out.landed  # the idle rule only keeps a landed vehicle landed
+
+
+def nav_jump(plant):
+    from vehicle_sim import nav_at
+
+    return nav_at(plant.t, plant.pos + np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0]), plant.psi)

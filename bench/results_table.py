@@ -12,15 +12,21 @@ import argparse
 import json
 from pathlib import Path
 
+import yaml
+
 from gcs_scripts.flight_record import from_inprocess
 from gcs_scripts.inprocess import fly_in_process
 from gcs_scripts.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
 
+#: the paper's control law with its Table 2 gains (params/paper-table2.yaml)
+PAPER = {k: float(v) for k, v in yaml.safe_load(
+    (Path(__file__).resolve().parent.parent / "params" / "paper-table2.yaml").read_text()).items()}
+
 RUNS = [
-    ("Test 1, no wind, truth, paper NDI + network", "none", "truth", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
-    ("Test 2, wind, truth, paper NDI + network", "paper", "truth", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
-    ("Test 2, wind, EKF, paper NDI + network", "paper", "ekf", {"NI_LAT_LAW": 0, "NI_NN_EN": 1}),
-    ("Test 2, wind, EKF, paper NDI, network off", "paper", "ekf", {"NI_LAT_LAW": 0, "NI_NN_EN": 0}),
+    ("Test 1, no wind, truth, paper profile (NDI + network, Table 2)", "none", "truth", PAPER),
+    ("Test 2, wind, truth, paper profile", "paper", "truth", PAPER),
+    ("Test 2, wind, EKF, paper profile", "paper", "ekf", PAPER),
+    ("Test 2, wind, EKF, paper profile, network off", "paper", "ekf", {**PAPER, "NI_NN_EN": 0}),
     ("Test 1, no wind, EKF, INDI lateral (default)", "none", "ekf", {}),
     ("Test 2, wind, EKF, INDI lateral (default)", "paper", "ekf", {}),
     ("Test 2, wind, truth, INDI lateral (default)", "paper", "truth", {}),

@@ -1,6 +1,6 @@
 """Step a gain over values on a repeated manoeuvre and print the score table (issue 5).
 
-    python -m gcs_scripts.tune NI_LAT_Y_P 2 4 8 --case sidestep
+    python -m gcs_scripts.tune NI_LAT_INDI_P 2 4 9 --case sidestep
     python -m gcs_scripts.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
 
 For each value: set the parameter (the echo is checked), fly the case as the case scripts do

@@ -6,8 +6,11 @@ point, 5 m above the ground; EKF feedback aligns there first (DESIGN §4.7, §7)
 Figures measured when these were written are in the comments (seed 1).
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 from scipy.stats import chi2
 
 from gcs_scripts.flight_record import from_inprocess
@@ -48,12 +51,44 @@ def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
     assert s.rmse["x"] < 0.025 and s.rmse["z"] < 0.003 and s.rmse["theta"] < 0.001
 
 
+def _paper_profile() -> dict[str, float]:
+    """params/paper-table2.yaml: the paper's control law with its Table 2 gains."""
+    path = Path(__file__).resolve().parent.parent / "params" / "paper-table2.yaml"
+    values = yaml.safe_load(path.read_text())
+    assert values["NI_LAT_LAW"] == 0 and values["NI_NN_EN"] == 1
+    return {k: float(v) for k, v in values.items()}
+
+
+def test_the_paper_profile_sets_every_table2_gain_and_otherwise_the_defaults_are_the_rest_of_table2():
+    from autopilot.params import ParamStore
+
+    paper = ParamStore.load(values_path=None)
+    for name, value in _paper_profile().items():
+        paper.set(name, value)
+    table2 = {"NI_POS_X_P": 3.1, "NI_POS_X_I": 0.1, "NI_POS_X_D": 2.7, "NI_LAT_Y_P": 0.9, "NI_LAT_Y_D": 1.4,
+              "NI_POS_Z_P": 5.3, "NI_POS_Z_I": 1.0, "NI_POS_Z_D": 2.9, "NI_ATT_R_P": 2.9, "NI_ATT_R_D": 16.0,
+              "NI_ATT_P_P": 2.0, "NI_ATT_P_D": 13.3, "NI_ATT_Y_P": 4.8, "NI_ATT_Y_D": 16.0}
+    assert {k: paper[k] for k in table2} == pytest.approx(table2)
+
+
+@pytest.mark.parametrize("feedback", ["ekf", "truth"])
+@pytest.mark.parametrize("wind", ["paper", "none"], ids=["test2-wind", "test1-calm"])
+def test_the_paper_profile_beats_table4(wind, feedback):
+    # params/paper-table2.yaml, the paper's NDI + sigma-pi law with Table 2 gains. Measured (x, y,
+    # z, theta, psi): Test 2 EKF 0.0213 0.0214 0.0032 0.0008 0.0019, truth 0.0203 0.0190 0.0015
+    # 0.0003 0.0001 (the prototype of DESIGN 4.7: 0.0207 0.0239 0.0014 0.0004 0.0001); Test 1
+    # EKF 0.0215 0.0098 0.0032 0.0008 0.0019, truth 0.0205 0.0060 0.0014 0.0004 0.0001
+    _assert_beats_table4(_score(fly_in_process("paper", wind=wind, feedback=feedback, seed=1,
+                                               param_overrides=_paper_profile())))
+
+
 def test_the_sigma_pi_network_cuts_paper_ndi_lateral_error_by_30_percent_in_wind():
-    # the paper's NDI law (NI_LAT_LAW = 0); measured y 0.0171 with the network, 0.0557 without
+    # the paper's configuration (params/paper-table2.yaml), network on and off; measured y
+    # 0.0214 with the network, 0.0700 without (EKF feedback)
     on = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
-                               param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 1}))
+                               param_overrides=_paper_profile()))
     off = _score(fly_in_process("paper", wind="paper", feedback="ekf", seed=1,
-                                param_overrides={"NI_LAT_LAW": 0, "NI_NN_EN": 0}))
+                                param_overrides={**_paper_profile(), "NI_NN_EN": 0}))
     assert on.rmse["y"] <= 0.7 * off.rmse["y"], (on.rmse["y"], off.rmse["y"])
     _assert_beats_table4(on)
 
@@ -79,7 +114,7 @@ def test_pitch_hover_with_truth_feedback_holds_position_within_2cm_once_the_ramp
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_pitch_hover_with_the_ekf_holds_position_within_2cm_once_the_ramp_is_over(seed):
     # the issue's bound with the EKF in the loop, on four sensor-noise seeds. Measured peaks of
-    # the 3-D error after t = 8 s: 1.79, 1.31, 1.26, 1.49 cm (RMS 0.75-0.82 cm); 3.0, 1.4, 2.2,
+    # the 3-D error after t = 8 s: 1.69, 1.76, 1.23, 1.77 cm (RMS 0.79-0.92 cm); 3.0, 1.4, 2.2,
     # 2.3 cm before the roll loop and the INDI lateral gains were stiffened and the x/y loops
     # moved to the heading frame (docs/decisions.md "Lateral stiffness with the EKF").
     res = fly_in_process("pitch-hover", wind="none", feedback="ekf", seed=seed, theta_target_rad=0.8)

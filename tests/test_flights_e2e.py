@@ -199,10 +199,11 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
 # The noise floor is measured by a repeat flight (with the setpoint-gated lockstep and commands
 # deferred to planned times, the repeat is now bit-identical: scatter 0).
 
-#: The gain edited and its value: the lateral loop's damping k_d (NI_LAT_Y_D, default 1.4 1/s,
-#: paper Table 2) cut to 0.3, which leaves the sidestep under-damped: it rings in y (in-process,
-#: y RMSE 0.063 -> 0.288 m). (A third of k_p barely moves this sidestep: 0.063 -> 0.064 m.)
-EDITED_GAIN = ("NI_LAT_Y_D", 0.3)
+#: The gain edited and its value: the default (INDI) lateral law's damping (NI_LAT_INDI_D,
+#: default 4.2 1/s with NI_LAT_INDI_P 9: damping 0.7) cut to 1.0 (damping 0.17), which leaves the
+#: sidestep under-damped: it rings in y (in-process, y RMSE 0.0073 -> 0.079 m). (NI_LAT_Y_D, Table
+#: 2's, is the paper NDI law's: it does not act under the default law.)
+EDITED_GAIN = ("NI_LAT_INDI_D", 1.0)
 #: How much the edit must move the y RMSE, in multiples of the run-to-run scatter of two flights
 #: with the same seed and parameters, and at least (relative).
 BEYOND_SCATTER = 10.0

@@ -188,7 +188,7 @@ params:
       Sigma-pi adaptive network switch. Off by default: under the default INDI lateral law it
       buys nothing (paper path in wind y 1.07 cm on, 1.13 cm off) and it limit-cycles on
       aggressive lateral moves (3 m sidestep in 2.5 s, y RMSE 0.58 m on, 0.09 m off). The paper's
-      configuration is NI_LAT_LAW = 0 with NI_NN_EN = 1.
+      configuration (NDI law with the network, Table 2 gains) is params/paper-table2.yaml.
   NI_NN_GAMMA:
     default: 5.0
     min: 0.0

@@ -305,7 +305,7 @@ class Autopilot:
                 )
             return TelemetrySnapshot(time_us=now, nav=nav, vehicle=vout,
                                      estimator=self._estimator_summary(est_ok, status), controller=csum,
-                                     sensors=sensors)
+                                     sensors=sensors, truth=frame.truth)
 
         return build
 

@@ -29,7 +29,8 @@ Usage::
                          [--param-repeats N] [--truth-log]
 
 ``--truth-log`` also has the plant write its ground-truth CSV and the script ask for the
-forwarded truth at 100 Hz, as ``navig8 fly`` does (not "default telemetry": off by default).
+forwarded truth (SR_TRUTH) at 100 Hz, as a scoring script without a truth CSV does (not
+"default telemetry": off by default).
 """
 
 from __future__ import annotations
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--param-repeats", type=int, default=5, metavar="N")
     ap.add_argument("--truth-log", action="store_true",
-                    help="truth CSV and forwarded truth at 100 Hz, as navig8 fly (default off)")
+                    help="truth CSV and forwarded truth at 100 Hz (default off)")
     args = ap.parse_args(argv)
     res = run(duration_s=args.duration, wind=args.wind, seed=args.seed, param_repeats=args.param_repeats,
               truth_log=args.truth_log)

@@ -55,15 +55,14 @@ class CaseResult:
     json: dict
 
 
-def _request_streams(v: Vehicle) -> None:
-    """Ask for HOME_POSITION and the forwarded truth; refusals are fine (older autopilots)."""
-    for cmd, params in (
-        (mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION]),
-        (
-            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-            [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / TRUTH_STREAM_HZ],
-        ),
-    ):
+def _request_streams(v: Vehicle, truth: bool = True) -> None:
+    """Ask for HOME_POSITION and (``truth``) the forwarded ground truth (SR_TRUTH, off by
+    default); refusals are fine (older autopilots)."""
+    requests = [(mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION])]
+    if truth:
+        requests.append((mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                         [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / TRUTH_STREAM_HZ]))
+    for cmd, params in requests:
         try:
             v.command_long(cmd, params, timeout_s=2.0)
         except CommandFailed as err:
@@ -122,7 +121,7 @@ def fly_and_score(
     rec = TelemetryRecorder() if rec is None else rec
     v.listeners.append(rec)
     try:
-        _request_streams(v)
+        _request_streams(v, truth=truth_csv is None)  # a truth CSV is exact: no need for the stream
         times = fly_case(v, trajectory, plan, timeout_s=timeout_s)
     finally:
         v.listeners.remove(rec)

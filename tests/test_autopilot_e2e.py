@@ -165,6 +165,23 @@ def test_a_parameter_reads_by_name_and_by_index_to_its_own_and_to_any_component(
         assert m.param_id == name and m.param_value == pytest.approx(by_name)
 
 
+def test_the_plants_ground_truth_is_forwarded_on_request_and_off_again(shared):
+    pair, v = shared
+    hsq = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+    v.set_message_interval(hsq, 20.0)  # SR_TRUTH is 0: off until asked
+    m = v.wait_message("HIL_STATE_QUATERNION")
+    est = v.wait_message("LOCAL_POSITION_NED")
+    # parked at home: the truth (51.0784 N, 114.1340 W, params/sim.yaml) and the estimate agree
+    assert abs(m.lat - 510784000) < 200 and abs(m.lon + 1141340000) < 300, (m.lat, m.lon)
+    assert abs(sum(c * c for c in m.attitude_quaternion) - 1.0) < 1e-5
+    assert abs(est.x) < 0.1 and abs(est.y) < 0.1 and m.time_usec > 0
+    v.set_message_interval(hsq, 0.0)  # off again
+    v.wait_vehicle_time(0.5, "the last forwarded truth in flight")
+    last = v.messages["HIL_STATE_QUATERNION"].time_usec
+    v.wait_vehicle_time(2.0, "no more forwarded truth")
+    assert v.messages["HIL_STATE_QUATERNION"].time_usec == last
+
+
 def test_bad_parameter_values_are_refused_and_nothing_changes(shared):
     pair, v = shared
     v.set_param("MPC_TKO_SPEED", 1.5)  # the values file now holds one accepted value

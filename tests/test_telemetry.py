@@ -232,3 +232,27 @@ def test_sys_status_reports_the_geofence_present_enabled_and_healthy_unless_brea
     for off in ({"GF_ACTION": 0}, {"GF_MAX_HOR_DIST": 0.0, "GF_MAX_VER_DIST": 0.0}):
         s = Stack(**off)
         assert bits(s, s.plant.step()) == (False, False, False)
+
+
+def test_the_plants_ground_truth_is_forwarded_on_request_only_and_round_trips():
+    from autopilot.datatypes import TruthState
+    from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec
+
+    s = Stack()
+    truth = TruthState(time_us=5_000_000, pos_W=np.array([1.0, -2.0, 3.0]), vel_W=np.array([0.1, 0.2, -0.3]),
+                       q_WB=np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3]),
+                       omega_B=np.array([0.01, -0.02, 0.03]), accel_W=np.array([0.5, 0.0, -0.5]))
+    s.drain()
+    s.run(1.0, lambda out: TelemetrySnapshot(out.time_us, s.v.nav, out, truth=truth))
+    assert not any(m.get_type() == "HIL_STATE_QUATERNION" for m in s.drain())  # SR_TRUTH 0: off
+    s.params.set("SR_TRUTH", 50.0)
+    s.run(1.0, lambda out: TelemetrySnapshot(out.time_us, s.v.nav, out, truth=truth))
+    got = [wire(m) for m in s.drain() if m.get_type() == "HIL_STATE_QUATERNION"]
+    assert len(got) == 50
+    back = HilCodec(HOME).decode_truth(got[-1])  # the plant's own encoding, decoded back
+    assert back.time_us == truth.time_us
+    assert np.allclose(back.q_WB, truth.q_WB, atol=1e-6)
+    assert np.allclose(back.omega_B, truth.omega_B, atol=1e-6)
+    assert np.allclose(back.pos_W, truth.pos_W, atol=0.02) and np.allclose(back.vel_W, truth.vel_W, atol=0.01)
+    s.telemetry.update(TelemetrySnapshot(s.plant.t, s.v.nav, None, truth=UNKNOWN_TRUTH))
+    assert s.telemetry.hil_state_quaternion() == []  # nothing before the plant's first truth

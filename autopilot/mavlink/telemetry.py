@@ -27,6 +27,8 @@ SERVO_OUTPUT_RAW,          SR_ACTUATORS      actuator commands: rotors 1000 + 10
 ACTUATOR_OUTPUT_STATUS                       channels 1500 + 500 s [µs]; raw normalised values
 ESTIMATOR_STATUS           SR_EST_STATUS     solution flags, test ratios, accuracies
 NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL..indi_dZ, sat
+HIL_STATE_QUATERNION       SR_TRUTH          the plant's ground truth, forwarded (off by default;
+                                             for scoring scripts: never used for control)
 =========================  ================  ===============================================
 """
 
@@ -36,10 +38,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.datatypes import ActuatorCommand, NavState
+from autopilot.datatypes import ActuatorCommand, NavState, TruthState
 from autopilot.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
 from autopilot.geo import Home
 from autopilot.mavlink.heartbeat import statustext
+from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.service import Outbox, mavlink
 from autopilot.params import ParamStore
@@ -132,6 +135,7 @@ class TelemetrySnapshot:
     estimator: EstimatorSummary | None = None
     controller: ControllerSummary | None = None
     sensors: SensorHealth | None = None
+    truth: TruthState | None = None  # the plant's latest HIL_STATE_QUATERNION (None: none yet)
 
 
 def _ms(t_us: int) -> int:
@@ -164,7 +168,9 @@ class TelemetryService:
             (M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, self.actuator_output_status, "SR_ACTUATORS"),
             (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, self.estimator_status, "SR_EST_STATUS"),
             (M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, self.named_values, "SR_NAMED_VALUE"),
+            (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.hil_state_quaternion, "SR_TRUTH"),
         ]
+        self._codec = HilCodec(home)
         for msg_id, fn, rate in streams:
             registry.register_stream(msg_id, lambda now, fn=fn: fn(), lambda rate=rate: params[rate])
 
@@ -263,6 +269,14 @@ class TelemetryService:
         p, qq, r = frd_from_b(n.omega_B)
         return [M.MAVLink_attitude_quaternion_message(_ms(n.time_us), *map(float, q), p, qq, r,
                                                       [1.0, 0.0, 0.0, 0.0])]
+
+    def hil_state_quaternion(self) -> list:
+        """The plant's ground truth, re-sent as it came (HIL_STATE_QUATERNION: NED/FRD, the
+        plant's time_usec); nothing before the plant has sent one."""
+        t = self.snap.truth if self.snap else None
+        if t is None or t.time_us < 0 or not math.isfinite(float(t.q_WB[0])):
+            return []
+        return [self._codec.encode_truth(t)]
 
     def local_position(self) -> list:
         n = self.snap.nav if self.snap else None

@@ -69,6 +69,15 @@ params:
     max: 100.0
     unit: Hz
     description: NAMED_VALUE_FLOAT rate (controller internals; one message per value per period).
+  SR_TRUTH:
+    default: 0.0
+    min: 0.0
+    max: 100.0
+    unit: Hz
+    description: >-
+      HIL_STATE_QUATERNION rate: the plant's ground truth forwarded to ground stations, for
+      scoring scripts (never used for control). Off by default, as PX4 SITL's; on request with
+      MAV_CMD_SET_MESSAGE_INTERVAL (navig8 fly and the case scripts ask for 100 Hz).
   SR_CURRENT_MODE:
     default: 0.5
     min: 0.0

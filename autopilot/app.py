@@ -5,6 +5,7 @@ One loop, driven by the plant (DESIGN §6.1): every *new* HIL_SENSOR is one vehi
     frame -> FlightCore.estimate -> Vehicle.step (mode, reference, failsafes)
           -> FlightCore.control -> HIL_ACTUATOR_CONTROLS        (sent first: the plant waits on it)
           -> telemetry snapshot, vehicle-time services tick -> ground stations
+          -> FlightCore.advance_ahead (the next step's delayed-filter work, the same result)
 
 The vehicle clock is HIL_SENSOR ``time_usec``; vehicle-time services (heartbeat, telemetry
 streams, commands, offboard, failsafes) tick on it. Services whose timeouts guard a
@@ -264,6 +265,7 @@ class Autopilot:
         for svc in self.vehicle_services:
             svc.tick(now)
         self._flush()  # while the plant computes the next step, not before this autopilot answers it
+        self.core.advance_ahead()  # the next step's delayed-filter work, while the plant computes
         self.steps += 1
         self.step_wall_s += time.perf_counter() - c0
 

@@ -169,6 +169,13 @@ class FlightCore:
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
         return nav_from_truth(frame.truth) if self.feedback == "truth" else ekf_nav
 
+    def advance_ahead(self) -> None:
+        """After the step's answer has gone out: the estimator's delayed-filter work of the next
+        step, done now (:meth:`Navig8EKF.advance_ahead`: the same result, off the critical path).
+        Call it after everything that reads this step's estimator status."""
+        if self.feedback == "ekf" and self.aligned:
+            self.ekf.advance_ahead()
+
     def health(self):
         """The EKF's health at this step (computed once per step, then cached)."""
         if self._health is None:

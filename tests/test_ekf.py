@@ -366,3 +366,34 @@ def test_health_is_frozen_and_complete():
     assert h.cov_diag.shape == (15,) and np.all(h.cov_diag > 0)
     assert h.fix.test_ratio < 1.0 and h.fix.since_accept_s <= 0.04
     assert abs(h.baro_offset_m - 0.3) < 0.05                            # learnt against the fix
+
+
+def test_advancing_the_delayed_filter_ahead_after_a_step_changes_nothing_bit_for_bit():
+    # the autopilot runs the next step's delayed-filter work right after answering the plant
+    # (Navig8EKF.advance_ahead); the outputs of every step and the filter must be exactly those
+    # of the plain sequence (fix 10 ms late, every 2nd step; mag every step; baro every 2nd)
+    tr = paper_truth()
+    outs = []
+    for ahead in (False, True):
+        ekf = Navig8EKF(cfg())
+        k0 = 100
+        ekf.initialise(int(tr.t_us[k0]), tr.p[k0], tr.v[k0], tr.q[k0])
+        navs = []
+        for k in range(k0 + 1, k0 + 600):
+            t = int(tr.t_us[k])
+            ekf.predict(ImuSample(t, tr.gyro[k], tr.accel[k]))
+            ekf.update_mag(MagSample(t, tr.mag[k]))
+            if (k - 1) % 2 == 0:
+                ekf.update_position(PositionFix(int(tr.t_us[k - 1]), tr.fix[k - 1], np.full(3, 1e-4)))
+            if k % 2 == 0:
+                ekf.update_baro(BaroSample(t, float(tr.baro[k]), 1000.0))
+            n = ekf.nav()
+            st = ekf.status()
+            navs.append(np.concatenate([n.pos_W, n.vel_W, n.q_WB, n.gyro_bias, n.accel_bias, st.cov_diag,
+                                        [st.fix_ratio, st.mag_ratio]]))
+            if ahead and k < k0 + 599:  # (not after the last: it would be one delayed step further)
+                ekf.advance_ahead()
+        outs.append((np.array(navs), ekf.kf.P.copy(), ekf._xn.copy(), ekf.health().fix.accepted))
+    (a, Pa, xa, na), (b, Pb, xb, nb) = outs
+    assert np.array_equal(a, b, equal_nan=True) and na == nb > 250
+    assert np.array_equal(Pa, Pb) and np.array_equal(xa, xb)

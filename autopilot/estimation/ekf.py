@@ -130,6 +130,7 @@ class Navig8EKF:
         self._dt_d_us = 0      # last IMU period seen by the delayed filter [us]
         self._gyro_d = np.zeros(3)
         self._t_now = 0        # newest IMU stamp [us]
+        self._dt_now_us = 0    # the newest IMU period [us] (advance_ahead's guess of the next)
         self._t_latest = 0     # newest stamp of any sensor [us]
         self._t_init = 0
         self._gyro_now = np.zeros(3)
@@ -178,6 +179,7 @@ class Navig8EKF:
         self.kf.x = np.zeros(M.N_ERR)
         self._version += 1
         self._t_d = self._t_now = self._t_init = int(time_us)
+        self._dt_now_us = 0
         self._t_latest = max(self._t_latest, int(time_us))
         self._imu_buf.clear()
         for q in (self._qfix, self._qmag, self._qbaro):
@@ -236,6 +238,7 @@ class Navig8EKF:
         if not _all_finite(g.tolist() + a.tolist()):
             self._imu_rejected += 1           # a NaN/inf sample is dropped (starved_imu if it lasts)
             return
+        self._dt_now_us = t - self._t_now
         self._t_now = t
         self._gyro_now = g
         self._accel_now = a
@@ -245,6 +248,28 @@ class Navig8EKF:
         while buf and buf[0].time_us <= t_target:
             self._step_delayed(buf.popleft())
         self._refresh_output()
+
+    def advance_ahead(self) -> None:
+        """Run now the delayed-filter steps the next :meth:`predict` will run, assuming its sample
+        comes one IMU period after the newest (lockstep: it does).
+
+        They need only what is already here: the buffered samples up to ``next - EKF_HORIZON`` and
+        the measurements queued so far (a step's own measurements are queued after its predict,
+        so they are never fused by it). The next predict then finds them done, and the filter is
+        the same, bit for bit (tests/test_ekf.py); the output state and the step's outputs are
+        untouched until then. A shell calls this after answering the plant, off the critical
+        path of the lockstep (autopilot.app). Should the next sample come earlier than assumed,
+        the delayed filter is one period further behind the newest sample than the horizon asks:
+        still correct, no longer bit-equal.
+        """
+        if not self._initialised or self._dt_now_us <= 0:
+            return
+        t_target = self._t_now + self._dt_now_us - self._horizon_us
+        buf = self._imu_buf
+        if buf and buf[0].time_us <= t_target:
+            self._version += 1
+            while buf and buf[0].time_us <= t_target:
+                self._step_delayed(buf.popleft())
 
     def _step_delayed(self, imu: ImuSample) -> None:
         dt_us = imu.time_us - self._t_d

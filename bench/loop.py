@@ -26,7 +26,7 @@ of vehicle time and the path window is cut from the samples nearest its ends.
 Usage::
 
     python bench/loop.py [--out bench/results/loop.json] [--duration S] [--wind none|paper]
-                         [--param-repeats N] [--truth-log]
+                         [--param-repeats N] [--truth-log] [--repeats N]
 
 ``--truth-log`` also has the plant write its ground-truth CSV and the script ask for the
 forwarded truth (SR_TRUTH) at 100 Hz, as a scoring script without a truth CSV does (not
@@ -219,12 +219,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param-repeats", type=int, default=5, metavar="N")
     ap.add_argument("--truth-log", action="store_true",
                     help="truth CSV and forwarded truth at 100 Hz (default off)")
+    ap.add_argument("--repeats", type=int, default=1, metavar="N",
+                    help="fly N times (a fresh pair each) and report the run of median real-time factor, "
+                         "with every run's factor (the machine drifts by +-25 %% within minutes)")
     args = ap.parse_args(argv)
-    res = run(duration_s=args.duration, wind=args.wind, seed=args.seed, param_repeats=args.param_repeats,
-              truth_log=args.truth_log)
+    if args.repeats < 1:
+        ap.error("--repeats must be >= 1")
+    runs = []
+    for _ in range(args.repeats):
+        runs.append(run(duration_s=args.duration, wind=args.wind, seed=args.seed,
+                        param_repeats=args.param_repeats, truth_log=args.truth_log))
+        if args.repeats > 1:
+            print(f"  run {len(runs)}: {runs[-1]['realtime_factor']:.2f}x", flush=True)
+    factors = [r["realtime_factor"] for r in runs]
+    res = dict(sorted(runs, key=lambda r: r["realtime_factor"])[(len(runs) - 1) // 2])  # the median run
+    res["realtime_factor_runs"] = factors
+    res["realtime_factor_median"] = statistics.median(factors)
+    res["realtime_factor_max"] = max(factors)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=2) + "\n")
     print(_report(res))
+    if len(runs) > 1:
+        print(f"  {len(runs)} runs: median {res['realtime_factor_median']:.2f}x, max {max(factors):.2f}x, "
+              f"min {min(factors):.2f}x (the lines above are the median run's)")
     print(f"JSON: {args.out}")
     return 0
 

@@ -27,6 +27,7 @@ ignored, nothing the network delivers can raise out of :meth:`HilServer.run`.
 from __future__ import annotations
 
 import math
+import select
 import socket
 import time
 from collections.abc import Callable
@@ -168,6 +169,7 @@ class HilServer:
         self._rx = WireParser(new_parser(SIM_SYSID, SIM_COMPID), raw_ids=frozenset((_ID_ACT,)))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(bind)
+        self._sock.setblocking(False)  # waits are select()s (_receive)
         self._peer = autopilot
         self._hb_period = 1.0 / cfg.heartbeat_hz
         self._next_hb = 0.0
@@ -278,10 +280,10 @@ class HilServer:
     def _receive(self, timeout_s: float, want_time_us: int | None) -> None:
         """Read one datagram (waiting up to ``timeout_s``) and handle its messages."""
         try:
-            if timeout_s > 0:
-                self._sock.settimeout(min(timeout_s, _MAX_WAIT_S))
-            else:
-                self._sock.setblocking(False)
+            # the socket stays non-blocking (no mode switch per call; a send on a socket with a
+            # timeout would poll for writability first): wait with select, then read
+            if timeout_s > 0 and not select.select([self._sock], [], [], min(timeout_s, _MAX_WAIT_S))[0]:
+                return
             data, addr = self._sock.recvfrom(_MAX_DATAGRAM)
         except (BlockingIOError, TimeoutError, InterruptedError):
             return

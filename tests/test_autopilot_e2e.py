@@ -348,15 +348,19 @@ def test_gcs_heartbeat_loss_fires_the_configured_action(start_pair):
 
 
 def test_offboard_setpoint_loss_fires_the_configured_action(start_pair):
-    # --speed 1 and a vehicle-time stream, as for the GCS link above
-    pair = start_pair({"COM_OF_LOSS_T": 0.5, "COM_OBL_ACT": 3}, autopilot_args=["--speed", "1"])
+    # --speed 1 (the timeout is not stretched by a speed hint) and a vehicle-time stream, as for
+    # the GCS link above; the plant paced at 2x: the stream follows the vehicle clock as this
+    # process reads it, and at --speed max the 0.5 s timeout is 25 ms of wall time, which a
+    # loaded machine keeping this process off the CPU exceeded with the stream live
+    pair = start_pair({"COM_OF_LOSS_T": 0.5, "COM_OBL_ACT": 3}, autopilot_args=["--speed", "1"],
+                      sitl_args=["--speed", "2"])
     v = pair.connect()
     take_off(v)
     p0 = v.position_ned()
     stream = SetpointStream(v, [p0[0], p0[1], -HOVER_ALT_M]).start()
     v.wait_vehicle_time(0.3, "setpoint stream before OFFBOARD")
     v.change_mode("OFFBOARD")
-    v.wait_vehicle_time(2.0, "offboard hover with a live stream")
+    v.wait_vehicle_time(2.0, "offboard hover with a live stream, for four times the timeout")
     assert v.mode == "OFFBOARD"
     n0 = len(v.statustexts)
     stream.stop()

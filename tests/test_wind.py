@@ -256,6 +256,25 @@ def test_dryden_filters_have_the_dryden_correlation():
         assert r_y == pytest.approx((1.0 - lag_tau / 2.0) * math.exp(-lag_tau), abs=0.02)
 
 
+@pytest.mark.parametrize("dt_us", [10_000, 2_000])
+def test_dryden_model_output_sigma_within_5_percent_at_two_time_steps(cfg, dt_us):
+    # The whole DrydenWind.update (not only its filter steps) with a requested σ of 0.5 m/s, at
+    # the 100 Hz link and at 500 Hz: a model whose driving noise is not scaled with 1/√dt (or
+    # is discretised inexactly) gives a σ that moves with dt, by √5 between these two. The
+    # vehicle flies at 160 m/s into the mean wind so the time constants are short (airspeed
+    # ~178 m/s: τ_u ≈ 0.13 s, τ_v ≈ 0.13 s, τ_w ≈ 0.017 s, i.e. dt/τ_w ≈ 0.58 and 0.12): 240 s
+    # hold ~900 τ_u, a standard error of σ_u of ~1.2 % (measured over seeds 7-10: within 3.1 %).
+    sigma = 0.5
+    c = dict(cfg, dryden_mean=20.0, dryden_sigma=sigma, mean_azimuth=0.0)
+    model = make_wind("dryden", c, 7)
+    _, W, _, _ = run(model, link_times(240.0, dt_us), pos_W=(0.0, 0.0, 10 * FT_M),
+                     vel_W=np.array([-160.0, 0.0, 0.0]))
+    mean = c["dryden_mean"] * (10 / 20) ** c["P"]                  # along W x
+    assert W[:, 0].mean() == pytest.approx(mean, abs=0.05 * sigma)
+    std = np.std(W, axis=0)
+    assert np.all(np.abs(std / sigma - 1.0) < 0.05), std / sigma
+
+
 def test_dryden_model_adds_the_mean_wind_and_has_the_mil_intensities(cfg):
     # The whole model at 10 ft in a strong wind (short time constants, so 600 s is long):
     # τ_u = L_u / V ≈ 1.3 s, τ_w ≈ 0.17 s. Standard errors over T: of a mean, σ sqrt(2 τ_int / T)

@@ -6,11 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
+from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.frames import quat_from_euler, quat_to_R
 from sitl.config import load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams
+from sitl.plant import Plant
+from sitl.sensors import make_sensors
+from sitl.wind import NoWind
 
 AF = Airframe.from_yaml()
 GROUND = GroundParams.from_section(load_sim_config()["ground"])
@@ -111,6 +114,38 @@ def test_non_reversible_tail_clamps_negative_thrust():
     assert tn[2] == pytest.approx(AF.k_To_tail * 20000.0**2)
     Fp, _ = wrench(afn, np.array([0.0, 20000.0, 0.0, 0.0, 0.0]))
     assert Fp[2] == pytest.approx(AF.k_T_tail * 20000.0**2)
+
+
+def test_non_reversible_tail_from_the_yaml_clamps_in_every_backend(tmp_path):
+    # the parameter as a user sets it (params/navig8.yaml tail_reversible: false), through the
+    # plant, and the compiled kernel's clamp (not only the numpy reference) against the reference
+    text = DEFAULT_AIRFRAME_PATH.read_text()
+    assert "tail_reversible: {value: true" in text
+    path = tmp_path / "navig8_fixed_pitch_tail.yaml"
+    path.write_text(text.replace("tail_reversible: {value: true", "tail_reversible: {value: false"))
+    afn = Airframe.from_yaml(path)
+    assert afn.tail_reversible is False and AF.tail_reversible is True
+    cfg = load_sim_config()
+    plant = Plant(afn, cfg, NoWind(), make_sensors(cfg["sensors"], cfg["home"], 0))
+    assert plant.dynamics.backend == "numba"
+    x = np.zeros(N_STATE)
+    x[6], x[2] = 1.0, 10.0
+    pull = np.array([0.0, -20000.0, 0.0, 0.0, 0.0])
+    dx, sf = plant.dynamics.derivatives(x, pull, np.zeros(3))
+    assert np.array_equal(sf, np.zeros(3)) and dx[5] == -AF.gravity          # no (negative) thrust
+    assert np.allclose(AF.inertia @ dx[10:13], [0.0, 0.0, AF.k_To_tail * 20000.0**2], rtol=1e-12)
+    rev = Plant(AF, cfg, NoWind(), make_sensors(cfg["sensors"], cfg["home"], 0))
+    assert rev.dynamics.derivatives(x, pull, np.zeros(3))[0][5] < -AF.gravity  # the reversible tail pulls
+    # the three backends agree with the clamp active (negative tail speeds, in the air and on the ground)
+    backends = {b: Dynamics(afn, GROUND, 1000.0, b) for b in ("numba", "python", "reference")}
+    for z in (1.0, -0.004):
+        for _ in range(10):
+            xs, act, f = random_state(z), random_actuators(tail_sign=-1), rng.normal(size=3)
+            ref_dx, ref_sf = backends["reference"].derivatives(xs, act, f)
+            for b in ("numba", "python"):
+                got_dx, got_sf = backends[b].derivatives(xs, act, f)
+                assert np.allclose(got_dx, ref_dx, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref_dx)))
+                assert np.allclose(got_sf, ref_sf, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref_sf)))
 
 
 def test_torque_free_spin_with_Ixz_conserves_world_angular_momentum_and_energy():

@@ -141,6 +141,33 @@ def test_physics_rate_must_be_a_multiple_of_the_link_rate():
         Plant(AF, {**CFG, "physics": {**CFG["physics"], "integrator": "euler"}}, NoWind(), IdealImu())
 
 
+def test_the_1khz_physics_does_not_depend_on_the_link_rate():
+    # DESIGN §3.4: the physics rate is independent of the sensor and control rates. The same 1 kHz
+    # RK4 substeps under a 50, 100 or 200 Hz link (20, 10 or 5 substeps per link step), with the
+    # same command held over the same 20 ms intervals, give the same truth bit for bit at the
+    # common times (a touchdown from 0.3 m included: the contact runs inside the substeps too).
+    runs = {}
+    for imu_hz in (50, 100, 200):
+        cfg = {**CFG, "link": {**CFG["link"], "imu_rate_hz": imu_hz, "truth_rate_hz": imu_hz}}
+        plant = Plant(AF, cfg, NoWind(), IdealImu())
+        assert plant.dynamics.h == 1e-3 and plant.n_substeps == 1000 // imu_hz
+        trim = plant.hover_trim()
+        plant.reset(plant.hover_trim_state([0.0, 0.0, 0.3]))
+        per_20ms = imu_hz // 50
+        out = []
+        for k in range(100):     # 2 s: a tilt manoeuvre, then less thrust and a touchdown
+            w = trim.command.w1 if k < 50 else 0.8 * trim.command.w1
+            cmd = dataclasses.replace(trim.command, w1=w, w3=w, a1=0.2 * np.sin(k / 5),
+                                      a3=-0.1 * np.cos(k / 7))
+            for _ in range(per_20ms):
+                f = plant.step(cmd)
+            out.append(np.concatenate([[f.time_us], f.truth.pos_W, f.truth.vel_W, f.truth.q_WB,
+                                       f.truth.omega_B, f.truth.accel_W]))
+        runs[imu_hz] = np.array(out)
+    assert runs[100][-1, 3] < 0.01                               # it did come down to the ground
+    assert np.array_equal(runs[50], runs[100]) and np.array_equal(runs[100], runs[200])
+
+
 @pytest.mark.parametrize("wind", ["none", "dryden"])
 def test_from_config_same_seed_gives_the_same_flight_bit_for_bit(wind):
     def fly(seed):

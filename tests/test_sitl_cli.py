@@ -100,6 +100,31 @@ def test_missing_files_exit_two_with_one_line(tmp_path, capsys):
                           "no such file")
 
 
+@pytest.mark.parametrize("which,old,new,fragment", [
+    ("params", "mass:            {value: 5.0", "mass:            {value: -5.0", "mass"),
+    ("params", "tail_reversible: {value: true", "tail_reversible: {value: maybe", "tail_reversible"),
+    ("sim", "physics:", "physics: {rate_hz: [", "not valid YAML"),
+])
+def test_bad_values_in_either_yaml_exit_two_with_one_line(tmp_path, capsys, which, old, new, fragment):
+    src = REPO_ROOT / "params" / ("navig8.yaml" if which == "params" else "sim.yaml")
+    text = src.read_text()
+    assert old in text
+    path = tmp_path / src.name
+    path.write_text(text.replace(old, new, 1))
+    assert_one_line_error(main([f"--{which}", str(path)]), capsys.readouterr().err, fragment)
+
+
+def test_it_prints_where_it_listens_and_where_it_sends_and_does_so():
+    with UdpPeer() as peer, start_module("sitl", ["--autopilot", f"127.0.0.1:{peer.port}"]) as proc:
+        m = proc.wait_for_line(r"listening on (\S+):(\d+), sending to (\S+):(\d+)")
+        listen_port, send_host, send_port = int(m.group(2)), m.group(3), int(m.group(4))
+        assert (send_host, send_port) == ("127.0.0.1", peer.port)
+        _, addr = peer.wait_for("HEARTBEAT", timeout_s=10)   # it sends there, from where it listens
+        assert addr[1] == listen_port
+        proc.signal(signal.SIGTERM)
+        assert proc.wait_exit(5) == 0
+
+
 def test_sigterm_stops_cleanly_and_closes_the_truth_log(tmp_path):
     log = tmp_path / "truth.csv"
     with UdpPeer() as peer, start_module("sitl", ["--autopilot", f"127.0.0.1:{peer.port}",

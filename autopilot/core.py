@@ -46,7 +46,7 @@ __all__ = ["FlightCore", "CoreOutput", "nav_from_truth", "warm_up", "FEEDBACK_MO
 FEEDBACK_MODES = ("ekf", "truth")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class CoreOutput:
     """One step's result: the command sent, the feedback used, the controller's internals."""
 

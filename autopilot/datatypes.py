@@ -7,7 +7,8 @@ nothing else does. Time is simulation time in integer microseconds (``time_us``)
 from the sensor stamps, never the wall clock.
 
 Arrays are float64 numpy arrays of shape (3,) (or (4,) for quaternions, scalar first),
-treated as read-only by convention.
+treated as read-only by convention, as the values themselves are (plain slotted dataclasses:
+frozen ones cost 1.2 µs more per construction; docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ImuSample:
     """One IMU sample, measured at ``time_us``.
 
@@ -45,7 +46,7 @@ class ImuSample:
     accel_B: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class MagSample:
     """Magnetic field in B [gauss] at ``time_us``."""
 
@@ -53,7 +54,7 @@ class MagSample:
     field_B: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BaroSample:
     """Barometric altitude above the home/ground datum [m] (W z, up) and pressure [hPa]."""
 
@@ -62,7 +63,7 @@ class BaroSample:
     pressure_hpa: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class PositionFix:
     """Position fix (motion capture / vision), W frame [m].
 
@@ -75,7 +76,7 @@ class PositionFix:
     var_m2: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class GpsFix:
     """GPS fix: geodetic position and NED-free local velocity (W frame)."""
 
@@ -88,7 +89,7 @@ class GpsFix:
     epv_m: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TruthState:
     """Ground truth of the plant, for logging and scoring only (never for control, except
     in the explicitly named truth-state feedback mode)."""
@@ -101,7 +102,7 @@ class TruthState:
     accel_W: np.ndarray  # inertial acceleration (not specific force)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class SensorFrame:
     """Everything the plant emits for one lockstep step. HIL_SENSOR (the ``imu`` plus
     ``mag``/``baro`` when updated) is the step trigger; the others are optional."""
@@ -115,7 +116,7 @@ class SensorFrame:
     truth: TruthState
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ActuatorCommand:
     """Normalised actuator command, exactly the HIL_ACTUATOR_CONTROLS channel map (§6.1).
 
@@ -138,7 +139,7 @@ class ActuatorCommand:
         return np.array([self.w1, self.tail, self.w3, self.a1, self.a3])
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ActuatorState:
     """Physical actuator state: rotor speeds [rad/s] (tail signed: the sign of s) and
     tilts [rad]."""
@@ -150,7 +151,7 @@ class ActuatorState:
     alpha3: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class NavState:
     """The estimator's output, the outer loops' feedback (W/B frames, SI).
 
@@ -170,7 +171,7 @@ class NavState:
     accel_bias: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Reference:
     """What the outer loops track at one instant (DESIGN §4): the position with its first
     two derivatives (W frame) and the commanded pitch and yaw with theirs. Roll is not

@@ -28,6 +28,7 @@ scaled by the speed factor"). Actions are ordered by severity (none < hold < RTL
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,7 +66,7 @@ _TEXT = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class FailsafeInputs:
     """What the monitor looks at in one step. Times in µs of vehicle time; None = never."""
 
@@ -98,38 +99,46 @@ class FailsafeMonitor:
     def _timeout_us(self, name: str) -> int:
         return int(round(self.params[name] * 1e6))
 
-    def _conditions(self, x: FailsafeInputs) -> dict[str, bool]:
+    def _conditions(self, x: FailsafeInputs) -> tuple[bool, bool, bool, bool, bool]:
+        """The five conditions of this step, in CONDITIONS order (scalar floats: this runs every
+        vehicle step)."""
         p = self.params
+        now = x.now_us
         k = max(1.0, x.link_time_scale)
-        gcs = x.gcs_last_us is not None and x.now_us - x.gcs_last_us > k * self._timeout_us("COM_DL_LOSS_T")
-        off = x.offboard_active and (x.offboard_last_us is None
-                                     or x.now_us - x.offboard_last_us > k * self._timeout_us("COM_OF_LOSS_T"))
+        last = x.gcs_last_us
+        gcs = last is not None and now - last > k * self._timeout_us("COM_DL_LOSS_T")
+        last = x.offboard_last_us
+        off = x.offboard_active and (last is None or now - last > k * self._timeout_us("COM_OF_LOSS_T"))
         if x.estimator_ok:
             self._ekf_bad_since = None
             self._ekf_was_ok = True
         elif self._ekf_was_ok and self._ekf_bad_since is None:
-            self._ekf_bad_since = x.now_us
-        ekf = self._ekf_bad_since is not None and \
-            x.now_us - self._ekf_bad_since >= self._timeout_us("COM_EKF_FAIL_T")
+            self._ekf_bad_since = now
+        bad = self._ekf_bad_since
+        ekf = bad is not None and now - bad >= self._timeout_us("COM_EKF_FAIL_T")
         fence = False
         if x.pos_W is not None:
             r, h = p["GF_MAX_HOR_DIST"], p["GF_MAX_VER_DIST"]
-            horiz = float(np.hypot(x.pos_W[0], x.pos_W[1]))
-            fence = (r > 0 and horiz > r) or (h > 0 and float(x.pos_W[2]) > h)
-        return {"gcs_loss": gcs, "offboard_loss": off, "sim_link_loss": not x.sim_link_ok,
-                "estimator_failure": ekf, "geofence": fence}
+            px, py, pz = x.pos_W.tolist() if type(x.pos_W) is np.ndarray else (float(v) for v in x.pos_W)
+            fence = (r > 0 and math.hypot(px, py) > r) or (h > 0 and pz > h)
+        return gcs, off, not x.sim_link_ok, ekf, fence
 
     def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
         """Conditions that became true in this step, most severe action first."""
         out = []
-        for name, now_true in self._conditions(x).items():
-            if now_true and not self.active[name]:
+        active = self.active
+        for name, now_true in zip(_NAMES, self._conditions(x)):
+            if now_true and not active[name]:
                 action = FailsafeAction(int(self.params[CONDITIONS[name][1]]))
                 out.append(FailsafeTrigger(name, action, _TEXT[name]))
-            self.active[name] = now_true
-        out.sort(key=lambda t: -int(t.action))
+            active[name] = now_true
+        if len(out) > 1:
+            out.sort(key=lambda t: -int(t.action))
         return out
 
     @property
     def any_active(self) -> bool:
         return any(self.active.values())
+
+
+_NAMES = tuple(CONDITIONS)

@@ -78,7 +78,7 @@ M = mavlink
 US_PER_S = 1_000_000
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MissionStep:
     """What the mission asks of the Vehicle at one step (W frame, SI; yaw is ψ_W [rad]).
 

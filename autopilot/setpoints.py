@@ -51,7 +51,7 @@ def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MotionLimits:
     """Speed [m/s], acceleration [m/s²] and jerk [m/s³] limits of a generated reference."""
 
@@ -171,7 +171,7 @@ class AngleProfile:
         self.acc = a
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class OffboardSetpoint:
     """One SET_POSITION_TARGET_LOCAL_NED, converted to W. NaN marks a field not given
     (type_mask ignore bit set). ``time_us`` is when it applies (vehicle time)."""
@@ -184,7 +184,7 @@ class OffboardSetpoint:
     psi_dot: float = math.nan
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PitchSetpoint:
     """Body-pitch setpoint (SET_ATTITUDE_TARGET's pitch; paper θ = −pitch_FRD) [rad], and its
     rate [rad/s] (NaN: not given)."""
@@ -224,6 +224,11 @@ class OffboardQueue:
         self._heap.clear()
 
 
+def _floats3(v) -> list[float]:
+    """A 3-vector as a list of Python floats (``tolist`` for a float64 array: the same values)."""
+    return v.tolist() if type(v) is np.ndarray and v.dtype == np.float64 else [float(x) for x in v]
+
+
 class OffboardTracker:
     """The offboard Reference: the latest applied setpoint, per-axis semantics (module doc).
 
@@ -248,12 +253,13 @@ class OffboardTracker:
             self._theta = float(sp.theta)
             self._theta_dot = 0.0 if math.isnan(sp.theta_dot) else float(sp.theta_dot)
             return
-        pos = [float(v) for v in sp.pos_W]
-        given = [not math.isnan(v) for v in pos]
-        self._pos = [pos[i] if given[i] else self._pos[i] for i in range(3)]
+        x, y, z = _floats3(sp.pos_W)
+        given = [x == x, y == y, z == z]  # not NaN
+        old = self._pos
+        self._pos = [x if given[0] else old[0], y if given[1] else old[1], z if given[2] else old[2]]
         self._pos_given = given
-        self._vel_sp = [float(v) for v in sp.vel_W]
-        self._acc_sp = [float(v) for v in sp.acc_W]
+        self._vel_sp = _floats3(sp.vel_W)
+        self._acc_sp = _floats3(sp.acc_W)
         self._yaw_given = not math.isnan(sp.psi)
         if self._yaw_given:
             self._psi = wrap_pi(float(sp.psi))
@@ -263,15 +269,17 @@ class OffboardTracker:
         """The reference at ``now_us``; velocity-only axes and yaw-rate-only heading integrate."""
         dt = 0.0 if self._t_last_us is None else max(0, now_us - self._t_last_us) * 1e-6
         self._t_last_us = now_us
-        vel = [0.0 if math.isnan(v) else v for v in self._vel_sp]
+        vsp = self._vel_sp
+        vel = [0.0 if v != v else v for v in vsp]  # v != v: NaN, not given
         pos = self._pos
+        given = self._pos_given
         for i in range(3):
-            if not self._pos_given[i] and not math.isnan(self._vel_sp[i]):
+            if not given[i] and vsp[i] == vsp[i]:
                 pos[i] = pos[i] + vel[i] * dt
         psi_dot = 0.0 if math.isnan(self._psi_dot_sp) else self._psi_dot_sp
         if not self._yaw_given:
             self._psi = wrap_pi(self._psi + psi_dot * dt)
-        acc = [0.0 if math.isnan(v) else v for v in self._acc_sp]
+        acc = [0.0 if v != v else v for v in self._acc_sp]
         return Reference(pos_W=np.array(pos), vel_W=np.array(vel), acc_W=np.array(acc),
                          theta=self._theta, theta_dot=self._theta_dot, psi=self._psi, psi_dot=psi_dot)
 

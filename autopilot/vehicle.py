@@ -62,7 +62,7 @@ class VehicleEvent:
         return self.text
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class VehicleOutput:
     """One step's result. ``ref`` None means motors off/idle (disarmed, or armed on the ground)."""
 

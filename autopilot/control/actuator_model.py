@@ -70,7 +70,7 @@ class ActuatorModel:
         s1, s3 = w1 * w1, w3 * w3
         u1, u3 = s1 * math.cos(a1), s3 * math.cos(a3)
         self.U = np.array((u1, s1 * math.sin(a1), u3, s3 * math.sin(a3), w2 * abs(w2)))
-        self.v = self._K @ self.U  # [L M N X Z] in the controller's model (Eq. 6-8)
+        self.v = self._K.dot(self.U)  # [L M N X Z] in the controller's model (Eq. 6-8); .dot: as @, cheaper
         # Side force of the dihedral, not in K (DESIGN §3.3): Y = k_T sin γ (u3 − u1).
         self.Y = self._kY * (u3 - u1)
 

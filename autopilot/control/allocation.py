@@ -283,13 +283,13 @@ class Allocator:
 
     def allocate(self, v) -> AllocationResult:
         """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring."""
-        U = self.K_inv @ v  # Eq. 9
+        U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
         saturated = not self.feasible(U)
         if saturated:
             U = self.wls(v)
-            achieved = self.K @ U
+            achieved = self.K.dot(U)
         else:
-            achieved = np.array(v, dtype=float)
+            achieved = np.array(v, dtype=float)  # a copy of the demand
         return self.result_from_U(U, achieved, saturated)
 
     def result_from_U(self, U, achieved, saturated: bool) -> AllocationResult:

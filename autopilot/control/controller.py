@@ -101,7 +101,7 @@ class ControlGains:
         return cls.from_params(ParamStore.load(values_path=None, persist=False))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ControlOutput:
     """One controller step.
 

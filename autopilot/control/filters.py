@@ -85,7 +85,7 @@ class LowPass2:
         """Filter one sample ``x`` (shape (n,)); returns the new output y_k (shape (n,))."""
         Z = self._Z
         Z[0] = x
-        out = self._C @ Z
+        out = self._C.dot(Z)  # (ndarray.dot: the same result as @, half its call cost)
         Z[1:] = out[1:]
         self._y_prev = self._y
         self._y = y = out[0]

@@ -107,7 +107,7 @@ class SigmaPiNetwork:
         self.beta = beta
         if not self.params.enabled:
             return 0.0
-        v = float(self.W @ beta)
+        v = float(self.W.dot(beta))
         vm = self.params.v_max
         return max(-vm, min(vm, v))
 
@@ -123,10 +123,10 @@ class SigmaPiNetwork:
         beta = self.beta
         gain = p.gamma * dt_s
         if p.normalise:
-            gain /= 1.0 + float(beta @ beta)
+            gain /= 1.0 + float(beta.dot(beta))
         # W ← W − Γ dt (β εᵀPB + κ |εᵀPB| W), written as two scaled vectors
         W = (1.0 - gain * p.kappa * abs(s)) * self.W - (gain * s) * beta
-        n2 = float(W @ W)
+        n2 = float(W.dot(W))
         if n2 > p.w_max * p.w_max:  # projection onto ‖W‖ ≤ W_max
             W *= p.w_max / math.sqrt(n2)
         self.W = W

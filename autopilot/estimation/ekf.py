@@ -522,7 +522,7 @@ class Navig8EKF:
         fraction of its cost."""
         starved_imu, starved_fix, reason = self._checks()
         return EkfStatus(bool(reason), starved_imu or starved_fix, starved_imu, starved_fix, reason,
-                         np.diag(self.kf.P).copy(), self._fix.nis / self._fix.gate,
+                         self.kf.P.diagonal().copy(), self._fix.nis / self._fix.gate,
                          self._mag.nis / self._mag.gate)
 
     def _checks(self) -> tuple[bool, bool, str]:
@@ -547,7 +547,7 @@ class Navig8EKF:
         if self._health_version == self._version and self._health is not None:
             return self._health
         now = self._t_latest
-        d = np.diag(self.kf.P).copy()
+        d = self.kf.P.diagonal().copy()
         starved_imu, starved_fix, reason = self._checks()
         self._health_version = self._version
         self._health = EkfHealth(

@@ -83,12 +83,19 @@ class MessageRegistry:
         default rates that change through something that calls :meth:`invalidate_rates` (the shell
         wires it to the parameter store's change listener); off by default."""
         self._rate_cache = {} if on else None
-        self._wake_us = None
+        self._unpark()
 
     def invalidate_rates(self) -> None:
         """Forget the cached default intervals (a rate parameter may have changed)."""
         if self._rate_cache is not None:
             self._rate_cache.clear()
+        self._unpark()
+
+    def _unpark(self) -> None:
+        """Streams parked as off are looked at again on the next tick."""
+        for s in self._streams.values():
+            if s.next_us == _NEVER:
+                s.next_us = None
         self._wake_us = None
 
     def interval_us(self, msg_id: int) -> int:
@@ -149,25 +156,35 @@ class MessageRegistry:
 
     def tick(self, now_us: int) -> None:
         """Emit every stream that is due (vehicle time). With the rate cache on, a tick before the
-        earliest due time returns at once (every stream would skip it)."""
+        earliest due time returns at once (every stream would skip it), and a stream found off is
+        parked (next time _NEVER) until an interval or a rate changes; a stream not due is skipped
+        before its interval is looked up."""
         wake = self._wake_us
         if wake is not None and now_us < wake:
             return
+        cached = self._rate_cache is not None
         interval_us = self.interval_us
+        send = self.outbox.send
+        wake = _NEVER
         for sid, s in self._streams.items():
+            nxt = s.next_us
+            if nxt is not None and now_us < nxt:
+                if nxt < wake:
+                    wake = nxt
+                continue
             interval = interval_us(sid)
             if interval <= 0:
-                s.next_us = None
+                s.next_us = _NEVER if cached else None
                 continue
-            if s.next_us is None:
-                s.next_us = now_us
-            if now_us < s.next_us:
-                continue
+            if nxt is None:
+                nxt = now_us
             for m in s.fn(now_us):
-                self.outbox.send(m)
-            s.next_us += interval
-            if s.next_us <= now_us:  # fell behind (coarse ticks): do not burst
-                s.next_us = now_us + interval
-        if self._rate_cache is not None:
-            self._wake_us = min((s.next_us for s in self._streams.values() if s.next_us is not None),
-                                default=_NEVER)
+                send(m)
+            nxt += interval
+            if nxt <= now_us:  # fell behind (coarse ticks): do not burst
+                nxt = now_us + interval
+            s.next_us = nxt
+            if nxt < wake:
+                wake = nxt
+        if cached:
+            self._wake_us = wake

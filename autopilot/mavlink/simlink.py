@@ -58,7 +58,7 @@ _ID_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class SimStep:
     """One sensor step from the plant.
 

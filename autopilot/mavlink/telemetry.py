@@ -62,7 +62,7 @@ INCREMENT_NAMES = ("indi_dL", "indi_dM", "indi_dN", "indi_dX", "indi_dZ")
 POS_TARGET_MASK_ALL_USED = 0  # the reference always carries position, velocity, acc, yaw, yaw rate
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class EstimatorSummary:
     """Estimator health for SYS_STATUS / ESTIMATOR_STATUS. Variances in W (SI); test ratios
     are innovation / gate (< 1 passes); NaN = not available."""
@@ -93,7 +93,7 @@ class EstimatorSummary:
                    mag_ratio=float(h.mag.test_ratio))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SensorHealth:
     """Which simulated sensors are delivering (present) and plausible (healthy)."""
 
@@ -106,7 +106,7 @@ class SensorHealth:
     gps: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ControllerSummary:
     """Controller internals: the lateral adaptive term v_ad (paper §4.2.3), the INDI
     increments (one per actuator channel), the saturation flag, the actuator command sent."""
@@ -125,7 +125,7 @@ class ControllerSummary:
                    saturated=bool(c.saturated), actuators=actuators)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class TelemetrySnapshot:
     """Everything telemetry reads, filled by the shell once per vehicle step."""
 

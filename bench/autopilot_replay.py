@@ -4,10 +4,12 @@ On a 2-core machine the two-process benchmark (``bench/loop.py``) moves by ±30 
 run, more than most single optimisations give. This tool separates the autopilot from the
 plant, the ground station and the scheduler:
 
-1. ``record OUT``: flies the paper path through the real processes (as ``bench/loop.py``,
-   ``--duration`` seconds of path, default 40) with the autopilot started under this script,
-   which records every ``recvfrom`` outcome of its three sockets (datagram, or "nothing
-   ready") with the number of steps done when it happened, and the process configuration;
+1. ``record OUT``: flies the paper path through the real processes as ``bench/loop.py`` does
+   (its flight card and default telemetry, ``--duration`` seconds of path, default 40;
+   ``--truth``: plus the forwarded truth at 100 Hz, as its ``--truth-log``) with the autopilot
+   started under this script, which records every ``recvfrom`` outcome of its three sockets
+   (datagram, or "nothing ready") with the number of steps done when it happened, and the
+   process configuration;
 2. ``replay OUT [--reps N] [--profile FILE]``: builds an :class:`autopilot.app.Autopilot` from
    that configuration and runs its loop on the recorded input: sockets and ``select`` are
    replaced by the recording, ground-station datagrams are delivered no earlier than the step
@@ -89,17 +91,29 @@ def _serve(out: str, argv: list[str]) -> None:
     runpy.run_module("autopilot", run_name="__main__", alter_sys=True)
 
 
-def record(out: Path, duration_s: float) -> None:
-    from gcs_scripts.cases import run_case
-    from gcs_scripts.flight import FlightPlan
+def record(out: Path, duration_s: float, truth: bool = False) -> None:
+    """Fly as ``bench/loop.py`` does (its flight card, default telemetry; ``truth``: also the
+    forwarded ground truth at 100 Hz, as its ``--truth-log``), recording the autopilot's input."""
+    from autopilot.trajectory import make_trajectory
+    from gcs_scripts import client
+    from gcs_scripts.cases import TRUTH_STREAM_HZ
+    from gcs_scripts.flight import FlightPlan, fly_case
     from gcs_scripts.session import SitlPair
 
     pair = SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=None)
     pair.autopilot_argv[1:3] = [str(Path(__file__).resolve()), "_serve", str(out)]
+    plan = FlightPlan()
+    trajectory = make_trajectory("paper", (0.0, 0.0, plan.hover_height_m), duration_s=duration_s)
+    t0 = time.monotonic()
     with pair:
-        r = run_case("paper", connect_str=pair.api_connect, timeout_s=60.0, plan=FlightPlan(), truth_csv=None,
-                     duration_s=duration_s, progress=None)
-    print(f"recorded {out} ({r.wall_time_s:.1f} s wall)")
+        v = client.connect(pair.api_connect, timeout_s=60.0, progress=None)
+        try:
+            if truth:
+                v.set_message_interval(client.mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, TRUTH_STREAM_HZ)
+            fly_case(v, trajectory, plan, timeout_s=60.0)
+        finally:
+            v.close()
+    print(f"recorded {out} ({time.monotonic() - t0:.1f} s wall)")
 
 
 # --- replay ---------------------------------------------------------------------------------------
@@ -236,13 +250,15 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("record", help="fly the paper path, recording the autopilot's input")
     r.add_argument("out", type=Path)
     r.add_argument("--duration", type=float, default=40.0, metavar="S", help="path time (default 40 s)")
+    r.add_argument("--truth", action="store_true",
+                   help="also ask for the forwarded ground truth at 100 Hz (bench/loop.py --truth-log)")
     p = sub.add_parser("replay", help="replay a recording in process")
     p.add_argument("rec", type=Path)
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--profile", metavar="FILE")
     args = ap.parse_args(argv)
     if args.cmd == "record":
-        record(args.out, args.duration)
+        record(args.out, args.duration, args.truth)
     else:
         replay(args.rec, args.reps, args.profile)
     return 0

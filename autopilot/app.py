@@ -33,6 +33,7 @@ from autopilot.geo import Home
 from autopilot.mavlink.commands import CommandService
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.heartbeat import HeartbeatService, statustext
+from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.offboard import OffboardService
@@ -158,6 +159,8 @@ class Autopilot:
             link_timeout_s=self._sim_loss_wall_s(cfg),
             speed_factor=1.0,
         )
+        # flying on the estimate, the truth is decoded only when telemetry forwards it
+        self.sim.decode_truth = cfg.feedback == "truth"
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
         self.links = [self.gcs, self.api]
@@ -294,6 +297,7 @@ class Autopilot:
         status = None if core.feedback == "truth" or not core.aligned else core.status()
         sensors = self._sensor_health(frame)
         now = frame.time_us
+        truth_raw = None if self.sim.decode_truth else self.sim.truth_raw  # decoded on demand
 
         def build() -> TelemetrySnapshot:
             ctrl = out.control
@@ -305,9 +309,12 @@ class Autopilot:
                     saturated=bool(ctrl.saturated),
                     actuators=out.cmd,
                 )
+            truth = frame.truth
+            if truth is UNKNOWN_TRUTH and truth_raw is not None:
+                truth = self.sim.truth_from_raw(truth_raw)
             return TelemetrySnapshot(time_us=now, nav=nav, vehicle=vout,
                                      estimator=self._estimator_summary(est_ok, status), controller=csum,
-                                     sensors=sensors, truth=frame.truth)
+                                     sensors=sensors, truth=truth)
 
         return build
 

@@ -93,52 +93,68 @@ class FailsafeMonitor:
     def __init__(self, params: ParamStore):
         self.params = params
         self.active: dict[str, bool] = {c: False for c in CONDITIONS}
+        #: the conditions now true, in CONDITIONS order (updated when one changes)
+        self.active_conditions: tuple[str, ...] = ()
         self._ekf_bad_since: int | None = None
         self._ekf_was_ok = False  # a not-yet-converged estimator is not a failure
 
     def _timeout_us(self, name: str) -> int:
         return int(round(self.params[name] * 1e6))
 
-    def _conditions(self, x: FailsafeInputs) -> tuple[bool, bool, bool, bool, bool]:
-        """The five conditions of this step, in CONDITIONS order (scalar floats: this runs every
-        vehicle step)."""
+    def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
+        """Conditions that became true in this step, most severe action first."""
+        return self.check(x.now_us, x.gcs_last_us, x.offboard_active, x.offboard_last_us, x.sim_link_ok,
+                          x.estimator_ok, x.pos_W, x.link_time_scale)
+
+    def check(self, now_us: int, gcs_last_us: int | None, offboard_active: bool, offboard_last_us: int | None,
+              sim_link_ok: bool, estimator_ok: bool, pos_W, link_time_scale: float = 1.0
+              ) -> list[FailsafeTrigger]:
+        """:meth:`update` with the fields of :class:`FailsafeInputs` as arguments (the vehicle's
+        per-step call: no inputs object; Python scalars)."""
         p = self.params
-        now = x.now_us
-        k = max(1.0, x.link_time_scale)
-        last = x.gcs_last_us
-        gcs = last is not None and now - last > k * self._timeout_us("COM_DL_LOSS_T")
-        last = x.offboard_last_us
-        off = x.offboard_active and (last is None or now - last > k * self._timeout_us("COM_OF_LOSS_T"))
-        if x.estimator_ok:
+        k = max(1.0, link_time_scale)
+        gcs = gcs_last_us is not None and now_us - gcs_last_us > k * self._timeout_us("COM_DL_LOSS_T")
+        off = offboard_active and (offboard_last_us is None
+                                   or now_us - offboard_last_us > k * self._timeout_us("COM_OF_LOSS_T"))
+        if estimator_ok:
             self._ekf_bad_since = None
             self._ekf_was_ok = True
         elif self._ekf_was_ok and self._ekf_bad_since is None:
-            self._ekf_bad_since = now
+            self._ekf_bad_since = now_us
         bad = self._ekf_bad_since
-        ekf = bad is not None and now - bad >= self._timeout_us("COM_EKF_FAIL_T")
+        ekf = bad is not None and now_us - bad >= self._timeout_us("COM_EKF_FAIL_T")
         fence = False
-        if x.pos_W is not None:
+        if pos_W is not None:
             r, h = p["GF_MAX_HOR_DIST"], p["GF_MAX_VER_DIST"]
-            px, py, pz = x.pos_W.tolist() if type(x.pos_W) is np.ndarray else (float(v) for v in x.pos_W)
-            fence = (r > 0 and math.hypot(px, py) > r) or (h > 0 and pz > h)
-        return gcs, off, not x.sim_link_ok, ekf, fence
-
-    def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
-        """Conditions that became true in this step, most severe action first."""
-        out = []
+            if r > 0 or h > 0:
+                px, py, pz = pos_W.tolist() if type(pos_W) is np.ndarray else (float(v) for v in pos_W)
+                fence = (r > 0 and math.hypot(px, py) > r) or (h > 0 and pz > h)
         active = self.active
-        for name, now_true in zip(_NAMES, self._conditions(x)):
-            if now_true and not active[name]:
-                action = FailsafeAction(int(self.params[CONDITIONS[name][1]]))
+        out = None
+        changed = False
+        for name, now_true in (("gcs_loss", gcs), ("offboard_loss", off), ("sim_link_loss", not sim_link_ok),
+                               ("estimator_failure", ekf), ("geofence", fence)):
+            was = active[name]
+            if now_true == was:
+                continue
+            now_true = bool(now_true)
+            if now_true:
+                action = FailsafeAction(int(p[CONDITIONS[name][1]]))
+                if out is None:
+                    out = []
                 out.append(FailsafeTrigger(name, action, _TEXT[name]))
             active[name] = now_true
-        if len(out) > 1:
-            out.sort(key=lambda t: -int(t.action))
+            changed = True
+        if changed:
+            self.active_conditions = tuple(n for n, a in active.items() if a)
+        if out is None:
+            return _NO_TRIGGERS
+        out.sort(key=lambda t: -int(t.action))
         return out
 
     @property
     def any_active(self) -> bool:
-        return any(self.active.values())
+        return bool(self.active_conditions)
 
 
-_NAMES = tuple(CONDITIONS)
+_NO_TRIGGERS: list = []  # (never appended to)

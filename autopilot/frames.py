@@ -45,6 +45,7 @@ __all__ = [
     "euler_from_R",
     "quat_from_euler",
     "euler_from_quat",
+    "pitch_from_quat",
     "euler_rate_matrix",
     "euler_rate_matrix_inv",
     "skew",
@@ -199,6 +200,11 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
         cf * st * cp + sf * ct * sp,
         cf * ct * sp - sf * st * cp,
     ])
+
+
+def pitch_from_quat(w: float, x: float, y: float, z: float) -> float:
+    """The theta of :func:`euler_from_quat` alone (the same operations)."""
+    return math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
 
 
 def euler_from_quat(q) -> tuple[float, float, float]:

@@ -27,7 +27,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.datatypes import NavState, Reference
-from autopilot.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
+from autopilot.failsafe import FailsafeAction, FailsafeMonitor
 from autopilot.geo import Home
 from autopilot.land_detector import LandDetector
 from autopilot.modes import FlightMode, mode_from_px4, mode_info
@@ -174,15 +174,16 @@ class Vehicle:
             out.append("estimator not converged")
         if not self._sim_ok:
             out.append("simulator link down")
-        if not self.landed:
+        if not self._land.landed:
             out.append("not landed")
-        if self.mode in (FlightMode.LAND, FlightMode.RTL):
-            out.append(f"cannot arm in {self.mode.name}")
-        if self.mode is FlightMode.OFFBOARD and not self._offboard_stream_ok():
+        mode = self.mode
+        if mode is FlightMode.LAND or mode is FlightMode.RTL:
+            out.append(f"cannot arm in {mode.name}")
+        elif mode is FlightMode.OFFBOARD and not self._offboard_stream_ok():
             out.append("no offboard setpoint stream")
-        if self.mode is FlightMode.MISSION and not self._has_mission():
+        elif mode is FlightMode.MISSION and not self._has_mission():
             out.append("no mission")
-        return tuple(out)
+        return tuple(out) if out else ()
 
     def _has_mission(self) -> bool:
         return self.mission is not None and self.mission.has_mission()
@@ -354,14 +355,17 @@ class Vehicle:
         if ref is None:
             self._shaper.reset()  # idle: the next reference starts from the estimate at rest
         self._last_ref = ref
-        events, self._events = tuple(self._events), []
+        if self._events:
+            events, self._events = tuple(self._events), []
+        else:
+            events = ()
         fails = self.prearm_failures()
+        active = self._fs.active_conditions
+        mode = self.mode
         return VehicleOutput(
-            time_us=now_us, armed=self.armed, ref=ref, mode=self.mode, intended_mode=self.intended_mode,
-            landed=self.landed, landed_state=self._landed_state(), events=events,
-            prearm_ok=not fails, prearm_failures=fails, failsafe_active=self._fs.any_active,
-            failsafes=tuple(n for n, a in self._fs.active.items() if a),
-            mission_step=self._mission_step if self.mode is FlightMode.MISSION else None)
+            now_us, self.armed, ref, mode, self.intended_mode, self._land.landed, self._landed_state(),
+            events, not fails, fails, bool(active), active,
+            self._mission_step if mode is FlightMode.MISSION else None)
 
     def _restart_clock(self, now_us: int) -> None:
         self._event("Vehicle clock went back (simulator restart): re-initialised", A.MAV_SEVERITY_WARNING)
@@ -392,11 +396,12 @@ class Vehicle:
         estimate's view, for the pre-arm check and a vehicle disarmed in the air."""
         if not self.armed:
             return A.MAV_LANDED_STATE_ON_GROUND
-        if self.armed and self.mode is FlightMode.TAKEOFF and self._phase == "climb":
+        if self.mode is FlightMode.TAKEOFF and self._phase == "climb":
             return A.MAV_LANDED_STATE_TAKEOFF
-        if self.armed and not self.landed and self._landing():
+        landed = self._land.landed
+        if not landed and self._landing():
             return A.MAV_LANDED_STATE_LANDING
-        return A.MAV_LANDED_STATE_ON_GROUND if self.landed else A.MAV_LANDED_STATE_IN_AIR
+        return A.MAV_LANDED_STATE_ON_GROUND if landed else A.MAV_LANDED_STATE_IN_AIR
 
     def _landing(self) -> bool:
         if self.mode is FlightMode.LAND or (self.mode is FlightMode.RTL and self._phase == "land"):
@@ -405,10 +410,8 @@ class Vehicle:
 
     def _failsafes(self, now_us: int) -> None:
         pos = None if self._nav is None else self._nav.pos_W
-        triggers = self._fs.update(FailsafeInputs(
-            now_us=now_us, gcs_last_us=self._gcs_last_us, offboard_active=self.mode is FlightMode.OFFBOARD,
-            offboard_last_us=self._off.last_us, sim_link_ok=self._sim_ok, estimator_ok=self._est_ok,
-            pos_W=pos, link_time_scale=self.link_time_scale))
+        triggers = self._fs.check(now_us, self._gcs_last_us, self.mode is FlightMode.OFFBOARD,
+                                  self._off.last_us, self._sim_ok, self._est_ok, pos, self.link_time_scale)
         for i, t in enumerate(triggers):
             act = t.action if self.armed else FailsafeAction.NONE
             self._event(f"Failsafe: {t.text} - {act.name.lower()}", A.MAV_SEVERITY_CRITICAL)

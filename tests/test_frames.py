@@ -72,3 +72,9 @@ def test_euler_rates_match_quaternion_kinematics():
     q2 = fr.quat_mul(q, fr.quat_from_rotvec(omega * dt))
     rates = (np.array(fr.euler_from_quat(q2)) - [phi, theta, psi]) / dt
     assert np.allclose(rates, fr.euler_rate_matrix(phi, theta) @ omega, atol=1e-5)
+
+
+def test_pitch_from_quat_is_euler_from_quat_theta_bit_for_bit():
+    for q in np.random.default_rng(5).normal(size=(2000, 4)):
+        q = (q / np.linalg.norm(q)).tolist()
+        assert fr.pitch_from_quat(*q) == fr.euler_from_quat(q)[1]

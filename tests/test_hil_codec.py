@@ -277,3 +277,26 @@ def test_fast_wire_parser_rejects_bad_crc_and_truncation():
     assert fast.parse(good[:-3])[0] == []
     assert fast.parse(good[:-3])[1] >= 1
     assert fast.parse(good)[0][0].time_usec == 5
+
+
+def test_fast_wire_parser_builds_the_instance_pymavlink_builds():
+    """The fast path fills a bare instance instead of running the generated constructor: the
+    instance dict (fields, bookkeeping, header) is the one pymavlink's own parser leaves."""
+    from autopilot.mavlink.gcs_link import _FAST_RX
+
+    extra = [mavlink.MAVLink_set_position_target_local_ned_message(5, 1, 1, 1, 0b110111000111, *range(11)),
+             mavlink.MAVLink_set_attitude_target_message(5, 1, 1, 7, [0.9, 0.1, 0.3, 0.2], 0.1, -0.2, 0.3,
+                                                         0.5)]
+    tx = new_parser(7, 51)
+    for parser, msgs in ((WireParser(new_parser(0, 0)), _all_link_messages()),
+                         (WireParser(new_parser(0, 0), specs=_FAST_RX), extra)):
+        for m in msgs:
+            d = pack(tx, m)
+            (ref,), _ = parse_datagram(new_parser(0, 0), d)
+            (got,), _ = parser.parse(d)
+            a, b = dict(vars(got)), dict(vars(ref))
+            assert vars(a.pop("_header")) == vars(b.pop("_header")), ref.get_type()
+            assert a.keys() == b.keys(), ref.get_type()
+            for k in b:
+                same = a[k] == b[k] or (a[k] != a[k] and b[k] != b[k])
+                assert same or np.allclose(a[k], b[k], equal_nan=True), (ref.get_type(), k)

@@ -306,6 +306,24 @@ def test_simlink_greets_the_plant_and_answers_each_step_once_with_its_time():
         assert ans.time_usec == 20_000 and ans.flags & 1 and ans.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+def test_simlink_without_truth_decoding_gives_the_same_truth_on_demand():
+    from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH
+
+    with simlink_and_fake_plant() as (link, plant, send_step):
+        send_step(20_000)
+        eager = link.poll(1.0).frame.truth
+        link.decode_truth = False                          # an autopilot flying on its estimate
+        send_step(30_000)
+        step = link.poll(1.0)
+    assert step.frame.truth is UNKNOWN_TRUTH and eager.time_us == 20_000
+    lazy = link.truth_from_raw(link.truth_raw)
+    assert lazy.time_us == 30_000
+    want = link.codec.decode_truth_raw(link.truth_raw)
+    for f in ("pos_W", "vel_W", "q_WB", "omega_B", "accel_W"):
+        assert np.array_equal(getattr(lazy, f), getattr(want, f))
+    assert link.truth_from_raw(None) is UNKNOWN_TRUTH
+
+
 def test_simlink_answers_a_resend_again_without_a_new_step():
     with simlink_and_fake_plant() as (link, plant, send_step):
         send_step(10_000)

@@ -529,7 +529,7 @@ def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVL
 class _FastSpec:
     """Pre-computed decoding plan of one message type (pymavlink's field order and arrays)."""
 
-    __slots__ = ("cls", "crc_extra", "unpacker", "size", "plan", "flat")
+    __slots__ = ("cls", "crc_extra", "unpacker", "size", "plan", "flat", "names", "base")
 
     def __init__(self, cls) -> None:
         self.cls = cls
@@ -539,6 +539,20 @@ class _FastSpec:
         starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
         self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
         self.flat = all(n == 1 for n in cls.lengths) and list(cls.orders) == list(range(len(cls.orders)))
+        # what the generated __init__ leaves in an instance besides its fields (built once from a
+        # prototype): :meth:`build` fills a bare instance with it and the fields, as __init__ would
+        self.names = tuple(cls.fieldnames)
+        proto = cls(*[[0] * n if n > 1 else 0 for n in (cls.lengths[o] for o in cls.orders)])
+        self.base = {k: v for k, v in vars(proto).items() if k not in self.names and k != "_header"}
+
+    def build(self, values) -> mavlink.MAVLink_message:
+        """``cls(*values)`` without running the constructor's Python (the same instance dict; the
+        caller sets ``_header``, ``_msgbuf``, ``_payload`` and ``_crc``)."""
+        m = self.cls.__new__(self.cls)
+        d = m.__dict__
+        d.update(self.base)
+        d.update(zip(self.names, values))
+        return m
 
 
 _FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
@@ -555,6 +569,8 @@ def fast_specs(classes) -> dict:
 
 
 _V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
+_Header = mavlink.MAVLink_header
+_new_header = object.__new__  # a bare MAVLink_header, filled with what its __init__ sets
 _V2_OVERHEAD = 12  # 10 header + 2 checksum
 _MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
 
@@ -615,15 +631,16 @@ class WireParser:
                 out.append((msg_id, t))
                 i = end
                 continue
-            if spec.flat:
-                m = spec.cls(*t)
-            else:
-                m = spec.cls(*[t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])
+            m = spec.build(t if spec.flat else [t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])
             buf = bytearray(data[i:end])
-            m._msgbuf = buf
-            m._payload = buf[6:-2]
-            m._crc = crc
-            m._header = mavlink.MAVLink_header(msg_id, 0, compat, plen, seq, sysid, compid)
+            d = m.__dict__
+            d["_msgbuf"] = buf
+            d["_payload"] = buf[6:-2]
+            d["_crc"] = crc
+            h = _new_header(_Header)
+            h.__dict__.update(mlen=plen, seq=seq, srcSystem=sysid, srcComponent=compid, msgId=msg_id,
+                              incompat_flags=0, compat_flags=compat)
+            d["_header"] = h
             out.append(m)
             i = end
         return out, bad

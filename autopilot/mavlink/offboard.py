@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from autopilot.frames import euler_from_quat
+from autopilot.frames import pitch_from_quat
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
 from autopilot.params import ParamStore
@@ -47,15 +47,15 @@ YAW_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 YAW_RATE_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
-#: NED -> W (frames.w_from_ned's diagonal), applied here in one multiplication per vector.
-_W_FROM_NED = np.array([1.0, -1.0, -1.0])
 _NAN = math.nan
 
 
 def _masked_w(a: float, b: float, c: float, mask: int, first_bit: int) -> np.ndarray:
     """The NED vector (a, b, c) in W, NaN in each component whose ignore bit is set."""
-    return np.array((_NAN if mask & (1 << first_bit) else a, _NAN if mask & (2 << first_bit) else b,
-                     _NAN if mask & (4 << first_bit) else c), dtype=float) * _W_FROM_NED
+    # (W = NED · (1, −1, −1): the products in Python floats, the same IEEE operations as the array's)
+    return np.array(((_NAN if mask & (1 << first_bit) else a) * 1.0,
+                     (_NAN if mask & (2 << first_bit) else b) * -1.0,
+                     (_NAN if mask & (4 << first_bit) else c) * -1.0))
 
 
 def position_setpoint_from_msg(msg, time_us: int) -> OffboardSetpoint:
@@ -82,7 +82,7 @@ def pitch_setpoint_from_msg(msg, time_us: int) -> PitchSetpoint | None:
     n = math.sqrt(float(qa.dot(qa)))  # what np.linalg.norm computes for a vector
     if n == 0.0:
         return None
-    _, pitch_frd, _ = euler_from_quat([c / n for c in q])
+    pitch_frd = pitch_from_quat(*[c / n for c in q])
     rate = math.nan if m & M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE else -float(msg.body_pitch_rate)
     return PitchSetpoint(time_us=time_us, theta=-pitch_frd, theta_dot=rate)
 

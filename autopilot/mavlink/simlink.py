@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
 from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
+    UNKNOWN_TRUTH,
     HilCodec,
     WireParser,
     encode_actuators_bytes,
@@ -97,6 +98,13 @@ class SimLink:
         Answer re-sent samples inside :meth:`poll` (see the module docstring).
     clock : callable
         Wall clock [s] (``time.monotonic``); injectable for tests.
+
+    Attributes
+    ----------
+    decode_truth : bool
+        Decode each step's HIL_STATE_QUATERNION into ``frame.truth`` (default). When False
+        (an autopilot flying on its estimate) the frame carries ``UNKNOWN_TRUTH`` and the truth
+        is decoded only on demand, :meth:`truth_from_raw` of :attr:`truth_raw`.
     """
 
     def __init__(self, bind_host: str = "0.0.0.0", port: int = DEFAULT_SIM_PORT, sysid: int = 1,
@@ -121,6 +129,8 @@ class SimLink:
         self._fix = None
         self._gps = None
         self._truth: TruthState | None = None
+        self._truth_raw: tuple | None = None
+        self.decode_truth = True
         self._last_time_us: int | None = None
         self._answered_time_us: int | None = None
         self._answer: bytes | None = None
@@ -149,6 +159,15 @@ class SimLink:
     def plant_address(self) -> tuple[str, int] | None:
         """Where the plant speaks from (learnt from its packets), or None before it has."""
         return self._plant
+
+    @property
+    def truth_raw(self) -> tuple | None:
+        """The latest HIL_STATE_QUATERNION's raw payload tuple (None before the first)."""
+        return self._truth_raw
+
+    def truth_from_raw(self, raw: tuple | None) -> TruthState:
+        """The ground truth of a :attr:`truth_raw` (``UNKNOWN_TRUTH`` for None)."""
+        return UNKNOWN_TRUTH if raw is None else self.codec.decode_truth_raw(raw)
 
     @property
     def last_time_us(self) -> int | None:
@@ -206,7 +225,8 @@ class SimLink:
             if mid == _ID_SENSOR:
                 return self._on_sensor(raw, addr)
             if mid == _ID_TRUTH:
-                self._truth = self.codec.decode_truth_raw(raw)
+                self._truth_raw = raw
+                self._truth = self.codec.decode_truth_raw(raw) if self.decode_truth else None
             else:
                 self._fix = raw
             return None
@@ -216,6 +236,8 @@ class SimLink:
         elif mid == _ID_ODOMETRY:
             # precise truth: follows the step's HIL_STATE_QUATERNION, which gives the acceleration
             t = self._truth
+            if t is None and self._truth_raw is not None:
+                t = self.codec.decode_truth_raw(self._truth_raw)
             if t is not None and t.time_us == msg.time_usec:
                 self._truth = self.codec.decode_truth_odometry(msg, t.accel_W)
             else:

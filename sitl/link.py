@@ -13,6 +13,11 @@ first. It sends from its own bound port (ephemeral unless ``--port``)::
               when a HEARTBEAT returns: reset the plant to its initial state ("reset") or
               carry on from where it stopped ("continue"), and say which.
 
+Lockstep path: between the autopilot's answer and the next HIL_SENSOR the plant only decodes,
+steps and encodes. The rest of a step waits until that datagram is out (it then overlaps the
+autopilot's work): the truth log row of the step just sent and the wind of the next step
+(``Plant.prepare``); rows and wind calls are the same as if done in line.
+
 Pacing: ``speed=None`` never sleeps; a factor f sleeps so that simulation time runs at f
 times wall time (re-based after a stall, so it never sprints to catch up).
 
@@ -179,6 +184,8 @@ class HilServer:
         self._wall0: float | None = None
         self._reply: ActuatorCommand | None = None
         self._heard = False
+        self._truth_every = cfg.truth_every
+        self._log_frame: SensorFrame | None = None  # encoded, its truth log row not yet written
 
     # --- properties ---------------------------------------------------------------------------
     @property
@@ -234,6 +241,7 @@ class HilServer:
             self.stats.steps += 1
             packets = self._encode(frame)
             self._pace(frame.time_us)
+        self._write_log_row()  # the last frame's row (encoded, maybe never sent)
         return self.stats
 
     # --- phases -------------------------------------------------------------------------------
@@ -256,6 +264,7 @@ class HilServer:
     def _exchange(self, frame: SensorFrame, packets: list[bytes]) -> ActuatorCommand | None:
         """Send the step, wait for its answer, re-sending on silence (module docstring)."""
         self._send_all(packets)
+        self._off_lockstep_path()
         resend_at = self._clock() + self.cfg.resend_timeout_s
         self._reply = None
         while not self._stop:
@@ -314,17 +323,32 @@ class HilServer:
                 self.stats.ignored_messages += 1
 
     # --- helpers ------------------------------------------------------------------------------
+    def _off_lockstep_path(self) -> None:
+        """What a step needs that the autopilot does not wait for, once its datagram is out
+        (module docstring): the pending truth log row, then the wind of the next step."""
+        self._write_log_row()
+        prepare = getattr(self.plant, "prepare", None)  # optional in the plant interface
+        if prepare is not None:
+            prepare()
+
+    def _write_log_row(self) -> None:
+        """The truth log row of the last encoded frame, if not yet written (the plant has not
+        stepped since, so its actuator and wind read-outs are that frame's)."""
+        frame, self._log_frame = self._log_frame, None
+        if frame is not None:
+            self.truth_log.write(frame.truth, self.plant.actuator_state, self.plant.wind_velocity_W,
+                                 self.plant.wind_force_B)
+
     def _encode(self, frame: SensorFrame) -> list[bytes]:
-        """Packets of one step (HIL_SENSOR last), logged to the truth log once per step.
+        """Packets of one step (HIL_SENSOR last); its truth log row is written once, after the send.
 
         They go out as one datagram (MAVLink allows several messages per datagram; the order
         is kept): one send and one receive per step instead of three of each, which is most
         of the link's cost on loopback.
         """
         if self.truth_log is not None:
-            self.truth_log.write(frame.truth, self.plant.actuator_state, self.plant.wind_velocity_W,
-                                 self.plant.wind_force_B)
-        with_truth = self._step_index % self.cfg.truth_every == 0
+            self._log_frame = frame
+        with_truth = self._step_index % self._truth_every == 0
         airspeed = _norm(frame.truth.vel_W, self.plant.wind_velocity_W)
         return [self.codec.encode_frame_bytes(self._mav, frame, airspeed, with_truth, self.precise_truth)]
 
@@ -365,8 +389,11 @@ class HilServer:
 
 
 def _norm(v, w) -> float:
-    d = [a - b for a, b in zip(v.tolist(), w.tolist())]
-    return math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    """|v - w| of two 3-vectors, in floats."""
+    vx, vy, vz = v.tolist()
+    wx, wy, wz = w.tolist()
+    dx, dy, dz = vx - wx, vy - wy, vz - wz
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def _fmt(addr) -> str:

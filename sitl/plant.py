@@ -7,7 +7,10 @@ and 10 physics substeps at the defaults) with the actuator command held, and ret
 advances by exactly ``step_us`` per step.
 
 Per step: the wind model is asked once, at the start of the step, for the body force and
-the wind velocity (zero-order hold over the substeps); the command becomes actuator targets
+the wind velocity (zero-order hold over the substeps). That needs only the state and time at
+the start of the step, not the command, so :meth:`Plant.prepare` may ask it early (the link
+does, while it waits for the autopilot's answer: off the lockstep path); :meth:`step` asks it
+if nobody did, so the wind sees the same calls either way. The command becomes actuator targets
 (:func:`sitl.actuators.command_targets`); :class:`sitl.dynamics.Dynamics` advances the body and
 the actuators; the sensors measure the truth and the specific force at the new time.
 
@@ -174,19 +177,30 @@ class Plant:
         self._time_us = int(time_us)
         self._wind_force_B = np.zeros(3)
         self._wind_vel_W = np.zeros(3)
+        self._next_wind: tuple[np.ndarray, np.ndarray] | None = None  # prepare(): (force_B, wind_W)
         dx, sf = self.dynamics.derivatives(self._x, self._act, self._wind_force_B)
         self._sf = sf.copy()
         self._acc = dx[3:6].copy()
         self._frame: SensorFrame | None = None
 
     # --- stepping -----------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Ask the wind model for the coming step now (module docstring); once per time stamp.
+
+        Idempotent until the next :meth:`step` or :meth:`reset`. A reset after it does not undo
+        the wind model's update (the models carry on after a jump back in time, as always)."""
+        if self._next_wind is not None:  # already asked at this time (step and reset clear it)
+            return
+        x = self._x.copy()  # the wind gets views into this private copy
+        R = quat_to_R(x[6:10].tolist())  # floats: the same products, without numpy scalars
+        force_B, wind_vel_W = self.wind.update(self._time_us / US_PER_S, x[0:3], x[3:6], R)
+        self._next_wind = (np.array(force_B, dtype=float), np.array(wind_vel_W, dtype=float))
+
     def step(self, cmd: ActuatorCommand) -> SensorFrame:
         """Advance exactly one link step with ``cmd`` held; return the frame at the new time."""
-        t_s = self._time_us / US_PER_S
-        R = quat_to_R(self._x[6:10].tolist())  # floats: the same products, without numpy scalars
-        force_B, wind_vel_W = self.wind.update(t_s, self._x[0:3].copy(), self._x[3:6].copy(), R)
-        self._wind_force_B = np.array(force_B, dtype=float)
-        self._wind_vel_W = np.array(wind_vel_W, dtype=float)
+        self.prepare()
+        self._wind_force_B, self._wind_vel_W = self._next_wind
+        self._next_wind = None
         target = command_targets(cmd, self.dynamics.actuator_params, self._act)
         self._sf, self._acc = self.dynamics.advance(self._x, self._act, target, self._wind_force_B,
                                                     self.n_substeps)

@@ -72,13 +72,18 @@ def isa_pressure_hpa(alt_amsl_m: float) -> float:
 def _rotate_into_body(q_WB: np.ndarray, v_W: np.ndarray) -> np.ndarray:
     """R_WBᵀ v_W for the unit quaternion q_WB (scalar first), in scalar math for speed
     (equals ``v_W @ autopilot.frames.quat_to_R(q_WB)``; checked by the tests)."""
-    w, x, y, z = q_WB.tolist()
-    vx, vy, vz = v_W.tolist()
+    return np.array(_rotate_into_body_floats(q_WB.tolist(), v_W.tolist()))
+
+
+def _rotate_into_body_floats(q_WB, v_W) -> tuple[float, float, float]:
+    """:func:`_rotate_into_body` of Python floats ``(w, x, y, z)`` and ``(vx, vy, vz)``, as floats."""
+    w, x, y, z = q_WB
+    vx, vy, vz = v_W
     x, y, z = -x, -y, -z                       # rotate by the conjugate: W -> B
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
-    return np.array([vx + w * tx + (y * tz - z * ty),
-                     vy + w * ty + (z * tx - x * tz),
-                     vz + w * tz + (x * ty - y * tx)])
+    return (vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
 
 
 @dataclass(frozen=True)
@@ -187,12 +192,11 @@ class SensorSuite:
             self._bias = rng_bias.uniform(-bg, bg, 3).tolist() + rng_bias.uniform(-ba, ba, 3).tolist()
         self.baro_drift = 0.0
         self._field_W = w_from_ned(params.mag_field_ned)
+        self._field_W_floats = tuple(self._field_W.tolist())
         self._latency_us = 0 if quiet else round(params.fix_latency * US_PER_S)
         self._fix_var = np.full(3, params.fix_noise ** 2)
         self._fix_queue = deque()
         self._restart_schedules()
-        self._imu_sig = (params.gyro_noise,) * 3 + (params.accel_noise,) * 3
-        self._imu_rw = (params.gyro_bias_rw,) * 3 + (params.accel_bias_rw,) * 3
         self._gps_sig = (params.gps_noise,) * 2 + (params.gps_noise_v,) + (params.gps_vel_noise,) * 3
 
     @property
@@ -236,33 +240,31 @@ class SensorSuite:
             imu = ImuSample(time_us, np.array(truth.omega_B, dtype=float),
                             np.array(specific_force_B, dtype=float))
         else:
-            n = self._n_imu.take(12)
-            b = self._bias
-            if dt > 0.0:
+            n0, n1, n2, n3, n4, n5, n6, n7, n8, n9, n10, n11 = self._n_imu.take(12)
+            bgx, bgy, bgz, bax, bay, baz = self._bias
+            if dt > 0.0:                                                 # random walk, σ √dt
                 sq = math.sqrt(dt)
-                rw = self._imu_rw
-                for i in range(6):
-                    b[i] += sq * rw[i] * n[6 + i]                        # random walk, σ √dt
-            sig = self._imu_sig
+                kg, ka = sq * p.gyro_bias_rw, sq * p.accel_bias_rw
+                bgx, bgy, bgz = bgx + kg * n6, bgy + kg * n7, bgz + kg * n8
+                bax, bay, baz = bax + ka * n9, bay + ka * n10, baz + ka * n11
+                self._bias = [bgx, bgy, bgz, bax, bay, baz]
+            sg, sa = p.gyro_noise, p.accel_noise
             wx, wy, wz = truth.omega_B.tolist()
             fx, fy, fz = specific_force_B.tolist()
             imu = ImuSample(time_us,
-                            np.array([wx + b[0] + sig[0] * n[0], wy + b[1] + sig[1] * n[1],
-                                      wz + b[2] + sig[2] * n[2]]),
-                            np.array([fx + b[3] + sig[3] * n[3], fy + b[4] + sig[4] * n[4],
-                                      fz + b[5] + sig[5] * n[5]]))
+                            np.array([wx + bgx + sg * n0, wy + bgy + sg * n1, wz + bgz + sg * n2]),
+                            np.array([fx + bax + sa * n3, fy + bay + sa * n4, fz + baz + sa * n5]))
 
         # --- magnetometer --------------------------------------------------------------
         mag = None
         if self._mag.due(time_us):
-            field_B = _rotate_into_body(truth.q_WB, self._field_W)   # R_WBᵀ field_W
+            bx, by, bz = _rotate_into_body_floats(truth.q_WB.tolist(), self._field_W_floats)  # R_WBᵀ field_W
             if not quiet:
                 # field + σ n per component in floats (the same operations as the array expression)
-                bx, by, bz = field_B.tolist()
                 nm = self._n_mag.take(3)
                 s = p.mag_noise
-                field_B = np.array([bx + s * nm[0], by + s * nm[1], bz + s * nm[2]])
-            mag = MagSample(time_us, field_B)
+                bx, by, bz = bx + s * nm[0], by + s * nm[1], bz + s * nm[2]
+            mag = MagSample(time_us, np.array([bx, by, bz]))
 
         # --- barometer ----------------------------------------------------------------
         baro = None

@@ -300,3 +300,47 @@ def test_fast_wire_parser_builds_the_instance_pymavlink_builds():
             for k in b:
                 same = a[k] == b[k] or (a[k] != a[k] and b[k] != b[k])
                 assert same or np.allclose(a[k], b[k], equal_nan=True), (ref.get_type(), k)
+
+
+def _edge_values():
+    rng = np.random.default_rng(21)
+    edges = [math.nan, -math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 0.5, -0.5, 1.5, 2.5, -2.5,
+             1.0, -1.0, 1.0 + 1e-16, -1.0 - 1e-16, 0.9999999999999999, 1e300, -1e300]
+    for m in (32767.0, 65534.0, 65535.0):
+        edges += [m + d for d in (-1.5, -0.5, 0.0, 0.4999999, 0.5, 0.5000001, 1.0)]
+        edges += [-v for v in edges[-7:]]
+    return edges + rng.uniform(-7e4, 7e4, 20_000).tolist() + (rng.integers(-7e4, 7e4, 5_000) + 0.5).tolist()
+
+
+def test_wire_integer_rounding_is_the_clamped_int_of_round():
+    """_i16 / _u16: int(round(x)) clamped to the field (0 / 65534 for non-finite), as ints."""
+    from autopilot.mavlink.hil_codec import _i16, _u16
+
+    for x in _edge_values():
+        i = max(-32767, min(32767, int(round(x)) if math.isfinite(x) else 0))
+        u = max(0, min(65534, int(round(x)) if math.isfinite(x) else 65535))
+        assert _i16(x) == i and type(_i16(x)) is int, x
+        assert _u16(x) == u and type(_u16(x)) is int, x
+
+
+def test_raw_actuator_clips_are_min_max_bit_for_bit_signed_zeros_included():
+    from autopilot.mavlink.hil_codec import _finite_clip, _sym_clip, _unit_clip
+
+    bits = lambda v: np.array([v]).tobytes()  # noqa: E731
+    for x in _edge_values() + np.random.default_rng(4).uniform(-2.0, 2.0, 20_000).tolist():
+        assert bits(_unit_clip(x)) == bits(_finite_clip(x, 0.0, 1.0)), x
+        assert bits(_sym_clip(x)) == bits(_finite_clip(x, -1.0, 1.0)), x
+
+
+def test_encode_frame_bytes_matches_pymavlink_at_the_edges_of_the_integer_fields():
+    """Velocities and accelerations past int16, NaN and inf in the truth: the same bytes both ways."""
+    codec = HilCodec(HOME)
+    slow, fast = new_parser(3, 4), new_parser(3, 4)
+    values = _edge_values()[:200]
+    for k in range(0, len(values) - 6, 3):
+        f = make_frame(t=1_000_000 + 10_000 * k)
+        f.truth.vel_W = np.array(values[k:k + 3]) / 100.0
+        f.truth.accel_W = np.array(values[k + 3:k + 6]) / 100.0
+        speed = values[k + 1] / 100.0
+        ref = b"".join(pack(slow, m) for m in codec.encode_frame(f, speed, True, False))
+        assert codec.encode_frame_bytes(fast, f, speed, True, False) == ref

@@ -183,3 +183,37 @@ def test_from_config_same_seed_gives_the_same_flight_bit_for_bit(wind):
     a, b, c = fly(11), fly(11), fly(12)
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("wind", ["dryden", "paper"])
+def test_asking_the_wind_early_changes_nothing_bit_for_bit(wind):
+    """Plant.prepare (the link calls it while it waits for the autopilot): same flight, same wind
+    read-outs, the last step's wind reported until the next step; asking twice asks once."""
+    def fly(early: bool):
+        plant = Plant.from_config(wind_name=wind, seed=5)
+        trim = plant.hover_trim()
+        plant.reset(plant.hover_trim_state([0.0, 0.0, 3.0]))
+        out = []
+        for k in range(120):
+            if early:
+                before = plant.wind_velocity_W
+                plant.prepare()
+                plant.prepare()
+                assert np.array_equal(plant.wind_velocity_W, before)
+            f = plant.step(dataclasses.replace(trim.command, a1=0.1 * np.sin(k / 9)))
+            out.append(np.concatenate([f.truth.pos_W, f.truth.vel_W, f.truth.q_WB, f.imu.accel_B,
+                                       plant.wind_velocity_W, plant.wind_force_B]))
+        return np.array(out)
+
+    assert fly(True).tobytes() == fly(False).tobytes()
+
+
+def test_reset_drops_the_wind_asked_for_early():
+    plant = make_plant(ConstantWind([1.0, 0.0, 0.0]))
+    trim = plant.hover_trim()
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 5.0]))
+    plant.prepare()
+    plant.wind = ConstantWind([0.0, 2.0, 0.0])
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 5.0]))
+    plant.step(trim.command)
+    assert np.allclose(plant.wind_force_B, [0.0, 2.0, 0.0])

@@ -111,15 +111,23 @@ UNKNOWN_TRUTH = TruthState(
 
 
 def _i16(x: float) -> int:
-    """Round to int16, saturating (velocities and accelerations of HIL_STATE_QUATERNION)."""
-    v = int(round(x)) if math.isfinite(x) else 0
-    return max(-_INT16_MAX, min(_INT16_MAX, v))
+    """Round the Python float ``x`` to int16, saturating at ±32767; 0 if not finite (velocities and
+    accelerations of HIL_STATE_QUATERNION). In range (NaN is not) ``round`` alone is the answer."""
+    if -32767.0 <= x <= 32767.0:
+        return round(x)
+    if not math.isfinite(x):
+        return 0
+    return _INT16_MAX if x > 0.0 else -_INT16_MAX
 
 
 def _u16(x: float) -> int:
-    """Round to uint16 below the 'unknown' value 65535, saturating."""
-    v = int(round(x)) if math.isfinite(x) else _UINT16_UNKNOWN
-    return max(0, min(_UINT16_UNKNOWN - 1, v))
+    """Round the Python float ``x`` to uint16 below the 'unknown' value 65535, saturating;
+    65534 if not finite (the clamp of the unknown value)."""
+    if 0.0 <= x <= 65534.0:
+        return round(x)
+    if not math.isfinite(x):
+        return _UINT16_UNKNOWN - 1
+    return _UINT16_UNKNOWN - 1 if x > 0.0 else 0
 
 
 class HilCodec:
@@ -193,7 +201,7 @@ class HilCodec:
         cog = _UINT16_UNKNOWN if ground == 0.0 else int(round(math.degrees(math.atan2(ve, vn)) * 100)) % 36000
         return mavlink.MAVLink_hil_gps_message(
             gps.time_us, GPS_FIX_3D, int(round(gps.lat_deg * _DEGE7)), int(round(gps.lon_deg * _DEGE7)),
-            int(round(gps.alt_m * 1000.0)), _u16(gps.eph_m * 100.0), _u16(gps.epv_m * 100.0),
+            int(round(gps.alt_m * 1000.0)), _u16(float(gps.eph_m) * 100.0), _u16(float(gps.epv_m) * 100.0),
             _u16(ground * 100.0), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog,
             GPS_SATELLITES, self.sensor_id, 0)
 
@@ -206,7 +214,7 @@ class HilCodec:
         w = frames.frd_from_b(truth.omega_B).tolist()
         v = frames.ned_from_w(truth.vel_W).tolist()
         a = (frames.ned_from_w(truth.accel_W) * (1000.0 / G0_STANDARD)).tolist()
-        tas = _u16(airspeed_mps * 100.0)
+        tas = _u16(float(airspeed_mps) * 100.0)
         return mavlink.MAVLink_hil_state_quaternion_message(
             truth.time_us, q, w[0], w[1], w[2], int(round(lat * _DEGE7)), int(round(lon * _DEGE7)),
             int(round(alt * 1000.0)), _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0),
@@ -328,12 +336,12 @@ class HilCodec:
 
     def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
         x, y, z = _floats(fix.pos_W)
-        var = [float(v) for v in fix.var_m2]
-        cov = [0.0] * 21
-        cov[0], cov[6], cov[11] = var[0], var[1], var[2]
-        cov[15] = cov[18] = cov[20] = math.nan
-        payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, math.nan, math.nan, math.nan, *cov,
-                              reset_counter)
+        v0, v1, v2 = _floats(fix.var_m2)
+        nan = math.nan
+        # the covariance of encode_fix: position variances at 0, 6, 11, NaN at 15, 18, 20 (_COV_DIAG)
+        payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
+                              v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
+                              nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
         return _frame_v2(mav, _ID_FIX, _CRC_FIX, payload)
 
     def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
@@ -345,7 +353,7 @@ class HilCodec:
         v0, v1, v2 = _floats(truth.vel_W)
         c0, c1, c2 = _floats(truth.accel_W)
         k = 1000.0 / G0_STANDARD
-        tas = _u16(airspeed_mps * 100.0)
+        tas = _u16(float(airspeed_mps) * 100.0)
         payload = _S_TRUTH.pack(
             truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
             int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
@@ -400,7 +408,11 @@ class HilCodec:
 
 def _floats(v) -> list:
     """A 3- or 4-vector as a list of Python floats."""
-    return v.tolist() if type(v) is np.ndarray and v.dtype == np.float64 else [float(x) for x in v]
+    return v.tolist() if type(v) is _NDARRAY and v.dtype is _F64 else [float(x) for x in v]
+
+
+_NDARRAY = np.ndarray
+_F64 = np.dtype(np.float64)  # the dtype singleton of every float64 array
 
 
 _ID_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
@@ -422,11 +434,12 @@ def _frame_v2(mav: mavlink.MAVLink, msg_id: int, crc_extra: bytes, payload: byte
     """An unsigned MAVLink 2 frame of ``payload`` from ``mav``'s identity, as pymavlink's ``_pack``
     builds it (trailing zero bytes trimmed, at least one kept); advances ``mav.seq`` as :func:`pack`."""
     body = payload.rstrip(b"\x00") or payload[:1]
-    head = _V2_HEADER.pack(mavlink.PROTOCOL_MARKER_V2, len(body), 0, 0, mav.seq, mav.srcSystem,
-                           mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16)
-    crc = crc16.mcrf4xx(crc_extra, crc16.mcrf4xx(head[1:] + body))
-    mav.seq = (mav.seq + 1) % 256
-    return head + body + _CRC_STRUCT.pack(crc)
+    seq = mav.seq
+    frame = _V2_HEADER.pack(_MAGIC_V2, len(body), 0, 0, seq, mav.srcSystem, mav.srcComponent,
+                            msg_id & 0xFFFF, msg_id >> 16) + body
+    crc = crc16.mcrf4xx(crc_extra, crc16.mcrf4xx(frame[1:]))  # over header (magic excluded) and body
+    mav.seq = (seq + 1) % 256
+    return frame + _CRC_STRUCT.pack(crc)
 
 
 _CRC_STRUCT = struct.Struct("<H")
@@ -449,13 +462,27 @@ def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
     """:func:`decode_actuators` of a raw HIL_ACTUATOR_CONTROLS payload tuple
     (time_usec, flags, controls[16], mode)."""
-    return ActuatorCommand(
-        time_us=t[0],
-        w1=_finite_clip(t[2], 0.0, 1.0), tail=_finite_clip(t[3], -1.0, 1.0),
-        w3=_finite_clip(t[4], 0.0, 1.0), a1=_finite_clip(t[5], -1.0, 1.0),
-        a3=_finite_clip(t[6], -1.0, 1.0),
-        armed=bool(t[18] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-    )
+    time_us, _, w1, tail, w3, a1, a3 = t[:7]
+    return ActuatorCommand(time_us, _unit_clip(w1), _sym_clip(tail), _unit_clip(w3), _sym_clip(a1),
+                           _sym_clip(a3), bool(t[18] & _SAFETY_ARMED))
+
+
+_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def _unit_clip(v: float) -> float:
+    """``_finite_clip(v, 0.0, 1.0)`` (the same branches as ``min(1.0, max(0.0, v))``, signed zeros
+    included; NaN fails every comparison, ±inf is caught by the last one)."""
+    if 0.0 < v < 1.0:
+        return v
+    return (1.0 if v >= 1.0 else 0.0) if math.isfinite(v) else 0.0
+
+
+def _sym_clip(v: float) -> float:
+    """``_finite_clip(v, -1.0, 1.0)``, as :func:`_unit_clip`."""
+    if -1.0 < v < 1.0:
+        return v
+    return (1.0 if v >= 1.0 else -1.0) if math.isfinite(v) else 0.0
 
 
 def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:

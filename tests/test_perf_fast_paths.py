@@ -145,7 +145,7 @@ def test_only_the_offboard_service_consumes_offboard_setpoints():
     from autopilot.mavlink.mission_service import MissionService
     from autopilot.mavlink.params_service import ParamService
     from autopilot.mission import MissionStore
-    from tests.vehicle_sim import HOME, SYSID, Stack, wire
+    from vehicle_sim import HOME, SYSID, Stack, wire
 
     s = Stack()
     others = [ParamService(s.params, s.outbox, SYSID, 1, 40),

@@ -331,8 +331,12 @@ def test_a_mission_is_uploaded_flown_downloaded_and_cleared(start_pair):
 # --- failsafes ------------------------------------------------------------------------------------
 def test_gcs_heartbeat_loss_fires_the_configured_action(start_pair):
     # --speed 1: the GCS timeout is not stretched by a speed hint; the test's heartbeats go
-    # out per vehicle time, so they are on time at any real speed until they stop.
-    pair = start_pair({"COM_DL_LOSS_T": 2.0, "NAV_DLL_ACT": 3}, autopilot_args=["--speed", "1"])
+    # out per vehicle time, as this process reads it, so they are on time at any real speed
+    # until they stop; the plant paced at 2x, as for the offboard stream below: at --speed max
+    # the 2 s timeout was ~0.1 s of wall time, which a loaded machine keeping this process off
+    # the CPU exceeded with the heartbeats live (the loop got faster)
+    pair = start_pair({"COM_DL_LOSS_T": 2.0, "NAV_DLL_ACT": 3}, autopilot_args=["--speed", "1"],
+                      sitl_args=["--speed", "2"])
     v = pair.connect()
     beats = FastGcsHeartbeat(v)
     take_off(v)

@@ -319,6 +319,11 @@ class Vehicle:
             self.mission.start(self._now_us or 0, self._nav)
         if prev is FlightMode.OFFBOARD and mode is not FlightMode.OFFBOARD:
             self._off.stop()
+        if mode is FlightMode.LAND or mode is FlightMode.RTL:
+            # a landing ends a scheduled flight, as a disarm does: the clock is not held for
+            # setpoints past it (a script's stream ends with its land command; a new stream
+            # scheduled ahead starts a new schedule)
+            self._off.scheduled_until_us = None
         self._event(f"Mode {mode_info(mode).name}")
 
     def _hold_reference(self) -> Reference:

@@ -91,3 +91,20 @@ def test_a_pitch_schedule_that_stopped_no_longer_holds_the_clock():
     assert s.v.offboard_scheduled_until_us == (t + 780) * 1000
     s.v.disarm(s.plant.t, force=True)  # a disarm ends both schedules
     assert s.v.offboard_scheduled_until_us is None
+
+
+def test_a_landing_ends_the_schedule_and_a_new_stream_starts_a_new_one():
+    # a script's flight ends with its land command at the end of its schedule: the clock must
+    # not then be held for setpoints that will never come (it was, 3 s of wall per flight)
+    from autopilot.modes import FlightMode
+
+    for mode in (FlightMode.LAND, FlightMode.RTL):
+        s = Stack()
+        start_offboard(s)
+        now_ms = s.plant.t // 1000
+        s.send(sp(now_ms + 50, POS_ONLY, (1.0, 0.0, -2.0)))
+        assert s.v.awaiting_setpoints(s.plant.t + 60_000)
+        assert s.v.set_flight_mode(mode) == 0                 # MAV_RESULT_ACCEPTED
+        assert not s.v.awaiting_setpoints(s.plant.t + 60_000)
+        s.send(sp(now_ms + 100, POS_ONLY, (1.0, 0.0, -2.0)))  # scheduled ahead again
+        assert s.v.awaiting_setpoints(s.plant.t + 110_000)

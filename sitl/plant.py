@@ -49,6 +49,8 @@ from sitl.trim import Trim, solve_trim
 __all__ = ["WindModel", "SensorSuite", "PlantState", "Plant"]
 
 US_PER_S = 1_000_000
+#: DESIGN §3.4: a fixed-step physics rate of at least 1 kHz, whatever the sensor and link rates.
+MIN_PHYSICS_RATE_HZ = 1000
 
 
 class WindModel(Protocol):
@@ -109,6 +111,9 @@ class Plant:
         integrator = sim_cfg["physics"].get("integrator", "rk4")
         if integrator != "rk4":
             raise ConfigError(f"sim config: physics.integrator {integrator!r} is not available (rk4)")
+        if rate_hz < MIN_PHYSICS_RATE_HZ:
+            raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be at least "
+                              f"{MIN_PHYSICS_RATE_HZ} (DESIGN §3.4)")
         if rate_hz % imu_hz or US_PER_S % imu_hz:
             raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be a multiple of "
                               f"link.imu_rate_hz ({imu_hz}), and 1e6 / imu_rate_hz an integer number of µs")

@@ -141,6 +141,13 @@ def test_physics_rate_must_be_a_multiple_of_the_link_rate():
         Plant(AF, {**CFG, "physics": {**CFG["physics"], "integrator": "euler"}}, NoWind(), IdealImu())
 
 
+def test_physics_rate_below_1khz_is_refused():
+    for hz in (500, 999):
+        with pytest.raises(ConfigError, match="at least 1000"):
+            Plant(AF, {**CFG, "physics": {**CFG["physics"], "rate_hz": hz}}, NoWind(), IdealImu())
+    Plant(AF, {**CFG, "physics": {**CFG["physics"], "rate_hz": 2000}}, NoWind(), IdealImu())  # finer: fine
+
+
 def test_the_1khz_physics_does_not_depend_on_the_link_rate():
     # DESIGN §3.4: the physics rate is independent of the sensor and control rates. The same 1 kHz
     # RK4 substeps under a 50, 100 or 200 Hz link (20, 10 or 5 substeps per link step), with the

@@ -104,6 +104,7 @@ def test_missing_files_exit_two_with_one_line(tmp_path, capsys):
     ("params", "mass:            {value: 5.0", "mass:            {value: -5.0", "mass"),
     ("params", "tail_reversible: {value: true", "tail_reversible: {value: maybe", "tail_reversible"),
     ("sim", "physics:", "physics: {rate_hz: [", "not valid YAML"),
+    ("sim", "rate_hz:        {value: 1000,", "rate_hz:        {value: 500,", "at least 1000"),
 ])
 def test_bad_values_in_either_yaml_exit_two_with_one_line(tmp_path, capsys, which, old, new, fragment):
     src = REPO_ROOT / "params" / ("navig8.yaml" if which == "params" else "sim.yaml")

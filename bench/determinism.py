@@ -4,13 +4,16 @@ A restructuring must leave behaviour bit-identical (docs/decisions.md). This fli
 path with paper wind and EKF feedback, seed 1, twice over:
 
 * **UDP**: both processes in lockstep (:class:`gcs_scripts.session.SitlPair`) flown by the
-  case script; the plant's ground-truth CSV (every float64 by ``repr``) is hashed row by row;
+  case script; the plant's ground-truth CSV (every float64 by ``repr``) is kept. The plant goes
+  on stepping for a few steps after the script has finished (until the pair is closed), so two
+  runs are compared row by row over the steps both simulated (which must reach past the end
+  of the path), and the script's phase times and RMSE must be equal;
 * **in-process**: :func:`gcs_scripts.inprocess.fly_in_process`; every recorded array except
   the wall-clock timings is hashed.
 
-``python bench/determinism.py --out DIR`` writes ``DIR/determinism.json`` (the digests, row
-counts and RMSE) and the truth CSV. Run it before and after a change and compare the JSONs:
-``python bench/determinism.py --compare A.json B.json`` exits 1 on any difference.
+``python bench/determinism.py --out DIR`` writes ``DIR/determinism.json`` (the in-process
+digest, the truth CSV's path and row count) and the truth CSV. Run it before and after a change
+and compare: ``python bench/determinism.py --compare A.json B.json`` exits 1 on any difference.
 """
 
 from __future__ import annotations
@@ -37,8 +40,28 @@ def _udp(out: Path, duration_s: float | None) -> dict:
         result = run_case("paper", connect_str=pair.api_connect, timeout_s=120.0, plan=FlightPlan(),
                           truth_csv=str(truth), duration_s=duration_s, progress=None)
     rows = truth.read_text().splitlines()
-    return {"truth_rows": len(rows) - 1, "truth_sha256": hashlib.sha256("\n".join(rows).encode()).hexdigest(),
-            "rmse": {k: float(v) for k, v in result.rmse.items()} if hasattr(result, "rmse") else None}
+    return {"truth_csv": str(truth.resolve()), "truth_rows": len(rows) - 1,
+            "times_ms": {k: int(v) for k, v in vars(result.times).items()},
+            "rmse": {k: float(v) for k, v in result.score.rmse.items()}}
+
+
+def _compare_udp(a: dict, b: dict) -> str | None:
+    """None if the two truth logs agree over every step both simulated, else what differs."""
+    ra = Path(a["truth_csv"]).read_text().splitlines()
+    rb = Path(b["truth_csv"]).read_text().splitlines()
+    n = min(len(ra), len(rb))
+    for i in range(n):
+        if ra[i] != rb[i]:
+            return f"truth logs differ at row {i} (t = {ra[i].split(',')[0]} s)"
+    # row 0 is the header, row k the step at t = (k - 1) * 10 ms
+    need = max(a["times_ms"]["path_end_ms"], b["times_ms"]["path_end_ms"]) // 10 + 1
+    if n <= need:
+        return f"a truth log ends at row {n - 1}, before the end of the path (row {need})"
+    if a["times_ms"] != b["times_ms"]:
+        return f"phase times differ: {a['times_ms']} vs {b['times_ms']}"
+    if a["rmse"] != b["rmse"]:
+        return f"scores differ: {a['rmse']} vs {b['rmse']}"
+    return None
 
 
 def _inprocess(duration_s: float | None) -> dict:
@@ -67,9 +90,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.compare:
         a, b = (json.loads(p.read_text()) for p in args.compare)
-        same = all(a.get(k) == b.get(k) for k in ("udp", "inprocess") if k in a and k in b)
-        print("identical" if same else "DIFFERENT")
-        return 0 if same else 1
+        problems = []
+        if "inprocess" in a and "inprocess" in b and a["inprocess"] != b["inprocess"]:
+            problems.append("in-process flight records differ")
+        if "udp" in a and "udp" in b:
+            why = _compare_udp(a["udp"], b["udp"])
+            if why:
+                problems.append(why)
+        print("identical" if not problems else "DIFFERENT: " + "; ".join(problems))
+        return 0 if not problems else 1
     args.out.mkdir(parents=True, exist_ok=True)
     report = {}
     if args.only in (None, "inprocess"):

@@ -1,4 +1,4 @@
-"""Wind models (sitl.wind, sitl.wind_paper, sitl.wind_dryden; DESIGN.md §3.5)."""
+"""Wind models (sitl.wind, sitl.wind.paper, sitl.wind.dryden; DESIGN.md §3.5)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from autopilot.airframe import ConfigError
 from autopilot.frames import R_from_euler
 from sitl.config import load_sim_config
 from sitl.wind import WIND_MODELS, WindParams, drag_force_B, make_wind
-from sitl.wind_dryden import (
+from sitl.wind.dryden import (
     FT_M,
     dryden_scales,
     first_order_coeffs,
@@ -207,7 +207,7 @@ def test_dryden_discretisation_preserves_the_stationary_covariance(x):
 def test_incomplete_gammas_are_accurate_on_both_sides_of_the_series_switch():
     from scipy.special import gamma, gammainc
 
-    from sitl.wind_dryden import _lower_gammas
+    from sitl.wind.dryden import _lower_gammas
 
     for y in np.logspace(-8, 1.5, 400):
         got = _lower_gammas(float(y))

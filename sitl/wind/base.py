@@ -9,15 +9,15 @@ substeps. Models:
     No wind.
 ``paper``
     The paper's model (§5.2, Eq. 44-47) reproduced as written, oddities included
-    (:mod:`sitl.wind_paper`).
+    (:mod:`sitl.wind.paper`).
 ``paper-physical``
     The same wind field with physical drag: air-relative velocity, resolved into B
-    (:mod:`sitl.wind_paper`).
+    (:mod:`sitl.wind.paper`).
 ``dryden``
     Dryden turbulence, MIL-HDBK-1797 low-altitude forms, on a mean wind
-    (:mod:`sitl.wind_dryden`).
+    (:mod:`sitl.wind.dryden`).
 ``gust``
-    Discrete 1 - cos gusts on a mean wind (:mod:`sitl.wind_dryden`).
+    Discrete 1 - cos gusts on a mean wind (:mod:`sitl.wind.dryden`).
 
 Determinism: every model draws from its own ``numpy.random.Generator(PCG64(...))``,
 one child :class:`numpy.random.SeedSequence` per random process, so the same seed gives the
@@ -230,8 +230,8 @@ def make_wind(name: str, cfg: dict, seed: int | np.random.SeedSequence) -> WindM
     ConfigError
         Unknown model name or a bad ``wind`` section.
     """
-    from sitl.wind_dryden import DiscreteGustWind, DrydenWind
-    from sitl.wind_paper import PaperPhysicalWind, PaperWind
+    from sitl.wind.dryden import DiscreteGustWind, DrydenWind
+    from sitl.wind.paper import PaperPhysicalWind, PaperWind
 
     params = WindParams.from_section(cfg)
     if name == "none":

@@ -33,7 +33,7 @@ lags x1 = F n, x2 = F x1, y = √3 x1 + (1 - √3) x2; with q = τ (unit output 
     stationary covariance P = [[1/2, 1/4], [1/4, 1/4]]  (the initial state is drawn from it)
 
 (γ the lower incomplete gamma function). The force is the physical drag of
-:func:`sitl.wind.drag_force_B` with the air-relative velocity.
+:func:`sitl.wind.base.drag_force_B` with the air-relative velocity.
 
 ``gust`` — the mean wind plus discrete full 1 - cos pulses along ``gust_azimuth`` (horizontal)::
 
@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from sitl.wind import WindParams, child_generators, drag_force_B
+from sitl.wind.base import WindParams, child_generators, drag_force_B
 
 __all__ = [
     "FT_M",

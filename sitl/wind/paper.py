@@ -26,7 +26,7 @@ the force vanishes at ψ = ±90° and reverses beyond; the vehicle's own velocit
 The force is at most A V0² sqrt(S_l² + S_f²) ≈ 0.92 N (0.74 N level).
 
 ``paper-physical`` (what changed, and only that): the same field w_W; the force is the drag of
-:func:`sitl.wind.drag_force_B` — (1) the air-relative velocity w_W - v_W replaces the wind
+:func:`sitl.wind.base.drag_force_B` — (1) the air-relative velocity w_W - v_W replaces the wind
 speed, (2) it is resolved into B with R_WBᵀ instead of splitting V² by cos/sin ψ_w in body
 axes, (3) the areas are the fixed per-axis faces (S_f, S_l, S_top) instead of S_ex, S_ey, so
 there is no cos ψ factor and no sθ/sφ area mixing (the rotation does the projection), and
@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from sitl.wind import WindParams, child_generators, drag_force_B
+from sitl.wind.base import WindParams, child_generators, drag_force_B
 
 __all__ = ["PaperWindField", "PaperWind", "PaperPhysicalWind"]
 

@@ -20,15 +20,16 @@ from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import HilCodec
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
+from sitl.plant import Plant
 from sitl.trim import TrimError
 from sitl.truthlog import TruthLog
+from sitl.wind import WIND_MODELS
 
 __all__ = ["main", "build_parser"]
 
 PROG = "navig8-sitl"
 EXIT_USAGE = 2
 EXIT_RUNTIME = 1
-WIND_CHOICES = ("none", "paper", "paper-physical", "dryden", "gust")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -104,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local UDP port to send from and listen on (default: ephemeral)")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed of wind and sensors (default 0)")
-    p.add_argument("--wind", choices=WIND_CHOICES, default=None,
+    p.add_argument("--wind", choices=WIND_MODELS, default=None,
                    help="wind model (default: wind.model of the sim file)")
     p.add_argument("--speed", type=_speed, default=None, metavar="max|FACTOR",
                    help="'max' (lockstep as fast as the pair can go, default) or a real-time factor")
@@ -139,22 +140,13 @@ def _home(cfg: dict) -> Home:
     return home
 
 
-def _build_plant(args, cfg: dict):
+def _build_plant(args, cfg: dict) -> Plant:
     """The plant of :meth:`sitl.plant.Plant.from_config`, with the CLI's noise override."""
-    from sitl.plant import Plant
-    from sitl.sensors import make_sensors
-    from sitl.wind import make_wind
-
     if not args.noiseless:
         return Plant.from_config(args.params, args.sim, args.wind, args.seed)
-    af = Airframe.from_yaml(args.params)
     cfg = {k: dict(v) for k, v in cfg.items()}
     cfg.setdefault("sensors", {})["noiseless"] = True
-    name = cfg.get("wind", {}).get("model", "none") if args.wind is None else args.wind
-    wind_seed, sensor_seed = np.random.SeedSequence(args.seed).spawn(2)  # as Plant.from_config
-    wind = make_wind(name, cfg.get("wind", {}), wind_seed)
-    sensors = make_sensors(cfg.get("sensors", {}), cfg.get("home", {}), sensor_seed)
-    return Plant(af, cfg, wind, sensors)
+    return Plant.from_sim(Airframe.from_yaml(args.params), cfg, args.wind, args.seed)
 
 
 def _fail(text: str) -> None:

@@ -44,26 +44,19 @@ from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams, rest_height
+from sitl.sensors import make_sensors
 from sitl.trim import Trim, solve_trim
+from sitl.wind import WindModel, make_wind
 
-__all__ = ["WindModel", "SensorSuite", "PlantState", "Plant"]
+__all__ = ["SensorModel", "PlantState", "Plant"]
 
 US_PER_S = 1_000_000
 #: DESIGN §3.4: a fixed-step physics rate of at least 1 kHz, whatever the sensor and link rates.
 MIN_PHYSICS_RATE_HZ = 1000
 
 
-class WindModel(Protocol):
-    """A wind model (DESIGN §3.5); asked once per link step."""
-
-    def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
-               R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(force_B [N] at the CoM, wind_velocity_W [m/s])`` at time ``t_s`` [s]."""
-        ...
-
-
-class SensorSuite(Protocol):
-    """The plant's sensors (DESIGN §3.6)."""
+class SensorModel(Protocol):
+    """The plant's sensors (DESIGN §3.6): :class:`sitl.sensors.SensorSuite` or a test stub."""
 
     def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
                 ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
@@ -99,12 +92,12 @@ class Plant:
     ----------
     airframe : vehicle constants.
     sim_cfg : ``load_sim_config(...)`` output; uses ``physics``, ``ground``, ``initial``, ``link``.
-    wind : a :class:`WindModel`.
-    sensors : a :class:`SensorSuite`.
+    wind : a :class:`sitl.wind.WindModel` (asked once per link step).
+    sensors : a :class:`SensorModel`.
     backend : dynamics backend (``"numba"``; ``"python"`` / ``"reference"`` for tests and benchmarks).
     """
 
-    def __init__(self, airframe: Airframe, sim_cfg: dict, wind: WindModel, sensors: SensorSuite,
+    def __init__(self, airframe: Airframe, sim_cfg: dict, wind: WindModel, sensors: SensorModel,
                  backend: str = "numba"):
         rate_hz = _int_setting(sim_cfg, "physics", "rate_hz")
         imu_hz = _int_setting(sim_cfg, "link", "imu_rate_hz")
@@ -144,9 +137,6 @@ class Plant:
     def from_sim(cls, af: Airframe, cfg: dict, wind_name: str | None = None, seed: int = 0,
                  backend: str = "numba") -> Plant:
         """Like :meth:`from_config`, from an airframe and an already loaded (maybe edited) sim config."""
-        from sitl.sensors import make_sensors
-        from sitl.wind import make_wind
-
         name = cfg.get("wind", {}).get("model", "none") if wind_name is None else wind_name
         wind_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
         wind = make_wind(name, cfg.get("wind", {}), wind_seed)

@@ -1,31 +1,9 @@
-"""Wind models for the plant: the interface, the shared settings and the factory (DESIGN.md §3.5).
+"""The wind models' common ground: the interface, the settings, the seeding and the drag (DESIGN.md §3.5).
 
 Every model is a :class:`WindModel`: one ``update(t_s, pos_W, vel_W, R_WB)`` per link step
 returning the wind force on the body at the centre of mass (B frame, forward-left-up) and
 the wind velocity (W frame, z up). The plant holds the force constant over its physics
-substeps. Models:
-
-``none``
-    No wind.
-``paper``
-    The paper's model (§5.2, Eq. 44-47) reproduced as written, oddities included
-    (:mod:`sitl.wind.paper`).
-``paper-physical``
-    The same wind field with physical drag: air-relative velocity, resolved into B
-    (:mod:`sitl.wind.paper`).
-``dryden``
-    Dryden turbulence, MIL-HDBK-1797 low-altitude forms, on a mean wind
-    (:mod:`sitl.wind.dryden`).
-``gust``
-    Discrete 1 - cos gusts on a mean wind (:mod:`sitl.wind.dryden`).
-
-Determinism: every model draws from its own ``numpy.random.Generator(PCG64(...))``,
-one child :class:`numpy.random.SeedSequence` per random process, so the same seed gives the
-same wind bit for bit. The paper's field (and the gust) as a function of time does not even
-depend on the step size: its draws happen at the field's own event times, one generator per
-process. Dryden turbulence is white-noise driven, so its realisation depends on dt (its
-statistics do not). Time must increase between calls; after a jump back the models carry on
-(no replay) and stay within their envelopes.
+substeps. The models and the factory are in :mod:`sitl.wind`.
 
 Physical drag (``paper-physical``, ``dryden``, ``gust``): the paper's cube with one area per
 body axis, ``S_B = (S_f, S_l, S_top)``, and the paper's pressure factor ``A = ρ/2``::
@@ -47,19 +25,7 @@ import numpy as np
 from autopilot.airframe import ConfigError
 from sitl.config import section_to_kwargs
 
-__all__ = [
-    "WIND_MODELS",
-    "WindModel",
-    "WindParams",
-    "NoWind",
-    "make_wind",
-    "child_generators",
-    "drag_force_B",
-]
-
-#: Names accepted by :func:`make_wind`.
-WIND_MODELS = ("none", "paper", "paper-physical", "dryden", "gust")
-
+__all__ = ["WindModel", "WindParams", "NoWind", "child_generators", "drag_force_B"]
 
 class WindModel(Protocol):
     """One wind model (STYLE habit 4). ``last_speed`` [m/s] and ``last_azimuth`` [rad] hold the
@@ -78,7 +44,7 @@ class WindModel(Protocol):
 class WindParams:
     """The ``wind`` section of params/sim.yaml (units as there; angles in rad).
 
-    model : the selected model name (the plant's choice; :func:`make_wind` takes it separately).
+    model : the selected model name (the plant's choice; :func:`sitl.wind.make_wind` takes it separately).
     V0, h0, P : power-law profile V(h) = V0 (h/h0)^P [m/s, m, -] (paper Eq. 44).
     h_min : the height clamp of the profile [m].
     gust_min_ratio : lower bound of the seeded gust envelope of ``paper`` [-].
@@ -214,34 +180,3 @@ class NoWind:
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return zeros (fresh copies, so callers may keep or modify them)."""
         return self._zero_force.copy(), self._zero_wind.copy()
-
-
-def make_wind(name: str, cfg: dict, seed: int | np.random.SeedSequence) -> WindModel:
-    """Build the wind model ``name`` from the ``wind`` section ``cfg`` (plain ``{key: value}``).
-
-    Parameters
-    ----------
-    name : one of :data:`WIND_MODELS`.
-    cfg : ``sitl.config.load_sim_config()['wind']``.
-    seed : int or SeedSequence; the same seed gives the same wind bit for bit.
-
-    Raises
-    ------
-    ConfigError
-        Unknown model name or a bad ``wind`` section.
-    """
-    from sitl.wind.dryden import DiscreteGustWind, DrydenWind
-    from sitl.wind.paper import PaperPhysicalWind, PaperWind
-
-    params = WindParams.from_section(cfg)
-    if name == "none":
-        return NoWind()
-    if name == "paper":
-        return PaperWind(params, seed)
-    if name == "paper-physical":
-        return PaperPhysicalWind(params, seed)
-    if name == "dryden":
-        return DrydenWind(params, seed)
-    if name == "gust":
-        return DiscreteGustWind(params, seed)
-    raise ConfigError(f"unknown wind model '{name}'; expected one of {', '.join(WIND_MODELS)}")

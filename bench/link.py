@@ -37,14 +37,8 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
-from autopilot.mavlink.hil_codec import (
-    HilCodec,
-    WireParser,
-    decode_actuators,
-    encode_actuators,
-    new_parser,
-    pack,
-)
+from autopilot.mavlink.framing import WireParser, new_parser, pack
+from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, encode_actuators
 from autopilot.mavlink.simlink import SimLink
 
 ROOT = Path(__file__).resolve().parent.parent

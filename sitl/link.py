@@ -40,15 +40,8 @@ from dataclasses import dataclass
 
 from autopilot.airframe import ConfigError
 from autopilot.datatypes import ActuatorCommand, SensorFrame
-from autopilot.mavlink.hil_codec import (
-    HilCodec,
-    WireParser,
-    decode_actuators,
-    decode_actuators_raw,
-    mavlink,
-    new_parser,
-    pack,
-)
+from autopilot.mavlink.framing import WireParser, new_parser, pack
+from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, decode_actuators_raw, mavlink
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 

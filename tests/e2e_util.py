@@ -38,7 +38,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
+from autopilot.mavlink.framing import WireParser, new_parser, pack, parse_datagram
 
 __all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer",
            "SimRelay", "AutopilotSitl", "free_static_udp_port", "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]

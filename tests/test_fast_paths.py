@@ -112,7 +112,8 @@ def _random_frames(n=200, seed=5):
 
 def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
     from autopilot.geo import Home
-    from autopilot.mavlink.hil_codec import HilCodec, new_parser, pack
+    from autopilot.mavlink.framing import new_parser, pack
+    from autopilot.mavlink.hil_codec import HilCodec
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     slow, fast = new_parser(7, 8), new_parser(7, 8)
@@ -125,7 +126,8 @@ def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
 
 def test_raw_decoders_give_what_the_message_decoders_give():
     from autopilot.geo import Home
-    from autopilot.mavlink.hil_codec import HilCodec, WireParser, mavlink, new_parser
+    from autopilot.mavlink.framing import WireParser, new_parser
+    from autopilot.mavlink.hil_codec import HilCodec, mavlink
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     tx = new_parser(1, 1)
@@ -169,15 +171,13 @@ def _assert_same(a, b):
 
 def test_actuator_bytes_and_raw_decoding_match_pymavlink():
     from autopilot.datatypes import ActuatorCommand
+    from autopilot.mavlink.framing import WireParser, new_parser, pack
     from autopilot.mavlink.hil_codec import (
-        WireParser,
         decode_actuators,
         decode_actuators_raw,
         encode_actuators,
         encode_actuators_bytes,
         mavlink,
-        new_parser,
-        pack,
     )
 
     rng = np.random.default_rng(9)

@@ -19,6 +19,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
+from autopilot.mavlink.framing import WireParser, new_parser, pack, parse_datagram
 from autopilot.mavlink.hil_codec import (
     FIELDS_ACCEL,
     FIELDS_BARO,
@@ -26,13 +27,9 @@ from autopilot.mavlink.hil_codec import (
     FIELDS_MAG,
     LOCKSTEP_FLAG,
     HilCodec,
-    WireParser,
     decode_actuators,
     encode_actuators,
     mavlink,
-    new_parser,
-    pack,
-    parse_datagram,
 )
 
 HOME = Home(51.0784, -114.1340, 1111.0)

@@ -37,9 +37,9 @@ def test_autopilot_never_imports_sitl():
 
 #: The pure modules of autopilot/ (no sockets, no process state) the plant reuses rather than copies:
 #: the constants, the frames, the local<->global conversion, the data types both sides exchange,
-#: and the one codec of the simulator link's messages (so NED/FRD is converted in one place).
+#: the one codec of the simulator link's messages (so NED/FRD is converted in one place) and its framer.
 PURE_AUTOPILOT_MODULES = {"autopilot.airframe", "autopilot.frames", "autopilot.geo", "autopilot.datatypes",
-                          "autopilot.mavlink.hil_codec"}
+                          "autopilot.mavlink.hil_codec", "autopilot.mavlink.framing"}
 
 
 def test_sitl_reuses_only_pure_modules_of_autopilot():

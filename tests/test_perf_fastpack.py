@@ -1,4 +1,4 @@
-"""autopilot.mavlink.fastpack frames every message of the dialect byte for byte as pymavlink does."""
+"""fastpack.payload + framing.frame give every message of the dialect byte for byte as pymavlink does."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import random
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.fastpack import frame, payload, trimmed_payload
+from autopilot.mavlink.fastpack import payload, trimmed_payload
+from autopilot.mavlink.framing import frame
 
 _INT_RANGES = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
                "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),

@@ -5,8 +5,8 @@ Every generated pymavlink message class packs as
 payload is message-specific and cheap; the framing in ``MAVLink_message._pack`` (trailing-zero
 trim, header object, CRC object, bookkeeping on the message) is generic and costs more than the
 payload. :func:`payload` takes the payload exactly as pymavlink packs it (by shadowing ``_pack``
-for one call), and :func:`frame` frames it as ``_pack`` does for an unsigned link, with the
-header struct and ``fastcrc`` (as :mod:`autopilot.mavlink.hil_codec` frames the HIL messages).
+for one call), and :func:`autopilot.mavlink.framing.frame` frames it as ``_pack`` does for an
+unsigned link, with the header struct and ``fastcrc`` (as it frames the HIL messages).
 The ground-station links frame each outgoing message once per link (own sequence number) from
 one payload. Byte equality with ``msg.pack(mav)`` is tested for every message of the dialect
 (``tests/test_perf_fastpack.py``). Signed links keep pymavlink's packing.
@@ -14,16 +14,9 @@ one payload. Byte equality with ``msg.pack(mav)`` is tested for every message of
 
 from __future__ import annotations
 
-import struct
-
-from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["payload", "trimmed_payload", "frame"]
-
-_V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
-_CRC = struct.Struct("<H")
-_MAGIC = mavlink.PROTOCOL_MARKER_V2
+__all__ = ["payload", "trimmed_payload"]
 
 
 def _return_payload(mav, crc_extra, payload, force_mavlink1=False):
@@ -43,11 +36,3 @@ def trimmed_payload(msg: mavlink.MAVLink_message) -> bytes:
     """:func:`payload` with MAVLink 2's trailing zero bytes removed (at least one byte kept)."""
     p = payload(msg)
     return p.rstrip(b"\x00") or p[:1]
-
-
-def frame(body: bytes, msg_id: int, crc_extra: int, seq: int, sysid: int, compid: int) -> bytes:
-    """The unsigned MAVLink 2 frame of a trimmed payload ``body``: what ``msg.pack(mav)`` returns
-    for a non-signing ``mav`` with that sequence number and identity."""
-    head = _V2_HEADER.pack(_MAGIC, len(body), 0, 0, seq, sysid, compid, msg_id & 0xFFFF, msg_id >> 16)
-    crc = crc16.mcrf4xx(bytes((crc_extra,)), crc16.mcrf4xx(head[1:] + body))
-    return head + body + _CRC.pack(crc)

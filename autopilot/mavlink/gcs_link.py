@@ -15,7 +15,7 @@ Outgoing frames are queued per destination (:meth:`GcsLink.queue`) and go out at
 :data:`MAX_BATCH_BYTES` each, as PX4's UDP links do (one send per loop iteration instead of
 one per message; MAVLink allows several frames per datagram and every parser reads them in
 order). Incoming unsigned offboard setpoints, the bulk of a script's traffic, are decoded by
-:class:`autopilot.mavlink.hil_codec.WireParser`'s fast path into the same pymavlink message
+:class:`autopilot.mavlink.framing.WireParser`'s fast path into the same pymavlink message
 objects pymavlink builds; everything else, and every frame of a signing link, goes through
 pymavlink.
 """
@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.fastpack import frame, trimmed_payload
-from autopilot.mavlink.hil_codec import WireParser, fast_specs
+from autopilot.mavlink.fastpack import trimmed_payload
+from autopilot.mavlink.framing import WireParser, fast_specs, frame
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
 __all__ = ["GcsLink", "parse_hostport", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES"]

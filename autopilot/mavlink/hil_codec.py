@@ -3,8 +3,10 @@
 Both ends of the lockstep link use this module: the plant (``sitl.link``) encodes a
 :class:`~autopilot.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
 autopilot (``autopilot.mavlink.simlink``) does the reverse. It is pure: pymavlink message
-objects in and out, no sockets, no clocks. The NED/FRD <-> paper-frame conversion is done
-with :mod:`autopilot.frames`, the only place it is written.
+objects in and out (and, on the lockstep path, wire bytes out and raw payload tuples in), no
+sockets, no clocks; the MAVLink 2 framing and parsing is :mod:`autopilot.mavlink.framing`. The
+NED/FRD <-> paper-frame conversion is done with :mod:`autopilot.frames`, the only place it is
+written.
 
 Messages (PX4 simulator interface, mavlink.io common set):
 
@@ -37,10 +39,8 @@ Messages (PX4 simulator interface, mavlink.io common set):
 from __future__ import annotations
 
 import math
-import struct
 
 import numpy as np
-from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import frames
@@ -55,6 +55,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
+from autopilot.mavlink.framing import pack, pack_payload
 
 __all__ = [
     "mavlink",
@@ -69,11 +70,6 @@ __all__ = [
     "encode_actuators_bytes",
     "decode_actuators",
     "decode_actuators_raw",
-    "new_parser",
-    "pack",
-    "parse_datagram",
-    "WireParser",
-    "fast_specs",
 ]
 
 #: PX4 ``SensorSource`` bits of HIL_SENSOR.fields_updated (simulator_mavlink.cpp).
@@ -332,7 +328,7 @@ class HilCodec:
             fields |= FIELDS_BARO
         payload = _S_SENSOR.pack(imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
                                  m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
-        return _frame_v2(mav, _ID_SENSOR, _CRC_SENSOR, payload)
+        return pack_payload(mav, _ID_SENSOR, _CRC_SENSOR, payload)
 
     def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
         x, y, z = _floats(fix.pos_W)
@@ -342,7 +338,7 @@ class HilCodec:
         payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
                               v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
                               nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
-        return _frame_v2(mav, _ID_FIX, _CRC_FIX, payload)
+        return pack_payload(mav, _ID_FIX, _CRC_FIX, payload)
 
     def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
         # the arithmetic of encode_truth
@@ -360,10 +356,11 @@ class HilCodec:
             _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
             _i16(c1 * -1.0 * k),
             _i16(c2 * -1.0 * k))
-        return _frame_v2(mav, _ID_TRUTH, _CRC_TRUTH, payload)
+        return pack_payload(mav, _ID_TRUTH, _CRC_TRUTH, payload)
 
     def decode_sensor_raw(self, t: tuple) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
-        """:meth:`decode_sensor` of a raw HIL_SENSOR payload tuple (:class:`WireParser` ``raw_ids``)."""
+        """:meth:`decode_sensor` of a raw HIL_SENSOR payload tuple
+        (:class:`~autopilot.mavlink.framing.WireParser` ``raw_ids``)."""
         time_us, xa, ya, za, xg, yg, zg, xm, ym, zm, p_hpa, _, p_alt, _, f, _ = t
         imu = ImuSample(time_us, np.array((xg * 1.0, yg * -1.0, zg * -1.0)),
                         np.array((xa * 1.0, ya * -1.0, za * -1.0)))
@@ -423,26 +420,11 @@ _S_SENSOR = mavlink.MAVLink_hil_sensor_message.unpacker
 _S_FIX = mavlink.MAVLink_vision_position_estimate_message.unpacker
 _S_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.unpacker
 _S_ACT = mavlink.MAVLink_hil_actuator_controls_message.unpacker
-_CRC_SENSOR = bytes([mavlink.MAVLink_hil_sensor_message.crc_extra])
-_CRC_FIX = bytes([mavlink.MAVLink_vision_position_estimate_message.crc_extra])
-_CRC_TRUTH = bytes([mavlink.MAVLink_hil_state_quaternion_message.crc_extra])
-_CRC_ACT = bytes([mavlink.MAVLink_hil_actuator_controls_message.crc_extra])
+_CRC_SENSOR = mavlink.MAVLink_hil_sensor_message.crc_extra
+_CRC_FIX = mavlink.MAVLink_vision_position_estimate_message.crc_extra
+_CRC_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.crc_extra
+_CRC_ACT = mavlink.MAVLink_hil_actuator_controls_message.crc_extra
 _ZEROS_11 = (0.0,) * (_N_CONTROLS - 5)
-
-
-def _frame_v2(mav: mavlink.MAVLink, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
-    """An unsigned MAVLink 2 frame of ``payload`` from ``mav``'s identity, as pymavlink's ``_pack``
-    builds it (trailing zero bytes trimmed, at least one kept); advances ``mav.seq`` as :func:`pack`."""
-    body = payload.rstrip(b"\x00") or payload[:1]
-    seq = mav.seq
-    frame = _V2_HEADER.pack(_MAGIC_V2, len(body), 0, 0, seq, mav.srcSystem, mav.srcComponent,
-                            msg_id & 0xFFFF, msg_id >> 16) + body
-    crc = crc16.mcrf4xx(crc_extra, crc16.mcrf4xx(frame[1:]))  # over header (magic excluded) and body
-    mav.seq = (seq + 1) % 256
-    return frame + _CRC_STRUCT.pack(crc)
-
-
-_CRC_STRUCT = struct.Struct("<H")
 
 
 # --- autopilot -> plant -------------------------------------------------------------------
@@ -456,7 +438,7 @@ def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
         mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     payload = _S_ACT.pack(cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11,
                           mode)
-    return _frame_v2(mav, _ID_ACT, _CRC_ACT, payload)
+    return pack_payload(mav, _ID_ACT, _CRC_ACT, payload)
 
 
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
@@ -509,165 +491,3 @@ def decode_actuators(msg) -> ActuatorCommand:
         a3=_finite_clip(c[4], -1.0, 1.0),
         armed=bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
     )
-
-
-# --- wire helpers -------------------------------------------------------------------------
-
-def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
-    """A MAVLink 2 encoder/parser with robust parsing (bad bytes become bad-data messages)."""
-    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-    mav.robust_parsing = True
-    return mav
-
-
-def pack(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
-    """Serialise ``msg`` as MAVLink 2 from ``mav``'s identity, advancing its sequence number."""
-    buf = msg.pack(mav)
-    mav.seq = (mav.seq + 1) % 256
-    return buf
-
-
-def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:
-    """Parse one UDP datagram into (messages, number of bad or truncated pieces).
-
-    Each datagram is parsed on its own: leftover bytes (a truncated packet) are counted as
-    bad and dropped, so one malformed datagram never corrupts the next.
-    """
-    good: list[mavlink.MAVLink_message] = []
-    bad = 0
-    try:
-        msgs = mav.parse_buffer(data) or []
-    except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
-        msgs = []
-        bad += 1
-    for m in msgs:
-        if isinstance(m, mavlink.MAVLink_bad_data):
-            bad += 1
-        else:
-            good.append(m)
-    if mav.buf_len() > 0:
-        bad += 1
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-    return good, bad
-
-
-class _FastSpec:
-    """Pre-computed decoding plan of one message type (pymavlink's field order and arrays)."""
-
-    __slots__ = ("cls", "crc_extra", "unpacker", "size", "plan", "flat", "names", "base")
-
-    def __init__(self, cls) -> None:
-        self.cls = cls
-        self.crc_extra = bytes([cls.crc_extra])
-        self.unpacker = cls.unpacker
-        self.size = cls.unpacker.size
-        starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
-        self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
-        self.flat = all(n == 1 for n in cls.lengths) and list(cls.orders) == list(range(len(cls.orders)))
-        # what the generated __init__ leaves in an instance besides its fields (built once from a
-        # prototype): :meth:`build` fills a bare instance with it and the fields, as __init__ would
-        self.names = tuple(cls.fieldnames)
-        proto = cls(*[[0] * n if n > 1 else 0 for n in (cls.lengths[o] for o in cls.orders)])
-        self.base = {k: v for k, v in vars(proto).items() if k not in self.names and k != "_header"}
-
-    def build(self, values) -> mavlink.MAVLink_message:
-        """``cls(*values)`` without running the constructor's Python (the same instance dict; the
-        caller sets ``_header``, ``_msgbuf``, ``_payload`` and ``_crc``)."""
-        m = self.cls.__new__(self.cls)
-        d = m.__dict__
-        d.update(self.base)
-        d.update(zip(self.names, values))
-        return m
-
-
-_FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
-    mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_hil_state_quaternion_message,
-    mavlink.MAVLink_vision_position_estimate_message, mavlink.MAVLink_hil_gps_message,
-    mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message,
-    mavlink.MAVLink_odometry_message)}
-
-
-def fast_specs(classes) -> dict:
-    """The :class:`WireParser` plans of some pymavlink message classes (numeric fields only: char
-    arrays need pymavlink's string handling), by message id."""
-    return {c.id: _FastSpec(c) for c in classes}
-
-
-_V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
-_Header = mavlink.MAVLink_header
-_new_header = object.__new__  # a bare MAVLink_header, filled with what its __init__ sets
-_V2_OVERHEAD = 12  # 10 header + 2 checksum
-_MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
-
-
-class WireParser:
-    """MAVLink 2 datagram parser with a fast path for the simulator-link messages.
-
-    Unsigned MAVLink 2 frames of HEARTBEAT and the five HIL messages are checked (length,
-    CRC with the message's CRC_EXTRA) and unpacked here, into the same pymavlink message
-    objects pymavlink would build, at a fraction of its cost; anything else (MAVLink 1,
-    signed frames, other messages, garbage) goes through :func:`parse_datagram`.
-    """
-
-    def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset(),
-                 specs: dict | None = None) -> None:
-        self.mav = mav
-        self.raw_ids = raw_ids
-        self.specs = _FAST if specs is None else specs  # message id -> plan (see fast_specs)
-
-    def parse(self, data: bytes) -> tuple[list, int]:
-        """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`.
-
-        Messages whose id is in ``raw_ids`` come as ``(msg_id, payload_tuple)`` (the struct fields in
-        wire order, arrays flattened) instead of message objects: the decoders' ``*_raw`` methods
-        take those.
-        """
-        out: list = []
-        raw_ids = self.raw_ids
-        specs = self.specs
-        bad = 0
-        i, n = 0, len(data)
-        while i < n:
-            if n - i < _V2_OVERHEAD or data[i] != _MAGIC_V2 or data[i + 2] != 0:
-                msgs, b = parse_datagram(self.mav, data[i:])
-                return out + msgs, bad + b
-            _, plen, _, compat, seq, sysid, compid, lo, hi = _V2_HEADER.unpack_from(data, i)
-            end = i + _V2_OVERHEAD + plen
-            msg_id = lo | (hi << 16)
-            spec = specs.get(msg_id)
-            if end > n or spec is None or plen > spec.size:
-                msgs, b = parse_datagram(self.mav, data[i:min(end, n)] if spec is None else data[i:])
-                out += msgs
-                bad += b
-                if end > n or spec is not None:
-                    return out, bad
-                i = end
-                continue
-            crc = data[end - 2] | (data[end - 1] << 8)
-            if crc16.mcrf4xx(spec.crc_extra, crc16.mcrf4xx(data[i + 1:end - 2])) != crc:
-                bad += 1
-                i = end
-                continue
-            if plen == spec.size:
-                t = spec.unpacker.unpack_from(data, i + 10)
-            else:  # MAVLink 2 trims trailing zero bytes
-                t = spec.unpacker.unpack(data[i + 10:end - 2] + bytes(spec.size - plen))
-            if msg_id in raw_ids:
-                out.append((msg_id, t))
-                i = end
-                continue
-            m = spec.build(t if spec.flat else [t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])
-            buf = bytearray(data[i:end])
-            d = m.__dict__
-            d["_msgbuf"] = buf
-            d["_payload"] = buf[6:-2]
-            d["_crc"] = crc
-            h = _new_header(_Header)
-            h.__dict__.update(mlen=plen, seq=seq, srcSystem=sysid, srcComponent=compid, msgId=msg_id,
-                              incompat_flags=0, compat_flags=compat)
-            d["_header"] = h
-            out.append(m)
-            i = end
-        return out, bad

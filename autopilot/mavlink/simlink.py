@@ -36,15 +36,8 @@ from dataclasses import dataclass
 
 from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
 from autopilot.geo import Home
-from autopilot.mavlink.hil_codec import (
-    UNKNOWN_TRUTH,
-    HilCodec,
-    WireParser,
-    encode_actuators_bytes,
-    mavlink,
-    new_parser,
-    pack,
-)
+from autopilot.mavlink.framing import WireParser, new_parser, pack
+from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec, encode_actuators_bytes, mavlink
 
 __all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
 

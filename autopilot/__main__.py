@@ -20,7 +20,7 @@ import numpy as np
 
 from autopilot.airframe import DEFAULT_AIRFRAME_PATH, PARAMS_DIR, ConfigError, load_yaml_file
 from autopilot.geo import Home
-from autopilot.mavlink.gcs_link import parse_hostport
+from autopilot.mavlink.framing import parse_hostport
 from autopilot.params import DEFAULT_VALUES_PATH, ParamError
 
 DEFAULT_SIM_CONFIG = PARAMS_DIR / "sim.yaml"
@@ -135,7 +135,7 @@ def _remote(text: str | None, default_port: int) -> tuple[str, int] | None:
         return ("127.0.0.1", default_port)
     if text.lower() == "none":
         return None
-    return parse_hostport(text)
+    return parse_hostport(text, default_host="127.0.0.1")
 
 
 def config_from_args(args):

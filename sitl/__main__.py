@@ -17,9 +17,10 @@ import numpy as np
 
 from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
 from autopilot.geo import Home
+from autopilot.mavlink.framing import parse_hostport
 from autopilot.mavlink.hil_codec import HilCodec
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
-from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
+from sitl.link import RECONNECT_MODES, HilServer, LinkConfig
 from sitl.plant import Plant
 from sitl.trim import TrimError
 from sitl.truthlog import TruthLog
@@ -54,7 +55,7 @@ def _speed(text: str) -> float | None:
 
 def _hostport(text: str) -> tuple[str, int]:
     try:
-        return parse_hostport(text)
+        return parse_hostport(text, default_host=None)  # the plant needs the autopilot host
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 

@@ -45,7 +45,7 @@ from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, decode_actua
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 
-__all__ = ["LinkConfig", "LinkStats", "HilServer", "RECONNECT_MODES", "parse_hostport"]
+__all__ = ["LinkConfig", "LinkStats", "HilServer", "RECONNECT_MODES"]
 
 RECONNECT_MODES = ("reset", "continue")
 #: The simulator's MAVLink identity (jMAVSim's component id).
@@ -60,20 +60,6 @@ _BAD_LOG_EVERY = 1000
 _MAX_WAIT_S = 0.1
 _ID_ACT = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
-
-
-def parse_hostport(text: str) -> tuple[str, int]:
-    """``"HOST:PORT"`` -> (host, port); ValueError with a readable message otherwise."""
-    host, sep, port = text.rpartition(":")
-    if not sep or not host:
-        raise ValueError(f"expected HOST:PORT, got {text!r}")
-    try:
-        p = int(port)
-    except ValueError:
-        raise ValueError(f"port must be an integer in {text!r}") from None
-    if not 0 < p < 65536:
-        raise ValueError(f"port out of range in {text!r}")
-    return host, p
 
 
 @dataclass(frozen=True)

@@ -341,3 +341,15 @@ def test_encode_frame_bytes_matches_pymavlink_at_the_edges_of_the_integer_fields
         speed = values[k + 1] / 100.0
         ref = b"".join(pack(slow, m) for m in codec.encode_frame(f, speed, True, False))
         assert codec.encode_frame_bytes(fast, f, speed, True, False) == ref
+
+
+def test_parse_hostport_takes_the_callers_default_host_or_requires_one():
+    from autopilot.mavlink.framing import parse_hostport
+
+    assert parse_hostport("10.0.0.2:4560", None) == ("10.0.0.2", 4560)
+    assert parse_hostport("14550", "127.0.0.1") == ("127.0.0.1", 14550)
+    assert parse_hostport(":14550", "127.0.0.1") == ("127.0.0.1", 14550)
+    for text, default in (("localhost", None), (":4560", None), ("h:x", "127.0.0.1"), ("h:0", None),
+                          ("h:65536", "127.0.0.1"), ("nohostport", "127.0.0.1")):
+        with pytest.raises(ValueError):
+            parse_hostport(text, default)

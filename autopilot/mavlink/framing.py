@@ -222,7 +222,7 @@ class WireParser:
 
 # --- endpoints ----------------------------------------------------------------------------
 
-def parse_hostport(text: str, default_host: str | None = None) -> tuple[str, int]:
+def parse_hostport(text: str, default_host: str | None) -> tuple[str, int]:
     """``HOST:PORT`` -> (host, port), port 1-65535; ValueError with a readable message otherwise.
 
     With a ``default_host``, ``PORT`` and ``:PORT`` mean that host; without one the host is

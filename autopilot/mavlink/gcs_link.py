@@ -32,7 +32,7 @@ from autopilot.mavlink.fastpack import trimmed_payload
 from autopilot.mavlink.framing import WireParser, fast_specs, frame
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
-__all__ = ["GcsLink", "parse_hostport", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES"]
+__all__ = ["GcsLink", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES"]
 
 _MAX_DATAGRAM = 65535
 _UNSIGNED_OK = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
@@ -43,20 +43,6 @@ MAX_BATCH_BYTES = 1472
 FAST_RX_MESSAGES = (mavlink.MAVLink_set_position_target_local_ned_message,
                     mavlink.MAVLink_set_attitude_target_message)
 _FAST_RX = fast_specs(FAST_RX_MESSAGES)
-
-
-def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
-    """``HOST:PORT`` or ``PORT`` -> (host, port); ValueError with a clear message otherwise."""
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = default_host, text
-    try:
-        p = int(port)
-    except ValueError:
-        raise ValueError(f"expected HOST:PORT, got {text!r}") from None
-    if not 0 <= p <= 65535:
-        raise ValueError(f"port out of range in {text!r}")
-    return host or default_host, p
 
 
 @dataclass

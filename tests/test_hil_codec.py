@@ -320,8 +320,13 @@ def test_wire_integer_rounding_is_the_clamped_int_of_round():
         assert _u16(x) == u and type(_u16(x)) is int, x
 
 
+def _finite_clip(v: float, lo: float, hi: float) -> float:
+    """The reference clip: min/max for finite ``v``, 0 otherwise."""
+    return min(hi, max(lo, v)) if math.isfinite(v) else 0.0
+
+
 def test_raw_actuator_clips_are_min_max_bit_for_bit_signed_zeros_included():
-    from autopilot.mavlink.hil_codec import _finite_clip, _sym_clip, _unit_clip
+    from autopilot.mavlink.hil_codec import _sym_clip, _unit_clip
 
     bits = lambda v: np.array([v]).tobytes()  # noqa: E731
     for x in _edge_values() + np.random.default_rng(4).uniform(-2.0, 2.0, 20_000).tolist():

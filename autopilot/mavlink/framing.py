@@ -29,6 +29,7 @@ __all__ = [
     "parse_datagram",
     "WireParser",
     "fast_specs",
+    "payload_fields",
     "SIM_LINK_MESSAGES",
     "parse_hostport",
 ]
@@ -147,6 +148,19 @@ def fast_specs(classes) -> dict:
 
 
 _SIM_LINK_SPECS = fast_specs(SIM_LINK_MESSAGES)
+
+
+def payload_fields(msg: mavlink.MAVLink_message) -> tuple:
+    """The fields of ``msg`` as :class:`WireParser` gives them for ``raw_ids``: in wire order
+    (pymavlink's ``ordered_fieldnames``), arrays flattened."""
+    out: list = []
+    for name in msg.ordered_fieldnames:
+        v = getattr(msg, name)
+        if isinstance(v, (list, tuple)):
+            out.extend(v)
+        else:
+            out.append(v)
+    return tuple(out)
 
 
 class WireParser:

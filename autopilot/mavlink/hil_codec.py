@@ -55,7 +55,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
-from autopilot.mavlink.framing import pack, pack_payload
+from autopilot.mavlink.framing import pack, pack_payload, payload_fields
 
 __all__ = [
     "mavlink",
@@ -239,55 +239,11 @@ class HilCodec:
             accel_W=accel_W,
         )
 
-    def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
-        """HIL_SENSOR -> (imu, mag or None, baro or None), paper frames."""
-        t = msg.time_usec
-        f = msg.fields_updated
-        imu = ImuSample(t, frames.b_from_frd((msg.xgyro, msg.ygyro, msg.zgyro)),
-                        frames.b_from_frd((msg.xacc, msg.yacc, msg.zacc)))
-        mag = None
-        if f & FIELDS_MAG == FIELDS_MAG:
-            mag = MagSample(t, frames.b_from_frd((msg.xmag, msg.ymag, msg.zmag)))
-        baro = None
-        if f & FIELDS_BARO == FIELDS_BARO:
-            baro = BaroSample(t, msg.pressure_alt - self.home.alt_m, msg.abs_pressure)
-        return imu, mag, baro
-
-    def decode_fix(self, msg) -> PositionFix:
-        """VISION_POSITION_ESTIMATE -> PositionFix (W frame, per-axis variance)."""
-        c = msg.covariance
-        return PositionFix(msg.usec, frames.w_from_ned((msg.x, msg.y, msg.z)),
-                           np.array((c[0], c[6], c[11]), dtype=float))
-
     def decode_gps(self, msg) -> GpsFix:
         """HIL_GPS -> GpsFix (geodetic position, W velocity)."""
         return GpsFix(msg.time_usec, msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0,
                       frames.w_from_ned((msg.vn / 100.0, msg.ve / 100.0, msg.vd / 100.0)),
                       msg.eph / 100.0, msg.epv / 100.0)
-
-    def decode_truth(self, msg) -> TruthState:
-        """HIL_STATE_QUATERNION -> TruthState (paper frames, SI)."""
-        ned = self.home.to_local(msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0)
-        return TruthState(
-            time_us=msg.time_usec,
-            pos_W=frames.w_from_ned(ned),
-            vel_W=frames.w_from_ned((msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)),
-            q_WB=frames.quat_w_from_ned(msg.attitude_quaternion),
-            omega_B=frames.b_from_frd((msg.rollspeed, msg.pitchspeed, msg.yawspeed)),
-            accel_W=frames.w_from_ned((msg.xacc, msg.yacc, msg.zacc)) * (G0_STANDARD / 1000.0),
-        )
-
-    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
-                     truth: TruthState | None = None) -> SensorFrame:
-        """One step's messages -> SensorFrame; ``truth`` is the latest decoded ground truth."""
-        imu, mag, baro = self.decode_sensor(sensor_msg)
-        return SensorFrame(
-            time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
-            fix=None if fix_msg is None else self.decode_fix(fix_msg),
-            gps=None if gps_msg is None else self.decode_gps(gps_msg),
-            truth=UNKNOWN_TRUTH if truth is None else truth,
-        )
-
 
     # --- the lean path: wire bytes and raw payload tuples, no pymavlink message objects ------
     def encode_frame_bytes(self, mav: mavlink.MAVLink, frame: SensorFrame, airspeed_mps: float = 0.0,
@@ -358,9 +314,30 @@ class HilCodec:
             _i16(c2 * -1.0 * k))
         return pack_payload(mav, _ID_TRUTH, _CRC_TRUTH, payload)
 
+    # --- decoding: one implementation on the raw payload tuples (framing.WireParser ``raw_ids``,
+    # the fields in wire order, arrays flattened); a pymavlink message is decoded through the same
+    # tuple (:func:`~autopilot.mavlink.framing.payload_fields`), so both give the same bits.
+    def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
+        """HIL_SENSOR message -> (imu, mag or None, baro or None): :meth:`decode_sensor_raw`."""
+        return self.decode_sensor_raw(payload_fields(msg))
+
+    def decode_fix(self, msg) -> PositionFix:
+        """VISION_POSITION_ESTIMATE message -> PositionFix: :meth:`decode_fix_raw`."""
+        return self.decode_fix_raw(payload_fields(msg))
+
+    def decode_truth(self, msg) -> TruthState:
+        """HIL_STATE_QUATERNION message -> TruthState: :meth:`decode_truth_raw`."""
+        return self.decode_truth_raw(payload_fields(msg))
+
+    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
+                     truth: TruthState | None = None) -> SensorFrame:
+        """One step's messages -> SensorFrame: :meth:`decode_frame_raw`."""
+        return self.decode_frame_raw(payload_fields(sensor_msg),
+                                     None if fix_msg is None else payload_fields(fix_msg), gps_msg, truth)
+
     def decode_sensor_raw(self, t: tuple) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
-        """:meth:`decode_sensor` of a raw HIL_SENSOR payload tuple
-        (:class:`~autopilot.mavlink.framing.WireParser` ``raw_ids``)."""
+        """HIL_SENSOR payload tuple -> (imu, mag or None, baro or None), paper frames
+        (:func:`frames.b_from_frd` multiplies by (1, -1, -1))."""
         time_us, xa, ya, za, xg, yg, zg, xm, ym, zm, p_hpa, _, p_alt, _, f, _ = t
         imu = ImuSample(time_us, np.array((xg * 1.0, yg * -1.0, zg * -1.0)),
                         np.array((xa * 1.0, ya * -1.0, za * -1.0)))
@@ -373,12 +350,13 @@ class HilCodec:
         return imu, mag, baro
 
     def decode_fix_raw(self, t: tuple) -> PositionFix:
-        """:meth:`decode_fix` of a raw VISION_POSITION_ESTIMATE payload tuple."""
+        """VISION_POSITION_ESTIMATE payload tuple -> PositionFix (W frame, per-axis variance: the
+        covariance diagonal at 0, 6, 11)."""
         return PositionFix(t[0], np.array((t[1] * 1.0, t[2] * -1.0, t[3] * -1.0)),
                            np.array((t[7], t[13], t[18]), dtype=float))
 
     def decode_truth_raw(self, t: tuple) -> TruthState:
-        """:meth:`decode_truth` of a raw HIL_STATE_QUATERNION payload tuple."""
+        """HIL_STATE_QUATERNION payload tuple -> TruthState (paper frames, SI)."""
         (time_us, q0, q1, q2, q3, p, q, r, lat, lon, alt, vx, vy, vz, _, _, xa, ya, za) = t
         n, e, d = self.home.to_local(lat / _DEGE7, lon / _DEGE7, alt / 1000.0)
         k = G0_STANDARD / 1000.0
@@ -393,7 +371,8 @@ class HilCodec:
 
     def decode_frame_raw(self, sensor: tuple, fix: tuple | None = None, gps_msg=None,
                          truth: TruthState | None = None) -> SensorFrame:
-        """:meth:`decode_frame` from raw HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples."""
+        """One step -> SensorFrame from the HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples
+        and the HIL_GPS message; ``truth`` is the latest decoded ground truth."""
         imu, mag, baro = self.decode_sensor_raw(sensor)
         return SensorFrame(
             time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
@@ -442,8 +421,9 @@ def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
 
 
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
-    """:func:`decode_actuators` of a raw HIL_ACTUATOR_CONTROLS payload tuple
-    (time_usec, flags, controls[16], mode)."""
+    """HIL_ACTUATOR_CONTROLS payload tuple (time_usec, flags, controls[16], mode) -> ActuatorCommand.
+    Non-finite channels read 0 and every channel is clipped to its range (rotors [0, 1], tail and
+    tilts [-1, 1]): a plant never flies NaN."""
     time_us, _, w1, tail, w3, a1, a3 = t[:7]
     return ActuatorCommand(time_us, _unit_clip(w1), _sym_clip(tail), _unit_clip(w3), _sym_clip(a1),
                            _sym_clip(a3), bool(t[18] & _SAFETY_ARMED))
@@ -453,15 +433,15 @@ _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def _unit_clip(v: float) -> float:
-    """``_finite_clip(v, 0.0, 1.0)`` (the same branches as ``min(1.0, max(0.0, v))``, signed zeros
-    included; NaN fails every comparison, ±inf is caught by the last one)."""
+    """``min(1.0, max(0.0, v))`` for finite ``v``, 0 otherwise (the same branches as min/max, signed
+    zeros included; NaN fails every comparison, ±inf is caught by the last one)."""
     if 0.0 < v < 1.0:
         return v
     return (1.0 if v >= 1.0 else 0.0) if math.isfinite(v) else 0.0
 
 
 def _sym_clip(v: float) -> float:
-    """``_finite_clip(v, -1.0, 1.0)``, as :func:`_unit_clip`."""
+    """``min(1.0, max(-1.0, v))`` for finite ``v``, 0 otherwise, as :func:`_unit_clip`."""
     if -1.0 < v < 1.0:
         return v
     return (1.0 if v >= 1.0 else -1.0) if math.isfinite(v) else 0.0
@@ -476,18 +456,6 @@ def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_contr
     return mavlink.MAVLink_hil_actuator_controls_message(cmd.time_us, controls, mode, LOCKSTEP_FLAG)
 
 
-def _finite_clip(v: float, lo: float, hi: float) -> float:
-    return min(hi, max(lo, v)) if math.isfinite(v) else 0.0
-
-
 def decode_actuators(msg) -> ActuatorCommand:
-    """HIL_ACTUATOR_CONTROLS -> ActuatorCommand. Non-finite channels read 0 and every channel
-    is clipped to its range (rotors [0, 1], tail and tilts [-1, 1]): a plant never flies NaN."""
-    c = msg.controls
-    return ActuatorCommand(
-        time_us=msg.time_usec,
-        w1=_finite_clip(c[0], 0.0, 1.0), tail=_finite_clip(c[1], -1.0, 1.0),
-        w3=_finite_clip(c[2], 0.0, 1.0), a1=_finite_clip(c[3], -1.0, 1.0),
-        a3=_finite_clip(c[4], -1.0, 1.0),
-        armed=bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-    )
+    """HIL_ACTUATOR_CONTROLS message -> ActuatorCommand: :func:`decode_actuators_raw`."""
+    return decode_actuators_raw(payload_fields(msg))

@@ -50,10 +50,10 @@ from autopilot.datatypes import BaroSample, ImuSample, MagSample, NavState, Posi
 from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.estimation.config import PARAM_NAMES, EkfConfig
-from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, SensorHealth, SensorStats
+from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, InnovationHealth, SensorStats
 from autopilot.frames import quat_conj, quat_mul
 
-__all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
+__all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "InnovationHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
 
 _isfinite = math.isfinite

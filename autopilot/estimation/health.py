@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["EkfFlags", "SensorHealth", "EkfHealth", "SensorStats", "COV_REASONS"]
+__all__ = ["EkfFlags", "InnovationHealth", "EkfHealth", "SensorStats", "COV_REASONS"]
 
 
 class EkfFlags(NamedTuple):
@@ -22,7 +22,7 @@ COV_REASONS = ("", "non-finite state or covariance", "position covariance", "att
 
 
 @dataclass(frozen=True, slots=True)
-class SensorHealth:
+class InnovationHealth:
     """Innovation statistics of one sensor.
 
     nis : latest normalised innovation squared; nis_avg : exponential running average of the
@@ -55,9 +55,9 @@ class EkfHealth:
 
     time_us: int
     initialised: bool
-    fix: SensorHealth
-    mag: SensorHealth
-    baro: SensorHealth
+    fix: InnovationHealth
+    mag: InnovationHealth
+    baro: InnovationHealth
     cov_diag: np.ndarray
     cov_trace: float
     baro_offset_m: float
@@ -98,9 +98,9 @@ class SensorStats:
             self.rejected += 1
             self.consecutive += 1
 
-    def snapshot(self, now_us: int) -> SensorHealth:
+    def snapshot(self, now_us: int) -> InnovationHealth:
         since = float("inf") if self.last_accept_us is None else (now_us - self.last_accept_us) * 1e-6
-        return SensorHealth(dof=self.dof, nis=self.nis, nis_avg=self.nis_avg,
+        return InnovationHealth(dof=self.dof, nis=self.nis, nis_avg=self.nis_avg,
                             nis_mean=self.nis_sum / self.accepted if self.accepted else float("nan"),
                             test_ratio=self.nis / self.gate, accepted=self.accepted, rejected=self.rejected,
                             stale=self.stale, consecutive_rejected=self.consecutive, since_accept_s=since)

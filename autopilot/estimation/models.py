@@ -263,19 +263,29 @@ def _inv_small(S):
 
 
 @njit(cache=True)
+def _times_Ht(M, H):
+    """``M Hᵀ`` for an (N_ERR, N_ERR) ``M`` and an (m, N_ERR) ``H``, skipping H's zeros (each entry
+    summed over k = 0..N_ERR-1 in order, from 0.0)."""
+    m = H.shape[0]
+    n = N_ERR
+    MHt = np.zeros((n, m))
+    for a in range(m):
+        for k in range(n):
+            h = H[a, k]
+            if h != 0.0:
+                for i in range(n):
+                    MHt[i, a] += M[i, k] * h
+    return MHt
+
+
+@njit(cache=True)
 def _fuse(xn, P, H, y, R, gate, out):
     """Gated EKF update with the Joseph form ``P ← (I-KH) P (I-KH)ᵀ + K R Kᵀ``, evaluated through
     the structure of ``A = I - KH`` (``A P = P - K (P Hᵀ)ᵀ``, ``(A P) Aᵀ = A P - (A P Hᵀ) Kᵀ``, P
     symmetric) and skipping H's zeros; out = (nis, accepted)."""
     m = H.shape[0]
     n = N_ERR
-    PHt = np.zeros((n, m))
-    for a in range(m):
-        for k in range(n):
-            h = H[a, k]
-            if h != 0.0:
-                for i in range(n):
-                    PHt[i, a] += P[i, k] * h
+    PHt = _times_Ht(P, H)
     S = R.copy()
     for a in range(m):
         for k in range(n):
@@ -309,13 +319,7 @@ def _fuse(xn, P, H, y, R, gate, out):
             for a in range(m):
                 s += K[i, a] * PHt[j, a]
             AP[i, j] -= s
-    APHt = np.zeros((n, m))
-    for a in range(m):
-        for k in range(n):
-            h = H[a, k]
-            if h != 0.0:
-                for i in range(n):
-                    APHt[i, a] += AP[i, k] * h
+    APHt = _times_Ht(AP, H)
     KR = np.zeros((n, m))
     for i in range(n):
         for a in range(m):

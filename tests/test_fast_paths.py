@@ -1,4 +1,4 @@
-"""The performance fast paths give exactly what the paths they replace give (issue 3/4 benchmarks)."""
+"""The performance fast paths give exactly what the paths they replace give, bit for bit (see bench/)."""
 
 from __future__ import annotations
 

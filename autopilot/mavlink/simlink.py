@@ -1,24 +1,25 @@
 """The autopilot end of the lockstep simulator link (DESIGN §6.1).
 
-The plant (``python -m sitl``) knows this end's address and speaks first: HEARTBEAT at 1 Hz
-until our HEARTBEAT comes back, then one step at a time: the position fix, GPS and ground
-truth of the step, and HIL_SENSOR last (the step trigger). We answer every HIL_SENSOR with
+The plant (``python -m sitl``) knows this end's address and speaks first: HEARTBEAT
+(link.heartbeat_hz, 1 Hz) until our HEARTBEAT comes back, then one step at a time: the position
+fix, GPS and ground truth of the step, and HIL_SENSOR last (the step trigger). We answer every HIL_SENSOR with
 exactly one HIL_ACTUATOR_CONTROLS whose ``time_usec`` echoes it; the plant advances only
 then. A sample the plant re-sends after a silence keeps its ``time_usec``: it is answered
 again with the same command and never stepped twice.
 
-Typical use by the process shell (the vehicle clock is ``step.frame.time_us``)::
+Typical use by the process shell (``autopilot.app``: one ``select`` over this socket and the
+ground-station sockets; the vehicle clock is ``step.frame.time_us``)::
 
     link = SimLink("0.0.0.0", 4560, sysid=1, compid=1, home=home)
     while running:
-        step = link.poll(0.05)
+        select.select([link.fileno(), *gcs_fds], [], [], 0.02)
         link.heartbeat(time.monotonic())
-        if step is None:
-            if link.link_lost(time.monotonic()): ...  # failsafe + STATUSTEXT
-            continue
-        if step.plant_restarted: ...                   # re-initialise estimator and modes
-        cmd = core.step(step.frame)                    # cmd.time_us == step.frame.time_us
-        link.send_actuators(cmd)
+        while (step := link.poll(0.0)) is not None:        # every step that has arrived
+            if not step.is_new: ...                        # answer again, do not step (see below)
+            if step.plant_restarted: ...                   # re-initialise estimator and vehicle
+            cmd = ...                                      # estimate, vehicle, control: cmd.time_us
+            link.send_actuators(cmd)                       # == step.frame.time_us
+        if link.link_lost(time.monotonic()): ...           # failsafe + STATUSTEXT
 
 With ``auto_answer_resends=True`` (the default) a re-sent sample that was already answered
 is answered inside :meth:`SimLink.poll` with the identical packet and not returned; with
@@ -57,9 +58,10 @@ class SimStep:
     """One sensor step from the plant.
 
     frame : the decoded step (paper frames); ``frame.truth`` is the latest ground truth
-        (``time_us == -1`` and NaN before the first HIL_STATE_QUATERNION), at float32
-        precision when the plant also sends it as ODOMETRY (``--precise-truth``), else with
-        HIL_STATE_QUATERNION's quantisation (about 1 cm, 1 cm/s).
+        (``time_us == -1`` and NaN before the first HIL_STATE_QUATERNION, and throughout when
+        :attr:`SimLink.decode_truth` is False), at float32 precision when the plant also sends
+        it as ODOMETRY (``--precise-truth``), else with HIL_STATE_QUATERNION's quantisation
+        (about 1 cm, 1 cm/s).
     is_new : False for a re-sent sample already delivered (answer again, do not step).
     plant_restarted : the sample's time went backwards: the plant was reset or restarted.
     """
@@ -113,7 +115,7 @@ class SimLink:
         self._hb_period = 1.0 / heartbeat_hz
         self._clock = clock
         self._mav = new_parser(sysid, compid)
-        # the step's messages come as raw payload tuples (decoded by the codec's *_raw methods)
+        # HIL_SENSOR, the fix and the truth come as raw payload tuples (the codec's *_raw decoders)
         self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)))
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((bind_host, port))

@@ -30,6 +30,7 @@ __all__ = [
     "WireParser",
     "fast_specs",
     "payload_fields",
+    "message_from_fields",
     "SIM_LINK_MESSAGES",
     "parse_hostport",
 ]
@@ -161,6 +162,15 @@ def payload_fields(msg: mavlink.MAVLink_message) -> tuple:
         else:
             out.append(v)
     return tuple(out)
+
+
+def message_from_fields(cls, fields: tuple) -> mavlink.MAVLink_message:
+    """The inverse of :func:`payload_fields`: ``cls(...)`` from its fields in wire order, arrays
+    flattened (regrouped into the constructor's order and lists)."""
+    spec = _SIM_LINK_SPECS.get(cls.id)
+    if spec is None or spec.cls is not cls:
+        spec = _FastSpec(cls)
+    return cls(*[fields[s] if k == 1 else list(fields[s:s + k]) for s, k in spec.plan])
 
 
 class WireParser:

@@ -55,7 +55,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
-from autopilot.mavlink.framing import pack, pack_payload, payload_fields
+from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
 
 __all__ = [
     "mavlink",
@@ -90,9 +90,6 @@ GPS_FIX_3D = 3
 _UINT16_UNKNOWN = 65535
 _INT16_MAX = 32767
 _DEGE7 = 1e7
-_NAN3 = (math.nan, math.nan, math.nan)
-#: VISION_POSITION_ESTIMATE covariance: the diagonal indices of the 21-entry upper triangle.
-_COV_DIAG = (0, 6, 11, 15, 18, 20)
 _N_CONTROLS = 16
 
 #: Placeholder truth before the first HIL_STATE_QUATERNION (time_us = -1, NaN values).
@@ -159,15 +156,22 @@ class HilCodec:
         out.append(self.encode_sensor(frame.imu, frame.mag, frame.baro))
         return out
 
+    # --- encoding: one implementation per message, its payload fields in wire order; the message
+    # objects are built from them (framing.message_from_fields), the lean path packs them directly
     def encode_sensor(self, imu: ImuSample, mag: MagSample | None,
                       baro: BaroSample | None) -> mavlink.MAVLink_hil_sensor_message:
         """HIL_SENSOR for ``imu.time_us`` (the step time), FRD, PX4 fields_updated bits."""
-        acc = frames.frd_from_b(imu.accel_B).tolist()
-        gyr = frames.frd_from_b(imu.gyro_B).tolist()
+        return message_from_fields(mavlink.MAVLink_hil_sensor_message, self._sensor_fields(imu, mag, baro))
+
+    def _sensor_fields(self, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> tuple:
+        # FRD: frames.frd_from_b multiplies by (1, -1, -1)
+        a0, a1, a2 = _floats(imu.accel_B)
+        g0, g1, g2 = _floats(imu.gyro_B)
         fields = FIELDS_ACCEL | FIELDS_GYRO
-        magv = _NAN3
+        m0 = m1 = m2 = math.nan
         if mag is not None:
-            magv = frames.frd_from_b(mag.field_B).tolist()
+            m0, m1, m2 = _floats(mag.field_B)
+            m0, m1, m2 = m0 * 1.0, m1 * -1.0, m2 * -1.0
             fields |= FIELDS_MAG
         p_hpa = alt_amsl = temp_c = math.nan
         if baro is not None:
@@ -175,20 +179,24 @@ class HilCodec:
             alt_amsl = self.home.alt_m + baro.alt_m
             temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
             fields |= FIELDS_BARO
-        return mavlink.MAVLink_hil_sensor_message(
-            imu.time_us, acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2], magv[0], magv[1], magv[2],
-            p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
+        return (imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
+                m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
 
     def encode_fix(self, fix: PositionFix,
                    reset_counter: int = 0) -> mavlink.MAVLink_vision_position_estimate_message:
         """VISION_POSITION_ESTIMATE: NED position at the measurement time, attitude NaN."""
-        p = frames.ned_from_w(fix.pos_W).tolist()
-        var = [float(v) for v in fix.var_m2]
-        cov = [0.0] * 21
-        for i, k in enumerate(_COV_DIAG):
-            cov[k] = var[i] if i < 3 else math.nan
-        return mavlink.MAVLink_vision_position_estimate_message(
-            fix.time_us, p[0], p[1], p[2], math.nan, math.nan, math.nan, cov, reset_counter)
+        return message_from_fields(mavlink.MAVLink_vision_position_estimate_message,
+                                   self._fix_fields(fix, reset_counter))
+
+    @staticmethod
+    def _fix_fields(fix: PositionFix, reset_counter: int) -> tuple:
+        x, y, z = _floats(fix.pos_W)
+        v0, v1, v2 = _floats(fix.var_m2)
+        nan = math.nan
+        # the covariance's upper triangle: position variances at 0, 6, 11, NaN at 15, 18, 20
+        return (fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
+                v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
+                nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
 
     def encode_gps(self, gps: GpsFix) -> mavlink.MAVLink_hil_gps_message:
         """HIL_GPS: a 3D fix with NED velocity in cm/s and the course over ground."""
@@ -204,17 +212,23 @@ class HilCodec:
     def encode_truth(self, truth: TruthState,
                      airspeed_mps: float = 0.0) -> mavlink.MAVLink_hil_state_quaternion_message:
         """HIL_STATE_QUATERNION: ground truth in NED/FRD and MAVLink units."""
-        n, e, d = frames.ned_from_w(truth.pos_W).tolist()
-        lat, lon, alt = self.home.to_global(n, e, d)
-        q = frames.quat_ned_from_w(truth.q_WB).tolist()
-        w = frames.frd_from_b(truth.omega_B).tolist()
-        v = frames.ned_from_w(truth.vel_W).tolist()
-        a = (frames.ned_from_w(truth.accel_W) * (1000.0 / G0_STANDARD)).tolist()
+        return message_from_fields(mavlink.MAVLink_hil_state_quaternion_message,
+                                   self._truth_fields(truth, airspeed_mps))
+
+    def _truth_fields(self, truth: TruthState, airspeed_mps: float) -> tuple:
+        # NED/FRD: frames.ned_from_w and frd_from_b multiply by (1, -1, -1), quat_ned_from_w negates y, z
+        x, y, z = _floats(truth.pos_W)
+        lat, lon, alt = self.home.to_global(x * 1.0, y * -1.0, z * -1.0)
+        q0, q1, q2, q3 = _floats(truth.q_WB)
+        w0, w1, w2 = _floats(truth.omega_B)
+        v0, v1, v2 = _floats(truth.vel_W)
+        c0, c1, c2 = _floats(truth.accel_W)
+        k = 1000.0 / G0_STANDARD
         tas = _u16(float(airspeed_mps) * 100.0)
-        return mavlink.MAVLink_hil_state_quaternion_message(
-            truth.time_us, q, w[0], w[1], w[2], int(round(lat * _DEGE7)), int(round(lon * _DEGE7)),
-            int(round(alt * 1000.0)), _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0),
-            tas, tas, _i16(a[0]), _i16(a[1]), _i16(a[2]))
+        return (truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
+                int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
+                _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
+                _i16(c1 * -1.0 * k), _i16(c2 * -1.0 * k))
 
     def encode_truth_odometry(self, truth: TruthState) -> mavlink.MAVLink_odometry_message:
         """ODOMETRY carrying the ground truth at float32 precision (NED position and velocity)."""
@@ -267,51 +281,14 @@ class HilCodec:
         return b"".join(parts)
 
     def _sensor_bytes(self, mav, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> bytes:
-        # the arithmetic of encode_sensor (frames.frd_from_b multiplies by (1, -1, -1))
-        a0, a1, a2 = _floats(imu.accel_B)
-        g0, g1, g2 = _floats(imu.gyro_B)
-        fields = FIELDS_ACCEL | FIELDS_GYRO
-        m0 = m1 = m2 = math.nan
-        if mag is not None:
-            m0, m1, m2 = _floats(mag.field_B)
-            m0, m1, m2 = m0 * 1.0, m1 * -1.0, m2 * -1.0
-            fields |= FIELDS_MAG
-        p_hpa = alt_amsl = temp_c = math.nan
-        if baro is not None:
-            p_hpa = baro.pressure_hpa
-            alt_amsl = self.home.alt_m + baro.alt_m
-            temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
-            fields |= FIELDS_BARO
-        payload = _S_SENSOR.pack(imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
-                                 m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
+        payload = _S_SENSOR.pack(*self._sensor_fields(imu, mag, baro))
         return pack_payload(mav, _ID_SENSOR, _CRC_SENSOR, payload)
 
     def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
-        x, y, z = _floats(fix.pos_W)
-        v0, v1, v2 = _floats(fix.var_m2)
-        nan = math.nan
-        # the covariance of encode_fix: position variances at 0, 6, 11, NaN at 15, 18, 20 (_COV_DIAG)
-        payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
-                              v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
-                              nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
-        return pack_payload(mav, _ID_FIX, _CRC_FIX, payload)
+        return pack_payload(mav, _ID_FIX, _CRC_FIX, _S_FIX.pack(*self._fix_fields(fix, reset_counter)))
 
     def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
-        # the arithmetic of encode_truth
-        x, y, z = _floats(truth.pos_W)
-        lat, lon, alt = self.home.to_global(x * 1.0, y * -1.0, z * -1.0)
-        q0, q1, q2, q3 = _floats(truth.q_WB)
-        w0, w1, w2 = _floats(truth.omega_B)
-        v0, v1, v2 = _floats(truth.vel_W)
-        c0, c1, c2 = _floats(truth.accel_W)
-        k = 1000.0 / G0_STANDARD
-        tas = _u16(float(airspeed_mps) * 100.0)
-        payload = _S_TRUTH.pack(
-            truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
-            int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
-            _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
-            _i16(c1 * -1.0 * k),
-            _i16(c2 * -1.0 * k))
+        payload = _S_TRUTH.pack(*self._truth_fields(truth, airspeed_mps))
         return pack_payload(mav, _ID_TRUTH, _CRC_TRUTH, payload)
 
     # --- decoding: one implementation on the raw payload tuples (framing.WireParser ``raw_ids``,
@@ -412,12 +389,20 @@ def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
     """``pack(mav, encode_actuators(cmd))``, byte for byte, packed directly."""
     if mav.signing.sign_outgoing:
         return pack(mav, encode_actuators(cmd))
+    return pack_payload(mav, _ID_ACT, _CRC_ACT, _S_ACT.pack(*_actuator_fields(cmd)))
+
+
+def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
+    """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
+    return message_from_fields(mavlink.MAVLink_hil_actuator_controls_message, _actuator_fields(cmd))
+
+
+def _actuator_fields(cmd: ActuatorCommand) -> tuple:
+    """HIL_ACTUATOR_CONTROLS payload fields in wire order: time_usec, flags, controls[16], mode."""
     mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
     if cmd.armed:
         mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    payload = _S_ACT.pack(cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11,
-                          mode)
-    return pack_payload(mav, _ID_ACT, _CRC_ACT, payload)
+    return (cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11, mode)
 
 
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
@@ -445,15 +430,6 @@ def _sym_clip(v: float) -> float:
     if -1.0 < v < 1.0:
         return v
     return (1.0 if v >= 1.0 else -1.0) if math.isfinite(v) else 0.0
-
-
-def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
-    """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
-    controls = [cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3] + [0.0] * (_N_CONTROLS - 5)
-    mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
-    if cmd.armed:
-        mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return mavlink.MAVLink_hil_actuator_controls_message(cmd.time_us, controls, mode, LOCKSTEP_FLAG)
 
 
 def decode_actuators(msg) -> ActuatorCommand:

@@ -28,23 +28,13 @@ from typing import Protocol
 import numpy as np
 
 from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
-from autopilot.datatypes import (
-    ActuatorCommand,
-    ActuatorState,
-    BaroSample,
-    GpsFix,
-    ImuSample,
-    MagSample,
-    PositionFix,
-    SensorFrame,
-    TruthState,
-)
+from autopilot.datatypes import ActuatorCommand, ActuatorState, SensorFrame, TruthState
 from autopilot.frames import quat_from_euler, quat_to_R
 from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams, rest_height
-from sitl.sensors import make_sensors
+from sitl.sensors import SensorSamples, make_sensors
 from sitl.trim import Trim, solve_trim
 from sitl.wind import WindModel, make_wind
 
@@ -58,8 +48,7 @@ MIN_PHYSICS_RATE_HZ = 1000
 class SensorModel(Protocol):
     """The plant's sensors (DESIGN §3.6): :class:`sitl.sensors.SensorSuite` or a test stub."""
 
-    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
-                ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
+    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray) -> SensorSamples:
         """Samples due at ``time_us`` (``None`` where a sensor has no sample at this time)."""
         ...
 

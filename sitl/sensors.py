@@ -53,7 +53,10 @@ from autopilot.geo import Home
 from sitl.config import section_to_kwargs
 from sitl.wind import child_generators
 
-__all__ = ["SensorParams", "SensorSuite", "make_sensors", "isa_pressure_hpa", "RateSchedule"]
+__all__ = ["SensorParams", "SensorSuite", "SensorSamples", "make_sensors", "isa_pressure_hpa", "RateSchedule"]
+
+#: What one measurement returns: the IMU sample and, where due, mag, baro, fix and GPS (else None).
+SensorSamples = tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]
 
 # ISO 2533 standard atmosphere, troposphere (physical constants, not settings)
 ISA_P0_PA = 101325.0          # sea-level pressure [Pa]
@@ -221,8 +224,7 @@ class SensorSuite:
         self._t_last_us = None
         self._t_last_baro_us = None
 
-    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray
-                ) -> tuple[ImuSample, MagSample | None, BaroSample | None, PositionFix | None, GpsFix | None]:
+    def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray) -> SensorSamples:
         """Sample every sensor due at ``time_us`` [µs] from ``truth`` and the specific force [m/s², B].
 
         Returns ``(imu, mag, baro, fix, gps)``; the IMU is always present, the others are None

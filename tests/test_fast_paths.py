@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from test_hil_codec import random_frames
 
 from autopilot.control.filters import LowPass2
 from autopilot.mavlink.messages import MessageRegistry
@@ -77,39 +78,6 @@ def test_registry_rate_cache_follows_invalidation():
 
 # --- simulator link: direct struct packing and raw decoding against pymavlink ------------------
 
-def _random_frames(n=200, seed=5):
-    from autopilot.datatypes import (
-        BaroSample,
-        GpsFix,
-        ImuSample,
-        MagSample,
-        PositionFix,
-        SensorFrame,
-        TruthState,
-    )
-
-    rng = np.random.default_rng(seed)
-    out = []
-    for k in range(n):
-        t = 1_000_000 + 10_000 * k
-        v3 = lambda s=1.0: rng.normal(scale=s, size=3)  # noqa: E731
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        gyro, acc = v3(), v3(5.0)
-        if k % 17 == 3:
-            gyro[1] = np.nan
-        if k % 23 == 5:
-            acc[:] = 0.0
-        out.append(SensorFrame(
-            time_us=t, imu=ImuSample(t, gyro, acc),
-            mag=MagSample(t, v3(0.3)) if k % 2 else None,
-            baro=BaroSample(t, float(rng.normal(5.0)), float(rng.normal(1000.0))) if k % 3 else None,
-            fix=PositionFix(t - 10_000, v3(10.0), np.full(3, 1e-4)) if k % 2 == 0 else None,
-            gps=GpsFix(t, 47.4 + 1e-5 * k, 8.5, 500.0, v3(), 0.3, 0.5) if k % 5 == 0 else None,
-            truth=TruthState(t, v3(10.0), v3(3.0), q, v3(), v3(2.0))))
-    return out
-
-
 def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
     from autopilot.geo import Home
     from autopilot.mavlink.framing import new_parser, pack
@@ -117,7 +85,7 @@ def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     slow, fast = new_parser(7, 8), new_parser(7, 8)
-    for k, f in enumerate(_random_frames()):
+    for k, f in enumerate(random_frames()):
         args = (float(k) * 0.37, k % 3 != 0, k % 7 == 0)
         ref = b"".join(pack(slow, m) for m in codec.encode_frame(f, *args))
         assert codec.encode_frame_bytes(fast, f, *args) == ref
@@ -134,7 +102,7 @@ def test_raw_decoders_give_what_the_message_decoders_give():
     ids = frozenset((mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE,
                      mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION))
     obj, raw = WireParser(new_parser(2, 2)), WireParser(new_parser(2, 2), raw_ids=ids)
-    for f in _random_frames():
+    for f in random_frames():
         data = codec.encode_frame_bytes(tx, f, 1.0)
         msgs, bad = obj.parse(data)
         items, bad_raw = raw.parse(data)

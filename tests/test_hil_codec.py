@@ -62,6 +62,30 @@ def make_frame(t=1_230_000, with_mag=True, with_baro=True, with_fix=True, with_g
     )
 
 
+def random_frames(n=200, seed=5):
+    """``n`` seeded random frames: every optional sample present or not, NaN and zero vectors."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        t = 1_000_000 + 10_000 * k
+        v3 = lambda s=1.0: rng.normal(scale=s, size=3)  # noqa: E731
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        gyro, acc = v3(), v3(5.0)
+        if k % 17 == 3:
+            gyro[1] = np.nan
+        if k % 23 == 5:
+            acc[:] = 0.0
+        out.append(SensorFrame(
+            time_us=t, imu=ImuSample(t, gyro, acc),
+            mag=MagSample(t, v3(0.3)) if k % 2 else None,
+            baro=BaroSample(t, float(rng.normal(5.0)), float(rng.normal(1000.0))) if k % 3 else None,
+            fix=PositionFix(t - 10_000, v3(10.0), np.full(3, 1e-4)) if k % 2 == 0 else None,
+            gps=GpsFix(t, 47.4 + 1e-5 * k, 8.5, 500.0, v3(), 0.3, 0.5) if k % 5 == 0 else None,
+            truth=TruthState(t, v3(10.0), v3(3.0), q, v3(), v3(2.0))))
+    return out
+
+
 def test_at_rest_level_the_accelerometer_reads_minus_g_frd():
     imu = ImuSample(0, np.zeros(3), np.array([0.0, 0.0, G]))  # specific force up, in B
     msg = wire(HilCodec(HOME).encode_sensor(imu, None, None))

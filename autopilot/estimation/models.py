@@ -279,6 +279,21 @@ def _times_Ht(M, H):
 
 
 @njit(cache=True)
+def _times_small(A, B):
+    """``A B`` for an (n, m) ``A`` and an (m, m) ``B`` (each entry summed over b = 0..m-1 in order,
+    from 0.0)."""
+    n, m = A.shape
+    AB = np.zeros((n, m))
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for b in range(m):
+                s += A[i, b] * B[b, a]
+            AB[i, a] = s
+    return AB
+
+
+@njit(cache=True)
 def _fuse(xn, P, H, y, R, gate, out):
     """Gated EKF update with the Joseph form ``P ← (I-KH) P (I-KH)ᵀ + K R Kᵀ``, evaluated through
     the structure of ``A = I - KH`` (``A P = P - K (P Hᵀ)ᵀ``, ``(A P) Aᵀ = A P - (A P Hᵀ) Kᵀ``, P
@@ -303,15 +318,11 @@ def _fuse(xn, P, H, y, R, gate, out):
         out[1] = 0.0
         return
     out[1] = 1.0
-    K = np.zeros((n, m))
+    K = _times_small(PHt, Si)                 # K = P Hᵀ S⁻¹
     dx = np.zeros(n)
     for i in range(n):
         for a in range(m):
-            s = 0.0
-            for b in range(m):
-                s += PHt[i, b] * Si[b, a]
-            K[i, a] = s
-            dx[i] += s * y[a]
+            dx[i] += K[i, a] * y[a]
     AP = P.copy()                             # A P = P - K (P Hᵀ)ᵀ
     for i in range(n):
         for j in range(n):
@@ -320,13 +331,7 @@ def _fuse(xn, P, H, y, R, gate, out):
                 s += K[i, a] * PHt[j, a]
             AP[i, j] -= s
     APHt = _times_Ht(AP, H)
-    KR = np.zeros((n, m))
-    for i in range(n):
-        for a in range(m):
-            s = 0.0
-            for b in range(m):
-                s += K[i, b] * R[b, a]
-            KR[i, a] = s
+    KR = _times_small(K, R)
     for i in range(n):
         for j in range(i, n):
             s = AP[i, j]

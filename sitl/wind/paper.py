@@ -83,22 +83,34 @@ class PaperWindField:
         return speed, self.azimuth
 
 
-class PaperWind:
-    """``paper``: Eq. 46-47 reproduced as written (module docstring)."""
+class _OnPaperField:
+    """A wind model on the paper's field: the field, and the speed and azimuth of the last update."""
 
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
         self.p = params
         self.field = PaperWindField(params, seed)
-        self._S_l = params.S_lateral
-        self._S_f = params.S_front
         self.last_speed = 0.0
         self.last_azimuth = float(params.azimuth0)
+
+    def _advance(self, t_s: float, pos_W: np.ndarray) -> tuple[float, float]:
+        """The field's (V [m/s], ψ_w [rad]) at ``t_s`` and the height ``pos_W[2]``, kept as last_*."""
+        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
+        self.last_speed, self.last_azimuth = V, psi_w
+        return V, psi_w
+
+
+class PaperWind(_OnPaperField):
+    """``paper``: Eq. 46-47 reproduced as written (module docstring)."""
+
+    def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
+        super().__init__(params, seed)
+        self._S_l = params.S_lateral
+        self._S_f = params.S_front
 
     def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (F_B [N], w_W [m/s]); vel_W is ignored, as in the paper."""
-        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
-        self.last_speed, self.last_azimuth = V, psi_w
+        V, psi_w = self._advance(t_s, pos_W)
         # ZYX angles of R_WB (autopilot.frames.euler_from_R, inlined for speed)
         s_theta = -float(R_WB[2, 0])
         s_theta = 1.0 if s_theta > 1.0 else (-1.0 if s_theta < -1.0 else s_theta)
@@ -114,20 +126,16 @@ class PaperWind:
         return force_B, wind_W
 
 
-class PaperPhysicalWind:
+class PaperPhysicalWind(_OnPaperField):
     """``paper-physical``: the paper's field with air-relative drag resolved into B."""
 
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
-        self.p = params
-        self.field = PaperWindField(params, seed)
+        super().__init__(params, seed)
         self._areas = tuple(params.areas_B().tolist())
-        self.last_speed = 0.0
-        self.last_azimuth = float(params.azimuth0)
 
     def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (F_B [N], w_W [m/s]) with F_B the drag of the air-relative velocity."""
-        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
-        self.last_speed, self.last_azimuth = V, psi_w
+        V, psi_w = self._advance(t_s, pos_W)
         wind_W = np.array([V * math.cos(psi_w), V * math.sin(psi_w), 0.0])
         return drag_force_B(self.p.A, self._areas, wind_W, vel_W, R_WB), wind_W

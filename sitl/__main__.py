@@ -41,16 +41,21 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_USAGE)
 
 
-def _speed(text: str) -> float | None:
-    if text == "max":
-        return None
+def _positive(text: str, expected: str, name: str) -> float:
+    """A finite number > 0; else an argparse error: ``{expected}, got ...`` / ``{name} must be > 0``."""
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'max' or a positive factor, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
     if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"speed factor must be > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
     return v
+
+
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    return _positive(text, "expected 'max' or a positive factor", "speed factor")
 
 
 def _hostport(text: str) -> tuple[str, int]:
@@ -88,13 +93,7 @@ def _initial(text: str) -> tuple[float, float, float] | None:
 
 
 def _duration(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"duration must be > 0, got {text!r}")
-    return v
+    return _positive(text, "expected seconds", "duration")
 
 
 def build_parser() -> argparse.ArgumentParser:

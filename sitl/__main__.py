@@ -17,18 +17,20 @@ import numpy as np
 
 from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
 from autopilot.geo import Home
+from autopilot.mavlink.framing import parse_hostport
 from autopilot.mavlink.hil_codec import HilCodec
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
-from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
+from sitl.link import RECONNECT_MODES, HilServer, LinkConfig
+from sitl.plant import Plant
 from sitl.trim import TrimError
 from sitl.truthlog import TruthLog
+from sitl.wind import WIND_MODELS
 
 __all__ = ["main", "build_parser"]
 
 PROG = "navig8-sitl"
 EXIT_USAGE = 2
 EXIT_RUNTIME = 1
-WIND_CHOICES = ("none", "paper", "paper-physical", "dryden", "gust")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,21 +41,26 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_USAGE)
 
 
-def _speed(text: str) -> float | None:
-    if text == "max":
-        return None
+def _positive(text: str, expected: str, name: str) -> float:
+    """A finite number > 0; else an argparse error: ``{expected}, got ...`` / ``{name} must be > 0``."""
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'max' or a positive factor, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
     if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"speed factor must be > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
     return v
+
+
+def _speed(text: str) -> float | None:
+    if text == "max":
+        return None
+    return _positive(text, "expected 'max' or a positive factor", "speed factor")
 
 
 def _hostport(text: str) -> tuple[str, int]:
     try:
-        return parse_hostport(text)
+        return parse_hostport(text, default_host=None)  # the plant needs the autopilot host
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -86,13 +93,7 @@ def _initial(text: str) -> tuple[float, float, float] | None:
 
 
 def _duration(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"duration must be > 0, got {text!r}")
-    return v
+    return _positive(text, "expected seconds", "duration")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local UDP port to send from and listen on (default: ephemeral)")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed of wind and sensors (default 0)")
-    p.add_argument("--wind", choices=WIND_CHOICES, default=None,
+    p.add_argument("--wind", choices=WIND_MODELS, default=None,
                    help="wind model (default: wind.model of the sim file)")
     p.add_argument("--speed", type=_speed, default=None, metavar="max|FACTOR",
                    help="'max' (lockstep as fast as the pair can go, default) or a real-time factor")
@@ -139,22 +140,13 @@ def _home(cfg: dict) -> Home:
     return home
 
 
-def _build_plant(args, cfg: dict):
+def _build_plant(args, cfg: dict) -> Plant:
     """The plant of :meth:`sitl.plant.Plant.from_config`, with the CLI's noise override."""
-    from sitl.plant import Plant
-    from sitl.sensors import make_sensors
-    from sitl.wind import make_wind
-
     if not args.noiseless:
         return Plant.from_config(args.params, args.sim, args.wind, args.seed)
-    af = Airframe.from_yaml(args.params)
     cfg = {k: dict(v) for k, v in cfg.items()}
     cfg.setdefault("sensors", {})["noiseless"] = True
-    name = cfg.get("wind", {}).get("model", "none") if args.wind is None else args.wind
-    wind_seed, sensor_seed = np.random.SeedSequence(args.seed).spawn(2)  # as Plant.from_config
-    wind = make_wind(name, cfg.get("wind", {}), wind_seed)
-    sensors = make_sensors(cfg.get("sensors", {}), cfg.get("home", {}), sensor_seed)
-    return Plant(af, cfg, wind, sensors)
+    return Plant.from_sim(Airframe.from_yaml(args.params), cfg, args.wind, args.seed)
 
 
 def _fail(text: str) -> None:

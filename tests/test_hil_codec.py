@@ -19,6 +19,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
+from autopilot.mavlink.framing import WireParser, new_parser, pack, parse_datagram
 from autopilot.mavlink.hil_codec import (
     FIELDS_ACCEL,
     FIELDS_BARO,
@@ -26,13 +27,9 @@ from autopilot.mavlink.hil_codec import (
     FIELDS_MAG,
     LOCKSTEP_FLAG,
     HilCodec,
-    WireParser,
     decode_actuators,
     encode_actuators,
     mavlink,
-    new_parser,
-    pack,
-    parse_datagram,
 )
 
 HOME = Home(51.0784, -114.1340, 1111.0)
@@ -63,6 +60,30 @@ def make_frame(t=1_230_000, with_mag=True, with_baro=True, with_fix=True, with_g
         if with_gps else None,
         truth=truth,
     )
+
+
+def random_frames(n=200, seed=5):
+    """``n`` seeded random frames: every optional sample present or not, NaN and zero vectors."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        t = 1_000_000 + 10_000 * k
+        v3 = lambda s=1.0: rng.normal(scale=s, size=3)  # noqa: E731
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        gyro, acc = v3(), v3(5.0)
+        if k % 17 == 3:
+            gyro[1] = np.nan
+        if k % 23 == 5:
+            acc[:] = 0.0
+        out.append(SensorFrame(
+            time_us=t, imu=ImuSample(t, gyro, acc),
+            mag=MagSample(t, v3(0.3)) if k % 2 else None,
+            baro=BaroSample(t, float(rng.normal(5.0)), float(rng.normal(1000.0))) if k % 3 else None,
+            fix=PositionFix(t - 10_000, v3(10.0), np.full(3, 1e-4)) if k % 2 == 0 else None,
+            gps=GpsFix(t, 47.4 + 1e-5 * k, 8.5, 500.0, v3(), 0.3, 0.5) if k % 5 == 0 else None,
+            truth=TruthState(t, v3(10.0), v3(3.0), q, v3(), v3(2.0))))
+    return out
 
 
 def test_at_rest_level_the_accelerometer_reads_minus_g_frd():
@@ -323,8 +344,13 @@ def test_wire_integer_rounding_is_the_clamped_int_of_round():
         assert _u16(x) == u and type(_u16(x)) is int, x
 
 
+def _finite_clip(v: float, lo: float, hi: float) -> float:
+    """The reference clip: min/max for finite ``v``, 0 otherwise."""
+    return min(hi, max(lo, v)) if math.isfinite(v) else 0.0
+
+
 def test_raw_actuator_clips_are_min_max_bit_for_bit_signed_zeros_included():
-    from autopilot.mavlink.hil_codec import _finite_clip, _sym_clip, _unit_clip
+    from autopilot.mavlink.hil_codec import _sym_clip, _unit_clip
 
     bits = lambda v: np.array([v]).tobytes()  # noqa: E731
     for x in _edge_values() + np.random.default_rng(4).uniform(-2.0, 2.0, 20_000).tolist():
@@ -344,3 +370,15 @@ def test_encode_frame_bytes_matches_pymavlink_at_the_edges_of_the_integer_fields
         speed = values[k + 1] / 100.0
         ref = b"".join(pack(slow, m) for m in codec.encode_frame(f, speed, True, False))
         assert codec.encode_frame_bytes(fast, f, speed, True, False) == ref
+
+
+def test_parse_hostport_takes_the_callers_default_host_or_requires_one():
+    from autopilot.mavlink.framing import parse_hostport
+
+    assert parse_hostport("10.0.0.2:4560", None) == ("10.0.0.2", 4560)
+    assert parse_hostport("14550", "127.0.0.1") == ("127.0.0.1", 14550)
+    assert parse_hostport(":14550", "127.0.0.1") == ("127.0.0.1", 14550)
+    for text, default in (("localhost", None), (":4560", None), ("h:x", "127.0.0.1"), ("h:0", None),
+                          ("h:65536", "127.0.0.1"), ("nohostport", "127.0.0.1")):
+        with pytest.raises(ValueError):
+            parse_hostport(text, default)

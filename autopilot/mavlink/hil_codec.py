@@ -3,8 +3,10 @@
 Both ends of the lockstep link use this module: the plant (``sitl.link``) encodes a
 :class:`~autopilot.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
 autopilot (``autopilot.mavlink.simlink``) does the reverse. It is pure: pymavlink message
-objects in and out, no sockets, no clocks. The NED/FRD <-> paper-frame conversion is done
-with :mod:`autopilot.frames`, the only place it is written.
+objects in and out (and, on the lockstep path, wire bytes out and raw payload tuples in), no
+sockets, no clocks; the MAVLink 2 framing and parsing is :mod:`autopilot.mavlink.framing`. The
+NED/FRD <-> paper-frame conversion is done with :mod:`autopilot.frames`, the only place it is
+written.
 
 Messages (PX4 simulator interface, mavlink.io common set):
 
@@ -37,10 +39,8 @@ Messages (PX4 simulator interface, mavlink.io common set):
 from __future__ import annotations
 
 import math
-import struct
 
 import numpy as np
-from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import frames
@@ -55,6 +55,7 @@ from autopilot.datatypes import (
     TruthState,
 )
 from autopilot.geo import Home
+from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
 
 __all__ = [
     "mavlink",
@@ -69,11 +70,6 @@ __all__ = [
     "encode_actuators_bytes",
     "decode_actuators",
     "decode_actuators_raw",
-    "new_parser",
-    "pack",
-    "parse_datagram",
-    "WireParser",
-    "fast_specs",
 ]
 
 #: PX4 ``SensorSource`` bits of HIL_SENSOR.fields_updated (simulator_mavlink.cpp).
@@ -94,9 +90,6 @@ GPS_FIX_3D = 3
 _UINT16_UNKNOWN = 65535
 _INT16_MAX = 32767
 _DEGE7 = 1e7
-_NAN3 = (math.nan, math.nan, math.nan)
-#: VISION_POSITION_ESTIMATE covariance: the diagonal indices of the 21-entry upper triangle.
-_COV_DIAG = (0, 6, 11, 15, 18, 20)
 _N_CONTROLS = 16
 
 #: Placeholder truth before the first HIL_STATE_QUATERNION (time_us = -1, NaN values).
@@ -163,15 +156,22 @@ class HilCodec:
         out.append(self.encode_sensor(frame.imu, frame.mag, frame.baro))
         return out
 
+    # --- encoding: one implementation per message, its payload fields in wire order; the message
+    # objects are built from them (framing.message_from_fields), the lean path packs them directly
     def encode_sensor(self, imu: ImuSample, mag: MagSample | None,
                       baro: BaroSample | None) -> mavlink.MAVLink_hil_sensor_message:
         """HIL_SENSOR for ``imu.time_us`` (the step time), FRD, PX4 fields_updated bits."""
-        acc = frames.frd_from_b(imu.accel_B).tolist()
-        gyr = frames.frd_from_b(imu.gyro_B).tolist()
+        return message_from_fields(mavlink.MAVLink_hil_sensor_message, self._sensor_fields(imu, mag, baro))
+
+    def _sensor_fields(self, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> tuple:
+        # FRD: frames.frd_from_b multiplies by (1, -1, -1)
+        a0, a1, a2 = _floats(imu.accel_B)
+        g0, g1, g2 = _floats(imu.gyro_B)
         fields = FIELDS_ACCEL | FIELDS_GYRO
-        magv = _NAN3
+        m0 = m1 = m2 = math.nan
         if mag is not None:
-            magv = frames.frd_from_b(mag.field_B).tolist()
+            m0, m1, m2 = _floats(mag.field_B)
+            m0, m1, m2 = m0 * 1.0, m1 * -1.0, m2 * -1.0
             fields |= FIELDS_MAG
         p_hpa = alt_amsl = temp_c = math.nan
         if baro is not None:
@@ -179,20 +179,24 @@ class HilCodec:
             alt_amsl = self.home.alt_m + baro.alt_m
             temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
             fields |= FIELDS_BARO
-        return mavlink.MAVLink_hil_sensor_message(
-            imu.time_us, acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2], magv[0], magv[1], magv[2],
-            p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
+        return (imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
+                m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
 
     def encode_fix(self, fix: PositionFix,
                    reset_counter: int = 0) -> mavlink.MAVLink_vision_position_estimate_message:
         """VISION_POSITION_ESTIMATE: NED position at the measurement time, attitude NaN."""
-        p = frames.ned_from_w(fix.pos_W).tolist()
-        var = [float(v) for v in fix.var_m2]
-        cov = [0.0] * 21
-        for i, k in enumerate(_COV_DIAG):
-            cov[k] = var[i] if i < 3 else math.nan
-        return mavlink.MAVLink_vision_position_estimate_message(
-            fix.time_us, p[0], p[1], p[2], math.nan, math.nan, math.nan, cov, reset_counter)
+        return message_from_fields(mavlink.MAVLink_vision_position_estimate_message,
+                                   self._fix_fields(fix, reset_counter))
+
+    @staticmethod
+    def _fix_fields(fix: PositionFix, reset_counter: int) -> tuple:
+        x, y, z = _floats(fix.pos_W)
+        v0, v1, v2 = _floats(fix.var_m2)
+        nan = math.nan
+        # the covariance's upper triangle: position variances at 0, 6, 11, NaN at 15, 18, 20
+        return (fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
+                v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
+                nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
 
     def encode_gps(self, gps: GpsFix) -> mavlink.MAVLink_hil_gps_message:
         """HIL_GPS: a 3D fix with NED velocity in cm/s and the course over ground."""
@@ -208,17 +212,23 @@ class HilCodec:
     def encode_truth(self, truth: TruthState,
                      airspeed_mps: float = 0.0) -> mavlink.MAVLink_hil_state_quaternion_message:
         """HIL_STATE_QUATERNION: ground truth in NED/FRD and MAVLink units."""
-        n, e, d = frames.ned_from_w(truth.pos_W).tolist()
-        lat, lon, alt = self.home.to_global(n, e, d)
-        q = frames.quat_ned_from_w(truth.q_WB).tolist()
-        w = frames.frd_from_b(truth.omega_B).tolist()
-        v = frames.ned_from_w(truth.vel_W).tolist()
-        a = (frames.ned_from_w(truth.accel_W) * (1000.0 / G0_STANDARD)).tolist()
+        return message_from_fields(mavlink.MAVLink_hil_state_quaternion_message,
+                                   self._truth_fields(truth, airspeed_mps))
+
+    def _truth_fields(self, truth: TruthState, airspeed_mps: float) -> tuple:
+        # NED/FRD: frames.ned_from_w and frd_from_b multiply by (1, -1, -1), quat_ned_from_w negates y, z
+        x, y, z = _floats(truth.pos_W)
+        lat, lon, alt = self.home.to_global(x * 1.0, y * -1.0, z * -1.0)
+        q0, q1, q2, q3 = _floats(truth.q_WB)
+        w0, w1, w2 = _floats(truth.omega_B)
+        v0, v1, v2 = _floats(truth.vel_W)
+        c0, c1, c2 = _floats(truth.accel_W)
+        k = 1000.0 / G0_STANDARD
         tas = _u16(float(airspeed_mps) * 100.0)
-        return mavlink.MAVLink_hil_state_quaternion_message(
-            truth.time_us, q, w[0], w[1], w[2], int(round(lat * _DEGE7)), int(round(lon * _DEGE7)),
-            int(round(alt * 1000.0)), _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0),
-            tas, tas, _i16(a[0]), _i16(a[1]), _i16(a[2]))
+        return (truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
+                int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
+                _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
+                _i16(c1 * -1.0 * k), _i16(c2 * -1.0 * k))
 
     def encode_truth_odometry(self, truth: TruthState) -> mavlink.MAVLink_odometry_message:
         """ODOMETRY carrying the ground truth at float32 precision (NED position and velocity)."""
@@ -243,55 +253,11 @@ class HilCodec:
             accel_W=accel_W,
         )
 
-    def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
-        """HIL_SENSOR -> (imu, mag or None, baro or None), paper frames."""
-        t = msg.time_usec
-        f = msg.fields_updated
-        imu = ImuSample(t, frames.b_from_frd((msg.xgyro, msg.ygyro, msg.zgyro)),
-                        frames.b_from_frd((msg.xacc, msg.yacc, msg.zacc)))
-        mag = None
-        if f & FIELDS_MAG == FIELDS_MAG:
-            mag = MagSample(t, frames.b_from_frd((msg.xmag, msg.ymag, msg.zmag)))
-        baro = None
-        if f & FIELDS_BARO == FIELDS_BARO:
-            baro = BaroSample(t, msg.pressure_alt - self.home.alt_m, msg.abs_pressure)
-        return imu, mag, baro
-
-    def decode_fix(self, msg) -> PositionFix:
-        """VISION_POSITION_ESTIMATE -> PositionFix (W frame, per-axis variance)."""
-        c = msg.covariance
-        return PositionFix(msg.usec, frames.w_from_ned((msg.x, msg.y, msg.z)),
-                           np.array((c[0], c[6], c[11]), dtype=float))
-
     def decode_gps(self, msg) -> GpsFix:
         """HIL_GPS -> GpsFix (geodetic position, W velocity)."""
         return GpsFix(msg.time_usec, msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0,
                       frames.w_from_ned((msg.vn / 100.0, msg.ve / 100.0, msg.vd / 100.0)),
                       msg.eph / 100.0, msg.epv / 100.0)
-
-    def decode_truth(self, msg) -> TruthState:
-        """HIL_STATE_QUATERNION -> TruthState (paper frames, SI)."""
-        ned = self.home.to_local(msg.lat / _DEGE7, msg.lon / _DEGE7, msg.alt / 1000.0)
-        return TruthState(
-            time_us=msg.time_usec,
-            pos_W=frames.w_from_ned(ned),
-            vel_W=frames.w_from_ned((msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)),
-            q_WB=frames.quat_w_from_ned(msg.attitude_quaternion),
-            omega_B=frames.b_from_frd((msg.rollspeed, msg.pitchspeed, msg.yawspeed)),
-            accel_W=frames.w_from_ned((msg.xacc, msg.yacc, msg.zacc)) * (G0_STANDARD / 1000.0),
-        )
-
-    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
-                     truth: TruthState | None = None) -> SensorFrame:
-        """One step's messages -> SensorFrame; ``truth`` is the latest decoded ground truth."""
-        imu, mag, baro = self.decode_sensor(sensor_msg)
-        return SensorFrame(
-            time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
-            fix=None if fix_msg is None else self.decode_fix(fix_msg),
-            gps=None if gps_msg is None else self.decode_gps(gps_msg),
-            truth=UNKNOWN_TRUTH if truth is None else truth,
-        )
-
 
     # --- the lean path: wire bytes and raw payload tuples, no pymavlink message objects ------
     def encode_frame_bytes(self, mav: mavlink.MAVLink, frame: SensorFrame, airspeed_mps: float = 0.0,
@@ -315,55 +281,40 @@ class HilCodec:
         return b"".join(parts)
 
     def _sensor_bytes(self, mav, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> bytes:
-        # the arithmetic of encode_sensor (frames.frd_from_b multiplies by (1, -1, -1))
-        a0, a1, a2 = _floats(imu.accel_B)
-        g0, g1, g2 = _floats(imu.gyro_B)
-        fields = FIELDS_ACCEL | FIELDS_GYRO
-        m0 = m1 = m2 = math.nan
-        if mag is not None:
-            m0, m1, m2 = _floats(mag.field_B)
-            m0, m1, m2 = m0 * 1.0, m1 * -1.0, m2 * -1.0
-            fields |= FIELDS_MAG
-        p_hpa = alt_amsl = temp_c = math.nan
-        if baro is not None:
-            p_hpa = baro.pressure_hpa
-            alt_amsl = self.home.alt_m + baro.alt_m
-            temp_c = ISA_T0_C - ISA_LAPSE_K_PER_M * alt_amsl
-            fields |= FIELDS_BARO
-        payload = _S_SENSOR.pack(imu.time_us, a0 * 1.0, a1 * -1.0, a2 * -1.0, g0 * 1.0, g1 * -1.0, g2 * -1.0,
-                                 m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
-        return _frame_v2(mav, _ID_SENSOR, _CRC_SENSOR, payload)
+        payload = _S_SENSOR.pack(*self._sensor_fields(imu, mag, baro))
+        return pack_payload(mav, _ID_SENSOR, _CRC_SENSOR, payload)
 
     def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
-        x, y, z = _floats(fix.pos_W)
-        v0, v1, v2 = _floats(fix.var_m2)
-        nan = math.nan
-        # the covariance of encode_fix: position variances at 0, 6, 11, NaN at 15, 18, 20 (_COV_DIAG)
-        payload = _S_FIX.pack(fix.time_us, x * 1.0, y * -1.0, z * -1.0, nan, nan, nan,
-                              v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0,
-                              nan, 0.0, 0.0, nan, 0.0, nan, reset_counter)
-        return _frame_v2(mav, _ID_FIX, _CRC_FIX, payload)
+        return pack_payload(mav, _ID_FIX, _CRC_FIX, _S_FIX.pack(*self._fix_fields(fix, reset_counter)))
 
     def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
-        # the arithmetic of encode_truth
-        x, y, z = _floats(truth.pos_W)
-        lat, lon, alt = self.home.to_global(x * 1.0, y * -1.0, z * -1.0)
-        q0, q1, q2, q3 = _floats(truth.q_WB)
-        w0, w1, w2 = _floats(truth.omega_B)
-        v0, v1, v2 = _floats(truth.vel_W)
-        c0, c1, c2 = _floats(truth.accel_W)
-        k = 1000.0 / G0_STANDARD
-        tas = _u16(float(airspeed_mps) * 100.0)
-        payload = _S_TRUTH.pack(
-            truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
-            int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
-            _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
-            _i16(c1 * -1.0 * k),
-            _i16(c2 * -1.0 * k))
-        return _frame_v2(mav, _ID_TRUTH, _CRC_TRUTH, payload)
+        payload = _S_TRUTH.pack(*self._truth_fields(truth, airspeed_mps))
+        return pack_payload(mav, _ID_TRUTH, _CRC_TRUTH, payload)
+
+    # --- decoding: one implementation on the raw payload tuples (framing.WireParser ``raw_ids``,
+    # the fields in wire order, arrays flattened); a pymavlink message is decoded through the same
+    # tuple (:func:`~autopilot.mavlink.framing.payload_fields`), so both give the same bits.
+    def decode_sensor(self, msg) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
+        """HIL_SENSOR message -> (imu, mag or None, baro or None): :meth:`decode_sensor_raw`."""
+        return self.decode_sensor_raw(payload_fields(msg))
+
+    def decode_fix(self, msg) -> PositionFix:
+        """VISION_POSITION_ESTIMATE message -> PositionFix: :meth:`decode_fix_raw`."""
+        return self.decode_fix_raw(payload_fields(msg))
+
+    def decode_truth(self, msg) -> TruthState:
+        """HIL_STATE_QUATERNION message -> TruthState: :meth:`decode_truth_raw`."""
+        return self.decode_truth_raw(payload_fields(msg))
+
+    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
+                     truth: TruthState | None = None) -> SensorFrame:
+        """One step's messages -> SensorFrame: :meth:`decode_frame_raw`."""
+        return self.decode_frame_raw(payload_fields(sensor_msg),
+                                     None if fix_msg is None else payload_fields(fix_msg), gps_msg, truth)
 
     def decode_sensor_raw(self, t: tuple) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
-        """:meth:`decode_sensor` of a raw HIL_SENSOR payload tuple (:class:`WireParser` ``raw_ids``)."""
+        """HIL_SENSOR payload tuple -> (imu, mag or None, baro or None), paper frames
+        (:func:`frames.b_from_frd` multiplies by (1, -1, -1))."""
         time_us, xa, ya, za, xg, yg, zg, xm, ym, zm, p_hpa, _, p_alt, _, f, _ = t
         imu = ImuSample(time_us, np.array((xg * 1.0, yg * -1.0, zg * -1.0)),
                         np.array((xa * 1.0, ya * -1.0, za * -1.0)))
@@ -376,12 +327,13 @@ class HilCodec:
         return imu, mag, baro
 
     def decode_fix_raw(self, t: tuple) -> PositionFix:
-        """:meth:`decode_fix` of a raw VISION_POSITION_ESTIMATE payload tuple."""
+        """VISION_POSITION_ESTIMATE payload tuple -> PositionFix (W frame, per-axis variance: the
+        covariance diagonal at 0, 6, 11)."""
         return PositionFix(t[0], np.array((t[1] * 1.0, t[2] * -1.0, t[3] * -1.0)),
                            np.array((t[7], t[13], t[18]), dtype=float))
 
     def decode_truth_raw(self, t: tuple) -> TruthState:
-        """:meth:`decode_truth` of a raw HIL_STATE_QUATERNION payload tuple."""
+        """HIL_STATE_QUATERNION payload tuple -> TruthState (paper frames, SI)."""
         (time_us, q0, q1, q2, q3, p, q, r, lat, lon, alt, vx, vy, vz, _, _, xa, ya, za) = t
         n, e, d = self.home.to_local(lat / _DEGE7, lon / _DEGE7, alt / 1000.0)
         k = G0_STANDARD / 1000.0
@@ -396,7 +348,8 @@ class HilCodec:
 
     def decode_frame_raw(self, sensor: tuple, fix: tuple | None = None, gps_msg=None,
                          truth: TruthState | None = None) -> SensorFrame:
-        """:meth:`decode_frame` from raw HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples."""
+        """One step -> SensorFrame from the HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples
+        and the HIL_GPS message; ``truth`` is the latest decoded ground truth."""
         imu, mag, baro = self.decode_sensor_raw(sensor)
         return SensorFrame(
             time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
@@ -423,26 +376,11 @@ _S_SENSOR = mavlink.MAVLink_hil_sensor_message.unpacker
 _S_FIX = mavlink.MAVLink_vision_position_estimate_message.unpacker
 _S_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.unpacker
 _S_ACT = mavlink.MAVLink_hil_actuator_controls_message.unpacker
-_CRC_SENSOR = bytes([mavlink.MAVLink_hil_sensor_message.crc_extra])
-_CRC_FIX = bytes([mavlink.MAVLink_vision_position_estimate_message.crc_extra])
-_CRC_TRUTH = bytes([mavlink.MAVLink_hil_state_quaternion_message.crc_extra])
-_CRC_ACT = bytes([mavlink.MAVLink_hil_actuator_controls_message.crc_extra])
+_CRC_SENSOR = mavlink.MAVLink_hil_sensor_message.crc_extra
+_CRC_FIX = mavlink.MAVLink_vision_position_estimate_message.crc_extra
+_CRC_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.crc_extra
+_CRC_ACT = mavlink.MAVLink_hil_actuator_controls_message.crc_extra
 _ZEROS_11 = (0.0,) * (_N_CONTROLS - 5)
-
-
-def _frame_v2(mav: mavlink.MAVLink, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
-    """An unsigned MAVLink 2 frame of ``payload`` from ``mav``'s identity, as pymavlink's ``_pack``
-    builds it (trailing zero bytes trimmed, at least one kept); advances ``mav.seq`` as :func:`pack`."""
-    body = payload.rstrip(b"\x00") or payload[:1]
-    seq = mav.seq
-    frame = _V2_HEADER.pack(_MAGIC_V2, len(body), 0, 0, seq, mav.srcSystem, mav.srcComponent,
-                            msg_id & 0xFFFF, msg_id >> 16) + body
-    crc = crc16.mcrf4xx(crc_extra, crc16.mcrf4xx(frame[1:]))  # over header (magic excluded) and body
-    mav.seq = (seq + 1) % 256
-    return frame + _CRC_STRUCT.pack(crc)
-
-
-_CRC_STRUCT = struct.Struct("<H")
 
 
 # --- autopilot -> plant -------------------------------------------------------------------
@@ -451,17 +389,26 @@ def encode_actuators_bytes(mav: mavlink.MAVLink, cmd: ActuatorCommand) -> bytes:
     """``pack(mav, encode_actuators(cmd))``, byte for byte, packed directly."""
     if mav.signing.sign_outgoing:
         return pack(mav, encode_actuators(cmd))
+    return pack_payload(mav, _ID_ACT, _CRC_ACT, _S_ACT.pack(*_actuator_fields(cmd)))
+
+
+def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
+    """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
+    return message_from_fields(mavlink.MAVLink_hil_actuator_controls_message, _actuator_fields(cmd))
+
+
+def _actuator_fields(cmd: ActuatorCommand) -> tuple:
+    """HIL_ACTUATOR_CONTROLS payload fields in wire order: time_usec, flags, controls[16], mode."""
     mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
     if cmd.armed:
         mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    payload = _S_ACT.pack(cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11,
-                          mode)
-    return _frame_v2(mav, _ID_ACT, _CRC_ACT, payload)
+    return (cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11, mode)
 
 
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
-    """:func:`decode_actuators` of a raw HIL_ACTUATOR_CONTROLS payload tuple
-    (time_usec, flags, controls[16], mode)."""
+    """HIL_ACTUATOR_CONTROLS payload tuple (time_usec, flags, controls[16], mode) -> ActuatorCommand.
+    Non-finite channels read 0 and every channel is clipped to its range (rotors [0, 1], tail and
+    tilts [-1, 1]): a plant never flies NaN."""
     time_us, _, w1, tail, w3, a1, a3 = t[:7]
     return ActuatorCommand(time_us, _unit_clip(w1), _sym_clip(tail), _unit_clip(w3), _sym_clip(a1),
                            _sym_clip(a3), bool(t[18] & _SAFETY_ARMED))
@@ -471,203 +418,20 @@ _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def _unit_clip(v: float) -> float:
-    """``_finite_clip(v, 0.0, 1.0)`` (the same branches as ``min(1.0, max(0.0, v))``, signed zeros
-    included; NaN fails every comparison, ±inf is caught by the last one)."""
+    """``min(1.0, max(0.0, v))`` for finite ``v``, 0 otherwise (the same branches as min/max, signed
+    zeros included; NaN fails every comparison, ±inf is caught by the last one)."""
     if 0.0 < v < 1.0:
         return v
     return (1.0 if v >= 1.0 else 0.0) if math.isfinite(v) else 0.0
 
 
 def _sym_clip(v: float) -> float:
-    """``_finite_clip(v, -1.0, 1.0)``, as :func:`_unit_clip`."""
+    """``min(1.0, max(-1.0, v))`` for finite ``v``, 0 otherwise, as :func:`_unit_clip`."""
     if -1.0 < v < 1.0:
         return v
     return (1.0 if v >= 1.0 else -1.0) if math.isfinite(v) else 0.0
 
 
-def encode_actuators(cmd: ActuatorCommand) -> mavlink.MAVLink_hil_actuator_controls_message:
-    """HIL_ACTUATOR_CONTROLS in the §6.1 channel map, lockstep flag set."""
-    controls = [cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3] + [0.0] * (_N_CONTROLS - 5)
-    mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
-    if cmd.armed:
-        mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return mavlink.MAVLink_hil_actuator_controls_message(cmd.time_us, controls, mode, LOCKSTEP_FLAG)
-
-
-def _finite_clip(v: float, lo: float, hi: float) -> float:
-    return min(hi, max(lo, v)) if math.isfinite(v) else 0.0
-
-
 def decode_actuators(msg) -> ActuatorCommand:
-    """HIL_ACTUATOR_CONTROLS -> ActuatorCommand. Non-finite channels read 0 and every channel
-    is clipped to its range (rotors [0, 1], tail and tilts [-1, 1]): a plant never flies NaN."""
-    c = msg.controls
-    return ActuatorCommand(
-        time_us=msg.time_usec,
-        w1=_finite_clip(c[0], 0.0, 1.0), tail=_finite_clip(c[1], -1.0, 1.0),
-        w3=_finite_clip(c[2], 0.0, 1.0), a1=_finite_clip(c[3], -1.0, 1.0),
-        a3=_finite_clip(c[4], -1.0, 1.0),
-        armed=bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-    )
-
-
-# --- wire helpers -------------------------------------------------------------------------
-
-def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
-    """A MAVLink 2 encoder/parser with robust parsing (bad bytes become bad-data messages)."""
-    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-    mav.robust_parsing = True
-    return mav
-
-
-def pack(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
-    """Serialise ``msg`` as MAVLink 2 from ``mav``'s identity, advancing its sequence number."""
-    buf = msg.pack(mav)
-    mav.seq = (mav.seq + 1) % 256
-    return buf
-
-
-def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> tuple[list[mavlink.MAVLink_message], int]:
-    """Parse one UDP datagram into (messages, number of bad or truncated pieces).
-
-    Each datagram is parsed on its own: leftover bytes (a truncated packet) are counted as
-    bad and dropped, so one malformed datagram never corrupts the next.
-    """
-    good: list[mavlink.MAVLink_message] = []
-    bad = 0
-    try:
-        msgs = mav.parse_buffer(data) or []
-    except Exception:  # noqa: BLE001 - pymavlink raises assorted errors on garbage
-        msgs = []
-        bad += 1
-    for m in msgs:
-        if isinstance(m, mavlink.MAVLink_bad_data):
-            bad += 1
-        else:
-            good.append(m)
-    if mav.buf_len() > 0:
-        bad += 1
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-    return good, bad
-
-
-class _FastSpec:
-    """Pre-computed decoding plan of one message type (pymavlink's field order and arrays)."""
-
-    __slots__ = ("cls", "crc_extra", "unpacker", "size", "plan", "flat", "names", "base")
-
-    def __init__(self, cls) -> None:
-        self.cls = cls
-        self.crc_extra = bytes([cls.crc_extra])
-        self.unpacker = cls.unpacker
-        self.size = cls.unpacker.size
-        starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
-        self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
-        self.flat = all(n == 1 for n in cls.lengths) and list(cls.orders) == list(range(len(cls.orders)))
-        # what the generated __init__ leaves in an instance besides its fields (built once from a
-        # prototype): :meth:`build` fills a bare instance with it and the fields, as __init__ would
-        self.names = tuple(cls.fieldnames)
-        proto = cls(*[[0] * n if n > 1 else 0 for n in (cls.lengths[o] for o in cls.orders)])
-        self.base = {k: v for k, v in vars(proto).items() if k not in self.names and k != "_header"}
-
-    def build(self, values) -> mavlink.MAVLink_message:
-        """``cls(*values)`` without running the constructor's Python (the same instance dict; the
-        caller sets ``_header``, ``_msgbuf``, ``_payload`` and ``_crc``)."""
-        m = self.cls.__new__(self.cls)
-        d = m.__dict__
-        d.update(self.base)
-        d.update(zip(self.names, values))
-        return m
-
-
-_FAST = {c.id: _FastSpec(c) for c in (  # the class attribute: the message id
-    mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_hil_state_quaternion_message,
-    mavlink.MAVLink_vision_position_estimate_message, mavlink.MAVLink_hil_gps_message,
-    mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message,
-    mavlink.MAVLink_odometry_message)}
-
-
-def fast_specs(classes) -> dict:
-    """The :class:`WireParser` plans of some pymavlink message classes (numeric fields only: char
-    arrays need pymavlink's string handling), by message id."""
-    return {c.id: _FastSpec(c) for c in classes}
-
-
-_V2_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
-_Header = mavlink.MAVLink_header
-_new_header = object.__new__  # a bare MAVLink_header, filled with what its __init__ sets
-_V2_OVERHEAD = 12  # 10 header + 2 checksum
-_MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
-
-
-class WireParser:
-    """MAVLink 2 datagram parser with a fast path for the simulator-link messages.
-
-    Unsigned MAVLink 2 frames of HEARTBEAT and the five HIL messages are checked (length,
-    CRC with the message's CRC_EXTRA) and unpacked here, into the same pymavlink message
-    objects pymavlink would build, at a fraction of its cost; anything else (MAVLink 1,
-    signed frames, other messages, garbage) goes through :func:`parse_datagram`.
-    """
-
-    def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset(),
-                 specs: dict | None = None) -> None:
-        self.mav = mav
-        self.raw_ids = raw_ids
-        self.specs = _FAST if specs is None else specs  # message id -> plan (see fast_specs)
-
-    def parse(self, data: bytes) -> tuple[list, int]:
-        """One UDP datagram -> (messages, number of bad pieces), as :func:`parse_datagram`.
-
-        Messages whose id is in ``raw_ids`` come as ``(msg_id, payload_tuple)`` (the struct fields in
-        wire order, arrays flattened) instead of message objects: the decoders' ``*_raw`` methods
-        take those.
-        """
-        out: list = []
-        raw_ids = self.raw_ids
-        specs = self.specs
-        bad = 0
-        i, n = 0, len(data)
-        while i < n:
-            if n - i < _V2_OVERHEAD or data[i] != _MAGIC_V2 or data[i + 2] != 0:
-                msgs, b = parse_datagram(self.mav, data[i:])
-                return out + msgs, bad + b
-            _, plen, _, compat, seq, sysid, compid, lo, hi = _V2_HEADER.unpack_from(data, i)
-            end = i + _V2_OVERHEAD + plen
-            msg_id = lo | (hi << 16)
-            spec = specs.get(msg_id)
-            if end > n or spec is None or plen > spec.size:
-                msgs, b = parse_datagram(self.mav, data[i:min(end, n)] if spec is None else data[i:])
-                out += msgs
-                bad += b
-                if end > n or spec is not None:
-                    return out, bad
-                i = end
-                continue
-            crc = data[end - 2] | (data[end - 1] << 8)
-            if crc16.mcrf4xx(spec.crc_extra, crc16.mcrf4xx(data[i + 1:end - 2])) != crc:
-                bad += 1
-                i = end
-                continue
-            if plen == spec.size:
-                t = spec.unpacker.unpack_from(data, i + 10)
-            else:  # MAVLink 2 trims trailing zero bytes
-                t = spec.unpacker.unpack(data[i + 10:end - 2] + bytes(spec.size - plen))
-            if msg_id in raw_ids:
-                out.append((msg_id, t))
-                i = end
-                continue
-            m = spec.build(t if spec.flat else [t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])
-            buf = bytearray(data[i:end])
-            d = m.__dict__
-            d["_msgbuf"] = buf
-            d["_payload"] = buf[6:-2]
-            d["_crc"] = crc
-            h = _new_header(_Header)
-            h.__dict__.update(mlen=plen, seq=seq, srcSystem=sysid, srcComponent=compid, msgId=msg_id,
-                              incompat_flags=0, compat_flags=compat)
-            d["_header"] = h
-            out.append(m)
-            i = end
-        return out, bad
+    """HIL_ACTUATOR_CONTROLS message -> ActuatorCommand: :func:`decode_actuators_raw`."""
+    return decode_actuators_raw(payload_fields(msg))

@@ -26,7 +26,7 @@ the force vanishes at ψ = ±90° and reverses beyond; the vehicle's own velocit
 The force is at most A V0² sqrt(S_l² + S_f²) ≈ 0.92 N (0.74 N level).
 
 ``paper-physical`` (what changed, and only that): the same field w_W; the force is the drag of
-:func:`sitl.wind.drag_force_B` — (1) the air-relative velocity w_W - v_W replaces the wind
+:func:`sitl.wind.base.drag_force_B` — (1) the air-relative velocity w_W - v_W replaces the wind
 speed, (2) it is resolved into B with R_WBᵀ instead of splitting V² by cos/sin ψ_w in body
 axes, (3) the areas are the fixed per-axis faces (S_f, S_l, S_top) instead of S_ex, S_ey, so
 there is no cos ψ factor and no sθ/sφ area mixing (the rotation does the projection), and
@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from sitl.wind import WindParams, child_generators, drag_force_B
+from sitl.wind.base import WindParams, child_generators, drag_force_B
 
 __all__ = ["PaperWindField", "PaperWind", "PaperPhysicalWind"]
 
@@ -83,22 +83,34 @@ class PaperWindField:
         return speed, self.azimuth
 
 
-class PaperWind:
-    """``paper``: Eq. 46-47 reproduced as written (module docstring)."""
+class _OnPaperField:
+    """A wind model on the paper's field: the field, and the speed and azimuth of the last update."""
 
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
         self.p = params
         self.field = PaperWindField(params, seed)
-        self._S_l = params.S_lateral
-        self._S_f = params.S_front
         self.last_speed = 0.0
         self.last_azimuth = float(params.azimuth0)
+
+    def _advance(self, t_s: float, pos_W: np.ndarray) -> tuple[float, float]:
+        """The field's (V [m/s], ψ_w [rad]) at ``t_s`` and the height ``pos_W[2]``, kept as last_*."""
+        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
+        self.last_speed, self.last_azimuth = V, psi_w
+        return V, psi_w
+
+
+class PaperWind(_OnPaperField):
+    """``paper``: Eq. 46-47 reproduced as written (module docstring)."""
+
+    def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
+        super().__init__(params, seed)
+        self._S_l = params.S_lateral
+        self._S_f = params.S_front
 
     def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (F_B [N], w_W [m/s]); vel_W is ignored, as in the paper."""
-        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
-        self.last_speed, self.last_azimuth = V, psi_w
+        V, psi_w = self._advance(t_s, pos_W)
         # ZYX angles of R_WB (autopilot.frames.euler_from_R, inlined for speed)
         s_theta = -float(R_WB[2, 0])
         s_theta = 1.0 if s_theta > 1.0 else (-1.0 if s_theta < -1.0 else s_theta)
@@ -114,20 +126,16 @@ class PaperWind:
         return force_B, wind_W
 
 
-class PaperPhysicalWind:
+class PaperPhysicalWind(_OnPaperField):
     """``paper-physical``: the paper's field with air-relative drag resolved into B."""
 
     def __init__(self, params: WindParams, seed: int | np.random.SeedSequence) -> None:
-        self.p = params
-        self.field = PaperWindField(params, seed)
+        super().__init__(params, seed)
         self._areas = tuple(params.areas_B().tolist())
-        self.last_speed = 0.0
-        self.last_azimuth = float(params.azimuth0)
 
     def update(self, t_s: float, pos_W: np.ndarray, vel_W: np.ndarray,
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (F_B [N], w_W [m/s]) with F_B the drag of the air-relative velocity."""
-        V, psi_w = self.field.advance(t_s, float(pos_W[2]))
-        self.last_speed, self.last_azimuth = V, psi_w
+        V, psi_w = self._advance(t_s, pos_W)
         wind_W = np.array([V * math.cos(psi_w), V * math.sin(psi_w), 0.0])
         return drag_force_B(self.p.A, self._areas, wind_W, vel_W, R_WB), wind_W

@@ -9,6 +9,7 @@ unknown key is an error there).
 
 from __future__ import annotations
 
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 from autopilot.airframe import PARAMS_DIR, ConfigError, load_yaml_file
@@ -36,7 +37,6 @@ def load_sim_config(path=DEFAULT_SIM_PATH) -> dict[str, dict]:
 
 def section_to_kwargs(section: dict, cls, name: str) -> dict:
     """Check a section against a dataclass's fields: every field present, nothing unknown."""
-    from dataclasses import MISSING, fields
 
     wanted = {f.name: f for f in fields(cls)}
     unknown = sorted(set(section) - set(wanted))

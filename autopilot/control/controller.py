@@ -38,6 +38,7 @@ from autopilot.control.position_indi import PositionGains, PositionIndi
 from autopilot.control.sigma_pi import NetworkParams, SigmaPiNetwork
 from autopilot.datatypes import ActuatorCommand, ActuatorState, NavState, Reference
 from autopilot.frames import R_from_euler
+from autopilot.params import ParamStore
 
 __all__ = ["ControlGains", "ControlOutput", "CascadeController"]
 
@@ -96,8 +97,6 @@ class ControlGains:
     @classmethod
     def defaults(cls) -> ControlGains:
         """The schema defaults (paper Table 2, DESIGN §4.5)."""
-        from autopilot.params import ParamStore
-
         return cls.from_params(ParamStore.load(values_path=None, persist=False))
 
 

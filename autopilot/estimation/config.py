@@ -7,6 +7,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from autopilot.params import ParamStore, load_schema
+
 __all__ = ["EkfConfig", "PARAM_NAMES"]
 
 #: EkfConfig field -> parameter name (params/schema/estimator.yaml)
@@ -88,7 +90,6 @@ class EkfConfig:
     def defaults(cls, mag_field_W, gravity: float, delayed_fusion: bool = True,
                  backend: str = "numba") -> EkfConfig:
         """The schema defaults (params/schema/*.yaml)."""
-        from autopilot.params import ParamStore, load_schema
         return cls.from_params(ParamStore(load_schema(), None, persist=False), mag_field_W, gravity,
                                delayed_fusion, backend)
 

@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numba import njit
 
+from autopilot.frames import quat_to_R
+
 __all__ = [
     "N_ERR", "N_NOM", "I_P", "I_V", "I_Q", "I_BG", "I_BA", "E_P", "E_V", "E_TH", "E_BG", "E_BA",
     "propagate_nominal", "predict_kernel", "nav_kernel", "cov_check", "all_finite",
@@ -406,7 +408,6 @@ def _skew(v) -> np.ndarray:
 
 
 def _quat_R(xn) -> np.ndarray:
-    from autopilot.frames import quat_to_R
     return quat_to_R(xn[I_Q:I_Q + 4])
 
 

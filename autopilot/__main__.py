@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, PARAMS_DIR, ConfigError, load_yaml_file
-from autopilot.geo import Home
 from autopilot.mavlink.gcs_link import parse_hostport
-from autopilot.params import DEFAULT_VALUES_PATH, ParamError
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, PARAMS_DIR, ConfigError, load_yaml_file
+from autopilot.model.geo import Home
+from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
 
 DEFAULT_SIM_CONFIG = PARAMS_DIR / "sim.yaml"
 

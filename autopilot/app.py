@@ -25,11 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.airframe import Airframe, ConfigError
+from autopilot.commander.modes import FlightMode
+from autopilot.commander.vehicle import Vehicle
 from autopilot.core import FlightCore, warm_up
-from autopilot.datatypes import ActuatorCommand, ActuatorState, SensorFrame
-from autopilot.geo import Home
 from autopilot.mavlink.commands import CommandService
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.heartbeat import HeartbeatService, statustext
@@ -48,10 +46,12 @@ from autopilot.mavlink.telemetry import (
     TelemetryService,
     TelemetrySnapshot,
 )
-from autopilot.mission import MissionExecutor, MissionStore
-from autopilot.modes import FlightMode
-from autopilot.params import ParamStore
-from autopilot.vehicle import Vehicle
+from autopilot.model import frames
+from autopilot.model.airframe import Airframe, ConfigError
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState, SensorFrame
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import MissionExecutor, MissionStore
+from autopilot.params.store import ParamStore
 
 __all__ = ["AutopilotConfig", "Autopilot"]
 

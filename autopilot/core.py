@@ -3,7 +3,7 @@
 This is the code both ways of flying run: the autopilot process shell
 (``autopilot.__main__``) calls :meth:`FlightCore.step` for every new HIL_SENSOR, and the
 in-process loop (``gcs_scripts.inprocess``) calls it directly with the plant's
-:class:`~autopilot.datatypes.SensorFrame`. Data flows one way per step::
+:class:`~autopilot.model.datatypes.SensorFrame`. Data flows one way per step::
 
     SensorFrame -> EKF predict/updates -> NavState -> controller(ref) -> ActuatorCommand
 
@@ -27,10 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.airframe import Airframe
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
-from autopilot.datatypes import (
+from autopilot.estimation.ekf import EkfConfig, Navig8EKF
+from autopilot.model import frames
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import (
     ActuatorCommand,
     ActuatorState,
     NavState,
@@ -38,8 +39,7 @@ from autopilot.datatypes import (
     SensorFrame,
     TruthState,
 )
-from autopilot.estimation.ekf import EkfConfig, Navig8EKF
-from autopilot.params import ParamStore
+from autopilot.params.store import ParamStore
 
 __all__ = ["FlightCore", "CoreOutput", "nav_from_truth", "warm_up", "FEEDBACK_MODES"]
 
@@ -250,7 +250,7 @@ def warm_up(airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float) ->
     """
     import time
 
-    from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix, TruthState
+    from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, PositionFix, TruthState
 
     t0 = time.perf_counter()
     scratch = ParamStore(params.specs, None, persist=False)

@@ -94,7 +94,7 @@ def _serve(out: str, argv: list[str]) -> None:
 def record(out: Path, duration_s: float, truth: bool = False) -> None:
     """Fly as ``bench/loop.py`` does (its flight card, default telemetry; ``truth``: also the
     forwarded ground truth at 100 Hz, as its ``--truth-log``), recording the autopilot's input."""
-    from autopilot.trajectory import make_trajectory
+    from autopilot.navigation.trajectory import make_trajectory
     from gcs_scripts import client
     from gcs_scripts.cases import TRUTH_STREAM_HZ
     from gcs_scripts.flight import FlightPlan, fly_case

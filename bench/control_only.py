@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from autopilot.airframe import Airframe
 from autopilot.control.controller import CascadeController, ControlGains
-from autopilot.datatypes import ImuSample, NavState
-from autopilot.frames import euler_from_quat
-from autopilot.trajectory import make_trajectory
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ImuSample, NavState
+from autopilot.model.frames import euler_from_quat
+from autopilot.navigation.trajectory import make_trajectory
 
 
 class _TruthImu:

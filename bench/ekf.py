@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
-from autopilot.frames import R_from_euler, quat_from_euler, w_from_ned
+from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, PositionFix
+from autopilot.model.frames import R_from_euler, quat_from_euler, w_from_ned
 
 G = 9.81
 MAG_W = w_from_ned([0.21, 0.0, 0.43])
@@ -134,10 +134,10 @@ class _NoWind:
 
 def closed_loop(wind: str, seed: int, duration_s: float) -> dict:
     """EKF consistency in the in-process closed loop on the paper path."""
-    from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
     from autopilot.core import FlightCore
-    from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
-    from autopilot.trajectory import make_trajectory
+    from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+    from autopilot.navigation.trajectory import make_trajectory
+    from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
     from gcs_scripts.inprocess import HOVER_HEIGHT_M
     from sitl.config import DEFAULT_SIM_PATH, load_sim_config
     from sitl.plant import Plant

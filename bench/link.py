@@ -26,17 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.datatypes import (
-    ActuatorCommand,
-    BaroSample,
-    ImuSample,
-    MagSample,
-    PositionFix,
-    SensorFrame,
-    TruthState,
-)
-from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
     HilCodec,
     WireParser,
@@ -46,6 +35,17 @@ from autopilot.mavlink.hil_codec import (
     pack,
 )
 from autopilot.mavlink.simlink import SimLink
+from autopilot.model import frames
+from autopilot.model.datatypes import (
+    ActuatorCommand,
+    BaroSample,
+    ImuSample,
+    MagSample,
+    PositionFix,
+    SensorFrame,
+    TruthState,
+)
+from autopilot.model.geo import Home
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts import client
 from gcs_scripts.cases import TRUTH_STREAM_HZ
 from gcs_scripts.flight import FlightPlan, fly_case

@@ -50,9 +50,9 @@ def _timed(owner, name: str, sink: dict, key: str, pc=time.perf_counter_ns) -> N
 
 def _serve_autopilot(out: str, argv: list[str]) -> None:
     import autopilot.app as app
+    from autopilot.commander.vehicle import Vehicle
     from autopilot.core import FlightCore
     from autopilot.mavlink.simlink import SimLink
-    from autopilot.vehicle import Vehicle
 
     cur: dict = {}
     rows: list = []

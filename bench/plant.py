@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ImuSample
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ImuSample
 from sitl.actuators import command_targets, state_to_array
 from sitl.config import load_sim_config
 from sitl.plant import Plant
@@ -48,7 +48,7 @@ t0 = time.perf_counter()
 from sitl.dynamics import Dynamics, N_STATE
 from sitl.ground import GroundParams
 from sitl.config import load_sim_config
-from autopilot.airframe import Airframe
+from autopilot.model.airframe import Airframe
 t1 = time.perf_counter()
 d = Dynamics(Airframe.from_yaml(), GroundParams.from_section(load_sim_config()["ground"]), 1000.0)
 x = np.zeros(N_STATE); x[6] = 1.0; a = np.zeros(5)

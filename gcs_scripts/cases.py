@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts import plots, scoring
 from gcs_scripts.cli import add_connection_args, guarded
 from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink

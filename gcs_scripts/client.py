@@ -556,7 +556,7 @@ class Vehicle(ParamMissionMixin):
         so both are in before the step they apply to runs (docs/mavlink.md "Offboard").
         """
         if pitch_rad is not None:
-            from autopilot.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
+            from autopilot.model.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
 
             q = quat_from_euler(0.0, float(pitch_rad), float(yaw_rad))
             att_mask = (

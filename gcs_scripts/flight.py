@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.datatypes import Reference
-from autopilot.trajectory import Trajectory, min_jerk
+from autopilot.model import frames
+from autopilot.model.datatypes import Reference
+from autopilot.navigation.trajectory import Trajectory, min_jerk
 from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [

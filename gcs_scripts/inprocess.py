@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.core import FlightCore
-from autopilot.datatypes import Reference
-from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
-from autopilot.trajectory import make_trajectory
+from autopilot.model import frames
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+from autopilot.model.datatypes import Reference
+from autopilot.navigation.trajectory import make_trajectory
+from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.plant import Plant
 

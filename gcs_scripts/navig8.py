@@ -79,8 +79,8 @@ def _overrides(items: list[str]) -> dict[str, float]:
 
 
 def _fly_in_process(args) -> int:
-    from autopilot.airframe import ConfigError
-    from autopilot.params import DEFAULT_VALUES_PATH, ParamError
+    from autopilot.model.airframe import ConfigError
+    from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
     from gcs_scripts.inprocess import fly_in_process
 
     try:

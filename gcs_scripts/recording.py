@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.datatypes import Reference
-from autopilot.geo import Home
+from autopilot.model import frames
+from autopilot.model.datatypes import Reference
+from autopilot.model.geo import Home
 from gcs_scripts.flight_record import FlightRecord
 
 __all__ = [

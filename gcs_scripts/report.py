@@ -59,7 +59,7 @@ def load_flight(
     if header.startswith("time_s,"):
         if case is None or path_start_s is None:
             raise ValueError("a truth CSV needs --case and --path-start to know the desired trajectory")
-        from autopilot.trajectory import make_trajectory
+        from autopilot.navigation.trajectory import make_trajectory
         from sitl.truthlog import read_truth_log
 
         traj = make_trajectory(case, np.array([0.0, 0.0, height_m]), duration_s=duration_s)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from autopilot.params import DEFAULT_VALUES_PATH
+from autopilot.params.store import DEFAULT_VALUES_PATH
 
 __all__ = ["SitlPair", "free_udp_port", "fly_udp", "run_sim"]
 

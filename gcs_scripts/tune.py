@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from autopilot.trajectory import CASES, make_trajectory
+from autopilot.navigation.trajectory import CASES, make_trajectory
 from gcs_scripts import scoring
 from gcs_scripts.cases import fly_and_score
 from gcs_scripts.cli import add_connection_args, guarded

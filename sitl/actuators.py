@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorCommand, ActuatorState
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState
 
 __all__ = ["ActuatorParams", "command_targets", "actuator_step", "state_to_array", "array_to_state"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from autopilot.airframe import PARAMS_DIR, ConfigError, load_yaml_file
+from autopilot.model.airframe import PARAMS_DIR, ConfigError, load_yaml_file
 
 __all__ = ["DEFAULT_SIM_PATH", "load_sim_config", "section_to_kwargs"]
 

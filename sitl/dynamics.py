@@ -48,8 +48,8 @@ import types
 import numpy as np
 from numba import njit
 
-from autopilot.airframe import Airframe
-from autopilot.frames import quat_to_R
+from autopilot.model.airframe import Airframe
+from autopilot.model.frames import quat_to_R
 from sitl.actuators import ActuatorParams, actuator_step
 from sitl.ground import GroundParams, contact_wrench
 

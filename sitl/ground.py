@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
+from autopilot.model.airframe import ConfigError
 from sitl.config import section_to_kwargs
 
 __all__ = ["GroundParams", "contact_wrench", "rest_height"]

@@ -38,8 +38,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.airframe import ConfigError
-from autopilot.datatypes import ActuatorCommand, SensorFrame
 from autopilot.mavlink.hil_codec import (
     HilCodec,
     WireParser,
@@ -49,6 +47,8 @@ from autopilot.mavlink.hil_codec import (
     new_parser,
     pack,
 )
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import ActuatorCommand, SensorFrame
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 

@@ -27,8 +27,8 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
-from autopilot.datatypes import (
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
+from autopilot.model.datatypes import (
     ActuatorCommand,
     ActuatorState,
     BaroSample,
@@ -39,7 +39,7 @@ from autopilot.datatypes import (
     SensorFrame,
     TruthState,
 )
-from autopilot.frames import quat_from_euler, quat_to_R
+from autopilot.model.frames import quat_from_euler, quat_to_R
 from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.dynamics import N_STATE, Dynamics

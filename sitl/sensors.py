@@ -46,10 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
-from autopilot.datatypes import BaroSample, GpsFix, ImuSample, MagSample, PositionFix, TruthState
-from autopilot.frames import w_from_ned
-from autopilot.geo import Home
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import BaroSample, GpsFix, ImuSample, MagSample, PositionFix, TruthState
+from autopilot.model.frames import w_from_ned
+from autopilot.model.geo import Home
 from sitl.config import section_to_kwargs
 from sitl.wind import child_generators
 

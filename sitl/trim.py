@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import fsolve
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorCommand, ActuatorState
-from autopilot.frames import quat_from_euler
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState
+from autopilot.model.frames import quat_from_euler
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams
 

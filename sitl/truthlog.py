@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.datatypes import ActuatorState, TruthState
-from autopilot.frames import euler_from_quat
+from autopilot.model.datatypes import ActuatorState, TruthState
+from autopilot.model.frames import euler_from_quat
 
 __all__ = ["COLUMNS", "TruthLog", "TruthTrace", "read_truth_log"]
 

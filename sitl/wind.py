@@ -44,7 +44,7 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
+from autopilot.model.airframe import ConfigError
 from sitl.config import section_to_kwargs
 
 __all__ = [

@@ -60,7 +60,7 @@ def _paper_profile() -> dict[str, float]:
 
 
 def test_the_paper_profile_sets_every_table2_gain_and_otherwise_the_defaults_are_the_rest_of_table2():
-    from autopilot.params import ParamStore
+    from autopilot.params.store import ParamStore
 
     paper = ParamStore.load(values_path=None)
     for name, value in _paper_profile().items():
@@ -102,7 +102,7 @@ def test_hover_in_paper_wind_holds_position_within_3cm_rms_on_every_axis():
 
 @pytest.mark.parametrize("theta", [0.8, 1.45])
 def test_pitch_hover_with_truth_feedback_holds_position_within_2cm_once_the_ramp_is_over(theta):
-    # the ramp is 2 s + 5 s (autopilot.trajectory defaults); 1.45 rad is the largest pitch
+    # the ramp is 2 s + 5 s (autopilot.navigation.trajectory defaults); 1.45 rad is the largest pitch
     # that holds with the default limits (1.46 saturates the tilt); measured peak 3.6 mm at 0.8
     res = fly_in_process("pitch-hover", wind="none", feedback="truth", seed=1, theta_target_rad=theta)
     rec = from_inprocess(res).window(8.0, None)

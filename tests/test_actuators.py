@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorCommand
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand
 from sitl.actuators import ActuatorParams, actuator_step, array_to_state, command_targets, state_to_array
 from sitl.config import load_sim_config
 from sitl.dynamics import N_STATE, Dynamics

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe, ConfigError
+from autopilot.model.airframe import Airframe, ConfigError
 
 
 @pytest.fixture(scope="module")

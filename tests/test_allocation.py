@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
 from autopilot.control.allocation import AllocationLimits, Allocator, actuators_from_U, trim_actuator_state
+from autopilot.model.airframe import Airframe
 
 
 @pytest.fixture(scope="module")

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import AllocationLimits, Allocator
 from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi, wrap_pi
 from autopilot.control.filters import LowPass2
-from autopilot.frames import euler_rate_matrix, euler_rate_matrix_inv
+from autopilot.model.airframe import Airframe
+from autopilot.model.frames import euler_rate_matrix, euler_rate_matrix_inv
 
 GAINS = AttitudeGains(kp=(2.9, 2.0, 4.8), kd=(16.0, 13.3, 16.0))
 
@@ -73,7 +73,7 @@ def _rigid_body_run(af, tau_dist_B, n_steps=120, k_step=40, dt=0.01, substeps=10
     truth = ActuatorModel(af, dt / substeps)  # the "real" actuators
     hover = alloc.allocate(np.array([0.0, 0.0, 0.0, 0.0, af.mass * af.gravity]))
     for m in (model, truth):
-        from autopilot.datatypes import ActuatorState
+        from autopilot.model.datatypes import ActuatorState
         m.reset(ActuatorState(hover.omega1, hover.omega2, hover.omega3, hover.alpha1, hover.alpha3))
     cmd = (hover.omega1, hover.omega2, hover.omega3, hover.alpha1, hover.alpha3)
     filt.reset(np.concatenate([np.zeros(3), model.v[:3]]))

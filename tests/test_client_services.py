@@ -13,13 +13,13 @@ import threading
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.geo import Home
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.service import Outbox
-from autopilot.mission import MissionStore
-from autopilot.params import ParamStore
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import MissionStore
+from autopilot.params.store import ParamStore
 from gcs_scripts import client
 from gcs_scripts.client_protocols import MissionItem
 

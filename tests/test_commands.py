@@ -8,8 +8,8 @@ import numpy as np
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import HOME, SYSID, Stack, wire
 
-from autopilot.modes import FlightMode
-from autopilot.vehicle import FORCE_MAGIC
+from autopilot.commander.modes import FlightMode
+from autopilot.commander.vehicle import FORCE_MAGIC
 
 M = dev
 ACC, TMP, DEN, FAIL = (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_TEMPORARILY_REJECTED, M.MAV_RESULT_DENIED,

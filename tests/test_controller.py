@@ -5,15 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import trim_actuator_state
 from autopilot.control.controller import CascadeController, ControlGains
 from autopilot.control.lateral_ndi import LAW_INDI, LAW_NDI
-from autopilot.datatypes import ActuatorState, ImuSample, NavState
-from autopilot.frames import euler_from_quat, quat_from_rotvec, quat_mul, quat_to_R
-from autopilot.params import ParamStore
-from autopilot.trajectory import make_trajectory
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorState, ImuSample, NavState
+from autopilot.model.frames import euler_from_quat, quat_from_rotvec, quat_mul, quat_to_R
+from autopilot.navigation.trajectory import make_trajectory
+from autopilot.params.store import ParamStore
 
 DT = 0.01
 Z3 = np.zeros(3)
@@ -309,8 +309,8 @@ def test_heading_frame_option_tracks_a_diagonal_step_at_yaw_90_deg(af):
     the heading-frame inversion (NI_POS_FRAME = 1) flies it."""
     import dataclasses
 
-    from autopilot.datatypes import Reference
-    from autopilot.trajectory import min_jerk
+    from autopilot.model.datatypes import Reference
+    from autopilot.navigation.trajectory import min_jerk
     from sitl.config import load_sim_config
     from sitl.plant import Plant
     from sitl.wind import NoWind

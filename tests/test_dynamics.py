@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
-from autopilot.frames import quat_from_euler, quat_to_R
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+from autopilot.model.frames import quat_from_euler, quat_to_R
 from sitl.config import load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from autopilot.datatypes import BaroSample, ImuSample, MagSample, PositionFix
 from autopilot.estimation.ekf import PARAM_NAMES, EkfConfig, EkfHealth, Navig8EKF
-from autopilot.frames import (
+from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, PositionFix
+from autopilot.model.frames import (
     R_from_euler,
     euler_from_quat,
     euler_rate_matrix_inv,
@@ -25,7 +25,7 @@ from autopilot.frames import (
     quat_to_R,
     w_from_ned,
 )
-from autopilot.params import ParamStore, load_schema
+from autopilot.params.store import ParamStore, load_schema
 
 G = 9.81
 MAG_W = w_from_ned([0.21, 0.0, 0.43])

@@ -7,9 +7,9 @@ estimator-failure landing of tests/test_autopilot_e2e.py used to climb to 31 m).
 
 import numpy as np
 
-from autopilot.datatypes import BaroSample, ImuSample, MagSample
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
-from autopilot.frames import w_from_ned
+from autopilot.model.datatypes import BaroSample, ImuSample, MagSample
+from autopilot.model.frames import w_from_ned
 
 G = 9.81
 MAG_W = w_from_ned([0.21, 0.0, 0.43])

@@ -7,7 +7,14 @@ import pytest
 
 from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance, triad
-from autopilot.frames import quat_conj, quat_from_euler, quat_from_rotvec, quat_mul, quat_to_R, w_from_ned
+from autopilot.model.frames import (
+    quat_conj,
+    quat_from_euler,
+    quat_from_rotvec,
+    quat_mul,
+    quat_to_R,
+    w_from_ned,
+)
 
 G = 9.81
 MAG_W = w_from_ned([0.21, 0.0, 0.43])

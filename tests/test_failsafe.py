@@ -6,8 +6,8 @@ import numpy as np
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import Stack, params, ready_vehicle
 
-from autopilot.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
-from autopilot.modes import FlightMode
+from autopilot.commander.failsafe import FailsafeAction, FailsafeInputs, FailsafeMonitor
+from autopilot.commander.modes import FlightMode
 
 M = dev
 S = 1_000_000

@@ -26,10 +26,10 @@ def test_filter_update_lists_matches_update_derivative_and_midpoint_bit_for_bit(
 
 
 def test_ekf_status_reports_the_values_of_health():
-    from autopilot import frames
-    from autopilot.airframe import Airframe
     from autopilot.core import FlightCore
-    from autopilot.params import ParamStore
+    from autopilot.model import frames
+    from autopilot.model.airframe import Airframe
+    from autopilot.params.store import ParamStore
     from sitl.config import load_sim_config
     from sitl.plant import Plant
 
@@ -78,7 +78,7 @@ def test_registry_rate_cache_follows_invalidation():
 # --- simulator link: direct struct packing and raw decoding against pymavlink ------------------
 
 def _random_frames(n=200, seed=5):
-    from autopilot.datatypes import (
+    from autopilot.model.datatypes import (
         BaroSample,
         GpsFix,
         ImuSample,
@@ -111,8 +111,8 @@ def _random_frames(n=200, seed=5):
 
 
 def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
-    from autopilot.geo import Home
     from autopilot.mavlink.hil_codec import HilCodec, new_parser, pack
+    from autopilot.model.geo import Home
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     slow, fast = new_parser(7, 8), new_parser(7, 8)
@@ -124,8 +124,8 @@ def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
 
 
 def test_raw_decoders_give_what_the_message_decoders_give():
-    from autopilot.geo import Home
     from autopilot.mavlink.hil_codec import HilCodec, WireParser, mavlink, new_parser
+    from autopilot.model.geo import Home
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     tx = new_parser(1, 1)
@@ -168,7 +168,6 @@ def _assert_same(a, b):
 
 
 def test_actuator_bytes_and_raw_decoding_match_pymavlink():
-    from autopilot.datatypes import ActuatorCommand
     from autopilot.mavlink.hil_codec import (
         WireParser,
         decode_actuators,
@@ -179,6 +178,7 @@ def test_actuator_bytes_and_raw_decoding_match_pymavlink():
         new_parser,
         pack,
     )
+    from autopilot.model.datatypes import ActuatorCommand
 
     rng = np.random.default_rng(9)
     slow, fast = new_parser(1, 1), new_parser(1, 1)

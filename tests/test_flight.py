@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts.flight import SetpointStream, hold_reference, setpoint_ned, transfer_reference
 
 

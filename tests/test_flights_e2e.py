@@ -25,8 +25,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.params import DEFAULT_VALUES_PATH
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.trajectory import make_trajectory
+from autopilot.params.store import DEFAULT_VALUES_PATH
 from gcs_scripts import client, navig8
 from gcs_scripts.cases import score_source
 from gcs_scripts.flight import FlightPlan, arm_when_ready, fly_case

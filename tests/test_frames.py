@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot import frames as fr
+from autopilot.model import frames as fr
 
 rng = np.random.default_rng(7)
 ANGLES = [tuple(rng.uniform([-3, -1.5, -3], [3, 1.5, 3])) for _ in range(25)]

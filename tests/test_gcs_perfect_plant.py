@@ -21,8 +21,8 @@ from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.schedule_gate import ScheduleGate
-from autopilot.mission import MissionExecutor, MissionStore
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.mission import MissionExecutor, MissionStore
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts import client
 from gcs_scripts.flight import FlightPlan, fly_case
 from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry

@@ -1,8 +1,8 @@
-"""Home-relative geodetic conversion round trips (autopilot.geo)."""
+"""Home-relative geodetic conversion round trips (autopilot.model.geo)."""
 
 import pytest
 
-from autopilot.geo import Home
+from autopilot.model.geo import Home
 
 
 def test_local_global_round_trip():

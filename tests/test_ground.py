@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorCommand, ImuSample
-from autopilot.frames import euler_from_quat, frd_from_b, quat_from_euler
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand, ImuSample
+from autopilot.model.frames import euler_from_quat, frd_from_b, quat_from_euler
 from sitl.actuators import ActuatorState
 from sitl.config import load_sim_config
 from sitl.ground import GroundParams, contact_wrench, rest_height
@@ -41,7 +41,7 @@ def dropped(plant, height, euler=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
 def test_ground_section_loads_and_unknown_keys_are_rejected():
     gp = GroundParams.from_section(CFG["ground"])
     assert gp.enabled and gp.feet_B.shape == (4, 3)
-    from autopilot.airframe import ConfigError
+    from autopilot.model.airframe import ConfigError
     with pytest.raises(ConfigError):
         GroundParams.from_section({**CFG["ground"], "bogus": 1.0})
     with pytest.raises(ConfigError):

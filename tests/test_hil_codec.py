@@ -7,18 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from autopilot import frames
-from autopilot.datatypes import (
-    ActuatorCommand,
-    BaroSample,
-    GpsFix,
-    ImuSample,
-    MagSample,
-    PositionFix,
-    SensorFrame,
-    TruthState,
-)
-from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
     FIELDS_ACCEL,
     FIELDS_BARO,
@@ -34,6 +22,18 @@ from autopilot.mavlink.hil_codec import (
     pack,
     parse_datagram,
 )
+from autopilot.model import frames
+from autopilot.model.datatypes import (
+    ActuatorCommand,
+    BaroSample,
+    GpsFix,
+    ImuSample,
+    MagSample,
+    PositionFix,
+    SensorFrame,
+    TruthState,
+)
+from autopilot.model.geo import Home
 
 HOME = Home(51.0784, -114.1340, 1111.0)
 G = 9.81

@@ -35,18 +35,24 @@ def test_autopilot_never_imports_sitl():
     assert [str(f.relative_to(REPO_ROOT)) for f in files if pattern.search(f.read_text())] == []
 
 
-#: The pure modules of autopilot/ (no sockets, no process state) the plant reuses rather than copies:
-#: the constants, the frames, the local<->global conversion, the data types both sides exchange,
+#: What sitl may import of autopilot: the shared model package (the constants, the frames, the
+#: local<->global conversion, the data types both sides exchange; pure: no sockets, no process state)
 #: and the one codec of the simulator link's messages (so NED/FRD is converted in one place).
-PURE_AUTOPILOT_MODULES = {"autopilot.airframe", "autopilot.frames", "autopilot.geo", "autopilot.datatypes",
-                          "autopilot.mavlink.hil_codec"}
+SHARED_MODEL_PACKAGE = "autopilot.model"
+HIL_CODEC_MODULES = {"autopilot.mavlink.hil_codec"}
+
+
+def _sitl_may_import(module: str) -> bool:
+    return module == SHARED_MODEL_PACKAGE or module.startswith(SHARED_MODEL_PACKAGE + ".") \
+        or module in HIL_CODEC_MODULES
 
 
 def test_sitl_reuses_only_pure_modules_of_autopilot():
     used = set()
     for f in (REPO_ROOT / "sitl").rglob("*.py"):
         used |= {m for m in _imported_modules(f) if m.split(".")[0] == "autopilot"}
-    assert used and used <= PURE_AUTOPILOT_MODULES, sorted(used - PURE_AUTOPILOT_MODULES)
+    assert used, "sitl reuses the shared model"
+    assert sorted(m for m in used if not _sitl_may_import(m)) == []
 
 
 def test_pyproject_has_the_runtime_stack_a_test_extra_and_the_console_scripts():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.datatypes import NavState
-from autopilot.geo import Home
-from autopilot.mission import (
+from autopilot.model.datatypes import NavState
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import (
     MissionExecutor,
     MissionItem,
     MissionStep,
@@ -18,7 +18,7 @@ from autopilot.mission import (
     item_target_W,
     validate_item,
 )
-from autopilot.params import SCHEMA_DIR, ParamSpec, ParamStore, load_schema
+from autopilot.params.store import SCHEMA_DIR, ParamSpec, ParamStore, load_schema
 
 HOME = Home(47.397742, 8.545594, 488.0)
 LAT, LON = round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7)

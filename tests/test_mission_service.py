@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.geo import Home
 from autopilot.mavlink.mission_service import ITEM_TIMEOUT_US, MAX_RETRIES, MissionService
 from autopilot.mavlink.service import Outbox
-from autopilot.mission import MissionItem, MissionStore
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import MissionItem, MissionStore
 
 SYSID, COMPID = 1, 1
 GCS_SYS, GCS_COMP = 255, 190
@@ -307,9 +307,9 @@ def test_a_second_peer_is_denied_while_a_plan_is_being_uploaded_but_other_plans_
 
 
 def test_a_mission_uploaded_over_the_protocol_is_flown_and_reported():
-    from autopilot.datatypes import NavState
-    from autopilot.mission import MissionExecutor
-    from autopilot.params import ParamStore
+    from autopilot.model.datatypes import NavState
+    from autopilot.navigation.mission import MissionExecutor
+    from autopilot.params.store import ParamStore
 
     store = MissionStore()
     svc = MissionService(store, Outbox(), SYSID, COMPID, HOME)

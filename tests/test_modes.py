@@ -7,7 +7,7 @@ import struct
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import SYSID, Stack, wire
 
-from autopilot.modes import (
+from autopilot.commander.modes import (
     MODE_TABLE,
     FlightMode,
     base_mode_flags,

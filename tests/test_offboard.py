@@ -8,8 +8,8 @@ import numpy as np
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import SYSID, Stack
 
-from autopilot.frames import quat_from_euler, quat_ned_from_w
-from autopilot.modes import FlightMode
+from autopilot.commander.modes import FlightMode
+from autopilot.model.frames import quat_from_euler, quat_ned_from_w
 
 M = dev
 POS_ONLY = 0b110111111000  # use x, y, z; ignore velocity, acceleration, yaw, yaw rate

@@ -96,7 +96,7 @@ def test_a_pitch_schedule_that_stopped_no_longer_holds_the_clock():
 def test_a_landing_ends_the_schedule_and_a_new_stream_starts_a_new_one():
     # a script's flight ends with its land command at the end of its schedule: the clock must
     # not then be held for setpoints that will never come (it was, 3 s of wall per flight)
-    from autopilot.modes import FlightMode
+    from autopilot.commander.modes import FlightMode
 
     for mode in (FlightMode.LAND, FlightMode.RTL):
         s = Stack()

@@ -1,14 +1,14 @@
 """The README parameter table and docs/parameters.md are generated from the schema and current."""
 
-from autopilot import params_doc
+from autopilot.params import docs as params_doc
 
 
 def test_parameter_reference_is_not_stale():
-    assert params_doc.main(["--check"]) == 0, "run: python -m autopilot.params_doc"
+    assert params_doc.main(["--check"]) == 0, "run: python -m autopilot.params.docs"
 
 
 def test_every_parameter_appears_in_the_table():
-    from autopilot.params import load_schema
+    from autopilot.params.store import load_schema
 
     tbl = params_doc.table()
     for name in load_schema():

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as M
 
 from autopilot.mavlink.params_service import ParamService, decode_param_id, param_value_msg
 from autopilot.mavlink.service import Outbox
-from autopilot.params import ParamSpec, ParamStore
+from autopilot.params.store import ParamSpec, ParamStore
 
 SYSID, COMPID = 1, 1
 GCS = ("127.0.0.1", 14550)

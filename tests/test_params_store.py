@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from autopilot.airframe import ConfigError
-from autopilot.params import SCHEMA_DIR, ParamError, ParamSpec, ParamStore, load_schema
+from autopilot.model.airframe import ConfigError
+from autopilot.params.store import SCHEMA_DIR, ParamError, ParamSpec, ParamStore, load_schema
 
 
 def spec(name, default, lo, hi, type_="float"):

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.frames import euler_from_quat, w_from_ned
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.offboard import pitch_setpoint_from_msg, position_setpoint_from_msg
 from autopilot.mavlink.service import Outbox
-from autopilot.setpoints import OffboardSetpoint, PitchSetpoint
+from autopilot.model.frames import euler_from_quat, w_from_ned
+from autopilot.navigation.setpoints import OffboardSetpoint, PitchSetpoint
 
 M = mavlink
 
@@ -146,7 +146,7 @@ def test_only_the_offboard_service_consumes_offboard_setpoints():
 
     from autopilot.mavlink.mission_service import MissionService
     from autopilot.mavlink.params_service import ParamService
-    from autopilot.mission import MissionStore
+    from autopilot.navigation.mission import MissionStore
 
     s = Stack()
     others = [ParamService(s.params, s.outbox, SYSID, 1, 40),

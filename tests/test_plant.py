@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe, ConfigError
-from autopilot.datatypes import ActuatorCommand, ImuSample
+from autopilot.model.airframe import Airframe, ConfigError
+from autopilot.model.datatypes import ActuatorCommand, ImuSample
 from sitl.config import load_sim_config
 from sitl.plant import Plant
 

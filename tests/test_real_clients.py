@@ -23,7 +23,7 @@ import pytest
 import yaml
 from e2e_util import Proc
 
-from autopilot.params import load_schema
+from autopilot.params.store import load_schema
 from sitl.config import load_sim_config
 
 pytestmark = pytest.mark.e2e

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import ConfigError
-from autopilot.datatypes import TruthState
-from autopilot.frames import frd_from_b, quat_from_euler, quat_to_R, w_from_ned
-from autopilot.geo import Home
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import TruthState
+from autopilot.model.frames import frd_from_b, quat_from_euler, quat_to_R, w_from_ned
+from autopilot.model.geo import Home
 from sitl.config import load_sim_config
 from sitl.sensors import _rotate_into_body, isa_pressure_hpa, make_sensors
 

@@ -7,8 +7,8 @@ import signal
 import pytest
 from e2e_util import REPO_ROOT, UdpPeer, start_module
 
-from autopilot.datatypes import ActuatorCommand
 from autopilot.mavlink.hil_codec import encode_actuators, mavlink
+from autopilot.model.datatypes import ActuatorCommand
 from sitl.__main__ import main
 from sitl.truthlog import read_truth_log
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from e2e_util import REPO_ROOT, UdpPeer, start_module, start_sitl
 
-from autopilot.datatypes import ActuatorCommand
-from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import encode_actuators, mavlink
 from autopilot.mavlink.simlink import SimLink
+from autopilot.model.datatypes import ActuatorCommand
+from autopilot.model.geo import Home
 from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e

@@ -8,13 +8,13 @@ import numpy as np
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import HOME, Stack, nav_at, wire
 
-from autopilot.datatypes import ActuatorCommand
 from autopilot.mavlink.telemetry import (
     ControllerSummary,
     EstimatorSummary,
     SensorHealth,
     TelemetrySnapshot,
 )
+from autopilot.model.datatypes import ActuatorCommand
 
 M = dev
 EST = EstimatorSummary(ok=True, attitude_ok=True, velocity_ok=True, position_ok=True,
@@ -235,8 +235,8 @@ def test_sys_status_reports_the_geofence_present_enabled_and_healthy_unless_brea
 
 
 def test_the_plants_ground_truth_is_forwarded_on_request_only_and_round_trips():
-    from autopilot.datatypes import TruthState
     from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec
+    from autopilot.model.datatypes import TruthState
 
     s = Stack()
     truth = TruthState(time_us=5_000_000, pos_W=np.array([1.0, -2.0, 3.0]), vel_W=np.array([0.1, 0.2, -0.3]),

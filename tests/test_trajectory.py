@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.trajectory import CASES, make_trajectory, min_jerk
+from autopilot.navigation.trajectory import CASES, make_trajectory, min_jerk
 
 ORIGIN = np.array([1.0, -2.0, 5.0])
 

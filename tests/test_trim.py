@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import Airframe
+from autopilot.model.airframe import Airframe
 from sitl.actuators import ActuatorParams, command_targets, state_to_array
 from sitl.config import load_sim_config
 from sitl.dynamics import Dynamics

@@ -9,8 +9,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 from vehicle_sim import DT_US, HOME, PerfectPlant, params, ready_vehicle
 
-from autopilot.modes import FlightMode
-from autopilot.vehicle import Vehicle
+from autopilot.commander.modes import FlightMode
+from autopilot.commander.vehicle import Vehicle
 
 ACC = mavlink.MAV_RESULT_ACCEPTED
 TMP = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
@@ -262,7 +262,7 @@ def test_mission_is_flown_through_the_executor_and_lands():
 
 
 def test_mission_flown_with_the_real_executor_lands_and_disarms():
-    from autopilot.mission import MissionExecutor, MissionItem, MissionStore
+    from autopilot.navigation.mission import MissionExecutor, MissionItem, MissionStore
 
     v, plant = ready_vehicle()
     store = MissionStore.from_params(v.params)

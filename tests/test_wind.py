@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.airframe import ConfigError
-from autopilot.frames import R_from_euler
+from autopilot.model.airframe import ConfigError
+from autopilot.model.frames import R_from_euler
 from sitl.config import load_sim_config
 from sitl.wind import WIND_MODELS, WindParams, drag_force_B, make_wind
 from sitl.wind_dryden import (

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.datatypes import NavState, Reference
-from autopilot.frames import quat_from_euler
-from autopilot.geo import Home
-from autopilot.params import ParamStore
-from autopilot.vehicle import Vehicle, VehicleOutput
+from autopilot.commander.vehicle import Vehicle, VehicleOutput
+from autopilot.model.datatypes import NavState, Reference
+from autopilot.model.frames import quat_from_euler
+from autopilot.model.geo import Home
+from autopilot.params.store import ParamStore
 
 HOME = Home(51.0784, -114.1340, 1111.0)
 DT_US = 10_000

@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorState
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorState
 
 __all__ = ["ActuatorModel", "servo_step"]
 

@@ -38,8 +38,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import lsq_linear
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorState
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorState
 
 _TOL = 1e-9  # relative tolerance of the feasibility test (rounding of the projection)
 

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import Airframe
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import AllocationLimits, Allocator
 from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi
@@ -36,8 +35,9 @@ from autopilot.control.filters import LowPass2
 from autopilot.control.lateral_ndi import LAW_INDI, LateralGains, LateralNdi
 from autopilot.control.position_indi import PositionGains, PositionIndi
 from autopilot.control.sigma_pi import NetworkParams, SigmaPiNetwork
-from autopilot.datatypes import ActuatorCommand, ActuatorState, NavState, Reference
-from autopilot.frames import R_from_euler
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState, NavState, Reference
+from autopilot.model.frames import R_from_euler
 
 __all__ = ["ControlGains", "ControlOutput", "CascadeController"]
 
@@ -96,7 +96,7 @@ class ControlGains:
     @classmethod
     def defaults(cls) -> ControlGains:
         """The schema defaults (paper Table 2, DESIGN §4.5)."""
-        from autopilot.params import ParamStore
+        from autopilot.params.store import ParamStore
 
         return cls.from_params(ParamStore.load(values_path=None, persist=False))
 

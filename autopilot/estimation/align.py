@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.frames import R_to_quat, skew
+from autopilot.model.frames import R_to_quat, skew
 
 __all__ = ["Alignment", "triad", "align_stationary", "aligned_covariance"]
 

@@ -88,7 +88,7 @@ class EkfConfig:
     def defaults(cls, mag_field_W, gravity: float, delayed_fusion: bool = True,
                  backend: str = "numba") -> EkfConfig:
         """The schema defaults (params/schema/*.yaml)."""
-        from autopilot.params import ParamStore, load_schema
+        from autopilot.params.store import ParamStore, load_schema
         return cls.from_params(ParamStore(load_schema(), None, persist=False), mag_field_W, gravity,
                                delayed_fusion, backend)
 

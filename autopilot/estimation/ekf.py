@@ -46,12 +46,12 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
-from autopilot.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, SensorHealth, SensorStats
-from autopilot.frames import quat_conj, quat_mul
+from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
+from autopilot.model.frames import quat_conj, quat_mul
 
 __all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "SensorHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 

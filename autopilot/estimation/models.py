@@ -397,7 +397,7 @@ def _skew(v) -> np.ndarray:
 
 
 def _quat_R(xn) -> np.ndarray:
-    from autopilot.frames import quat_to_R
+    from autopilot.model.frames import quat_to_R
     return quat_to_R(xn[I_Q:I_Q + 4])
 
 

@@ -36,12 +36,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.frames import w_from_ned
-from autopilot.geo import Home
+from autopilot.commander.modes import FlightMode, decode_custom_mode, mode_from_standard
+from autopilot.commander.vehicle import FORCE_MAGIC, Vehicle
 from autopilot.mavlink.messages import MessageRegistry, MessageRequest
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.modes import FlightMode, decode_custom_mode, mode_from_standard
-from autopilot.vehicle import FORCE_MAGIC, Vehicle
+from autopilot.model.frames import w_from_ned
+from autopilot.model.geo import Home
 
 __all__ = ["CommandService", "CommandRequest", "INT32_MAX"]
 

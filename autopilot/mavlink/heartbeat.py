@@ -26,10 +26,10 @@ import math
 
 from pymavlink.dialects.v20 import development as dev
 
+from autopilot.commander.modes import MODE_TABLE, base_mode_flags, mode_info
 from autopilot.mavlink.messages import MessageRegistry, MessageRequest
 from autopilot.mavlink.service import Outbox, Peer, mavlink
-from autopilot.modes import MODE_TABLE, base_mode_flags, mode_info
-from autopilot.params import ParamStore
+from autopilot.params.store import ParamStore
 
 __all__ = ["HeartbeatService", "statustext", "CAPABILITIES", "STATUSTEXT_LEN", "HEARTBEAT_HZ"]
 

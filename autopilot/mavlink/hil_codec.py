@@ -43,8 +43,8 @@ import numpy as np
 from fastcrc import crc16
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot import frames
-from autopilot.datatypes import (
+from autopilot.model import frames
+from autopilot.model.datatypes import (
     ActuatorCommand,
     BaroSample,
     GpsFix,
@@ -54,7 +54,7 @@ from autopilot.datatypes import (
     SensorFrame,
     TruthState,
 )
-from autopilot.geo import Home
+from autopilot.model.geo import Home
 
 __all__ = [
     "mavlink",

@@ -49,9 +49,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot.geo import Home
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.mission import SUPPORTED_MISSION_TYPES, ItemError, MissionItem, MissionStore, validate_item
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import (
+    SUPPORTED_MISSION_TYPES,
+    ItemError,
+    MissionItem,
+    MissionStore,
+    validate_item,
+)
 
 __all__ = ["MissionService", "DEFAULT_TIMEOUT_US", "ITEM_TIMEOUT_US", "MAX_RETRIES",
            "MISSION_CURRENT_PERIOD_US"]

@@ -31,12 +31,12 @@ import math
 
 import numpy as np
 
-from autopilot.frames import pitch_from_quat
+from autopilot.commander.vehicle import Vehicle
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.params import ParamStore
-from autopilot.setpoints import OffboardSetpoint, PitchSetpoint
-from autopilot.vehicle import Vehicle
+from autopilot.model.frames import pitch_from_quat
+from autopilot.navigation.setpoints import OffboardSetpoint, PitchSetpoint
+from autopilot.params.store import ParamStore
 
 __all__ = ["OffboardService", "position_setpoint_from_msg", "pitch_setpoint_from_msg"]
 

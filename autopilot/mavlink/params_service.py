@@ -47,7 +47,7 @@ import struct
 import numpy as np
 
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.params import ParamError, ParamStore
+from autopilot.params.store import ParamError, ParamStore
 
 __all__ = ["ParamService", "decode_param_id", "param_value_msg", "PARAM_ID_LEN", "STATUSTEXT_LEN"]
 

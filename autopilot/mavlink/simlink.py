@@ -34,8 +34,6 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
-from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import (
     UNKNOWN_TRUTH,
     HilCodec,
@@ -45,6 +43,8 @@ from autopilot.mavlink.hil_codec import (
     new_parser,
     pack,
 )
+from autopilot.model.datatypes import ActuatorCommand, SensorFrame, TruthState
+from autopilot.model.geo import Home
 
 __all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
 

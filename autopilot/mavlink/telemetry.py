@@ -38,15 +38,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.datatypes import ActuatorCommand, NavState, TruthState
-from autopilot.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
-from autopilot.geo import Home
+from autopilot.commander.vehicle import VehicleOutput
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.service import Outbox, mavlink
-from autopilot.params import ParamStore
-from autopilot.vehicle import VehicleOutput
+from autopilot.model.datatypes import ActuatorCommand, NavState, TruthState
+from autopilot.model.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
+from autopilot.model.geo import Home
+from autopilot.params.store import ParamStore
 
 __all__ = ["TelemetrySnapshot", "EstimatorSummary", "ControllerSummary", "SensorHealth", "TelemetryService",
            "PWM_MIN", "PWM_MID", "PWM_SPAN"]

@@ -1,5 +1,5 @@
 # Navig8 flight-control parameters (DESIGN §4; paper Table 2 defaults).
-# Format: see autopilot/params.py. Mapped to ControlGains in autopilot/control/controller.py
+# Format: see autopilot/params/store.py. Mapped to ControlGains in autopilot/control/controller.py
 # (ControlGains.from_params: the one place where deg -> rad and flags -> bool happen).
 group: control
 params:

@@ -1,5 +1,5 @@
 group: mission
-# Mission executor (autopilot/mission.py) and mission protocol limits (autopilot/mavlink/mission_service.py).
+# Mission executor (autopilot/navigation/mission.py) and mission protocol limits (autopilot/mavlink/mission_service.py).
 # The executor also reads the vehicle's PX4-named parameters (params/schema/vehicle.yaml), so each
 # quantity has one definition: MIS_TAKEOFF_ALT (takeoff altitude when an item gives 0), NAV_ACC_RAD
 # (default waypoint acceptance radius, and the takeoff altitude acceptance), MPC_XY_CRUISE (the

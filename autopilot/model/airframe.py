@@ -21,7 +21,7 @@ import yaml
 
 __all__ = ["ConfigError", "Airframe", "DEFAULT_AIRFRAME_PATH", "load_yaml_file"]
 
-PARAMS_DIR = Path(__file__).resolve().parent.parent / "params"
+PARAMS_DIR = Path(__file__).resolve().parents[2] / "params"
 DEFAULT_AIRFRAME_PATH = PARAMS_DIR / "navig8.yaml"
 
 

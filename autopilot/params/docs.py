@@ -1,6 +1,6 @@
 """Generate the parameter reference from the YAML schema (STYLE habit 6).
 
-``python -m autopilot.params_doc`` rewrites ``docs/parameters.md`` and the table between
+``python -m autopilot.params.docs`` rewrites ``docs/parameters.md`` and the table between
 the ``<!-- params:begin -->`` / ``<!-- params:end -->`` markers in README.md;
 ``--check`` exits 1 if either is stale (the test suite runs the check).
 """
@@ -11,9 +11,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from autopilot.params import SCHEMA_DIR, ParamSpec, load_schema
+from autopilot.params.store import SCHEMA_DIR, ParamSpec, load_schema
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 DOC = ROOT / "docs" / "parameters.md"
 BEGIN, END = "<!-- params:begin -->", "<!-- params:end -->"
@@ -37,7 +37,7 @@ def table(schema_dir=SCHEMA_DIR) -> str:
     for s in specs.values():
         groups.setdefault(s.group, []).append(s)
     lines = [f"{len(specs)} parameters, generated from `params/schema/*.yaml` by "
-             "`python -m autopilot.params_doc`; do not edit by hand.", ""]
+             "`python -m autopilot.params.docs`; do not edit by hand.", ""]
     for g in sorted(groups):
         lines += [f"**{g}**", "", "| name | default | range | unit | description |",
                   "|---|---|---|---|---|"]
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
         stale = [p.name for p, new in ((README, readme_new), (DOC, doc_new))
                  if not p.exists() or p.read_text(encoding="utf-8") != new]
         if stale:
-            print(f"stale: {', '.join(stale)}; run python -m autopilot.params_doc", file=sys.stderr)
+            print(f"stale: {', '.join(stale)}; run python -m autopilot.params.docs", file=sys.stderr)
             return 1
         return 0
     README.write_text(readme_new, encoding="utf-8")

@@ -3,7 +3,7 @@
 Flat-earth (equirectangular) projection on the WGS-84 equatorial radius, exact to well under
 a millimetre over the few hundred metres a SITL flight covers. Local positions are NED here
 because MAVLink's global messages pair with LOCAL_POSITION_NED; convert to the paper's W
-frame with :func:`autopilot.frames.w_from_ned`.
+frame with :func:`autopilot.model.frames.w_from_ned`.
 """
 
 from __future__ import annotations

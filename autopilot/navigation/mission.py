@@ -1,7 +1,7 @@
 """Missions: the executor, with the plan types re-exported (DESIGN §6.2, mavlink.io mission protocol).
 
 * :class:`MissionItem`, :class:`MissionStore`, :func:`validate_item` — from
-  :mod:`autopilot.mission_items` (the wire-exact item, the on-board plans, the upload check).
+  :mod:`autopilot.navigation.mission_items` (the wire-exact item, the on-board plans, the upload check).
 * :class:`MissionExecutor` — flies the mission for the Vehicle in AUTO.MISSION, one
   :class:`MissionStep` per control step. Pure: no I/O, no clock (time is ``now_us``).
 
@@ -32,7 +32,7 @@ DO_CHANGE_SPEED (178)      param1 speed type 0 (air) or 1 (ground) -> horizontal
 =========================  ===================================================================
 
 Frames for NAV items: MAV_FRAME_GLOBAL(_INT), MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) and
-MAV_FRAME_LOCAL_NED (see :mod:`autopilot.mission_items`); DO items take any frame.
+MAV_FRAME_LOCAL_NED (see :mod:`autopilot.navigation.mission_items`); DO items take any frame.
 ``autocontinue = 0`` holds at the item once reached until the current item is changed. Positions
 are in the paper W frame (x north, y west, z up, about home); yaw ψ_W = −yaw_NED (DESIGN §2).
 """
@@ -44,9 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.geo import Home
 from autopilot.mavlink.service import mavlink
-from autopilot.mission_items import (
+from autopilot.model.geo import Home
+from autopilot.navigation.mission_items import (
     DEFAULT_SPEED,
     DO_COMMANDS,
     FENCE_COMMANDS,
@@ -64,11 +64,11 @@ from autopilot.mission_items import (
     item_target_W,
     validate_item,
 )
-from autopilot.params import ParamStore
+from autopilot.params.store import ParamStore
 
 __all__ = [
     "MissionStep", "MissionExecutor",
-    # re-exported from autopilot.mission_items
+    # re-exported from autopilot.navigation.mission_items
     "MissionItem", "MissionStore", "ItemError", "validate_item", "item_target_W", "SUPPORTED_MISSION_TYPES",
     "NAV_COMMANDS", "DO_COMMANDS", "NAV_FRAMES", "GLOBAL_FRAMES", "RELATIVE_FRAMES", "FENCE_COMMANDS",
     "RALLY_COMMANDS", "LAT_LON_SCALE", "LOCAL_XY_SCALE",

@@ -12,8 +12,8 @@ detector starts landed (the vehicle boots on the ground).
 
 from __future__ import annotations
 
-from autopilot.datatypes import NavState
-from autopilot.params import ParamStore
+from autopilot.model.datatypes import NavState
+from autopilot.params.store import ParamStore
 
 __all__ = ["LandDetector"]
 

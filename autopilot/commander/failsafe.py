@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.params import ParamStore
+from autopilot.params.store import ParamStore
 
 __all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS"]
 

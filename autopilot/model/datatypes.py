@@ -2,7 +2,7 @@
 
 Everything here is in the paper frames (world W z-up, body B forward-left-up, DESIGN §2)
 and SI units. The MAVLink boundary (``autopilot.mavlink.simlink`` on one side,
-``sitl.link`` on the other) converts to and from NED/FRD with :mod:`autopilot.frames`;
+``sitl.link`` on the other) converts to and from NED/FRD with :mod:`autopilot.model.frames`;
 nothing else does. Time is simulation time in integer microseconds (``time_us``), taken
 from the sensor stamps, never the wall clock.
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.datatypes import Reference
-from autopilot.params import ParamStore
+from autopilot.model.datatypes import Reference
+from autopilot.params.store import ParamStore
 
 __all__ = [
     "MotionLimits",

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from autopilot.airframe import PARAMS_DIR, ConfigError, load_yaml_file
+from autopilot.model.airframe import PARAMS_DIR, ConfigError, load_yaml_file
 
 __all__ = ["ParamSpec", "ParamError", "ParamStore", "SCHEMA_DIR", "DEFAULT_VALUES_PATH", "load_schema"]
 

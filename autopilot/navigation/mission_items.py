@@ -7,7 +7,7 @@ Follows the mavlink.io mission protocol and the MAV_CMD definitions of common.xm
   float32 on construction, so what is stored is exactly what went over the wire and a download
   returns exactly what was uploaded. Equality treats NaN == NaN (yaw NaN is common).
 * :func:`validate_item` — the upload-time check, giving the MAV_MISSION_RESULT to answer with
-  (the supported commands and their meaning are listed in :mod:`autopilot.mission`).
+  (the supported commands and their meaning are listed in :mod:`autopilot.navigation.mission`).
 * :func:`item_target_W` — an item's position in the paper W frame.
 * :class:`MissionStore` — the plans on the vehicle, one list per mission type (mission, fence,
   rally; only the mission is executed, fence and rally are stored and returned on download), the
@@ -19,8 +19,8 @@ MISSION_ITEM_INT x/y are always the scaled integers (global: degrees·1e7, also 
 global frame numbers, as PX4 and ArduPilot read them); a legacy MISSION_ITEM (float x/y) is scaled
 on arrival. DO items take any frame (normally MAV_FRAME_MISSION).
 
-Conversions to the paper W frame (x north, y west, z up) use :class:`autopilot.geo.Home` and
-:func:`autopilot.frames.w_from_ned` (DESIGN §2).
+Conversions to the paper W frame (x north, y west, z up) use :class:`autopilot.model.geo.Home` and
+:func:`autopilot.model.frames.w_from_ned` (DESIGN §2).
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.frames import w_from_ned
-from autopilot.geo import Home
 from autopilot.mavlink.service import mavlink
-from autopilot.params import ParamStore
+from autopilot.model.frames import w_from_ned
+from autopilot.model.geo import Home
+from autopilot.params.store import ParamStore
 
 __all__ = [
     "MissionItem", "MissionStore", "ItemError", "validate_item", "item_target_W", "SUPPORTED_MISSION_TYPES",

@@ -1,6 +1,6 @@
 """Reference trajectories: each case a function of time with analytic derivatives (DESIGN §7).
 
-Every case gives a :class:`autopilot.datatypes.Reference`: position, velocity, acceleration
+Every case gives a :class:`autopilot.model.datatypes.Reference`: position, velocity, acceleration
 (W frame) and θ, ψ with their first two derivatives, relative to a hover point ``origin_W``
 (W frame, z up, so ``origin_W[2]`` is the hover height h).
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.datatypes import Reference
+from autopilot.model.datatypes import Reference
 
 __all__ = ["Trajectory", "make_trajectory", "min_jerk", "CASES"]
 

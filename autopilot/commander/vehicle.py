@@ -6,13 +6,13 @@ the MAVLink services call the command methods, which answer with a MAV_RESULT. E
 in the paper's W frame (x north, y west, z up) about the home point, which is the W origin;
 the ground is the plane z = 0 (home altitude). Headings are paper ψ = −yaw_NED.
 
-Modes (PX4 numbers, :mod:`autopilot.modes`): POSCTL and AUTO.LOITER hold a captured position
+Modes (PX4 numbers, :mod:`autopilot.commander.modes`): POSCTL and AUTO.LOITER hold a captured position
 and heading (no RC here, so they behave alike); AUTO.TAKEOFF climbs to MIS_TAKEOFF_ALT (or
 the commanded altitude) above the takeoff point, then switches to AUTO.LOITER; AUTO.LAND
 descends at MPC_LAND_SPEED and disarms COM_DISARM_LAND after touchdown; AUTO.RTL climbs to
 RTL_RETURN_ALT, flies home and lands; AUTO.MISSION follows
-:class:`autopilot.mission.MissionExecutor`; OFFBOARD tracks the setpoints of
-:mod:`autopilot.setpoints`. Armed on the ground in a hold mode the reference is None (motors
+:class:`autopilot.navigation.mission.MissionExecutor`; OFFBOARD tracks the setpoints of
+:mod:`autopilot.navigation.setpoints`. Armed on the ground in a hold mode the reference is None (motors
 idle) and the vehicle disarms after COM_DISARM_PRFLT, as PX4 does; any landing (the land
 detector firing while armed, in any mode) disarms after COM_DISARM_LAND.
 """
@@ -26,13 +26,19 @@ from typing import Protocol
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.datatypes import NavState, Reference
-from autopilot.failsafe import FailsafeAction, FailsafeMonitor
-from autopilot.geo import Home
-from autopilot.land_detector import LandDetector
-from autopilot.modes import FlightMode, mode_from_px4, mode_info
-from autopilot.params import ParamStore
-from autopilot.setpoints import MotionLimits, OffboardInput, OffboardSetpoint, PitchSetpoint, ReferenceShaper
+from autopilot.commander.failsafe import FailsafeAction, FailsafeMonitor
+from autopilot.commander.land_detector import LandDetector
+from autopilot.commander.modes import FlightMode, mode_from_px4, mode_info
+from autopilot.model.datatypes import NavState, Reference
+from autopilot.model.geo import Home
+from autopilot.navigation.setpoints import (
+    MotionLimits,
+    OffboardInput,
+    OffboardSetpoint,
+    PitchSetpoint,
+    ReferenceShaper,
+)
+from autopilot.params.store import ParamStore
 
 __all__ = ["Vehicle", "VehicleOutput", "VehicleEvent", "MissionSource", "FORCE_MAGIC"]
 
@@ -42,7 +48,7 @@ A = mavlink  # short alias for MAV_RESULT_* / MAV_LANDED_STATE_* / MAV_SEVERITY_
 
 
 class MissionSource(Protocol):
-    """What the vehicle needs from ``autopilot.mission.MissionExecutor``."""
+    """What the vehicle needs from ``autopilot.navigation.mission.MissionExecutor``."""
 
     def has_mission(self) -> bool: ...
 
@@ -77,7 +83,7 @@ class VehicleOutput:
     prearm_ok: bool
     prearm_failures: tuple[str, ...]
     failsafe_active: bool
-    failsafes: tuple[str, ...]  # active failsafe conditions (autopilot.failsafe.CONDITIONS)
+    failsafes: tuple[str, ...]  # active failsafe conditions (autopilot.commander.failsafe.CONDITIONS)
     mission_step: object | None = None  # the MissionStep of this step in AUTO.MISSION
 
 

@@ -1,0 +1,1 @@
+"""The commander: flight modes, arming, failsafes, auto-disarm and the landed state."""

@@ -1,0 +1,1 @@
+"""The parameter store (schema, values file, persistence) and its generated documentation."""

@@ -45,7 +45,7 @@ class UdpStack(threading.Thread):
         self.disarm_at_us = disarm_at_us  # force a disarm then (an in-flight failsafe)
         self.store = MissionStore()
         self.stack = Stack()
-        self.stack.v.mission = MissionExecutor(self.store, HOME, self.stack.params)
+        self.stack.v.navigator.mission = MissionExecutor(self.store, HOME, self.stack.params)
         self.mission_svc = MissionService(self.store, self.stack.outbox, SYSID, 1, HOME)
         self.params_svc = ParamService(self.stack.params, self.stack.outbox, SYSID, 1, 25)
         self.services = [self.mission_svc, self.params_svc, *self.stack.services]

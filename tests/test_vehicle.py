@@ -272,7 +272,7 @@ def test_mission_flown_with_the_real_executor_lands_and_disarms():
         MissionItem(1, local, mavlink.MAV_CMD_NAV_WAYPOINT, x=30_000, y=0, z=-2.0, param4=math.nan),  # 3 m N
         MissionItem(2, local, mavlink.MAV_CMD_NAV_LAND, x=30_000, y=0, z=0.0, param4=math.nan),
     ])
-    v.mission = MissionExecutor(store, HOME, v.params)
+    v.navigator.mission = MissionExecutor(store, HOME, v.params)
     assert v.set_flight_mode(FlightMode.MISSION) == ACC
     assert v.arm(plant.t) == ACC
     out = plant.run_until(lambda o: not o.armed, 90.0)

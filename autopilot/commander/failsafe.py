@@ -33,9 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.commander.modes import FlightMode
 from autopilot.params.store import ParamStore
 
-__all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS"]
+__all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS",
+           "FAILSAFE_MODES"]
 
 
 class FailsafeAction(enum.IntEnum):
@@ -47,6 +49,10 @@ class FailsafeAction(enum.IntEnum):
     LAND = 3
     DISARM = 4
 
+
+#: The mode a flying vehicle switches to for an action (DISARM disarms; a landed vehicle disarms).
+FAILSAFE_MODES = {FailsafeAction.HOLD: FlightMode.LOITER, FailsafeAction.RTL: FlightMode.RTL,
+                  FailsafeAction.LAND: FlightMode.LAND}
 
 #: condition name -> (timeout parameter or None, action parameter)
 CONDITIONS: dict[str, tuple[str | None, str]] = {

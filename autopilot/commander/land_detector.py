@@ -12,10 +12,12 @@ detector starts landed (the vehicle boots on the ground).
 
 from __future__ import annotations
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from autopilot.model.datatypes import NavState
 from autopilot.params.store import ParamStore
 
-__all__ = ["LandDetector"]
+__all__ = ["LandDetector", "landed_state"]
 
 
 class LandDetector:
@@ -48,3 +50,19 @@ class LandDetector:
             self.landed = True
             return True
         return False
+
+
+def landed_state(armed: bool, landed: bool, taking_off: bool, landing: bool) -> int:
+    """MAV_LANDED_STATE from the detector's ``landed`` and the flight phase (``taking_off``: the
+    takeoff climb; ``landing``: a landing mode or phase). A disarmed vehicle reports ON_GROUND
+    whatever the detector says (PX4: "when not armed, consider to be landed"): an estimate
+    drifting on the ground after the disarm must not show a parked vehicle in the air. The
+    detector itself keeps the estimate's view, for the pre-arm check and a vehicle disarmed in
+    the air."""
+    if not armed:
+        return mavlink.MAV_LANDED_STATE_ON_GROUND
+    if taking_off:
+        return mavlink.MAV_LANDED_STATE_TAKEOFF
+    if not landed and landing:
+        return mavlink.MAV_LANDED_STATE_LANDING
+    return mavlink.MAV_LANDED_STATE_ON_GROUND if landed else mavlink.MAV_LANDED_STATE_IN_AIR

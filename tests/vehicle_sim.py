@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.commander.vehicle import Vehicle, VehicleOutput
+from autopilot.commander.status import VehicleOutput
+from autopilot.commander.vehicle import Vehicle
 from autopilot.model.datatypes import NavState, Reference
 from autopilot.model.frames import quat_from_euler
 from autopilot.model.geo import Home

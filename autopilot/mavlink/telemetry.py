@@ -38,7 +38,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.commander.vehicle import VehicleOutput
+from autopilot.commander.status import VehicleOutput
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry

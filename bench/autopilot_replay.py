@@ -169,6 +169,7 @@ class _Sock:
 
 def _replay_once(rec: dict, tmp: Path):
     import autopilot.app as app
+    import autopilot.loop as loop
 
     params = tmp / "params.yaml"
     params.write_text(rec["params"])
@@ -200,8 +201,8 @@ def _replay_once(rec: dict, tmp: Path):
                     ap.gate.give_up()  # a hold with nothing left to come: step on
             return ready, [], []
 
-    real_select = app.select
-    app.select = _Select
+    real_select = loop.select
+    loop.select = _Select
     c0 = time.process_time()
     try:
         while True:
@@ -209,7 +210,7 @@ def _replay_once(rec: dict, tmp: Path):
     except StopIteration:
         pass
     finally:
-        app.select = real_select
+        loop.select = real_select
     cpu = time.process_time() - c0
     ap.close()
     return ap.steps, cpu, sum(s.sent for s in socks.values())

@@ -58,7 +58,7 @@ class UdpStack(threading.Thread):
                 break
 
     def run(self):
-        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.app
+        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.loop
         held_since = None
         while not self.stop_event.is_set():
             select.select([self.link.sock], [], [], 0.0005)

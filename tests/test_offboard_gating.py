@@ -1,6 +1,6 @@
 """Setpoint-gated lockstep: a scheduled offboard stream that is not ahead holds the step.
 
-The shell (autopilot.app) asks Vehicle.awaiting_setpoints before each step; these tests pin
+The shell (autopilot.loop) asks Vehicle.awaiting_setpoints before each step; these tests pin
 down when that is true, so a script's flight is the same at any speed and machine load.
 """
 

@@ -140,7 +140,7 @@ def test_registry_early_return_emits_exactly_what_the_full_tick_emits():
 
 
 def test_only_the_offboard_service_consumes_offboard_setpoints():
-    """autopilot.app routes SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET straight to the
+    """autopilot.loop routes SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET straight to the
     offboard service: every other service must ignore them and send nothing."""
     from vehicle_sim import HOME, SYSID, Stack, wire
 

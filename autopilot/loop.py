@@ -1,0 +1,243 @@
+"""The autopilot process's loop: select on the sockets, one lockstep vehicle step per new
+HIL_SENSOR (DESIGN §6, §6.1), the ground-station messages in and out.
+
+One loop, driven by the plant: every *new* HIL_SENSOR is one vehicle step::
+
+    frame -> FlightCore.estimate -> Vehicle.step (mode, reference, failsafes)
+          -> FlightCore.control -> HIL_ACTUATOR_CONTROLS        (sent first: the plant waits on it)
+          -> telemetry snapshot, vehicle-time services tick -> ground stations
+          -> FlightCore.advance_ahead (the next step's delayed-filter work, the same result)
+
+The vehicle clock is HIL_SENSOR ``time_usec``; vehicle-time services (heartbeat, telemetry
+streams, commands, offboard, failsafes) tick on it. Services whose timeouts guard a
+ground-station *transfer* over a wall-clock link (parameter streaming, the mission transfer
+protocol) tick on the wall clock instead, every loop iteration, so a parameter download or a
+mission upload works at any simulation speed and while the plant is absent. Before the plant
+appears and after it is lost, HEARTBEAT goes out at 1 Hz wall so ground stations still see
+the vehicle. A step the ground station's scheduled offboard stream has not yet covered is held
+briefly (:mod:`autopilot.mavlink.schedule_gate`).
+
+:class:`Lockstep` is the loop; :class:`autopilot.app.Autopilot` derives from it and wires the
+parts it runs (the attributes listed in the class doc).
+"""
+
+from __future__ import annotations
+
+import select
+import time
+
+from autopilot.commander.modes import FlightMode
+from autopilot.mavlink.heartbeat import statustext
+from autopilot.mavlink.service import mavlink
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState, SensorFrame
+
+__all__ = ["Lockstep", "AWAIT_SETPOINT_S", "HOLD_HEARTBEAT_S"]
+
+#: Longest a step is held waiting for a scheduled offboard setpoint [s wall] (the plant
+#: re-sends after 0.5 s and gives the autopilot up after 10 s; a loaded 2-core machine can
+#: keep a ground-station script off the CPU for over a second).
+AWAIT_SETPOINT_S = 3.0
+#: HEARTBEAT period while a step is held for the ground station [s wall].
+HOLD_HEARTBEAT_S = 0.2
+#: The offboard setpoint messages, routed straight to the offboard service.
+_OFFBOARD_IDS = frozenset({mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                           mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET})
+
+
+def _us(t_s: float) -> int:
+    return int(t_s * 1e6)
+
+
+class Lockstep:
+    """The select loop and the lockstep step (module doc).
+
+    The wiring provides: ``core`` (FlightCore), ``vehicle``, ``sim`` (SimLink), ``links`` (the
+    GcsLinks), ``outbox``, ``gate`` (ScheduleGate), the services ``heartbeat``, ``offboard``,
+    ``mission_service``, ``telemetry``, the lists ``vehicle_services`` and ``wall_services``,
+    and ``snapshots`` (the telemetry SnapshotBuilder)."""
+
+    def __init__(self):
+        self._peer_link: dict = {}
+        self._now_us = 0
+        self._stepped = False
+        self._sim_lost_reported = False
+        self._next_wall_hb = 0.0
+        self.steps = 0
+        self.step_wall_s = 0.0
+        self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
+        self._est_seen_ok = False  # healthy once: from then on, changes are reported
+
+    # --- messages out --------------------------------------------------------------------------
+    def _flush(self) -> None:
+        """Pack what the services produced (each link its own sequence numbers; links whose frame
+        would be identical share one packing) and send it, one batch per destination."""
+        items = self.outbox.drain()
+        if not items:
+            return
+        links = self.links
+        for peer, msg in items:
+            if peer is None:
+                shared: dict = {}
+                for link in links:
+                    link.queue(link.encode(msg, shared))
+            else:
+                link = self._peer_link.get(peer)
+                if link is not None:
+                    link.queue(link.encode(msg), peer)
+        for link in links:
+            link.flush()
+
+    def _statustext(self, text: str, severity: int) -> None:
+        for m in statustext(text, severity):
+            self.outbox.send(m)
+
+    # --- messages in ---------------------------------------------------------------------------
+    def _receive_gcs(self) -> None:
+        wall_us = _us(time.monotonic())
+        for link in self.links:
+            for msg, peer in link.receive():
+                self._peer_link[peer] = link
+                if self.gate.defer(msg, peer, self._now_us):
+                    continue
+                self._dispatch(msg, peer, wall_us)
+
+    def _dispatch(self, msg, peer, wall_us: int) -> None:
+        if msg.get_msgId() in _OFFBOARD_IDS:
+            # the bulk of a script's traffic: of all the services only offboard consumes these
+            # (the others return False for them, untouched; tests/test_perf_fast_paths.py)
+            self.offboard.handle(msg, peer, self._now_us)
+            return
+        for svc in self.wall_services:
+            if svc.handle(msg, peer, wall_us):
+                return
+        for svc in self.vehicle_services:
+            if svc.handle(msg, peer, self._now_us):
+                return
+
+    def _run_deferred(self, t_us: int) -> None:
+        """Execute the commands the gate deferred, once step ``t_us`` lies past the schedule;
+        announce the result at once with a HEARTBEAT (arming state, mode): the vehicle clock,
+        which paces the heartbeat stream, is held here."""
+        items = self.gate.due(t_us)
+        if items:
+            wall_us = _us(time.monotonic())
+            for msg, peer in items:
+                self._dispatch(msg, peer, wall_us)
+            self.outbox.send(self.heartbeat.heartbeat())
+
+    # --- one vehicle step ------------------------------------------------------------------------
+    def _step(self, frame: SensorFrame, restarted: bool) -> None:
+        c0 = time.perf_counter()
+        if restarted:
+            self._statustext(
+                "Simulator restarted: estimator and vehicle re-initialised", mavlink.MAV_SEVERITY_WARNING
+            )
+            self.core.reset(
+                ActuatorCommand(0, 0.0, 0.0, 0.0, 0.0, 0.0, False), ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0)
+            )
+        self._now_us = now = frame.time_us
+        nav = self.core.estimate(frame)
+        est_ok = self.core.estimator_ok
+        if est_ok != self._est_ok_reported:
+            self._report_estimator(est_ok)
+        sim_ok = not self._sim_lost_reported  # the first step after a loss reports it (failsafe action)
+        vout = self.vehicle.step(now, nav, est_ok, sim_ok)
+        out = self.core.control(frame, nav, vout.ref, vout.armed)
+        self.sim.send_actuators(out.cmd)
+        # --- ground-station side, after the plant has its answer ---
+        self.mission_service.mission_mode = 1 if vout.mode is FlightMode.MISSION else 2
+        if vout.mission_step is not None:
+            for seq in vout.mission_step.reached:
+                self.mission_service.item_reached(seq)
+        self.telemetry.update_lazy(self.snapshots.builder(frame, nav, vout, est_ok, out), vout)
+        for svc in self.vehicle_services:
+            svc.tick(now)
+        self._flush()  # while the plant computes the next step, not before this autopilot answers it
+        self.core.advance_ahead()  # the next step's delayed-filter work, while the plant computes
+        self.steps += 1
+        self.step_wall_s += time.perf_counter() - c0
+
+    def _report_estimator(self, ok: bool) -> None:
+        """STATUSTEXT on each estimator health change after it was first healthy, with the
+        EKF's reason (the failsafe's own text says only that the estimator failed)."""
+        was = self._est_ok_reported
+        self._est_ok_reported = ok
+        if was is None or not self._est_seen_ok:
+            self._est_seen_ok = ok
+            return
+        if ok:
+            self._statustext("Estimator healthy again", mavlink.MAV_SEVERITY_INFO)
+            return
+        why = "not aligned"
+        if self.core.aligned and self.core.feedback != "truth":
+            st = self.core.status()
+            starved = "fix starved" if st.starved_fix else "IMU starved" if st.starved_imu else "unhealthy"
+            why = st.reason or starved
+        self._statustext(f"Estimator unhealthy: {why}", mavlink.MAV_SEVERITY_WARNING)
+
+    # --- the loop ------------------------------------------------------------------------------
+    def poll_once(self, timeout_s: float = 0.02) -> None:
+        """Wait for any input up to ``timeout_s``, then do all the work it brings."""
+        rlist = [self.sim.fileno()] + [link.fileno() for link in self.links]
+        try:
+            ready, _, _ = select.select(rlist, [], [], timeout_s)
+        except InterruptedError:
+            ready = []
+        if any(fd != self.sim.fileno() for fd in ready):
+            self._receive_gcs()
+        wall = time.monotonic()
+        self.sim.heartbeat(wall)
+        if self.sim.fileno() in ready:
+            while True:
+                step = self.sim.poll(0.0)
+                if step is None:
+                    break
+                if step.is_new:
+                    self._await_setpoints(step.frame.time_us)
+                    self._step(step.frame, step.plant_restarted)
+                    self._stepped = True
+                    if self._sim_lost_reported:
+                        self._sim_lost_reported = False
+                        self._statustext("Simulator link back", mavlink.MAV_SEVERITY_INFO)
+        if self.sim.link_lost(wall) and self._stepped and not self._sim_lost_reported:
+            self._sim_lost_reported = True
+            self._statustext("Simulator link lost: no sensor data", mavlink.MAV_SEVERITY_CRITICAL)
+        wall_us = _us(wall)
+        for svc in self.wall_services:
+            svc.tick(wall_us)
+        if (not self._stepped or self._sim_lost_reported) and wall >= self._next_wall_hb:
+            self._next_wall_hb = wall + 1.0
+            self.outbox.send(self.heartbeat.heartbeat())
+        self._flush()
+
+    def _await_setpoints(self, t_us: int) -> None:
+        """Before stepping ``t_us``: run the deferred commands that are due, and hold the step
+        (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream has not covered it
+        (autopilot.mavlink.schedule_gate)."""
+        self._run_deferred(t_us)
+        if self.gate.holding(t_us):
+            deadline = time.monotonic() + AWAIT_SETPOINT_S
+            fds = [link.fileno() for link in self.links]
+            next_hb = time.monotonic() + HOLD_HEARTBEAT_S
+            while self.gate.holding(t_us):
+                now = time.monotonic()
+                left = deadline - now
+                if left <= 0:
+                    self.gate.give_up()
+                    break
+                ready, _, _ = select.select(fds, [], [], min(left, 0.01))
+                if ready:
+                    self._receive_gcs()
+                    self._run_deferred(t_us)
+                if now >= next_hb:  # ground stations see the state while the clock is held
+                    next_hb = now + HOLD_HEARTBEAT_S
+                    self.outbox.send(self.heartbeat.heartbeat())
+                self.sim.heartbeat(now)
+                self.sim.hold_alive(now)
+                self._flush()
+            self._run_deferred(t_us)
+        self._flush()
+
+    def run(self, stop=lambda: False) -> None:
+        while not stop():
+            self.poll_once()

@@ -19,11 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.mavlink.gcs_link import parse_hostport
-from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, PARAMS_DIR, ConfigError, load_yaml_file
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, ConfigError
 from autopilot.model.geo import Home
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
-
-DEFAULT_SIM_CONFIG = PARAMS_DIR / "sim.yaml"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -86,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--sim-config",
         type=Path,
-        default=DEFAULT_SIM_CONFIG,
+        default=DEFAULT_SIM_PATH,
         metavar="FILE",
         help="sim YAML for home, earth field and IMU rate (default params/sim.yaml)",
     )
@@ -156,12 +155,12 @@ def config_from_args(args):
             raise ValueError(f"--speed expects max or a positive number, got {args.speed!r}") from None
         if not speed > 0:
             raise ValueError("--speed must be > 0")
-    sim = load_yaml_file(args.sim_config)
+    sim = load_sim_config(args.sim_config)
     try:
-        home_s = {k: v["value"] for k, v in sim["home"].items()}
+        home_s = sim["home"]
         home = Home(float(home_s["lat_deg"]), float(home_s["lon_deg"]), float(home_s["alt_m"]))
-        mag_ned = np.asarray(sim["sensors"]["mag_field_ned"]["value"], dtype=float).reshape(3)
-        imu_rate = float(sim["link"]["imu_rate_hz"]["value"])
+        mag_ned = np.asarray(sim["sensors"]["mag_field_ned"], dtype=float).reshape(3)
+        imu_rate = float(sim["link"]["imu_rate_hz"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(
             f"{args.sim_config}: needs home.lat_deg/lon_deg/alt_m, sensors.mag_field_ned, "

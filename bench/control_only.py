@@ -41,7 +41,7 @@ def _nav(tr) -> NavState:
 
 def record(af: Airframe, gains: ControlGains, steps: int):
     """Fly the paper path with paper wind (truth feedback); return the inputs and the start."""
-    from sitl.config import load_sim_config
+    from autopilot.model.sim_config import load_sim_config
     from sitl.plant import Plant
     from sitl.wind import make_wind
 

@@ -136,10 +136,10 @@ def closed_loop(wind: str, seed: int, duration_s: float) -> dict:
     """EKF consistency in the in-process closed loop on the paper path."""
     from autopilot.core import FlightCore
     from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+    from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
     from autopilot.navigation.trajectory import make_trajectory
     from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
     from gcs_scripts.inprocess import HOVER_HEIGHT_M
-    from sitl.config import DEFAULT_SIM_PATH, load_sim_config
     from sitl.plant import Plant
 
     airframe = Airframe.from_yaml(DEFAULT_AIRFRAME_PATH)

@@ -36,8 +36,8 @@ import numpy as np
 
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import ImuSample
+from autopilot.model.sim_config import load_sim_config
 from sitl.actuators import command_targets, state_to_array
-from sitl.config import load_sim_config
 from sitl.plant import Plant
 
 TARGET_US = 150.0
@@ -47,7 +47,7 @@ import time, numpy as np
 t0 = time.perf_counter()
 from sitl.dynamics import Dynamics, N_STATE
 from sitl.ground import GroundParams
-from sitl.config import load_sim_config
+from autopilot.model.sim_config import load_sim_config
 from autopilot.model.airframe import Airframe
 t1 = time.perf_counter()
 d = Dynamics(Airframe.from_yaml(), GroundParams.from_section(load_sim_config()["ground"]), 1000.0)

@@ -26,9 +26,9 @@ from autopilot.core import FlightCore
 from autopilot.model import frames
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.model.datatypes import Reference
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.plant import Plant
 
 __all__ = ["InProcessResult", "fly_in_process", "HOVER_HEIGHT_M"]

@@ -18,7 +18,7 @@ import numpy as np
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
 from autopilot.model.geo import Home
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig, parse_hostport
 from sitl.trim import TrimError
 from sitl.truthlog import TruthLog

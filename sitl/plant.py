@@ -40,8 +40,8 @@ from autopilot.model.datatypes import (
     TruthState,
 )
 from autopilot.model.frames import quat_from_euler, quat_to_R
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.actuators import array_to_state, command_targets, state_to_array
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams, rest_height
 from sitl.trim import Trim, solve_trim

@@ -8,8 +8,8 @@ import pytest
 
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import ActuatorCommand
+from autopilot.model.sim_config import load_sim_config
 from sitl.actuators import ActuatorParams, actuator_step, array_to_state, command_targets, state_to_array
-from sitl.config import load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams
 

@@ -17,9 +17,9 @@ from e2e_util import PAIR_SIM_TIMEOUT_S, AutopilotSitl, UdpPeer, start_module
 
 from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
 from autopilot.model.geo import Home
+from autopilot.model.sim_config import load_sim_config
 from autopilot.params.store import ParamStore, load_schema
 from gcs_scripts.client import CommandFailed, MissionItem, Vehicle, mavlink, mode_name
-from sitl.config import load_sim_config
 from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e

@@ -214,7 +214,7 @@ class _TruthImu:
 
 
 def _fly_plant(af, case, T):
-    from sitl.config import load_sim_config
+    from autopilot.model.sim_config import load_sim_config
     from sitl.plant import Plant
     from sitl.wind import NoWind
 
@@ -310,8 +310,8 @@ def test_heading_frame_option_tracks_a_diagonal_step_at_yaw_90_deg(af):
     import dataclasses
 
     from autopilot.model.datatypes import Reference
+    from autopilot.model.sim_config import load_sim_config
     from autopilot.navigation.trajectory import min_jerk
-    from sitl.config import load_sim_config
     from sitl.plant import Plant
     from sitl.wind import NoWind
 

@@ -8,7 +8,7 @@ import pytest
 
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.model.frames import quat_from_euler, quat_to_R
-from sitl.config import load_sim_config
+from autopilot.model.sim_config import load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams
 from sitl.plant import Plant

@@ -29,8 +29,8 @@ def test_ekf_status_reports_the_values_of_health():
     from autopilot.core import FlightCore
     from autopilot.model import frames
     from autopilot.model.airframe import Airframe
+    from autopilot.model.sim_config import load_sim_config
     from autopilot.params.store import ParamStore
-    from sitl.config import load_sim_config
     from sitl.plant import Plant
 
     af = Airframe.from_yaml()

@@ -8,8 +8,8 @@ import pytest
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import ActuatorCommand, ImuSample
 from autopilot.model.frames import euler_from_quat, frd_from_b, quat_from_euler
+from autopilot.model.sim_config import load_sim_config
 from sitl.actuators import ActuatorState
-from sitl.config import load_sim_config
 from sitl.ground import GroundParams, contact_wrench, rest_height
 from sitl.plant import Plant, PlantState
 

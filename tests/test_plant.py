@@ -7,7 +7,7 @@ import pytest
 
 from autopilot.model.airframe import Airframe, ConfigError
 from autopilot.model.datatypes import ActuatorCommand, ImuSample
-from sitl.config import load_sim_config
+from autopilot.model.sim_config import load_sim_config
 from sitl.plant import Plant
 
 AF = Airframe.from_yaml()

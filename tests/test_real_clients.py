@@ -23,8 +23,8 @@ import pytest
 import yaml
 from e2e_util import Proc
 
+from autopilot.model.sim_config import load_sim_config
 from autopilot.params.store import load_schema
-from sitl.config import load_sim_config
 
 pytestmark = pytest.mark.e2e
 

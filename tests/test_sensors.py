@@ -11,7 +11,7 @@ from autopilot.model.airframe import ConfigError
 from autopilot.model.datatypes import TruthState
 from autopilot.model.frames import frd_from_b, quat_from_euler, quat_to_R, w_from_ned
 from autopilot.model.geo import Home
-from sitl.config import load_sim_config
+from autopilot.model.sim_config import load_sim_config
 from sitl.sensors import _rotate_into_body, isa_pressure_hpa, make_sensors
 
 G = 9.81

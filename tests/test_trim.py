@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from autopilot.model.airframe import Airframe
+from autopilot.model.sim_config import load_sim_config
 from sitl.actuators import ActuatorParams, command_targets, state_to_array
-from sitl.config import load_sim_config
 from sitl.dynamics import Dynamics
 from sitl.ground import GroundParams
 from sitl.trim import TrimError, solve_trim, trim_residual

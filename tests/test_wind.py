@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.model.airframe import ConfigError
 from autopilot.model.frames import R_from_euler
-from sitl.config import load_sim_config
+from autopilot.model.sim_config import load_sim_config
 from sitl.wind import WIND_MODELS, WindParams, drag_force_B, make_wind
 from sitl.wind_dryden import (
     FT_M,

@@ -7,10 +7,10 @@ import pytest
 
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import AllocationLimits, Allocator
-from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi, wrap_pi
+from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi
 from autopilot.control.filters import LowPass2
 from autopilot.model.airframe import Airframe
-from autopilot.model.frames import euler_rate_matrix, euler_rate_matrix_inv
+from autopilot.model.frames import euler_rate_matrix, euler_rate_matrix_inv, wrap_pi_pos
 
 GAINS = AttitudeGains(kp=(2.9, 2.0, 4.8), kd=(16.0, 13.3, 16.0))
 
@@ -21,9 +21,9 @@ def af():
 
 
 def test_psi_error_is_wrapped():
-    assert wrap_pi(math.pi + 0.1) == pytest.approx(-math.pi + 0.1)
-    assert wrap_pi(-math.pi) == pytest.approx(math.pi)
-    assert wrap_pi(7.0) == pytest.approx(7.0 - 2 * math.pi)
+    assert wrap_pi_pos(math.pi + 0.1) == pytest.approx(-math.pi + 0.1)
+    assert wrap_pi_pos(-math.pi) == pytest.approx(math.pi)
+    assert wrap_pi_pos(7.0) == pytest.approx(7.0 - 2 * math.pi)
     att = AttitudeIndi(np.eye(3), GAINS)
     a = att.angular_accel_des((0.0, 0.0, 3.1), np.zeros(3), (0.0, 0.0, -3.1), (0, 0, 0), (0, 0, 0))
     assert a[2] > 0  # the short way round: +0.083 rad, not −6.2

@@ -78,3 +78,15 @@ def test_pitch_from_quat_is_euler_from_quat_theta_bit_for_bit():
     for q in np.random.default_rng(5).normal(size=(2000, 4)):
         q = (q / np.linalg.norm(q)).tolist()
         assert fr.pitch_from_quat(*q) == fr.euler_from_quat(q)[1]
+
+
+def test_the_two_angle_wraps_differ_only_at_the_boundary():
+    # [-pi, pi) for the generated headings, (-pi, pi] for the attitude controller's heading error
+    assert fr.wrap_pi_neg(math.pi) == -math.pi and fr.wrap_pi_pos(math.pi) == math.pi
+    assert fr.wrap_pi_neg(-math.pi) == -math.pi and fr.wrap_pi_pos(-math.pi) == math.pi
+    assert fr.wrap_pi_neg(3 * math.pi) == -math.pi and fr.wrap_pi_pos(3 * math.pi) == math.pi
+    rng = np.random.default_rng(7)
+    for a in [*rng.uniform(-50.0, 50.0, 2000), *(k * math.pi for k in range(-9, 10)), 0.0, -0.0, 1e-300]:
+        n, p = fr.wrap_pi_neg(a), fr.wrap_pi_pos(a)
+        assert p == (math.pi if n == -math.pi else n), a
+        assert -math.pi <= n <= math.pi and -math.pi < p <= math.pi

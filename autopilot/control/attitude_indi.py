@@ -28,18 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["AttitudeGains", "AttitudeIndi", "wrap_pi"]
+from autopilot.model.frames import wrap_pi_pos
+
+__all__ = ["AttitudeGains", "AttitudeIndi"]
 
 _COS_MIN = 1e-3  # |cos θ| floor in J(ϑ) (θ within 0.06° of ±90°)
-
-
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to (−π, π] [rad]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w < 0.0:
-        w += 2.0 * math.pi
-    w -= math.pi
-    return math.pi if w == -math.pi else w
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,7 +82,7 @@ class AttitudeIndi:
         thed = cf * q - sf * r
         psid = (sf * q + cf * r) / ct
         kp, kd = self.gains.kp, self.gains.kd
-        e = (euler_d[0] - phi, euler_d[1] - theta, wrap_pi(euler_d[2] - psi))
+        e = (euler_d[0] - phi, euler_d[1] - theta, wrap_pi_pos(euler_d[2] - psi))
         acc = (euler_ddot_d[0] + kd[0] * (euler_dot_d[0] + kp[0] * e[0] - phid),
                euler_ddot_d[1] + kd[1] * (euler_dot_d[1] + kp[1] * e[1] - thed),
                euler_ddot_d[2] + kd[2] * (euler_dot_d[2] + kp[2] * e[2] - psid))

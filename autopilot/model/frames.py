@@ -27,6 +27,8 @@ import numpy as np
 
 __all__ = [
     "D",
+    "wrap_pi_neg",
+    "wrap_pi_pos",
     "ned_from_w",
     "w_from_ned",
     "frd_from_b",
@@ -57,6 +59,23 @@ _D = np.array([1.0, -1.0, -1.0])
 
 
 # --- vectors ------------------------------------------------------------------------------
+
+def wrap_pi_neg(a: float) -> float:
+    """An angle wrapped to [−π, π) [rad]: the ±π boundary goes to −π (a value within rounding
+    below −π can give +π). The heading of the generated references (the navigator's profiles,
+    the offboard tracker)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wrap_pi_pos(a: float) -> float:
+    """An angle wrapped to (−π, π] [rad]: the ±π boundary goes to +π. The attitude controller's
+    heading error."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w < 0.0:
+        w += 2.0 * math.pi
+    w -= math.pi
+    return math.pi if w == -math.pi else w
+
 
 def ned_from_w(v_W) -> np.ndarray:
     """World z-up vector(s) -> NED: (x, y, z)_NED = (x, -y, -z)_W. Works on (..., 3)."""

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.model.datatypes import Reference
+from autopilot.model.frames import wrap_pi_neg
 from autopilot.params.store import ParamStore
 
 __all__ = [
@@ -42,13 +43,7 @@ __all__ = [
     "OffboardTracker",
     "ReferenceShaper",
     "OffboardInput",
-    "wrap_pi",
 ]
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(slots=True)
@@ -162,11 +157,11 @@ class AngleProfile:
         self.angle, self.rate, self.acc, self.wrap = float(angle), float(rate), float(acc), wrap
 
     def step(self, target: float, dt: float, rate_max: float, acc_max: float, jerk: float) -> None:
-        e = wrap_pi(target - self.angle) if self.wrap else target - self.angle
+        e = wrap_pi_neg(target - self.angle) if self.wrap else target - self.angle
         a = _chase1(e, self.rate, self.acc, rate_max, acc_max, jerk, dt)
         self.angle = self.angle + self.rate * dt + 0.5 * a * dt * dt
         if self.wrap:
-            self.angle = wrap_pi(self.angle)
+            self.angle = wrap_pi_neg(self.angle)
         self.rate += a * dt
         self.acc = a
 
@@ -262,7 +257,7 @@ class OffboardTracker:
         self._acc_sp = _floats3(sp.acc_W)
         self._yaw_given = not math.isnan(sp.psi)
         if self._yaw_given:
-            self._psi = wrap_pi(float(sp.psi))
+            self._psi = wrap_pi_neg(float(sp.psi))
         self._psi_dot_sp = float(sp.psi_dot)
 
     def reference(self, now_us: int) -> Reference:
@@ -278,7 +273,7 @@ class OffboardTracker:
                 pos[i] = pos[i] + vel[i] * dt
         psi_dot = 0.0 if math.isnan(self._psi_dot_sp) else self._psi_dot_sp
         if not self._yaw_given:
-            self._psi = wrap_pi(self._psi + psi_dot * dt)
+            self._psi = wrap_pi_neg(self._psi + psi_dot * dt)
         acc = [0.0 if v != v else v for v in self._acc_sp]
         return Reference(pos_W=np.array(pos), vel_W=np.array(vel), acc_W=np.array(acc),
                          theta=self._theta, theta_dot=self._theta_dot, psi=self._psi, psi_dot=psi_dot)

@@ -1,8 +1,10 @@
 """The flight core: estimator + cascaded controller, one step per IMU sample (DESIGN §4, §5, §6.1).
 
-This is the code both ways of flying run: the autopilot process shell
-(``autopilot.__main__``) calls :meth:`FlightCore.step` for every new HIL_SENSOR, and the
-in-process loop (``gcs_scripts.inprocess``) calls it directly with the plant's
+This is the code both ways of flying run. The autopilot process's loop (:mod:`autopilot.loop`)
+calls, for every new HIL_SENSOR, :meth:`FlightCore.estimate`, then the vehicle's step (which
+gives the reference), then :meth:`FlightCore.control`, and after the actuator answer has gone
+out :meth:`FlightCore.advance_ahead`; the in-process loop (``gcs_scripts.inprocess``) calls
+:meth:`FlightCore.step` (estimate, then control) with the plant's
 :class:`~autopilot.model.datatypes.SensorFrame`. Data flows one way per step::
 
     SensorFrame -> EKF predict/updates -> NavState -> controller(ref) -> ActuatorCommand
@@ -12,8 +14,9 @@ Feedback modes:
 * ``ekf`` (default): the outer loops use the EKF estimate; the INDI loops use the raw IMU
   (bias-corrected with the EKF's bias estimates) through their own filters.
 * ``truth``: the paper's noiseless MATLAB setting. The outer loops use the plant's ground
-  truth (HIL_STATE_QUATERNION); the INDI loops still use the IMU sample (noiseless when the
-  plant runs ``--noiseless``). Test mode only: a real vehicle has no truth.
+  truth (HIL_STATE_QUATERNION, at float32 precision when the plant also sends ODOMETRY,
+  ``--precise-truth``); the EKF does not run. The INDI loops still use the IMU sample
+  (noiseless when the plant runs ``--noiseless``). Test mode only: a real vehicle has no truth.
 
 The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
 samples at rest (gyro bias from the mean, attitude by TRIAD) and takes position from the
@@ -177,7 +180,8 @@ class FlightCore:
             self.ekf.advance_ahead()
 
     def health(self):
-        """The EKF's health at this step (computed once per step, then cached)."""
+        """The EKF's full health at this step (built on demand, then cached for the step; the
+        per-step path reads the cheaper :meth:`status`)."""
         if self._health is None:
             self._health = self.ekf.health()
         return self._health

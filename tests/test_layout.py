@@ -1,4 +1,4 @@
-"""The project skeleton of issue 2: the dependency rules between the packages, the packaging
+"""The project skeleton: the dependency rules between the packages, the packaging
 metadata, and the README test command that ``.ci/run`` must run verbatim."""
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def test_ci_runs_exactly_the_readme_test_command_in_a_fresh_venv():
 
 
 def test_every_airframe_constant_has_a_value_a_unit_and_a_source_note():
-    # "Every constant comes from params/navig8.yaml ... with units and a source note" (issue 2)
+    # every constant comes from params/navig8.yaml, with a unit and a source note
     import yaml
 
     raw = yaml.safe_load((REPO_ROOT / "params" / "navig8.yaml").read_text())

@@ -21,8 +21,8 @@ geofence               horizontal distance from home >             none         
 A trigger is an edge: it fires once when its condition becomes true and re-arms when the
 condition clears. The ground-station and offboard links run on the sender's wall clock: their
 timeouts are multiplied by ``link_time_scale`` (vehicle seconds per wall second, >= 1, set by
-the shell from the simulation speed), as DESIGN §6.2 / issue 4 ask ("wall-clock links are
-scaled by the speed factor"). Actions are ordered by severity (none < hold < RTL < land < disarm).
+the shell from the simulation speed), as DESIGN §6.2 asks (wall-clock links are scaled by the
+speed factor). Actions are ordered by severity (none < hold < RTL < land < disarm).
 """
 
 from __future__ import annotations

@@ -43,8 +43,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.service import mavlink
 from autopilot.model.geo import Home
 from autopilot.navigation.mission_items import (
     DEFAULT_SPEED,

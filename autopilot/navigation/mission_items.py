@@ -29,8 +29,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.service import mavlink
 from autopilot.model.frames import w_from_ned
 from autopilot.model.geo import Home
 from autopilot.params.store import ParamStore

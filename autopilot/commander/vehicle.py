@@ -76,7 +76,6 @@ class Vehicle:
         """The latest NavState given to :meth:`step`."""
         return self._nav
 
-    # --- events ---------------------------------------------------------------------------
     def event(self, text: str, severity: int = A.MAV_SEVERITY_INFO) -> None:
         """Report ``text`` in this step's :attr:`VehicleOutput.events`."""
         self._events.append(VehicleEvent(severity, text))
@@ -242,12 +241,12 @@ class Vehicle:
             events = ()
         fails = self.prearm_failures()
         active = self._fs.active_conditions
-        mode, landed = self.mode, self._land.landed
-        taking_off = mode is FlightMode.TAKEOFF and self.navigator.phase == "climb"
-        return VehicleOutput(
-            now_us, self.armed, ref, mode, self.intended_mode, landed,
-            landed_state(self.armed, landed, taking_off, self._landing()), events, not fails, fails,
-            bool(active), active, self.navigator.mission_step if mode is FlightMode.MISSION else None)
+        mode, landed, nv = self.mode, self._land.landed, self.navigator
+        state = landed_state(self.armed, landed, mode is FlightMode.TAKEOFF and nv.phase == "climb",
+                             not landed and self._landing())
+        return VehicleOutput(now_us, self.armed, ref, mode, self.intended_mode, landed, state, events,
+                             not fails, fails, bool(active), active,
+                             nv.mission_step if mode is FlightMode.MISSION else None)
 
     def _restart_clock(self, now_us: int) -> None:
         self.event("Vehicle clock went back (simulator restart): re-initialised", A.MAV_SEVERITY_WARNING)
@@ -294,7 +293,8 @@ class Vehicle:
 
     def _auto_disarm(self, now_us: int, ref: Reference | None) -> None:
         if self.armed:
-            reason = self._disarm.check(now_us, self.landed, self._landing(), ref is None,
+            landed = self.landed
+            reason = self._disarm.check(now_us, landed, landed and self._landing(), ref is None,
                                         self.link_time_scale, self.event)
             if reason:
                 self.disarm(now_us, reason=reason)

@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from autopilot.airframe import Airframe
 from autopilot.control.controller import CascadeController, ControlGains
-from autopilot.datatypes import ImuSample, NavState
-from autopilot.frames import euler_from_quat
-from autopilot.trajectory import make_trajectory
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ImuSample, NavState
+from autopilot.model.frames import euler_from_quat
+from autopilot.navigation.trajectory import make_trajectory
 
 
 class _TruthImu:
@@ -41,7 +41,7 @@ def _nav(tr) -> NavState:
 
 def record(af: Airframe, gains: ControlGains, steps: int):
     """Fly the paper path with paper wind (truth feedback); return the inputs and the start."""
-    from sitl.config import load_sim_config
+    from autopilot.model.sim_config import load_sim_config
     from sitl.plant import Plant
     from sitl.wind import make_wind
 

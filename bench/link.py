@@ -26,8 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.datatypes import (
+from autopilot.mavlink.framing import WireParser, new_parser, pack
+from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, encode_actuators
+from autopilot.mavlink.simlink import SimLink
+from autopilot.model import frames
+from autopilot.model.datatypes import (
     ActuatorCommand,
     BaroSample,
     ImuSample,
@@ -36,10 +39,7 @@ from autopilot.datatypes import (
     SensorFrame,
     TruthState,
 )
-from autopilot.geo import Home
-from autopilot.mavlink.framing import WireParser, new_parser, pack
-from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, encode_actuators
-from autopilot.mavlink.simlink import SimLink
+from autopilot.model.geo import Home
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts import plots, scoring
 from gcs_scripts.cli import add_connection_args, guarded
 from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
@@ -161,7 +161,7 @@ def run_case(
 
     ``feedback``, ``wind`` and ``seed`` describe how the processes were started; they go into
     the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
-    (:func:`autopilot.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
+    (:func:`autopilot.navigation.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
     ``tlog_path`` a telemetry log of the flight.
     """
     wall0 = time.monotonic()

@@ -10,7 +10,7 @@ Conventions
 -----------
 * Everything on this API is **MAVLink NED / FRD**, as the messages are: positions and
   velocities NED [m, m/s], yaw about down, pitch nose-up positive [rad]. Scripts that think
-  in the paper frames convert with :mod:`autopilot.frames` at their call site.
+  in the paper frames convert with :mod:`autopilot.model.frames` at their call site.
 * Modes are PX4's custom-mode layout (``main << 16 | sub << 24``), named as PX4 names them.
 * Every wait goes through :func:`gcs_scripts.waits.wait_and_maintain`: vehicle-time timeout
   (``time_boot_ms`` of the autopilot's messages, wall time before any arrives), optional hold,
@@ -556,7 +556,7 @@ class Vehicle(ParamMissionMixin):
         so both are in before the step they apply to runs (docs/mavlink.md "Offboard").
         """
         if pitch_rad is not None:
-            from autopilot.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
+            from autopilot.model.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
 
             q = quat_from_euler(0.0, float(pitch_rad), float(yaw_rad))
             att_mask = (

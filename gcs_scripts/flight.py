@@ -1,7 +1,7 @@
 """Flying a reference case over MAVLink offboard: the code every manoeuvre script shares.
 
 :func:`fly_reference` streams time-tagged offboard setpoints for a reference (a function of
-time giving :class:`autopilot.datatypes.Reference` in the paper frames) **ahead of the
+time giving :class:`autopilot.model.datatypes.Reference` in the paper frames) **ahead of the
 vehicle clock**: each setpoint carries the ``time_boot_ms`` at which it applies, and the
 stream stays ``lead_s`` of vehicle time ahead of the latest ``time_boot_ms`` heard. The
 autopilot queues and applies each one at its time (DESIGN §6.2), so the flight is the same
@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.datatypes import Reference
-from autopilot.trajectory import Trajectory, min_jerk
+from autopilot.model import frames
+from autopilot.model.datatypes import Reference
+from autopilot.navigation.trajectory import Trajectory, min_jerk
 from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [

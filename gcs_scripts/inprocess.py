@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot import frames
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.core import FlightCore
-from autopilot.datatypes import Reference
-from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
-from autopilot.trajectory import make_trajectory
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from autopilot.model import frames
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
+from autopilot.model.datatypes import Reference
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
+from autopilot.navigation.trajectory import make_trajectory
+from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
 from sitl.plant import Plant
 
 __all__ = ["InProcessResult", "fly_in_process", "HOVER_HEIGHT_M"]
@@ -89,7 +89,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
 
     Parameters
     ----------
-    case : trajectory name (``autopilot.trajectory``): paper, hover, sidestep, pitch-hover, climb-descent.
+    case : trajectory name (``autopilot.navigation.trajectory``): paper, hover, sidestep, pitch-hover,
+        climb-descent.
     wind : none | paper | paper-physical | dryden.
     feedback : ekf | truth.
     seed : seeds the plant's sensors and wind (same seed, same flight, bit for bit).

@@ -2,7 +2,7 @@
 
 HEARTBEAT ``custom_mode = main_mode << 16 | sub_mode << 24`` (PX4 ``px4_custom_mode.h``), the
 numbers MAVSDK, QGroundControl and mavros use for every non-ArduPilot autopilot. This table is
-the ground station's own, independent of ``autopilot.modes``, so the client cross-checks the
+the ground station's own, independent of ``autopilot.commander.modes``, so the client cross-checks the
 autopilot's encoding instead of sharing it.
 """
 

@@ -15,11 +15,11 @@ import sys
 
 import numpy as np
 
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
-from autopilot.geo import Home
 from autopilot.mavlink.framing import parse_hostport
 from autopilot.mavlink.hil_codec import HilCodec
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
+from autopilot.model.geo import Home
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig
 from sitl.plant import Plant
 from sitl.trim import TrimError

@@ -5,7 +5,7 @@ Actuator state vector (everywhere in ``sitl``): ``(ω1, ω2, ω3, α1, α3)`` �
 tilts [rad].
 
 Command mapping (the HIL_ACTUATOR_CONTROLS channel map of DESIGN §6.1, via
-:class:`autopilot.datatypes.ActuatorCommand`)::
+:class:`autopilot.model.datatypes.ActuatorCommand`)::
 
     ω1* = w1 ω_max,   ω3* = w3 ω_max          w1, w3 clipped to [0, 1]
     ω2* = s ω2_max                              s clipped to [-1, 1]   (T2 = k_T2 ω2|ω2|)
@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorCommand, ActuatorState
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState
 
 __all__ = ["ActuatorParams", "command_targets", "actuator_step", "state_to_array", "array_to_state"]
 

@@ -38,10 +38,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.airframe import ConfigError
-from autopilot.datatypes import ActuatorCommand, SensorFrame
 from autopilot.mavlink.framing import WireParser, new_parser, pack
 from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, decode_actuators_raw, mavlink
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import ActuatorCommand, SensorFrame
 from sitl.config import section_to_kwargs
 from sitl.truthlog import TruthLog
 

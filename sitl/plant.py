@@ -27,11 +27,11 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
-from autopilot.datatypes import ActuatorCommand, ActuatorState, SensorFrame, TruthState
-from autopilot.frames import quat_from_euler, quat_to_R
+from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
+from autopilot.model.datatypes import ActuatorCommand, ActuatorState, SensorFrame, TruthState
+from autopilot.model.frames import quat_from_euler, quat_to_R
+from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.actuators import array_to_state, command_targets, state_to_array
-from sitl.config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams, rest_height
 from sitl.sensors import SensorSamples, make_sensors

@@ -19,7 +19,7 @@ Position fix: measured at its own rate, ``pos_W + σ_f n``, delivered ``fix_late
 fixes become due at the same step (link slower than the fix rate), the newest is returned.
 GPS (if ``gps_enabled``): horizontal ``gps_noise`` and vertical ``gps_noise_v`` per axis,
 velocity ``gps_vel_noise``; latitude/longitude by the flat-earth conversion of
-:class:`autopilot.geo.Home` (exact to well under a millimetre over a SITL flight); no latency.
+:class:`autopilot.model.geo.Home` (exact to well under a millimetre over a SITL flight); no latency.
 
 Rates: a sensor whose rate does not divide the link rate emits at the first step whose
 time has reached its next sample time ``t0 + round(n 1e6 / rate)`` µs (t0 the first call), and
@@ -46,10 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
-from autopilot.datatypes import BaroSample, GpsFix, ImuSample, MagSample, PositionFix, TruthState
-from autopilot.frames import w_from_ned
-from autopilot.geo import Home
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import BaroSample, GpsFix, ImuSample, MagSample, PositionFix, TruthState
+from autopilot.model.frames import w_from_ned
+from autopilot.model.geo import Home
 from sitl.config import section_to_kwargs
 from sitl.wind import child_generators
 
@@ -74,7 +74,7 @@ def isa_pressure_hpa(alt_amsl_m: float) -> float:
 
 def _rotate_into_body(q_WB: np.ndarray, v_W: np.ndarray) -> np.ndarray:
     """R_WBᵀ v_W for the unit quaternion q_WB (scalar first), in scalar math for speed
-    (equals ``v_W @ autopilot.frames.quat_to_R(q_WB)``; checked by the tests)."""
+    (equals ``v_W @ autopilot.model.frames.quat_to_R(q_WB)``; checked by the tests)."""
     return np.array(_rotate_into_body_floats(q_WB.tolist(), v_W.tolist()))
 
 
@@ -304,7 +304,7 @@ class SensorSuite:
                 s = self._gps_sig
                 x, y, z = x + s[0] * ng[0], y + s[1] * ng[1], z + s[2] * ng[2]
                 vx, vy, vz = vx + s[3] * ng[3], vy + s[4] * ng[4], vz + s[5] * ng[5]
-            # W -> NED: (x, y, z)_NED = (x, -y, -z)_W (autopilot.frames.ned_from_w)
+            # W -> NED: (x, y, z)_NED = (x, -y, -z)_W (autopilot.model.frames.ned_from_w)
             lat, lon, alt = self.home.to_global(x, -y, -z)
             gps = GpsFix(time_us, lat, lon, alt, np.array([vx, vy, vz]), p.gps_noise, p.gps_noise_v)
 

@@ -27,11 +27,11 @@ def test_filter_update_lists_matches_update_derivative_and_midpoint_bit_for_bit(
 
 
 def test_ekf_status_reports_the_values_of_health():
-    from autopilot import frames
-    from autopilot.airframe import Airframe
     from autopilot.core import FlightCore
-    from autopilot.params import ParamStore
-    from sitl.config import load_sim_config
+    from autopilot.model import frames
+    from autopilot.model.airframe import Airframe
+    from autopilot.model.sim_config import load_sim_config
+    from autopilot.params.store import ParamStore
     from sitl.plant import Plant
 
     af = Airframe.from_yaml()
@@ -79,9 +79,9 @@ def test_registry_rate_cache_follows_invalidation():
 # --- simulator link: direct struct packing and raw decoding against pymavlink ------------------
 
 def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
-    from autopilot.geo import Home
     from autopilot.mavlink.framing import new_parser, pack
     from autopilot.mavlink.hil_codec import HilCodec
+    from autopilot.model.geo import Home
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     slow, fast = new_parser(7, 8), new_parser(7, 8)
@@ -93,9 +93,9 @@ def test_encode_frame_bytes_is_byte_for_byte_pymavlink():
 
 
 def test_raw_decoders_give_what_the_message_decoders_give():
-    from autopilot.geo import Home
     from autopilot.mavlink.framing import WireParser, new_parser
     from autopilot.mavlink.hil_codec import HilCodec, mavlink
+    from autopilot.model.geo import Home
 
     codec = HilCodec(Home(47.397742, 8.545594, 488.0))
     tx = new_parser(1, 1)
@@ -138,7 +138,6 @@ def _assert_same(a, b):
 
 
 def test_actuator_bytes_and_raw_decoding_match_pymavlink():
-    from autopilot.datatypes import ActuatorCommand
     from autopilot.mavlink.framing import WireParser, new_parser, pack
     from autopilot.mavlink.hil_codec import (
         decode_actuators,
@@ -147,6 +146,7 @@ def test_actuator_bytes_and_raw_decoding_match_pymavlink():
         encode_actuators_bytes,
         mavlink,
     )
+    from autopilot.model.datatypes import ActuatorCommand
 
     rng = np.random.default_rng(9)
     slow, fast = new_parser(1, 1), new_parser(1, 1)

@@ -21,8 +21,8 @@ from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.schedule_gate import ScheduleGate
-from autopilot.mission import MissionExecutor, MissionStore
-from autopilot.trajectory import make_trajectory
+from autopilot.navigation.mission import MissionExecutor, MissionStore
+from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts import client
 from gcs_scripts.flight import FlightPlan, fly_case
 from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
@@ -45,7 +45,7 @@ class UdpStack(threading.Thread):
         self.disarm_at_us = disarm_at_us  # force a disarm then (an in-flight failsafe)
         self.store = MissionStore()
         self.stack = Stack()
-        self.stack.v.mission = MissionExecutor(self.store, HOME, self.stack.params)
+        self.stack.v.navigator.mission = MissionExecutor(self.store, HOME, self.stack.params)
         self.mission_svc = MissionService(self.store, self.stack.outbox, SYSID, 1, HOME)
         self.params_svc = ParamService(self.stack.params, self.stack.outbox, SYSID, 1, 25)
         self.services = [self.mission_svc, self.params_svc, *self.stack.services]
@@ -58,7 +58,7 @@ class UdpStack(threading.Thread):
                 break
 
     def run(self):
-        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.app
+        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.loop
         held_since = None
         while not self.stop_event.is_set():
             select.select([self.link.sock], [], [], 0.0005)

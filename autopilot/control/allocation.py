@@ -1,6 +1,6 @@
 """Control allocation: [L M N X Z] → U → actuators → normalised channels (DESIGN §4.1, §6.1).
 
-Paper Eq. 9-10 with the effectiveness K of :mod:`autopilot.airframe` (factored once)::
+Paper Eq. 9-10 with the effectiveness K of :mod:`autopilot.model.airframe` (factored once)::
 
     U = K⁻¹ [L M N X Z]ᵀ,   U = (ω1² cos α1, ω1² sin α1, ω3² cos α3, ω3² sin α3, ω2|ω2|)
     ω1² = √(u1² + u2²), α1 = atan2(u2, u1), ω3² = √(u3² + u4²), α3 = atan2(u4, u3), ω2 = sgn(u5)√|u5|
@@ -38,8 +38,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import lsq_linear
 
-from autopilot.airframe import Airframe
-from autopilot.datatypes import ActuatorState
+from autopilot.model.airframe import Airframe
+from autopilot.model.datatypes import ActuatorState
 
 _TOL = 1e-9  # relative tolerance of the feasibility test (rounding of the projection)
 

@@ -28,7 +28,7 @@ inverted for φ (:meth:`LateralNdi.invert_heading`); the paper's g = −Z cψ/m 
 Reference model: ÿ_rm = ω_rm² (y_d − y_rm) − 2 ζ_rm ω_rm ẏ_rm, discretised exactly (zero-order
 hold on y_d, matrix exponential computed once). ω_rm = 0 selects pass-through
 (y_rm, ẏ_rm, ÿ_rm) = (y_d, ẏ_d, ÿ_d), right for the smooth trajectories of
-:mod:`autopilot.trajectory`. g is kept away from zero (|g| ≥ ``_G_MIN``), since the vehicle
+:mod:`autopilot.navigation.trajectory`. g is kept away from zero (|g| ≥ ``_G_MIN``), since the vehicle
 cannot push sideways through roll when Z cψ vanishes.
 """
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from autopilot.params import ParamStore, load_schema
+from autopilot.params.store import ParamStore, load_schema
 
 __all__ = ["EkfConfig", "PARAM_NAMES"]
 

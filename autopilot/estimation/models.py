@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from autopilot.frames import quat_to_R
+from autopilot.model.frames import quat_to_R
 
 __all__ = [
     "N_ERR", "N_NOM", "I_P", "I_V", "I_Q", "I_BG", "I_BA", "E_P", "E_V", "E_TH", "E_BG", "E_BA",

@@ -3,7 +3,7 @@
 mavlink.io "Heartbeat/Connection Protocol": HEARTBEAT at 1 Hz from component 1
 (MAV_COMP_ID_AUTOPILOT1), ``type`` MAV_TYPE_TRICOPTER (ground stations show multirotor
 controls), ``autopilot`` MAV_AUTOPILOT_GENERIC, ``base_mode`` with CUSTOM_MODE_ENABLED and
-SAFETY_ARMED (:func:`autopilot.modes.base_mode_flags`), ``custom_mode`` in PX4's main/sub layout,
+SAFETY_ARMED (:func:`autopilot.commander.modes.base_mode_flags`), ``custom_mode`` in PX4's main/sub layout,
 ``system_status`` STANDBY (disarmed), ACTIVE (armed) or CRITICAL (armed with a failsafe active).
 A ground station is whoever sends a HEARTBEAT of type MAV_TYPE_GCS; each one refreshes the
 vehicle's GCS-loss failsafe timer.
@@ -26,10 +26,10 @@ import math
 
 from pymavlink.dialects.v20 import development as dev
 
+from autopilot.commander.modes import MODE_TABLE, base_mode_flags, mode_info
 from autopilot.mavlink.messages import MessageRegistry, MessageRequest
 from autopilot.mavlink.service import Outbox, Peer, mavlink
-from autopilot.modes import MODE_TABLE, base_mode_flags, mode_info
-from autopilot.params import ParamStore
+from autopilot.params.store import ParamStore
 
 __all__ = ["HeartbeatService", "statustext", "CAPABILITIES", "STATUSTEXT_LEN", "HEARTBEAT_HZ"]
 
@@ -74,7 +74,7 @@ class HeartbeatService:
     outbox : where messages go.
     registry : streams/providers (HEARTBEAT, CURRENT_MODE streams; AUTOPILOT_VERSION,
         AVAILABLE_MODES, CURRENT_MODE, HEARTBEAT requestable).
-    vehicle : the :class:`autopilot.vehicle.Vehicle` (reads ``mode``, ``armed``,
+    vehicle : the :class:`autopilot.commander.vehicle.Vehicle` (reads ``mode``, ``armed``,
         ``intended_mode``, ``failsafe_active``; calls ``notify_gcs_heartbeat``).
     params : for SR_CURRENT_MODE.
     sysid, compid : ours (compid 1 = MAV_COMP_ID_AUTOPILOT1).

@@ -1,11 +1,11 @@
 """The simulator-link messages <-> the shared datatypes (DESIGN §2, §6.1).
 
 Both ends of the lockstep link use this module: the plant (``sitl.link``) encodes a
-:class:`~autopilot.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
+:class:`~autopilot.model.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
 autopilot (``autopilot.mavlink.simlink``) does the reverse. It is pure: pymavlink message
 objects in and out (and, on the lockstep path, wire bytes out and raw payload tuples in), no
 sockets, no clocks; the MAVLink 2 framing and parsing is :mod:`autopilot.mavlink.framing`. The
-NED/FRD <-> paper-frame conversion is done with :mod:`autopilot.frames`, the only place it is
+NED/FRD <-> paper-frame conversion is done with :mod:`autopilot.model.frames`, the only place it is
 written.
 
 Messages (PX4 simulator interface, mavlink.io common set):
@@ -31,7 +31,7 @@ Messages (PX4 simulator interface, mavlink.io common set):
   after HIL_STATE_QUATERNION when the plant is asked to; the decoder takes the acceleration
   from HIL_STATE_QUATERNION. For truth-feedback test runs; a PX4 would fuse it as vision.
 * HIL_ACTUATOR_CONTROLS (the answer): controls[0] = w1, [1] = tail s, [2] = w3, [3] = a1,
-  [4] = a3 (the :class:`~autopilot.datatypes.ActuatorCommand` channel map); ``mode`` carries
+  [4] = a3 (the :class:`~autopilot.model.datatypes.ActuatorCommand` channel map); ``mode`` carries
   MAV_MODE_FLAG_SAFETY_ARMED when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes the
   HIL_SENSOR it answers.
 """
@@ -43,8 +43,9 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot import frames
-from autopilot.datatypes import (
+from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
+from autopilot.model import frames
+from autopilot.model.datatypes import (
     ActuatorCommand,
     BaroSample,
     GpsFix,
@@ -54,8 +55,7 @@ from autopilot.datatypes import (
     SensorFrame,
     TruthState,
 )
-from autopilot.geo import Home
-from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
+from autopilot.model.geo import Home
 
 __all__ = [
     "mavlink",

@@ -3,7 +3,7 @@
 Operations, as the spec defines them (the vehicle is the server):
 
 * Upload: MISSION_COUNT -> MISSION_REQUEST_INT(0) ... MISSION_ITEM_INT(count-1) -> MISSION_ACK.
-  One transfer per peer. Each item is checked (:func:`autopilot.mission.validate_item`) as it
+  One transfer per peer. Each item is checked (:func:`autopilot.navigation.mission.validate_item`) as it
   arrives; the first refusal ends the transfer with that MAV_MISSION_RESULT and the old plan is
   kept (the new plan is installed atomically, only after the last item). An out-of-sequence item
   is dropped and the expected one re-requested (the spec: "recoverable, not an error"); an item
@@ -49,9 +49,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot.geo import Home
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.mission import SUPPORTED_MISSION_TYPES, ItemError, MissionItem, MissionStore, validate_item
+from autopilot.model.geo import Home
+from autopilot.navigation.mission import (
+    SUPPORTED_MISSION_TYPES,
+    ItemError,
+    MissionItem,
+    MissionStore,
+    validate_item,
+)
 
 __all__ = ["MissionService", "DEFAULT_TIMEOUT_US", "ITEM_TIMEOUT_US", "MAX_RETRIES",
            "MISSION_CURRENT_PERIOD_US"]

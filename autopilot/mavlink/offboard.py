@@ -8,7 +8,7 @@ mavlink.io "Offboard Control" / PX4 offboard mode conventions:
   ax/ay/az, 10 yaw, 11 yaw rate; a NaN in a used field counts as ignored. Bit 9 (FORCE_SET,
   accelerations are forces) is not supported: with it set the accelerations are ignored.
   Other frames are refused (a STATUSTEXT warning, nothing applied). See
-  :class:`autopilot.setpoints.OffboardTracker` for how partial setpoints are flown.
+  :class:`autopilot.navigation.setpoints.OffboardTracker` for how partial setpoints are flown.
 * The body-pitch setpoint of this tilt-rotor (it can hover pitched, paper §5) comes from
   SET_ATTITUDE_TARGET: the pitch of ``q`` (ZYX Euler of the NED<-FRD quaternion) is the
   pitch setpoint, θ_W = −pitch_FRD (DESIGN §2); ``body_pitch_rate`` (unless
@@ -31,12 +31,12 @@ import math
 
 import numpy as np
 
-from autopilot.frames import pitch_from_quat
+from autopilot.commander.vehicle import Vehicle
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
-from autopilot.params import ParamStore
-from autopilot.setpoints import OffboardSetpoint, PitchSetpoint
-from autopilot.vehicle import Vehicle
+from autopilot.model.frames import pitch_from_quat
+from autopilot.navigation.setpoints import OffboardSetpoint, PitchSetpoint
+from autopilot.params.store import ParamStore
 
 __all__ = ["OffboardService", "position_setpoint_from_msg", "pitch_setpoint_from_msg"]
 

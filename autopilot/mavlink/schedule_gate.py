@@ -6,7 +6,7 @@ the same, bit for bit, at any simulation speed and machine load:
 
 * **the clock waits for the schedule**: a step the schedule does not cover yet is held
   (bounded in wall time by the shell) until the ground station catches up
-  (:meth:`autopilot.vehicle.Vehicle.awaiting_setpoints`);
+  (:meth:`autopilot.commander.vehicle.Vehicle.awaiting_setpoints`);
 * **commands take effect where the schedule ends**: a COMMAND_LONG/INT or SET_MODE that
   arrives while the schedule runs ahead of the clock is deferred and executed just before
   the first step past the schedule, i.e. where the clock is held. A script that pauses its

@@ -35,10 +35,10 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.datatypes import ActuatorCommand, SensorFrame, TruthState
-from autopilot.geo import Home
 from autopilot.mavlink.framing import WireParser, new_parser, pack
 from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec, encode_actuators_bytes, mavlink
+from autopilot.model.datatypes import ActuatorCommand, SensorFrame, TruthState
+from autopilot.model.geo import Home
 
 __all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
 

@@ -7,9 +7,9 @@ changeable with MAV_CMD_SET_MESSAGE_INTERVAL and requestable once with MAV_CMD_R
 Vehicle events go out as STATUSTEXT from :meth:`TelemetryService.tick`.
 
 Frames: the snapshot is in the paper frames (W z-up, B forward-left-up); every message is
-NED/FRD, converted with :mod:`autopilot.frames` (x_NED = x_W, y_NED = −y_W, z_NED = −z_W;
+NED/FRD, converted with :mod:`autopilot.model.frames` (x_NED = x_W, y_NED = −y_W, z_NED = −z_W;
 roll = φ, pitch = −θ, yaw = −ψ; body rates FRD = (p, −q, −r)_B). Global positions are about
-the configured :class:`~autopilot.geo.Home` (the W origin); ``time_boot_ms`` is the vehicle
+the configured :class:`~autopilot.model.geo.Home` (the W origin); ``time_boot_ms`` is the vehicle
 clock (HIL_SENSOR time).
 
 =========================  ================  ===============================================
@@ -38,15 +38,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.datatypes import ActuatorCommand, NavState, TruthState
-from autopilot.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
-from autopilot.geo import Home
+from autopilot.commander.status import VehicleOutput
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.service import Outbox, mavlink
-from autopilot.params import ParamStore
-from autopilot.vehicle import VehicleOutput
+from autopilot.model.datatypes import ActuatorCommand, NavState, TruthState
+from autopilot.model.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
+from autopilot.model.geo import Home
+from autopilot.params.store import ParamStore
 
 __all__ = ["TelemetrySnapshot", "EstimatorSummary", "ControllerSummary", "SensorHealth", "TelemetryService",
            "PWM_MIN", "PWM_MID", "PWM_SPAN"]

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
+from autopilot.model.airframe import ConfigError
 from sitl.wind.base import NoWind, WindModel, WindParams, child_generators, drag_force_B
 from sitl.wind.dryden import DiscreteGustWind, DrydenWind
 from sitl.wind.paper import PaperPhysicalWind, PaperWind
@@ -59,7 +59,7 @@ def make_wind(name: str, cfg: dict, seed: int | np.random.SeedSequence) -> WindM
     Parameters
     ----------
     name : one of :data:`WIND_MODELS`.
-    cfg : ``sitl.config.load_sim_config()['wind']``.
+    cfg : ``autopilot.model.sim_config.load_sim_config()['wind']``.
     seed : int or SeedSequence; the same seed gives the same wind bit for bit.
 
     Raises

@@ -22,7 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.airframe import ConfigError
+from autopilot.model.airframe import ConfigError
 from sitl.config import section_to_kwargs
 
 __all__ = ["WindModel", "WindParams", "NoWind", "child_generators", "drag_force_B"]

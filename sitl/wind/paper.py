@@ -111,7 +111,7 @@ class PaperWind(_OnPaperField):
                R_WB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (F_B [N], w_W [m/s]); vel_W is ignored, as in the paper."""
         V, psi_w = self._advance(t_s, pos_W)
-        # ZYX angles of R_WB (autopilot.frames.euler_from_R, inlined for speed)
+        # ZYX angles of R_WB (autopilot.model.frames.euler_from_R, inlined for speed)
         s_theta = -float(R_WB[2, 0])
         s_theta = 1.0 if s_theta > 1.0 else (-1.0 if s_theta < -1.0 else s_theta)
         c_theta = math.sqrt(1.0 - s_theta * s_theta)

@@ -21,8 +21,8 @@ geofence               horizontal distance from home >             none         
 A trigger is an edge: it fires once when its condition becomes true and re-arms when the
 condition clears. The ground-station and offboard links run on the sender's wall clock: their
 timeouts are multiplied by ``link_time_scale`` (vehicle seconds per wall second, >= 1, set by
-the shell from the simulation speed), as DESIGN §6.2 / issue 4 ask ("wall-clock links are
-scaled by the speed factor"). Actions are ordered by severity (none < hold < RTL < land < disarm).
+the shell from the simulation speed), as DESIGN §6.2 asks (wall-clock links are scaled by the
+speed factor). Actions are ordered by severity (none < hold < RTL < land < disarm).
 """
 
 from __future__ import annotations
@@ -33,9 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.params import ParamStore
+from autopilot.commander.modes import FlightMode
+from autopilot.params.store import ParamStore
 
-__all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS"]
+__all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS",
+           "FAILSAFE_MODES"]
 
 
 class FailsafeAction(enum.IntEnum):
@@ -47,6 +49,10 @@ class FailsafeAction(enum.IntEnum):
     LAND = 3
     DISARM = 4
 
+
+#: The mode a flying vehicle switches to for an action (DISARM disarms; a landed vehicle disarms).
+FAILSAFE_MODES = {FailsafeAction.HOLD: FlightMode.LOITER, FailsafeAction.RTL: FlightMode.RTL,
+                  FailsafeAction.LAND: FlightMode.LAND}
 
 #: condition name -> (timeout parameter or None, action parameter)
 CONDITIONS: dict[str, tuple[str | None, str]] = {

@@ -95,10 +95,10 @@ def record(out: Path, duration_s: float, truth: bool = False) -> None:
     """Fly as ``bench/loop.py`` does (its flight card, default telemetry; ``truth``: also the
     forwarded ground truth at 100 Hz, as its ``--truth-log``), recording the autopilot's input."""
     from autopilot.trajectory import make_trajectory
-    from gcs_scripts import client
-    from gcs_scripts.cases import TRUTH_STREAM_HZ
-    from gcs_scripts.flight import FlightPlan, fly_case
-    from gcs_scripts.session import SitlPair
+    from gcs_scripts.client import vehicle as client
+    from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
+    from gcs_scripts.flight.plan import FlightPlan, fly_case
+    from gcs_scripts.flight.session import SitlPair
 
     pair = SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=None)
     pair.autopilot_argv[1:3] = [str(Path(__file__).resolve()), "_serve", str(out)]

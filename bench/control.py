@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs_scripts.inprocess import fly_in_process
+from gcs_scripts.flight.inprocess import fly_in_process
 
 
 def main(argv=None) -> int:

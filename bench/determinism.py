@@ -3,12 +3,12 @@
 A restructuring must leave behaviour bit-identical (docs/decisions.md). This flies the paper
 path with paper wind and EKF feedback, seed 1, twice over:
 
-* **UDP**: both processes in lockstep (:class:`gcs_scripts.session.SitlPair`) flown by the
+* **UDP**: both processes in lockstep (:class:`gcs_scripts.flight.session.SitlPair`) flown by the
   case script; the plant's ground-truth CSV (every float64 by ``repr``) is kept. The plant goes
   on stepping for a few steps after the script has finished (until the pair is closed), so two
   runs are compared row by row over the steps both simulated (which must reach past the end
   of the path), and the script's phase times and RMSE must be equal;
-* **in-process**: :func:`gcs_scripts.inprocess.fly_in_process`; every recorded array except
+* **in-process**: :func:`gcs_scripts.flight.inprocess.fly_in_process`; every recorded array except
   the wall-clock timings is hashed.
 
 ``python bench/determinism.py --out DIR`` writes ``DIR/determinism.json`` (the in-process
@@ -30,9 +30,9 @@ _WALL_FIELDS = ("core_us", "plant_us", "wall_time_s")
 
 
 def _udp(out: Path, duration_s: float | None) -> dict:
-    from gcs_scripts.cases import run_case
-    from gcs_scripts.flight import FlightPlan
-    from gcs_scripts.session import SitlPair
+    from gcs_scripts.flight.cases import run_case
+    from gcs_scripts.flight.plan import FlightPlan
+    from gcs_scripts.flight.session import SitlPair
 
     truth = out / "truth-udp.csv"
     pair = SitlPair(wind="paper", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=truth)
@@ -65,7 +65,7 @@ def _compare_udp(a: dict, b: dict) -> str | None:
 
 
 def _inprocess(duration_s: float | None) -> dict:
-    from gcs_scripts.inprocess import fly_in_process
+    from gcs_scripts.flight.inprocess import fly_in_process
 
     res = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, duration_s=duration_s)
     h = hashlib.sha256()

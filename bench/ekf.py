@@ -125,7 +125,7 @@ def bench_step(cfg: EkfConfig, data, n: int) -> dict:
 
 
 class _NoWind:
-    """Zero wind for the alignment phase (as gcs_scripts.inprocess does)."""
+    """Zero wind for the alignment phase (as gcs_scripts.flight.inprocess does)."""
 
     def update(self, t_s, pos_W, vel_W, R_WB):
         z = np.zeros(3)
@@ -138,7 +138,7 @@ def closed_loop(wind: str, seed: int, duration_s: float) -> dict:
     from autopilot.core import FlightCore
     from autopilot.params import DEFAULT_VALUES_PATH, ParamStore
     from autopilot.trajectory import make_trajectory
-    from gcs_scripts.inprocess import HOVER_HEIGHT_M
+    from gcs_scripts.flight.inprocess import HOVER_HEIGHT_M
     from sitl.config import DEFAULT_SIM_PATH, load_sim_config
     from sitl.plant import Plant
 

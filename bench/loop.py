@@ -1,14 +1,14 @@
 """Two-process loop benchmark (issue 4, Benchmark; DESIGN §6.1-§6.2, §7).
 
-Starts ``python -m autopilot`` and ``python -m sitl`` as a :class:`gcs_scripts.session.SitlPair`
+Starts ``python -m autopilot`` and ``python -m sitl`` as a :class:`gcs_scripts.flight.session.SitlPair`
 (free ports, lockstep, ``--speed max``, EKF in the loop, default telemetry), connects as a
 ground station, and measures:
 
 1. the time to download all parameters: PARAM_REQUEST_LIST until every one of the N
-   PARAM_VALUEs has arrived (:meth:`gcs_scripts.client.Vehicle.fetch_all_params`), repeated,
+   PARAM_VALUEs has arrived (:meth:`gcs_scripts.client.vehicle.Vehicle.fetch_all_params`), repeated,
    on the ground while the pair steps at full speed (target < 0.3 s);
 2. the real-time factor of the paper path (DESIGN §7, 150 s) flown by the ground-station
-   flight card (:func:`gcs_scripts.flight.fly_case`: arm, take off, move to the start,
+   flight card (:func:`gcs_scripts.flight.plan.fly_case`: arm, take off, move to the start,
    time-tagged offboard setpoints ahead of the vehicle clock, land): simulated seconds over
    wall seconds **of the path phase** (target ≥ 20×; ArduPilot's autotest runs its C++ SITL
    at 8× by default);
@@ -50,10 +50,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.trajectory import make_trajectory
-from gcs_scripts import client
-from gcs_scripts.cases import TRUTH_STREAM_HZ
-from gcs_scripts.flight import FlightPlan, fly_case
-from gcs_scripts.session import SitlPair
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
+from gcs_scripts.flight.plan import FlightPlan, fly_case
+from gcs_scripts.flight.session import SitlPair
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Targets of issue 4's Benchmark section.

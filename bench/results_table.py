@@ -14,9 +14,9 @@ from pathlib import Path
 
 import yaml
 
-from gcs_scripts.flight_record import from_inprocess
-from gcs_scripts.inprocess import fly_in_process
-from gcs_scripts.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
+from gcs_scripts.analysis.flight_record import from_inprocess
+from gcs_scripts.analysis.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
+from gcs_scripts.flight.inprocess import fly_in_process
 
 #: the paper's control law with its Table 2 gains (params/paper-table2.yaml)
 PAPER = {k: float(v) for k, v in yaml.safe_load(

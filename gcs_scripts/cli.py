@@ -12,7 +12,7 @@ import argparse
 import sys
 from collections.abc import Callable
 
-from gcs_scripts.client import (
+from gcs_scripts.client.vehicle import (
     DEFAULT_CONNECT,
     CommandFailed,
     MissionError,
@@ -20,7 +20,7 @@ from gcs_scripts.client import (
     ParamRejected,
     WaitTimeout,
 )
-from gcs_scripts.flight import FlightAborted
+from gcs_scripts.flight.plan import FlightAborted
 
 __all__ = ["add_connection_args", "guarded", "EXIT_FAILED", "EXIT_USAGE"]
 

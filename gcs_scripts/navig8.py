@@ -9,7 +9,7 @@ two processes, flies CASE with the matching ground-station script over MAVLink/U
 lockstep at ``--speed max``, prints the RMSE table beside paper Table 4, writes the result
 JSON (``"transport": "udp"``) and the plots, and stops both processes. ``--in-process``
 steps the same plant and flight core in one Python loop, with no sockets
-(:mod:`gcs_scripts.inprocess`). ``sim`` starts the pair paced for a ground station and keeps
+(:mod:`gcs_scripts.flight.inprocess`). ``sim`` starts the pair paced for a ground station and keeps
 it running until Ctrl-C.
 """
 
@@ -19,8 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from gcs_scripts import scoring
-from gcs_scripts.flight_record import from_inprocess
+from gcs_scripts.analysis import scoring
+from gcs_scripts.analysis.flight_record import from_inprocess
 
 __all__ = ["main", "CASES", "WINDS"]
 
@@ -81,7 +81,7 @@ def _overrides(items: list[str]) -> dict[str, float]:
 def _fly_in_process(args) -> int:
     from autopilot.airframe import ConfigError
     from autopilot.params import DEFAULT_VALUES_PATH, ParamError
-    from gcs_scripts.inprocess import fly_in_process
+    from gcs_scripts.flight.inprocess import fly_in_process
 
     try:
         res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
@@ -109,7 +109,7 @@ def _report(args, record, transport: str, sim_time_s: float, wall_time_s: float,
     scoring.write_json(out, rec)
     print(f"result JSON: {out}")
     if not args.no_plots:
-        from gcs_scripts.plots import write_all
+        from gcs_scripts.analysis.plots import write_all
 
         paths = write_all(record, args.plots)
         print(f"plots: {len(paths)} PNGs in {args.plots}/")
@@ -117,13 +117,13 @@ def _report(args, record, transport: str, sim_time_s: float, wall_time_s: float,
 
 
 def _fly_udp(args) -> int:
-    from gcs_scripts.session import fly_udp
+    from gcs_scripts.flight.session import fly_udp
 
     return fly_udp(args, _report)
 
 
 def _sim(args) -> int:
-    from gcs_scripts.session import run_sim
+    from gcs_scripts.flight.session import run_sim
 
     return run_sim(args)
 

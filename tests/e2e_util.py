@@ -433,7 +433,7 @@ class AutopilotSitl:
         return None if self.autopilot is None else self.autopilot.stop()
 
     def connect(self, timeout_s: float = 20.0, ready: bool = True):
-        """A :class:`gcs_scripts.client.Vehicle` on the API link (silent progress).
+        """A :class:`gcs_scripts.client.vehicle.Vehicle` on the API link (silent progress).
 
         ``ready``: also wait until SYS_STATUS reports the pre-arm checks healthy (estimator
         aligned and converged), so a flight card can arm at once. The vehicle clock may stall
@@ -441,7 +441,7 @@ class AutopilotSitl:
         seconds on a loaded machine): waits give up only after :data:`PAIR_STALL_TIMEOUT_S`
         wall seconds without vehicle-time progress.
         """
-        from gcs_scripts import client
+        from gcs_scripts.client import vehicle as client
 
         v = client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
         v.stall_timeout_s = PAIR_STALL_TIMEOUT_S

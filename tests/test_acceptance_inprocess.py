@@ -1,6 +1,6 @@
 """Issue 3 acceptance, flown in-process: the real plant and the flight core, no sockets.
 
-Each test is a flight card: fly a case with ``gcs_scripts.inprocess.fly_in_process`` and
+Each test is a flight card: fly a case with ``gcs_scripts.flight.inprocess.fly_in_process`` and
 assert what the issue demands. Start: hovering at the full-plant trim at the path's start
 point, 5 m above the ground; EKF feedback aligns there first (DESIGN §4.7, §7).
 Figures measured when these were written are in the comments (seed 1).
@@ -13,9 +13,9 @@ import pytest
 import yaml
 from scipy.stats import chi2
 
-from gcs_scripts.flight_record import from_inprocess
-from gcs_scripts.inprocess import fly_in_process
-from gcs_scripts.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
+from gcs_scripts.analysis.flight_record import from_inprocess
+from gcs_scripts.analysis.scoring import AXES, PAPER_TABLE4_RMSE, score_flight
+from gcs_scripts.flight.inprocess import fly_in_process
 
 pytestmark = pytest.mark.slow
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 from e2e_util import AutopilotSitl, start_module
 
-from gcs_scripts.client import mavlink
+from gcs_scripts.client.vehicle import mavlink
 
 pytestmark = pytest.mark.e2e
 

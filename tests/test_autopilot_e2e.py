@@ -3,7 +3,7 @@
 ``python -m autopilot`` and ``python -m sitl`` run on free loopback ports at ``--speed max``,
 each test with a private parameter values file in ``tmp_path`` (fixture ``start_pair`` in
 conftest.py); every process is stopped however the test ends. The flight cards use
-:mod:`gcs_scripts.client`: one wait loop, timeouts in vehicle time, no sleeps.
+:mod:`gcs_scripts.client.vehicle`: one wait loop, timeouts in vehicle time, no sleeps.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from e2e_util import PAIR_SIM_TIMEOUT_S, AutopilotSitl, UdpPeer, start_module
 from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
 from autopilot.params import ParamStore, load_schema
-from gcs_scripts.client import CommandFailed, MissionItem, Vehicle, mavlink, mode_name
+from gcs_scripts.client.vehicle import CommandFailed, MissionItem, Vehicle, mavlink, mode_name
 from sitl.config import load_sim_config
 from sitl.truthlog import read_truth_log
 

@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from gcs_scripts import client
-from gcs_scripts.waits import VehicleClock, WaitTimeout, wait_and_maintain
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.waits import VehicleClock, WaitTimeout, wait_and_maintain
 
 
 class FakeTime:

@@ -20,8 +20,8 @@ from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.service import Outbox
 from autopilot.mission import MissionStore
 from autopilot.params import ParamStore
-from gcs_scripts import client
-from gcs_scripts.client_protocols import MissionItem
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import MissionItem
 
 
 def _free_udp_port() -> int:

@@ -1,6 +1,6 @@
 """Determinism of the two-process flight: the same flight at any simulation speed (DESIGN §6.1, §6.2).
 
-The ground-station script (:func:`gcs_scripts.cases.run_case`) flies the paper path twice over
+The ground-station script (:func:`gcs_scripts.flight.cases.run_case`) flies the paper path twice over
 UDP in lockstep, EKF in the loop, paper wind, the same seed: once at ``--speed max`` and once
 paced at a few times real time. Simulation time comes only from the plant's step counter and
 the script's setpoints carry the ``time_boot_ms`` at which they apply, scheduled ahead of the
@@ -23,9 +23,9 @@ from pathlib import Path
 
 import pytest
 
-from gcs_scripts.cases import run_case
-from gcs_scripts.flight import FlightPlan
-from gcs_scripts.session import SitlPair
+from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.plan import FlightPlan
+from gcs_scripts.flight.session import SitlPair
 from sitl.truthlog import COLUMNS
 
 pytestmark = pytest.mark.e2e

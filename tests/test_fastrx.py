@@ -1,4 +1,4 @@
-"""The client's lazy telemetry receive path (gcs_scripts.fastrx): the same messages pymavlink
+"""The client's lazy telemetry receive path (gcs_scripts.client.receive): the same messages pymavlink
 decodes, in datagram order, bad frames dropped, pymavlink's state kept."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from gcs_scripts import client  # noqa: E402
-from gcs_scripts.fastrx import LAZY_TYPES, FastReceiver, LazyMessage  # noqa: E402
+from gcs_scripts.client import vehicle as client  # noqa: E402
+from gcs_scripts.client.receive import LAZY_TYPES, FastReceiver, LazyMessage  # noqa: E402
 
 M = mavutil.mavlink
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from autopilot.trajectory import make_trajectory
-from gcs_scripts.flight import SetpointStream, hold_reference, setpoint_ned, transfer_reference
+from gcs_scripts.flight.plan import SetpointStream, hold_reference, setpoint_ned, transfer_reference
 
 
 class FakeVehicle:
@@ -132,7 +132,7 @@ def test_what_the_client_sends_decodes_on_the_autopilot_side_to_the_reference():
     from pymavlink.dialects.v20 import common as M
 
     from autopilot.mavlink.offboard import pitch_setpoint_from_msg, position_setpoint_from_msg
-    from gcs_scripts.client import Vehicle
+    from gcs_scripts.client.vehicle import Vehicle
 
     class Capture:
         def __init__(self):

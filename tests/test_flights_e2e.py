@@ -1,7 +1,7 @@
 """End-to-end flights of the two processes over UDP in lockstep, EKF in the loop (issue 5, CI).
 
 Each flight starts ``python -m autopilot`` and ``python -m sitl`` as a
-:class:`gcs_scripts.session.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
+:class:`gcs_scripts.flight.session.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
 private copy of the parameter values (the user's params/autopilot.yaml is never written), the
 plant's ground-truth CSV in ``tmp_path``, at ``--speed max``; the fixture stops both processes
 however the test ends, and prints their last lines when it fails.
@@ -27,13 +27,14 @@ import pytest
 
 from autopilot.params import DEFAULT_VALUES_PATH
 from autopilot.trajectory import make_trajectory
-from gcs_scripts import client, navig8
-from gcs_scripts.cases import score_source
-from gcs_scripts.flight import FlightPlan, arm_when_ready, fly_case
-from gcs_scripts.mission import load_items
-from gcs_scripts.recording import TelemetryRecorder
-from gcs_scripts.scoring import PAPER_TABLE4_RMSE, Score, score_flight
-from gcs_scripts.session import SitlPair
+from gcs_scripts import navig8
+from gcs_scripts.analysis.recording import TelemetryRecorder
+from gcs_scripts.analysis.scoring import PAPER_TABLE4_RMSE, Score, score_flight
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.cases import score_source
+from gcs_scripts.flight.plan import FlightPlan, arm_when_ready, fly_case
+from gcs_scripts.flight.session import SitlPair
+from gcs_scripts.tools.mission import load_items
 from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e
@@ -90,7 +91,7 @@ def user_params_untouched():
 def fly_case_scored(pair: SitlPair, case: str, plan: FlightPlan, *, params: dict[str, float] | None = None,
                     duration_s: float | None = None) -> Score:
     """Flight card: connect, set ``params`` over MAVLink (each echoed back), fly ``case``
-    (:func:`gcs_scripts.flight.fly_case`), stop the pair at once (a pair left running keeps
+    (:func:`gcs_scripts.flight.plan.fly_case`), stop the pair at once (a pair left running keeps
     stepping at --speed max and eats the CPU); the path phase's score against the truth CSV."""
     trajectory = make_trajectory(case, (0.0, 0.0, plan.hover_height_m), duration_s=duration_s)
     v = client.connect(pair.api_connect, timeout_s=CONNECT_TIMEOUT_S, progress=None)

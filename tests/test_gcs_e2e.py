@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from e2e_util import REPO_ROOT, free_udp_port, start_module
 
-from gcs_scripts import client
-from gcs_scripts.cases import run_case
-from gcs_scripts.flight import FlightPlan
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.plan import FlightPlan
 
 pytestmark = pytest.mark.e2e
 
@@ -96,7 +96,7 @@ def pair(tmp_path):
 def test_flight_card_arm_takeoff_hold_land_disarm(pair):
     v = client.connect(pair.connect, timeout_s=20, progress=None)
     try:
-        from gcs_scripts.flight import arm_when_ready
+        from gcs_scripts.flight.plan import arm_when_ready
 
         arm_when_ready(v, timeout_s=30)
         v.takeoff(2.0)
@@ -132,7 +132,7 @@ def test_sidestep_script_flies_and_scores_against_the_truth_log(pair, tmp_path):
 
 
 def test_params_script_set_get_diff(pair, tmp_path, capsys):
-    from gcs_scripts import params
+    from gcs_scripts.tools import params
 
     args = ["--connect", pair.connect, "--timeout", "20"]
     assert params.main([*args, "set", "MIS_TAKEOFF_ALT", "3.5"]) == 0
@@ -149,7 +149,7 @@ def test_params_script_set_get_diff(pair, tmp_path, capsys):
 
 
 def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
-    from gcs_scripts import mission
+    from gcs_scripts.tools import mission
 
     f = tmp_path / "m.yaml"
     f.write_text(
@@ -165,4 +165,4 @@ def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
 
 
 # The paper flights over UDP against Table 4 are tests/test_flights_e2e.py (navig8 fly paper, which
-# runs gcs_scripts.cases.run_case): not repeated here, to keep the suite inside its time budget.
+# runs gcs_scripts.flight.cases.run_case): not repeated here, to keep the suite inside its time budget.

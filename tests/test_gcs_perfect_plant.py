@@ -23,10 +23,10 @@ from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.schedule_gate import ScheduleGate
 from autopilot.mission import MissionExecutor, MissionStore
 from autopilot.trajectory import make_trajectory
-from gcs_scripts import client
-from gcs_scripts.flight import FlightPlan, fly_case
-from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
-from gcs_scripts.scoring import score_flight
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
+from gcs_scripts.analysis.scoring import score_flight
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.plan import FlightPlan, fly_case
 
 STEP_US = 10_000  # the Stack's vehicle step
 
@@ -117,8 +117,8 @@ def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
 
 
 def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
-    from gcs_scripts import report
-    from gcs_scripts.record import TlogWriter
+    from gcs_scripts.tools import report
+    from gcs_scripts.tools.record import TlogWriter
 
     v, _ = vehicle
     rec = TelemetryRecorder()
@@ -159,7 +159,7 @@ def test_params_round_trip_against_the_service(vehicle):
 
 
 def test_a_mission_is_flown_with_every_item_reached_in_order(vehicle, tmp_path):
-    from gcs_scripts import mission
+    from gcs_scripts.tools import mission
 
     f = tmp_path / "m.yaml"
     f.write_text(
@@ -185,7 +185,7 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
     import sys
     from pathlib import Path
 
-    from gcs_scripts import record
+    from gcs_scripts.tools import record
 
     port = _free_udp_port()
     ap = UdpStack(port)
@@ -221,8 +221,8 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
 def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
     import json
 
-    from gcs_scripts.cases import run_case
-    from gcs_scripts.scoring import RESULT_KEYS
+    from gcs_scripts.analysis.scoring import RESULT_KEYS
+    from gcs_scripts.flight.cases import run_case
 
     port = _free_udp_port()
     ap = UdpStack(port)
@@ -251,7 +251,7 @@ def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
 
 
 def test_a_disarm_in_flight_aborts_the_flight_card_instead_of_scoring_a_fall():
-    from gcs_scripts.flight import FlightAborted
+    from gcs_scripts.flight.plan import FlightAborted
 
     port = _free_udp_port()
     # fly_case arms at 11 s (start grid 10 s + 1 s) and takes off at 12 s: disarm at 16 s, in the climb

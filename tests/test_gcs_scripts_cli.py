@@ -51,7 +51,7 @@ def _run(args, cwd, timeout=60):
 def _main(script):
     import importlib
 
-    return importlib.import_module(f"gcs_scripts.{script}").main
+    return importlib.import_module(f"gcs_scripts.tools.{script}").main
 
 
 @pytest.mark.parametrize("script", SCRIPTS)
@@ -84,7 +84,8 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
 
 def test_a_script_process_without_a_vehicle_exits_1_without_a_traceback(tmp_path):
     port = _free_udp_port()
-    r = _run(["gcs_scripts.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"], tmp_path)
+    r = _run(["gcs_scripts.tools.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"],
+             tmp_path)
     assert r.returncode == 1, (r.stdout, r.stderr)
     assert "no vehicle" in r.stderr and "Traceback" not in r.stderr
 
@@ -104,5 +105,5 @@ def test_in_process_main_functions_are_importable():
     import importlib
 
     for script in SCRIPTS:
-        mod = importlib.import_module(f"gcs_scripts.{script}")
+        mod = importlib.import_module(f"gcs_scripts.tools.{script}")
         assert callable(mod.main) and callable(mod.run)

@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from autopilot.mission import validate_item
-from gcs_scripts.mission_files import MissionFileError, load_mission, load_plan, load_yaml, save_yaml
+from gcs_scripts.client.mission_files import MissionFileError, load_mission, load_plan, load_yaml, save_yaml
 
 PLAN_TEXT = """\
 {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs_scripts import plots
-from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.analysis import plots
+from gcs_scripts.analysis.flight_record import FlightRecord
 
 
 def _record(with_wind: bool) -> FlightRecord:
@@ -46,7 +46,7 @@ def test_write_all_skips_figures_without_data(tmp_path):
 
 
 def test_flight_record_csv_round_trips_exactly(tmp_path):
-    from gcs_scripts.flight_record import read_csv, write_csv
+    from gcs_scripts.analysis.flight_record import read_csv, write_csv
 
     rec = _record(with_wind=True)
     back = read_csv(write_csv(rec, tmp_path / "f.csv"), case="paper")
@@ -57,8 +57,8 @@ def test_flight_record_csv_round_trips_exactly(tmp_path):
 
 
 def test_report_turns_a_record_csv_into_figures(tmp_path):
-    from gcs_scripts import report
-    from gcs_scripts.flight_record import write_csv
+    from gcs_scripts.analysis.flight_record import write_csv
+    from gcs_scripts.tools import report
 
     path = write_csv(_record(with_wind=False), tmp_path / "f.csv")
     lines = []

@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import common as M
 from autopilot import frames
 from autopilot.geo import Home
 from autopilot.trajectory import make_trajectory
-from gcs_scripts.recording import TelemetryRecorder, flight_from_samples, flight_from_telemetry
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_samples, flight_from_telemetry
 
 HOME = Home(51.0784, -114.1340, 1111.0)
 

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from gcs_scripts import scoring
-from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.analysis import scoring
+from gcs_scripts.analysis.flight_record import FlightRecord
 
 
 def _flight(n=201, offset=(0.0, 0.0, 0.0), theta_err=0.0, psi_d=0.0, psi=0.0):

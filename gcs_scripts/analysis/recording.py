@@ -26,7 +26,7 @@ import numpy as np
 from autopilot import frames
 from autopilot.datatypes import Reference
 from autopilot.geo import Home
-from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.analysis.flight_record import FlightRecord
 
 __all__ = [
     "TelemetryRecorder",

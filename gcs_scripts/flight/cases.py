@@ -1,7 +1,7 @@
 """Fly a reference case over MAVLink and score it: what fly_paper, hover, sidestep,
 pitch_hover and climb_descent share (DESIGN §7; issue 5).
 
-:func:`run_case` connects, flies the case with :func:`gcs_scripts.flight.fly_case`, builds a
+:func:`run_case` connects, flies the case with :func:`gcs_scripts.flight.plan.fly_case`, builds a
 :class:`FlightRecord` from the best truth available (the plant's truth CSV, else forwarded
 HIL_STATE_QUATERNION, else, with a warning, the autopilot's estimate), prints the RMSE table
 beside paper Table 4, and optionally writes the result JSON and the paper-style plots.
@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.trajectory import make_trajectory
-from gcs_scripts import plots, scoring
+from gcs_scripts.analysis import plots, scoring
+from gcs_scripts.analysis.flight_record import FlightRecord, write_csv
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
-from gcs_scripts.flight import FlightPlan, FlightTimes, fly_case
-from gcs_scripts.flight_record import FlightRecord, write_csv
-from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
+from gcs_scripts.client.vehicle import CommandFailed, Vehicle, connect, mavlink
+from gcs_scripts.flight.plan import FlightPlan, FlightTimes, fly_case
 
 __all__ = [
     "CaseResult",
@@ -175,7 +175,7 @@ def run_case(
     v = connect(connect_str, timeout_s=timeout_s, progress=progress)
     tlog = None
     if tlog_path:
-        from gcs_scripts.record import TlogWriter
+        from gcs_scripts.tools.record import TlogWriter
 
         tlog = TlogWriter(tlog_path)
         v.listeners.append(tlog)

@@ -1,7 +1,7 @@
 """Step a gain over values on a repeated manoeuvre and print the score table (issue 5).
 
-    python -m gcs_scripts.tune NI_LAT_INDI_P 2 4 9 --case sidestep
-    python -m gcs_scripts.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
+    python -m gcs_scripts.tools.tune NI_LAT_INDI_P 2 4 9 --case sidestep
+    python -m gcs_scripts.tools.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
 
 For each value: set the parameter (the echo is checked), fly the case as the case scripts do
 (arm, take off, offboard to the start, fly, land, auto-disarm) and score it. The original
@@ -17,11 +17,11 @@ import numpy as np
 from tqdm import tqdm
 
 from autopilot.trajectory import CASES, make_trajectory
-from gcs_scripts import scoring
-from gcs_scripts.cases import fly_and_score
+from gcs_scripts.analysis import scoring
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import connect
-from gcs_scripts.flight import FlightPlan
+from gcs_scripts.client.vehicle import connect
+from gcs_scripts.flight.cases import fly_and_score
+from gcs_scripts.flight.plan import FlightPlan
 
 __all__ = ["TuneRow", "run", "main", "format_tune_table"]
 
@@ -93,7 +93,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.tune", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m gcs_scripts.tools.tune", description=__doc__.splitlines()[0])
     add_connection_args(p, timeout_default=30.0)
     p.add_argument("name", help="parameter to step")
     p.add_argument("values", type=float, nargs="+", help="values to fly")

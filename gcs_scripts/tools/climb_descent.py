@@ -1,11 +1,11 @@
 """Climb and descent (ADS-33-style): a minimum-jerk climb of --distance metres, hold, descend back.
 
-python -m gcs_scripts.climb_descent --connect udpin:0.0.0.0:14540 --distance 2
+python -m gcs_scripts.tools.climb_descent --connect udpin:0.0.0.0:14540 --distance 2
 """
 
 from __future__ import annotations
 
-from gcs_scripts.cases import case_main, run_case
+from gcs_scripts.flight.cases import case_main, run_case
 
 __all__ = ["run", "main"]
 
@@ -25,7 +25,11 @@ def _extra(p) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     return case_main(
-        "climb-descent", argv, __doc__.splitlines()[0], "python -m gcs_scripts.climb_descent", extra=_extra
+        "climb-descent",
+        argv,
+        __doc__.splitlines()[0],
+        "python -m gcs_scripts.tools.climb_descent",
+        extra=_extra,
     )
 
 

@@ -1,11 +1,11 @@
 """Record a flight's telemetry: a .tlog (readable by pymavlink's mavlogdump.py) and a CSV (issue 5).
 
-    python -m gcs_scripts.record --tlog flight.tlog --csv flight.csv --until-disarmed
-    python -m gcs_scripts.record --tlog flight.tlog --duration 60    # vehicle seconds
+    python -m gcs_scripts.tools.record --tlog flight.tlog --csv flight.csv --until-disarmed
+    python -m gcs_scripts.tools.record --tlog flight.tlog --duration 60    # vehicle seconds
 
 The tlog holds every message received, each prefixed with its 8-byte big-endian µs time
 stamp (the standard tlog layout). The CSV is a :class:`FlightRecord` (see
-:func:`gcs_scripts.flight_record.write_csv`) of the forwarded ground truth
+:func:`gcs_scripts.analysis.flight_record.write_csv`) of the forwarded ground truth
 (HIL_STATE_QUATERNION) if the autopilot sends it, else the autopilot's estimate, against its
 own target telemetry (POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET).
 """
@@ -17,11 +17,11 @@ import struct
 import time
 from pathlib import Path
 
-from gcs_scripts.cases import TRUTH_STREAM_HZ
+from gcs_scripts.analysis.flight_record import write_csv
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import CommandFailed, Vehicle, connect, mavlink
-from gcs_scripts.flight_record import write_csv
-from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
+from gcs_scripts.client.vehicle import CommandFailed, Vehicle, connect, mavlink
+from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
 
 __all__ = ["run", "main", "TlogWriter"]
 
@@ -113,7 +113,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.record", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.tools.record", description=__doc__.splitlines()[0]
+    )
     add_connection_args(p)
     p.add_argument("--tlog", default=None, metavar="FILE", help="write the telemetry log here")
     p.add_argument("--csv", default=None, metavar="FILE", help="write the flight record CSV here")

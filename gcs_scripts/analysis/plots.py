@@ -1,7 +1,7 @@
 """Paper-style figures of a flight (matplotlib, Agg; paper Figs 5-7 and 9-13; issue 3).
 
 One function per figure, each ``plot_*(flight, path) -> Path`` writing one PNG from a
-:class:`~gcs_scripts.flight_record.FlightRecord`; :func:`write_all` writes every figure the
+:class:`~gcs_scripts.analysis.flight_record.FlightRecord`; :func:`write_all` writes every figure the
 record has data for. Paper frames and SI units, as the paper plots them.
 """
 
@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from gcs_scripts.flight_record import FlightRecord  # noqa: E402
-from gcs_scripts.scoring import AXES, tracking_errors  # noqa: E402
+from gcs_scripts.analysis.flight_record import FlightRecord  # noqa: E402
+from gcs_scripts.analysis.scoring import AXES, tracking_errors  # noqa: E402
 
 __all__ = [
     "FlightRecord",

@@ -1,11 +1,11 @@
 """Hover (ADS-33-style): hold the hover point for the case duration and score it (issue 5).
 
-python -m gcs_scripts.hover --connect udpin:0.0.0.0:14540 --duration 60
+python -m gcs_scripts.tools.hover --connect udpin:0.0.0.0:14540 --duration 60
 """
 
 from __future__ import annotations
 
-from gcs_scripts.cases import case_main, run_case
+from gcs_scripts.flight.cases import case_main, run_case
 
 __all__ = ["run", "main"]
 
@@ -13,7 +13,7 @@ run = run_case
 
 
 def main(argv: list[str] | None = None) -> int:
-    return case_main("hover", argv, __doc__.splitlines()[0], "python -m gcs_scripts.hover")
+    return case_main("hover", argv, __doc__.splitlines()[0], "python -m gcs_scripts.tools.hover")
 
 
 if __name__ == "__main__":

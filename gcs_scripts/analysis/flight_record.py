@@ -2,7 +2,7 @@
 
 Filled by the in-process loop (:func:`from_inprocess`), by the ground-station scripts from
 ground truth (truth CSV of ``python -m sitl --truth-log`` or HIL_STATE_QUATERNION) and by the
-tlog / CSV readers of :mod:`gcs_scripts.report`. Paper frames (world W z-up, body B
+tlog / CSV readers of :mod:`gcs_scripts.tools.report`. Paper frames (world W z-up, body B
 forward-left-up, DESIGN §2), SI units; time in seconds on the path clock (0 at the path
 start; negative before it).
 """
@@ -112,7 +112,7 @@ class FlightRecord:
 
 
 def from_inprocess(result) -> FlightRecord:
-    """FlightRecord of a :class:`gcs_scripts.inprocess.InProcessResult` (duck-typed attributes)."""
+    """FlightRecord of a :class:`gcs_scripts.flight.inprocess.InProcessResult` (duck-typed attributes)."""
     return FlightRecord(
         t_s=result.t,
         pos_W=result.pos,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs_scripts.flight_record import FlightRecord
+from gcs_scripts.analysis.flight_record import FlightRecord
 
 __all__ = [
     "AXES",

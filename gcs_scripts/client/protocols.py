@@ -1,6 +1,6 @@
 """The parameter and mission microservices, client side (mavlink.io; DESIGN §6.2).
 
-Mixed into :class:`gcs_scripts.client.Vehicle`; every exchange is a request re-sent while
+Mixed into :class:`gcs_scripts.client.vehicle.Vehicle`; every exchange is a request re-sent while
 unanswered plus one :meth:`Vehicle.wait` (vehicle-time timeout, typed error, no sleeps).
 
 * Parameters: PARAM_REQUEST_READ / PARAM_SET / PARAM_REQUEST_LIST -> PARAM_VALUE, all REAL32.

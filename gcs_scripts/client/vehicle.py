@@ -12,11 +12,11 @@ Conventions
   velocities NED [m, m/s], yaw about down, pitch nose-up positive [rad]. Scripts that think
   in the paper frames convert with :mod:`autopilot.frames` at their call site.
 * Modes are PX4's custom-mode layout (``main << 16 | sub << 24``), named as PX4 names them.
-* Every wait goes through :func:`gcs_scripts.waits.wait_and_maintain`: vehicle-time timeout
+* Every wait goes through :func:`gcs_scripts.client.waits.wait_and_maintain`: vehicle-time timeout
   (``time_boot_ms`` of the autopilot's messages, wall time before any arrives), optional hold,
   one progress line per vehicle second, :class:`WaitTimeout` with the last value. No sleeps.
 
-The parameter and mission protocols are in :mod:`gcs_scripts.client_protocols` and mixed
+The parameter and mission protocols are in :mod:`gcs_scripts.client.protocols` and mixed
 into :class:`Vehicle`.
 """
 
@@ -37,10 +37,10 @@ from pymavlink import mavutil  # noqa: E402
 
 from autopilot.mavlink.sockets import RX_BUFFER_BYTES  # noqa: E402
 from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa: E402
-from gcs_scripts.client_protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
-from gcs_scripts.fastrx import FastReceiver  # noqa: E402
-from gcs_scripts.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
-from gcs_scripts.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
+from gcs_scripts.client.protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
+from gcs_scripts.client.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
+from gcs_scripts.client.receive import FastReceiver  # noqa: E402
+from gcs_scripts.client.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
 
 mavlink = mavutil.mavlink
 
@@ -177,7 +177,7 @@ class Vehicle(ParamMissionMixin):
         stall_timeout_s: float = DEFAULT_STALL_TIMEOUT_S,
     ):
         self.conn = conn
-        #: the lazy telemetry receive path (gcs_scripts.fastrx), for UDP links
+        #: the lazy telemetry receive path (gcs_scripts.client.receive), for UDP links
         self._rx = FastReceiver(conn) if FastReceiver.usable(conn) else None
         self.progress = progress
         self.stall_timeout_s = stall_timeout_s

@@ -1,7 +1,7 @@
 """Upload a waypoint mission, fly it, report the items reached, download it back (issue 5).
 
-    python -m gcs_scripts.mission square.yaml          # YAML mission (gcs_scripts.mission_files)
-    python -m gcs_scripts.mission survey.plan          # QGroundControl .plan file
+    python -m gcs_scripts.tools.mission square.yaml          # YAML mission (gcs_scripts.client.mission_files)
+    python -m gcs_scripts.tools.mission survey.plan          # QGroundControl .plan file
 
 The flight card: clear the vehicle's mission, upload, download and compare (the upload is
 checked before anything flies), arm (retrying while the pre-arm checks fail), switch to
@@ -15,8 +15,8 @@ import argparse
 from dataclasses import dataclass
 
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import MissionError, MissionItem, Vehicle, connect, mavlink
-from gcs_scripts.flight import arm_when_ready
+from gcs_scripts.client.vehicle import MissionError, MissionItem, Vehicle, connect, mavlink
+from gcs_scripts.flight.plan import arm_when_ready
 
 __all__ = ["MissionReport", "run", "main", "load_items", "fly_mission"]
 
@@ -32,8 +32,8 @@ class MissionReport:
 
 
 def load_items(path: str) -> list[MissionItem]:
-    """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.mission_files`."""
-    from gcs_scripts import mission_files
+    """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.client.mission_files`."""
+    from gcs_scripts.client import mission_files
 
     plan = mission_files.load_mission(path)
     return [MissionItem.from_msg(it) for it in plan.mission]
@@ -110,7 +110,9 @@ def run(path: str, *, connect_str: str, timeout_s: float, fly: bool = True, prog
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.mission", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.tools.mission", description=__doc__.splitlines()[0]
+    )
     add_connection_args(p, timeout_default=30.0)
     p.add_argument("file", help="mission file: YAML or QGroundControl .plan")
     p.add_argument("--upload-only", action="store_true", help="upload and verify, do not fly")

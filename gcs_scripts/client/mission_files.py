@@ -247,7 +247,7 @@ def save_yaml(path, items, home: Home | None = None) -> None:
     if home is not None:
         doc["home"] = {"lat": home.lat_deg, "lon": home.lon_deg, "alt": home.alt_m}
     doc["items"] = entries
-    text = "# Navig8 mission (gcs_scripts/mission_files.py describes the format)\n"
+    text = "# Navig8 mission (gcs_scripts/client/mission_files.py describes the format)\n"
     body = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
     Path(path).write_text(text + body, encoding="utf-8")
 

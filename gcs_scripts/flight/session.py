@@ -222,8 +222,8 @@ class SitlPair:
 
 def fly_udp(args, report) -> int:
     """``navig8 fly CASE``: the pair, the case's ground-station script over UDP, the report."""
-    from gcs_scripts.cases import run_case
-    from gcs_scripts.flight import FlightPlan
+    from gcs_scripts.flight.cases import run_case
+    from gcs_scripts.flight.plan import FlightPlan
     from gcs_scripts.navig8 import _overrides
 
     overrides = _overrides(args.set)

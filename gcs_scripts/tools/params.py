@@ -1,11 +1,11 @@
 """Parameters over MAVLink: list, get, set, save, load, diff (issue 5; mavlink.io parameter protocol).
 
-    python -m gcs_scripts.params list
-    python -m gcs_scripts.params get NI_NN_GAMMA
-    python -m gcs_scripts.params set NI_NN_GAMMA 5
-    python -m gcs_scripts.params save my.yaml      # every parameter, a flat NAME: value mapping
-    python -m gcs_scripts.params load my.yaml      # set every parameter the file names
-    python -m gcs_scripts.params diff params/autopilot.yaml
+    python -m gcs_scripts.tools.params list
+    python -m gcs_scripts.tools.params get NI_NN_GAMMA
+    python -m gcs_scripts.tools.params set NI_NN_GAMMA 5
+    python -m gcs_scripts.tools.params save my.yaml      # every parameter, a flat NAME: value mapping
+    python -m gcs_scripts.tools.params load my.yaml      # set every parameter the file names
+    python -m gcs_scripts.tools.params diff params/autopilot.yaml
 
 Files are YAML mappings ``NAME: value`` (the autopilot's ``--params`` format); entries of the
 form ``NAME: {value: v, ...}`` are read too. ``diff`` exits 0 whether or not values differ
@@ -21,7 +21,7 @@ from pathlib import Path
 import yaml
 
 from gcs_scripts.cli import EXIT_FAILED, add_connection_args, guarded
-from gcs_scripts.client import Vehicle, connect
+from gcs_scripts.client.vehicle import Vehicle, connect
 
 __all__ = ["run", "main", "read_param_file", "write_param_file", "diff_params"]
 
@@ -121,7 +121,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.params", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.tools.params", description=__doc__.splitlines()[0]
+    )
     add_connection_args(p)
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="print every parameter")

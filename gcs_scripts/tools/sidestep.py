@@ -1,11 +1,11 @@
 """Sidestep (ADS-33-style): a minimum-jerk lateral step of --distance metres, then hold (issue 5).
 
-python -m gcs_scripts.sidestep --connect udpin:0.0.0.0:14540 --distance 2
+python -m gcs_scripts.tools.sidestep --connect udpin:0.0.0.0:14540 --distance 2
 """
 
 from __future__ import annotations
 
-from gcs_scripts.cases import case_main, run_case
+from gcs_scripts.flight.cases import case_main, run_case
 
 __all__ = ["run", "main"]
 
@@ -25,7 +25,7 @@ def _extra(p) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     return case_main(
-        "sidestep", argv, __doc__.splitlines()[0], "python -m gcs_scripts.sidestep", extra=_extra
+        "sidestep", argv, __doc__.splitlines()[0], "python -m gcs_scripts.tools.sidestep", extra=_extra
     )
 
 

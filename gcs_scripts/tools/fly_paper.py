@@ -5,12 +5,12 @@ Waits for the vehicle, arms, takes off to the hover height, moves to the path st
 velocity, acceleration, yaw, body pitch) ahead of the vehicle clock for the 150 s path of
 paper Eq. 43, lands, and prints the RMSE beside paper Table 4::
 
-    python -m gcs_scripts.fly_paper --connect udpin:0.0.0.0:14540 --truth-csv truth.csv
+    python -m gcs_scripts.tools.fly_paper --connect udpin:0.0.0.0:14540 --truth-csv truth.csv
 """
 
 from __future__ import annotations
 
-from gcs_scripts.cases import case_main, run_case
+from gcs_scripts.flight.cases import case_main, run_case
 
 __all__ = ["run", "main"]
 
@@ -18,7 +18,7 @@ run = run_case
 
 
 def main(argv: list[str] | None = None) -> int:
-    return case_main("paper", argv, __doc__.splitlines()[0], "python -m gcs_scripts.fly_paper")
+    return case_main("paper", argv, __doc__.splitlines()[0], "python -m gcs_scripts.tools.fly_paper")
 
 
 if __name__ == "__main__":

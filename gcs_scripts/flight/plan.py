@@ -27,7 +27,7 @@ import numpy as np
 from autopilot import frames
 from autopilot.datatypes import Reference
 from autopilot.trajectory import Trajectory, min_jerk
-from gcs_scripts.client import CommandFailed, Vehicle, WaitTimeout
+from gcs_scripts.client.vehicle import CommandFailed, Vehicle, WaitTimeout
 
 __all__ = [
     "FlightAborted",
@@ -56,7 +56,7 @@ class FlightPlan:
     settle_s : hold at the case start before the path clock starts [s].
     lead_s : how far ahead of the vehicle clock setpoints are sent [s, vehicle time].
     refill_s : the stream is topped up to ``lead_s`` once it has run down by this much [s, vehicle
-        time], in one burst of datagrams (:meth:`gcs_scripts.client.Vehicle.batched`); 0 sends
+        time], in one burst of datagrams (:meth:`gcs_scripts.client.vehicle.Vehicle.batched`); 0 sends
         each setpoint as soon as the lead allows.
     rate_hz : setpoint rate [Hz] (the autopilot's control rate is the natural choice).
     send_pitch : also send the body pitch setpoint (SET_ATTITUDE_TARGET).

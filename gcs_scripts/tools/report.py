@@ -1,8 +1,8 @@
 """Turn a flight log into the paper-style figures (PNG) and the RMSE table (issue 5).
 
-    python -m gcs_scripts.report flight.tlog --out plots/            # desired = the autopilot's targets
-    python -m gcs_scripts.report flight.csv --out plots/             # a record.py / fly_*.py CSV
-    python -m gcs_scripts.report truth.csv --case paper --path-start 30 --out plots/  # JSON path_start_s
+    python -m gcs_scripts.tools.report flight.tlog --out plots/   # desired = the autopilot's targets
+    python -m gcs_scripts.tools.report flight.csv --out plots/    # a record.py / fly_*.py CSV
+    python -m gcs_scripts.tools.report truth.csv --case paper --path-start 30 --out plots/  # path_start_s
 
 Inputs: a .tlog (replayed through the telemetry recorder: forwarded truth if present, else
 the estimate, against POSITION_TARGET_LOCAL_NED / ATTITUDE_TARGET), a FlightRecord CSV, or the
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs_scripts import plots, scoring
-from gcs_scripts.flight_record import FlightRecord, read_csv
-from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
+from gcs_scripts.analysis import plots, scoring
+from gcs_scripts.analysis.flight_record import FlightRecord, read_csv
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
 
 __all__ = ["run", "main", "load_flight"]
 
@@ -102,7 +102,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.report", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.tools.report", description=__doc__.splitlines()[0]
+    )
     p.add_argument("log", help=".tlog, flight record CSV, or plant truth CSV")
     p.add_argument("--out", default="out", metavar="DIR", help="directory for the PNGs (default out/)")
     p.add_argument("--case", default=None, help="trajectory case (for a truth CSV)")

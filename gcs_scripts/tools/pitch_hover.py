@@ -3,12 +3,12 @@
 The paper's convention: positive θ lowers the nose. The target is capped by the trajectory
 to the feasible envelope (tilt limit less a margin).
 
-    python -m gcs_scripts.pitch_hover --connect udpin:0.0.0.0:14540 --theta 0.8
+    python -m gcs_scripts.tools.pitch_hover --connect udpin:0.0.0.0:14540 --theta 0.8
 """
 
 from __future__ import annotations
 
-from gcs_scripts.cases import case_main, run_case
+from gcs_scripts.flight.cases import case_main, run_case
 
 __all__ = ["run", "main"]
 
@@ -28,7 +28,7 @@ def _extra(p) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     return case_main(
-        "pitch-hover", argv, __doc__.splitlines()[0], "python -m gcs_scripts.pitch_hover", extra=_extra
+        "pitch-hover", argv, __doc__.splitlines()[0], "python -m gcs_scripts.tools.pitch_hover", extra=_extra
     )
 
 

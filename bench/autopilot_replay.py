@@ -96,7 +96,7 @@ def record(out: Path, duration_s: float, truth: bool = False) -> None:
     forwarded ground truth at 100 Hz, as its ``--truth-log``), recording the autopilot's input."""
     from autopilot.trajectory import make_trajectory
     from gcs_scripts.client import vehicle as client
-    from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
+    from gcs_scripts.client.streams import TRUTH_STREAM_HZ
     from gcs_scripts.flight.plan import FlightPlan, fly_case
     from gcs_scripts.flight.session import SitlPair
 

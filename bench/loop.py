@@ -51,7 +51,7 @@ import numpy as np
 
 from autopilot.trajectory import make_trajectory
 from gcs_scripts.client import vehicle as client
-from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
+from gcs_scripts.client.streams import TRUTH_STREAM_HZ
 from gcs_scripts.flight.plan import FlightPlan, fly_case
 from gcs_scripts.flight.session import SitlPair
 

@@ -22,7 +22,7 @@ from gcs_scripts.client.vehicle import (
 )
 from gcs_scripts.flight.plan import FlightAborted
 
-__all__ = ["add_connection_args", "guarded", "EXIT_FAILED", "EXIT_USAGE"]
+__all__ = ["add_connection_args", "guarded", "parse_overrides", "EXIT_FAILED", "EXIT_USAGE"]
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -68,3 +68,17 @@ def guarded(fn: Callable[[], int | None], name: str) -> int:
         print(f"{name}: interrupted", file=sys.stderr)
         return 130
     return 0 if code is None else int(code)
+
+
+def parse_overrides(items: list[str], prog: str = "navig8") -> dict[str, float]:
+    """``--set NAME=VALUE`` items as {NAME: value}; a malformed item exits with a one-line message."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"{prog}: --set expects NAME=VALUE, got {item!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise SystemExit(f"{prog}: --set {name}: not a number: {value!r}") from None
+    return out

@@ -19,8 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from gcs_scripts.analysis import scoring
-from gcs_scripts.analysis.flight_record import from_inprocess
+from gcs_scripts.flight import session
 
 __all__ = ["main", "CASES", "WINDS"]
 
@@ -65,74 +64,11 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _overrides(items: list[str]) -> dict[str, float]:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"navig8: --set expects NAME=VALUE, got {item!r}")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise SystemExit(f"navig8: --set {name}: not a number: {value!r}") from None
-    return out
-
-
-def _fly_in_process(args) -> int:
-    from autopilot.airframe import ConfigError
-    from autopilot.params import DEFAULT_VALUES_PATH, ParamError
-    from gcs_scripts.flight.inprocess import fly_in_process
-
-    try:
-        res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
-                             duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
-                             param_overrides=_overrides(args.set))
-    except (ConfigError, ParamError) as exc:
-        print(f"navig8: {exc}", file=sys.stderr)
-        return 2
-    record = from_inprocess(res)
-    sat = int(res.saturated.sum())
-    return _report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat)
-
-
-def _report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int) -> int:
-    score = scoring.score_flight(record)
-    label = f"{transport}/{args.feedback}"
-    print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
-          f"transport={transport}; {sim_time_s:.1f} s simulated in {wall_time_s:.1f} s "
-          f"({sim_time_s / max(wall_time_s, 1e-9):.1f}x real time)")
-    print(scoring.format_table(score, label=label))
-    out = args.json or Path("out") / f"{args.case}-{transport}.json"
-    rec = scoring.result_json(case=args.case, transport=transport, feedback=args.feedback, wind=args.wind,
-                              seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
-                              saturated_steps=saturated)
-    scoring.write_json(out, rec)
-    print(f"result JSON: {out}")
-    if not args.no_plots:
-        from gcs_scripts.analysis.plots import write_all
-
-        paths = write_all(record, args.plots)
-        print(f"plots: {len(paths)} PNGs in {args.plots}/")
-    return 0
-
-
-def _fly_udp(args) -> int:
-    from gcs_scripts.flight.session import fly_udp
-
-    return fly_udp(args, _report)
-
-
-def _sim(args) -> int:
-    from gcs_scripts.flight.session import run_sim
-
-    return run_sim(args)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "fly":
-        return _fly_in_process(args) if args.in_process else _fly_udp(args)
-    return _sim(args)
+        return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
+    return session.run_sim(args)
 
 
 if __name__ == "__main__":

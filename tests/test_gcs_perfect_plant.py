@@ -117,8 +117,8 @@ def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
 
 
 def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
+    from gcs_scripts.analysis.tlog import TlogWriter
     from gcs_scripts.tools import report
-    from gcs_scripts.tools.record import TlogWriter
 
     v, _ = vehicle
     rec = TelemetryRecorder()

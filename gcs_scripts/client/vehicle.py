@@ -35,6 +35,7 @@ os.environ.setdefault("MAVLINK20", "1")  # speak MAVLink 2 from the first packet
 import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from autopilot.frames import quat_from_euler  # noqa: E402
 from autopilot.mavlink.sockets import RX_BUFFER_BYTES  # noqa: E402
 from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa: E402
 from gcs_scripts.client.protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
@@ -556,8 +557,7 @@ class Vehicle(ParamMissionMixin):
         so both are in before the step they apply to runs (docs/mavlink.md "Offboard").
         """
         if pitch_rad is not None:
-            from autopilot.frames import quat_from_euler  # the same ZYX convention on the FRD/NED side
-
+            # the same ZYX convention on the FRD/NED side
             q = quat_from_euler(0.0, float(pitch_rad), float(yaw_rad))
             att_mask = (
                 mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE

@@ -21,9 +21,12 @@ from autopilot.trajectory import make_trajectory
 from gcs_scripts.analysis import plots, scoring
 from gcs_scripts.analysis.flight_record import FlightRecord, write_csv
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
+from gcs_scripts.analysis.tlog import TlogWriter
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client.vehicle import CommandFailed, Vehicle, connect, mavlink
+from gcs_scripts.client.streams import request_streams
+from gcs_scripts.client.vehicle import Vehicle, connect
 from gcs_scripts.flight.plan import FlightPlan, FlightTimes, fly_case
+from sitl.truthlog import read_truth_log
 
 __all__ = [
     "CaseResult",
@@ -32,13 +35,10 @@ __all__ = [
     "case_main",
     "case_parser",
     "score_source",
-    "TRUTH_STREAM_HZ",
 ]
 
 #: The autopilot's control (lockstep) rate [Hz], to scale sampled saturation to steps.
 CONTROL_RATE_HZ = 100.0
-#: Rate requested for the forwarded ground truth (HIL_STATE_QUATERNION) [Hz].
-TRUTH_STREAM_HZ = 100.0
 
 
 @dataclass(frozen=True)
@@ -55,21 +55,6 @@ class CaseResult:
     json: dict
 
 
-def _request_streams(v: Vehicle, truth: bool = True) -> None:
-    """Ask for HOME_POSITION and (``truth``) the forwarded ground truth (SR_TRUTH, off by
-    default); refusals are fine (older autopilots)."""
-    requests = [(mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION])]
-    if truth:
-        requests.append((mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                         [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / TRUTH_STREAM_HZ]))
-    for cmd, params in requests:
-        try:
-            v.command_long(cmd, params, timeout_s=2.0)
-        except CommandFailed as err:
-            if v.progress is not None:
-                v.progress(f"note: {err}")
-
-
 def score_source(
     rec: TelemetryRecorder, times: FlightTimes, trajectory, truth_csv: str | Path | None, case: str
 ) -> tuple[FlightRecord, str]:
@@ -77,8 +62,6 @@ def score_source(
     start_s, end_s = times.path_start_ms / 1000.0, times.path_end_ms / 1000.0
     duration = trajectory.duration_s
     if truth_csv is not None and Path(truth_csv).exists():
-        from sitl.truthlog import read_truth_log
-
         trace = read_truth_log(truth_csv)
         if len(trace) and trace.time_s[-1] >= end_s - 0.05:
             return flight_from_truth_trace(
@@ -121,7 +104,8 @@ def fly_and_score(
     rec = TelemetryRecorder() if rec is None else rec
     v.listeners.append(rec)
     try:
-        _request_streams(v, truth=truth_csv is None)  # a truth CSV is exact: no need for the stream
+        # a truth CSV is exact: no need for the stream
+        request_streams(v, truth=truth_csv is None, note=v.progress)
         times = fly_case(v, trajectory, plan, timeout_s=timeout_s)
     finally:
         v.listeners.remove(rec)
@@ -175,8 +159,6 @@ def run_case(
     v = connect(connect_str, timeout_s=timeout_s, progress=progress)
     tlog = None
     if tlog_path:
-        from gcs_scripts.tools.record import TlogWriter
-
         tlog = TlogWriter(tlog_path)
         v.listeners.append(tlog)
     try:

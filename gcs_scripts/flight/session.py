@@ -23,9 +23,17 @@ from pathlib import Path
 
 import yaml
 
-from autopilot.params import DEFAULT_VALUES_PATH
+from autopilot.airframe import ConfigError
+from autopilot.params import DEFAULT_VALUES_PATH, ParamError
+from gcs_scripts.analysis import scoring
+from gcs_scripts.analysis.flight_record import from_inprocess
+from gcs_scripts.analysis.plots import write_all
+from gcs_scripts.cli import parse_overrides
+from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.inprocess import fly_in_process
+from gcs_scripts.flight.plan import FlightPlan
 
-__all__ = ["SitlPair", "free_udp_port", "fly_udp", "run_sim"]
+__all__ = ["SitlPair", "free_udp_port", "fly_udp", "fly_in_process_cmd", "run_sim", "report"]
 
 
 def free_udp_port() -> int:
@@ -220,13 +228,9 @@ class SitlPair:
         self.stop()
 
 
-def fly_udp(args, report) -> int:
+def fly_udp(args) -> int:
     """``navig8 fly CASE``: the pair, the case's ground-station script over UDP, the report."""
-    from gcs_scripts.flight.cases import run_case
-    from gcs_scripts.flight.plan import FlightPlan
-    from gcs_scripts.navig8 import _overrides
-
-    overrides = _overrides(args.set)
+    overrides = parse_overrides(args.set)
     out_dir = Path("out")
     out_dir.mkdir(exist_ok=True)
     truth = Path(tempfile.mkdtemp(prefix="navig8-truth-")) / "truth.csv"
@@ -270,6 +274,41 @@ def fly_udp(args, report) -> int:
         res.wall_time_s,
         int(res.json.get("saturated_steps", 0)),
     )
+
+
+def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int) -> int:
+    """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON and (unless
+    ``--no-plots``) the plots."""
+    score = scoring.score_flight(record)
+    label = f"{transport}/{args.feedback}"
+    print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
+          f"transport={transport}; {sim_time_s:.1f} s simulated in {wall_time_s:.1f} s "
+          f"({sim_time_s / max(wall_time_s, 1e-9):.1f}x real time)")
+    print(scoring.format_table(score, label=label))
+    out = args.json or Path("out") / f"{args.case}-{transport}.json"
+    rec = scoring.result_json(case=args.case, transport=transport, feedback=args.feedback, wind=args.wind,
+                              seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
+                              saturated_steps=saturated)
+    scoring.write_json(out, rec)
+    print(f"result JSON: {out}")
+    if not args.no_plots:
+        paths = write_all(record, args.plots)
+        print(f"plots: {len(paths)} PNGs in {args.plots}/")
+    return 0
+
+
+def fly_in_process_cmd(args) -> int:
+    """``navig8 fly CASE --in-process``: plant and flight core in one loop, then the report."""
+    try:
+        res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
+                             duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
+                             param_overrides=parse_overrides(args.set))
+    except (ConfigError, ParamError) as exc:
+        print(f"navig8: {exc}", file=sys.stderr)
+        return 2
+    record = from_inprocess(res)
+    sat = int(res.saturated.sum())
+    return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat)
 
 
 def run_sim(args) -> int:

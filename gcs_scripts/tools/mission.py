@@ -15,6 +15,7 @@ import argparse
 from dataclasses import dataclass
 
 from gcs_scripts.cli import add_connection_args, guarded
+from gcs_scripts.client import mission_files
 from gcs_scripts.client.vehicle import MissionError, MissionItem, Vehicle, connect, mavlink
 from gcs_scripts.flight.plan import arm_when_ready
 
@@ -33,8 +34,6 @@ class MissionReport:
 
 def load_items(path: str) -> list[MissionItem]:
     """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.client.mission_files`."""
-    from gcs_scripts.client import mission_files
-
     plan = mission_files.load_mission(path)
     return [MissionItem.from_msg(it) for it in plan.mission]
 

@@ -13,37 +13,15 @@ own target telemetry (POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET).
 from __future__ import annotations
 
 import argparse
-import struct
-import time
-from pathlib import Path
 
 from gcs_scripts.analysis.flight_record import write_csv
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
+from gcs_scripts.analysis.tlog import TlogWriter
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client.vehicle import CommandFailed, Vehicle, connect, mavlink
-from gcs_scripts.flight.cases import TRUTH_STREAM_HZ
+from gcs_scripts.client.streams import request_streams
+from gcs_scripts.client.vehicle import Vehicle, connect
 
-__all__ = ["run", "main", "TlogWriter"]
-
-
-class TlogWriter:
-    """A :attr:`Vehicle.listeners` callback writing each message as a tlog record: the 8-byte
-    big-endian wall time [µs] then the message's wire bytes (what mavlogdump.py reads).
-    pymavlink's own ``setup_logfile`` does not log on UDP links, hence this."""
-
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(self.path, "wb")
-        self.count = 0
-
-    def __call__(self, msg) -> None:
-        if not self._f.closed:
-            self._f.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + bytes(msg.get_msgbuf()))
-            self.count += 1
-
-    def close(self) -> None:
-        self._f.close()
+__all__ = ["run", "main"]
 
 
 def _record_until(v: Vehicle, duration_s: float | None, until_disarmed: bool, timeout_s: float) -> None:
@@ -84,17 +62,7 @@ def run(
         writer = TlogWriter(tlog) if tlog else None
         if writer is not None:
             v.listeners.append(writer)
-        for cmd, params in (
-            (mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION]),
-            (
-                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / TRUTH_STREAM_HZ],
-            ),
-        ):
-            try:
-                v.command_long(cmd, params, timeout_s=2.0)
-            except CommandFailed as err:
-                progress(f"note: {err}")
+        request_streams(v, truth=True, note=progress)
         try:
             _record_until(v, duration_s, until_disarmed, timeout_s)
         except KeyboardInterrupt:

@@ -16,17 +16,19 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from pymavlink import mavutil
 
+from autopilot.trajectory import make_trajectory
 from gcs_scripts.analysis import plots, scoring
 from gcs_scripts.analysis.flight_record import FlightRecord, read_csv
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
+from gcs_scripts.cli import guarded
+from sitl.truthlog import read_truth_log
 
 __all__ = ["run", "main", "load_flight"]
 
 
 def _from_tlog(path: Path, source: str | None) -> FlightRecord:
-    from pymavlink import mavutil
-
     conn = mavutil.mavlink_connection(str(path), dialect="common")
     rec = TelemetryRecorder()
     try:
@@ -59,9 +61,6 @@ def load_flight(
     if header.startswith("time_s,"):
         if case is None or path_start_s is None:
             raise ValueError("a truth CSV needs --case and --path-start to know the desired trajectory")
-        from autopilot.trajectory import make_trajectory
-        from sitl.truthlog import read_truth_log
-
         traj = make_trajectory(case, np.array([0.0, 0.0, height_m]), duration_s=duration_s)
         return flight_from_truth_trace(
             read_truth_log(p),
@@ -117,8 +116,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="path duration (truth CSV)")
     p.add_argument("--source", choices=("truth", "estimate"), default=None, help="tlog: which state to plot")
     a = p.parse_args(argv)
-    from gcs_scripts.cli import guarded
-
     return guarded(
         lambda: (
             run(

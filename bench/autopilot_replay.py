@@ -97,8 +97,8 @@ def record(out: Path, duration_s: float, truth: bool = False) -> None:
     from autopilot.trajectory import make_trajectory
     from gcs_scripts.client import vehicle as client
     from gcs_scripts.client.streams import TRUTH_STREAM_HZ
+    from gcs_scripts.flight.launch import SitlPair
     from gcs_scripts.flight.plan import FlightPlan, fly_case
-    from gcs_scripts.flight.session import SitlPair
 
     pair = SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=None)
     pair.autopilot_argv[1:3] = [str(Path(__file__).resolve()), "_serve", str(out)]

@@ -3,7 +3,7 @@
 A restructuring must leave behaviour bit-identical (docs/decisions.md). This flies the paper
 path with paper wind and EKF feedback, seed 1, twice over:
 
-* **UDP**: both processes in lockstep (:class:`gcs_scripts.flight.session.SitlPair`) flown by the
+* **UDP**: both processes in lockstep (:class:`gcs_scripts.flight.launch.SitlPair`) flown by the
   case script; the plant's ground-truth CSV (every float64 by ``repr``) is kept. The plant goes
   on stepping for a few steps after the script has finished (until the pair is closed), so two
   runs are compared row by row over the steps both simulated (which must reach past the end
@@ -31,8 +31,8 @@ _WALL_FIELDS = ("core_us", "plant_us", "wall_time_s")
 
 def _udp(out: Path, duration_s: float | None) -> dict:
     from gcs_scripts.flight.cases import run_case
+    from gcs_scripts.flight.launch import SitlPair
     from gcs_scripts.flight.plan import FlightPlan
-    from gcs_scripts.flight.session import SitlPair
 
     truth = out / "truth-udp.csv"
     pair = SitlPair(wind="paper", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=truth)

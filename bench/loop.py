@@ -1,6 +1,6 @@
 """Two-process loop benchmark (issue 4, Benchmark; DESIGN §6.1-§6.2, §7).
 
-Starts ``python -m autopilot`` and ``python -m sitl`` as a :class:`gcs_scripts.flight.session.SitlPair`
+Starts ``python -m autopilot`` and ``python -m sitl`` as a :class:`gcs_scripts.flight.launch.SitlPair`
 (free ports, lockstep, ``--speed max``, EKF in the loop, default telemetry), connects as a
 ground station, and measures:
 
@@ -52,8 +52,8 @@ import numpy as np
 from autopilot.trajectory import make_trajectory
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.streams import TRUTH_STREAM_HZ
+from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan, fly_case
-from gcs_scripts.flight.session import SitlPair
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Targets of issue 4's Benchmark section.

@@ -107,7 +107,7 @@ def _summary(values: list[float]) -> dict:
 
 
 def measure(duration_s: float, tmp: Path) -> dict:
-    from gcs_scripts.flight.session import SitlPair
+    from gcs_scripts.flight.launch import SitlPair
 
     loop = runpy.run_path(str(HERE.parent / "loop.py"), run_name="bench_loop")  # its flight, run below
 

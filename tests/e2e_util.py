@@ -1,17 +1,21 @@
 """Shared helpers for end-to-end tests: real processes, loopback UDP, guaranteed cleanup.
 
-* :func:`free_udp_port` - a port nobody holds now (bind port 0 and read it back), so parallel
-  runs (pytest-xdist) never clash. Better still, let a process bind port 0 itself and read
-  the port it prints (``python -m sitl`` prints ``listening on HOST:PORT``).
-* :class:`Proc` / :func:`start_module` - start ``python -m sitl ...`` or
-  ``python -m autopilot ...`` in its own process group, collect stdout/stderr lines in
-  background threads, :meth:`Proc.wait_for_line` with a bounded timeout, and on exit
-  SIGTERM then SIGKILL the whole group. An ``atexit`` hook kills anything left over.
+The processes are started by the project's one launcher, :mod:`gcs_scripts.flight.launch`
+(free ports below the ephemeral range, process groups, bounded waits, SIGTERM then SIGKILL,
+an ``atexit`` hook for anything left over). Here, on top of it:
+
+* :func:`start_module` - ``python -m sitl ...`` or ``python -m autopilot ...`` from the
+  repository root (:func:`gcs_scripts.flight.launch.start_module`).
 * :func:`start_sitl` - the plant aimed at a port, returning the process and its address.
 * :class:`UdpPeer` - a test-side MAVLink 2 endpoint on a raw UDP socket with pymavlink's
   parser: ``recv(timeout)``, ``wait_for(type, timeout, predicate)``, ``send(msg, addr)``.
+* :class:`SimRelay` - a UDP relay between the plant and the autopilot that can drop messages.
+* :class:`AutopilotSitl` - the launcher's :class:`~gcs_scripts.flight.launch.SitlPair` as the
+  autopilot tests want it (no GCS stream, a lenient link-loss window, an optional relay, a
+  ready-to-arm :meth:`AutopilotSitl.connect`).
 
-Every wait has a timeout and raises :class:`E2ETimeout` with what was seen last.
+Every wait has a timeout and raises :class:`E2ETimeout` (UdpPeer) or
+:class:`gcs_scripts.flight.launch.LaunchTimeout` (processes) with what was seen last.
 
 Typical use::
 
@@ -23,14 +27,7 @@ Typical use::
 
 from __future__ import annotations
 
-import atexit
-import os
-import random
-import re
-import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -39,141 +36,25 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight import launch
+from gcs_scripts.flight.launch import START_TIMEOUT_S, STOP_TIMEOUT_S, Proc, SitlPair, free_udp_port
 
-__all__ = ["E2ETimeout", "REPO_ROOT", "free_udp_port", "Proc", "start_module", "start_sitl", "UdpPeer",
-           "SimRelay", "AutopilotSitl", "free_static_udp_port", "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
+__all__ = ["E2ETimeout", "REPO_ROOT", "start_module", "start_sitl", "UdpPeer", "SimRelay", "AutopilotSitl",
+           "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-#: Default bounds [s]: process start-up line, graceful stop before SIGKILL.
-START_TIMEOUT_S = 120.0
-STOP_TIMEOUT_S = 5.0
-
-_live: set[Proc] = set()
 
 
 class E2ETimeout(AssertionError):
     """A bounded wait ran out (an AssertionError, so pytest reports it as a failure)."""
 
 
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port free right now on ``host`` (the kernel's pick for port 0)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
-class Proc:
-    """A child process in its own process group, with line capture (use :func:`start_module`)."""
-
-    def __init__(self, argv: Sequence[str], env: dict | None = None, cwd: Path | None = None) -> None:
-        self.argv = list(argv)
-        full_env = dict(os.environ)
-        full_env["PYTHONUNBUFFERED"] = "1"
-        if env:
-            full_env.update(env)
-        self.popen = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                      stdin=subprocess.DEVNULL, cwd=str(cwd or REPO_ROOT), env=full_env,
-                                      text=True, bufsize=1, start_new_session=True)
-        self.stdout_lines: list[str] = []
-        self.stderr_lines: list[str] = []
-        self._cond = threading.Condition()
-        self._threads = [threading.Thread(target=self._pump, args=(self.popen.stdout, self.stdout_lines),
-                                          daemon=True),
-                         threading.Thread(target=self._pump, args=(self.popen.stderr, self.stderr_lines),
-                                          daemon=True)]
-        for t in self._threads:
-            t.start()
-        _live.add(self)
-
-    def _pump(self, stream, sink: list[str]) -> None:
-        for line in stream:
-            with self._cond:
-                sink.append(line.rstrip("\n"))
-                self._cond.notify_all()
-        with self._cond:
-            self._cond.notify_all()
-
-    # --- waiting ------------------------------------------------------------------------------
-    def wait_for_line(self, pattern: str, timeout_s: float = START_TIMEOUT_S, stream: str = "stdout",
-                      start: int = 0) -> re.Match:
-        """First line of ``stream`` (from index ``start``) matching the regex ``pattern``."""
-        rx = re.compile(pattern)
-        lines = self.stdout_lines if stream == "stdout" else self.stderr_lines
-        deadline = time.monotonic() + timeout_s
-        i = start
-        with self._cond:
-            while True:
-                while i < len(lines):
-                    m = rx.search(lines[i])
-                    if m:
-                        return m
-                    i += 1
-                left = deadline - time.monotonic()
-                ended = self.popen.poll() is not None and not any(t.is_alive() for t in self._threads)
-                if left <= 0 or ended:
-                    raise E2ETimeout(f"no line matching {pattern!r} within {timeout_s} s "
-                                     f"(exit code {self.popen.poll()}); {self.tail()}")
-                self._cond.wait(min(left, 0.1))
-
-    def wait_exit(self, timeout_s: float) -> int:
-        """Wait for the process to end on its own; its exit code."""
-        try:
-            rc = self.popen.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            raise E2ETimeout(f"process still running after {timeout_s} s; {self.tail()}") from None
-        for t in self._threads:
-            t.join(STOP_TIMEOUT_S)
-        return rc
-
-    def tail(self, n: int = 15) -> str:
-        with self._cond:
-            out, err = self.stdout_lines[-n:], self.stderr_lines[-n:]
-        return "stdout tail:\n  " + "\n  ".join(out) + "\nstderr tail:\n  " + "\n  ".join(err)
-
-    @property
-    def stdout(self) -> str:
-        with self._cond:
-            return "\n".join(self.stdout_lines)
-
-    @property
-    def stderr(self) -> str:
-        with self._cond:
-            return "\n".join(self.stderr_lines)
-
-    # --- stopping -----------------------------------------------------------------------------
-    def signal(self, sig: int) -> None:
-        """Send ``sig`` to the process group (no-op if it is gone)."""
-        try:
-            os.killpg(self.popen.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            pass
-
-    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
-        """SIGTERM the group, wait, SIGKILL if needed; the exit code."""
-        if self.popen.poll() is None:
-            self.signal(signal.SIGTERM)
-            try:
-                self.popen.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.signal(signal.SIGKILL)
-                self.popen.wait(timeout_s)
-        self.signal(signal.SIGKILL)  # stragglers of the group, if any
-        for t in self._threads:
-            t.join(STOP_TIMEOUT_S)
-        _live.discard(self)
-        return self.popen.returncode
-
-    def __enter__(self) -> Proc:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
-
-
 def start_module(module: str, args: Sequence[str] = (), env: dict | None = None,
                  cwd: Path | None = None) -> Proc:
-    """Start ``python -m <module> <args>`` with this interpreter (e.g. "sitl", "autopilot")."""
-    return Proc([sys.executable, "-m", module, *args], env=env, cwd=cwd)
+    """Start ``python -m <module> <args>`` with this interpreter (e.g. "sitl", "autopilot"),
+    in the repository root unless ``cwd`` is given."""
+    return launch.start_module(module, args, env=env, cwd=cwd or REPO_ROOT)
 
 
 def start_sitl(autopilot_port: int, args: Sequence[str] = (), host: str = "127.0.0.1",
@@ -188,12 +69,6 @@ def start_sitl(autopilot_port: int, args: Sequence[str] = (), host: str = "127.0
         proc.stop()
         raise
     return proc, (host, port)
-
-
-@atexit.register
-def _kill_leftovers() -> None:
-    for p in list(_live):
-        p.stop(1.0)
 
 
 class UdpPeer:
@@ -259,41 +134,12 @@ class UdpPeer:
 
 
 # --- the autopilot and the plant as a pair, for the autopilot end-to-end tests -------------------
-#: Simulator-link silence the autopilot counts as link loss [vehicle s]; with ``--speed max``
-#: (a speed hint of 50) this is 0.5 s of wall time, well above any scheduling hiccup of a loaded
-#: machine, so only a plant that really stopped trips it.
+#: Simulator-link silence the autopilot counts as link loss [vehicle s]; with ``--speed max`` (read
+#: as a speed of :data:`gcs_scripts.flight.launch.MAX_SPEED_HINT`) this is 0.5 s of wall time, well
+#: above any scheduling hiccup of a loaded machine, so only a plant that really stopped trips it.
 PAIR_SIM_TIMEOUT_S = 25.0
 #: Wall seconds without vehicle-time progress before a pair's wait gives up.
 PAIR_STALL_TIMEOUT_S = 60.0
-
-
-#: Lowest port :func:`free_static_udp_port` picks from: above the MAVLink defaults (4560, 14540,
-#: 14550, 18570 and their instance offsets), which other runs send to.
-STATIC_PORT_MIN = 20000
-
-
-def free_static_udp_port(host: str = "127.0.0.1") -> int:
-    """A free UDP port *below* the kernel's ephemeral range, picked at random.
-
-    A port from :func:`free_udp_port` is handed to a process that binds it seconds later (after
-    its imports); meanwhile any process binding port 0 may be given the same port. The kernel
-    never hands out ports below ``ip_local_port_range``, so a port from there stays free
-    unless another test picks the very same one at random (about 1 in 12 000).
-    """
-    try:
-        lo = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        lo = 32768
-    rng = random.SystemRandom()
-    for _ in range(100):
-        port = rng.randrange(STATIC_PORT_MIN, max(lo, STATIC_PORT_MIN + 1000))
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind((host, port))
-            except OSError:
-                continue
-            return port
-    return free_udp_port(host)
 
 
 class SimRelay:
@@ -356,8 +202,9 @@ class SimRelay:
         self.sock.close()
 
 
-class AutopilotSitl:
-    """``python -m autopilot`` and ``python -m sitl`` wired on free loopback ports.
+class AutopilotSitl(SitlPair):
+    """``python -m autopilot`` and ``python -m sitl`` wired on free loopback ports (a
+    :class:`~gcs_scripts.flight.launch.SitlPair` started with ``together=True``).
 
     Both processes start at once (the plant greets the autopilot until it answers), so a pair
     is up in the time of the slower start. The autopilot loads and persists ``params_path``;
@@ -373,64 +220,19 @@ class AutopilotSitl:
 
     def __init__(self, params_path: Path, *, autopilot_args: Sequence[str] = (),
                  sitl_args: Sequence[str] = (), relay: bool = False) -> None:
-        self.params_path = Path(params_path)
-        if not self.params_path.exists():
-            self.params_path.write_text("{}\n")
-        self.sim_port = free_static_udp_port()
-        self.api_port = free_static_udp_port()
-        self.autopilot_args = list(autopilot_args)
-        self.sitl_args = list(sitl_args)
-        self.relay = SimRelay(("127.0.0.1", self.sim_port)) if relay else None
-        self.autopilot: Proc | None = None
-        self.sitl: Proc | None = None
-
-    @property
-    def api_connect(self) -> str:
-        """The pymavlink connection string of the API link."""
-        return f"udpin:127.0.0.1:{self.api_port}"
-
-    def _autopilot_argv(self) -> list[str]:
-        return ["--sim-port", str(self.sim_port), "--gcs", "none", "--gcs-bind", "0",
-                "--api", f"127.0.0.1:{self.api_port}", "--api-bind", "0",
-                "--params", str(self.params_path), "--speed", "max",
-                "--sim-timeout", str(PAIR_SIM_TIMEOUT_S), *self.autopilot_args]
-
-    def _sitl_argv(self) -> list[str]:
-        port = self.relay.port if self.relay is not None else self.sim_port
-        return ["--autopilot", f"127.0.0.1:{port}", "--speed", "max", "--wind", "none", "--seed", "1",
-                *self.sitl_args]
+        params_path = Path(params_path)
+        if not params_path.exists():
+            params_path.write_text("{}\n")
+        sim_port = free_udp_port()
+        self.relay = SimRelay(("127.0.0.1", sim_port)) if relay else None
+        super().__init__(params_file=params_path, params_values=None, speed="max", wind="none", seed=1,
+                         gcs=False, sim_timeout_s=PAIR_SIM_TIMEOUT_S, autopilot_args=autopilot_args,
+                         sitl_args=sitl_args, sim_port=sim_port,
+                         plant_to_port=None if self.relay is None else self.relay.port, cwd=REPO_ROOT)
 
     def start(self) -> AutopilotSitl:
-        try:
-            self.start_autopilot(wait=False)
-            self.start_plant(wait=False)
-            self.autopilot.wait_for_line(r"ready")
-            self.sitl.wait_for_line(r"stepping")
-        except BaseException:
-            self.stop()
-            raise
+        super().start(together=True)
         return self
-
-    def start_autopilot(self, wait: bool = True) -> Proc:
-        """(Re)start the autopilot process on the same ports and params file."""
-        self.autopilot = start_module("autopilot", self._autopilot_argv())
-        if wait:
-            self.autopilot.wait_for_line(r"ready")
-        return self.autopilot
-
-    def start_plant(self, wait: bool = True, args: Sequence[str] = ()) -> Proc:
-        """(Re)start the plant aimed at the same autopilot port; ``wait``: until it steps."""
-        self.sitl = start_module("sitl", [*self._sitl_argv(), *args])
-        if wait:
-            self.sitl.wait_for_line(r"stepping")
-        return self.sitl
-
-    def stop_plant(self) -> None:
-        if self.sitl is not None:
-            self.sitl.stop()
-
-    def stop_autopilot(self) -> int | None:
-        return None if self.autopilot is None else self.autopilot.stop()
 
     def connect(self, timeout_s: float = 20.0, ready: bool = True):
         """A :class:`gcs_scripts.client.vehicle.Vehicle` on the API link (silent progress).
@@ -441,8 +243,6 @@ class AutopilotSitl:
         seconds on a loaded machine): waits give up only after :data:`PAIR_STALL_TIMEOUT_S`
         wall seconds without vehicle-time progress.
         """
-        from gcs_scripts.client import vehicle as client
-
         v = client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
         v.stall_timeout_s = PAIR_STALL_TIMEOUT_S
         if ready:
@@ -452,25 +252,10 @@ class AutopilotSitl:
                    timeout_s=timeout_s, description="pre-arm checks healthy")
         return v
 
-    def tails(self) -> str:
-        out = []
-        for name, p in (("autopilot", self.autopilot), ("sitl", self.sitl)):
-            if p is not None:
-                out.append(f"--- {name} (exit {p.popen.poll()}) ---\n{p.tail(30)}")
-        return "\n".join(out)
-
     def stop(self) -> None:
-        procs = [p for p in (self.sitl, self.autopilot) if p is not None]
-        for p in procs:  # both wind down at once
-            if p.popen.poll() is None:
-                p.signal(signal.SIGTERM)
-        for p in procs:
-            p.stop()
+        super().stop()
         if self.relay is not None:
             self.relay.close()
 
     def __enter__(self) -> AutopilotSitl:
         return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()

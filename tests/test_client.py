@@ -10,6 +10,7 @@ import pytest
 
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.waits import VehicleClock, WaitTimeout, wait_and_maintain
+from gcs_scripts.flight.launch import free_udp_port
 
 
 class FakeTime:
@@ -206,14 +207,8 @@ def test_px4_mode_words_round_trip():
         client.custom_mode_of("WARP")
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_connect_without_a_vehicle_fails_fast_with_a_clear_error():
-    port = _free_udp_port()
+    port = free_udp_port()
     t0 = time.monotonic()
     with pytest.raises(client.NoVehicle, match="no vehicle heartbeat"):
         client.connect(f"udpin:127.0.0.1:{port}", timeout_s=0.5, progress=None)
@@ -265,7 +260,7 @@ class _FakeAutopilot(threading.Thread):
 
 @pytest.fixture
 def fake_vehicle():
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
     ap = _FakeAutopilot(port)
     ap.start()
@@ -311,7 +306,7 @@ def test_mode_words_match_the_documented_autopilot_table():
 
 
 def test_connect_asks_for_a_large_receive_buffer():
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
     try:
         before = conn.port.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
@@ -327,7 +322,7 @@ def test_a_descheduled_client_still_sees_the_answer_behind_its_backlog():
     # What a ground station finds after being descheduled at --speed max: 3 vehicle seconds of
     # telemetry queued, then the ACK, then more. Waiting for the ACK with a 1 s budget, it reads
     # stamps past its budget before it reaches the ACK; the answer must still count.
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
     client.enlarge_receive_buffer(conn)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

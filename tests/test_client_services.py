@@ -7,7 +7,6 @@ agree before the full processes fly.
 
 from __future__ import annotations
 
-import socket
 import threading
 
 import pytest
@@ -22,12 +21,7 @@ from autopilot.mission import MissionStore
 from autopilot.params import ParamStore
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.protocols import MissionItem
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from gcs_scripts.flight.launch import free_udp_port
 
 
 class _MiniShell(threading.Thread):
@@ -64,7 +58,7 @@ class _MiniShell(threading.Thread):
 
 @pytest.fixture
 def vehicle():
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
     shell = _MiniShell(port)
     shell.start()

@@ -24,8 +24,8 @@ from pathlib import Path
 import pytest
 
 from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan
-from gcs_scripts.flight.session import SitlPair
 from sitl.truthlog import COLUMNS
 
 pytestmark = pytest.mark.e2e

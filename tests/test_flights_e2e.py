@@ -1,7 +1,7 @@
 """End-to-end flights of the two processes over UDP in lockstep, EKF in the loop (issue 5, CI).
 
 Each flight starts ``python -m autopilot`` and ``python -m sitl`` as a
-:class:`gcs_scripts.flight.session.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
+:class:`gcs_scripts.flight.launch.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
 private copy of the parameter values (the user's params/autopilot.yaml is never written), the
 plant's ground-truth CSV in ``tmp_path``, at ``--speed max``; the fixture stops both processes
 however the test ends, and prints their last lines when it fails.
@@ -32,8 +32,8 @@ from gcs_scripts.analysis.recording import TelemetryRecorder
 from gcs_scripts.analysis.scoring import PAPER_TABLE4_RMSE, Score, score_flight
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.flight.cases import score_source
+from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan, arm_when_ready, fly_case
-from gcs_scripts.flight.session import SitlPair
 from gcs_scripts.tools.mission import load_items
 from sitl.truthlog import read_truth_log
 

@@ -10,10 +10,11 @@ import shutil
 
 import numpy as np
 import pytest
-from e2e_util import REPO_ROOT, free_udp_port, start_module
+from e2e_util import REPO_ROOT, start_module
 
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.launch import free_udp_port
 from gcs_scripts.flight.plan import FlightPlan
 
 pytestmark = pytest.mark.e2e

@@ -9,7 +9,6 @@ missions) and runs in a couple of seconds. The real-process flights are in test_
 from __future__ import annotations
 
 import select
-import socket
 import threading
 import time
 
@@ -26,15 +25,10 @@ from autopilot.trajectory import make_trajectory
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
 from gcs_scripts.analysis.scoring import score_flight
 from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.launch import free_udp_port
 from gcs_scripts.flight.plan import FlightPlan, fly_case
 
 STEP_US = 10_000  # the Stack's vehicle step
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class UdpStack(threading.Thread):
@@ -95,7 +89,7 @@ class UdpStack(threading.Thread):
 
 @pytest.fixture
 def vehicle():
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     v = client.connect(f"udpin:127.0.0.1:{port}", timeout_s=5, progress=None)
@@ -187,7 +181,7 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
 
     from gcs_scripts.tools import record
 
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     try:
@@ -224,7 +218,7 @@ def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
     from gcs_scripts.analysis.scoring import RESULT_KEYS
     from gcs_scripts.flight.cases import run_case
 
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     try:
@@ -253,7 +247,7 @@ def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
 def test_a_disarm_in_flight_aborts_the_flight_card_instead_of_scoring_a_fall():
     from gcs_scripts.flight.plan import FlightAborted
 
-    port = _free_udp_port()
+    port = free_udp_port()
     # fly_case arms at 11 s (start grid 10 s + 1 s) and takes off at 12 s: disarm at 16 s, in the climb
     ap = UdpStack(port, disarm_at_us=16_000_000)
     ap.start()

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
+
+from gcs_scripts.flight.launch import free_udp_port
 
 SCRIPTS = [
     "fly_paper",
@@ -34,12 +35,6 @@ NEEDS_VEHICLE = {
     "tune": ["NI_LAT_Y_P", "1", "2"],
     "record": ["--csv", "x.csv", "--duration", "1"],
 }
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _run(args, cwd, timeout=60):
@@ -74,7 +69,7 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
     if script == "mission":
         (tmp_path / "m.yaml").write_text("items:\n  - {cmd: takeoff, alt: 3}\n  - {cmd: land}\n")
         args = ["m.yaml"]
-    port = _free_udp_port()
+    port = free_udp_port()
     t0 = time.monotonic()
     code = _main(script)(["--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
     assert time.monotonic() - t0 < 5
@@ -83,7 +78,7 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
 
 
 def test_a_script_process_without_a_vehicle_exits_1_without_a_traceback(tmp_path):
-    port = _free_udp_port()
+    port = free_udp_port()
     r = _run(["gcs_scripts.tools.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"],
              tmp_path)
     assert r.returncode == 1, (r.stdout, r.stderr)

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_util import Proc
 
 from autopilot.params import load_schema
+from gcs_scripts.flight.launch import Proc
 from sitl.config import load_sim_config
 
 pytestmark = pytest.mark.e2e

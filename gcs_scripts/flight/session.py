@@ -1,27 +1,20 @@
-"""Start the plant and the autopilot as two processes (``navig8 fly CASE``, ``navig8 sim``).
+"""The ``navig8`` commands: ``fly CASE`` over UDP (:func:`fly_udp`) or in one process
+(:func:`fly_in_process_cmd`), the report they share (:func:`report`), and ``sim``
+(:func:`run_sim`).
 
-:class:`SitlPair` launches ``python -m autopilot`` and ``python -m sitl`` with the ports
-wired to each other, waits until both say they are up, and always stops both (process
-groups, SIGTERM then SIGKILL) however the caller leaves. ``navig8 fly`` picks free ports so
-it never collides with a running ground-station setup or another flight; ``navig8 sim``
-uses the PX4 SITL defaults (4560, 14550, 14540) so every tool connects unconfigured.
+``navig8 fly`` starts the pair (:class:`gcs_scripts.flight.launch.SitlPair`) on free ports so it
+never collides with a running ground-station setup or another flight; ``navig8 sim`` uses the PX4
+SITL defaults (4560, 14550, 14540) so every tool connects unconfigured.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 import signal
-import socket
-import subprocess
 import sys
 import tempfile
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-
-import yaml
 
 from autopilot.airframe import ConfigError
 from autopilot.params import DEFAULT_VALUES_PATH, ParamError
@@ -31,201 +24,10 @@ from gcs_scripts.analysis.plots import write_all
 from gcs_scripts.cli import parse_overrides
 from gcs_scripts.flight.cases import run_case
 from gcs_scripts.flight.inprocess import fly_in_process
+from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan
 
-__all__ = ["SitlPair", "free_udp_port", "fly_udp", "fly_in_process_cmd", "run_sim", "report"]
-
-
-def free_udp_port() -> int:
-    """A UDP port free right now on 127.0.0.1 (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@dataclass
-class _Proc:
-    name: str
-    popen: subprocess.Popen
-    lines: list[str] = field(default_factory=list)
-
-    def pump(self, echo: bool) -> None:
-        for line in self.popen.stdout:
-            self.lines.append(line.rstrip("\n"))
-            if echo:
-                print(f"[{self.name}] {line}", end="", flush=True)
-
-    def wait_for(self, text: str, timeout_s: float) -> None:
-        t_end = time.monotonic() + timeout_s
-        while time.monotonic() < t_end:
-            if any(text in ln for ln in self.lines):
-                return
-            if self.popen.poll() is not None:
-                break
-            time.sleep(0.02)
-        tail = "\n".join(self.lines[-10:])
-        raise RuntimeError(f"{self.name} did not report '{text}' within {timeout_s:g} s:\n{tail}")
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        if self.popen.poll() is not None:
-            return
-        try:
-            os.killpg(self.popen.pid, signal.SIGTERM)
-            self.popen.wait(timeout=timeout_s)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            self.popen.wait(timeout=timeout_s)
-
-
-class SitlPair:
-    """The two processes, wired; a context manager.
-
-    Parameters
-    ----------
-    wind, seed, speed, feedback : passed to the plant / autopilot.
-    params_values : dict of parameter overrides for this run, written to a private copy of
-        the values file (the user's file is never modified), or None to use ``params_file``
-        itself (then edits over MAVLink persist there, as with ``navig8 sim``).
-    params_file : the values file (default params/autopilot.yaml).
-    ports : "free" (pick free ones) or "px4" (4560, 14550, 14540 defaults).
-    truth_log : CSV path for the plant's ground truth, or None.
-    initial : plant start ("ground" or "hover:X,Y,Z").
-    echo : print the processes' output, prefixed.
-    """
-
-    def __init__(
-        self,
-        *,
-        wind: str = "none",
-        seed: int = 1,
-        speed: str = "max",
-        feedback: str = "ekf",
-        params_values: dict[str, float] | None = None,
-        params_file: Path | None = None,
-        ports: str = "free",
-        truth_log: Path | None = None,
-        initial: str = "ground",
-        echo: bool = False,
-        noiseless: bool = False,
-        instance: int = 0,
-    ):
-        self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
-        src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
-        if params_values is not None:
-            self.params_path = self.tmp / "autopilot.yaml"
-            if src.exists():
-                shutil.copyfile(src, self.params_path)
-            values = yaml.safe_load(self.params_path.read_text()) if self.params_path.exists() else None
-            values = dict(values or {})
-            values.update({k: float(v) for k, v in params_values.items()})
-            self.params_path.write_text(yaml.safe_dump(values, sort_keys=True))
-        else:
-            self.params_path = src
-        if ports == "free":
-            self.sim_port, self.api_port, self.gcs_port = free_udp_port(), free_udp_port(), 14550
-            binds = ["--gcs-bind", "0", "--api-bind", "0"]
-        elif ports == "px4":  # PX4 SITL's ports, shifted by the instance number as PX4 does
-            n = int(instance)
-            self.sim_port, self.api_port, self.gcs_port = 4560 + n, 14540 + n, 14550 + n
-            binds = ["--instance", str(n)]
-        else:
-            raise ValueError(f"ports must be 'free' or 'px4', got {ports!r}")
-        self.truth_log = truth_log
-        py = sys.executable
-        self.autopilot_argv = [
-            py,
-            "-m",
-            "autopilot",
-            "--sim-port",
-            str(self.sim_port),
-            "--api",
-            f"127.0.0.1:{self.api_port}",
-            "--gcs",
-            f"127.0.0.1:{self.gcs_port}",
-            *binds,
-            "--params",
-            str(self.params_path),
-            "--feedback",
-            feedback,
-            "--speed",
-            str(speed),
-            # lockstep: the plant is silent only while this machine stalls; the autopilot's wall
-            # window is --sim-timeout / speed (max = 50x: 40 ms by default), so give it 2 s wall
-            "--sim-timeout",
-            f"{2.0 * (50.0 if str(speed) == 'max' else float(speed)):g}",
-        ]
-        self.sitl_argv = [
-            py,
-            "-m",
-            "sitl",
-            "--autopilot",
-            f"127.0.0.1:{self.sim_port}",
-            "--seed",
-            str(seed),
-            "--wind",
-            wind,
-            "--speed",
-            str(speed),
-            "--initial",
-            initial,
-        ]
-        if truth_log is not None:
-            self.sitl_argv += ["--truth-log", str(truth_log)]
-        if noiseless:
-            self.sitl_argv += ["--noiseless"]
-        if feedback == "truth":
-            self.sitl_argv += ["--precise-truth"]
-        self.echo = echo
-        self.procs: list[_Proc] = []
-
-    @property
-    def api_connect(self) -> str:
-        """The pymavlink connection string a script uses to reach the vehicle's API link."""
-        return f"udpin:127.0.0.1:{self.api_port}"
-
-    def _spawn(self, name: str, argv: list[str]) -> _Proc:
-        p = subprocess.Popen(
-            argv,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            bufsize=1,
-            start_new_session=True,
-        )
-        proc = _Proc(name, p)
-        threading.Thread(target=proc.pump, args=(self.echo,), daemon=True).start()
-        self.procs.append(proc)
-        return proc
-
-    def start(self, timeout_s: float = 120.0) -> SitlPair:
-        """Start both; the timeout covers a cold numba cache (the autopilot compiles its
-        kernels before it reports ready, ~20 s on a fresh checkout of a loaded machine)."""
-        try:
-            ap = self._spawn("autopilot", self.autopilot_argv)
-            ap.wait_for("ready", timeout_s)
-            pl = self._spawn("sitl", self.sitl_argv)
-            pl.wait_for("stepping", timeout_s)
-        except BaseException:
-            self.stop()
-            raise
-        return self
-
-    def alive(self) -> bool:
-        return all(p.popen.poll() is None for p in self.procs)
-
-    def stop(self) -> None:
-        for p in reversed(self.procs):
-            p.stop()
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-    def __enter__(self) -> SitlPair:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
+__all__ = ["fly_udp", "fly_in_process_cmd", "run_sim", "report"]
 
 
 def fly_udp(args) -> int:

@@ -1,6 +1,6 @@
 """``navig8``: the project's one command (issues 3 and 5).
 
-    navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden] [--feedback ekf|truth]
+    navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
     navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
 
@@ -19,12 +19,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from autopilot.trajectory import CASES
 from gcs_scripts.flight import session
+from sitl.wind import WIND_MODELS
 
-__all__ = ["main", "CASES", "WINDS"]
-
-CASES = ("paper", "hover", "sidestep", "pitch-hover", "climb-descent")
-WINDS = ("none", "paper", "paper-physical", "dryden")
+__all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,7 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("case", choices=CASES)
     fly.add_argument("--in-process", action="store_true",
                      help="plant and autopilot core in one Python loop, no sockets (tests, tuning)")
-    fly.add_argument("--wind", choices=WINDS, default="none", help="wind model (default none)")
+    fly.add_argument("--wind", choices=WIND_MODELS, default="none", help="wind model (default none)")
     fly.add_argument("--feedback", choices=("ekf", "truth"), default="ekf",
                      help="outer-loop feedback: ekf (default) or truth (the paper's noiseless setting)")
     fly.add_argument("--seed", type=int, default=1, help="seed of the sensors and wind (default 1)")
@@ -50,12 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                      help="set a parameter for this flight (repeatable)")
     fly.add_argument("--speed", default="max",
-                     help="UDP flight pacing: max or a real-time factor (default max)")
+                     help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
-    sim.add_argument("--speed", default="1", help="real-time factor or max (default 1)")
-    sim.add_argument("--wind", choices=WINDS, default="none")
+    sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
+    sim.add_argument("--wind", choices=WIND_MODELS, default="none")
     sim.add_argument("--seed", type=int, default=1)
     sim.add_argument("--instance", type=int, default=0, metavar="N",
                      help="PX4-style instance: every port + N, system id N + 1 (default 0)")

@@ -111,8 +111,8 @@ def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
 
 
 def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
+    from gcs_scripts.analysis.logs import load_flight
     from gcs_scripts.analysis.tlog import TlogWriter
-    from gcs_scripts.tools import report
 
     v, _ = vehicle
     rec = TelemetryRecorder()
@@ -139,7 +139,7 @@ def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
     assert record.pos_W[-1, 1] == pytest.approx(2.0, abs=1e-3)
     assert not v.armed  # landed and auto-disarmed
     tlog.close()
-    replay = report.load_flight(tmp_path / "f.tlog")  # desired from the autopilot's target telemetry
+    replay = load_flight(tmp_path / "f.tlog")  # desired from the autopilot's target telemetry
     assert len(replay) > 100 and np.isfinite(replay.pos_d_W).all()
     assert replay.pos_W[:, 1].max() == pytest.approx(2.0, abs=1e-3)
 

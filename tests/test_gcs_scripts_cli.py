@@ -9,13 +9,12 @@ import time
 import pytest
 
 from gcs_scripts.flight.launch import free_udp_port
+from gcs_scripts.tools.fly import CASE_SCRIPTS
 
+#: every case of tools.fly is a sub-command of its own
+CASES = [c.name for c in CASE_SCRIPTS]
 SCRIPTS = [
-    "fly_paper",
-    "hover",
-    "sidestep",
-    "pitch_hover",
-    "climb_descent",
+    "fly",
     "mission",
     "params",
     "tune",
@@ -25,11 +24,7 @@ SCRIPTS = [
 
 #: arguments that make each script try to talk to a vehicle
 NEEDS_VEHICLE = {
-    "fly_paper": [],
-    "hover": [],
-    "sidestep": [],
-    "pitch_hover": [],
-    "climb_descent": [],
+    **{f"fly {case}": [] for case in CASES},
     "mission": ["MISSION"],
     "params": ["list"],
     "tune": ["NI_LAT_Y_P", "1", "2"],
@@ -49,14 +44,21 @@ def _main(script):
     return importlib.import_module(f"gcs_scripts.tools.{script}").main
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+def _script_and_args(name: str) -> tuple[str, list[str]]:
+    """``"fly hover"`` -> ("fly", ["hover"]): the module and the sub-command."""
+    script, *sub = name.split()
+    return script, sub
+
+
+@pytest.mark.parametrize("script", SCRIPTS + [f"fly {case}" for case in CASES])
 def test_every_script_has_help(script, capsys):
+    script, sub = _script_and_args(script)
     with pytest.raises(SystemExit) as info:
-        _main(script)(["--help"])
+        _main(script)([*sub, "--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert "usage:" in out
-    if script != "report":
+    if script not in ("report", "fly") or sub:
         assert "--connect" in out and "--timeout" in out
 
 
@@ -71,7 +73,8 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
         args = ["m.yaml"]
     port = free_udp_port()
     t0 = time.monotonic()
-    code = _main(script)(["--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
+    script, sub = _script_and_args(script)
+    code = _main(script)([*sub, "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
     assert time.monotonic() - t0 < 5
     assert code == 1
     assert "no vehicle" in capsys.readouterr().err
@@ -79,7 +82,7 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
 
 def test_a_script_process_without_a_vehicle_exits_1_without_a_traceback(tmp_path):
     port = free_udp_port()
-    r = _run(["gcs_scripts.tools.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"],
+    r = _run(["gcs_scripts.tools.fly", "paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"],
              tmp_path)
     assert r.returncode == 1, (r.stdout, r.stderr)
     assert "no vehicle" in r.stderr and "Traceback" not in r.stderr
@@ -101,4 +104,15 @@ def test_in_process_main_functions_are_importable():
 
     for script in SCRIPTS:
         mod = importlib.import_module(f"gcs_scripts.tools.{script}")
-        assert callable(mod.main) and callable(mod.run)
+        assert callable(mod.main) and (script == "fly" or callable(mod.run))
+
+
+def test_every_trajectory_case_has_a_fly_sub_command_with_its_own_options(capsys):
+    from autopilot.trajectory import CASES as TRAJECTORY_CASES
+
+    assert tuple(CASES) == TRAJECTORY_CASES
+    own = {"sidestep": "--distance", "climb-descent": "--distance", "pitch-hover": "--theta"}
+    for case, flag in own.items():
+        with pytest.raises(SystemExit):
+            _main("fly")([case, "--help"])
+        assert flag in capsys.readouterr().out

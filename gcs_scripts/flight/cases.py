@@ -1,16 +1,14 @@
-"""Fly a reference case over MAVLink and score it: what fly_paper, hover, sidestep,
-pitch_hover and climb_descent share (DESIGN §7; issue 5).
+"""Fly a reference case over MAVLink and score it: what every case of
+``python -m gcs_scripts.tools.fly`` and ``navig8 fly`` over UDP share (DESIGN §7).
 
 :func:`run_case` connects, flies the case with :func:`gcs_scripts.flight.plan.fly_case`, builds a
 :class:`FlightRecord` from the best truth available (the plant's truth CSV, else forwarded
 HIL_STATE_QUATERNION, else, with a warning, the autopilot's estimate), prints the RMSE table
 beside paper Table 4, and optionally writes the result JSON and the paper-style plots.
-:func:`case_main` is each script's ``main``.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +20,6 @@ from gcs_scripts.analysis import plots, scoring
 from gcs_scripts.analysis.flight_record import FlightRecord, write_csv
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
 from gcs_scripts.analysis.tlog import TlogWriter
-from gcs_scripts.cli import add_connection_args, guarded
 from gcs_scripts.client.streams import request_streams
 from gcs_scripts.client.vehicle import Vehicle, connect
 from gcs_scripts.flight.plan import FlightPlan, FlightTimes, fly_case
@@ -32,8 +29,6 @@ __all__ = [
     "CaseResult",
     "run_case",
     "fly_and_score",
-    "case_main",
-    "case_parser",
     "score_source",
 ]
 
@@ -213,81 +208,3 @@ def run_case(
         wall_time_s=wall_s,
         json=result,
     )
-
-
-def case_parser(
-    case: str, description: str, prog: str, hover_height_m: float = 5.0
-) -> argparse.ArgumentParser:
-    """The argument parser every case script shares."""
-    p = argparse.ArgumentParser(prog=prog, description=description)
-    add_connection_args(p, timeout_default=30.0)
-    p.add_argument(
-        "--height",
-        type=float,
-        default=hover_height_m,
-        metavar="M",
-        help=f"hover height above home, the case's origin (default {hover_height_m:g} m)",
-    )
-    p.add_argument(
-        "--lead",
-        type=float,
-        default=2.0,
-        metavar="S",
-        help="send setpoints this far ahead of the vehicle clock (vehicle seconds, default 2)",
-    )
-    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="setpoint rate (default 100 Hz)")
-    p.add_argument("--settle", type=float, default=5.0, metavar="S", help="hold at the start before the path")
-    p.add_argument("--no-land", action="store_true", help="stay airborne at the end")
-    p.add_argument("--no-pitch", action="store_true", help="do not send the body pitch setpoint")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="path duration (case default)")
-    p.add_argument(
-        "--truth-csv",
-        default=None,
-        metavar="FILE",
-        help="the plant's --truth-log CSV to score against (else forwarded HIL_STATE_QUATERNION)",
-    )
-    p.add_argument("--json", default=None, metavar="PATH", help="write the result JSON here")
-    p.add_argument("--plots", default=None, metavar="DIR", help="write the paper-style PNGs here")
-    p.add_argument("--csv", default=None, metavar="PATH", help="write the flight record CSV here")
-    p.add_argument("--tlog", default=None, metavar="PATH", help="write the flight's telemetry log here")
-    p.add_argument("--feedback", default="unknown", help="label for the JSON: how the autopilot was started")
-    p.add_argument("--wind", default="unknown", help="label for the JSON: the plant's wind model")
-    p.add_argument("--seed", type=int, default=0, help="label for the JSON: the plant's seed")
-    return p
-
-
-def case_main(case: str, argv: list[str] | None, description: str, prog: str, extra=None) -> int:
-    """``main`` of a case script; ``extra(parser)`` adds case options, returned as kwargs by name."""
-    p = case_parser(case, description, prog)
-    if extra is not None:
-        extra(p)
-    a = p.parse_args(argv)
-    plan = FlightPlan(
-        hover_height_m=a.height,
-        lead_s=a.lead,
-        rate_hz=a.rate,
-        settle_s=a.settle,
-        send_pitch=not a.no_pitch,
-        land=not a.no_land,
-    )
-    shape = {k: getattr(a, k) for k in ("distance_m", "theta_target_rad") if hasattr(a, k)}
-
-    def go():
-        run_case(
-            case,
-            connect_str=a.connect,
-            timeout_s=a.timeout,
-            plan=plan,
-            truth_csv=a.truth_csv,
-            json_path=a.json,
-            plots_dir=a.plots,
-            csv_path=a.csv,
-            tlog_path=a.tlog,
-            feedback=a.feedback,
-            wind=a.wind,
-            seed=a.seed,
-            duration_s=a.duration,
-            **shape,
-        )
-
-    return guarded(go, p.prog)

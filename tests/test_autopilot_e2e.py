@@ -17,8 +17,10 @@ from e2e_util import PAIR_SIM_TIMEOUT_S, AutopilotSitl, UdpPeer, start_module
 
 from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
+from autopilot.mission_items import MissionItem
 from autopilot.params import ParamStore, load_schema
-from gcs_scripts.client.vehicle import CommandFailed, MissionItem, Vehicle, mavlink, mode_name
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.client.vehicle import CommandFailed, Vehicle, mavlink, mode_name
 from sitl.config import load_sim_config
 from sitl.truthlog import read_truth_log
 
@@ -311,7 +313,7 @@ def test_a_mission_is_uploaded_flown_downloaded_and_cleared(start_pair):
              item(3, mavlink.MAV_CMD_NAV_LAND, 2.0, 2.0, 0.0)]
     v.upload_mission(items)
     down = v.download_mission()
-    assert len(down) == len(items) and all(a.same_as(b) for a, b in zip(items, down))
+    assert len(down) == len(items) and all(same_item(a, b) for a, b in zip(items, down))
     reached: list[int] = []
     v.listeners.append(lambda m: m.get_type() == "MISSION_ITEM_REACHED" and reached.append(m.seq))
     v.change_mode("MISSION")
@@ -320,7 +322,7 @@ def test_a_mission_is_uploaded_flown_downloaded_and_cleared(start_pair):
            timeout_s=90, description="mission flown, landed and disarmed")
     assert sorted(set(reached)) == [0, 1, 2, 3], f"MISSION_ITEM_REACHED seqs {reached}"
     assert np.linalg.norm(v.position_ned()[:2] - [2.0, 2.0]) < 0.5
-    assert all(a.same_as(b) for a, b in zip(items, v.download_mission()))
+    assert all(same_item(a, b) for a, b in zip(items, v.download_mission()))
     v.conn.mav.mission_clear_all_send(v.target_system, v.target_component, 0)
     ack = v.wait_message("MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED

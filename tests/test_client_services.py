@@ -18,9 +18,10 @@ from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.service import Outbox
 from autopilot.mission import MissionStore
+from autopilot.mission_items import MissionItem
 from autopilot.params import ParamStore
 from gcs_scripts.client import vehicle as client
-from gcs_scripts.client.protocols import MissionItem
+from gcs_scripts.client.protocols import same_item
 from gcs_scripts.flight.launch import free_udp_port
 
 
@@ -90,6 +91,6 @@ def test_a_mission_uploads_downloads_identically_and_clears(vehicle):
              MissionItem(2, rel, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, nan, 0, 0, 0.0)]
     v.upload_mission(items)
     got = v.download_mission()
-    assert len(got) == 3 and all(a.same_as(b) for a, b in zip(items, got))
+    assert len(got) == 3 and all(same_item(a, b) for a, b in zip(items, got))
     v.clear_mission()
     assert v.download_mission() == []

@@ -31,6 +31,7 @@ from gcs_scripts import navig8
 from gcs_scripts.analysis.recording import TelemetryRecorder
 from gcs_scripts.analysis.scoring import PAPER_TABLE4_RMSE, Score, score_flight
 from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import same_item
 from gcs_scripts.flight.cases import score_source
 from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan, arm_when_ready, fly_case
@@ -172,7 +173,7 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
         v.clear_mission(timeout_s=WAIT_TIMEOUT_S)
         v.upload_mission(items, timeout_s=WAIT_TIMEOUT_S)
         downloaded = v.download_mission(timeout_s=WAIT_TIMEOUT_S)
-        assert len(downloaded) == len(items) and all(a.same_as(b) for a, b in zip(items, downloaded))
+        assert len(downloaded) == len(items) and all(same_item(a, b) for a, b in zip(items, downloaded))
         arm_when_ready(v, WAIT_TIMEOUT_S)
         v.change_mode("MISSION", timeout_s=WAIT_TIMEOUT_S)
         v.wait(lambda: (v.pump(), list(reached))[1], lambda seen: len(items) - 1 in seen,

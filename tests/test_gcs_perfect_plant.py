@@ -25,6 +25,7 @@ from autopilot.trajectory import make_trajectory
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
 from gcs_scripts.analysis.scoring import score_flight
 from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import same_item
 from gcs_scripts.flight.launch import free_udp_port
 from gcs_scripts.flight.plan import FlightPlan, fly_case
 
@@ -170,7 +171,7 @@ def test_a_mission_is_flown_with_every_item_reached_in_order(vehicle, tmp_path):
     report = mission.fly_mission(v, items, timeout_s=60, progress=lambda _s: None)
     assert list(report.reached) == [0, 1, 2, 3] and report.landed
     got = v.download_mission()
-    assert all(a.same_as(b) for a, b in zip(items, got))
+    assert all(same_item(a, b) for a, b in zip(items, got))
     assert np.allclose(v.position_ned()[:2], [3.0, 3.0], atol=0.5)
 
 

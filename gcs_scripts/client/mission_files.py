@@ -42,7 +42,7 @@ import yaml
 from pymavlink.dialects.v20 import common as M
 
 from autopilot.geo import Home
-from autopilot.mission import GLOBAL_FRAMES, LAT_LON_SCALE, LOCAL_XY_SCALE, RELATIVE_FRAMES, MissionItem
+from autopilot.mission_items import GLOBAL_FRAMES, LAT_LON_SCALE, LOCAL_XY_SCALE, RELATIVE_FRAMES, MissionItem
 
 __all__ = ["MissionPlan", "MissionFileError", "load_mission", "load_yaml", "load_plan", "save_yaml"]
 

@@ -1,5 +1,8 @@
 """The parameter and mission microservices, client side (mavlink.io; DESIGN §6.2).
 
+Mission items are :class:`autopilot.mission_items.MissionItem` (the vehicle's own type: one
+MISSION_ITEM_INT, field for field); :func:`same_item` compares an upload with its download.
+
 Mixed into :class:`gcs_scripts.client.vehicle.Vehicle`; every exchange is a request re-sent while
 unanswered plus one :meth:`Vehicle.wait` (vehicle-time timeout, typed error, no sleeps).
 
@@ -15,11 +18,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["MissionItem", "ParamRejected", "MissionError", "ParamMissionMixin"]
+from autopilot.mission_items import MissionItem
+
+__all__ = ["same_item", "ParamRejected", "MissionError", "ParamMissionMixin"]
 
 _RESEND_S = 0.5
 _REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
@@ -37,54 +41,18 @@ class MissionError(RuntimeError):
     """A mission transaction ended with a MISSION_ACK other than ACCEPTED."""
 
 
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """One MISSION_ITEM_INT, field for field (x, y are degE7 for global frames, z metres)."""
+def same_item(a: MissionItem, b: MissionItem, tol: float = 1e-4) -> bool:
+    """Two mission items equal up to float32 rounding (NaN equals NaN), ``current`` and
+    ``mission_type`` aside: what a download must give back of an upload."""
 
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
+    def eq(x: float, y: float) -> bool:
+        return (math.isnan(x) and math.isnan(y)) or abs(x - y) <= tol * max(1.0, abs(x))
 
-    @classmethod
-    def from_msg(cls, m) -> MissionItem:
-        return cls(
-            m.seq,
-            m.frame,
-            m.command,
-            m.current,
-            m.autocontinue,
-            m.param1,
-            m.param2,
-            m.param3,
-            m.param4,
-            int(m.x),
-            int(m.y),
-            float(m.z),
-        )
-
-    def same_as(self, other: MissionItem, tol: float = 1e-4) -> bool:
-        """Equal up to float32 rounding (NaN equals NaN)."""
-
-        def eq(a: float, b: float) -> bool:
-            return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol * max(1.0, abs(a))
-
-        ints = (self.seq, self.frame, self.command, self.autocontinue, self.x, self.y)
-        return ints == (other.seq, other.frame, other.command, other.autocontinue, other.x, other.y) and all(
-            eq(a, b)
-            for a, b in zip(
-                (self.param1, self.param2, self.param3, self.param4, self.z),
-                (other.param1, other.param2, other.param3, other.param4, other.z),
-            )
-        )
+    ints = (a.seq, a.frame, a.command, a.autocontinue, a.x, a.y)
+    floats = ("param1", "param2", "param3", "param4", "z")
+    return ints == (b.seq, b.frame, b.command, b.autocontinue, b.x, b.y) and all(
+        eq(getattr(a, f), getattr(b, f)) for f in floats
+    )
 
 
 def _name(param_id) -> str:

@@ -38,7 +38,7 @@ from pymavlink import mavutil  # noqa: E402
 from autopilot.frames import quat_from_euler  # noqa: E402
 from autopilot.mavlink.sockets import RX_BUFFER_BYTES  # noqa: E402
 from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa: E402
-from gcs_scripts.client.protocols import MissionError, MissionItem, ParamMissionMixin, ParamRejected  # noqa: E402
+from gcs_scripts.client.protocols import MissionError, ParamMissionMixin, ParamRejected  # noqa: E402
 from gcs_scripts.client.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
 from gcs_scripts.client.receive import FastReceiver  # noqa: E402
 from gcs_scripts.client.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
@@ -57,7 +57,6 @@ __all__ = [
     "DEFAULT_CONNECT",
     "GCS_SYSID",
     "POLL_S",
-    "MissionItem",
     "MissionError",
     "ParamRejected",
 ]

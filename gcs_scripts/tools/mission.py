@@ -14,9 +14,11 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 
+from autopilot.mission_items import MissionItem
 from gcs_scripts.cli import add_connection_args, guarded
 from gcs_scripts.client import mission_files
-from gcs_scripts.client.vehicle import MissionError, MissionItem, Vehicle, connect, mavlink
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.client.vehicle import MissionError, Vehicle, connect, mavlink
 from gcs_scripts.flight.plan import arm_when_ready
 
 __all__ = ["MissionReport", "run", "main", "load_items", "fly_mission"]
@@ -35,13 +37,13 @@ class MissionReport:
 def load_items(path: str) -> list[MissionItem]:
     """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.client.mission_files`."""
     plan = mission_files.load_mission(path)
-    return [MissionItem.from_msg(it) for it in plan.mission]
+    return list(plan.mission)
 
 
 def _compare(sent: list[MissionItem], got: list[MissionItem]) -> list[str]:
     if len(sent) != len(got):
         return [f"count: sent {len(sent)}, downloaded {len(got)}"]
-    return [f"item {a.seq}: sent {a}, downloaded {b}" for a, b in zip(sent, got) if not a.same_as(b)]
+    return [f"item {a.seq}: sent {a}, downloaded {b}" for a, b in zip(sent, got) if not same_item(a, b)]
 
 
 def fly_mission(v: Vehicle, items: list[MissionItem], timeout_s: float, progress=print) -> MissionReport:

@@ -130,23 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     shape = {o.dest: getattr(a, o.dest) for o in case.options}
 
-    def go():
-        run_case(
-            case.name,
-            connect_str=a.connect,
-            timeout_s=a.timeout,
-            plan=plan,
-            truth_csv=a.truth_csv,
-            json_path=a.json,
-            plots_dir=a.plots,
-            csv_path=a.csv,
-            tlog_path=a.tlog,
-            feedback=a.feedback,
-            wind=a.wind,
-            seed=a.seed,
-            duration_s=a.duration,
-            **shape,
-        )
+    labels = {"feedback": a.feedback, "wind": a.wind, "seed": a.seed}  # for the JSON only
+    outputs = {"json_path": a.json, "plots_dir": a.plots, "csv_path": a.csv, "tlog_path": a.tlog}
+
+    def go() -> None:
+        run_case(case.name, connect_str=a.connect, timeout_s=a.timeout, plan=plan, truth_csv=a.truth_csv,
+                 duration_s=a.duration, **outputs, **labels, **shape)
 
     return guarded(go, f"{PROG} {case.name}")
 

@@ -94,17 +94,12 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     if not a.tlog and not a.csv:
         p.error("give --tlog and/or --csv")
-    return guarded(
-        lambda: run(
-            connect_str=a.connect,
-            timeout_s=a.timeout,
-            tlog=a.tlog,
-            csv=a.csv,
-            duration_s=a.duration,
-            until_disarmed=a.until_disarmed,
-        ),
-        p.prog,
-    )
+
+    def go() -> int:
+        return run(connect_str=a.connect, timeout_s=a.timeout, tlog=a.tlog, csv=a.csv, duration_s=a.duration,
+                   until_disarmed=a.until_disarmed)
+
+    return guarded(go, p.prog)
 
 
 if __name__ == "__main__":

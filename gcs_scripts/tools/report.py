@@ -66,21 +66,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="path duration (truth CSV)")
     p.add_argument("--source", choices=("truth", "estimate"), default=None, help="tlog: which state to plot")
     a = p.parse_args(argv)
-    return guarded(
-        lambda: (
-            run(
-                a.log,
-                out_dir=a.out,
-                case=a.case,
-                path_start_s=a.path_start,
-                height_m=a.height,
-                source=a.source,
-                duration_s=a.duration,
-            ),
-            0,
-        )[1],
-        p.prog,
-    )
+
+    def go() -> None:
+        run(a.log, out_dir=a.out, case=a.case, path_start_s=a.path_start, height_m=a.height,
+            source=a.source, duration_s=a.duration)
+
+    return guarded(go, p.prog)
 
 
 if __name__ == "__main__":

@@ -107,23 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--verbose", action="store_true", help="print vehicle messages and wait progress")
     a = p.parse_args(argv)
     plan = FlightPlan(hover_height_m=a.height, lead_s=a.lead)
-    return guarded(
-        lambda: (
-            run(
-                a.name,
-                a.values,
-                case=a.case,
-                connect_str=a.connect,
-                timeout_s=a.timeout,
-                plan=plan,
-                duration_s=a.duration,
-                truth_csv=a.truth_csv,
-                verbose=a.verbose,
-            ),
-            0,
-        )[1],
-        p.prog,
-    )
+
+    def go() -> None:
+        run(a.name, a.values, case=a.case, connect_str=a.connect, timeout_s=a.timeout, plan=plan,
+            duration_s=a.duration, truth_csv=a.truth_csv, verbose=a.verbose)
+
+    return guarded(go, p.prog)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``navig8``: the project's one command (issues 3 and 5).
+"""``navig8``: the project's one command: fly a case, run the sim.
 
     navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]

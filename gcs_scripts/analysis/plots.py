@@ -1,4 +1,4 @@
-"""Paper-style figures of a flight (matplotlib, Agg; paper Figs 5-7 and 9-13; issue 3).
+"""Paper-style figures of a flight (matplotlib, Agg; paper Figs 5-7 and 9-13).
 
 One function per figure, each ``plot_*(flight, path) -> Path`` writing one PNG from a
 :class:`~gcs_scripts.analysis.flight_record.FlightRecord`; :func:`write_all` writes every figure the

@@ -1,4 +1,4 @@
-"""Tracking scores in the paper frames, paper Table 4, and the result JSON (DESIGN §7; issue 3).
+"""Tracking scores in the paper frames, paper Table 4, and the result JSON (DESIGN §7).
 
 Errors are actual minus desired in W (x, y, z [m]) and in the paper's ZYX Euler angles
 (theta, psi [rad]; psi wrapped to (-pi, pi]). A score is the RMSE and the maximum absolute
@@ -37,7 +37,7 @@ _UNITS = {"x": "m", "y": "m", "z": "m", "theta": "rad", "psi": "rad"}
 #: Ramirez-Serrano 2023, §5.2; DESIGN §7). Published reference data, not a tunable.
 PAPER_TABLE4_RMSE: dict[str, float] = {"x": 0.0281, "y": 0.1913, "z": 0.0062, "theta": 0.0082, "psi": 0.0082}
 
-#: The keys of the result JSON, in order (issue 3).
+#: The keys of the result JSON, in order.
 RESULT_KEYS = (
     "case",
     "transport",
@@ -134,7 +134,7 @@ def result_json(
     score: Score,
     saturated_steps: int,
 ) -> dict:
-    """The result record of issue 3 (``transport`` is "udp" or "in-process")."""
+    """The result record of a flight (``transport`` is "udp" or "in-process")."""
     if transport not in ("udp", "in-process"):
         raise ValueError(f"transport must be 'udp' or 'in-process', got {transport!r}")
     rtf = sim_time_s / wall_time_s if wall_time_s > 0 else math.inf

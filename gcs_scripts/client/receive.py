@@ -1,4 +1,4 @@
-"""The flight-card client's receive path: telemetry decoded on first use (issue 4, speed).
+"""The flight-card client's receive path: telemetry decoded on first use (for speed).
 
 A ground-station script reads the autopilot's whole telemetry (about 150 messages per second of
 vehicle time with the default rates, many times that at ``--speed max``) but looks at few of

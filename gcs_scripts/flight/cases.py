@@ -186,7 +186,7 @@ def run_case(
     )
     result["truth_source"] = source
     result["saturated_fraction"] = sat_fraction
-    # where the path lies on the vehicle (= simulation) clock, for report.py on the truth CSV
+    # where the path lies on the vehicle (= simulation) clock, for tools.report on the truth CSV
     result["path_start_s"] = times.path_start_ms / 1000.0
     result["path_end_s"] = times.path_end_ms / 1000.0
     result["late_setpoints"] = times.late_setpoints  # 0: the flight did not depend on the speed

@@ -1,6 +1,6 @@
 """The in-process closed loop: the sitl plant and the autopilot core in one Python loop.
 
-``navig8 fly CASE --in-process`` (DESIGN §7; issue 3). It steps the plant and the flight
+``navig8 fly CASE --in-process`` (DESIGN §7). It steps the plant and the flight
 core at their real rates through the same code the two processes run
 (:class:`sitl.plant.Plant` and :class:`autopilot.core.FlightCore`), with no sockets. It
 serves tests, tuning and quick studies; the MAVLink flight (``navig8 fly CASE``) is the real

@@ -1,4 +1,4 @@
-"""Upload a waypoint mission, fly it, report the items reached, download it back (issue 5).
+"""Upload a waypoint mission, fly it, report the items reached, download it back.
 
     python -m gcs_scripts.tools.mission square.yaml          # YAML mission (gcs_scripts.client.mission_files)
     python -m gcs_scripts.tools.mission survey.plan          # QGroundControl .plan file

@@ -1,4 +1,4 @@
-"""Parameters over MAVLink: list, get, set, save, load, diff (issue 5; mavlink.io parameter protocol).
+"""Parameters over MAVLink: list, get, set, save, load, diff (mavlink.io parameter protocol).
 
     python -m gcs_scripts.tools.params list
     python -m gcs_scripts.tools.params get NI_NN_GAMMA

@@ -1,4 +1,4 @@
-"""Record a flight's telemetry: a .tlog (readable by pymavlink's mavlogdump.py) and a CSV (issue 5).
+"""Record a flight's telemetry: a .tlog (readable by pymavlink's mavlogdump.py) and a CSV.
 
     python -m gcs_scripts.tools.record --tlog flight.tlog --csv flight.csv --until-disarmed
     python -m gcs_scripts.tools.record --tlog flight.tlog --duration 60    # vehicle seconds

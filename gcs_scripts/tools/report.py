@@ -1,4 +1,4 @@
-"""Turn a flight log into the paper-style figures (PNG) and the RMSE table (issue 5).
+"""Turn a flight log into the paper-style figures (PNG) and the RMSE table.
 
     python -m gcs_scripts.tools.report flight.tlog --out plots/   # desired = the autopilot's targets
     python -m gcs_scripts.tools.report flight.csv --out plots/    # a tools.record / tools.fly CSV

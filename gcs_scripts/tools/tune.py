@@ -1,9 +1,9 @@
-"""Step a gain over values on a repeated manoeuvre and print the score table (issue 5).
+"""Step a gain over values on a repeated manoeuvre and print the score table.
 
     python -m gcs_scripts.tools.tune NI_LAT_INDI_P 2 4 9 --case sidestep
     python -m gcs_scripts.tools.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
 
-For each value: set the parameter (the echo is checked), fly the case as the case scripts do
+For each value: set the parameter (the echo is checked), fly the case as tools.fly does
 (arm, take off, offboard to the start, fly, land, auto-disarm) and score it. The original
 value is restored at the end, whatever happens (STYLE habit 9). A tqdm bar shows progress.
 """

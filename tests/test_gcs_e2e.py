@@ -47,8 +47,9 @@ class Pair:
                 "0",
                 "--params",
                 str(self.params),
-                # lockstep: the plant falls silent only when this shared machine stalls; with
-                # --speed max the silence allowed is 0.5 s / 50 = 10 ms and flights get disarmed
+                # lockstep: the plant (unpaced, sitl's default) falls silent only when this shared
+                # machine stalls; 5 s of simulator-link silence (wall seconds: no --speed here is a
+                # speed of 1) before the autopilot declares the link lost and a flight is aborted
                 "--sim-timeout",
                 "5",
             ],
@@ -122,13 +123,12 @@ def test_sidestep_script_flies_and_scores_against_the_truth_log(pair, tmp_path):
     )
     assert r.truth_source in ("truth-csv", "hil-state")
     assert r.json["transport"] == "udp"
-    # the 2 m minimum-jerk step (2 s to 7 s of path time) is flown and x, z hold to centimetres.
-    # y is not held to centimetres yet: the lateral loop oscillates after the step, in-process
-    # as much as over UDP (y RMSE 0.18 in-process, 0.19 here), a control-core matter.
+    # the 2 m minimum-jerk step (2 s to 7 s of path time) is flown and x, y, z hold to
+    # centimetres, over UDP as in-process (y RMSE about 0.007 m in both)
     rec = r.record
     after_move = (rec.t_s > 7.5) & (rec.t_s < 8.5)
     assert abs(np.mean(rec.pos_W[after_move, 1]) - 2.0) < 0.3
-    assert r.score.rmse["x"] < 0.05 and r.score.rmse["z"] < 0.05
+    assert r.score.rmse["x"] < 0.05 and r.score.rmse["y"] < 0.05 and r.score.rmse["z"] < 0.05
     assert np.isfinite(list(r.score.rmse.values())).all()
 
 

@@ -1,6 +1,7 @@
 """``navig8 sim``: both processes on PX4-style ports (shifted by --instance), paced, Ctrl-C stops.
 
-The instance number is chosen per xdist worker so parallel runs never share ports.
+The instance number is one whose PX4 ports are all free now (picked at random), so parallel
+runs and a ground-station setup on the default ports are left alone.
 """
 
 from __future__ import annotations
@@ -11,16 +12,16 @@ import subprocess
 import sys
 import time
 
+import pytest
 from pymavlink import mavutil
 
+from gcs_scripts.flight.launch import free_px4_instance
 
-def _instance() -> int:
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    return 170 + int(worker.lstrip("gw") or 0) + (os.getpid() % 7) * 3
+pytestmark = pytest.mark.e2e
 
 
 def test_navig8_sim_serves_a_ground_station_on_px4_ports_and_stops_cleanly_on_ctrl_c():
-    n = _instance()
+    n = free_px4_instance()
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs_scripts.navig8", "sim", "--speed", "5", "--instance", str(n)],
         stdout=subprocess.PIPE,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import time
 from contextlib import contextmanager
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from autopilot.datatypes import ActuatorCommand
 from autopilot.geo import Home
 from autopilot.mavlink.hil_codec import encode_actuators, mavlink
 from autopilot.mavlink.simlink import SimLink
+from sitl.link import HilServer
 from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e
@@ -183,15 +185,62 @@ def test_two_runs_are_bit_identical_whatever_the_pacing(tmp_path):
     assert np.any(tr.wind_speed > 0)
 
 
-def test_speed_one_paces_simulation_time_to_the_wall_clock():
+def test_speed_one_never_lets_simulation_time_run_ahead_of_the_wall_clock():
+    """The real process at ``--speed 1``: 99 paced steps cover 0.99 s of simulation time (the time
+    stamps come from the step counter) and take at least the 0.98 s the pacing schedules after
+    the first paced step. The plant re-bases its schedule on the first paced step (after our
+    first answer, i.e. after ``t0``) and only ever sends a step at or after its scheduled time, so
+    the bound holds however loaded the machine is (load only makes the run slower; an unpaced
+    plant takes a few milliseconds). That the schedule itself is exact (no over-sleeping) is
+    :func:`test_pacing_sleeps_exactly_to_the_schedule_and_re_bases_after_a_stall`."""
     with sitl_with_peer("--speed", "1", "--duration", "1.0") as (peer, proc, addr):
         start_stepping(peer, addr)
         first, _ = peer.wait_for("HIL_SENSOR", timeout_s=5)
+        assert first.time_usec == 0  # the initial frame: sent unpaced, the schedule starts after it
         t0 = time.monotonic()
         answer(peer, addr, first.time_usec)
-        run_steps(peer, addr, 99)
+        seen = run_steps(peer, addr, 99)
         elapsed = time.monotonic() - t0
-    assert 0.8 < elapsed < 1.6
+    stamps = [m.time_usec for m in seen if m.get_type() == "HIL_SENSOR"]
+    assert stamps == [first.time_usec + k * STEP_US for k in range(1, 100)]
+    assert elapsed >= (stamps[-1] - stamps[0]) / 1e6
+
+
+def test_pacing_sleeps_exactly_to_the_schedule_and_re_bases_after_a_stall():
+    """The pacing of :class:`sitl.link.HilServer` on an injected clock (no wall clock involved):
+    at speed f each step sleeps until ``wall0 + t_sim / f``, never longer, so on an idle machine
+    simulation time runs at exactly f times wall time; a step that is late by less than the
+    re-send timeout is sent at once (the schedule holds), a longer stall re-bases the schedule
+    instead of sprinting to catch up."""
+    now = [100.0]
+    slept = []
+
+    def sleep(dt):
+        slept.append(dt)
+        now[0] += dt
+
+    for speed in (1.0, 5.0):
+        now[0], slept[:] = 100.0, []
+        srv = SimpleNamespace(speed=speed, _clock=lambda: now[0], _sleep=sleep, _wall0=None,
+                              cfg=SimpleNamespace(resend_timeout_s=0.2))
+        HilServer._pace(srv, 1 * STEP_US)  # first paced step: the schedule starts now
+        for k in range(2, 101):
+            now[0] += 0.001  # 1 ms of work per step
+            HilServer._pace(srv, k * STEP_US)
+            assert now[0] == pytest.approx(100.0 + (k - 1) * STEP_US / 1e6 / speed)  # on schedule
+        assert sum(slept) == pytest.approx(99 * (STEP_US / 1e6 / speed - 0.001))
+        # a 0.1 s hiccup (< re-send timeout): the next steps go out at once until back on schedule
+        t_sched = now[0]
+        now[0] += 0.1
+        slept[:] = []
+        HilServer._pace(srv, 101 * STEP_US)
+        assert slept == [] and srv._wall0 == pytest.approx(t_sched - 100 * STEP_US / 1e6 / speed)
+        # a 1 s stall (> re-send timeout): re-based at the late step, no sprint afterwards
+        now[0] += 1.0
+        HilServer._pace(srv, 102 * STEP_US)
+        assert slept == [] and srv._wall0 == pytest.approx(now[0] - 102 * STEP_US / 1e6 / speed)
+        HilServer._pace(srv, 103 * STEP_US)
+        assert slept == [pytest.approx(STEP_US / 1e6 / speed)]
 
 
 def _payloads(seen, kind: str) -> list[bytes]:

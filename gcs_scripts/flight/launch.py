@@ -1,7 +1,8 @@
 """Start the plant and the autopilot as two processes: the one launcher of the tools and the tests.
 
 * :func:`free_udp_port` - a UDP port free now, picked *below* the kernel's ephemeral range, so
-  that no process binding port 0 is handed it before the child binds it.
+  that no process binding port 0 is handed it before the child binds it;
+  :func:`free_px4_instance` - a PX4 instance number whose ports are all free.
 * :class:`Proc` / :func:`start_module` - ``python -m <module> ...`` in its own process group,
   stdout and stderr collected line by line in background threads (:attr:`Proc.lines` is both
   in arrival order), bounded waits for a line (:meth:`Proc.wait_for_line`), and on
@@ -41,8 +42,8 @@ import yaml
 
 from autopilot.params import DEFAULT_VALUES_PATH
 
-__all__ = ["LaunchTimeout", "free_udp_port", "Proc", "start_module", "SitlPair", "MAX_SPEED_HINT",
-           "sim_timeout_for"]
+__all__ = ["LaunchTimeout", "free_udp_port", "free_px4_instance", "Proc", "start_module", "SitlPair",
+           "MAX_SPEED_HINT", "PX4_PORTS", "sim_timeout_for"]
 
 #: The speed the autopilot assumes for ``--speed max`` (unpaced) when it turns its vehicle-time
 #: simulator-link timeout into a wall-clock window (``python -m autopilot --speed``).
@@ -86,6 +87,31 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((host, 0))
         return s.getsockname()[1]
+
+
+#: PX4 SITL's UDP ports of instance 0 (simulator, API destination, GCS destination, API local,
+#: GCS local); instance N adds N to each.
+PX4_PORTS = (4560, 14540, 14550, 14580, 18570)
+
+
+def free_px4_instance(lo: int = 1, hi: int = 200, host: str = "127.0.0.1") -> int:
+    """An instance number N in [lo, hi] whose PX4 ports (:data:`PX4_PORTS` + N) are all free now,
+    picked at random (so parallel runs pick different ones)."""
+    rng = random.SystemRandom()
+    for n in rng.sample(range(lo, hi + 1), hi - lo + 1):
+        socks = []
+        try:
+            for base in PX4_PORTS:
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((host, base + n))
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+        return n
+    raise RuntimeError(f"no PX4 instance in [{lo}, {hi}] has all its ports free")
 
 
 def sim_timeout_for(speed: str, wall_window_s: float) -> float:
@@ -293,7 +319,7 @@ class SitlPair:
             binds = ["--gcs-bind", "0", "--api-bind", "0"]
         elif ports == "px4":  # PX4 SITL's ports, shifted by the instance number as PX4 does
             n = int(instance)
-            self.sim_port, self.api_port, self.gcs_port = 4560 + n, 14540 + n, 14550 + n
+            self.sim_port, self.api_port, self.gcs_port = (base + n for base in PX4_PORTS[:3])
             binds = ["--instance", str(n)]
         else:
             raise ValueError(f"ports must be 'free' or 'px4', got {ports!r}")

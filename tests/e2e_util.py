@@ -1,11 +1,11 @@
 """Shared helpers for end-to-end tests: real processes, loopback UDP, guaranteed cleanup.
 
-The processes are started by the project's one launcher, :mod:`gcs_scripts.flight.launch`
-(free ports below the ephemeral range, process groups, bounded waits, SIGTERM then SIGKILL,
-an ``atexit`` hook for anything left over). Here, on top of it:
+The processes are started by the project's one launcher, :mod:`gcs_scripts.flight.launch` and
+:mod:`gcs_scripts.flight.processes` (free ports below the ephemeral range, process groups, bounded
+waits, SIGTERM then SIGKILL, an ``atexit`` hook for anything left over). Here, on top of it:
 
 * :func:`start_module` - ``python -m sitl ...`` or ``python -m autopilot ...`` from the
-  repository root (:func:`gcs_scripts.flight.launch.start_module`).
+  repository root (:func:`gcs_scripts.flight.processes.start_module`).
 * :func:`start_sitl` - the plant aimed at a port, returning the process and its address.
 * :class:`UdpPeer` - a test-side MAVLink 2 endpoint on a raw UDP socket with pymavlink's
   parser: ``recv(timeout)``, ``wait_for(type, timeout, predicate)``, ``send(msg, addr)``.
@@ -15,7 +15,7 @@ an ``atexit`` hook for anything left over). Here, on top of it:
   ready-to-arm :meth:`AutopilotSitl.connect`).
 
 Every wait has a timeout and raises :class:`E2ETimeout` (UdpPeer) or
-:class:`gcs_scripts.flight.launch.LaunchTimeout` (processes) with what was seen last.
+:class:`gcs_scripts.flight.processes.LaunchTimeout` (processes) with what was seen last.
 
 Typical use::
 
@@ -37,8 +37,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.hil_codec import WireParser, new_parser, pack, parse_datagram
 from gcs_scripts.client import vehicle as client
-from gcs_scripts.flight import launch
-from gcs_scripts.flight.launch import START_TIMEOUT_S, STOP_TIMEOUT_S, Proc, SitlPair, free_udp_port
+from gcs_scripts.flight import processes
+from gcs_scripts.flight.launch import SitlPair
+from gcs_scripts.flight.processes import START_TIMEOUT_S, STOP_TIMEOUT_S, Proc, free_udp_port
 
 __all__ = ["E2ETimeout", "REPO_ROOT", "start_module", "start_sitl", "UdpPeer", "SimRelay", "AutopilotSitl",
            "PAIR_SIM_TIMEOUT_S", "PAIR_STALL_TIMEOUT_S"]
@@ -54,7 +55,7 @@ def start_module(module: str, args: Sequence[str] = (), env: dict | None = None,
                  cwd: Path | None = None) -> Proc:
     """Start ``python -m <module> <args>`` with this interpreter (e.g. "sitl", "autopilot"),
     in the repository root unless ``cwd`` is given."""
-    return launch.start_module(module, args, env=env, cwd=cwd or REPO_ROOT)
+    return processes.start_module(module, args, env=env, cwd=cwd or REPO_ROOT)
 
 
 def start_sitl(autopilot_port: int, args: Sequence[str] = (), host: str = "127.0.0.1",

@@ -10,7 +10,7 @@ import pytest
 
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.waits import VehicleClock, WaitTimeout, wait_and_maintain
-from gcs_scripts.flight.launch import free_udp_port
+from gcs_scripts.flight.processes import free_udp_port
 
 
 class FakeTime:

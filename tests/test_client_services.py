@@ -22,7 +22,7 @@ from autopilot.mission_items import MissionItem
 from autopilot.params import ParamStore
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.protocols import same_item
-from gcs_scripts.flight.launch import free_udp_port
+from gcs_scripts.flight.processes import free_udp_port
 
 
 class _MiniShell(threading.Thread):

@@ -14,8 +14,8 @@ from e2e_util import REPO_ROOT, start_module
 
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.flight.cases import run_case
-from gcs_scripts.flight.launch import free_udp_port
 from gcs_scripts.flight.plan import FlightPlan
+from gcs_scripts.flight.processes import free_udp_port
 
 pytestmark = pytest.mark.e2e
 

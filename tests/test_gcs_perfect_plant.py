@@ -26,8 +26,8 @@ from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_teleme
 from gcs_scripts.analysis.scoring import score_flight
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.client.protocols import same_item
-from gcs_scripts.flight.launch import free_udp_port
 from gcs_scripts.flight.plan import FlightPlan, fly_case
+from gcs_scripts.flight.processes import free_udp_port
 
 STEP_US = 10_000  # the Stack's vehicle step
 

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from gcs_scripts.flight.launch import free_udp_port
+from gcs_scripts.flight.processes import free_udp_port
 from gcs_scripts.tools.fly import CASE_SCRIPTS
 
 #: every case of tools.fly is a sub-command of its own

@@ -15,7 +15,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from gcs_scripts.flight.launch import free_px4_instance
+from gcs_scripts.flight.processes import free_px4_instance
 
 pytestmark = pytest.mark.e2e
 

@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from autopilot.params import load_schema
-from gcs_scripts.flight.launch import Proc
+from gcs_scripts.flight.processes import Proc
 from sitl.config import load_sim_config
 
 pytestmark = pytest.mark.e2e

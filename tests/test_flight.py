@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from autopilot.trajectory import make_trajectory
-from gcs_scripts.flight.plan import SetpointStream, hold_reference, setpoint_ned, transfer_reference
+from gcs_scripts.flight.setpoints import SetpointStream, hold_reference, setpoint_ned, transfer_reference
 
 
 class FakeVehicle:

@@ -3,7 +3,7 @@
 This is the code both ways of flying run. The autopilot process's loop (:mod:`autopilot.loop`)
 calls, for every new HIL_SENSOR, :meth:`FlightCore.estimate`, then the vehicle's step (which
 gives the reference), then :meth:`FlightCore.control`, and after the actuator answer has gone
-out :meth:`FlightCore.advance_ahead`; the in-process loop (``gcs_scripts.inprocess``) calls
+out :meth:`FlightCore.advance_ahead`; the in-process loop (``gcs_scripts.flight.inprocess``) calls
 :meth:`FlightCore.step` (estimate, then control) with the plant's
 :class:`~autopilot.model.datatypes.SensorFrame`. Data flows one way per step::
 

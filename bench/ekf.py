@@ -125,7 +125,7 @@ def bench_step(cfg: EkfConfig, data, n: int) -> dict:
 
 
 class _NoWind:
-    """Zero wind for the alignment phase (as gcs_scripts.inprocess does)."""
+    """Zero wind for the alignment phase (as gcs_scripts.flight.inprocess does)."""
 
     def update(self, t_s, pos_W, vel_W, R_WB):
         z = np.zeros(3)
@@ -139,7 +139,7 @@ def closed_loop(wind: str, seed: int, duration_s: float) -> dict:
     from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
     from autopilot.navigation.trajectory import make_trajectory
     from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
-    from gcs_scripts.inprocess import HOVER_HEIGHT_M
+    from gcs_scripts.flight.inprocess import HOVER_HEIGHT_M
     from sitl.plant import Plant
 
     airframe = Airframe.from_yaml(DEFAULT_AIRFRAME_PATH)

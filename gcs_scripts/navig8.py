@@ -1,6 +1,6 @@
-"""``navig8``: the project's one command (issues 3 and 5).
+"""``navig8``: the project's one command: fly a case, run the sim.
 
-    navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden] [--feedback ekf|truth]
+    navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
     navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
 
@@ -9,7 +9,7 @@ two processes, flies CASE with the matching ground-station script over MAVLink/U
 lockstep at ``--speed max``, prints the RMSE table beside paper Table 4, writes the result
 JSON (``"transport": "udp"``) and the plots, and stops both processes. ``--in-process``
 steps the same plant and flight core in one Python loop, with no sockets
-(:mod:`gcs_scripts.inprocess`). ``sim`` starts the pair paced for a ground station and keeps
+(:mod:`gcs_scripts.flight.inprocess`). ``sim`` starts the pair paced for a ground station and keeps
 it running until Ctrl-C.
 """
 
@@ -19,13 +19,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from gcs_scripts import scoring
-from gcs_scripts.flight_record import from_inprocess
+from autopilot.navigation.trajectory import CASES
+from gcs_scripts.flight import session
+from sitl.wind import WIND_MODELS
 
-__all__ = ["main", "CASES", "WINDS"]
-
-CASES = ("paper", "hover", "sidestep", "pitch-hover", "climb-descent")
-WINDS = ("none", "paper", "paper-physical", "dryden")
+__all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -35,7 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("case", choices=CASES)
     fly.add_argument("--in-process", action="store_true",
                      help="plant and autopilot core in one Python loop, no sockets (tests, tuning)")
-    fly.add_argument("--wind", choices=WINDS, default="none", help="wind model (default none)")
+    fly.add_argument("--wind", choices=WIND_MODELS, default="none", help="wind model (default none)")
     fly.add_argument("--feedback", choices=("ekf", "truth"), default="ekf",
                      help="outer-loop feedback: ekf (default) or truth (the paper's noiseless setting)")
     fly.add_argument("--seed", type=int, default=1, help="seed of the sensors and wind (default 1)")
@@ -51,12 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                      help="set a parameter for this flight (repeatable)")
     fly.add_argument("--speed", default="max",
-                     help="UDP flight pacing: max or a real-time factor (default max)")
+                     help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
-    sim.add_argument("--speed", default="1", help="real-time factor or max (default 1)")
-    sim.add_argument("--wind", choices=WINDS, default="none")
+    sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
+    sim.add_argument("--wind", choices=WIND_MODELS, default="none")
     sim.add_argument("--seed", type=int, default=1)
     sim.add_argument("--instance", type=int, default=0, metavar="N",
                      help="PX4-style instance: every port + N, system id N + 1 (default 0)")
@@ -65,74 +63,11 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _overrides(items: list[str]) -> dict[str, float]:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"navig8: --set expects NAME=VALUE, got {item!r}")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise SystemExit(f"navig8: --set {name}: not a number: {value!r}") from None
-    return out
-
-
-def _fly_in_process(args) -> int:
-    from autopilot.model.airframe import ConfigError
-    from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
-    from gcs_scripts.inprocess import fly_in_process
-
-    try:
-        res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
-                             duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
-                             param_overrides=_overrides(args.set))
-    except (ConfigError, ParamError) as exc:
-        print(f"navig8: {exc}", file=sys.stderr)
-        return 2
-    record = from_inprocess(res)
-    sat = int(res.saturated.sum())
-    return _report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat)
-
-
-def _report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int) -> int:
-    score = scoring.score_flight(record)
-    label = f"{transport}/{args.feedback}"
-    print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
-          f"transport={transport}; {sim_time_s:.1f} s simulated in {wall_time_s:.1f} s "
-          f"({sim_time_s / max(wall_time_s, 1e-9):.1f}x real time)")
-    print(scoring.format_table(score, label=label))
-    out = args.json or Path("out") / f"{args.case}-{transport}.json"
-    rec = scoring.result_json(case=args.case, transport=transport, feedback=args.feedback, wind=args.wind,
-                              seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
-                              saturated_steps=saturated)
-    scoring.write_json(out, rec)
-    print(f"result JSON: {out}")
-    if not args.no_plots:
-        from gcs_scripts.plots import write_all
-
-        paths = write_all(record, args.plots)
-        print(f"plots: {len(paths)} PNGs in {args.plots}/")
-    return 0
-
-
-def _fly_udp(args) -> int:
-    from gcs_scripts.session import fly_udp
-
-    return fly_udp(args, _report)
-
-
-def _sim(args) -> int:
-    from gcs_scripts.session import run_sim
-
-    return run_sim(args)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "fly":
-        return _fly_in_process(args) if args.in_process else _fly_udp(args)
-    return _sim(args)
+        return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
+    return session.run_sim(args)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ agree before the full processes fly.
 
 from __future__ import annotations
 
-import socket
 import threading
 
 import pytest
@@ -19,15 +18,11 @@ from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.service import Outbox
 from autopilot.model.geo import Home
 from autopilot.navigation.mission import MissionStore
+from autopilot.navigation.mission_items import MissionItem
 from autopilot.params.store import ParamStore
-from gcs_scripts import client
-from gcs_scripts.client_protocols import MissionItem
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.flight.processes import free_udp_port
 
 
 class _MiniShell(threading.Thread):
@@ -64,7 +59,7 @@ class _MiniShell(threading.Thread):
 
 @pytest.fixture
 def vehicle():
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = client.mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, dialect="common")
     shell = _MiniShell(port)
     shell.start()
@@ -96,6 +91,6 @@ def test_a_mission_uploads_downloads_identically_and_clears(vehicle):
              MissionItem(2, rel, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, nan, 0, 0, 0.0)]
     v.upload_mission(items)
     got = v.download_mission()
-    assert len(got) == 3 and all(a.same_as(b) for a, b in zip(items, got))
+    assert len(got) == 3 and all(same_item(a, b) for a, b in zip(items, got))
     v.clear_mission()
     assert v.download_mission() == []

@@ -1,7 +1,7 @@
 """End-to-end flights of the two processes over UDP in lockstep, EKF in the loop (issue 5, CI).
 
 Each flight starts ``python -m autopilot`` and ``python -m sitl`` as a
-:class:`gcs_scripts.session.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
+:class:`gcs_scripts.flight.launch.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
 private copy of the parameter values (the user's params/autopilot.yaml is never written), the
 plant's ground-truth CSV in ``tmp_path``, at ``--speed max``; the fixture stops both processes
 however the test ends, and prints their last lines when it fails.
@@ -27,13 +27,15 @@ import pytest
 
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH
-from gcs_scripts import client, navig8
-from gcs_scripts.cases import score_source
-from gcs_scripts.flight import FlightPlan, arm_when_ready, fly_case
-from gcs_scripts.mission import load_items
-from gcs_scripts.recording import TelemetryRecorder
-from gcs_scripts.scoring import PAPER_TABLE4_RMSE, Score, score_flight
-from gcs_scripts.session import SitlPair
+from gcs_scripts import navig8
+from gcs_scripts.analysis.recording import TelemetryRecorder
+from gcs_scripts.analysis.scoring import PAPER_TABLE4_RMSE, Score, score_flight
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.flight.cases import score_source
+from gcs_scripts.flight.launch import SitlPair
+from gcs_scripts.flight.plan import FlightPlan, arm_when_ready, fly_case
+from gcs_scripts.tools.mission import load_items
 from sitl.truthlog import read_truth_log
 
 pytestmark = pytest.mark.e2e
@@ -90,7 +92,7 @@ def user_params_untouched():
 def fly_case_scored(pair: SitlPair, case: str, plan: FlightPlan, *, params: dict[str, float] | None = None,
                     duration_s: float | None = None) -> Score:
     """Flight card: connect, set ``params`` over MAVLink (each echoed back), fly ``case``
-    (:func:`gcs_scripts.flight.fly_case`), stop the pair at once (a pair left running keeps
+    (:func:`gcs_scripts.flight.plan.fly_case`), stop the pair at once (a pair left running keeps
     stepping at --speed max and eats the CPU); the path phase's score against the truth CSV."""
     trajectory = make_trajectory(case, (0.0, 0.0, plan.hover_height_m), duration_s=duration_s)
     v = client.connect(pair.api_connect, timeout_s=CONNECT_TIMEOUT_S, progress=None)
@@ -171,7 +173,7 @@ def test_a_mission_uploaded_over_udp_is_flown_item_by_item_and_lands_disarmed(st
         v.clear_mission(timeout_s=WAIT_TIMEOUT_S)
         v.upload_mission(items, timeout_s=WAIT_TIMEOUT_S)
         downloaded = v.download_mission(timeout_s=WAIT_TIMEOUT_S)
-        assert len(downloaded) == len(items) and all(a.same_as(b) for a, b in zip(items, downloaded))
+        assert len(downloaded) == len(items) and all(same_item(a, b) for a, b in zip(items, downloaded))
         arm_when_ready(v, WAIT_TIMEOUT_S)
         v.change_mode("MISSION", timeout_s=WAIT_TIMEOUT_S)
         v.wait(lambda: (v.pump(), list(reached))[1], lambda seen: len(items) - 1 in seen,

@@ -10,11 +10,12 @@ import shutil
 
 import numpy as np
 import pytest
-from e2e_util import REPO_ROOT, free_udp_port, start_module
+from e2e_util import REPO_ROOT, start_module
 
-from gcs_scripts import client
-from gcs_scripts.cases import run_case
-from gcs_scripts.flight import FlightPlan
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.plan import FlightPlan
+from gcs_scripts.flight.processes import free_udp_port
 
 pytestmark = pytest.mark.e2e
 
@@ -46,8 +47,9 @@ class Pair:
                 "0",
                 "--params",
                 str(self.params),
-                # lockstep: the plant falls silent only when this shared machine stalls; with
-                # --speed max the silence allowed is 0.5 s / 50 = 10 ms and flights get disarmed
+                # lockstep: the plant (unpaced, sitl's default) falls silent only when this shared
+                # machine stalls; 5 s of simulator-link silence (wall seconds: no --speed here is a
+                # speed of 1) before the autopilot declares the link lost and a flight is aborted
                 "--sim-timeout",
                 "5",
             ],
@@ -96,7 +98,7 @@ def pair(tmp_path):
 def test_flight_card_arm_takeoff_hold_land_disarm(pair):
     v = client.connect(pair.connect, timeout_s=20, progress=None)
     try:
-        from gcs_scripts.flight import arm_when_ready
+        from gcs_scripts.flight.plan import arm_when_ready
 
         arm_when_ready(v, timeout_s=30)
         v.takeoff(2.0)
@@ -121,18 +123,17 @@ def test_sidestep_script_flies_and_scores_against_the_truth_log(pair, tmp_path):
     )
     assert r.truth_source in ("truth-csv", "hil-state")
     assert r.json["transport"] == "udp"
-    # the 2 m minimum-jerk step (2 s to 7 s of path time) is flown and x, z hold to centimetres.
-    # y is not held to centimetres yet: the lateral loop oscillates after the step, in-process
-    # as much as over UDP (y RMSE 0.18 in-process, 0.19 here), a control-core matter.
+    # the 2 m minimum-jerk step (2 s to 7 s of path time) is flown and x, y, z hold to
+    # centimetres, over UDP as in-process (y RMSE about 0.007 m in both)
     rec = r.record
     after_move = (rec.t_s > 7.5) & (rec.t_s < 8.5)
     assert abs(np.mean(rec.pos_W[after_move, 1]) - 2.0) < 0.3
-    assert r.score.rmse["x"] < 0.05 and r.score.rmse["z"] < 0.05
+    assert r.score.rmse["x"] < 0.05 and r.score.rmse["y"] < 0.05 and r.score.rmse["z"] < 0.05
     assert np.isfinite(list(r.score.rmse.values())).all()
 
 
 def test_params_script_set_get_diff(pair, tmp_path, capsys):
-    from gcs_scripts import params
+    from gcs_scripts.tools import params
 
     args = ["--connect", pair.connect, "--timeout", "20"]
     assert params.main([*args, "set", "MIS_TAKEOFF_ALT", "3.5"]) == 0
@@ -149,7 +150,7 @@ def test_params_script_set_get_diff(pair, tmp_path, capsys):
 
 
 def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
-    from gcs_scripts import mission
+    from gcs_scripts.tools import mission
 
     f = tmp_path / "m.yaml"
     f.write_text(
@@ -165,4 +166,4 @@ def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
 
 
 # The paper flights over UDP against Table 4 are tests/test_flights_e2e.py (navig8 fly paper, which
-# runs gcs_scripts.cases.run_case): not repeated here, to keep the suite inside its time budget.
+# runs gcs_scripts.flight.cases.run_case): not repeated here, to keep the suite inside its time budget.

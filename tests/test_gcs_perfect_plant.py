@@ -9,7 +9,6 @@ missions) and runs in a couple of seconds. The real-process flights are in test_
 from __future__ import annotations
 
 import select
-import socket
 import threading
 import time
 
@@ -23,18 +22,14 @@ from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.schedule_gate import ScheduleGate
 from autopilot.navigation.mission import MissionExecutor, MissionStore
 from autopilot.navigation.trajectory import make_trajectory
-from gcs_scripts import client
-from gcs_scripts.flight import FlightPlan, fly_case
-from gcs_scripts.recording import TelemetryRecorder, flight_from_telemetry
-from gcs_scripts.scoring import score_flight
+from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry
+from gcs_scripts.analysis.scoring import score_flight
+from gcs_scripts.client import vehicle as client
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.flight.plan import FlightPlan, fly_case
+from gcs_scripts.flight.processes import free_udp_port
 
 STEP_US = 10_000  # the Stack's vehicle step
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class UdpStack(threading.Thread):
@@ -95,7 +90,7 @@ class UdpStack(threading.Thread):
 
 @pytest.fixture
 def vehicle():
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     v = client.connect(f"udpin:127.0.0.1:{port}", timeout_s=5, progress=None)
@@ -117,8 +112,8 @@ def test_arm_takeoff_hold_land_and_auto_disarm(vehicle):
 
 
 def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
-    from gcs_scripts import report
-    from gcs_scripts.record import TlogWriter
+    from gcs_scripts.analysis.logs import load_flight
+    from gcs_scripts.analysis.tlog import TlogWriter
 
     v, _ = vehicle
     rec = TelemetryRecorder()
@@ -145,7 +140,7 @@ def test_fly_case_tracks_the_scheduled_reference_exactly(vehicle, tmp_path):
     assert record.pos_W[-1, 1] == pytest.approx(2.0, abs=1e-3)
     assert not v.armed  # landed and auto-disarmed
     tlog.close()
-    replay = report.load_flight(tmp_path / "f.tlog")  # desired from the autopilot's target telemetry
+    replay = load_flight(tmp_path / "f.tlog")  # desired from the autopilot's target telemetry
     assert len(replay) > 100 and np.isfinite(replay.pos_d_W).all()
     assert replay.pos_W[:, 1].max() == pytest.approx(2.0, abs=1e-3)
 
@@ -159,7 +154,7 @@ def test_params_round_trip_against_the_service(vehicle):
 
 
 def test_a_mission_is_flown_with_every_item_reached_in_order(vehicle, tmp_path):
-    from gcs_scripts import mission
+    from gcs_scripts.tools import mission
 
     f = tmp_path / "m.yaml"
     f.write_text(
@@ -176,7 +171,7 @@ def test_a_mission_is_flown_with_every_item_reached_in_order(vehicle, tmp_path):
     report = mission.fly_mission(v, items, timeout_s=60, progress=lambda _s: None)
     assert list(report.reached) == [0, 1, 2, 3] and report.landed
     got = v.download_mission()
-    assert all(a.same_as(b) for a, b in zip(items, got))
+    assert all(same_item(a, b) for a, b in zip(items, got))
     assert np.allclose(v.position_ned()[:2], [3.0, 3.0], atol=0.5)
 
 
@@ -185,9 +180,9 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
     import sys
     from pathlib import Path
 
-    from gcs_scripts import record
+    from gcs_scripts.tools import record
 
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     try:
@@ -221,10 +216,10 @@ def test_record_writes_a_tlog_that_mavlogdump_reads(tmp_path):
 def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
     import json
 
-    from gcs_scripts.cases import run_case
-    from gcs_scripts.scoring import RESULT_KEYS
+    from gcs_scripts.analysis.scoring import RESULT_KEYS
+    from gcs_scripts.flight.cases import run_case
 
-    port = _free_udp_port()
+    port = free_udp_port()
     ap = UdpStack(port)
     ap.start()
     try:
@@ -251,9 +246,9 @@ def test_run_case_writes_the_result_json_plots_and_csv(tmp_path):
 
 
 def test_a_disarm_in_flight_aborts_the_flight_card_instead_of_scoring_a_fall():
-    from gcs_scripts.flight import FlightAborted
+    from gcs_scripts.flight.plan import FlightAborted
 
-    port = _free_udp_port()
+    port = free_udp_port()
     # fly_case arms at 11 s (start grid 10 s + 1 s) and takes off at 12 s: disarm at 16 s, in the climb
     ap = UdpStack(port, disarm_at_us=16_000_000)
     ap.start()

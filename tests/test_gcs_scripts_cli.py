@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
 
+from gcs_scripts.flight.processes import free_udp_port
+from gcs_scripts.tools.fly import CASE_SCRIPTS
+
+#: every case of tools.fly is a sub-command of its own
+CASES = [c.name for c in CASE_SCRIPTS]
 SCRIPTS = [
-    "fly_paper",
-    "hover",
-    "sidestep",
-    "pitch_hover",
-    "climb_descent",
+    "fly",
     "mission",
     "params",
     "tune",
@@ -24,22 +24,12 @@ SCRIPTS = [
 
 #: arguments that make each script try to talk to a vehicle
 NEEDS_VEHICLE = {
-    "fly_paper": [],
-    "hover": [],
-    "sidestep": [],
-    "pitch_hover": [],
-    "climb_descent": [],
+    **{f"fly {case}": [] for case in CASES},
     "mission": ["MISSION"],
     "params": ["list"],
     "tune": ["NI_LAT_Y_P", "1", "2"],
     "record": ["--csv", "x.csv", "--duration", "1"],
 }
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _run(args, cwd, timeout=60):
@@ -51,17 +41,24 @@ def _run(args, cwd, timeout=60):
 def _main(script):
     import importlib
 
-    return importlib.import_module(f"gcs_scripts.{script}").main
+    return importlib.import_module(f"gcs_scripts.tools.{script}").main
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+def _script_and_args(name: str) -> tuple[str, list[str]]:
+    """``"fly hover"`` -> ("fly", ["hover"]): the module and the sub-command."""
+    script, *sub = name.split()
+    return script, sub
+
+
+@pytest.mark.parametrize("script", SCRIPTS + [f"fly {case}" for case in CASES])
 def test_every_script_has_help(script, capsys):
+    script, sub = _script_and_args(script)
     with pytest.raises(SystemExit) as info:
-        _main(script)(["--help"])
+        _main(script)([*sub, "--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert "usage:" in out
-    if script != "report":
+    if script not in ("report", "fly") or sub:
         assert "--connect" in out and "--timeout" in out
 
 
@@ -74,17 +71,19 @@ def test_every_script_exits_nonzero_with_a_clear_message_when_no_vehicle_answers
     if script == "mission":
         (tmp_path / "m.yaml").write_text("items:\n  - {cmd: takeoff, alt: 3}\n  - {cmd: land}\n")
         args = ["m.yaml"]
-    port = _free_udp_port()
+    port = free_udp_port()
     t0 = time.monotonic()
-    code = _main(script)(["--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
+    script, sub = _script_and_args(script)
+    code = _main(script)([*sub, "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", *args])
     assert time.monotonic() - t0 < 5
     assert code == 1
     assert "no vehicle" in capsys.readouterr().err
 
 
 def test_a_script_process_without_a_vehicle_exits_1_without_a_traceback(tmp_path):
-    port = _free_udp_port()
-    r = _run(["gcs_scripts.fly_paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"], tmp_path)
+    port = free_udp_port()
+    r = _run(["gcs_scripts.tools.fly", "paper", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "1"],
+             tmp_path)
     assert r.returncode == 1, (r.stdout, r.stderr)
     assert "no vehicle" in r.stderr and "Traceback" not in r.stderr
 
@@ -104,5 +103,16 @@ def test_in_process_main_functions_are_importable():
     import importlib
 
     for script in SCRIPTS:
-        mod = importlib.import_module(f"gcs_scripts.{script}")
-        assert callable(mod.main) and callable(mod.run)
+        mod = importlib.import_module(f"gcs_scripts.tools.{script}")
+        assert callable(mod.main) and (script == "fly" or callable(mod.run))
+
+
+def test_every_trajectory_case_has_a_fly_sub_command_with_its_own_options(capsys):
+    from autopilot.navigation.trajectory import CASES as TRAJECTORY_CASES
+
+    assert tuple(CASES) == TRAJECTORY_CASES
+    own = {"sidestep": "--distance", "climb-descent": "--distance", "pitch-hover": "--theta"}
+    for case, flag in own.items():
+        with pytest.raises(SystemExit):
+            _main("fly")([case, "--help"])
+        assert flag in capsys.readouterr().out

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_util import Proc
 
 from autopilot.model.sim_config import load_sim_config
 from autopilot.params.store import load_schema
+from gcs_scripts.flight.processes import Proc
 
 pytestmark = pytest.mark.e2e
 

@@ -11,7 +11,7 @@ the same, bit for bit, at any simulation speed and machine load:
   arrives while the schedule runs ahead of the clock is deferred and executed just before
   the first step past the schedule, i.e. where the clock is held. A script that pauses its
   stream at a planned vehicle time and sends a command gets it executed on that step
-  (``gcs_scripts.flight.command_at``).
+  (``gcs_scripts.flight.plan.command_at``).
 
 Pure bookkeeping: the shell (``autopilot.app``, or a test harness) owns sockets and clocks.
 """

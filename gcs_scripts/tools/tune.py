@@ -1,9 +1,9 @@
-"""Step a gain over values on a repeated manoeuvre and print the score table (issue 5).
+"""Step a gain over values on a repeated manoeuvre and print the score table.
 
-    python -m gcs_scripts.tune NI_LAT_INDI_P 2 4 9 --case sidestep
-    python -m gcs_scripts.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
+    python -m gcs_scripts.tools.tune NI_LAT_INDI_P 2 4 9 --case sidestep
+    python -m gcs_scripts.tools.tune NI_NN_GAMMA 1 5 20 --case hover --duration 30 --truth-csv truth.csv
 
-For each value: set the parameter (the echo is checked), fly the case as the case scripts do
+For each value: set the parameter (the echo is checked), fly the case as tools.fly does
 (arm, take off, offboard to the start, fly, land, auto-disarm) and score it. The original
 value is restored at the end, whatever happens (STYLE habit 9). A tqdm bar shows progress.
 """
@@ -17,11 +17,11 @@ import numpy as np
 from tqdm import tqdm
 
 from autopilot.navigation.trajectory import CASES, make_trajectory
-from gcs_scripts import scoring
-from gcs_scripts.cases import fly_and_score
+from gcs_scripts.analysis import scoring
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import connect
-from gcs_scripts.flight import FlightPlan
+from gcs_scripts.client.vehicle import connect
+from gcs_scripts.flight.cases import fly_and_score
+from gcs_scripts.flight.plan import FlightPlan
 
 __all__ = ["TuneRow", "run", "main", "format_tune_table"]
 
@@ -93,7 +93,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.tune", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m gcs_scripts.tools.tune", description=__doc__.splitlines()[0])
     add_connection_args(p, timeout_default=30.0)
     p.add_argument("name", help="parameter to step")
     p.add_argument("values", type=float, nargs="+", help="values to fly")
@@ -107,23 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--verbose", action="store_true", help="print vehicle messages and wait progress")
     a = p.parse_args(argv)
     plan = FlightPlan(hover_height_m=a.height, lead_s=a.lead)
-    return guarded(
-        lambda: (
-            run(
-                a.name,
-                a.values,
-                case=a.case,
-                connect_str=a.connect,
-                timeout_s=a.timeout,
-                plan=plan,
-                duration_s=a.duration,
-                truth_csv=a.truth_csv,
-                verbose=a.verbose,
-            ),
-            0,
-        )[1],
-        p.prog,
-    )
+
+    def go() -> None:
+        run(a.name, a.values, case=a.case, connect_str=a.connect, timeout_s=a.timeout, plan=plan,
+            duration_s=a.duration, truth_csv=a.truth_csv, verbose=a.verbose)
+
+    return guarded(go, p.prog)
 
 
 if __name__ == "__main__":

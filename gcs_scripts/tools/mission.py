@@ -1,7 +1,7 @@
-"""Upload a waypoint mission, fly it, report the items reached, download it back (issue 5).
+"""Upload a waypoint mission, fly it, report the items reached, download it back.
 
-    python -m gcs_scripts.mission square.yaml          # YAML mission (gcs_scripts.mission_files)
-    python -m gcs_scripts.mission survey.plan          # QGroundControl .plan file
+    python -m gcs_scripts.tools.mission square.yaml          # YAML mission (gcs_scripts.client.mission_files)
+    python -m gcs_scripts.tools.mission survey.plan          # QGroundControl .plan file
 
 The flight card: clear the vehicle's mission, upload, download and compare (the upload is
 checked before anything flies), arm (retrying while the pre-arm checks fail), switch to
@@ -14,9 +14,12 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 
+from autopilot.navigation.mission_items import MissionItem
 from gcs_scripts.cli import add_connection_args, guarded
-from gcs_scripts.client import MissionError, MissionItem, Vehicle, connect, mavlink
-from gcs_scripts.flight import arm_when_ready
+from gcs_scripts.client import mission_files
+from gcs_scripts.client.protocols import same_item
+from gcs_scripts.client.vehicle import MissionError, Vehicle, connect, mavlink
+from gcs_scripts.flight.plan import arm_when_ready
 
 __all__ = ["MissionReport", "run", "main", "load_items", "fly_mission"]
 
@@ -32,17 +35,15 @@ class MissionReport:
 
 
 def load_items(path: str) -> list[MissionItem]:
-    """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.mission_files`."""
-    from gcs_scripts import mission_files
-
+    """Mission items of a YAML or .plan file, through :mod:`gcs_scripts.client.mission_files`."""
     plan = mission_files.load_mission(path)
-    return [MissionItem.from_msg(it) for it in plan.mission]
+    return list(plan.mission)
 
 
 def _compare(sent: list[MissionItem], got: list[MissionItem]) -> list[str]:
     if len(sent) != len(got):
         return [f"count: sent {len(sent)}, downloaded {len(got)}"]
-    return [f"item {a.seq}: sent {a}, downloaded {b}" for a, b in zip(sent, got) if not a.same_as(b)]
+    return [f"item {a.seq}: sent {a}, downloaded {b}" for a, b in zip(sent, got) if not same_item(a, b)]
 
 
 def fly_mission(v: Vehicle, items: list[MissionItem], timeout_s: float, progress=print) -> MissionReport:
@@ -110,7 +111,9 @@ def run(path: str, *, connect_str: str, timeout_s: float, fly: bool = True, prog
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m gcs_scripts.mission", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.tools.mission", description=__doc__.splitlines()[0]
+    )
     add_connection_args(p, timeout_default=30.0)
     p.add_argument("file", help="mission file: YAML or QGroundControl .plan")
     p.add_argument("--upload-only", action="store_true", help="upload and verify, do not fly")

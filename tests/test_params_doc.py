@@ -1,6 +1,6 @@
 """The README parameter table and docs/parameters.md are generated from the schema and current."""
 
-from autopilot.params.store import docs as params_doc
+from autopilot.params import docs as params_doc
 
 
 def test_parameter_reference_is_not_stale():

@@ -1,4 +1,4 @@
-"""``python -m autopilot`` / ``navig8-autopilot``: the autopilot process shell (DESIGN §6).
+"""``python -m autopilot`` / ``navig8-autopilot``: the autopilot process shell (design.md §6).
 
 Parses the command line, builds :class:`autopilot.app.Autopilot`, runs its loop until
 SIGINT/SIGTERM. Ports follow PX4 SITL: the simulator connects to UDP 4560; ground-station
@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.mavlink.framing import parse_hostport
+from autopilot.mavlink.simlink import MAX_SPEED_HINT
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, ConfigError
 from autopilot.model.geo import Home
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
@@ -147,7 +148,7 @@ def config_from_args(args):
     if not 1 <= sysid <= 255:
         raise ValueError("--sysid must be in [1, 255]")
     if args.speed == "max":
-        speed = 50.0
+        speed = MAX_SPEED_HINT
     else:
         try:
             speed = float(args.speed)

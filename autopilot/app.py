@@ -1,4 +1,4 @@
-"""The autopilot process: the flight core, the vehicle and the MAVLink services, wired (DESIGN §6, §8).
+"""The autopilot process: the flight core, the vehicle and the MAVLink services, wired (design.md §6, §8).
 
 :class:`Autopilot` builds the parts from an :class:`AutopilotConfig` (the command line of
 ``autopilot.__main__``): the airframe and parameters, the flight core (estimator, controller;

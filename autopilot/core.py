@@ -1,4 +1,4 @@
-"""The flight core: estimator + cascaded controller, one step per IMU sample (DESIGN §4, §5, §6.1).
+"""The flight core: estimator + cascaded controller, one step per IMU sample (design.md §4, §5, §6.1).
 
 This is the code both ways of flying run. The autopilot process's loop (:mod:`autopilot.loop`)
 calls, for every new HIL_SENSOR, :meth:`FlightCore.estimate`, then the vehicle's step (which

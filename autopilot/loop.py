@@ -1,5 +1,5 @@
 """The autopilot process's loop: select on the sockets, one lockstep vehicle step per new
-HIL_SENSOR (DESIGN §6, §6.1), the ground-station messages in and out.
+HIL_SENSOR (design.md §6, §6.1), the ground-station messages in and out.
 
 One loop, driven by the plant: every *new* HIL_SENSOR is one vehicle step::
 

@@ -1,4 +1,4 @@
-"""The autopilot process's CPU per step, in process, free of the other processes' noise (issue 4).
+"""The autopilot process's CPU per step, in process, free of the other processes' noise.
 
 On a 2-core machine the two-process benchmark (``bench/loop.py``) moves by ±30 % from run to
 run, more than most single optimisations give. This tool separates the autopilot from the

@@ -1,4 +1,4 @@
-"""Benchmark of the autopilot step and the in-process loop (issue 3 benchmark).
+"""Benchmark of the autopilot step and the in-process loop.
 
     python bench/control.py [--out bench/results/control.json] [--duration 150]
 

@@ -1,4 +1,4 @@
-"""Benchmark of the Navig8 EKF (issue 3 benchmark; DESIGN.md §5 costs): median µs per call.
+"""Benchmark of the Navig8 EKF (design.md §5 costs): median µs per call.
 
     /work/venv/bin/python bench/ekf.py [--out bench/results/ekf.json] [--steps 5000] [--seed 1]
 

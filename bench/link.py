@@ -1,4 +1,4 @@
-"""Simulator-link benchmark (DESIGN §6.1): µs per step on each end of the lockstep link.
+"""Simulator-link benchmark (design.md §6.1): µs per step on each end of the lockstep link.
 
 1. Codec only (no sockets): the plant's encode + pack of one step (fix every other step,
    truth, HIL_SENSOR) and decode of the answer; the autopilot's parse + decode of the step

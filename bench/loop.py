@@ -1,4 +1,4 @@
-"""Two-process loop benchmark (issue 4, Benchmark; DESIGN §6.1-§6.2, §7).
+"""Two-process loop benchmark (design.md §6.1-§6.2, §7).
 
 Starts ``python -m autopilot`` and ``python -m sitl`` as a :class:`gcs_scripts.flight.launch.SitlPair`
 (free ports, lockstep, ``--speed max``, EKF in the loop, default telemetry), connects as a
@@ -7,7 +7,7 @@ ground station, and measures:
 1. the time to download all parameters: PARAM_REQUEST_LIST until every one of the N
    PARAM_VALUEs has arrived (:meth:`gcs_scripts.client.vehicle.Vehicle.fetch_all_params`), repeated,
    on the ground while the pair steps at full speed (target < 0.3 s);
-2. the real-time factor of the paper path (DESIGN §7, 150 s) flown by the ground-station
+2. the real-time factor of the paper path (design.md §7, 150 s) flown by the ground-station
    flight card (:func:`gcs_scripts.flight.plan.fly_case`: arm, take off, move to the start,
    time-tagged offboard setpoints ahead of the vehicle clock, land): simulated seconds over
    wall seconds **of the path phase** (target ≥ 20×; ArduPilot's autotest runs its C++ SITL
@@ -56,7 +56,7 @@ from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan, fly_case
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Targets of issue 4's Benchmark section.
+#: The loop's speed targets (real-time factor of the two-process flight, README speed table).
 TARGET_REALTIME_FACTOR = 20.0
 TARGET_PARAM_DOWNLOAD_S = 0.3
 #: Vehicle-time spacing of the listener's samples [ms].

@@ -1,4 +1,4 @@
-"""Where each lockstep step's wall time goes, inside the real processes (issue 4, Benchmark).
+"""Where each lockstep step's wall time goes, inside the real processes.
 
 ``bench/loop.py`` gives the real-time factor and each process's CPU per step; this tool splits
 the step. It flies ``bench/loop.py``'s flight (its flight card, default telemetry, ``--duration``

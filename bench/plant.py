@@ -1,4 +1,4 @@
-"""Plant benchmark (issue 2): CPU µs per 10 ms of simulated time at the default settings.
+"""Plant benchmark: CPU µs per 10 ms of simulated time at the default settings.
 
 Measures, in one run, the same link step (10 RK4 physics substeps at 1 kHz with the
 actuator dynamics and the ground contact) through each backend of :mod:`sitl.dynamics`:

@@ -1,6 +1,6 @@
 # Navig8 airframe: paper Table 3 (Taherinezhad & Ramirez-Serrano, Aerospace 2023, 10, 843)
-# plus the choices DESIGN.md §3.1 makes where the paper is silent.
-# Frames: body B is forward-left-up (DESIGN §2). Every entry: value, unit, source.
+# plus the choices design.md §3.1 makes where the paper is silent.
+# Frames: body B is forward-left-up (design.md §2). Every entry: value, unit, source.
 # Both processes read this file: the plant as its physics, the autopilot as its model.
 mass:            {value: 5.0,     unit: kg,        source: "Table 3"}
 gravity:         {value: 9.81,    unit: m/s^2,     source: "Table 3"}
@@ -22,12 +22,12 @@ r_tail:          {value: 0.098,   unit: m,         source: "Table 3 (r2)"}
 Ixx:             {value: 0.0667,  unit: kg*m^2,    source: "Table 3"}
 Iyy:             {value: 0.1492,  unit: kg*m^2,    source: "Table 3"}
 Izz:             {value: 0.2019,  unit: kg*m^2,    source: "Table 3"}
-Ixz:             {value: -0.0147, unit: kg*m^2,    source: "Table 3; enters I as -Ixz off-diagonal (DESIGN §3.4)"}
-dihedral:        {value: 10.0,    unit: deg,       source: "DESIGN §3.1 (paper gives none)"}
-omega_main_max:  {value: 7000.0,  unit: rad/s,     source: "DESIGN §3.1 (thrust-to-weight ~2.1)"}
-omega_tail_max:  {value: 30000.0, unit: rad/s,     source: "DESIGN §3.1 (tail carries the pitch trim, §4.6)"}
-tilt_max:        {value: 90.0,    unit: deg,       source: "DESIGN §3.1 (alpha in [-tilt_max, +tilt_max])"}
-motor_tau:       {value: 0.03,    unit: s,         source: "DESIGN §3.1 (first-order motor time constant)"}
-servo_tau:       {value: 0.04,    unit: s,         source: "DESIGN §3.1 (tilt servo time constant)"}
-servo_rate_max:  {value: 5.0,     unit: rad/s,     source: "DESIGN §3.1 (tilt servo rate limit)"}
-tail_reversible: {value: true,    unit: bool,      source: "DESIGN §3.1 (variable-pitch tail: signed thrust)"}
+Ixz:             {value: -0.0147, unit: kg*m^2,    source: "Table 3; enters I as -Ixz off-diagonal (design.md §3.4)"}
+dihedral:        {value: 10.0,    unit: deg,       source: "design.md §3.1 (paper gives none)"}
+omega_main_max:  {value: 7000.0,  unit: rad/s,     source: "design.md §3.1 (thrust-to-weight ~2.1)"}
+omega_tail_max:  {value: 30000.0, unit: rad/s,     source: "design.md §3.1 (tail carries the pitch trim, §4.6)"}
+tilt_max:        {value: 90.0,    unit: deg,       source: "design.md §3.1 (alpha in [-tilt_max, +tilt_max])"}
+motor_tau:       {value: 0.03,    unit: s,         source: "design.md §3.1 (first-order motor time constant)"}
+servo_tau:       {value: 0.04,    unit: s,         source: "design.md §3.1 (tilt servo time constant)"}
+servo_rate_max:  {value: 5.0,     unit: rad/s,     source: "design.md §3.1 (tilt servo rate limit)"}
+tail_reversible: {value: true,    unit: bool,      source: "design.md §3.1 (variable-pitch tail: signed thrust)"}

@@ -1,4 +1,4 @@
-# The paper's controller as written, with its Table 2 gains (DESIGN §4.4-§4.5): a parameter
+# The paper's controller as written, with its Table 2 gains (design.md §4.4-§4.5): a parameter
 # values file for `navig8 fly CASE --params params/paper-table2.yaml` (or `navig8 sim`, or
 # `python -m autopilot --params`; the autopilot persists PARAM_SETs into the file it is given,
 # so copy it first if you tune over MAVLink).

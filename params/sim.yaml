@@ -1,4 +1,4 @@
-# Simulation settings for the sitl plant (DESIGN §3.4-§3.6, §6.1). Each entry: value, unit, description.
+# Simulation settings for the sitl plant (design.md §3.4-§3.6, §6.1). Each entry: value, unit, description.
 # Loaded by sitl.config.SimConfig.from_yaml; unknown keys are an error.
 physics:
   rate_hz:        {value: 1000,   unit: Hz,  description: "fixed-step physics rate (RK4), >= 1 kHz"}
@@ -51,7 +51,7 @@ wind:
   V0:             {value: 5.0,    unit: m/s, description: "reference wind speed at h0 (paper Fig. 9 peak)"}
   h0:             {value: 5.0,    unit: m,   description: "reference height of the power-law profile (the hover height of the paper path)"}
   P:              {value: 0.143,  unit: "-", description: "power-law exponent (1/7, open terrain)"}
-  h_min:          {value: 0.1,    unit: m,   description: "height clamp of the wind profiles (DESIGN 3.5: h >= 0.1 m)"}
+  h_min:          {value: 0.1,    unit: m,   description: "height clamp of the wind profiles (design.md §3.5: h >= 0.1 m)"}
   gust_min_ratio: {value: 0.42,   unit: "-", description: "lower bound of the seeded gust envelope (2.1/5)"}
   gust_interval:  {value: 10.0,   unit: s,   description: "paper envelope cycle: a seeded dip, then a gradual recovery to 1"}
   gust_fall_time: {value: 1.0,    unit: s,   description: "paper envelope: time to fall to the cycle's seeded depth (< gust_interval)"}

@@ -1,4 +1,4 @@
-"""``python -m sitl`` / ``navig8-sitl``: the Navig8 plant process (DESIGN §3, §6.1).
+"""``python -m sitl`` / ``navig8-sitl``: the Navig8 plant process (design.md §3, §6.1).
 
 Builds the plant from the airframe and simulation YAML files and serves it over the
 lockstep simulator link (:mod:`sitl.link`). Bad arguments and bad YAML give one line on

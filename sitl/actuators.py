@@ -1,10 +1,10 @@
-"""Actuator models: first-order motors and rate-limited first-order tilt servos (DESIGN §3.1-3.2).
+"""Actuator models: first-order motors and rate-limited first-order tilt servos (design.md §3.1-3.2).
 
 Actuator state vector (everywhere in ``sitl``): ``(ω1, ω2, ω3, α1, α3)`` — rotor speeds
 [rad/s] (the tail signed: its sign is the sign of the command s, a reversed blade pitch) and
 tilts [rad].
 
-Command mapping (the HIL_ACTUATOR_CONTROLS channel map of DESIGN §6.1, via
+Command mapping (the HIL_ACTUATOR_CONTROLS channel map of design.md §6.1, via
 :class:`autopilot.model.datatypes.ActuatorCommand`)::
 
     ω1* = w1 ω_max,   ω3* = w3 ω_max          w1, w3 clipped to [0, 1]
@@ -65,7 +65,7 @@ def command_targets(cmd: ActuatorCommand, params: ActuatorParams, current: np.nd
 
     Parameters
     ----------
-    cmd : the normalised command (DESIGN §6.1).
+    cmd : the normalised command (design.md §6.1).
     params : limits.
     current : (5,) present actuator state; a non-finite tilt channel holds ``current[3|4]``.
     """

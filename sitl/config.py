@@ -1,4 +1,4 @@
-"""Checks of the plant's sections of ``params/sim.yaml`` (DESIGN §3.4-§3.6, §6.1).
+"""Checks of the plant's sections of ``params/sim.yaml`` (design.md §3.4-§3.6, §6.1).
 
 The file is read by :func:`autopilot.model.sim_config.load_sim_config` (shared with the
 autopilot process) into ``{section: {key: value}}``; each plant module turns its own section

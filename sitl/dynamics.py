@@ -1,4 +1,4 @@
-"""6-DOF rigid-body dynamics of the Navig8 with every force and moment term (DESIGN §3.2-3.4).
+"""6-DOF rigid-body dynamics of the Navig8 with every force and moment term (design.md §3.2-3.4).
 
 State ``x`` (13,): ``pos_W`` [0:3] m, ``vel_W`` [3:6] m/s (world z-up), ``q_WB`` [6:10]
 (unit, scalar first), ``omega_B`` [10:13] rad/s. Actuators ``act`` (5,): ``(ω1, ω2, ω3, α1, α3)``
@@ -34,7 +34,7 @@ Three implementations of the same right-hand side, tested against each other:
 * ``backend="numba"``: the fused scalar kernel :func:`_rhs` / :func:`_advance`, compiled
   with ``@njit(cache=True, fastmath=False)``; one call runs all substeps of a link step.
 * ``backend="python"``: the very same scalar source run by CPython (no numba).
-* ``backend="reference"``: :func:`rhs_reference`, readable numpy written from DESIGN's
+* ``backend="reference"``: :func:`rhs_reference`, readable numpy written from design.md's
   vectors (rotor_axes, cross products, the inertia matrix, :func:`sitl.ground.contact_wrench`).
 
 ``bench/plant.py`` measures all three.
@@ -254,7 +254,7 @@ _advance_py = _as_python(_advance, _rhs=_rhs_py)
 
 def rhs_reference(x: np.ndarray, act: np.ndarray, af: Airframe, ground: GroundParams,
                   force_ext_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """DESIGN §3.3-3.4 written with vectors. Returns ``(dx (13,), specific_force_B (3,))``."""
+    """design.md §3.3-3.4 written with vectors. Returns ``(dx (13,), specific_force_B (3,))``."""
     pos, vel, q, om = x[0:3], x[3:6], x[6:10], x[10:13]
     R = quat_to_R(q / np.linalg.norm(q))
     w1, w2, w3, a1, a3 = act

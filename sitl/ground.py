@@ -1,4 +1,4 @@
-"""Ground contact at world z = 0 (DESIGN.md §3.4: rest, touchdown, takeoff; no tunnelling).
+"""Ground contact at world z = 0 (design.md §3.4: rest, touchdown, takeoff; no tunnelling).
 
 Model: four landing feet, fixed points ``p_k`` in B (``(±gear_x, ±gear_y, -gear_height)``),
 each a one-sided spring-damper along world z with regularised Coulomb friction in the

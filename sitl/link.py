@@ -1,4 +1,4 @@
-"""The plant end of the lockstep simulator link: a HIL server over UDP (DESIGN §6.1).
+"""The plant end of the lockstep simulator link: a HIL server over UDP (design.md §6.1).
 
 The plant knows the autopilot's address (``--autopilot``, PX4's 127.0.0.1:4560) and speaks
 first. It sends from its own bound port (ephemeral unless ``--port``)::

@@ -1,6 +1,6 @@
 """The plant: airframe + dynamics + actuators + ground + wind + sensors, one link step at a time.
 
-DESIGN §3 (physics) and §6.1 (lockstep). :class:`Plant` is pure simulation: no sockets, no
+design.md §3 (physics) and §6.1 (lockstep). :class:`Plant` is pure simulation: no sockets, no
 clocks. One :meth:`Plant.step` advances exactly one link step (``1 / link.imu_rate_hz``; 10 ms
 and 10 physics substeps at the defaults) with the actuator command held, and returns the
 :class:`SensorFrame` stamped with the new simulation time. Time is integer microseconds and
@@ -41,12 +41,12 @@ from sitl.wind import WindModel, make_wind
 __all__ = ["SensorModel", "PlantState", "Plant"]
 
 US_PER_S = 1_000_000
-#: DESIGN §3.4: a fixed-step physics rate of at least 1 kHz, whatever the sensor and link rates.
+#: design.md §3.4: a fixed-step physics rate of at least 1 kHz, whatever the sensor and link rates.
 MIN_PHYSICS_RATE_HZ = 1000
 
 
 class SensorModel(Protocol):
-    """The plant's sensors (DESIGN §3.6): :class:`sitl.sensors.SensorSuite` or a test stub."""
+    """The plant's sensors (design.md §3.6): :class:`sitl.sensors.SensorSuite` or a test stub."""
 
     def measure(self, time_us: int, truth: TruthState, specific_force_B: np.ndarray) -> SensorSamples:
         """Samples due at ``time_us`` (``None`` where a sensor has no sample at this time)."""
@@ -95,7 +95,7 @@ class Plant:
             raise ConfigError(f"sim config: physics.integrator {integrator!r} is not available (rk4)")
         if rate_hz < MIN_PHYSICS_RATE_HZ:
             raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be at least "
-                              f"{MIN_PHYSICS_RATE_HZ} (DESIGN §3.4)")
+                              f"{MIN_PHYSICS_RATE_HZ} (design.md §3.4)")
         if rate_hz % imu_hz or US_PER_S % imu_hz:
             raise ConfigError(f"sim config: physics.rate_hz ({rate_hz}) must be a multiple of "
                               f"link.imu_rate_hz ({imu_hz}), and 1e6 / imu_rate_hz an integer number of µs")

@@ -1,4 +1,4 @@
-"""The plant's sensor suite: IMU, magnetometer, barometer, position fix, optional GPS (DESIGN.md §3.6).
+"""The plant's sensor suite: IMU, magnetometer, barometer, position fix, optional GPS (design.md §3.6).
 
 One :meth:`SensorSuite.measure` per link step (the IMU rate), in time order. All values are
 in the paper frames (W z-up, B forward-left-up) and SI; the link converts to FRD/NED.

@@ -1,4 +1,4 @@
-"""Numerical trim of the full plant (DESIGN §3.3, §4.6, §7: "start at the full-plant trim").
+"""Numerical trim of the full plant (design.md §3.3, §4.6, §7: "start at the full-plant trim").
 
 Given a pitch θ and a yaw ψ, at zero velocity and zero body rates and clear of the ground,
 solve the six unknowns ``(ω1, ω2 (signed), ω3, α1, α3, φ)`` so that the six accelerations of

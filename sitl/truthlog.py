@@ -2,7 +2,7 @@
 
 For scoring and plots, independent of the MAVLink wire (full float64 precision: every value
 is written with ``repr``, so a run's log is bit-exact and two logs can be compared as text).
-Frames and units are the paper's (DESIGN §2): W z-up, B forward-left-up, SI, rad.
+Frames and units are the paper's (design.md §2): W z-up, B forward-left-up, SI, rad.
 
 Columns::
 

@@ -136,7 +136,7 @@ class UdpPeer:
 
 # --- the autopilot and the plant as a pair, for the autopilot end-to-end tests -------------------
 #: Simulator-link silence the autopilot counts as link loss [vehicle s]; with ``--speed max`` (read
-#: as a speed of :data:`gcs_scripts.flight.launch.MAX_SPEED_HINT`) this is 0.5 s of wall time, well
+#: as a speed of :data:`autopilot.mavlink.simlink.MAX_SPEED_HINT`) this is 0.5 s of wall time, well
 #: above any scheduling hiccup of a loaded machine, so only a plant that really stopped trips it.
 PAIR_SIM_TIMEOUT_S = 25.0
 #: Wall seconds without vehicle-time progress before a pair's wait gives up.

@@ -1,8 +1,8 @@
-"""Issue 3 acceptance, flown in-process: the real plant and the flight core, no sockets.
+"""The flight-control acceptance, flown in-process: the real plant and the flight core, no sockets.
 
 Each test is a flight card: fly a case with ``gcs_scripts.flight.inprocess.fly_in_process`` and
 assert what the issue demands. Start: hovering at the full-plant trim at the path's start
-point, 5 m above the ground; EKF feedback aligns there first (DESIGN §4.7, §7).
+point, 5 m above the ground; EKF feedback aligns there first (design.md §4.7, §7).
 Figures measured when these were written are in the comments (seed 1).
 """
 
@@ -45,7 +45,7 @@ def test_paper_path_with_the_ekf_in_the_loop_beats_table4_and_the_ekf_is_consist
 
 @pytest.mark.parametrize("wind", ["paper", "none"], ids=["test2-wind", "test1-calm"])
 def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
-    # DESIGN §4.7 prototype (truth, NDI): x 0.021, y 0.024, z 0.0014, theta 0.0004, psi 0.0001
+    # design.md §4.7 prototype (truth, NDI): x 0.021, y 0.024, z 0.0014, theta 0.0004, psi 0.0001
     s = _score(fly_in_process("paper", wind=wind, feedback="truth", seed=1))
     _assert_beats_table4(s)
     assert s.rmse["x"] < 0.025 and s.rmse["z"] < 0.003 and s.rmse["theta"] < 0.001
@@ -76,7 +76,7 @@ def test_the_paper_profile_sets_every_table2_gain_and_otherwise_the_defaults_are
 def test_the_paper_profile_beats_table4(wind, feedback):
     # params/paper-table2.yaml, the paper's NDI + sigma-pi law with Table 2 gains. Measured (x, y,
     # z, theta, psi): Test 2 EKF 0.0213 0.0214 0.0032 0.0008 0.0019, truth 0.0203 0.0190 0.0015
-    # 0.0003 0.0001 (the prototype of DESIGN 4.7: 0.0207 0.0239 0.0014 0.0004 0.0001); Test 1
+    # 0.0003 0.0001 (the prototype of design.md §4.7: 0.0207 0.0239 0.0014 0.0004 0.0001); Test 1
     # EKF 0.0215 0.0098 0.0032 0.0008 0.0019, truth 0.0205 0.0060 0.0014 0.0004 0.0001
     _assert_beats_table4(_score(fly_in_process("paper", wind=wind, feedback=feedback, seed=1,
                                                param_overrides=_paper_profile())))

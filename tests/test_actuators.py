@@ -1,4 +1,5 @@
-"""Actuators: first-order motors, rate-limited servos, limits, arming and NaN handling (DESIGN §3.1-3.2)."""
+"""Actuators: first-order motors, rate-limited servos, limits, arming and NaN handling
+(design.md §3.1-3.2)."""
 
 import dataclasses
 import math

@@ -1,4 +1,4 @@
-"""Airframe constants and the effectiveness K (paper Table 3, Eq. 3-8; DESIGN §3.1, §4.1)."""
+"""Airframe constants and the effectiveness K (paper Table 3, Eq. 3-8; design.md §3.1, §4.1)."""
 
 import dataclasses
 

@@ -1,4 +1,4 @@
-"""Control allocation (paper Eq. 9-10; DESIGN §4.1, §6.1): round trips, limits, attitude first."""
+"""Control allocation (paper Eq. 9-10; design.md §4.1, §6.1): round trips, limits, attitude first."""
 
 import dataclasses
 import math

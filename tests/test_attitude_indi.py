@@ -1,4 +1,4 @@
-"""Attitude INDI (paper §4.1, Eq. 14-21; DESIGN §4.2)."""
+"""Attitude INDI (paper §4.1, Eq. 14-21; design.md §4.2)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The ``python -m autopilot`` command line (issue 4): help, refusals, several vehicles side by side.
+"""The ``python -m autopilot`` command line: help, refusals, several vehicles side by side.
 
 Bad arguments and bad YAML files end with exit code 2 and one line on stderr, never a
 traceback. The refusal cases run as concurrent processes (each costs an interpreter start).

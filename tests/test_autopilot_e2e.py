@@ -1,4 +1,4 @@
-"""The autopilot process end to end (issue 4): pymavlink as the ground station, real processes.
+"""The autopilot process end to end: pymavlink as the ground station, real processes.
 
 ``python -m autopilot`` and ``python -m sitl`` run on free loopback ports at ``--speed max``,
 each test with a private parameter values file in ``tmp_path`` (fixture ``start_pair`` in

@@ -1,4 +1,4 @@
-"""The whole CascadeController (DESIGN §4): parameters, steady state, guards, closed loops."""
+"""The whole CascadeController (design.md §4): parameters, steady state, guards, closed loops."""
 
 import math
 
@@ -128,7 +128,7 @@ def test_theta_reference_is_capped(af):
     assert out.theta_d == pytest.approx(math.radians(83), rel=1e-6)
 
 
-# --- closed loop on a small rigid-body model of our own (full rotor forces of DESIGN §3.3) ----------
+# --- closed loop on a small rigid-body model of our own (full rotor forces of design.md §3.3) ----------
 
 class _RigidBody:
     """6-DOF body with the actuators of :class:`ActuatorModel`, forces and moments of §3.3

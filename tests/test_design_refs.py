@@ -1,6 +1,6 @@
 """The design reference is inside the repository and every citation of it resolves.
 
-* every ``design.md §N.M`` (or ``DESIGN §N.M``) cited in the code and the docs names a
+* every ``design.md §N.M`` (or ``design.md §N.M``) cited in the code and the docs names a
   numbered heading of ``docs/design.md``;
 * every heading of ``docs/design.md`` carries a stable ``<a id="sN.M"></a>`` anchor on the
   line right before it, and the anchors are unique;
@@ -37,7 +37,7 @@ SKIP_DIRS = {".git", ".venv", "venv", "env", "__pycache__", "node_modules", ".py
              ".ruff_cache", "build", "dist", "out"}
 
 _NUM = r"\d+(?:\.\d+)*"
-#: "DESIGN §4.2", "design.md §3.4-§3.6", "DESIGN §3.2-3.4", "DESIGN.md §4, §5 and §6.1"
+#: "design.md §4.2", "design.md §3.4-§3.6", "design.md §3.2-3.4", "design.md §4, §5 and §6.1"
 CITATION = re.compile(
     rf"\bdesign(?:\.md)?\s*§\s*(?P<list>{_NUM}(?:\s*(?:[-–]\s*§?|(?:,|and|/)\s*§)\s*{_NUM})*)",
     re.IGNORECASE)
@@ -169,11 +169,11 @@ def test_the_design_reference_cites_no_issue_numbers():
 
 
 @pytest.mark.parametrize("line, expected", [
-    ("see DESIGN §4.2 for the law", ["4.2"]),
-    ("(DESIGN.md §3.4-§3.6, §6.1)", ["3.4", "3.6", "6.1"]),
-    ("DESIGN §3.2-3.4.", ["3.2", "3.4"]),
+    ("see design.md §4.2 for the law", ["4.2"]),
+    ("(design.md §3.4-§3.6, §6.1)", ["3.4", "3.6", "6.1"]),
+    ("design.md §3.2-3.4.", ["3.2", "3.4"]),
     ("design.md §4, §5 and §6.1", ["4", "5", "6.1"]),
-    ("DESIGN §6.2, 100 Hz", ["6.2"]),
+    ("design.md §6.2, 100 Hz", ["6.2"]),
 ])
 def test_citation_pattern(line, expected):
     got = [num for m in CITATION.finditer(line) for num in _cited_numbers(m.group("list"))]

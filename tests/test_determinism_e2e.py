@@ -1,4 +1,4 @@
-"""Determinism of the two-process flight: the same flight at any simulation speed (DESIGN §6.1, §6.2).
+"""Determinism of the two-process flight: the same flight at any simulation speed (design.md §6.1, §6.2).
 
 The ground-station script (:func:`gcs_scripts.flight.cases.run_case`) flies the paper path twice over
 UDP in lockstep, EKF in the loop, paper wind, the same seed: once at ``--speed max`` and once

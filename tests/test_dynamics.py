@@ -1,4 +1,4 @@
-"""6-DOF dynamics: every term of DESIGN §3.3, the rigid body of §3.4, RK4, and the three backends."""
+"""6-DOF dynamics: every term of design.md §3.3, the rigid body of §3.4, RK4, and the three backends."""
 
 import dataclasses
 import math

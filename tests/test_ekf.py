@@ -1,7 +1,7 @@
-"""Requirements of the Navig8 EKF (DESIGN.md §5, issue 3 acceptance point 3).
+"""Requirements of the Navig8 EKF (design.md §5).
 
 The truth is analytic: the paper path (Eq. 43) with smooth attitude, so the body rates and the
-specific force are exact; the sensors are simulated here with the DESIGN §3.6 noise figures
+specific force are exact; the sensors are simulated here with the design.md §3.6 noise figures
 (seeded): gyro 0.003 rad/s, accel 0.03 m/s² per sample at 100 Hz, turn-on biases and random
 walks, magnetometer 0.003 gauss at 100 Hz, fix 0.01 m at 50 Hz with latency, baro 0.1 m at 50 Hz.
 """
@@ -56,7 +56,7 @@ class Truth:
 
 def make_truth(T: float, seed: int, stationary: bool = False, accel_bias_step=None) -> Truth:
     """Paper path (x = 10 sin 0.1t, y = 2 cos 0.1t + 2, z = sin 0.1t, ψ = sin 0.05t, θ = 0.3 sin 0.1t,
-    φ = 0.05 sin 0.2t) at 2 m height, or at rest, with the sensors of DESIGN §3.6."""
+    φ = 0.05 sin 0.2t) at 2 m height, or at rest, with the sensors of design.md §3.6."""
     rng = np.random.default_rng(seed)
     n = int(round(T * 1e6 / DT_US)) + 1
     t_us = np.arange(n, dtype=np.int64) * DT_US

@@ -1,4 +1,4 @@
-"""The INDI low-pass filter (DESIGN §4.2): one second-order Butterworth, streaming, n channels."""
+"""The INDI low-pass filter (design.md §4.2): one second-order Butterworth, streaming, n channels."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""End-to-end flights of the two processes over UDP in lockstep, EKF in the loop (issue 5, CI).
+"""End-to-end flights of the two processes over UDP in lockstep, EKF in the loop (CI).
 
 Each flight starts ``python -m autopilot`` and ``python -m sitl`` as a
 :class:`gcs_scripts.flight.launch.SitlPair` on free ports (parallel-safe, pytest-xdist), with a
@@ -6,7 +6,7 @@ private copy of the parameter values (the user's params/autopilot.yaml is never 
 plant's ground-truth CSV in ``tmp_path``, at ``--speed max``; the fixture stops both processes
 however the test ends, and prints their last lines when it fails.
 
-* Paper Test 1 (no wind) and Test 2 (paper wind, seed 1), the full 150 s path of DESIGN §7,
+* Paper Test 1 (no wind) and Test 2 (paper wind, seed 1), the full 150 s path of design.md §7,
   flown by the one command ``navig8 fly paper`` (the ground-station script over MAVLink):
   every RMSE of the path phase at or below paper Table 4, the result JSON says
   ``"transport": "udp"``, and the paper-style plots are written.

@@ -1,4 +1,4 @@
-"""Frames: NED/FRD <-> paper-frame round trips and rotation conventions (DESIGN §2)."""
+"""Frames: NED/FRD <-> paper-frame round trips and rotation conventions (design.md §2)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Ground contact: rest, touchdown, takeoff, friction, levelling (DESIGN §3.4; sitl.ground)."""
+"""Ground contact: rest, touchdown, takeoff, friction, levelling (design.md §3.4; sitl.ground)."""
 
 import dataclasses
 

@@ -1,4 +1,4 @@
-"""The simulator-link codec: round trips, frames and PX4 bit masks (DESIGN §2, §6.1)."""
+"""The simulator-link codec: round trips, frames and PX4 bit masks (design.md §2, §6.1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Lateral NDI/INDI with the reference model (paper §4.2.2; DESIGN §4.4, §4.7)."""
+"""Lateral NDI/INDI with the reference model (paper §4.2.2; design.md §4.4, §4.7)."""
 
 import math
 

@@ -1,5 +1,5 @@
-"""The autopilot's cheaper per-step paths give exactly what the code they replace gave (issue 4,
-Benchmark): offboard setpoint conversion, the stream registry's early return."""
+"""The autopilot's cheaper per-step paths give exactly what the code they replace gave (the
+speed work): offboard setpoint conversion, the stream registry's early return."""
 
 from __future__ import annotations
 

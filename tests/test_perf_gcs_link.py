@@ -1,4 +1,4 @@
-"""The ground-station link's fast paths give what pymavlink gives (issue 4, Benchmark):
+"""The ground-station link's fast paths give what pymavlink gives:
 batched datagrams, advancing sequence numbers, the fast decoder of the offboard setpoints."""
 
 from __future__ import annotations

@@ -149,7 +149,7 @@ def test_physics_rate_below_1khz_is_refused():
 
 
 def test_the_1khz_physics_does_not_depend_on_the_link_rate():
-    # DESIGN §3.4: the physics rate is independent of the sensor and control rates. The same 1 kHz
+    # design.md §3.4: the physics rate is independent of the sensor and control rates. The same 1 kHz
     # RK4 substeps under a 50, 100 or 200 Hz link (20, 10 or 5 substeps per link step), with the
     # same command held over the same 20 ms intervals, give the same truth bit for bit at the
     # common times (a touchdown from 0.3 m included: the contact runs inside the substeps too).

@@ -1,4 +1,4 @@
-"""Stock ground-station software against the real autopilot process (issue 4, "Real clients").
+"""Stock ground-station software against the real autopilot process.
 
 * **MAVSDK** (the native ``mavsdk`` 4.x binding, its asyncio API; no mavsdk_server process):
   connects with ``udpin://0.0.0.0:PORT`` on the autopilot's API destination, reads position

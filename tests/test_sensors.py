@@ -1,4 +1,4 @@
-"""Plant sensor suite (sitl.sensors; DESIGN.md §3.6)."""
+"""Plant sensor suite (sitl.sensors; design.md §3.6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sigma-pi network (paper §4.2.3, Eq. 33-42; DESIGN §4.4)."""
+"""Sigma-pi network (paper §4.2.3, Eq. 33-42; design.md §4.4)."""
 
 import numpy as np
 import pytest

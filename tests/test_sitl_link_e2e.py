@@ -1,5 +1,5 @@
 """The lockstep simulator link end to end: the real ``python -m sitl`` over loopback UDP, with a
-test-side pymavlink peer (and the autopilot's own SimLink) as the autopilot (DESIGN §6.1)."""
+test-side pymavlink peer (and the autopilot's own SimLink) as the autopilot (design.md §6.1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reference trajectories (DESIGN §7): analytic derivatives against finite differences."""
+"""Reference trajectories (design.md §7): analytic derivatives against finite differences."""
 
 import math
 

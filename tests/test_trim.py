@@ -1,4 +1,4 @@
-"""Full-plant trim (sitl.trim): an equilibrium of every term, asymmetric as DESIGN §3.3/§4.6 says."""
+"""Full-plant trim (sitl.trim): an equilibrium of every term, asymmetric as design.md §3.3/§4.6 says."""
 
 import dataclasses
 import math
@@ -30,7 +30,7 @@ def test_hover_trim_is_asymmetric_and_the_tail_carries_the_reaction_torque_pitch
     tr = solve_trim(AF, 0.0)
     a = tr.actuators
     tail_N = AF.k_T_tail * a.omega2 * abs(a.omega2)
-    assert 1.5 < tail_N < 2.0  # DESIGN §4.6: about 1.75 N just to hover with gamma = 10 deg
+    assert 1.5 < tail_N < 2.0  # design.md §4.6: about 1.75 N just to hover with gamma = 10 deg
     assert abs(a.omega1 - a.omega3) > 1.0 and abs(tr.phi) > 1e-5
     assert 4700 < a.omega1 < 4900 and 4700 < a.omega3 < 4900
 

@@ -1,4 +1,4 @@
-"""Wind models (sitl.wind, sitl.wind.paper, sitl.wind.dryden; DESIGN.md §3.5)."""
+"""Wind models (sitl.wind, sitl.wind.paper, sitl.wind.dryden; design.md §3.5)."""
 
 from __future__ import annotations
 

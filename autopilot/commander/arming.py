@@ -1,4 +1,4 @@
-"""Arming rules of the commander (DESIGN §6.2): the pre-arm checks and PX4's auto-disarm. Pure.
+"""Arming rules of the commander (design.md §6.2): the pre-arm checks and PX4's auto-disarm. Pure.
 
 :func:`prearm_failures` lists why the vehicle may not arm now (empty: it may). :class:`AutoDisarm`
 disarms after any landing (the land detector firing while armed, in any mode, or the touchdown

@@ -1,4 +1,4 @@
-"""Failsafe detection (DESIGN §6.2; docs/mavlink.md "Failsafes"). Pure: values in, triggers out.
+"""Failsafe detection (design.md §6.2; docs/mavlink.md "Failsafes"). Pure: values in, triggers out.
 
 Five conditions, each with a timeout counted in vehicle time and an action parameter:
 
@@ -21,7 +21,7 @@ geofence               horizontal distance from home >             none         
 A trigger is an edge: it fires once when its condition becomes true and re-arms when the
 condition clears. The ground-station and offboard links run on the sender's wall clock: their
 timeouts are multiplied by ``link_time_scale`` (vehicle seconds per wall second, >= 1, set by
-the shell from the simulation speed), as DESIGN §6.2 asks (wall-clock links are scaled by the
+the shell from the simulation speed), as design.md §6.2 asks (wall-clock links are scaled by the
 speed factor). Actions are ordered by severity (none < hold < RTL < land < disarm).
 """
 

@@ -1,4 +1,4 @@
-"""Landed detection (DESIGN §6.2; PX4 ``land_detector`` in spirit). Pure.
+"""Landed detection (design.md §6.2; PX4 ``land_detector`` in spirit). Pure.
 
 The vehicle is *landed* once its estimated height above the ground plane (the home altitude,
 W z = 0) is below LNDMC_ALT_GND and its vertical speed magnitude below LNDMC_Z_VEL_MAX,

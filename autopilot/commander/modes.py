@@ -1,4 +1,4 @@
-"""Flight modes and their MAVLink encodings (DESIGN §6.2; docs/mavlink.md "Modes").
+"""Flight modes and their MAVLink encodings (design.md §6.2; docs/mavlink.md "Modes").
 
 The HEARTBEAT ``custom_mode`` uses PX4's layout (``src/modules/commander/px4_custom_mode.h``)::
 

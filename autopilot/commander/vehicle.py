@@ -1,4 +1,4 @@
-"""The commander: modes, arming, landed detection, failsafes, auto-disarm (DESIGN §6.2, §8).
+"""The commander: modes, arming, landed detection, failsafes, auto-disarm (design.md §6.2, §8).
 
 Pure: no sockets, no clocks. The process shell calls :meth:`Vehicle.step` once per vehicle
 step (100 Hz, the HIL_SENSOR clock) and hands :attr:`VehicleOutput.ref` to the flight core;
@@ -98,7 +98,7 @@ class Vehicle:
     def awaiting_setpoints(self, now_us: int) -> bool:
         """True while a scheduled offboard stream (setpoints ahead of the vehicle clock) has not
         yet covered ``now_us``, in any mode: the shell then holds the step briefly so the ground
-        station can catch up, and a script flies the same at any speed and load (DESIGN §6.2)."""
+        station can catch up, and a script flies the same at any speed and load (design.md §6.2)."""
         until = self._off.scheduled_until_us
         return until is not None and until < now_us
 

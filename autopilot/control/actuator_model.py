@@ -1,4 +1,4 @@
-"""The autopilot's model of its actuators, driven by its own commands (DESIGN §3.1, §4.2).
+"""The autopilot's model of its actuators, driven by its own commands (design.md §3.1, §4.2).
 
 INDI needs the moment the actuators make *now* (τ_0 of paper Eq. 20) and the forces
 (û_0 of Eq. 27). Nothing measures them, so the autopilot runs this model of the actuators
@@ -71,7 +71,7 @@ class ActuatorModel:
         u1, u3 = s1 * math.cos(a1), s3 * math.cos(a3)
         self.U = np.array((u1, s1 * math.sin(a1), u3, s3 * math.sin(a3), w2 * abs(w2)))
         self.v = self._K.dot(self.U)  # [L M N X Z] in the controller's model (Eq. 6-8); .dot: as @, cheaper
-        # Side force of the dihedral, not in K (DESIGN §3.3): Y = k_T sin γ (u3 − u1).
+        # Side force of the dihedral, not in K (design.md §3.3): Y = k_T sin γ (u3 − u1).
         self.Y = self._kY * (u3 - u1)
 
     @property

@@ -1,4 +1,4 @@
-"""Control allocation: [L M N X Z] → U → actuators → normalised channels (DESIGN §4.1, §6.1).
+"""Control allocation: [L M N X Z] → U → actuators → normalised channels (design.md §4.1, §6.1).
 
 Paper Eq. 9-10 with the effectiveness K of :mod:`autopilot.model.airframe` (factored once)::
 
@@ -67,7 +67,7 @@ class AllocationResult(NamedTuple):
     U : (5,) the allocated U (feasible).
     omega1, omega3 : main rotor speeds [rad/s]; omega2 : signed tail speed [rad/s].
     alpha1, alpha3 : tilts [rad].
-    cmd : (w1, tail, w3, a1, a3), the normalised channels of DESIGN §6.1.
+    cmd : (w1, tail, w3, a1, a3), the normalised channels of design.md §6.1.
     achieved : (5,) K U, the [L M N X Z] the allocation actually makes.
     saturated : True when a limit bit (the WLS path was taken).
     """

@@ -1,4 +1,4 @@
-"""Attitude INDI (paper §4.1, Eq. 14-21; DESIGN §4.2).
+"""Attitude INDI (paper §4.1, Eq. 14-21; design.md §4.2).
 
 Outer law: the cascade reading of paper Table 2 (angle P → rate setpoint, rate D → angular
 acceleration) with feed-forward, on the ZYX Euler angles ϑ = (φ, θ, ψ)::
@@ -52,7 +52,7 @@ class AttitudeIndi:
     Parameters
     ----------
     inertia : ndarray, shape (3, 3)
-        I [kg·m²] (DESIGN §3.4).
+        I [kg·m²] (design.md §3.4).
     gains : AttitudeGains
     """
 

@@ -1,5 +1,5 @@
 """The cascaded NDI/INDI controller: one step from IMU + estimate + reference to the actuator
-channels (DESIGN §4; paper §4).
+channels (design.md §4; paper §4).
 
 Per step (order matters; the INDI increments need the actuators' state *now*)::
 
@@ -96,7 +96,7 @@ class ControlGains:
 
     @classmethod
     def defaults(cls) -> ControlGains:
-        """The schema defaults (paper Table 2, DESIGN §4.5)."""
+        """The schema defaults (paper Table 2, design.md §4.5)."""
         return cls.from_params(ParamStore.load(values_path=None, persist=False))
 
 
@@ -104,7 +104,7 @@ class ControlGains:
 class ControlOutput:
     """One controller step.
 
-    cmd : (w1, tail, w3, a1, a3), the normalised channels of DESIGN §6.1.
+    cmd : (w1, tail, w3, a1, a3), the normalised channels of design.md §6.1.
     U : (5,) allocated U.  demand : (5,) demanded [L M N X Z] [N·m, N].
     achieved : (5,) K U, what the allocation makes.
     phi_d, theta_d : attitude commands [rad] (theta_d after the cap).
@@ -137,7 +137,7 @@ class ControlOutput:
 
 
 class CascadeController:
-    """The whole controller (DESIGN §4) at one fixed step.
+    """The whole controller (design.md §4) at one fixed step.
 
     Parameters
     ----------

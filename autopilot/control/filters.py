@@ -1,4 +1,4 @@
-"""Second-order Butterworth low-pass filter, streaming, vectorised over channels (DESIGN §4.2).
+"""Second-order Butterworth low-pass filter, streaming, vectorised over channels (design.md §4.2).
 
 One filter class serves every INDI loop: the gyro, the accelerometer and the actuator-model
 moments and forces all pass through *the same* filter, so that the measured angular

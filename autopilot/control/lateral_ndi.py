@@ -1,5 +1,5 @@
 """Lateral (y) loop: NDI with a reference model and the sigma-pi network (paper §4.2.2;
-DESIGN §4.4), and the INDI variant of DESIGN §4.7 (beyond the paper).
+design.md §4.4), and the INDI variant of design.md §4.7 (beyond the paper).
 
 Model (paper Eq. 28-31), with the roll as the input u_y = sin φ::
 
@@ -12,7 +12,7 @@ Pseudo-control (Eq. 32)::
 Inversion:
 
 * ``law = 0`` NDI (paper): u_y = (v − f)/g; with ``use_side_force`` the modelled side force Y of
-  the dihedral (DESIGN §3.3; the paper drops it) enters f as Y (sφ sθ sψ + cφ cψ)/m — it is
+  the dihedral (design.md §3.3; the paper drops it) enters f as Y (sφ sθ sψ + cφ cψ)/m — it is
   what the vehicle trims with a small roll against (≈ 4e-4 rad in hover), otherwise a
   steady 4 mm lateral offset that the network's dead zone leaves in place;
 * ``law = 1`` INDI: u_y = sin φ_f + (v − ÿ_f)/g, with ÿ_f the measured lateral inertial

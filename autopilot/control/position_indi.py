@@ -1,4 +1,4 @@
-"""Position INDI for x and z (paper §4.2.1, Eq. 22-27; DESIGN §4.3).
+"""Position INDI for x and z (paper §4.2.1, Eq. 22-27; design.md §4.3).
 
 PID with feed-forward on x̂ = (x, z) (parallel form, paper Table 2)::
 

@@ -1,4 +1,4 @@
-"""Sigma-pi adaptive network for the lateral loop (paper §4.2.3, Eq. 33-42; DESIGN §4.4).
+"""Sigma-pi adaptive network for the lateral loop (paper §4.2.3, Eq. 33-42; design.md §4.4).
 
 Output and basis::
 
@@ -47,7 +47,7 @@ def lyapunov_P(k_p: float, k_d: float) -> np.ndarray:
 
 @dataclass(frozen=True, slots=True)
 class NetworkParams:
-    """Network tunables (DESIGN §4.5 defaults).
+    """Network tunables (design.md §4.5 defaults).
 
     enabled : False makes v_ad ≡ 0 and freezes W.
     gamma : learning rate Γ [-]; e0 : dead zone on εᵀPε [m²]; kappa : e-modification κ [-].

@@ -1,4 +1,4 @@
-"""Stationary alignment of the Navig8 EKF (DESIGN.md §5): gyro bias from the mean, attitude by
+"""Stationary alignment of the Navig8 EKF (design.md §5): gyro bias from the mean, attitude by
 TRIAD from gravity (primary) and the magnetic field (secondary), and the initial covariance that
 goes with it.
 

@@ -1,5 +1,5 @@
 """Settings of the Navig8 EKF (autopilot/estimation/ekf.py) and their parameter names
-(params/schema/estimator.yaml, DESIGN.md §5)."""
+(params/schema/estimator.yaml, design.md §5)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Navig8 15-state error-state EKF (DESIGN.md §5) on ``filterpy.kalman.ExtendedKalmanFilter``.
+"""The Navig8 15-state error-state EKF (design.md §5) on ``filterpy.kalman.ExtendedKalmanFilter``.
 
 State: nominal ``p_W, v_W, q_WB, b_g, b_a`` propagated from every IMU sample; error
 ``δp, δv, δθ, δb_g, δb_a`` (15) carried by the covariance ``P`` (models.py gives the equations).

@@ -1,4 +1,4 @@
-"""Health reporting of the Navig8 EKF (DESIGN.md §5): per-sensor innovation statistics, flags."""
+"""Health reporting of the Navig8 EKF (design.md §5): per-sensor innovation statistics, flags."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ class InnovationHealth:
 
 @dataclass(frozen=True, slots=True)
 class EkfHealth:
-    """Estimator health (DESIGN §5): the autopilot acts on ``diverged`` and ``starved``.
+    """Estimator health (design.md §5): the autopilot acts on ``diverged`` and ``starved``.
 
     cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace : its sum.
     resets : position resets to the fix (EKF_FIX_RESET); imu_rejected : non-finite IMU samples

@@ -1,4 +1,4 @@
-"""Process and measurement models of the Navig8 error-state EKF (DESIGN.md §2, §5).
+"""Process and measurement models of the Navig8 error-state EKF (design.md §2, §5).
 
 Pure functions, no state. Two versions of each piece live here:
 
@@ -6,7 +6,7 @@ Pure functions, no state. Two versions of each piece live here:
 * plain numpy builders of F, Q, H and h -- the reference the kernels are tested against, and
   what the filterpy backend (:class:`filterpy.kalman.ExtendedKalmanFilter`) consumes.
 
-Frames (DESIGN §2): world W z-up, body B forward-left-up, gravity ``g_W = (0, 0, -g)``. The
+Frames (design.md §2): world W z-up, body B forward-left-up, gravity ``g_W = (0, 0, -g)``. The
 accelerometer measures the specific force ``f_B = R_WBᵀ (a_W - g_W)``.
 
 Nominal state ``xn`` (16): ``p_W (0:3), v_W (3:6), q_WB (6:10, w x y z), b_g (10:13), b_a (13:16)``.
@@ -22,7 +22,7 @@ local error), with ``ω = ω_m - b_g`` and ``a = f_m - b_a``::
     δḃ_g = w_g,   δḃ_a = w_a
 
 discretised to first order, ``F = I + A dt``; the process noise is diagonal with the IMU noise
-given *per sample* (the sim's convention, DESIGN §3.6): ``Q_v = σ_a² dt²``, ``Q_θ = σ_g² dt²``,
+given *per sample* (the sim's convention, design.md §3.6): ``Q_v = σ_a² dt²``, ``Q_θ = σ_g² dt²``,
 and the bias random walks as densities: ``Q_bg = σ_bgw² dt``, ``Q_ba = σ_baw² dt``.
 """
 

@@ -1,4 +1,4 @@
-"""The command protocol: COMMAND_LONG / COMMAND_INT -> COMMAND_ACK (DESIGN §6.2; docs/mavlink.md).
+"""The command protocol: COMMAND_LONG / COMMAND_INT -> COMMAND_ACK (design.md §6.2; docs/mavlink.md).
 
 mavlink.io "Command Protocol": every command addressed to us (system id, component 1 or 0) is
 answered with exactly one COMMAND_ACK, to the sender (``target_system/component`` = its ids):

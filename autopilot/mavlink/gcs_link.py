@@ -1,4 +1,4 @@
-"""Ground-station UDP links, PX4-SITL style (DESIGN §6.2).
+"""Ground-station UDP links, PX4-SITL style (design.md §6.2).
 
 PX4 SITL binds one UDP port per link and sends to a well-known remote port: the ground
 station link sends to 14550 (QGroundControl, MAVProxy listen there), the API link to 14540

@@ -1,4 +1,4 @@
-"""Identity: HEARTBEAT, AUTOPILOT_VERSION, the standard-modes messages, STATUSTEXT (DESIGN §6.2).
+"""Identity: HEARTBEAT, AUTOPILOT_VERSION, the standard-modes messages, STATUSTEXT (design.md §6.2).
 
 mavlink.io "Heartbeat/Connection Protocol": HEARTBEAT at 1 Hz from component 1
 (MAV_COMP_ID_AUTOPILOT1), ``type`` MAV_TYPE_TRICOPTER (ground stations show multirotor

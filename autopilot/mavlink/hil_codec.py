@@ -1,4 +1,4 @@
-"""The simulator-link messages <-> the shared datatypes (DESIGN §2, §6.1).
+"""The simulator-link messages <-> the shared datatypes (design.md §2, §6.1).
 
 Both ends of the lockstep link use this module: the plant (``sitl.link``) encodes a
 :class:`~autopilot.model.datatypes.SensorFrame` and decodes the autopilot's actuator message; the
@@ -124,7 +124,7 @@ def _u16(x: float) -> int:
 
 
 class HilCodec:
-    """Encoder/decoder of the simulator-link messages about one home (DESIGN §6.1).
+    """Encoder/decoder of the simulator-link messages about one home (design.md §6.1).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""MAVLink mission microservice (DESIGN §6.2; https://mavlink.io/en/services/mission.html).
+"""MAVLink mission microservice (design.md §6.2; https://mavlink.io/en/services/mission.html).
 
 Operations, as the spec defines them (the vehicle is the server):
 

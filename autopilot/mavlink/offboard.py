@@ -1,4 +1,4 @@
-"""Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (DESIGN §6.2).
+"""Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET (design.md §6.2).
 
 mavlink.io "Offboard Control" / PX4 offboard mode conventions:
 
@@ -11,7 +11,7 @@ mavlink.io "Offboard Control" / PX4 offboard mode conventions:
   :class:`autopilot.navigation.setpoints.OffboardTracker` for how partial setpoints are flown.
 * The body-pitch setpoint of this tilt-rotor (it can hover pitched, paper §5) comes from
   SET_ATTITUDE_TARGET: the pitch of ``q`` (ZYX Euler of the NED<-FRD quaternion) is the
-  pitch setpoint, θ_W = −pitch_FRD (DESIGN §2); ``body_pitch_rate`` (unless
+  pitch setpoint, θ_W = −pitch_FRD (design.md §2); ``body_pitch_rate`` (unless
   BODY_PITCH_RATE_IGNORE) is its rate feed-forward. **Roll, yaw, the roll/yaw rates and the
   thrust are ignored**: roll is made by the lateral loop and heading comes from
   SET_POSITION_TARGET_LOCAL_NED. With ATTITUDE_IGNORE set nothing is applied. The pitch holds

@@ -1,4 +1,4 @@
-"""MAVLink parameter microservice (DESIGN §6.2; https://mavlink.io/en/services/parameter.html).
+"""MAVLink parameter microservice (design.md §6.2; https://mavlink.io/en/services/parameter.html).
 
 Serves the :class:`autopilot.params.ParamStore` to ground stations:
 

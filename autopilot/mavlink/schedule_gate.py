@@ -1,4 +1,4 @@
-"""Setpoint-gated lockstep: scheduled offboard streams and deferred commands (DESIGN §6.2).
+"""Setpoint-gated lockstep: scheduled offboard streams and deferred commands (design.md §6.2).
 
 A ground station that schedules offboard setpoints ahead of the vehicle clock
 (``time_boot_ms`` in the future) gets two guarantees, which together make a script's flight

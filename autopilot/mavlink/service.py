@@ -1,4 +1,4 @@
-"""The shape every ground-station microservice has (DESIGN §6.2).
+"""The shape every ground-station microservice has (design.md §6.2).
 
 A service is a small object with two methods, driven by the process shell
 (``autopilot.__main__``), which owns the sockets and the vehicle clock:

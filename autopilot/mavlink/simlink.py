@@ -1,4 +1,4 @@
-"""The autopilot end of the lockstep simulator link (DESIGN §6.1).
+"""The autopilot end of the lockstep simulator link (design.md §6.1).
 
 The plant (``python -m sitl``) knows this end's address and speaks first: HEARTBEAT
 (link.heartbeat_hz, 1 Hz) until our HEARTBEAT comes back, then one step at a time: the position
@@ -40,8 +40,11 @@ from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec, encode_actuator
 from autopilot.model.datatypes import ActuatorCommand, SensorFrame, TruthState
 from autopilot.model.geo import Home
 
-__all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT"]
+__all__ = ["SimStep", "SimLink", "DEFAULT_SIM_PORT", "MAX_SPEED_HINT"]
 
+#: The simulation speed assumed for ``--speed max`` (unpaced: the plant runs as fast as
+#: lockstep allows) where a vehicle-time timeout becomes a wall-clock window (``speed_factor``).
+MAX_SPEED_HINT = 50.0
 #: PX4's simulator port on the autopilot.
 DEFAULT_SIM_PORT = 4560
 _MAX_DATAGRAM = 65535
@@ -72,7 +75,7 @@ class SimStep:
 
 
 class SimLink:
-    """UDP endpoint the plant steps in lockstep (DESIGN §6.1).
+    """UDP endpoint the plant steps in lockstep (design.md §6.1).
 
     Parameters
     ----------

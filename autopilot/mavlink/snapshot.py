@@ -1,4 +1,4 @@
-"""The telemetry snapshot of a vehicle step (DESIGN §6.2): what :class:`~autopilot.mavlink.
+"""The telemetry snapshot of a vehicle step (design.md §6.2): what :class:`~autopilot.mavlink.
 telemetry.TelemetryService` streams, built from the flight core's and the vehicle's outputs of
 the step, only when a stream is due (:meth:`TelemetryService.update_lazy`).
 """

@@ -1,4 +1,4 @@
-"""Telemetry streams (DESIGN §6.2; docs/mavlink.md "Telemetry").
+"""Telemetry streams (design.md §6.2; docs/mavlink.md "Telemetry").
 
 The shell fills one :class:`TelemetrySnapshot` per vehicle step and hands it to
 :meth:`TelemetryService.update`; the streams below are registered with the

@@ -1,10 +1,10 @@
 """The Navig8 airframe: constants of paper Table 3 and the controller's effectiveness K.
 
-Loaded from ``params/navig8.yaml`` (DESIGN.md §3.1). Both processes use it: the plant as
+Loaded from ``params/navig8.yaml`` (design.md §3.1). Both processes use it: the plant as
 its physics, the autopilot as its model. Nothing here has a default: a missing entry is a
 :class:`ConfigError`.
 
-Control effectiveness (paper Eq. 6-8, signs restored, DESIGN.md §4.1)::
+Control effectiveness (paper Eq. 6-8, signs restored, design.md §4.1)::
 
     [L M N X Z]^T = K U,   U = (ω1² cos α1, ω1² sin α1, ω3² cos α3, ω3² sin α3, ω2² (signed))
 """
@@ -161,7 +161,7 @@ class Airframe:
 
     @cached_property
     def inertia(self) -> np.ndarray:
-        """I = [[Ixx, 0, -Ixz], [0, Iyy, 0], [-Ixz, 0, Izz]] (DESIGN §3.4)."""
+        """I = [[Ixx, 0, -Ixz], [0, Iyy, 0], [-Ixz, 0, Izz]] (design.md §3.4)."""
         return np.array([[self.Ixx, 0.0, -self.Ixz], [0.0, self.Iyy, 0.0], [-self.Ixz, 0.0, self.Izz]])
 
     @cached_property
@@ -169,7 +169,7 @@ class Airframe:
         return np.linalg.inv(self.inertia)
 
     def rotor_axes(self, alpha1: float, alpha3: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Thrust axes n1, n2, n3 in B (DESIGN §3.2)."""
+        """Thrust axes n1, n2, n3 in B (design.md §3.2)."""
         sg, cg = math.sin(self.dihedral), math.cos(self.dihedral)
         n1 = np.array([math.sin(alpha1), -sg * math.cos(alpha1), cg * math.cos(alpha1)])
         n3 = np.array([math.sin(alpha3), sg * math.cos(alpha3), cg * math.cos(alpha3)])
@@ -182,7 +182,7 @@ class Airframe:
     # --- control effectiveness (paper Eq. 6-8) ----------------------------------------------
     @cached_property
     def K(self) -> np.ndarray:
-        """5x5 effectiveness: rows L, M, N, X, Z; columns u1..u5 (DESIGN §4.1)."""
+        """5x5 effectiveness: rows L, M, N, X, Z; columns u1..u5 (design.md §4.1)."""
         kT, kTo, kT2, kTo2 = self.k_T_main, self.k_To_main, self.k_T_tail, self.k_To_tail
         a, b, c, d = self.a, self.b, self.c, self.d
         cg = math.cos(self.dihedral)

@@ -1,6 +1,6 @@
 """Typed values that cross module and process boundaries (STYLE habit 3).
 
-Everything here is in the paper frames (world W z-up, body B forward-left-up, DESIGN §2)
+Everything here is in the paper frames (world W z-up, body B forward-left-up, design.md §2)
 and SI units. The MAVLink boundary (``autopilot.mavlink.simlink`` on one side,
 ``sitl.link`` on the other) converts to and from NED/FRD with :mod:`autopilot.model.frames`;
 nothing else does. Time is simulation time in integer microseconds (``time_us``), taken
@@ -68,7 +68,7 @@ class PositionFix:
     """Position fix (motion capture / vision), W frame [m].
 
     ``time_us`` is when it was measured (it arrives ``latency`` later): fuse it against
-    the state buffered at that time (DESIGN §5). ``var_m2`` is the per-axis variance [m²].
+    the state buffered at that time (design.md §5). ``var_m2`` is the per-axis variance [m²].
     """
 
     time_us: int
@@ -173,7 +173,7 @@ class NavState:
 
 @dataclass(slots=True)
 class Reference:
-    """What the outer loops track at one instant (DESIGN §4): the position with its first
+    """What the outer loops track at one instant (design.md §4): the position with its first
     two derivatives (W frame) and the commanded pitch and yaw with theirs. Roll is not
     commanded: the lateral loop makes phi_d (§4.4)."""
 

@@ -1,4 +1,4 @@
-"""Frames, rotations and the NED/FRD <-> paper-frame conversion (DESIGN.md §2).
+"""Frames, rotations and the NED/FRD <-> paper-frame conversion (design.md §2).
 
 The paper works in a z-up world W (x north, y west, z up) and a forward-left-up body
 frame B. MAVLink is NED / FRD. The two are related by a rotation of pi about x on both

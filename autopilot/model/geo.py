@@ -1,4 +1,4 @@
-"""Local tangent-plane <-> geodetic conversion about a home point (DESIGN §6.2).
+"""Local tangent-plane <-> geodetic conversion about a home point (design.md §6.2).
 
 Flat-earth (equirectangular) projection on the WGS-84 equatorial radius, exact to well under
 a millimetre over the few hundred metres a SITL flight covers. Local positions are NED here

@@ -1,4 +1,4 @@
-"""The simulation settings file ``params/sim.yaml`` (DESIGN §3.4-§3.6, §6.1), read by both processes.
+"""The simulation settings file ``params/sim.yaml`` (design.md §3.4-§3.6, §6.1), read by both processes.
 
 The file has sections (``physics``, ``ground``, ``link``, ``sensors``, ``home``, ``wind`` ...),
 each a mapping ``key: {value, unit, description}``. :func:`load_sim_config` validates that

@@ -1,4 +1,4 @@
-"""Missions: the executor, with the plan types re-exported (DESIGN §6.2, mavlink.io mission protocol).
+"""Missions: the executor, with the plan types re-exported (design.md §6.2, mavlink.io mission protocol).
 
 * :class:`MissionItem`, :class:`MissionStore`, :func:`validate_item` — from
   :mod:`autopilot.navigation.mission_items` (the wire-exact item, the on-board plans, the upload check).
@@ -34,7 +34,7 @@ DO_CHANGE_SPEED (178)      param1 speed type 0 (air) or 1 (ground) -> horizontal
 Frames for NAV items: MAV_FRAME_GLOBAL(_INT), MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) and
 MAV_FRAME_LOCAL_NED (see :mod:`autopilot.navigation.mission_items`); DO items take any frame.
 ``autocontinue = 0`` holds at the item once reached until the current item is changed. Positions
-are in the paper W frame (x north, y west, z up, about home); yaw ψ_W = −yaw_NED (DESIGN §2).
+are in the paper W frame (x north, y west, z up, about home); yaw ψ_W = −yaw_NED (design.md §2).
 """
 
 from __future__ import annotations
@@ -204,7 +204,7 @@ class MissionExecutor:
 
     def _yaw_for(self, item: MissionItem, pos: np.ndarray, target: np.ndarray, radius: float) -> float:
         if math.isfinite(item.param4):
-            self._yaw = -math.radians(item.param4)  # ψ_W = −yaw_NED (DESIGN §2)
+            self._yaw = -math.radians(item.param4)  # ψ_W = −yaw_NED (design.md §2)
         elif self.params["MIS_YAW_MODE"] == 1:
             d = target[:2] - pos[:2]
             if math.hypot(d[0], d[1]) > radius:

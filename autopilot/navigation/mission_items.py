@@ -1,4 +1,4 @@
-"""Mission plans: the item type, its upload check and the on-board store (DESIGN §6.2).
+"""Mission plans: the item type, its upload check and the on-board store (design.md §6.2).
 
 Follows the mavlink.io mission protocol and the MAV_CMD definitions of common.xml.
 
@@ -20,7 +20,7 @@ global frame numbers, as PX4 and ArduPilot read them); a legacy MISSION_ITEM (fl
 on arrival. DO items take any frame (normally MAV_FRAME_MISSION).
 
 Conversions to the paper W frame (x north, y west, z up) use :class:`autopilot.model.geo.Home` and
-:func:`autopilot.model.frames.w_from_ned` (DESIGN §2).
+:func:`autopilot.model.frames.w_from_ned` (design.md §2).
 """
 
 from __future__ import annotations
@@ -190,7 +190,7 @@ def validate_item(item: MissionItem, mission_type: int) -> int:
 
 
 def item_target_W(item: MissionItem, home: Home) -> np.ndarray:
-    """The item's x/y/z as a W-frame position [m] (z up, about home; DESIGN §2)."""
+    """The item's x/y/z as a W-frame position [m] (z up, about home; design.md §2)."""
     if item.frame == M.MAV_FRAME_LOCAL_NED:
         ned = (item.x / LOCAL_XY_SCALE, item.y / LOCAL_XY_SCALE, item.z)
     else:

@@ -1,4 +1,4 @@
-"""The navigator: the reference each flight mode flies (DESIGN §6.2, §8).
+"""The navigator: the reference each flight mode flies (design.md §6.2, §8).
 
 Pure, like the commander that owns it (:class:`autopilot.commander.vehicle.Vehicle`): each
 vehicle step the armed commander asks :meth:`Navigator.reference` for the reference of its

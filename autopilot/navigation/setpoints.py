@@ -1,4 +1,4 @@
-"""Reference generation for the vehicle modes and the offboard setpoint queue (DESIGN §4, §6.2).
+"""Reference generation for the vehicle modes and the offboard setpoint queue (design.md §4, §6.2).
 
 Everything here is in the paper's W frame (x north, y west, z up), SI units, vehicle time in
 integer microseconds; the MAVLink boundary (:mod:`autopilot.mavlink.offboard`) converts from

@@ -1,4 +1,4 @@
-"""Reference trajectories: each case a function of time with analytic derivatives (DESIGN §7).
+"""Reference trajectories: each case a function of time with analytic derivatives (design.md §7).
 
 Every case gives a :class:`autopilot.model.datatypes.Reference`: position, velocity, acceleration
 (W frame) and θ, ψ with their first two derivatives, relative to a hover point ``origin_W``
@@ -6,7 +6,7 @@ Every case gives a :class:`autopilot.model.datatypes.Reference`: position, veloc
 
 Cases (``make_trajectory(name, ...)``):
 
-* ``paper`` — paper Eq. 43 (DESIGN §7): x = 10 sin(0.1t), y = 2 cos(0.1t) + 2, z = sin(0.1t),
+* ``paper`` — paper Eq. 43 (design.md §7): x = 10 sin(0.1t), y = 2 cos(0.1t) + 2, z = sin(0.1t),
   ψ = sin(0.05t), θ = 0.3 sin(0.1t), 150 s. Note y(0) = 4: the path starts 4 m to the side
   of the origin (``reference(0).pos_W`` is the start point).
 * ``hover`` — hold the origin.
@@ -14,7 +14,7 @@ Cases (``make_trajectory(name, ...)``):
   ``move_s``, starting at ``start_s``, then hold.
 * ``pitch-hover`` — position held; θ ramps by minimum jerk to ``theta_target_rad`` over
   ``move_s`` from ``start_s`` and holds. |θ_target| is capped to ``tilt_max − margin``
-  (holding θ in place needs a tilt of about −θ, DESIGN §3.1; the default 7° margin gives 83°,
+  (holding θ in place needs a tilt of about −θ, design.md §3.1; the default 7° margin gives 83°,
   the largest pitch measured to hold on the full plant with the default limits).
 * ``climb-descent`` — minimum-jerk climb of ``distance_m``, hold ``hold_s``, descend back.
 """

@@ -1,4 +1,4 @@
-"""The autopilot's parameter store: schema, range checks, YAML persistence (DESIGN §6.2).
+"""The autopilot's parameter store: schema, range checks, YAML persistence (design.md §6.2).
 
 Every tunable is declared once, in ``params/schema/*.yaml`` (PX4 style)::
 

@@ -1,9 +1,9 @@
-"""FlightRecord: one flown flight as arrays, the input of scoring and plots (DESIGN §7).
+"""FlightRecord: one flown flight as arrays, the input of scoring and plots (design.md §7).
 
 Filled by the in-process loop (:func:`from_inprocess`), by the ground-station scripts from
 ground truth (truth CSV of ``python -m sitl --truth-log`` or HIL_STATE_QUATERNION) and by the
 tlog / CSV readers of :mod:`gcs_scripts.tools.report`. Paper frames (world W z-up, body B
-forward-left-up, DESIGN §2), SI units; time in seconds on the path clock (0 at the path
+forward-left-up, design.md §2), SI units; time in seconds on the path clock (0 at the path
 start; negative before it).
 """
 

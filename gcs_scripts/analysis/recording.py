@@ -1,4 +1,4 @@
-"""Building a FlightRecord from what a ground station can see (DESIGN §6.2, §7).
+"""Building a FlightRecord from what a ground station can see (design.md §6.2, §7).
 
 Sources of the *actual* state, best first:
 

@@ -1,4 +1,4 @@
-"""Tracking scores in the paper frames, paper Table 4, and the result JSON (DESIGN §7).
+"""Tracking scores in the paper frames, paper Table 4, and the result JSON (design.md §7).
 
 Errors are actual minus desired in W (x, y, z [m]) and in the paper's ZYX Euler angles
 (theta, psi [rad]; psi wrapped to (-pi, pi]). A score is the RMSE and the maximum absolute
@@ -34,7 +34,7 @@ AXES = ("x", "y", "z", "theta", "psi")
 _UNITS = {"x": "m", "y": "m", "z": "m", "theta": "rad", "psi": "rad"}
 
 #: Paper Table 4 (Test 2, wind): RMSE of x, y, z [m], theta, psi [rad] (Taherinezhad &
-#: Ramirez-Serrano 2023, §5.2; DESIGN §7). Published reference data, not a tunable.
+#: Ramirez-Serrano 2023, §5.2; design.md §7). Published reference data, not a tunable.
 PAPER_TABLE4_RMSE: dict[str, float] = {"x": 0.0281, "y": 0.1913, "z": 0.0062, "theta": 0.0082, "psi": 0.0082}
 
 #: The keys of the result JSON, in order.

@@ -1,4 +1,4 @@
-"""The parameter and mission microservices, client side (mavlink.io; DESIGN §6.2).
+"""The parameter and mission microservices, client side (mavlink.io; design.md §6.2).
 
 Mission items are :class:`autopilot.navigation.mission_items.MissionItem` (the vehicle's own type: one
 MISSION_ITEM_INT, field for field); :func:`same_item` compares an upload with its download.

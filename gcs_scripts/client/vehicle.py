@@ -1,4 +1,4 @@
-"""A small flight-card library over pymavlink (STYLE habits 8 and 10; DESIGN §6.2).
+"""A small flight-card library over pymavlink (STYLE habits 8 and 10; design.md §6.2).
 
 Scripts read like ArduPilot autotest flight cards::
 
@@ -60,7 +60,7 @@ __all__ = [
     "ParamRejected",
 ]
 
-#: The API port PX4 SITL sends to (DESIGN §6.2).
+#: The API port PX4 SITL sends to (design.md §6.2).
 DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
 #: Our own system id (MAVSDK's convention for an API client; ground stations use 255).
 GCS_SYSID = 245
@@ -541,7 +541,7 @@ class Vehicle(ParamMissionMixin):
         pitch_rad: float | None = None,
         pitch_rate_rad_s: float | None = None,
     ) -> None:
-        """Stream one offboard setpoint, all NED / FRD (DESIGN §6.2; docs/mavlink.md "Offboard").
+        """Stream one offboard setpoint, all NED / FRD (design.md §6.2; docs/mavlink.md "Offboard").
 
         SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with position [m], velocity [m/s]
         and acceleration [m/s²] feed-forward, yaw [rad] and, if given, the yaw rate [rad/s]

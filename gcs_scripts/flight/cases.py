@@ -1,5 +1,5 @@
 """Fly a reference case over MAVLink and score it: what every case of
-``python -m gcs_scripts.tools.fly`` and ``navig8 fly`` over UDP share (DESIGN §7).
+``python -m gcs_scripts.tools.fly`` and ``navig8 fly`` over UDP share (design.md §7).
 
 :func:`run_case` connects, flies the case with :func:`gcs_scripts.flight.plan.fly_case`, builds a
 :class:`FlightRecord` from the best truth available (the plant's truth CSV, else forwarded

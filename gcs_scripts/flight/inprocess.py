@@ -1,12 +1,12 @@
 """The in-process closed loop: the sitl plant and the autopilot core in one Python loop.
 
-``navig8 fly CASE --in-process`` (DESIGN §7). It steps the plant and the flight
+``navig8 fly CASE --in-process`` (design.md §7). It steps the plant and the flight
 core at their real rates through the same code the two processes run
 (:class:`sitl.plant.Plant` and :class:`autopilot.core.FlightCore`), with no sockets. It
 serves tests, tuning and quick studies; the MAVLink flight (``navig8 fly CASE``) is the real
 thing.
 
-Scenario, as the paper's (DESIGN §4.7, §7): the vehicle starts hovering at the full-plant
+Scenario, as the paper's (design.md §4.7, §7): the vehicle starts hovering at the full-plant
 trim at the path's start point. With EKF feedback it first aligns there for ``EKF_ALIGN_T``
 seconds, holding the trim command with the wind not yet blowing (the trim is an exact
 equilibrium of the noiseless dynamics, so the vehicle is at rest for the alignment); the

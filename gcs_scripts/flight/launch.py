@@ -10,7 +10,7 @@ instance number) so every tool connects unconfigured.
 ``--speed max`` means *unpaced*: the plant steps as fast as the lockstep allows. The autopilot
 cannot know how fast that is; for its simulator-link-loss window (``--sim-timeout`` vehicle
 seconds, i.e. ``--sim-timeout / speed`` wall seconds) it reads ``max`` as a speed of
-:data:`MAX_SPEED_HINT`. :func:`sim_timeout_for` turns a wall-clock window into the
+:data:`autopilot.mavlink.simlink.MAX_SPEED_HINT`. :func:`sim_timeout_for` turns a wall-clock window into the
 ``--sim-timeout`` to pass.
 """
 
@@ -25,14 +25,12 @@ from pathlib import Path
 
 import yaml
 
+from autopilot.mavlink.simlink import MAX_SPEED_HINT
 from autopilot.params.store import DEFAULT_VALUES_PATH
 from gcs_scripts.flight.processes import PX4_PORTS, START_TIMEOUT_S, Proc, free_udp_port
 
-__all__ = ["SitlPair", "MAX_SPEED_HINT", "sim_timeout_for"]
+__all__ = ["SitlPair", "sim_timeout_for"]
 
-#: The speed the autopilot assumes for ``--speed max`` (unpaced) when it turns its vehicle-time
-#: simulator-link timeout into a wall-clock window (``python -m autopilot --speed``).
-MAX_SPEED_HINT = 50.0
 def sim_timeout_for(speed: str, wall_window_s: float) -> float:
     """The autopilot's ``--sim-timeout`` [vehicle s] that gives ``wall_window_s`` of wall time at
     ``speed`` ("max" or a real-time factor)."""

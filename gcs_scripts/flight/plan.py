@@ -4,7 +4,7 @@
 time giving :class:`autopilot.model.datatypes.Reference` in the paper frames) **ahead of the
 vehicle clock**: each setpoint carries the ``time_boot_ms`` at which it applies, and the
 stream stays ``lead_s`` of vehicle time ahead of the latest ``time_boot_ms`` heard. The
-autopilot queues and applies each one at its time (DESIGN §6.2), so the flight is the same
+autopilot queues and applies each one at its time (design.md §6.2), so the flight is the same
 at any simulation speed as long as the script keeps ahead.
 
 :func:`fly_case` is the whole flight card: wait for the vehicle, arm (retrying while the
@@ -12,7 +12,7 @@ pre-arm checks still fail), take off to the hover height, enter OFFBOARD holding
 move to the case's start point by a minimum-jerk transfer and settle, fly the case, land and
 wait for the auto-disarm. The path clock (path time 0) is the returned ``path_start_ms``.
 
-The setpoints and their conversion to MAVLink (DESIGN §2) are :mod:`gcs_scripts.flight.setpoints`.
+The setpoints and their conversion to MAVLink (design.md §2) are :mod:`gcs_scripts.flight.setpoints`.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 :func:`setpoint_ned` converts a :class:`autopilot.model.datatypes.Reference` (paper frames) to the NED
 setpoint SET_POSITION_TARGET_LOCAL_NED carries; the conversion to MAVLink happens here and only
-here (DESIGN §2): NED position, velocity and acceleration, yaw about down (ψ_NED = −ψ), MAVLink
+here (design.md §2): NED position, velocity and acceleration, yaw about down (ψ_NED = −ψ), MAVLink
 pitch (θ_FRD = −θ). :func:`hold_reference` and :func:`transfer_reference` are the references of
 the flight card's hold and minimum-jerk transfer; :class:`SetpointStream` sends a schedule of
 them time-tagged, ``lead_s`` of vehicle time ahead (used by :mod:`gcs_scripts.flight.plan`).
@@ -42,7 +42,7 @@ class NedSetpoint:
 
 
 def setpoint_ned(ref: Reference) -> NedSetpoint:
-    """The MAVLink setpoint of a paper-frame reference (DESIGN §2: ψ_NED = −ψ, θ_FRD = −θ).
+    """The MAVLink setpoint of a paper-frame reference (design.md §2: ψ_NED = −ψ, θ_FRD = −θ).
 
     The body pitch rate stands for θ̇: roll is near zero on these paths (q = θ̇ cos φ + ...).
     """

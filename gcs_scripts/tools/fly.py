@@ -1,4 +1,4 @@
-"""Fly a reference case over MAVLink as a ground station would, and score it (DESIGN §7).
+"""Fly a reference case over MAVLink as a ground station would, and score it (design.md §7).
 
     python -m gcs_scripts.tools.fly paper --connect udpin:0.0.0.0:14540 --truth-csv truth.csv
     python -m gcs_scripts.tools.fly hover --duration 60

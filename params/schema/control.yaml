@@ -1,9 +1,9 @@
-# Navig8 flight-control parameters (DESIGN §4; paper Table 2 defaults).
+# Navig8 flight-control parameters (design.md §4; paper Table 2 defaults).
 # Format: see autopilot/params/store.py. Mapped to ControlGains in autopilot/control/controller.py
 # (ControlGains.from_params: the one place where deg -> rad and flags -> bool happen).
 group: control
 params:
-  # --- attitude INDI (DESIGN §4.2): cascade reading of Table 2 -----------------------------
+  # --- attitude INDI (design.md §4.2): cascade reading of Table 2 -----------------------------
   NI_ATT_R_P:
     default: 8.0
     min: 0.0
@@ -49,7 +49,7 @@ params:
     max: 89.0
     unit: deg
     description: Cap on the commanded pitch |theta_d| (never above the airframe tilt_max either). Holding theta needs a tilt of about -theta (-89 deg at theta = 1.46 rad on the full plant); measured with the default limits, 1.45 rad (83 deg) holds and 1.46 saturates the tilt.
-  # --- position INDI for x and z (DESIGN §4.3) -----------------------------------------------
+  # --- position INDI for x and z (design.md §4.3) -----------------------------------------------
   NI_POS_X_P:
     default: 3.1
     min: 0.0
@@ -110,7 +110,7 @@ params:
       world frame the x loop (by X) and the y loop (by roll) are coupled by tan^2(psi) and their
       independent increments diverge past psi = 45 deg (the paper path reaches 57 deg) unless the
       y loop is slow.
-  # --- lateral loop (DESIGN §4.4, §4.7) -------------------------------------------------------
+  # --- lateral loop (design.md §4.4, §4.7) -------------------------------------------------------
   NI_LAT_Y_P:
     default: 0.9
     min: 0.001
@@ -146,7 +146,7 @@ params:
     type: int
     values: {0: "NDI (paper Eq. 28-32)", 1: "INDI, u_y = sin(phi_f) + (v - ydd_f)/g (beyond the paper)"}
     description: >-
-      Lateral inversion law. Default INDI (DESIGN 4.7, measured in-process on the paper path
+      Lateral inversion law. Default INDI (design.md §4.7, measured in-process on the paper path
       in paper wind with the EKF: y RMSE 1.07 cm against 2.11 cm for the paper's NDI with the
       network, both with Table 2 gains; 0.46 cm with NI_LAT_INDI_P/D and NI_ATT_R_P 8). 0
       reproduces the paper's NDI + sigma-pi law (with NI_LAT_Y_P/D).
@@ -176,7 +176,7 @@ params:
     max: 89.0
     unit: deg
     description: Limit on the roll command |phi_d| made by the lateral loop.
-  # --- sigma-pi network (DESIGN §4.4-4.5) ------------------------------------------------------
+  # --- sigma-pi network (design.md §4.4-4.5) ------------------------------------------------------
   NI_NN_EN:
     default: 0
     min: 0
@@ -235,7 +235,7 @@ params:
     type: int
     values: {0: "unnormalised (as the paper)", 1: "divide the update by 1 + beta'beta"}
     description: Normalised network update.
-  # --- INDI filter (DESIGN §4.2) ---------------------------------------------------------------
+  # --- INDI filter (design.md §4.2) ---------------------------------------------------------------
   NI_FILT_HZ:
     default: 10.0
     min: 0.5
@@ -250,7 +250,7 @@ params:
     type: int
     values: {0: "tau_0 = latest filtered model output", 1: "tau_0 = mean of the last two filtered outputs (the instant of the differentiated gyro)"}
     description: Which filtered actuator-model sample pairs with the differentiated gyro in the INDI increment.
-  # --- allocation (DESIGN §4.1) ----------------------------------------------------------------
+  # --- allocation (design.md §4.1) ----------------------------------------------------------------
   NI_AL_W_ATT:
     default: 10000.0
     min: 1.0

@@ -1,4 +1,4 @@
-# Navig8 EKF (autopilot/estimation/ekf.py, DESIGN.md §5). Noise defaults match params/sim.yaml `sensors`.
+# Navig8 EKF (autopilot/estimation/ekf.py, design.md §5). Noise defaults match params/sim.yaml `sensors`.
 group: estimator
 params:
   EKF_GYR_NOISE:

@@ -1,4 +1,4 @@
-# Default telemetry stream rates (vehicle time; DESIGN §6.2, docs/mavlink.md). A ground station
+# Default telemetry stream rates (vehicle time; design.md §6.2, docs/mavlink.md). A ground station
 # changes a rate at run time with MAV_CMD_SET_MESSAGE_INTERVAL (not persisted); these are the
 # rates restored by an interval of 0 ("default rate"). 0 Hz = off by default.
 group: telemetry

@@ -1,5 +1,5 @@
 # Navig8 vehicle state machine: modes, takeoff/land/RTL references, landed detection, failsafes
-# (DESIGN §6.2; docs/mavlink.md). Names follow PX4 where PX4 has the same concept, so that
+# (design.md §6.2; docs/mavlink.md). Names follow PX4 where PX4 has the same concept, so that
 # ground stations and MAVSDK find what they look for (MAVSDK reads MIS_TAKEOFF_ALT).
 # Failsafe actions share one enum: 0 none (STATUSTEXT warning only), 1 hold (AUTO.LOITER),
 # 2 RTL, 3 land, 4 disarm (motors off at once, even in the air).

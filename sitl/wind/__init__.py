@@ -1,4 +1,4 @@
-"""Wind models for the plant: the factory and the public names (DESIGN.md §3.5).
+"""Wind models for the plant: the factory and the public names (design.md §3.5).
 
 Every model is a :class:`~sitl.wind.base.WindModel` (:mod:`sitl.wind.base`: the interface, the
 ``wind`` settings, the seeding and the physical drag). Models:

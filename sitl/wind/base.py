@@ -1,4 +1,4 @@
-"""The wind models' common ground: the interface, the settings, the seeding and the drag (DESIGN.md §3.5).
+"""The wind models' common ground: the interface, the settings, the seeding and the drag (design.md §3.5).
 
 Every model is a :class:`WindModel`: one ``update(t_s, pos_W, vel_W, R_WB)`` per link step
 returning the wind force on the body at the centre of mass (B frame, forward-left-up) and

@@ -1,4 +1,4 @@
-"""Dryden turbulence and discrete 1 - cos gusts on a mean wind (DESIGN.md §3.5, "beyond the paper").
+"""Dryden turbulence and discrete 1 - cos gusts on a mean wind (design.md §3.5, "beyond the paper").
 
 Mean wind (both models): W(h) = W20 (max(h, h_min) / 20 ft)^P along ``mean_azimuth``, with
 W20 = ``dryden_mean`` and the paper's power-law exponent P (MIL-HDBK-1797 writes a log law;

@@ -1,4 +1,4 @@
-"""The paper's wind (Taherinezhad & Ramirez-Serrano 2023, §5.2, Eq. 44-47; DESIGN.md §3.5).
+"""The paper's wind (Taherinezhad & Ramirez-Serrano 2023, §5.2, Eq. 44-47; design.md §3.5).
 
 The wind field (shared by ``paper`` and ``paper-physical``)::
 

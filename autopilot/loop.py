@@ -104,7 +104,7 @@ class Lockstep:
     def _dispatch(self, msg, peer, wall_us: int) -> None:
         if msg.get_msgId() in _OFFBOARD_IDS:
             # the bulk of a script's traffic: of all the services only offboard consumes these
-            # (the others return False for them, untouched; tests/test_perf_fast_paths.py)
+            # (the others return False for them, untouched; tests/unit/test_perf_fast_paths.py)
             self.offboard.handle(msg, peer, self._now_us)
             return
         for svc in self.wall_services:

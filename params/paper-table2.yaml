@@ -6,7 +6,7 @@
 # The project's defaults (params/schema/*.yaml) go beyond the paper where that was measured to
 # be better (docs/decisions.md "Lateral stiffness with the EKF" and the NI_LAT_LAW, NI_NN_EN,
 # NI_POS_FRAME descriptions); these are the values that undo each of those departures.
-# tests/test_acceptance_inprocess.py flies this profile against paper Table 4.
+# tests/unit/test_acceptance_inprocess.py flies this profile against paper Table 4.
 NI_LAT_LAW: 0     # lateral NDI, paper Eq. 28-32 (default 1: INDI lateral law)
 NI_NN_EN: 1       # sigma-pi adaptive network on, paper Eq. 33-42 (default 0)
 NI_POS_FRAME: 0   # x/y loops inverted in the world frame, as the paper (default 1: heading frame)

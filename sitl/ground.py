@@ -14,7 +14,7 @@ feet. Several feet give the levelling moment and the yaw friction torque on thei
 The contact force is a real force on the body, so it is part of the specific force: at
 rest the accelerometer reads ``(0, 0, +g)`` in B.
 
-Why this is stable at 1 kHz RK4 (checked by ``tests/test_ground.py``): with the defaults
+Why this is stable at 1 kHz RK4 (checked by ``tests/unit/test_ground.py``): with the defaults
 (4e5 N/m, 2800 N·s/m, feet at ±0.15 m) the stiffest contact modes are heave
 ``s ≈ -280 ± 40j`` and roll ``s ≈ -175, -770`` 1/s, and the friction mode
 ``μ m g / (m v_eps) ≈ 390`` 1/s: ``|s| h < 0.8``, well inside RK4's stability region

@@ -25,7 +25,7 @@ offset-corrected altitude is fused (R = noise² + offset variance) when the fix 
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
-is tested against (tests/test_ekf.py), and 10-25x slower (bench/ekf.py: predict 80 µs against 7,
+is tested against (tests/unit/test_ekf.py), and 10-25x slower (bench/ekf.py: predict 80 µs against 7,
 3-axis mag update 200 µs against 8). With the numba backend ``kf`` holds only the covariance
 ``kf.P`` (its ``x`` stays zero; ``y``, ``S``, ``K`` are not filled); the per-sensor NIS and test
 ratios are in :meth:`Navig8EKF.health`.
@@ -256,7 +256,7 @@ class Navig8EKF:
         They need only what is already here: the buffered samples up to ``next - EKF_HORIZON`` and
         the measurements queued so far (a step's own measurements are queued after its predict,
         so they are never fused by it). The next predict then finds them done, and the filter is
-        the same, bit for bit (tests/test_ekf.py); the output state and the step's outputs are
+        the same, bit for bit (tests/unit/test_ekf.py); the output state and the step's outputs are
         untouched until then. A shell calls this after answering the plant, off the critical
         path of the lockstep (autopilot.app). Should the next sample come earlier than assumed,
         the delayed filter is one period further behind the newest sample than the horizon asks:

@@ -9,7 +9,7 @@ for one call), and :func:`autopilot.mavlink.framing.frame` frames it as ``_pack`
 unsigned link, with the header struct and ``fastcrc`` (as it frames the HIL messages).
 The ground-station links frame each outgoing message once per link (own sequence number) from
 one payload. Byte equality with ``msg.pack(mav)`` is tested for every message of the dialect
-(``tests/test_perf_fastpack.py``). Signed links keep pymavlink's packing.
+(``tests/unit/test_perf_fastpack.py``). Signed links keep pymavlink's packing.
 """
 
 from __future__ import annotations

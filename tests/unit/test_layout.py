@@ -1,58 +1,15 @@
-"""The project skeleton: the dependency rules between the packages, the packaging
-metadata, and the README test command that ``.ci/run`` must run verbatim."""
+"""The project skeleton: the packaging metadata, the README test command that ``.ci/run`` must
+run verbatim, and the airframe constants' provenance (the import rules between the packages
+are tests/unit/test_layering.py, from the import graph)."""
 
 from __future__ import annotations
 
-import ast
 import re
 import tomllib
 
 from e2e_util import REPO_ROOT
 
 PYPROJECT = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
-
-
-def _imported_modules(path) -> set[str]:
-    """Dotted names of every module ``path`` imports (absolute imports; relative ones stay inside)."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    out = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            out.add(node.module)
-    return out
-
-
-def test_autopilot_never_imports_sitl():
-    files = sorted((REPO_ROOT / "autopilot").rglob("*.py"))
-    assert len(files) > 20
-    offenders = {str(f.relative_to(REPO_ROOT)): sorted(m for m in _imported_modules(f)
-                                                       if m.split(".")[0] == "sitl") for f in files}
-    assert {f: m for f, m in offenders.items() if m} == {}
-    # importlib.import_module("sitl...") / __import__("sitl") would slip past the AST walk
-    pattern = re.compile(r"""(import_module|__import__)\(\s*["']sitl""")
-    assert [str(f.relative_to(REPO_ROOT)) for f in files if pattern.search(f.read_text())] == []
-
-
-#: What sitl may import of autopilot: the shared model package (the constants, the frames, the
-#: local<->global conversion, the data types both sides exchange; pure: no sockets, no process state)
-#: and the one codec of the simulator link's messages (so NED/FRD is converted in one place).
-SHARED_MODEL_PACKAGE = "autopilot.model"
-HIL_CODEC_MODULES = {"autopilot.mavlink.hil_codec", "autopilot.mavlink.framing"}
-
-
-def _sitl_may_import(module: str) -> bool:
-    return module == SHARED_MODEL_PACKAGE or module.startswith(SHARED_MODEL_PACKAGE + ".") \
-        or module in HIL_CODEC_MODULES
-
-
-def test_sitl_reuses_only_pure_modules_of_autopilot():
-    used = set()
-    for f in (REPO_ROOT / "sitl").rglob("*.py"):
-        used |= {m for m in _imported_modules(f) if m.split(".")[0] == "autopilot"}
-    assert used, "sitl reuses the shared model"
-    assert sorted(m for m in used if not _sitl_may_import(m)) == []
 
 
 def test_pyproject_has_the_runtime_stack_a_test_extra_and_the_console_scripts():

@@ -53,7 +53,7 @@ def test_paper_path_with_truth_feedback_beats_table4_near_the_prototype(wind):
 
 def _paper_profile() -> dict[str, float]:
     """params/paper-table2.yaml: the paper's control law with its Table 2 gains."""
-    path = Path(__file__).resolve().parent.parent / "params" / "paper-table2.yaml"
+    path = Path(__file__).resolve().parents[2] / "params" / "paper-table2.yaml"
     values = yaml.safe_load(path.read_text())
     assert values["NI_LAT_LAW"] == 0 and values["NI_NN_EN"] == 1
     return {k: float(v) for k, v in values.items()}

@@ -111,6 +111,7 @@ def fly_case_scored(pair: SitlPair, case: str, plan: FlightPlan, *, params: dict
 
 # --- paper Test 1 and Test 2 -------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("wind", ["none", "paper"], ids=["test1-no-wind", "test2-paper-wind"])
 def test_navig8_fly_paper_over_udp_with_the_ekf_beats_paper_table4(wind, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)  # navig8 fly keeps its scratch output under ./out

@@ -2,7 +2,7 @@
 
 A touchdown transient can push the baro innovation past its gate; with the fix gone nothing
 else aids the vertical channel, so without the reset it would integrate freely (the
-estimator-failure landing of tests/test_autopilot_e2e.py used to climb to 31 m).
+estimator-failure landing of tests/e2e/test_autopilot_e2e.py used to climb to 31 m).
 """
 
 import numpy as np

@@ -130,7 +130,7 @@ def test_gcs_heartbeat_is_tracked_only_from_ground_stations():
 
 def test_docs_modes_table_matches_the_encoding():
     from pathlib import Path
-    doc = (Path(__file__).resolve().parent.parent / "docs" / "mavlink.md").read_text()
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "mavlink.md").read_text()
     rows = [r for r in doc.splitlines() if r.startswith("| ") and r.count("|") >= 7]
     found = {}
     for r in rows:

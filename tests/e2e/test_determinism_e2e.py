@@ -14,7 +14,7 @@ the phase that has it. 20 s of path keeps every phase of the flight in the compa
 ground, arming, takeoff, OFFBOARD entry, the transfer to the path start, the settle, the path
 with its yaw and pitch motion, the landing and the auto-disarm: about 65 s of vehicle time,
 6 500 steps), while the pair of flights stays around a minute of wall time (the paced one is
-the slow one); the full 150 s path is flown by tests/test_flights_e2e.py.
+the slow one); the full 150 s path is flown by tests/e2e/test_flights_e2e.py.
 """
 
 from __future__ import annotations

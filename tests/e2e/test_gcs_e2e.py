@@ -165,5 +165,5 @@ def test_mission_script_uploads_flies_and_downloads(pair, tmp_path):
     assert report.reached[-1] == 3 and list(report.reached) == sorted(report.reached)
 
 
-# The paper flights over UDP against Table 4 are tests/test_flights_e2e.py (navig8 fly paper, which
+# The paper flights over UDP against Table 4 are tests/e2e/test_flights_e2e.py (navig8 fly paper, which
 # runs gcs_scripts.flight.cases.run_case): not repeated here, to keep the suite inside its time budget.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import yaml
 from e2e_util import AutopilotSitl
@@ -30,3 +32,14 @@ def start_pair(tmp_path):
     for pair in pairs:
         pair.stop()
         print(pair.tails())
+
+
+_E2E_DIR = Path(__file__).resolve().parent / "e2e"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test under tests/e2e/ (they start the real processes) carries the ``e2e`` marker, so
+    ``-m "not e2e"`` is the unit suite; tests/unit/conftest.py refuses processes there."""
+    for item in items:
+        if _E2E_DIR in Path(item.path).resolve().parents:
+            item.add_marker(pytest.mark.e2e)

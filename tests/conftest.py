@@ -40,6 +40,23 @@ _E2E_DIR = Path(__file__).resolve().parent / "e2e"
 def pytest_collection_modifyitems(config, items):
     """Every test under tests/e2e/ (they start the real processes) carries the ``e2e`` marker, so
     ``-m "not e2e"`` is the unit suite; tests/unit/conftest.py refuses processes there."""
+    e2e, unit = [], []
     for item in items:
         if _E2E_DIR in Path(item.path).resolve().parents:
             item.add_marker(pytest.mark.e2e)
+            e2e.append(item)
+        else:
+            unit.append(item)
+    # Interleave the two kinds (an e2e test, then a share of the unit tests, ...): with -n 2 each
+    # worker then runs one set of processes beside single-process work, rather than both workers
+    # starting two pairs of processes at once on a 2-core machine, and the run is shorter.
+    if e2e and unit:
+        share = len(unit) / len(e2e)
+        order, u = [], 0
+        for k, item in enumerate(e2e, start=1):
+            order.append(item)
+            nxt = round(k * share)
+            order.extend(unit[u:nxt])
+            u = nxt
+        order.extend(unit[u:])
+        items[:] = order

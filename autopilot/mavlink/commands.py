@@ -40,6 +40,7 @@ from autopilot.commander.modes import FlightMode, decode_custom_mode, mode_from_
 from autopilot.commander.vehicle import FORCE_MAGIC, Vehicle
 from autopilot.mavlink.messages import MessageRegistry, MessageRequest
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
+from autopilot.mavlink.validate import MSG_ID_MAX, integral
 from autopilot.model.frames import w_from_ned
 from autopilot.model.geo import Home
 
@@ -50,6 +51,13 @@ INT32_MAX = 2**31 - 1  # COMMAND_INT x/y "not set"
 DEG_E7 = 1e7
 _GLOBAL_AMSL = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT)
 _GLOBAL_REL = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+#: DO_REPOSITION's altitude may differ from home's by at most this much [m].
+REPOSITION_ALT_MAX_M = 10_000.0
+
+
+def _nan_or_within(x: float, limit: float) -> bool:
+    """NaN ("keep") or a finite value with ``|x| <= limit``."""
+    return math.isnan(x) or (math.isfinite(x) and abs(x) <= limit)
 
 
 @dataclass(frozen=True)
@@ -158,9 +166,14 @@ class CommandService:
 
     def _takeoff(self, r: CommandRequest) -> int:
         alt = float(r.params[6])
+        if math.isinf(alt):
+            return M.MAV_RESULT_DENIED
         if r.is_int and r.frame in _GLOBAL_AMSL and math.isfinite(alt) and alt != 0.0:
             alt -= self.home.alt_m
         elif r.is_int and r.frame not in _GLOBAL_REL + (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_MISSION):
+            return M.MAV_RESULT_DENIED
+        # no takeoff higher than a takeoff altitude the parameter itself could hold
+        if math.isfinite(alt) and alt > self.vehicle.params.specs["MIS_TAKEOFF_ALT"].max:
             return M.MAV_RESULT_DENIED
         return self.vehicle.takeoff(alt)
 
@@ -179,9 +192,10 @@ class CommandService:
         return self.vehicle.set_flight_mode(mode)
 
     def _set_interval(self, r: CommandRequest) -> int:
-        if not math.isfinite(r.params[0]):
+        msg_id = integral(r.params[0], 0, MSG_ID_MAX)
+        if msg_id is None:
             return M.MAV_RESULT_DENIED
-        return self.registry.set_interval(int(r.params[0]), r.params[1])
+        return self.registry.set_interval(msg_id, r.params[1])
 
     def _mission_start(self, r: CommandRequest) -> int:
         return self.vehicle.set_flight_mode(FlightMode.MISSION)
@@ -196,6 +210,10 @@ class CommandService:
             alt = p[6] + self.home.alt_m if r.frame in _GLOBAL_REL else p[6]
         else:
             lat, lon, alt = p[4], p[5], p[6]
+        # NaN keeps the current target's coordinate; anything else must be a place on Earth
+        if not (_nan_or_within(lat, 90.0) and _nan_or_within(lon, 180.0)
+                and _nan_or_within(alt - self.home.alt_m, REPOSITION_ALT_MAX_M)):
+            return M.MAV_RESULT_DENIED
         h = self.home
         north, east, down = h.to_local(0.0 if math.isnan(lat) else lat, 0.0 if math.isnan(lon) else lon,
                                        0.0 if math.isnan(alt) else alt)
@@ -207,11 +225,11 @@ class CommandService:
         return self.vehicle.reposition(pos_W, psi, speed)
 
     def _request_message(self, r: CommandRequest) -> None:
-        if not math.isfinite(r.params[0]):
+        msg_id = integral(r.params[0], 0, MSG_ID_MAX)
+        if msg_id is None:
             self._ack(r, M.MAV_RESULT_DENIED)
             return
-        result, msgs = self.registry.request(
-            MessageRequest(int(r.params[0]), tuple(r.params[1:6]), r.now_us, r.peer))
+        result, msgs = self.registry.request(MessageRequest(msg_id, tuple(r.params[1:6]), r.now_us, r.peer))
         self._ack(r, result)
         for m in msgs:
             self.outbox.reply(r.peer, m)

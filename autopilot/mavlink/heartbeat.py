@@ -22,13 +22,12 @@ SET_ATTITUDE_TARGET (pitch only, see offboard.py).
 
 from __future__ import annotations
 
-import math
-
 from pymavlink.dialects.v20 import development as dev
 
 from autopilot.commander.modes import MODE_TABLE, base_mode_flags, mode_info
 from autopilot.mavlink.messages import MessageRegistry, MessageRequest
 from autopilot.mavlink.service import Outbox, Peer, mavlink
+from autopilot.mavlink.validate import integral
 from autopilot.params.store import ParamStore
 
 __all__ = ["HeartbeatService", "statustext", "CAPABILITIES", "STATUSTEXT_LEN", "HEARTBEAT_HZ"]
@@ -128,12 +127,13 @@ class HeartbeatService:
                                                    info.mode.custom_mode, 0, name)
 
     def _available_modes(self, req: MessageRequest) -> list:
-        idx = req.params[0] if req.params else 0.0
-        if math.isnan(idx) or idx != int(idx) or not 0 <= idx <= len(MODE_TABLE):
-            raise ValueError(f"AVAILABLE_MODES index {idx} out of range")
+        raw = req.params[0] if req.params else 0.0
+        idx = integral(raw, 0, len(MODE_TABLE))
+        if idx is None:
+            raise ValueError(f"AVAILABLE_MODES index {raw} out of range")
         if idx == 0:
             return [self.available_mode(i) for i in range(1, len(MODE_TABLE) + 1)]
-        return [self.available_mode(int(idx))]
+        return [self.available_mode(idx)]
 
     # --- Service ----------------------------------------------------------------------------
     def handle(self, msg, peer: Peer, now_us: int) -> bool:

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.mavlink.service import Outbox, Peer, mavlink
+from autopilot.mavlink.validate import INT32_MAX, MSG_ID_MAX, finite, integral
 
 __all__ = ["MessageRequest", "MessageRegistry", "StreamFn", "ProviderFn"]
 
@@ -119,8 +120,11 @@ class MessageRegistry:
 
     def set_interval(self, msg_id: int, interval_us: float) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL; returns the MAV_RESULT."""
-        s = self._streams.get(int(msg_id))
-        if s is None or interval_us != interval_us or interval_us < -1:
+        key = integral(msg_id, 0, MSG_ID_MAX)
+        interval = finite(interval_us)
+        s = None if key is None else self._streams.get(key)
+        # MESSAGE_INTERVAL reports the interval as an int32 [µs]: nothing longer is representable
+        if s is None or interval is None or not -1 <= interval <= INT32_MAX:
             return mavlink.MAV_RESULT_DENIED
         if s.fixed:
             return mavlink.MAV_RESULT_DENIED
@@ -129,19 +133,20 @@ class MessageRegistry:
         elif interval_us == -1:
             s.interval_us = -1
         else:
-            s.interval_us = max(1, int(round(interval_us)))
+            s.interval_us = max(1, int(round(interval)))
         s.next_us = None
         self._wake_us = None
         return mavlink.MAV_RESULT_ACCEPTED
 
     def request(self, req: MessageRequest) -> tuple[int, list]:
         """MAV_CMD_REQUEST_MESSAGE: (MAV_RESULT, messages to send after the ACK)."""
-        fn = self._providers.get(int(req.msg_id))
+        key = integral(req.msg_id, 0, MSG_ID_MAX)
+        fn = None if key is None else self._providers.get(key)
         if fn is None:
             return mavlink.MAV_RESULT_DENIED, []
         try:
             msgs = fn(req)
-        except ValueError:
+        except ValueError:  # a provider's refusal of its request parameters
             return mavlink.MAV_RESULT_DENIED, []
         if not msgs:
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []

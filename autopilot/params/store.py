@@ -11,10 +11,25 @@ Every tunable is declared once, in ``params/schema/*.yaml`` (PX4 style)::
         unit: 1/s
         description: Roll angle P gain (angle error -> rate setpoint), paper Table 2.
 
+A parameter may also carry a cross-constraint, ``check:``, an inequality over parameter names
+and the quantities only the running process knows (``LOOP_HZ``, the control loop's rate)::
+
+      NI_FILT_HZ:
+        ...
+        check: NI_FILT_HZ < 0.5 * LOOP_HZ  # a low-pass cut-off below the loop's Nyquist rate
+
+It is checked on every set and on load, wherever the store knows every name it uses (a store
+built without a ``context`` skips the checks that need one); the parameter reference shows it.
+
 The values a user changes (over MAVLink or by editing) live in a separate *values file*
 (``--params FILE``, default ``params/autopilot.yaml``): a flat ``NAME: value`` mapping that
 overrides the defaults. Writes to it are atomic (temporary file, fsync, rename, fsync of the
-directory), so a crash mid-write never loses or corrupts what was saved.
+directory), so a crash mid-write never loses or corrupts what was saved; the file keeps its
+mode, and temporary files a crash left behind are removed when the store opens the file.
+A file the store cannot read as a mapping is a :class:`ConfigError`. An entry that fails (an
+unknown name, a value out of range, not a number, failing a cross-constraint) never makes the
+vehicle unbootable: it is reported in :attr:`ParamStore.load_problems` by file and name, the
+default is used, and the rest of the file applies.
 
 All values are stored as float32 (MAVLink REAL32), so what PARAM_SET echoes is exactly what
 is stored, and bytewise and C-cast encodings agree. Integer-like parameters (flags, enums)
@@ -23,7 +38,9 @@ are declared with ``type: int`` and must be whole numbers; they are still sent a
 
 from __future__ import annotations
 
+import ast
 import math
+import operator
 import os
 import re
 import tempfile
@@ -41,7 +58,7 @@ __all__ = ["ParamSpec", "ParamError", "ParamStore", "SCHEMA_DIR", "DEFAULT_VALUE
 SCHEMA_DIR = PARAMS_DIR / "schema"
 DEFAULT_VALUES_PATH = PARAMS_DIR / "autopilot.yaml"
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
-_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values"}
+_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check"}
 
 
 def f32(x: float) -> float:
@@ -62,6 +79,7 @@ class ParamSpec:
     description: str
     type: str = "float"  # "float" or "int"
     values: tuple[tuple[int, str], ...] = ()
+    check_expr: str = ""  # cross-constraint (module doc), "" for none
 
     def check(self, value) -> float:
         """The float32 value to store, or :class:`ParamError` saying why not."""
@@ -116,7 +134,13 @@ def load_schema(schema_dir=SCHEMA_DIR) -> dict[str, ParamSpec]:
             spec = ParamSpec(name=name, group=group, default=f32(d), min=lo, max=hi,
                              unit=str(entry["unit"]), description=str(entry["description"]).strip(),
                              type=str(entry.get("type", "float")),
-                             values=tuple(sorted((int(k), str(v)) for k, v in enum.items())))
+                             values=tuple(sorted((int(k), str(v)) for k, v in enum.items())),
+                             check_expr=str(entry.get("check", "")).strip())
+            if spec.check_expr:
+                try:
+                    Constraint(spec.check_expr)
+                except ValueError as exc:
+                    raise ConfigError(f"{path}: {name}: check: {exc}") from exc
             if spec.type not in ("float", "int"):
                 raise ConfigError(f"{path}: {name}: type must be float or int")
             if not spec.description:
@@ -138,30 +162,53 @@ class ParamStore:
     when ``persist`` is on.
     """
 
-    def __init__(self, specs: dict[str, ParamSpec], values_path: Path | None = None, persist: bool = True):
+    def __init__(self, specs: dict[str, ParamSpec], values_path: Path | None = None, persist: bool = True,
+                 context: dict[str, float] | None = None):
         self.specs = dict(sorted(specs.items()))
+        self.context = dict(context or {})
+        self._checks = [(n, Constraint(s.check_expr)) for n, s in self.specs.items() if s.check_expr]
+        #: What loading the values file refused, one line each (file, name, why; default used).
+        self.load_problems: list[str] = []
         self._names = list(self.specs)
         self._index = {n: i for i, n in enumerate(self._names)}
         self._values = {n: s.default for n, s in self.specs.items()}
         self.values_path = Path(values_path) if values_path is not None else None
         self.persist = persist and self.values_path is not None
         self._listeners: list[Callable[[str, float], None]] = []
-        if self.values_path is not None and self.values_path.exists():
-            self._load_values(self.values_path)
+        if self.values_path is not None:
+            remove_stale_temp_files(self.values_path)
+            if self.values_path.exists():
+                self._load_values(self.values_path)
 
     @classmethod
-    def load(cls, values_path=DEFAULT_VALUES_PATH, schema_dir=SCHEMA_DIR, persist: bool = True) -> ParamStore:
-        return cls(load_schema(schema_dir), values_path, persist)
+    def load(cls, values_path=DEFAULT_VALUES_PATH, schema_dir=SCHEMA_DIR, persist: bool = True,
+             context: dict[str, float] | None = None) -> ParamStore:
+        return cls(load_schema(schema_dir), values_path, persist, context)
 
     def _load_values(self, path: Path) -> None:
         raw = load_yaml_file(path)
         for name, value in raw.items():
             if name not in self.specs:
-                raise ConfigError(f"{path}: unknown parameter {name!r}")
+                self.load_problems.append(f"{path}: unknown parameter {name!r} ignored")
+                continue
             try:
                 self._values[name] = self.specs[name].check(value)
             except ParamError as exc:
-                raise ConfigError(f"{path}: {exc}") from exc
+                self.load_problems.append(f"{path}: {exc}; default {self.specs[name].default:g} used")
+        for name, why in self._failed_checks(self._values):
+            self._values[name] = self.specs[name].default
+            self.load_problems.append(f"{path}: {why}; default {self.specs[name].default:g} used")
+        for _name, why in self._failed_checks(self._values):  # defaults that fail (schema error)
+            raise ConfigError(f"{path}: {why} with the default values")
+
+    def _failed_checks(self, values: dict[str, float]) -> list[tuple[str, str]]:
+        """(name, why) for every cross-constraint the values break, where it can be evaluated."""
+        env = {**values, **self.context}
+        out = []
+        for name, c in self._checks:
+            if c.names <= env.keys() and not c.holds(env):
+                out.append((name, f"{name}: {c.text} does not hold ({c.describe(env)})"))
+        return out
 
     # --- access ---------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -210,6 +257,10 @@ class ParamStore:
         old = self._values[name]
         if v == old:
             return v
+        if self._checks:
+            failed = self._failed_checks({**self._values, name: v})
+            if failed:
+                raise ParamError(failed[0][1])
         self._values[name] = v
         if self.persist:
             try:
@@ -233,12 +284,92 @@ class ParamStore:
         atomic_write_text(path, text)
 
 
+class Constraint:
+    """A cross-constraint ``A < B`` (or ``<=``, ``>``, ``>=``) over names, numbers and + - * /.
+
+    Parsed once with :mod:`ast` and evaluated by walking the tree: nothing but names, numbers,
+    the four operators, unary minus and one comparison chain is accepted, so a schema file
+    can never run code.
+    """
+
+    _BIN = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+    _CMP = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge}
+
+    def __init__(self, text: str):
+        self.text = text
+        try:
+            tree = ast.parse(text, mode="eval").body
+        except SyntaxError as exc:
+            raise ValueError(f"not an expression: {text!r}") from exc
+        if not isinstance(tree, ast.Compare) or not all(type(op) in self._CMP for op in tree.ops):
+            raise ValueError(f"needs a comparison (<, <=, >, >=): {text!r}")
+        self._tree = tree
+        self.names: set[str] = set()
+        for node in [tree.left, *tree.comparators]:
+            self._validate(node)
+
+    def _validate(self, node) -> None:
+        if isinstance(node, ast.Name):
+            self.names.add(node.id)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+                and not isinstance(node.value, bool):
+            pass
+        elif isinstance(node, ast.BinOp) and type(node.op) in self._BIN:
+            self._validate(node.left)
+            self._validate(node.right)
+        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            self._validate(node.operand)
+        else:
+            raise ValueError(f"unsupported term {ast.unparse(node)!r} in {self.text!r}")
+
+    def _value(self, node, env) -> float:
+        if isinstance(node, ast.Name):
+            return float(env[node.id])
+        if isinstance(node, ast.Constant):
+            return float(node.value)
+        if isinstance(node, ast.UnaryOp):
+            return -self._value(node.operand, env)
+        return self._BIN[type(node.op)](self._value(node.left, env), self._value(node.right, env))
+
+    def holds(self, env: dict[str, float]) -> bool:
+        terms = [self._value(n, env) for n in [self._tree.left, *self._tree.comparators]]
+        return all(self._CMP[type(op)](a, b) for op, a, b in zip(self._tree.ops, terms, terms[1:]))
+
+    def describe(self, env: dict[str, float]) -> str:
+        return ", ".join(f"{n} = {env[n]:g}" for n in sorted(self.names))
+
+
+def remove_stale_temp_files(path: Path) -> list[Path]:
+    """Delete the temporary files an interrupted :func:`atomic_write_text` of ``path`` left."""
+    path = Path(path)
+    removed = []
+    if path.parent.is_dir():
+        for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+            try:
+                tmp.unlink()
+                removed.append(tmp)
+            except OSError:
+                pass
+    return removed
+
+
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file."""
+    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file.
+
+    The new file gets the old one's permission bits (a new one: 0644 less the umask), not the
+    0600 of :func:`tempfile.mkstemp`.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()

@@ -242,6 +242,7 @@ params:
     max: 200.0
     unit: Hz
     description: Cut-off of the second-order Butterworth low-pass applied alike to the gyro, the accelerometer and the actuator-model moments and forces (must be below half the loop rate).
+    check: NI_FILT_HZ < 0.5 * LOOP_HZ
   NI_FILT_SYNC:
     default: 0
     min: 0

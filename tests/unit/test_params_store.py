@@ -102,14 +102,100 @@ def test_listeners_see_each_accepted_change_once(store):
     assert calls == [("TST_GAIN", 2.0)]
 
 
-def test_a_values_file_with_an_unknown_or_bad_entry_is_a_config_error(path):
+@pytest.mark.parametrize("bad, why", [("TST_NOPE: 1.0", "unknown parameter 'TST_NOPE'"),
+                                      ("TST_GAIN: 99.0", "TST_GAIN: 99 out of range"),
+                                      ("TST_GAIN: fast", "TST_GAIN: not a number"),
+                                      ("TST_GAIN: .nan", "TST_GAIN: value must be finite"),
+                                      ("TST_MODE: 1.5", "TST_MODE: must be a whole number")])
+def test_a_bad_entry_in_the_values_file_is_reported_by_name_and_file_and_the_rest_is_used(path, bad, why):
     path.parent.mkdir(parents=True)
-    path.write_text("TST_NOPE: 1.0\n")
-    with pytest.raises(ConfigError):
-        ParamStore(SPECS, path)
-    path.write_text("TST_GAIN: 99.0\n")
-    with pytest.raises(ConfigError):
-        ParamStore(SPECS, path)
+    text = f"TST_OTHER: 3.0\n{bad}\n"
+    path.write_text(text)
+    store = ParamStore(SPECS, path)
+    assert store["TST_OTHER"] == 3.0  # the rest of the file applies
+    assert store["TST_GAIN"] == SPECS["TST_GAIN"].default and store["TST_MODE"] == 0.0
+    (problem,) = store.load_problems
+    assert problem.startswith(str(path)) and why in problem
+    assert path.read_text() == text  # reported, not rewritten
+
+
+def test_a_values_file_that_is_not_a_mapping_is_a_config_error(path):
+    path.parent.mkdir(parents=True)
+    for text in ("- 1\n- 2\n", "TST_GAIN: [1, 2\n"):
+        path.write_text(text)
+        with pytest.raises(ConfigError):
+            ParamStore(SPECS, path)
+
+
+CHECKED = {**SPECS, "TST_CUT": ParamSpec(name="TST_CUT", group="test", default=10.0, min=0.5, max=200.0,
+                                          unit="Hz", description="a cut-off",
+                                          check_expr="TST_CUT < 0.5 * LOOP_HZ")}
+
+
+def test_a_cross_constraint_refuses_a_set_with_nothing_changed_or_written(path):
+    store = ParamStore(CHECKED, path, context={"LOOP_HZ": 100.0})
+    store.set("TST_CUT", 20.0)
+    before = path.read_text()
+    for bad in (50.0, 60.0, 200.0):
+        with pytest.raises(ParamError, match=r"TST_CUT < 0.5 \* LOOP_HZ does not hold"):
+            store.set("TST_CUT", bad)
+    assert store["TST_CUT"] == 20.0 and path.read_text() == before
+    assert store.set("TST_CUT", 49.0) == 49.0
+
+
+def test_a_cross_constraint_needing_the_loop_rate_is_skipped_by_a_store_without_it(path):
+    store = ParamStore(CHECKED, path)
+    assert store.set("TST_CUT", 60.0) == 60.0  # e.g. the docs generator or a ground-side tool
+
+
+def test_a_saved_value_failing_its_cross_constraint_is_replaced_by_its_default_on_load(path):
+    path.parent.mkdir(parents=True)
+    path.write_text("TST_CUT: 60.0\nTST_GAIN: 2.0\n")
+    store = ParamStore(CHECKED, path, context={"LOOP_HZ": 100.0})
+    assert store["TST_CUT"] == 10.0 and store["TST_GAIN"] == 2.0
+    (problem,) = store.load_problems
+    assert "TST_CUT" in problem and "LOOP_HZ = 100" in problem and "default 10 used" in problem
+
+
+@pytest.mark.parametrize("expr", ["__import__('os')", "TST_CUT", "TST_CUT < f(1)", "TST_CUT == 1",
+                                  "TST_CUT < 'a'", "TST_CUT < LOOP_HZ ** 2"])
+def test_a_cross_constraint_is_only_an_inequality_of_names_numbers_and_arithmetic(expr):
+    from autopilot.params import Constraint
+    with pytest.raises(ValueError):
+        Constraint(expr)
+
+
+def test_the_real_filter_cut_off_is_checked_against_the_loop_nyquist_rate():
+    store = ParamStore(load_schema(), None, persist=False, context={"LOOP_HZ": 100.0})
+    for bad in (50.0, 60.0):
+        with pytest.raises(ParamError, match="NI_FILT_HZ"):
+            store.set("NI_FILT_HZ", bad)
+    assert store.set("NI_FILT_HZ", 45.0) == 45.0
+
+
+def test_stale_temp_files_are_removed_and_the_file_keeps_its_mode(path):
+    path.parent.mkdir(parents=True)
+    path.write_text("TST_GAIN: 2.0\n")
+    os.chmod(path, 0o640)
+    stale = [path.parent / f".{path.name}.abc{i}.tmp" for i in range(3)]
+    for t in stale:
+        t.write_text("half a write")
+    other = path.parent / ".other.yaml.x.tmp"
+    other.write_text("not ours")
+    store = ParamStore(SPECS, path)
+    assert not any(t.exists() for t in stale) and other.exists()
+    store.set("TST_GAIN", 3.0)
+    assert (path.stat().st_mode & 0o777) == 0o640
+    assert sorted(p.name for p in path.parent.iterdir()) == sorted([path.name, other.name])
+
+
+def test_a_new_values_file_gets_the_umask_mode_not_0600(path):
+    old = os.umask(0o022)
+    try:
+        ParamStore(SPECS, path).set("TST_GAIN", 3.0)
+    finally:
+        os.umask(old)
+    assert (path.stat().st_mode & 0o777) == 0o644
 
 
 def test_indices_are_the_sorted_names_and_stable(store):

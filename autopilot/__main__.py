@@ -222,6 +222,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
+    for problem in ap.params.load_problems:
+        print(f"{prog}: warning: {problem}", file=sys.stderr, flush=True)
     print(f"{prog}: sysid {cfg.sysid}, feedback {cfg.feedback}, params {cfg.params_path}", flush=True)
     print(f"{prog}: simulator link: listening on udp {cfg.sim_bind[0]}:{ap.sim.port}", flush=True)
     print(f"{prog}: GCS link: udp :{ap.gcs.port} -> {cfg.gcs_remote}", flush=True)

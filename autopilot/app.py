@@ -77,7 +77,9 @@ class Autopilot(Lockstep):
         super().__init__()
         self.cfg = cfg
         self.airframe = Airframe.from_yaml(cfg.airframe_path)
-        self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist)
+        # LOOP_HZ: the rate the control loop runs at, for the parameters' cross-constraints
+        self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist,
+                                      context={"LOOP_HZ": float(cfg.imu_rate_hz)})
         self.dt_s = 1.0 / cfg.imu_rate_hz
         # compile the numba kernels now, before the plant is answered (autopilot.core.warm_up)
         self.warm_up_s = warm_up(self.airframe, self.params, cfg.mag_field_W, self.dt_s)
@@ -130,6 +132,7 @@ class Autopilot(Lockstep):
         self.links = [self.gcs, self.api]
         self.gate = ScheduleGate(self.vehicle)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
+        self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]
 
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout

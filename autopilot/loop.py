@@ -24,6 +24,7 @@ parts it runs (the attributes listed in the class doc).
 from __future__ import annotations
 
 import select
+import sys
 import time
 
 from autopilot.commander.modes import FlightMode
@@ -66,6 +67,12 @@ class Lockstep:
         self.step_wall_s = 0.0
         self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
         self._est_seen_ok = False  # healthy once: from then on, changes are reported
+        #: What the first ground station to speak is told once (STATUSTEXT): e.g. the values
+        #: file's refused entries, replaced by their defaults at start.
+        self.boot_warnings: list[str] = []
+        #: Inbound messages whose handler raised: caught at the service boundary, counted by
+        #: message type, reported once per type (stderr and STATUSTEXT); the loop goes on.
+        self.handler_errors: dict[str, int] = {}
 
     # --- messages out --------------------------------------------------------------------------
     def _flush(self) -> None:
@@ -97,11 +104,30 @@ class Lockstep:
         for link in self.links:
             for msg, peer in link.receive():
                 self._peer_link[peer] = link
+                if self.boot_warnings:
+                    warnings, self.boot_warnings = self.boot_warnings, []
+                    for text in warnings:
+                        self._statustext(text, mavlink.MAV_SEVERITY_WARNING)
                 if self.gate.defer(msg, peer, self._now_us):
                     continue
                 self._dispatch(msg, peer, wall_us)
 
     def _dispatch(self, msg, peer, wall_us: int) -> None:
+        """Hand ``msg`` to the service that takes it. A handler that raises is a bug the
+        message boundary did not stop: it is counted and reported, and no packet may take the
+        process down (design.md §6.3)."""
+        try:
+            self._dispatch_to_services(msg, peer, wall_us)
+        except Exception as exc:  # noqa: BLE001 - the service boundary: nothing escapes
+            kind = msg.get_type()
+            n = self.handler_errors.get(kind, 0) + 1
+            self.handler_errors[kind] = n
+            if n == 1:
+                print(f"navig8-autopilot: handler error on {kind} from {peer}: {exc!r} ({msg})",
+                      file=sys.stderr, flush=True)
+                self._statustext(f"Internal error handling {kind}: ignored", mavlink.MAV_SEVERITY_ERROR)
+
+    def _dispatch_to_services(self, msg, peer, wall_us: int) -> None:
         if msg.get_msgId() in _OFFBOARD_IDS:
             # the bulk of a script's traffic: of all the services only offboard consumes these
             # (the others return False for them, untouched; tests/unit/test_perf_fast_paths.py)

@@ -16,6 +16,7 @@ path only.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,7 +108,10 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     if noiseless is None:
         noiseless = feedback == "truth"
     sim["sensors"]["noiseless"] = bool(noiseless)
-    params = ParamStore.load(values_path=params_path, persist=False)
+    params = ParamStore.load(values_path=params_path, persist=False,
+                             context={"LOOP_HZ": float(sim["link"]["imu_rate_hz"])})
+    for problem in params.load_problems:
+        print(f"warning: {problem}", file=sys.stderr)
     for name, value in (param_overrides or {}).items():
         params.set(name, value)
     traj = make_trajectory(case, np.array([0.0, 0.0, HOVER_HEIGHT_M]), tilt_max_rad=airframe.tilt_max,

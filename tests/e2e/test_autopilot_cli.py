@@ -67,14 +67,10 @@ def test_bad_arguments_exit_2_with_a_one_line_message(tmp_path):
     assert params.read_text() == "{}\n"
 
 
-def test_a_bad_params_yaml_exits_2_with_a_one_line_message_and_is_left_untouched(tmp_path):
+def test_a_params_file_that_is_not_a_mapping_exits_2_with_a_one_line_message_and_is_left_untouched(tmp_path):
     files = {
         "not yaml": "MPC_LAND_SPEED: [1, 2\n",
         "not a mapping": "- 1\n- 2\n",
-        "unknown parameter": "NO_SUCH_PARAM: 1.0\n",
-        "out of range": "MPC_LAND_SPEED: 99.0\n",
-        "not a number": "MPC_LAND_SPEED: fast\n",
-        "not finite": "MPC_LAND_SPEED: .nan\n",
     }
     cases = {}
     for i, (name, text) in enumerate(files.items()):
@@ -87,6 +83,35 @@ def test_a_bad_params_yaml_exits_2_with_a_one_line_message_and_is_left_untouched
         assert_one_line_refusal(name, rc, out, err)
     for i, text in enumerate(files.values()):
         assert (tmp_path / f"values{i}.yaml").read_text() == text
+
+
+def test_a_bad_entry_in_the_params_file_never_makes_the_autopilot_unbootable(tmp_path):
+    """Each refused entry is one warning naming the file and the parameter; its default is used,
+    the rest of the file applies and the file is left as it was (hostile-input rules, design.md
+    §6.3). NI_FILT_HZ 60 is inside its range but breaks its cross-constraint at a 100 Hz loop."""
+    entries = {
+        "NO_SUCH_PARAM: 1.0": "unknown parameter 'NO_SUCH_PARAM'",
+        "MPC_LAND_SPEED: 99.0": "MPC_LAND_SPEED: 99 out of range",
+        "MPC_LAND_SPEED: fast": "MPC_LAND_SPEED: not a number",
+        "MPC_LAND_SPEED: .nan": "MPC_LAND_SPEED: value must be finite",
+        "NI_FILT_HZ: 60.0": "NI_FILT_HZ < 0.5 * LOOP_HZ does not hold",
+    }
+    procs = {}
+    try:
+        for i, entry in enumerate(entries):
+            path = tmp_path / f"values{i}.yaml"
+            path.write_text(f"MIS_TAKEOFF_ALT: 3.0\n{entry}\n")
+            procs[entry] = (path, start_module("autopilot", ["--params", str(path), *NO_PORTS]))
+        for entry, why in entries.items():
+            path, ap = procs[entry]
+            ap.wait_for_line("ready")
+            warnings = [ln for ln in ap.stderr.splitlines() if "warning:" in ln]
+            assert len(warnings) == 1 and str(path) in warnings[0] and why in warnings[0], ap.stderr
+            assert "Traceback" not in ap.stderr
+            assert path.read_text() == f"MIS_TAKEOFF_ALT: 3.0\n{entry}\n"
+    finally:
+        for _, ap in procs.values():
+            ap.stop()
 
 
 def test_instance_n_offsets_the_ports_and_sets_sysid_n_plus_1(tmp_path):

@@ -76,9 +76,10 @@ def _check_answer(s: Stack, cmd: int) -> None:
     assert len(acks) == 1 and acks[0].command == cmd, out
     for m in out:
         wire(m)  # every answer packs
-    v = s.v
-    assert v._target is None or np.all(np.isfinite(v._target))
-    assert math.isfinite(v._takeoff_alt) if getattr(v, "_takeoff_alt", None) is not None else True
+    nav = s.v.navigator
+    assert nav._target is None or np.all(np.isfinite(nav._target))
+    alt = getattr(nav, "takeoff_alt", None)
+    assert alt is None or math.isfinite(alt)
     for msg_id in list(s.registry._streams):
         iv = s.registry.interval_us(msg_id)
         assert -1 <= iv <= 2**31 - 1

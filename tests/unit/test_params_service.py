@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as M
 
 from autopilot.mavlink.params_service import ParamService, decode_param_id, param_value_msg
 from autopilot.mavlink.service import Outbox
-from autopilot.params.store import ParamSpec, ParamStore
+from autopilot.params.store import ParamSpec, ParamStore, load_schema
 
 SYSID, COMPID = 1, 1
 GCS = ("127.0.0.1", 14550)
@@ -219,3 +219,24 @@ def test_list_of_the_real_schema_fits_in_a_few_ticks_at_the_default_pace():
         if not svc.streaming:
             break
     assert idx == list(range(len(store)))
+
+
+def test_param_set_of_a_filter_cut_off_at_or_above_the_loop_nyquist_rate_is_refused(tmp_path):
+    """NI_FILT_HZ 60 lies inside its range (0.5-200 Hz) but at a 100 Hz loop the filter cannot
+    be built: PARAM_SET refuses it with the old value echoed, and nothing is saved (an accepted
+    60 used to be saved and then raised in every control step and on every restart)."""
+
+    store = ParamStore(load_schema(), tmp_path / "values.yaml", context={"LOOP_HZ": 100.0})
+    svc = ParamService(store, Outbox(), SYSID, COMPID, rate_per_tick=25)
+    before = store["NI_FILT_HZ"]
+    svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"NI_FILT_HZ", 60.0,
+                                                M.MAV_PARAM_TYPE_REAL32)), GCS, 0)
+    out = drain(svc)
+    assert store["NI_FILT_HZ"] == before and not store.values_path.exists()
+    (echo,) = values(out)
+    assert echo.param_value == before
+    (text,) = statustexts(out)
+    assert "NI_FILT_HZ" in text.text
+    svc.handle(wire(M.MAVLink_param_set_message(SYSID, COMPID, b"NI_FILT_HZ", 40.0,
+                                                M.MAV_PARAM_TYPE_REAL32)), GCS, 0)
+    assert store["NI_FILT_HZ"] == 40.0 and values(drain(svc))[0].param_value == 40.0

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from autopilot.model.airframe import ConfigError
-from autopilot.params.store import SCHEMA_DIR, ParamError, ParamSpec, ParamStore, load_schema
+from autopilot.params.store import SCHEMA_DIR, Constraint, ParamError, ParamSpec, ParamStore, load_schema
 
 
 def spec(name, default, lo, hi, type_="float"):
@@ -160,7 +160,7 @@ def test_a_saved_value_failing_its_cross_constraint_is_replaced_by_its_default_o
 @pytest.mark.parametrize("expr", ["__import__('os')", "TST_CUT", "TST_CUT < f(1)", "TST_CUT == 1",
                                   "TST_CUT < 'a'", "TST_CUT < LOOP_HZ ** 2"])
 def test_a_cross_constraint_is_only_an_inequality_of_names_numbers_and_arithmetic(expr):
-    from autopilot.params import Constraint
+
     with pytest.raises(ValueError):
         Constraint(expr)
 

@@ -1,0 +1,237 @@
+"""Fuzz bench: hostile MAVLink on every autopilot port, against the real processes (design.md §6.3).
+
+``python bench/fuzz.py`` starts the pair (``SitlPair``, free ports, loopback) and sends, per
+port, ``--packets`` datagrams (at ``--rate`` per second) from :mod:`bench.fuzzgen` (valid
+frames of every handled message type with hostile field values, broken frames, random bytes;
+deterministic per seed) from several source sockets:
+
+* ``gcs`` and ``api``: the two ground-station links, the vehicle on the ground, disarmed;
+* ``hil``: the simulator port, from a foreign source, while the vehicle hovers at 2 m.
+
+Every ``--probe-every`` packets a health probe asks for a parameter (PARAM_REQUEST_READ) and
+waits up to 1 s of wall time for its PARAM_VALUE; after each port every parameter is read back.
+Counted per port and written to ``bench/results/fuzz.json``:
+
+* ``crashes``: the autopilot or the plant process ended;
+* ``hangs``: probes not answered within 1 s;
+* ``bad_states``: parameters non-finite or out of their schema range afterwards, an arming or
+  mode change nobody asked for (the fuzzer leaves out the commands and messages that change
+  them when valid: ``fuzzgen.STATE_COMMANDS``, SET_MODE), and, on the HIL port, the hovering
+  vehicle off its hold by more than 0.3 m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import socket
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from fuzzgen import GCS_MESSAGES, HIL_MESSAGES, STATE_COMMANDS, Fuzzer  # noqa: E402
+from pymavlink.dialects.v20 import development as dev  # noqa: E402
+
+from autopilot.params.store import load_schema  # noqa: E402
+from gcs_scripts.client.vehicle import connect  # noqa: E402
+from gcs_scripts.flight.launch import SitlPair  # noqa: E402
+
+OUT = Path(__file__).resolve().parent / "results" / "fuzz.json"
+PROBE_TIMEOUT_S = 1.0
+#: Message types whose valid forms change the mode or the arming: left out of the fuzz.
+STATEFUL_MESSAGES = ("SET_MODE",)
+SOURCES = 8  # sending sockets per port (peers)
+
+
+class Probe:
+    """A ground-station peer that asks for one parameter and waits for the answer."""
+
+    def __init__(self, port: int):
+        self.addr = ("127.0.0.1", port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.enc = dev.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.dec = dev.MAVLink(None)
+        self.heartbeat = None
+
+    def _drain(self, want: str | None, deadline: float) -> list:
+        """Messages of type ``want`` from the first datagram that has any (all of them: a
+        datagram carries several), or [] at ``deadline``; notes the vehicle's HEARTBEAT."""
+        while time.monotonic() < deadline:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                continue
+            try:
+                msgs = self.dec.parse_buffer(bytearray(data)) or []
+            except Exception:  # noqa: BLE001 - a probe reads whatever comes
+                continue
+            found = []
+            for m in msgs:
+                if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                    self.heartbeat = m
+                if want is not None and m.get_type() == want:
+                    found.append(m)
+            if found:
+                return found
+        return []
+
+    def ask(self, name: str = "MIS_TAKEOFF_ALT") -> bool:
+        """Is a PARAM_REQUEST_READ answered within PROBE_TIMEOUT_S?"""
+        self.sock.sendto(self.enc.heartbeat_encode(6, 8, 0, 0, 4, 3).pack(self.enc), self.addr)
+        req = self.enc.param_request_read_encode(1, 1, name.encode(), -1)
+        self.sock.sendto(req.pack(self.enc), self.addr)
+        deadline = time.monotonic() + PROBE_TIMEOUT_S
+        while time.monotonic() < deadline:
+            if any(m.param_id == name for m in self._drain("PARAM_VALUE", deadline)):
+                return True
+        return False
+
+    def read_all(self, n_expected: int, timeout_s: float = 10.0) -> dict[str, float]:
+        self.sock.sendto(self.enc.param_request_list_encode(1, 1).pack(self.enc), self.addr)
+        got: dict[str, float] = {}
+        deadline = time.monotonic() + timeout_s
+        while len(got) < n_expected and time.monotonic() < deadline:
+            for m in self._drain("PARAM_VALUE", min(deadline, time.monotonic() + 0.5)):
+                got[m.param_id] = m.param_value
+        return got
+
+    def state(self):
+        self._drain(None, time.monotonic() + 0.3)
+        hb = self.heartbeat
+        return None if hb is None else (bool(hb.base_mode & dev.MAV_MODE_FLAG_SAFETY_ARMED), hb.custom_mode)
+
+    def close(self):
+        self.sock.close()
+
+
+def _bound_ports(pair: SitlPair) -> dict[str, int]:
+    """The autopilot's GCS and API link ports, as it printed them."""
+    out = {}
+    for link in ("GCS", "API"):
+        m = pair.autopilot.wait_for_line(rf"{link} link: udp :(\d+)")
+        out[link.lower()] = int(m.group(1))
+    return out
+
+
+def _bad_params(values: dict[str, float], specs) -> list[str]:
+    bad = [n for n in specs if n not in values]
+    for n, v in values.items():
+        s = specs.get(n)
+        if s is None or not math.isfinite(v) or not (s.min - 1e-6 * abs(s.min) - 1e-9 <= v
+                                                       <= s.max + 1e-6 * abs(s.max) + 1e-9):
+            bad.append(n)
+    return bad
+
+
+def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets: int, seed: int,
+              probe_every: int, hil: bool, rate: float, hold=None) -> dict:
+    messages = HIL_MESSAGES if hil else tuple(m for m in GCS_MESSAGES if m not in STATEFUL_MESSAGES)
+    fz = Fuzzer(seed, messages, exclude_commands=STATE_COMMANDS,
+                param_ids=None if hil else SAFE_PARAM_IDS)
+    socks = []
+    for _ in range(SOURCES):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        socks.append(s)
+    state0 = probe.state()
+    report = {"packets": 0, "crashes": 0, "hangs": 0, "bad_states": 0, "bad_details": []}
+    t0 = time.monotonic()
+    try:
+        for k in range(packets):
+            if k % 100 == 0:  # paced, so that the autopilot reads what it is sent
+                ahead = t0 + k / rate - time.monotonic()
+                if ahead > 0:
+                    time.sleep(ahead)
+            try:
+                socks[k % SOURCES].sendto(fz.datagram(), ("127.0.0.1", target_port))
+            except OSError:  # e.g. ENOBUFS under a flood: the packet is not sent
+                continue
+            report["packets"] += 1
+            if (k + 1) % probe_every == 0:
+                if not (pair.autopilot.alive() and pair.sitl.alive()):
+                    report["crashes"] += 1
+                    break
+                if not probe.ask():
+                    report["hangs"] += 1
+    finally:
+        for s in socks:
+            s.close()
+    report["seconds"] = round(time.monotonic() - t0, 1)
+    alive = pair.autopilot.alive() and pair.sitl.alive()
+    if not alive and report["crashes"] == 0:
+        report["crashes"] += 1
+    if alive:
+        values = probe.read_all(len(specs))
+        bad = _bad_params(values, specs)
+        if bad:
+            report["bad_states"] += 1
+            report["bad_details"].append(f"parameters missing, non-finite or out of range: {bad[:10]}")
+        state1 = probe.state()
+        if state0 is not None and state1 != state0:
+            report["bad_states"] += 1
+            report["bad_details"].append(f"arming/mode changed: {state0} -> {state1}")
+        if hold is not None:
+            off = hold()
+            if off is None or off > 0.3:
+                report["bad_states"] += 1
+                report["bad_details"].append(f"off the hover hold by {off} m")
+    return report
+
+
+#: Parameter names the fuzzer may write over the GCS/API ports in the disarmed runs: anything
+#: but the failsafe and geofence actions and limits (a valid change there is a real command).
+SAFE_PARAM_IDS = (b"NI_FILT_HZ", b"MIS_TAKEOFF_ALT", b"SR_TRUTH", b"NI_NN_GAMMA", b"EKF_FIX_GATE",
+                  b"MPC_LAND_SPEED", b"NO_SUCH_PARAM", b"", b"\xff\xfe", b"NI_FILT_HZ\x00junk")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--packets", type=int, default=100_000, help="datagrams per port (default 100000)")
+    ap.add_argument("--ports", default="gcs,api,hil", help="which ports, comma-separated")
+    ap.add_argument("--probe-every", type=int, default=1000)
+    ap.add_argument("--rate", type=float, default=5000.0, help="datagrams per second (default 5000)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    specs = load_schema()
+    result = {"packets_per_port": args.packets, "seed": args.seed, "ports": {}}
+    with SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}) as pair:
+        bound = _bound_ports(pair)
+        bound["hil"] = pair.sim_port
+        for i, name in enumerate(args.ports.split(",")):
+            name = name.strip()
+            probe_port = bound["gcs"] if name != "gcs" else bound["api"]
+            probe = Probe(probe_port)
+            hold = None
+            if name == "hil":
+                v = connect(pair.api_connect, timeout_s=30, progress=None)
+                v.arm()
+                v.takeoff(2.0)
+                v.wait_altitude(1.9, 2.1, hold_s=2.0, timeout_s=60)
+                ref = v.position_ned()
+
+                def hold(v=v, ref=ref):
+                    v.pump(0.5)
+                    p = v.position_ned()
+                    return None if p is None else float(math.dist(p, ref))
+            print(f"fuzzing {name} port {bound[name]} with {args.packets} packets ...", flush=True)
+            rep = fuzz_port(pair, name, bound[name], probe, specs, packets=args.packets,
+                            seed=args.seed * 100 + i, probe_every=args.probe_every, hil=name == "hil",
+                            rate=args.rate, hold=hold)
+            probe.close()
+            print(f"  {name}: {rep}", flush=True)
+            result["ports"][name] = rep
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    bad = sum(r["crashes"] + r["hangs"] + r["bad_states"] for r in result["ports"].values())
+    return 0 if bad == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

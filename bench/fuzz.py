@@ -18,6 +18,9 @@ Counted per port and written to ``bench/results/fuzz.json``:
   mode change nobody asked for (the fuzzer leaves out the commands and messages that change
   them when valid: ``fuzzgen.STATE_COMMANDS``, SET_MODE), and, on the HIL port, the hovering
   vehicle off its hold by more than 0.3 m.
+
+``--flight`` adds the paper flight (150 s path, paper wind, EKF) over the API link with the
+GCS port fuzzed throughout: it must finish and beat paper Table 4 (``flight`` in the JSON).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import json
 import math
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -36,8 +40,11 @@ from fuzzgen import GCS_MESSAGES, HIL_MESSAGES, STATE_COMMANDS, Fuzzer  # noqa: 
 from pymavlink.dialects.v20 import development as dev  # noqa: E402
 
 from autopilot.params.store import load_schema  # noqa: E402
+from gcs_scripts.analysis.scoring import PAPER_TABLE4_RMSE  # noqa: E402
 from gcs_scripts.client.vehicle import connect  # noqa: E402
+from gcs_scripts.flight.cases import run_case  # noqa: E402
 from gcs_scripts.flight.launch import SitlPair  # noqa: E402
+from gcs_scripts.flight.plan import FlightPlan  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "fuzz.json"
 PROBE_TIMEOUT_S = 1.0
@@ -189,6 +196,45 @@ SAFE_PARAM_IDS = (b"NI_FILT_HZ", b"MIS_TAKEOFF_ALT", b"SR_TRUTH", b"NI_NN_GAMMA"
                   b"MPC_LAND_SPEED", b"NO_SUCH_PARAM", b"", b"\xff\xfe", b"NI_FILT_HZ\x00junk")
 
 
+def fly_under_fuzz(args, out_dir: Path) -> dict:
+    """The paper path, paper wind, EKF, flown over the API link while the GCS port is fuzzed
+    the whole flight: it must finish and beat paper Table 4 in every axis."""
+    truth = out_dir / "fuzz-flight-truth.csv"
+    stop = threading.Event()
+    sent = [0]
+    pair = SitlPair(wind="paper", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=truth)
+    with pair:
+        gcs_port = _bound_ports(pair)["gcs"]
+
+        def hammer():
+            fz = Fuzzer(args.seed, tuple(m for m in GCS_MESSAGES if m not in STATEFUL_MESSAGES),
+                        exclude_commands=STATE_COMMANDS, param_ids=SAFE_PARAM_IDS)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                t0 = time.monotonic()
+                while not stop.is_set():
+                    for _ in range(100):
+                        try:
+                            s.sendto(fz.datagram(), ("127.0.0.1", gcs_port))
+                            sent[0] += 1
+                        except OSError:
+                            pass
+                    ahead = t0 + sent[0] / args.rate - time.monotonic()
+                    if ahead > 0:
+                        time.sleep(ahead)
+
+        th = threading.Thread(target=hammer, daemon=True)
+        th.start()
+        try:
+            result = run_case("paper", connect_str=pair.api_connect, timeout_s=120.0, plan=FlightPlan(),
+                              truth_csv=str(truth), progress=None)
+        finally:
+            stop.set()
+            th.join(5)
+    rmse = {k: float(v) for k, v in result.score.rmse.items()}
+    return {"packets": sent[0], "rmse": rmse, "table4": PAPER_TABLE4_RMSE,
+            "beats_table4": all(rmse[k] < PAPER_TABLE4_RMSE[k] for k in PAPER_TABLE4_RMSE)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--packets", type=int, default=100_000, help="datagrams per port (default 100000)")
@@ -197,6 +243,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float, default=5000.0, help="datagrams per second (default 5000)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--flight", action="store_true",
+                    help="also fly the 150 s paper path while the GCS port is fuzzed")
     args = ap.parse_args(argv)
     specs = load_schema()
     result = {"packets_per_port": args.packets, "seed": args.seed, "ports": {}}
@@ -226,10 +274,17 @@ def main(argv=None) -> int:
             probe.close()
             print(f"  {name}: {rep}", flush=True)
             result["ports"][name] = rep
+    if args.flight:
+        print("flying the paper path while the GCS port is fuzzed ...", flush=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        result["flight"] = fly_under_fuzz(args, args.out.parent)
+        print(f"  flight: {result['flight']}", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.out}")
     bad = sum(r["crashes"] + r["hangs"] + r["bad_states"] for r in result["ports"].values())
+    if args.flight and not result["flight"]["beats_table4"]:
+        bad += 1
     return 0 if bad == 0 else 1
 
 

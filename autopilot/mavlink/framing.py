@@ -183,9 +183,10 @@ class WireParser:
     """
 
     def __init__(self, mav: mavlink.MAVLink, raw_ids: frozenset[int] = frozenset(),
-                 specs: dict | None = None) -> None:
+                 specs: dict | None = None, with_source: bool = False) -> None:
         self.mav = mav
         self.raw_ids = raw_ids
+        self.with_source = with_source
         self.specs = _SIM_LINK_SPECS if specs is None else specs  # message id -> plan (see fast_specs)
 
     def parse(self, data: bytes) -> tuple[list, int]:
@@ -193,7 +194,8 @@ class WireParser:
 
         Messages whose id is in ``raw_ids`` come as ``(msg_id, payload_tuple)`` (the struct fields in
         wire order, arrays flattened) instead of message objects (the ``*_raw`` decoders of
-        :mod:`autopilot.mavlink.hil_codec` take those).
+        :mod:`autopilot.mavlink.hil_codec` take those); with ``with_source`` as
+        ``(msg_id, payload_tuple, sysid, compid)`` (the sender's identity, for pinning a peer).
         """
         out: list = []
         raw_ids = self.raw_ids
@@ -226,7 +228,7 @@ class WireParser:
             else:  # MAVLink 2 trims trailing zero bytes
                 t = spec.unpacker.unpack(data[i + 10:end - 2] + bytes(spec.size - plen))
             if msg_id in raw_ids:
-                out.append((msg_id, t))
+                out.append((msg_id, t, sysid, compid) if self.with_source else (msg_id, t))
                 i = end
                 continue
             m = spec.build(t if spec.flat else [t[s] if k == 1 else list(t[s:s + k]) for s, k in spec.plan])

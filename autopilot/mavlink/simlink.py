@@ -25,6 +25,16 @@ With ``auto_answer_resends=True`` (the default) a re-sent sample that was alread
 is answered inside :meth:`SimLink.poll` with the identical packet and not returned; with
 False it is returned with ``is_new=False`` and the caller must answer it again without
 stepping.
+
+The plant is pinned (design.md §6.3): the first valid sender of the session, its (address,
+sysid, compid) at its first HEARTBEAT or valid HIL_SENSOR, is the plant; datagrams from any
+other address, and messages from the plant's address with another identity, are dropped and
+counted (:attr:`SimLink.foreign_packets`). Another sender can take the plant's place only once
+the pinned plant has been silent for the link timeout (a restarted plant process, which binds a
+new ephemeral port, comes back after the link was lost). Samples with non-finite fields or a
+time step out of bounds (:mod:`autopilot.mavlink.sim_samples`) are dropped and counted
+(:attr:`SimLink.rejected_samples`), never returned, never answered; time going back is a plant
+restart only from the pinned plant and only to ``t = 0``, the plant's restart.
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from autopilot.mavlink import sim_samples
 from autopilot.mavlink.framing import WireParser, new_parser, pack
 from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec, encode_actuators_bytes, mavlink
 from autopilot.model.datatypes import ActuatorCommand, SensorFrame, TruthState
@@ -119,11 +130,15 @@ class SimLink:
         self._clock = clock
         self._mav = new_parser(sysid, compid)
         # HIL_SENSOR, the fix and the truth come as raw payload tuples (the codec's *_raw decoders)
-        self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)))
+        self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)),
+                              with_source=True)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((bind_host, port))
         self._queue: deque = deque()
         self._plant: tuple[str, int] | None = None
+        self._pinned: tuple | None = None     # (address, sysid, compid) of the plant
+        self._buffer_src: tuple | None = None  # the sender of the buffered fix/GPS/truth before the pin
+        self._last_heard: float | None = None  # wall time of the plant's last HEARTBEAT or sample
         self._fix = None
         self._gps = None
         self._truth: TruthState | None = None
@@ -135,7 +150,12 @@ class SimLink:
         self._last_sensor_wall: float | None = None
         self._next_hb = 0.0
         #: Counters: bad/truncated packets, unrelated messages, re-sends answered or returned,
-        #: plant restarts seen, answers dropped for want of a plant address.
+        #: plant restarts seen, answers dropped for want of a plant address; datagrams (and
+        #: messages) from a source other than the pinned plant; HIL_SENSOR samples refused
+        #: (non-finite fields, time out of bounds); fix/GPS/truth messages refused (non-finite).
+        self.foreign_packets = 0
+        self.rejected_samples = 0
+        self.rejected_messages = 0
         self.bad_packets = 0
         self.ignored_messages = 0
         self.resends = 0
@@ -159,6 +179,11 @@ class SimLink:
         return self._plant
 
     @property
+    def plant_identity(self) -> tuple | None:
+        """The pinned plant, ((host, port), sysid, compid), or None before it is pinned."""
+        return self._pinned
+
+    @property
     def truth_raw(self) -> tuple | None:
         """The latest HIL_STATE_QUATERNION's raw payload tuple (None before the first)."""
         return self._truth_raw
@@ -177,6 +202,17 @@ class SimLink:
         that silence is not a lost link."""
         if self._last_sensor_wall is not None:
             self._last_sensor_wall = max(self._last_sensor_wall, now_wall)
+        if self._last_heard is not None:
+            self._last_heard = max(self._last_heard, now_wall)
+
+    def _may_pin(self) -> bool:
+        """A new sender may become the plant: none yet, or the pinned one silent for the link
+        timeout (``link_timeout_s / speed_factor`` wall seconds, as :meth:`link_lost`)."""
+        if self._pinned is None:
+            return True
+        if self._last_heard is None:
+            return True
+        return (self._clock() - self._last_heard) * self.speed_factor > self.link_timeout_s
 
     def link_lost(self, now_wall: float | None = None) -> bool:
         """True when samples had been flowing and none came for ``link_timeout_s`` vehicle
@@ -213,65 +249,108 @@ class SimLink:
                 return None
             except ConnectionResetError:  # ICMP port unreachable surfaced on some platforms
                 continue
+            if addr != self._plant and self._plant is not None and not self._may_pin():
+                self.foreign_packets += 1  # not the pinned plant (design.md §6.3): not even parsed
+                continue
             msgs, bad = self._rx.parse(data)
             self.bad_packets += bad
             self._queue.extend((m, addr) for m in msgs)
 
     def _handle(self, msg, addr) -> SimStep | None:
-        if type(msg) is tuple:  # (msg_id, raw payload) of HIL_SENSOR, the fix or the truth
-            mid, raw = msg
+        if type(msg) is tuple:  # (msg_id, raw payload, sysid, compid) of HIL_SENSOR, the fix or the truth
+            mid, raw, sysid, compid = msg
+            src = (addr, sysid, compid)
+            if src != self._pinned and not self._candidate(src, mid, raw):
+                return None
             if mid == _ID_SENSOR:
-                return self._on_sensor(raw, addr)
+                return self._on_sensor(raw, src)
             if mid == _ID_TRUTH:
+                if not sim_samples.truth_ok(raw):
+                    self.rejected_messages += 1
+                    return None
                 self._truth_raw = raw
                 self._truth = self.codec.decode_truth_raw(raw) if self.decode_truth else None
-            else:
+            elif sim_samples.fix_ok(raw):
                 self._fix = raw
+            else:
+                self.rejected_messages += 1
             return None
         mid = msg.get_msgId()  # not .id: HIL_SENSOR and HIL_GPS have an "id" field
+        src = (addr, msg.get_srcSystem(), msg.get_srcComponent())
+        if src != self._pinned and not self._candidate(src, mid, None):
+            return None
         if mid == _ID_GPS:
-            self._gps = msg
+            if sim_samples.gps_ok(msg):
+                self._gps = msg
+            else:
+                self.rejected_messages += 1
         elif mid == _ID_ODOMETRY:
             # precise truth: follows the step's HIL_STATE_QUATERNION, which gives the acceleration
             t = self._truth
             if t is None and self._truth_raw is not None:
                 t = self.codec.decode_truth_raw(self._truth_raw)
-            if t is not None and t.time_us == msg.time_usec:
+            if not sim_samples.odometry_ok(msg):
+                self.rejected_messages += 1
+            elif t is not None and t.time_us == msg.time_usec:
                 self._truth = self.codec.decode_truth_odometry(msg, t.accel_W)
             else:
                 self.ignored_messages += 1
         elif mid == _ID_HEARTBEAT:
-            self._learn_plant(addr)
+            self._pin(src)
+            self._last_heard = self._clock()
         else:
             self.ignored_messages += 1
         return None
 
-    def _learn_plant(self, addr) -> None:
-        if addr != self._plant:
-            self._plant = addr
+    def _candidate(self, src: tuple, mid: int, raw: tuple | None) -> bool:
+        """A message from ``src``, not the pinned plant: True to handle it (a sender that may
+        become the plant, design.md §6.3), False when it was dropped and counted. Its HEARTBEAT
+        or valid HIL_SENSOR pins it (the sample is checked again as a step); its fix/GPS/truth
+        are kept for its own step only."""
+        if not self._may_pin():
+            self.foreign_packets += 1
+            return False
+        if mid == _ID_HEARTBEAT or (mid == _ID_SENSOR and sim_samples.sensor_ok(raw)):
+            self._pin(src)
+        elif mid != _ID_SENSOR and src != self._buffer_src:
+            self._fix = self._gps = self._truth = self._truth_raw = None  # another sender's step
+            self._buffer_src = src
+        return True
+
+    def _pin(self, src: tuple) -> None:
+        """``src`` = (address, sysid, compid) is the plant from now on."""
+        if src == self._pinned:
+            return
+        if src != self._buffer_src:  # what an earlier sender left is not this plant's
+            self._fix = self._gps = self._truth = self._truth_raw = None
+        self._pinned = self._buffer_src = src
+        self._last_heard = self._clock()
+        if src[0] != self._plant:
+            self._plant = src[0]
             self._next_hb = 0.0  # greet a new plant at once: it waits for our HEARTBEAT
 
-    def _on_sensor(self, msg: tuple, addr) -> SimStep | None:
-        """``msg``: the raw HIL_SENSOR payload (time_usec first)."""
-        self._learn_plant(addr)
-        self._last_sensor_wall = self._clock()
+    def _on_sensor(self, msg: tuple, src: tuple) -> SimStep | None:
+        """``msg``: the raw HIL_SENSOR payload (time_usec first) from ``src``."""
         t = msg[0]
         fix, gps = self._fix, self._gps
         self._fix = self._gps = None
-        restarted = False
-        if self._last_time_us is not None:
-            if t == self._last_time_us:
-                self.resends += 1
-                if self.auto_answer_resends:
-                    if self._answered_time_us == t and self._answer is not None:
-                        self._sock.sendto(self._answer, self._plant)
-                    return None
-                return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), False, False)
-            if t < self._last_time_us:
-                restarted = True
-                self.restarts += 1
-                self._answered_time_us = None
-                self._answer = None
+        verdict = sim_samples.step_ok(t, self._last_time_us) if sim_samples.sensor_ok(msg) else "bad"
+        if verdict == "bad" or src != self._pinned:  # never integrated, never answered (design.md §6.3)
+            self.rejected_samples += 1
+            return None
+        self._last_sensor_wall = self._last_heard = self._clock()
+        if verdict == "resend":
+            self.resends += 1
+            if self.auto_answer_resends:
+                if self._answered_time_us == t and self._answer is not None:
+                    self._sock.sendto(self._answer, self._plant)
+                return None
+            return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), False, False)
+        restarted = verdict == "restart"
+        if restarted:
+            self.restarts += 1
+            self._answered_time_us = None
+            self._answer = None
         self._last_time_us = t
         return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), True, restarted)
 

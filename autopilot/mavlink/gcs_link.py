@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.fastpack import trimmed_payload
+from autopilot.mavlink.fastpack import PACK_ERRORS, packable, trimmed_payload
 from autopilot.mavlink.framing import WireParser, fast_specs, frame
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
@@ -162,7 +162,10 @@ class GcsLink:
         Unsigned frames are framed by :mod:`autopilot.mavlink.fastpack` (byte for byte pymavlink's)."""
         e = self.encoder
         if e.signing.sign_outgoing:
-            buf = msg.pack(e)
+            try:
+                buf = msg.pack(e)
+            except PACK_ERRORS:  # a field that does not fit its type (design.md §6.3)
+                buf = packable(msg).pack(e)
         else:
             body = None if shared is None else shared.get("body")
             if body is None:

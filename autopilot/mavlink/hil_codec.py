@@ -44,6 +44,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
+from autopilot.mavlink.wire_ints import i32
 from autopilot.model import frames
 from autopilot.model.datatypes import (
     ActuatorCommand,
@@ -225,8 +226,8 @@ class HilCodec:
         c0, c1, c2 = _floats(truth.accel_W)
         k = 1000.0 / G0_STANDARD
         tas = _u16(float(airspeed_mps) * 100.0)
-        return (truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, int(round(lat * _DEGE7)),
-                int(round(lon * _DEGE7)), int(round(alt * 1000.0)), _i16(v0 * 1.0 * 100.0),
+        return (truth.time_us, q0, q1, -q2, -q3, w0 * 1.0, w1 * -1.0, w2 * -1.0, i32(lat * _DEGE7),
+                i32(lon * _DEGE7), i32(alt * 1000.0), _i16(v0 * 1.0 * 100.0),
                 _i16(v1 * -1.0 * 100.0), _i16(v2 * -1.0 * 100.0), tas, tas, _i16(c0 * 1.0 * k),
                 _i16(c1 * -1.0 * k), _i16(c2 * -1.0 * k))
 

@@ -30,6 +30,11 @@ NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL
 HIL_STATE_QUATERNION       SR_TRUTH          the plant's ground truth, forwarded (off by default;
                                              for scoring scripts: never used for control)
 =========================  ================  ===============================================
+
+Every message packs whatever the snapshot holds (design.md §6.3): integer fields are clamped to
+their range (:mod:`autopilot.mavlink.wire_ints`), NaN becomes the field's "unknown" value where the
+message defines one (GLOBAL_POSITION_INT.hdg UINT16_MAX) and 0 where it does not; float fields
+carry NaN as it is; the packer's net (:func:`autopilot.mavlink.fastpack.packable`) covers the rest.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.service import Outbox, mavlink
+from autopilot.mavlink.wire_ints import i16, i32, u16, u64
 from autopilot.model.datatypes import ActuatorCommand, NavState, TruthState
 from autopilot.model.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
 from autopilot.model.geo import Home
@@ -291,21 +297,20 @@ class TelemetryService:
         if n is None:
             return []
         north, east, down = ned_from_w(n.pos_W)
-        lat, lon, alt = self.home.to_global(north, east, down)
-        vx, vy, vz = ned_from_w(n.vel_W)
-        yaw = euler_ned_from_w(*n.euler)[2]
-        hdg = int(round(math.degrees(yaw) * 100.0)) % 36000
+        lat, lon, alt = map(float, self.home.to_global(north, east, down))  # Python floats: inf, no warning
+        vx, vy, vz = map(float, ned_from_w(n.vel_W))
+        yaw = float(euler_ned_from_w(*n.euler)[2])
+        hdg = int(round(math.degrees(yaw) * 100.0)) % 36000 if math.isfinite(yaw) else UINT16_MAX
         return [M.MAVLink_global_position_int_message(
-            _ms(n.time_us), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round(-down * 1000.0)), int(round(vx * 100.0)), int(round(vy * 100.0)),
-            int(round(vz * 100.0)), hdg)]
+            _ms(n.time_us), i32(lat * 1e7), i32(lon * 1e7), i32(alt * 1000.0),
+            i32(-float(down) * 1000.0), i16(vx * 100.0), i16(vy * 100.0), i16(vz * 100.0), hdg)]
 
     def home_position(self) -> list:
         h = self.home
         t = self.snap.time_us if self.snap else 0
-        return [M.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
-                                                int(round(h.alt_m * 1000.0)), 0.0, 0.0, 0.0,
-                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(t))]
+        return [M.MAVLink_home_position_message(i32(h.lat_deg * 1e7), i32(h.lon_deg * 1e7),
+                                                i32(h.alt_m * 1000.0), 0.0, 0.0, 0.0,
+                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, u64(int(t)))]
 
     def extended_sys_state(self) -> list:
         v = self.snap.vehicle if self.snap else None
@@ -335,7 +340,7 @@ class TelemetryService:
         unsigned = [a.w1, a.w3]
         pwm = [PWM_MIN + PWM_SPAN * min(max(u, 0.0), 1.0) for u in unsigned]
         signed = [PWM_MID + 0.5 * PWM_SPAN * min(max(s, -1.0), 1.0) for s in (a.tail, a.a1, a.a3)]
-        ch = [int(round(v)) for v in (pwm[0], signed[0], pwm[1], signed[1], signed[2])]
+        ch = [u16(v, unknown=0) for v in (pwm[0], signed[0], pwm[1], signed[1], signed[2])]  # NaN: 0
         return [M.MAVLink_servo_output_raw_message(int(a.time_us) & 0xFFFFFFFF, 0, *ch, 0, 0, 0)]
 
     def actuator_output_status(self) -> list:
@@ -343,7 +348,7 @@ class TelemetryService:
         if a is None:
             return []
         vals = [float(x) for x in a.as_array()] + [0.0] * 27
-        return [M.MAVLink_actuator_output_status_message(int(a.time_us), len(a.as_array()), vals)]
+        return [M.MAVLink_actuator_output_status_message(u64(int(a.time_us)), len(a.as_array()), vals)]
 
     def estimator_status(self) -> list:
         s = self.snap
@@ -358,10 +363,11 @@ class TelemetryService:
         if e.position_ok:
             flags |= M.ESTIMATOR_POS_HORIZ_REL | M.ESTIMATOR_POS_VERT_ABS | M.ESTIMATOR_PRED_POS_HORIZ_REL
         var = e.pos_var_m2
-        h_acc = math.sqrt(var[0] + var[1]) if all(map(math.isfinite, var)) else math.nan
-        v_acc = math.sqrt(var[2]) if math.isfinite(var[2]) else math.nan
+        h2 = var[0] + var[1]
+        h_acc = math.sqrt(h2) if all(map(math.isfinite, var)) and h2 >= 0 else math.nan
+        v_acc = math.sqrt(var[2]) if math.isfinite(var[2]) and var[2] >= 0 else math.nan
         return [M.MAVLink_estimator_status_message(
-            int(s.time_us), flags, _f(e.vel_ratio), _f(e.pos_horiz_ratio), _f(e.pos_vert_ratio),
+            u64(int(s.time_us)), flags, _f(e.vel_ratio), _f(e.pos_horiz_ratio), _f(e.pos_vert_ratio),
             _f(e.mag_ratio), math.nan, math.nan, h_acc, v_acc)]
 
     def named_values(self) -> list:

@@ -27,6 +27,13 @@ same actuator stream give bit-identical truth whatever the pacing and the machin
 
 Robustness: malformed packets are counted and logged (rate-limited), other messages are
 ignored, nothing the network delivers can raise out of :meth:`HilServer.run`.
+
+The autopilot is pinned (design.md §6.3): the plant answers only its configured autopilot
+(``--autopilot``; with the wildcard host 0.0.0.0, the first address that sends a HEARTBEAT).
+Datagrams from any other address are dropped unparsed and counted (``LinkStats.foreign_packets``;
+the first few logged). Another address is accepted only once the pinned autopilot has been
+silent for autopilot_timeout_s (the plant says so and waits): then the first HEARTBEAT, from
+wherever it comes (a restarted autopilot), pins its sender.
 """
 
 from __future__ import annotations
@@ -60,6 +67,8 @@ _BAD_LOG_EVERY = 1000
 _MAX_WAIT_S = 0.1
 _ID_ACT = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+#: ``--autopilot`` hosts that mean "whoever speaks first" (design.md §6.3).
+_WILDCARD_HOSTS = ("0.0.0.0", "")
 
 
 @dataclass(frozen=True)
@@ -101,6 +110,7 @@ class LinkStats:
     bad_packets: int = 0
     ignored_messages: int = 0
     reconnects: int = 0
+    foreign_packets: int = 0
 
 
 class HilServer:
@@ -112,7 +122,8 @@ class HilServer:
         ``actuator_state``, ``wind_velocity_W``, ``wind_force_B``).
     cfg : link settings.
     codec : the message codec (its home must be the autopilot's).
-    autopilot : (host, port) the plant sends to until the autopilot answers from elsewhere.
+    autopilot : (host, port) of the autopilot, the only sender answered (host 0.0.0.0: the first
+        that sends a HEARTBEAT); another only after it fell silent (module docstring).
     bind : (host, port) to bind; port 0 = ephemeral.
     speed : None (as fast as possible) or the real-time factor (> 0).
     on_reconnect : "reset" or "continue".
@@ -155,6 +166,7 @@ class HilServer:
         self._sock.bind(bind)
         self._sock.setblocking(False)  # waits are select()s (_receive)
         self._peer = autopilot
+        self._pinned = autopilot[0] not in _WILDCARD_HOSTS  # False: the first HEARTBEAT pins its sender
         self._hb_period = 1.0 / cfg.heartbeat_hz
         self._next_hb = 0.0
         self._last_rx = -math.inf
@@ -252,6 +264,7 @@ class HilServer:
             if now >= resend_at:
                 if now - self._last_rx > self.cfg.autopilot_timeout_s:
                     self.stats.reconnects += 1
+                    self._pinned = False  # silent: a restarted autopilot may speak from elsewhere
                     self._out(f"sitl: autopilot silent for {now - self._last_rx:.1f} s at "
                               f"t = {frame.time_us / US_PER_S:.3f} s; waiting for its HEARTBEAT "
                               f"(on reconnect: {self.on_reconnect})")
@@ -277,6 +290,9 @@ class HilServer:
             return
         except OSError:  # e.g. ICMP port unreachable reported as ConnectionRefused/Reset
             return
+        if addr != self._peer and self._pinned:
+            self._count_foreign(addr)  # not our autopilot (design.md §6.3): not even parsed
+            return
         msgs, bad = self._rx.parse(data)
         if bad:
             self._count_bad(bad, addr)
@@ -286,9 +302,13 @@ class HilServer:
                 mid, raw = m
             else:
                 mid = m.get_msgId()
+            if addr != self._peer:  # not pinned: only a HEARTBEAT pins its sender
+                if mid != _ID_HEARTBEAT:
+                    self._count_foreign(addr)
+                    continue
+                self._peer = addr
             if mid == _ID_ACT:
                 self._last_rx = self._clock()
-                self._peer = addr
                 t_us = raw[0] if raw is not None else m.time_usec
                 if want_time_us is not None and t_us == want_time_us and self._reply is None:
                     self._reply = decode_actuators_raw(raw) if raw is not None else decode_actuators(m)
@@ -296,7 +316,7 @@ class HilServer:
                     self.stats.stale_replies += 1
             elif mid == _ID_HEARTBEAT:
                 self._last_rx = self._clock()
-                self._peer = addr
+                self._pinned = True
                 self._heard = True
             else:
                 self.stats.ignored_messages += 1
@@ -359,6 +379,13 @@ class HilServer:
             self._sleep(delay)
         elif -delay > self.cfg.resend_timeout_s:   # stalled: re-base instead of sprinting
             self._wall0 = now - sim_s / self.speed
+
+    def _count_foreign(self, addr) -> None:
+        self.stats.foreign_packets += 1
+        k = self.stats.foreign_packets
+        if k <= _BAD_LOG_FIRST or k % _BAD_LOG_EVERY == 0:
+            self._out(f"sitl: packet from {_fmt(addr)}, not the autopilot at {_fmt(self._peer)} "
+                      f"({k} so far), dropped")
 
     def _count_bad(self, n: int, addr) -> None:
         self.stats.bad_packets += n

@@ -223,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     _say(f"sitl: stopped at t = {server.plant.time_us / 1e6:.3f} s: {stats.steps} steps, "
          f"{stats.resends} re-sends, "
          f"{stats.stale_replies} stale replies, {stats.bad_packets} bad packets, "
-         f"{stats.reconnects} reconnects")
+         f"{stats.reconnects} reconnects, {stats.foreign_packets} foreign packets")
     return 0
 
 

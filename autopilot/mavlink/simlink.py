@@ -40,6 +40,7 @@ restart only from the pinned plant and only to ``t = 0``, the plant's restart.
 from __future__ import annotations
 
 import socket
+import sys
 import time
 from collections import deque
 from collections.abc import Callable
@@ -107,6 +108,9 @@ class SimLink:
         Answer re-sent samples inside :meth:`poll` (see the module docstring).
     clock : callable
         Wall clock [s] (``time.monotonic``); injectable for tests.
+    report : callable
+        One-line printer for the first foreign packet and the first refused sample of the
+        session (default: standard error).
 
     Attributes
     ----------
@@ -119,7 +123,8 @@ class SimLink:
     def __init__(self, bind_host: str = "0.0.0.0", port: int = DEFAULT_SIM_PORT, sysid: int = 1,
                  compid: int = 1, *, home: Home, link_timeout_s: float = 1.0, speed_factor: float = 1.0,
                  heartbeat_hz: float = 1.0, auto_answer_resends: bool = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 report: Callable[[str], None] | None = None) -> None:
         if link_timeout_s <= 0 or speed_factor <= 0 or heartbeat_hz <= 0:
             raise ValueError("link_timeout_s, speed_factor and heartbeat_hz must be > 0")
         self.codec = HilCodec(home)
@@ -128,6 +133,7 @@ class SimLink:
         self.auto_answer_resends = auto_answer_resends
         self._hb_period = 1.0 / heartbeat_hz
         self._clock = clock
+        self._report = report if report is not None else _stderr
         self._mav = new_parser(sysid, compid)
         # HIL_SENSOR, the fix and the truth come as raw payload tuples (the codec's *_raw decoders)
         self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)),
@@ -250,7 +256,7 @@ class SimLink:
             except ConnectionResetError:  # ICMP port unreachable surfaced on some platforms
                 continue
             if addr != self._plant and self._plant is not None and not self._may_pin():
-                self.foreign_packets += 1  # not the pinned plant (design.md §6.3): not even parsed
+                self._foreign(addr)  # not the pinned plant (design.md §6.3): not even parsed
                 continue
             msgs, bad = self._rx.parse(data)
             self.bad_packets += bad
@@ -308,7 +314,7 @@ class SimLink:
         or valid HIL_SENSOR pins it (the sample is checked again as a step); its fix/GPS/truth
         are kept for its own step only."""
         if not self._may_pin():
-            self.foreign_packets += 1
+            self._foreign(src[0])
             return False
         if mid == _ID_HEARTBEAT or (mid == _ID_SENSOR and sim_samples.sensor_ok(raw)):
             self._pin(src)
@@ -316,6 +322,12 @@ class SimLink:
             self._fix = self._gps = self._truth = self._truth_raw = None  # another sender's step
             self._buffer_src = src
         return True
+
+    def _foreign(self, addr) -> None:
+        self.foreign_packets += 1
+        if self.foreign_packets == 1:
+            self._report(f"simlink: packets from {addr[0]}:{addr[1]} dropped: the plant is pinned at "
+                         f"{self._plant[0]}:{self._plant[1]} (counted, reported once)")
 
     def _pin(self, src: tuple) -> None:
         """``src`` = (address, sysid, compid) is the plant from now on."""
@@ -337,6 +349,9 @@ class SimLink:
         verdict = sim_samples.step_ok(t, self._last_time_us) if sim_samples.sensor_ok(msg) else "bad"
         if verdict == "bad" or src != self._pinned:  # never integrated, never answered (design.md §6.3)
             self.rejected_samples += 1
+            if self.rejected_samples == 1:
+                self._report(f"simlink: HIL_SENSOR t = {t} us refused (non-finite field or time step out of "
+                             f"bounds after {self._last_time_us}); counted, not answered")
             return None
         self._last_sensor_wall = self._last_heard = self._clock()
         if verdict == "resend":
@@ -389,3 +404,7 @@ class SimLink:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)

@@ -70,7 +70,9 @@ def main(argv=None) -> int:
     counts = {"kills": 0, "acknowledged": 0, "corrupt": 0, "lost": 0, "temp_files": 0, "mode_changes": 0}
     details: list[str] = []
     acked: dict[str, float] = {}   # the last acknowledged value per name
-    sent_after: dict[str, set] = {n: set() for n in NAMES}  # sent since that acknowledgement
+    # values sent and not yet acknowledged, in order: an echo of one acknowledges it and
+    # supersedes those sent before it; those sent after it may be in the file instead
+    sent_after: dict[str, list] = {n: [] for n in NAMES}
     proc = _start(values, port)
     t0 = time.monotonic()
     for k in range(args.kills):
@@ -81,13 +83,15 @@ def main(argv=None) -> int:
             v = float(np.float32(rng.uniform(s.min, s.max)))  # what REAL32 carries
             sock.sendto(enc.param_set_encode(1, 1, name.encode(), v, dev.MAV_PARAM_TYPE_REAL32).pack(enc),
                         ("127.0.0.1", port))
-            sent_after[name].add(v)
+            sent_after[name].append(v)
             try:
                 data, _ = sock.recvfrom(65535)
                 for m in dec.parse_buffer(bytearray(data)) or []:
-                    if m.get_type() == "PARAM_VALUE" and m.param_id in sent_after:
+                    if m.get_type() == "PARAM_VALUE" and m.param_id in sent_after \
+                            and m.param_value in sent_after[m.param_id]:
+                        pending = sent_after[m.param_id]
                         acked[m.param_id] = m.param_value
-                        sent_after[m.param_id] = set()
+                        del pending[:pending.index(m.param_value) + 1]
                         counts["acknowledged"] += 1
             except (TimeoutError, BlockingIOError):
                 pass
@@ -113,7 +117,7 @@ def main(argv=None) -> int:
                 details.append(f"kill {k}: {name} acknowledged {v}, file has {have}")
         # what the file holds now is the truth the next round starts from
         acked = {n: float(raw.get(n, specs[n].default)) for n in NAMES}
-        sent_after = {n: set() for n in NAMES}
+        sent_after = {n: [] for n in NAMES}
         proc = _start(values, port)
         left = list(values.parent.glob(f".{values.name}.*.tmp"))
         counts["temp_files"] += len(left)

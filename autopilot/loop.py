@@ -1,5 +1,6 @@
 """The autopilot process's loop: select on the sockets, one lockstep vehicle step per new
-HIL_SENSOR (design.md §6, §6.1), the ground-station messages in and out.
+HIL_SENSOR (design.md §6, §6.1), the ground-station messages in and out, the simulator
+link supervised on the wall clock (design.md §6.3).
 
 One loop, driven by the plant: every *new* HIL_SENSOR is one vehicle step::
 
@@ -14,8 +15,9 @@ ground-station *transfer* over a wall-clock link (parameter streaming, the missi
 protocol) tick on the wall clock instead, every loop iteration, so a parameter download or a
 mission upload works at any simulation speed and while the plant is absent. Before the plant
 appears and after it is lost, HEARTBEAT goes out at 1 Hz wall so ground stations still see
-the vehicle. A step the ground station's scheduled offboard stream has not yet covered is held
-briefly (:mod:`autopilot.mavlink.schedule_gate`).
+the vehicle; a lost link runs its failsafe at once, on the wall clock (COM_SIM_LOSS_ACT;
+HEARTBEAT and SYS_STATUS at once, then at 1 Hz). A step the ground station's scheduled
+offboard stream has not yet covered is held briefly (:mod:`autopilot.mavlink.schedule_gate`).
 
 :class:`Lockstep` is the loop; :class:`autopilot.app.Autopilot` derives from it and wires the
 parts it runs (the attributes listed in the class doc).
@@ -166,8 +168,8 @@ class Lockstep:
         est_ok = self.core.estimator_ok
         if est_ok != self._est_ok_reported:
             self._report_estimator(est_ok)
-        sim_ok = not self._sim_lost_reported  # the first step after a loss reports it (failsafe action)
-        vout = self.vehicle.step(now, nav, est_ok, sim_ok)
+        # a frame arrived: the link is up (its loss is supervised on the wall clock, poll_once)
+        vout = self.vehicle.step(now, nav, est_ok, True)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         # --- ground-station side, after the plant has its answer ---
@@ -220,21 +222,40 @@ class Lockstep:
                     break
                 if step.is_new:
                     self._await_setpoints(step.frame.time_us)
-                    self._step(step.frame, step.plant_restarted)
-                    self._stepped = True
                     if self._sim_lost_reported:
                         self._sim_lost_reported = False
+                        self.telemetry.sim_link_ok = True
                         self._statustext("Simulator link back", mavlink.MAV_SEVERITY_INFO)
+                    self._step(step.frame, step.plant_restarted)
+                    self._stepped = True
         if self.sim.link_lost(wall) and self._stepped and not self._sim_lost_reported:
-            self._sim_lost_reported = True
-            self._statustext("Simulator link lost: no sensor data", mavlink.MAV_SEVERITY_CRITICAL)
+            self._sim_link_lost(wall)
         wall_us = _us(wall)
         for svc in self.wall_services:
             svc.tick(wall_us)
         if (not self._stepped or self._sim_lost_reported) and wall >= self._next_wall_hb:
             self._next_wall_hb = wall + 1.0
-            self.outbox.send(self.heartbeat.heartbeat())
+            self._wall_status()
         self._flush()
+
+    def _sim_link_lost(self, wall: float) -> None:
+        """The simulator link is lost (no sensor frame for the link timeout, wall clock): the
+        failsafe runs here, not in a step, since no frame will come to run one (design.md §6.3).
+        COM_SIM_LOSS_ACT is applied at once (:meth:`Vehicle.sim_link_lost`); HEARTBEAT (arming,
+        mode, system_status) and SYS_STATUS (sensors unhealthy) say so at once, then at 1 Hz."""
+        self._sim_lost_reported = True
+        self._statustext("Simulator link lost: no sensor data", mavlink.MAV_SEVERITY_CRITICAL)
+        self.telemetry.sim_link_ok = False
+        self.telemetry.report(self.vehicle.sim_link_lost())
+        self._next_wall_hb = wall + 1.0
+        self._wall_status()
+
+    def _wall_status(self) -> None:
+        """HEARTBEAT, and SYS_STATUS once a step was seen, while no step paces the streams."""
+        self.outbox.send(self.heartbeat.heartbeat())
+        if self._sim_lost_reported:
+            for m in self.telemetry.sys_status():
+                self.outbox.send(m)
 
     def _await_setpoints(self, t_us: int) -> None:
         """Before stepping ``t_us``: run the deferred commands that are due, and hold the step

@@ -11,7 +11,8 @@ offboard_loss          in OFFBOARD, no setpoint received or        COM_OF_LOSS_T
                        applied for the timeout
 sim_link_loss          the shell reports the plant link down       COM_SIM_LOSS_T    COM_SIM_LOSS_ACT
                        (it counts the timeout, in scaled wall
-                       time, since no sensor step arrives)
+                       time, since no sensor step arrives, and
+                       runs the check at once: Vehicle.sim_link_lost)
 estimator_failure      the estimator, once ok, reports not-ok      COM_EKF_FAIL_T    COM_EKF_ACT
                        for the timeout
 geofence               horizontal distance from home >             none              GF_ACTION

@@ -72,6 +72,11 @@ class Vehicle:
         return self._fs.any_active
 
     @property
+    def failsafes(self) -> tuple[str, ...]:
+        """The failsafe conditions now active (:data:`autopilot.commander.failsafe.CONDITIONS`)."""
+        return self._fs.active_conditions
+
+    @property
     def nav(self) -> NavState | None:
         """The latest NavState given to :meth:`step`."""
         return self._nav
@@ -106,6 +111,28 @@ class Vehicle:
     def offboard_scheduled_until_us(self) -> int | None:
         """The latest time a scheduled offboard position setpoint was queued for."""
         return self._off.scheduled_until_us
+
+    def sim_link_lost(self) -> tuple[VehicleEvent, ...]:
+        """The shell's wall-clock supervision found the simulator link lost: no sensor frame,
+        so no step, will come to run the failsafe (design.md §6.2, §6.3). The failsafes run now,
+        at the last vehicle time, with the link down, and COM_SIM_LOSS_ACT is applied at once:
+        disarm = motors off now; hold / RTL / land = that mode is entered now and flown from the
+        next sensor frame (with no sensor data nothing can be flown: in HIL the motors are the
+        plant's, which is what was lost); none = the warning only. A loss is an edge: once per
+        loss, re-armed by a step with the link up. Returns the events (the shell reports them,
+        there is no step output to carry them)."""
+        if self._now_us is None or not self._sim_ok:
+            return ()
+        self._sim_ok = False
+        self._failsafes(self._now_us)
+        return self.drain_events()
+
+    def drain_events(self) -> tuple[VehicleEvent, ...]:
+        """The events reported since the last step (or drain), cleared."""
+        if not self._events:
+            return ()
+        events, self._events = tuple(self._events), []
+        return events
 
     # --- pre-arm --------------------------------------------------------------------------
     def prearm_failures(self) -> tuple[str, ...]:
@@ -235,10 +262,7 @@ class Vehicle:
         if not self.armed:
             ref = None
         self.navigator.settle(ref)
-        if self._events:
-            events, self._events = tuple(self._events), []
-        else:
-            events = ()
+        events = self.drain_events()
         fails = self.prearm_failures()
         active = self._fs.active_conditions
         mode, landed, nv = self.mode, self._land.landed, self.navigator

@@ -4,7 +4,9 @@ mavlink.io "Heartbeat/Connection Protocol": HEARTBEAT at 1 Hz from component 1
 (MAV_COMP_ID_AUTOPILOT1), ``type`` MAV_TYPE_TRICOPTER (ground stations show multirotor
 controls), ``autopilot`` MAV_AUTOPILOT_GENERIC, ``base_mode`` with CUSTOM_MODE_ENABLED and
 SAFETY_ARMED (:func:`autopilot.commander.modes.base_mode_flags`), ``custom_mode`` in PX4's main/sub layout,
-``system_status`` STANDBY (disarmed), ACTIVE (armed) or CRITICAL (armed with a failsafe active).
+``system_status`` STANDBY (disarmed), ACTIVE (armed) or CRITICAL (armed with a failsafe active);
+with the simulator link lost (no sensor data: the vehicle cannot navigate) EMERGENCY when armed
+and CRITICAL when disarmed (design.md §6.3).
 A ground station is whoever sends a HEARTBEAT of type MAV_TYPE_GCS; each one refreshes the
 vehicle's GCS-loss failsafe timer.
 
@@ -74,7 +76,7 @@ class HeartbeatService:
     registry : streams/providers (HEARTBEAT, CURRENT_MODE streams; AUTOPILOT_VERSION,
         AVAILABLE_MODES, CURRENT_MODE, HEARTBEAT requestable).
     vehicle : the :class:`autopilot.commander.vehicle.Vehicle` (reads ``mode``, ``armed``,
-        ``intended_mode``, ``failsafe_active``; calls ``notify_gcs_heartbeat``).
+        ``intended_mode``, ``failsafe_active``, ``failsafes``; calls ``notify_gcs_heartbeat``).
     params : for SR_CURRENT_MODE.
     sysid, compid : ours (compid 1 = MAV_COMP_ID_AUTOPILOT1).
     version : software version for AUTOPILOT_VERSION (``"major.minor.patch"``).
@@ -97,7 +99,9 @@ class HeartbeatService:
     # --- messages ---------------------------------------------------------------------------
     def heartbeat(self) -> mavlink.MAVLink_heartbeat_message:
         v = self.vehicle
-        if not v.armed:
+        if v.failsafe_active and "sim_link_loss" in v.failsafes:
+            status = M.MAV_STATE_EMERGENCY if v.armed else M.MAV_STATE_CRITICAL
+        elif not v.armed:
             status = M.MAV_STATE_STANDBY
         elif v.failsafe_active:
             status = M.MAV_STATE_CRITICAL

@@ -16,6 +16,8 @@ clock (HIL_SENSOR time).
 message                    rate parameter    content
 =========================  ================  ===============================================
 SYS_STATUS                 SR_SYS_STATUS     sensor present/enabled/healthy bits, PREARM_CHECK, GEOFENCE
+                                             (sensors and AHRS unhealthy while the simulator link
+                                             is lost: sent by the shell at 1 Hz wall then)
 ATTITUDE                   SR_ATTITUDE       roll/pitch/yaw NED, body rates FRD
 ATTITUDE_QUATERNION        SR_ATT_QUAT       q NED<-FRD (w, x, y, z)
 LOCAL_POSITION_NED         SR_LOCAL_POS      position and velocity about home
@@ -155,6 +157,9 @@ class TelemetryService:
         self._build: Callable[[], TelemetrySnapshot] | None = None
         self._pending_events: list = []
         self._text_id = 0  # STATUSTEXT.id for chunked texts
+        #: False while the shell finds the simulator link lost (design.md §6.3): SYS_STATUS
+        #: then reports the simulated sensors, the AHRS and the pre-arm check unhealthy.
+        self.sim_link_ok = True
         streams = [
             (M.MAVLINK_MSG_ID_SYS_STATUS, self.sys_status, "SR_SYS_STATUS"),
             (M.MAVLINK_MSG_ID_ATTITUDE, self.attitude, "SR_ATTITUDE"),
@@ -205,6 +210,10 @@ class TelemetryService:
     def tick(self, now_us: int) -> None:
         """STATUSTEXT for the vehicle events since the last tick (streams: the registry)."""
         events, self._pending_events = self._pending_events, []
+        self.report(events)
+
+    def report(self, events) -> None:
+        """STATUSTEXT for ``events`` (VehicleEvents) now."""
         for e in events:
             self._text_id = self._text_id % UINT16_MAX + 1
             for m in statustext(e.text, e.severity, self._text_id):
@@ -240,6 +249,9 @@ class TelemetryService:
             health |= M.MAV_SYS_STATUS_AHRS
         if v is not None and v.prearm_ok:
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        if not self.sim_link_ok:  # no sensor data: the last step's health no longer holds
+            health &= ~(sum(bits) | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS
+                        | M.MAV_SYS_STATUS_PREARM_CHECK)
         if self._geofence_on():  # PX4: present and enabled with a fence, healthy unless breached
             present |= M.MAV_SYS_STATUS_GEOFENCE
             enabled |= M.MAV_SYS_STATUS_GEOFENCE

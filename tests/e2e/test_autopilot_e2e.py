@@ -9,6 +9,8 @@ conftest.py); every process is stopped however the test ends. The flight cards u
 from __future__ import annotations
 
 import math
+import signal
+import time
 
 import numpy as np
 import pytest
@@ -377,23 +379,85 @@ def test_offboard_setpoint_loss_fires_the_configured_action(start_pair):
     v.close()
 
 
+#: Wall seconds within which a lost simulator link is acted on (the link timeout is 1.5 s wall;
+#: the rest is a loaded machine's margin, not a performance figure).
+SIM_LOSS_WALL_BOUND_S = 15.0
+
+
+def wait_heartbeat_wall(v: Vehicle, predicate, timeout_s: float, description: str):
+    """The first autopilot HEARTBEAT passing ``predicate`` within ``timeout_s`` wall seconds:
+    with the plant gone there is no vehicle time to count a timeout in."""
+    deadline = time.monotonic() + timeout_s
+    seen = None
+    while time.monotonic() < deadline:
+        msg = v.pump()
+        if msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcSystem() == v.target_system:
+            seen = msg
+            if predicate(msg):
+                return msg
+    raise AssertionError(f"no HEARTBEAT with {description} within {timeout_s} s wall (last: {seen}, "
+                         f"texts: {v.statustexts[-8:]})")
+
+
+def _armed(hb) -> bool:
+    return bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
 def test_simulator_link_loss_is_reported_without_a_hang_and_a_restarted_plant_reinitialises(start_pair):
     pair = start_pair()
     v = pair.connect()
     take_off(v)
     n0 = len(v.statustexts)
     pair.stop_plant()
+    # the default COM_SIM_LOSS_ACT (4, disarm) runs with no sensor frame arriving (design.md §6.3)
+    wait_heartbeat_wall(v, lambda hb: not _armed(hb), SIM_LOSS_WALL_BOUND_S, "the vehicle disarmed")
     wait_statustext(v, "Simulator link lost", since=n0, timeout_s=10 + PAIR_SIM_TIMEOUT_S / 50)
+    assert any("Failsafe: Simulator link lost - disarm" in t for t in v.statustexts[n0:]), v.statustexts[n0:]
     assert pair.autopilot.popen.poll() is None
     v.wait_message("HEARTBEAT", timeout_s=5)  # still heard (wall-clock heartbeat)
     assert v.get_param("MPC_LAND_SPEED") == pytest.approx(0.5)  # still served
     n1 = len(v.statustexts)
     pair.start_plant()
     wait_statustext(v, "Simulator restarted", since=n1, timeout_s=10)
-    v.wait_disarmed(timeout_s=10)  # COM_SIM_LOSS_ACT 4: disarm
+    v.wait_disarmed(timeout_s=10)
     v.wait_landed(timeout_s=20)
     take_off(v)  # the new flight starts from a clean state
     land_and_disarm(v)
+    assert pair.autopilot.popen.poll() is None
+    v.close()
+
+
+@pytest.mark.parametrize("action", [4, 3], ids=["disarm", "land"])
+def test_a_plant_killed_while_hovering_fires_com_sim_loss_act_on_the_wall_clock(start_pair, action):
+    """kill -9 of the plant at 2 m: no sensor frame will ever come to run a failsafe step, yet
+    COM_SIM_LOSS_ACT is applied and HEARTBEAT / SYS_STATUS say so (design.md §6.3)."""
+    pair = start_pair({"COM_SIM_LOSS_ACT": action})
+    v = pair.connect()
+    take_off(v)
+    n0 = len(v.statustexts)
+    pair.sitl.signal(signal.SIGKILL)
+    pair.sitl.popen.wait(10)
+    if action == 4:
+        hb = wait_heartbeat_wall(v, lambda hb: not _armed(hb), SIM_LOSS_WALL_BOUND_S, "the vehicle disarmed")
+        assert hb.system_status == mavlink.MAV_STATE_CRITICAL
+        texts = ("Failsafe: Simulator link lost - disarm", "Disarmed (failsafe)")
+    else:
+        hb = wait_heartbeat_wall(v, lambda hb: mode_name(hb.custom_mode) == "LAND", SIM_LOSS_WALL_BOUND_S,
+                                 "mode LAND")
+        assert _armed(hb) and hb.system_status == mavlink.MAV_STATE_EMERGENCY  # no sensor data
+        texts = ("Failsafe: Simulator link lost - land",)
+    for text in texts:
+        wait_statustext(v, text, since=n0, timeout_s=5)
+    sensors = mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        msg = v.pump()
+        if msg is not None and msg.get_type() == "SYS_STATUS" \
+                and not msg.onboard_control_sensors_health & sensors:
+            break
+    else:
+        last = v.messages.get("SYS_STATUS")
+        raise AssertionError(f"no SYS_STATUS with the sensors unhealthy (last: {last})")
     assert pair.autopilot.popen.poll() is None
     v.close()
 

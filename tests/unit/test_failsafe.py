@@ -164,3 +164,60 @@ def test_preflight_auto_disarm_scales_with_the_speed_factor():
     assert v.armed
     plant.run(1.0)
     assert not v.armed
+
+
+# --- simulator-link loss on the process's wall clock (design.md §6.2, §6.3) -------------------------
+def _hovering_stack(**overrides):
+    s = Stack(**overrides)
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.plant.run_until(lambda o: o.mode is FlightMode.LOITER, 20.0)
+    s.step()
+    return s
+
+
+def test_sim_link_loss_detected_on_the_wall_clock_disarms_at_once_with_no_step():
+    s = _hovering_stack()
+    t0 = s.plant.t
+    events = s.v.sim_link_lost()  # no sensor frame, no step: the shell's wall-clock supervision
+    assert not s.v.armed
+    texts = [str(e) for e in events]
+    assert "Failsafe: Simulator link lost - disarm" in texts and "Disarmed (failsafe)" in texts
+    hb = s.heartbeat.heartbeat()
+    assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.system_status == M.MAV_STATE_CRITICAL  # disarmed, but the link is down: not STANDBY
+    assert s.v.sim_link_lost() == ()  # an edge: once per loss
+    assert s.plant.t == t0
+
+
+def test_sim_link_loss_land_action_enters_land_at_once_and_flies_it_when_frames_return():
+    s = _hovering_stack(COM_SIM_LOSS_ACT=3)
+    events = s.v.sim_link_lost()
+    assert s.v.armed and s.v.mode is FlightMode.LAND
+    assert "Failsafe: Simulator link lost - land" in [str(e) for e in events]
+    assert s.heartbeat.heartbeat().system_status == M.MAV_STATE_EMERGENCY  # armed, no sensor data
+    out = s.step()  # a frame again: the link is back, the landing is flown
+    assert out.mode is FlightMode.LAND and "sim_link_loss" not in out.failsafes
+    assert s.heartbeat.heartbeat().system_status == M.MAV_STATE_ACTIVE
+    s.plant.run_until(lambda o: not o.armed, 60.0)
+
+
+def test_sim_link_loss_with_action_none_only_warns_and_keeps_the_mode():
+    s = _hovering_stack(COM_SIM_LOSS_ACT=0)
+    events = s.v.sim_link_lost()
+    assert s.v.armed and s.v.mode is FlightMode.LOITER
+    assert "Failsafe: Simulator link lost - none" in [str(e) for e in events]
+
+
+def test_sys_status_reports_the_sensors_unhealthy_while_the_simulator_link_is_lost():
+    s = _hovering_stack()
+    sensors = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+               | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+               | M.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
+    ok = s.telemetry.sys_status()[0]
+    assert ok.onboard_control_sensors_health & sensors == sensors
+    s.telemetry.sim_link_ok = False
+    lost = s.telemetry.sys_status()[0]
+    assert lost.onboard_control_sensors_present & sensors == sensors  # present, not delivering
+    assert lost.onboard_control_sensors_health & (sensors | M.MAV_SYS_STATUS_AHRS) == 0
+    assert not lost.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK

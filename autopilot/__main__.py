@@ -4,7 +4,9 @@ Parses the command line, builds :class:`autopilot.app.Autopilot`, runs its loop 
 SIGINT/SIGTERM. Ports follow PX4 SITL: the simulator connects to UDP 4560; ground-station
 telemetry goes from UDP 18570 to 14550 (QGroundControl, MAVProxy) and API telemetry from
 14580 to 14540 (MAVSDK, pymavlink scripts). ``--instance N`` adds N to every port and sets
-the system id to N + 1, so several vehicles run side by side. Bad arguments or a bad YAML file
+the system id to N + 1, so several vehicles run side by side. Every socket binds 127.0.0.1
+(this machine only) unless ``--bind HOST`` or a link's own host is given; an exposed port gets
+a warning line on stderr (design.md §6.3). Bad arguments or a bad YAML file
 give a one-line message and exit code 2.
 """
 
@@ -20,6 +22,7 @@ import numpy as np
 
 from autopilot.mavlink.framing import parse_hostport
 from autopilot.mavlink.simlink import MAX_SPEED_HINT
+from autopilot.mavlink.sockets import DEFAULT_BIND_HOST, check_reachable, exposure_warning
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, ConfigError
 from autopilot.model.geo import Home
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
@@ -40,7 +43,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--sim-port", type=int, default=None, help="UDP port the plant steps us on (default 4560+N)"
     )
     ap.add_argument(
-        "--sim-host", default="127.0.0.1", help="address to bind for the plant (default 127.0.0.1)"
+        "--bind",
+        default=DEFAULT_BIND_HOST,
+        metavar="HOST",
+        help="address every socket binds unless given its own (default 127.0.0.1: this machine only; "
+        "another host exposes the ports to the network, with a warning)",
+    )
+    ap.add_argument(
+        "--sim-host", default=None, metavar="HOST", help="address to bind for the plant (default --bind)"
     )
     ap.add_argument(
         "--gcs",
@@ -50,10 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--gcs-bind",
-        type=int,
+        type=_bind,
         default=None,
-        metavar="PORT",
-        help="local port of the GCS link (default 18570+N; 0 = any free port)",
+        metavar="[HOST:]PORT",
+        help="local port of the GCS link (default 18570+N; 0 = any free port), on HOST "
+        "(default --bind)",
     )
     ap.add_argument(
         "--api",
@@ -63,10 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--api-bind",
-        type=int,
+        type=_bind,
         default=None,
-        metavar="PORT",
-        help="local port of the API link (default 14580+N; 0 = any free port)",
+        metavar="[HOST:]PORT",
+        help="local port of the API link (default 14580+N; 0 = any free port), on HOST "
+        "(default --bind)",
     )
     ap.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default 1+N)")
     ap.add_argument(
@@ -116,6 +128,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="enable MAVLink 2 signing: 64 hex digits, or a passphrase hashed with SHA-256",
     )
     return ap
+
+
+def _bind(text: str) -> tuple[str | None, int]:
+    """``[HOST:]PORT`` -> (host or None, port 0-65535)."""
+    host, _, port = text.rpartition(":")
+    try:
+        p = int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected [HOST:]PORT, got {text!r}") from None
+    if not 0 <= p <= 65535:
+        raise argparse.ArgumentTypeError(f"port out of range in {text!r}")
+    return host or None, p
 
 
 def _signing_key(text: str | None) -> bytes | None:
@@ -175,18 +199,23 @@ def config_from_args(args):
             raise ValueError(f"port {p} out of range")
         return p
 
+    def link_bind(opt, remote_opt, default):
+        """(host, port) of a ground-station link: its own host, else --bind (design.md §6.3)."""
+        host, p = opt if opt is not None else (None, None)
+        return (host or args.bind, 0 if opt is None and remote_opt == "none" else port(p, default))
+
+    gcs_bind, api_bind = link_bind(args.gcs_bind, args.gcs, 18570), link_bind(args.api_bind, args.api, 14580)
+    gcs_remote, api_remote = _remote(args.gcs, 14550 + n), _remote(args.api, 14540 + n)
+    for what, bind, remote, opt in (("--gcs", gcs_bind, gcs_remote, "--gcs-bind"),
+                                    ("--api", api_bind, api_remote, "--api-bind")):
+        if remote is not None:
+            check_reachable(what, bind[0], remote[0], opt)
     return AutopilotConfig(
-        sim_bind=(args.sim_host, port(args.sim_port, 4560)),
-        gcs_bind=(
-            "0.0.0.0",
-            0 if args.gcs_bind is None and args.gcs == "none" else port(args.gcs_bind, 18570),
-        ),
-        gcs_remote=_remote(args.gcs, 14550 + n),
-        api_bind=(
-            "0.0.0.0",
-            0 if args.api_bind is None and args.api == "none" else port(args.api_bind, 14580),
-        ),
-        api_remote=_remote(args.api, 14540 + n),
+        sim_bind=(args.sim_host or args.bind, port(args.sim_port, 4560)),
+        gcs_bind=gcs_bind,
+        gcs_remote=gcs_remote,
+        api_bind=api_bind,
+        api_remote=api_remote,
         sysid=sysid,
         params_path=args.params,
         airframe_path=args.airframe,
@@ -224,10 +253,16 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     for problem in ap.params.load_problems:
         print(f"{prog}: warning: {problem}", file=sys.stderr, flush=True)
+    for what, host, port in (("simulator link", cfg.sim_bind[0], ap.sim.port),
+                             ("GCS link", cfg.gcs_bind[0], ap.gcs.port),
+                             ("API link", cfg.api_bind[0], ap.api.port)):
+        warning = exposure_warning(prog, what, host, port)  # design.md §6.3: loopback unless asked
+        if warning:
+            print(warning, file=sys.stderr, flush=True)
     print(f"{prog}: sysid {cfg.sysid}, feedback {cfg.feedback}, params {cfg.params_path}", flush=True)
     print(f"{prog}: simulator link: listening on udp {cfg.sim_bind[0]}:{ap.sim.port}", flush=True)
-    print(f"{prog}: GCS link: udp :{ap.gcs.port} -> {cfg.gcs_remote}", flush=True)
-    print(f"{prog}: API link: udp :{ap.api.port} -> {cfg.api_remote}", flush=True)
+    print(f"{prog}: GCS link: udp {cfg.gcs_bind[0]}:{ap.gcs.port} -> {cfg.gcs_remote}", flush=True)
+    print(f"{prog}: API link: udp {cfg.api_bind[0]}:{ap.api.port} -> {cfg.api_remote}", flush=True)
     print(f"{prog}: ready", flush=True)
     try:
         ap.run(stop=lambda: stop["flag"])

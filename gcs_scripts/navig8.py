@@ -58,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=1)
     sim.add_argument("--instance", type=int, default=0, metavar="N",
                      help="PX4-style instance: every port + N, system id N + 1 (default 0)")
+    sim.add_argument("--bind", default=None, metavar="HOST",
+                     help="address both processes bind (default 127.0.0.1: this machine only; e.g. "
+                          "0.0.0.0 exposes every port to the network, with a warning)")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
     return ap

@@ -17,6 +17,7 @@ import numpy as np
 
 from autopilot.mavlink.framing import parse_hostport
 from autopilot.mavlink.hil_codec import HilCodec
+from autopilot.mavlink.sockets import DEFAULT_BIND_HOST, check_reachable, exposure_warning
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
 from autopilot.model.geo import Home
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
@@ -103,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where the autopilot listens (default 127.0.0.1:4560)")
     p.add_argument("--port", type=_port, default=0, metavar="N",
                    help="local UDP port to send from and listen on (default: ephemeral)")
+    p.add_argument("--bind", default=DEFAULT_BIND_HOST, metavar="HOST",
+                   help="address to bind (default 127.0.0.1: this machine only; another host exposes "
+                        "the port to the network, with a warning; needed for an --autopilot elsewhere)")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="random seed of wind and sensors (default 0)")
     p.add_argument("--wind", choices=WIND_MODELS, default=None,
@@ -193,13 +197,18 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         _fail(f"--autopilot: cannot resolve {args.autopilot[0]!r}: {exc}")
         return EXIT_USAGE
+    try:  # design.md §6.3: loopback unless a bind host is given
+        check_reachable("--autopilot", args.bind, autopilot[0], "--bind")
+    except ValueError as exc:
+        _fail(str(exc))
+        return EXIT_USAGE
     try:
         log = TruthLog(args.truth_log) if args.truth_log else None
     except OSError as exc:
         _fail(f"cannot write the truth log: {exc}")
         return EXIT_USAGE
     try:
-        server = HilServer(plant, link_cfg, HilCodec(home), autopilot, bind=("0.0.0.0", args.port),
+        server = HilServer(plant, link_cfg, HilCodec(home), autopilot, bind=(args.bind, args.port),
                            speed=args.speed, on_reconnect=args.on_reconnect, state0=state0,
                            plant_factory=fresh_plant,
                            truth_log=log, precise_truth=args.precise_truth, out=_say)
@@ -211,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: server.request_stop())
     host, port = server.address
+    warning = exposure_warning(PROG, "plant", host, port)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
     speed = "max" if args.speed is None else f"{args.speed:g}x"
     _say(f"sitl: listening on {host}:{port}, sending to {autopilot[0]}:{autopilot[1]} "
          f"(seed {args.seed}, speed {speed}, step {1e6 / link_cfg.imu_rate_hz:.0f} us)")

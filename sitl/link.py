@@ -127,7 +127,7 @@ class HilServer:
     """
 
     def __init__(self, plant, cfg: LinkConfig, codec: HilCodec, autopilot: tuple[str, int],
-                 bind: tuple[str, int] = ("0.0.0.0", 0), speed: float | None = None,
+                 bind: tuple[str, int] = ("127.0.0.1", 0), speed: float | None = None,
                  on_reconnect: str = "reset", state0=None, plant_factory: Callable[[], object] | None = None,
                  truth_log: TruthLog | None = None, precise_truth: bool = False,
                  out: Callable[[str], None] = print, clock: Callable[[], float] = time.monotonic,

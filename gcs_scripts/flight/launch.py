@@ -58,6 +58,9 @@ class SitlPair:
     sim_port : the autopilot's simulator port (default: free); ``plant_to_port``: where the
         plant sends (default ``sim_port``; a relay in between listens there).
     cwd : working directory of both processes (default: this one's).
+    bind : the host every socket of both processes binds (``--bind``); default None: theirs,
+        127.0.0.1 (this machine only, design.md §6.3). Another host exposes the ports, and each
+        process warns on stderr.
     """
 
     def __init__(
@@ -82,6 +85,7 @@ class SitlPair:
         sim_port: int | None = None,
         plant_to_port: int | None = None,
         cwd: Path | None = None,
+        bind: str | None = None,
     ):
         self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
         src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
@@ -121,6 +125,7 @@ class SitlPair:
             "--feedback", feedback,
             "--speed", str(speed),
             "--sim-timeout", f"{sim_timeout_s:g}",
+            *([] if bind is None else ["--bind", bind]),
             *autopilot_args,
         ]  # fmt: skip
         self.sitl_argv = [
@@ -131,6 +136,8 @@ class SitlPair:
             "--speed", str(speed),
             "--initial", initial,
         ]  # fmt: skip
+        if bind is not None:
+            self.sitl_argv += ["--bind", bind]
         if truth_log is not None:
             self.sitl_argv += ["--truth-log", str(truth_log)]
         if noiseless:

@@ -4,7 +4,8 @@
 
 ``navig8 fly`` starts the pair (:class:`gcs_scripts.flight.launch.SitlPair`) on free ports so it
 never collides with a running ground-station setup or another flight; ``navig8 sim`` uses the PX4
-SITL defaults (4560, 14550, 14540) so every tool connects unconfigured.
+SITL defaults (4560, 14550, 14540) so every tool connects unconfigured, every socket on
+127.0.0.1 unless ``--bind HOST`` (design.md §6.3).
 """
 
 from __future__ import annotations
@@ -124,6 +125,7 @@ def run_sim(args) -> int:
         ports="px4",
         echo=True,
         instance=args.instance,
+        bind=getattr(args, "bind", None),
     )
     stop = {"flag": False}
 

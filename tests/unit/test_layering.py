@@ -9,8 +9,9 @@ cycle here) becomes an edge from the importing module to each imported project m
 * ``autopilot`` never imports ``sitl`` or ``gcs_scripts`` (the flight software stands alone);
 * ``sitl`` imports nothing of ``autopilot`` beyond the shared vehicle model
   (``autopilot.model``) and the simulator-link codec (``autopilot.mavlink.hil_codec`` and the
-  MAVLink 2 framer it is built on), so the plant and the flight software share only what they
-  exchange.
+  MAVLink 2 framer it is built on, and the shared socket policy ``autopilot.mavlink.sockets``:
+  loopback by default, design.md §6.3), so the plant and the flight software share only what
+  they exchange.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ import pytest
 ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").exists())
 PACKAGES = ("autopilot", "sitl", "gcs_scripts")
 #: What ``sitl`` may import of ``autopilot`` (a module or a package prefix).
-SITL_MAY_IMPORT = ("autopilot.model", "autopilot.mavlink.hil_codec", "autopilot.mavlink.framing")
+SITL_MAY_IMPORT = ("autopilot.model", "autopilot.mavlink.hil_codec", "autopilot.mavlink.framing",
+                   "autopilot.mavlink.sockets")
 
 
 def _module_name(path: Path) -> str:

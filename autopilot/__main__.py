@@ -127,6 +127,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HEX|PASSPHRASE",
         help="enable MAVLink 2 signing: 64 hex digits, or a passphrase hashed with SHA-256",
     )
+    ap.add_argument(
+        "--signing-key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="as --signing-key, read from the first line of FILE (kept off the process list; "
+        "a warning if others may read it)",
+    )
     return ap
 
 
@@ -140,6 +148,20 @@ def _bind(text: str) -> tuple[str | None, int]:
     if not 0 <= p <= 65535:
         raise argparse.ArgumentTypeError(f"port out of range in {text!r}")
     return host or None, p
+
+
+def _read_key_file(path: Path) -> str:
+    """The key text of a ``--signing-key-file`` (its first line); ValueError in one line."""
+    try:
+        text = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--signing-key-file {path}: cannot read it ({exc})") from None
+    if not text or not text[0].strip():
+        raise ValueError(f"--signing-key-file {path}: empty")
+    if path.stat().st_mode & 0o077:
+        print(f"navig8-autopilot: warning: --signing-key-file {path} may be read by other users "
+              "(chmod 600 it)", file=sys.stderr, flush=True)
+    return text[0].strip()
 
 
 def _signing_key(text: str | None) -> bytes | None:
@@ -225,7 +247,8 @@ def config_from_args(args):
         feedback=args.feedback,
         speed_hint=speed,
         sim_timeout_s=args.sim_timeout,
-        signing_key=_signing_key(args.signing_key),
+        signing_key=_signing_key(args.signing_key if args.signing_key_file is None
+                                 else _read_key_file(args.signing_key_file)),
     )
 
 

@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--bind", default=None, metavar="HOST",
                      help="address both processes bind (default 127.0.0.1: this machine only; e.g. "
                           "0.0.0.0 exposes every port to the network, with a warning)")
+    sim.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                     help="MAVLink 2 signing on the GCS and API links, the key (64 hex digits or a "
+                          "passphrase) read from FILE's first line")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
     return ap

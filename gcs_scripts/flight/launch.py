@@ -61,6 +61,8 @@ class SitlPair:
     bind : the host every socket of both processes binds (``--bind``); default None: theirs,
         127.0.0.1 (this machine only, design.md §6.3). Another host exposes the ports, and each
         process warns on stderr.
+    signing_key_file : the autopilot's ``--signing-key-file`` (MAVLink 2 signing on its GCS and
+        API links), or None.
     """
 
     def __init__(
@@ -86,6 +88,7 @@ class SitlPair:
         plant_to_port: int | None = None,
         cwd: Path | None = None,
         bind: str | None = None,
+        signing_key_file: Path | None = None,
     ):
         self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
         src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
@@ -126,6 +129,7 @@ class SitlPair:
             "--speed", str(speed),
             "--sim-timeout", f"{sim_timeout_s:g}",
             *([] if bind is None else ["--bind", bind]),
+            *([] if signing_key_file is None else ["--signing-key-file", str(signing_key_file)]),
             *autopilot_args,
         ]  # fmt: skip
         self.sitl_argv = [

@@ -126,6 +126,7 @@ def run_sim(args) -> int:
         echo=True,
         instance=args.instance,
         bind=getattr(args, "bind", None),
+        signing_key_file=getattr(args, "signing_key", None),
     )
     stop = {"flag": False}
 

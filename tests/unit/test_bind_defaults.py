@@ -54,3 +54,20 @@ def test_the_launcher_passes_a_bind_host_to_both_processes_only_when_given():
     pair.stop()
     for argv in (pair.autopilot_argv, pair.sitl_argv):
         assert argv[argv.index("--bind") + 1] == "0.0.0.0"
+
+
+def test_the_launcher_passes_a_signing_key_file_to_the_autopilot_only(tmp_path):
+    pair = SitlPair(ports="px4", instance=3, signing_key_file=tmp_path / "key")
+    pair.stop()
+    argv = pair.autopilot_argv
+    assert argv[argv.index("--signing-key-file") + 1] == str(tmp_path / "key")
+    assert "--signing-key-file" not in pair.sitl_argv
+
+
+def test_a_signing_key_file_gives_the_same_secret_as_the_option(tmp_path):
+    key = tmp_path / "key"
+    key.write_text("pass phrase\n")
+    key.chmod(0o600)
+    assert cfg("--signing-key-file", str(key)).signing_key == cfg("--signing-key", "pass phrase").signing_key
+    with pytest.raises(ValueError, match="cannot read"):
+        cfg("--signing-key-file", str(tmp_path / "missing"))

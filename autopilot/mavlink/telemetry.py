@@ -311,8 +311,8 @@ class TelemetryService:
         north, east, down = ned_from_w(n.pos_W)
         lat, lon, alt = map(float, self.home.to_global(north, east, down))  # Python floats: inf, no warning
         vx, vy, vz = map(float, ned_from_w(n.vel_W))
-        yaw = float(euler_ned_from_w(*n.euler)[2])
-        hdg = int(round(math.degrees(yaw) * 100.0)) % 36000 if math.isfinite(yaw) else UINT16_MAX
+        hdg_cdeg = math.degrees(float(euler_ned_from_w(*n.euler)[2])) * 100.0  # inf for a huge yaw
+        hdg = int(round(hdg_cdeg)) % 36000 if math.isfinite(hdg_cdeg) else UINT16_MAX
         return [M.MAVLink_global_position_int_message(
             _ms(n.time_us), i32(lat * 1e7), i32(lon * 1e7), i32(alt * 1000.0),
             i32(-float(down) * 1000.0), i16(vx * 100.0), i16(vy * 100.0), i16(vz * 100.0), hdg)]

@@ -130,7 +130,7 @@ class Autopilot(Lockstep):
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
         self.links = [self.gcs, self.api]
-        self.gate = ScheduleGate(self.vehicle)
+        self.gate = ScheduleGate(self.vehicle, lambda: self.offboard.owner)  # per source (design.md §6.3)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
         self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]
 

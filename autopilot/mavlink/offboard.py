@@ -23,6 +23,13 @@ mavlink.io "Offboard Control" / PX4 offboard mode conventions:
   at that time, so a script flies a path identically at any simulation speed. A sender whose
   first setpoint is more than COM_OF_AHEAD_MAX ahead is taken to stamp with its own unrelated
   clock (MAVSDK uses its host's monotonic clock): its setpoints apply on receipt.
+* Hostile input (design.md §6.3): a later setpoint of a synchronised sender stamped more than
+  COM_OF_AHEAD_MAX ahead is dropped and counted (:attr:`OffboardService.too_far_ahead`), with
+  one STATUSTEXT per sender: no schedule reaches further than that. The stream belongs to one
+  source (peer address, sysid, compid: :attr:`OffboardService.owner`) from its first setpoint
+  until that source has sent nothing for COM_OF_LOSS_T (scaled as the stream-loss timeout) or
+  the vehicle leaves OFFBOARD; another source's setpoints meanwhile are refused (counted, one
+  STATUSTEXT per source).
 """
 
 from __future__ import annotations
@@ -31,8 +38,10 @@ import math
 
 import numpy as np
 
+from autopilot.commander.modes import FlightMode
 from autopilot.commander.vehicle import Vehicle
 from autopilot.mavlink.heartbeat import statustext
+from autopilot.mavlink.schedule_gate import source_of
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
 from autopilot.model.frames import pitch_from_quat
 from autopilot.navigation.setpoints import OffboardSetpoint, PitchSetpoint
@@ -104,18 +113,59 @@ class OffboardService:
         self.sysid, self.compid = sysid, compid
         self._own_clock: dict[tuple, bool] = {}  # sender -> stamps with an unrelated clock
         self._warned_frame = False
+        #: the source that owns the stream, whether its latest setpoint came in OFFBOARD, and its receipt [µs]
+        self._owner: tuple | None = None
+        self._owner_offboard = False
+        self._owner_last_us = 0
+        #: setpoints dropped: stamped beyond COM_OF_AHEAD_MAX / from a source not owning the stream
+        self.too_far_ahead = 0
+        self.not_owner = 0
+        self._warned: set[tuple] = set()  # (reason, source) told once
 
-    def _time_us(self, msg, peer: Peer, now_us: int) -> int:
+    @property
+    def owner(self) -> tuple | None:
+        """The source (peer, sysid, compid) whose offboard stream the vehicle follows, or None."""
+        return self._owner
+
+    def _warn_once(self, reason: str, key: tuple, text: str) -> None:
+        if (reason, key) in self._warned or len(self._warned) > 1024:  # bounded: a flood of sources
+            return
+        self._warned.add((reason, key))
+        for m in statustext(text, M.MAV_SEVERITY_WARNING):
+            self.outbox.send(m)
+
+    def _take_stream(self, key: tuple, now_us: int) -> bool:
+        """May ``key`` feed the stream? Yes if it owns it, or the owner timed out, or the vehicle
+        left OFFBOARD since the owner's latest setpoint (then ``key`` takes the stream over)."""
+        in_offboard = self.vehicle.mode is FlightMode.OFFBOARD
+        if key != self._owner and self._owner is not None and (in_offboard or not self._owner_offboard):
+            timeout_us = self.params["COM_OF_LOSS_T"] * self.vehicle.link_time_scale * 1e6
+            if now_us - self._owner_last_us <= timeout_us:
+                self.not_owner += 1
+                self._warn_once("owner", key, f"Offboard: {key[1]}/{key[2]} refused, "
+                                f"stream owned by {self._owner[1]}/{self._owner[2]}")
+                return False
+        self._owner, self._owner_offboard, self._owner_last_us = key, in_offboard, now_us
+        return True
+
+    def _time_us(self, msg, key: tuple, now_us: int) -> int | None:
+        """The setpoint's application time, or None if it is stamped too far ahead (dropped)."""
         t = int(msg.time_boot_ms) * US_PER_MS
-        key = (peer, msg.get_srcSystem(), msg.get_srcComponent())
+        ahead_max_us = self.params["COM_OF_AHEAD_MAX"] * 1e6
         if key not in self._own_clock:
-            own = t - now_us > self.params["COM_OF_AHEAD_MAX"] * 1e6
+            own = t - now_us > ahead_max_us
             self._own_clock[key] = own
             if own:
                 for m in statustext(f"Offboard: sender {key[1]}/{key[2]} clock unsynced, applying on receipt",
                                     M.MAV_SEVERITY_WARNING):
                     self.outbox.send(m)
-        return now_us if self._own_clock[key] else t
+        if self._own_clock[key]:
+            return now_us
+        if t - now_us > ahead_max_us:  # design.md §6.3: a schedule is bounded
+            self.too_far_ahead += 1
+            self._warn_once("ahead", key, f"Offboard: {key[1]}/{key[2]} setpoint too far ahead, dropped")
+            return None
+        return t
 
     def handle(self, msg, peer: Peer, now_us: int) -> bool:
         kind = msg.get_type()
@@ -123,6 +173,7 @@ class OffboardService:
             return False
         if not addressed_to_us(msg.target_system, msg.target_component, self.sysid, self.compid):
             return False
+        key = source_of(msg, peer)
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             if msg.coordinate_frame != M.MAV_FRAME_LOCAL_NED:
                 if not self._warned_frame:
@@ -131,11 +182,15 @@ class OffboardService:
                                         M.MAV_SEVERITY_WARNING):
                         self.outbox.send(m)
                 return True
-            self.vehicle.offboard_setpoint(position_setpoint_from_msg(msg, self._time_us(msg, peer, now_us)),
-                                           now_us)
+            t = self._time_us(msg, key, now_us)
+            if t is not None and self._take_stream(key, now_us):
+                self.vehicle.offboard_setpoint(position_setpoint_from_msg(msg, t), now_us)
             return True
-        sp = pitch_setpoint_from_msg(msg, self._time_us(msg, peer, now_us))
-        if sp is not None:
+        t = self._time_us(msg, key, now_us)
+        if t is None:
+            return True
+        sp = pitch_setpoint_from_msg(msg, t)
+        if sp is not None and self._take_stream(key, now_us):
             self.vehicle.offboard_setpoint(sp, now_us)
         return True
 

@@ -13,18 +13,64 @@ the same, bit for bit, at any simulation speed and machine load:
   stream at a planned vehicle time and sends a command gets it executed on that step
   (``gcs_scripts.flight.plan.command_at``).
 
+Both are the scheduling sender's own business (design.md §6.3): only commands from the
+*source* that owns the scheduled stream (its peer address, sysid and compid:
+:attr:`autopilot.mavlink.offboard.OffboardService.owner`) are deferred, never another ground
+station's; and the commands that bring the vehicle down or home -- NAV_LAND,
+NAV_RETURN_TO_LAUNCH, COMPONENT_ARM_DISARM with param1 0 (disarm), DO_FLIGHTTERMINATION, and
+DO_SET_MODE / SET_MODE / DO_SET_STANDARD_MODE to a land or return mode -- are never deferred
+(:func:`urgent`). The schedule itself is bounded (COM_OF_AHEAD_MAX, the offboard service).
+
 Pure bookkeeping: the shell (``autopilot.app``, or a test harness) owns sockets and clocks.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
+
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["ScheduleGate", "DEFERRABLE"]
+from autopilot.commander.modes import FlightMode, decode_custom_mode, mode_from_px4, mode_from_standard
+from autopilot.mavlink.validate import integral
 
+__all__ = ["ScheduleGate", "DEFERRABLE", "urgent", "source_of"]
+
+M = mavlink
 #: Messages that take effect at the end of a scheduled offboard stream.
-DEFERRABLE = frozenset({mavlink.MAVLINK_MSG_ID_COMMAND_LONG, mavlink.MAVLINK_MSG_ID_COMMAND_INT,
-                        mavlink.MAVLINK_MSG_ID_SET_MODE})
+DEFERRABLE = frozenset({M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT,
+                        M.MAVLINK_MSG_ID_SET_MODE})
+#: Commands executed on receipt whatever the schedule (design.md §6.3).
+_URGENT_COMMANDS = frozenset({M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                              M.MAV_CMD_DO_FLIGHTTERMINATION})
+_DOWN_MODES = (FlightMode.LAND, FlightMode.RTL)
+
+
+def source_of(msg, peer: Hashable) -> tuple:
+    """A sender's identity: its peer address with the frame's sysid and compid."""
+    return (peer, msg.get_srcSystem(), msg.get_srcComponent())
+
+
+def _px4_mode(main, sub) -> FlightMode | None:
+    m, s = integral(main, 0, 255), integral(sub, 0, 255)
+    return None if m is None or s is None else mode_from_px4(m, s)
+
+
+def urgent(msg) -> bool:
+    """Is ``msg`` a command that brings the vehicle down, home or off (never deferred)?"""
+    kind = msg.get_msgId()
+    if kind == M.MAVLINK_MSG_ID_SET_MODE:
+        return mode_from_px4(*decode_custom_mode(msg.custom_mode)) in _DOWN_MODES
+    cmd = msg.command
+    if cmd in _URGENT_COMMANDS:
+        return True
+    if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+        return msg.param1 == 0.0
+    if cmd == M.MAV_CMD_DO_SET_MODE:
+        return _px4_mode(msg.param2, msg.param3) in _DOWN_MODES
+    if cmd == M.MAV_CMD_DO_SET_STANDARD_MODE:
+        std = integral(msg.param1, 0, 255)
+        return std is not None and mode_from_standard(std) in _DOWN_MODES
+    return False
 
 
 class ScheduleGate:
@@ -33,17 +79,22 @@ class ScheduleGate:
     Parameters
     ----------
     vehicle : has ``offboard_scheduled_until_us`` and ``awaiting_setpoints(t_us)``.
+    owner : returns the source (:func:`source_of`) that owns the offboard stream, or None.
     """
 
-    def __init__(self, vehicle):
+    def __init__(self, vehicle, owner: Callable[[], tuple | None] = lambda: None):
         self.vehicle = vehicle
+        self.owner = owner
         self.deferred: list = []
         self._gave_up: int | None = None
 
     def defer(self, msg, peer, now_us: int) -> bool:
-        """Keep ``msg`` for later if it is a command and the schedule runs ahead of ``now_us``."""
+        """Keep ``msg`` for later if it is a command from the stream's owner, the schedule runs
+        ahead of ``now_us`` and it is not :func:`urgent`."""
         until = self.vehicle.offboard_scheduled_until_us
         if msg.get_msgId() not in DEFERRABLE or until is None or until <= now_us:
+            return False
+        if source_of(msg, peer) != self.owner() or urgent(msg):
             return False
         self.deferred.append((msg, peer))
         return True

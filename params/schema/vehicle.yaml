@@ -161,11 +161,11 @@ params:
     type: int
     description: Maximum number of offboard setpoints scheduled ahead (time_boot_ms in the future); more are refused.
   COM_OF_AHEAD_MAX:
-    default: 10.0
+    default: 30.0
     min: 0.0
     max: 3600.0
     unit: s
-    description: A sender whose first setpoint is stamped further ahead of the vehicle clock than this is taken to use its own clock (MAVSDK stamps with its host's monotonic clock) and its setpoints apply on receipt; later setpoints of a synchronised sender may lie any time ahead.
+    description: How far ahead of the vehicle clock an offboard setpoint may be stamped. A sender whose first setpoint lies further ahead is taken to use its own clock (MAVSDK stamps with its host's monotonic clock) and its setpoints apply on receipt; a later setpoint of a synchronised sender further ahead is dropped (STATUSTEXT once per sender), so no schedule reaches further. The ground-station scripts schedule at most lead_s + start_grid_s + 1 s ahead (13 s with the defaults).
   COM_SIM_LOSS_T:
     default: 0.5
     min: 0.05

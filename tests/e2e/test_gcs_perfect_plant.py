@@ -53,7 +53,8 @@ class UdpStack(threading.Thread):
                 break
 
     def run(self):
-        gate = ScheduleGate(self.stack.v)  # the setpoint-gated lockstep of autopilot.loop
+        # the setpoint-gated lockstep of autopilot.loop, per source as there
+        gate = ScheduleGate(self.stack.v, lambda: self.stack.offboard.owner)
         held_since = None
         while not self.stop_event.is_set():
             select.select([self.link.sock], [], [], 0.0005)

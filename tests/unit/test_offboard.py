@@ -139,11 +139,13 @@ def test_scheduled_path_flies_identically_whatever_the_delivery():
 
 def test_sender_with_an_unrelated_clock_is_applied_on_receipt():
     s = Stack()
-    start_offboard(s)
     far = s.plant.t // 1000 + int(s.params["COM_OF_AHEAD_MAX"] * 1000) + 3_600_000  # MAVSDK-like
-    s.send(sp(far, POS_ONLY, (2.0, 0.0, -2.0)), src=(245, 190))
-    assert s.step().ref.pos_W[0] == 2.0
+    s.send(sp(far, POS_ONLY, (0.0, 0.0, -2.0)), src=(245, 190))
     assert any(m.get_type() == "STATUSTEXT" and "unsynced" in m.text for m in s.drain())
+    assert s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, src=(245, 190)) == M.MAV_RESULT_ACCEPTED
+    assert s.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0, src=(245, 190)) == M.MAV_RESULT_ACCEPTED
+    s.send(sp(far + 10, POS_ONLY, (2.0, 0.0, -2.0)), src=(245, 190))
+    assert s.step().ref.pos_W[0] == 2.0
 
 
 def test_other_frames_are_refused():

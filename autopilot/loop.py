@@ -40,6 +40,8 @@ __all__ = ["Lockstep", "AWAIT_SETPOINT_S", "HOLD_HEARTBEAT_S"]
 AWAIT_SETPOINT_S = 3.0
 #: HEARTBEAT period while a step is held for the ground station [s wall].
 HOLD_HEARTBEAT_S = 0.2
+#: Size past which the reply routes (sender -> link) are pruned to the links' peer tables.
+_PEER_LINK_MAX = 256
 #: The offboard setpoint messages, routed straight to the offboard service.
 _OFFBOARD_IDS = frozenset({mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
                            mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET})
@@ -102,7 +104,7 @@ class Lockstep:
     def _receive_gcs(self) -> None:
         wall_us = _us(time.monotonic())
         for link in self.links:
-            for msg, peer in link.receive():
+            for msg, peer in link.receive():  # at most RX_BUDGET datagrams per link (design.md §6.3)
                 self._peer_link[peer] = link
                 if self.boot_warnings:
                     warnings, self.boot_warnings = self.boot_warnings, []
@@ -111,6 +113,8 @@ class Lockstep:
                 if self.gate.defer(msg, peer, self._now_us):
                     continue
                 self._dispatch(msg, peer, wall_us)
+        if len(self._peer_link) > _PEER_LINK_MAX:  # the senders the links still know, bounded as they are
+            self._peer_link = {p: lk for p, lk in self._peer_link.items() if p in lk.peers}
 
     def _dispatch(self, msg, peer, wall_us: int) -> None:
         """Hand ``msg`` to the service that takes it. A handler that raises is a bug the

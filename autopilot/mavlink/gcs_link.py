@@ -3,7 +3,12 @@
 PX4 SITL binds one UDP port per link and sends to a well-known remote port: the ground
 station link sends to 14550 (QGroundControl, MAVProxy listen there), the API link to 14540
 (MAVSDK, pymavlink scripts). Whoever sends us a packet becomes a peer of that link and gets
-everything the link broadcasts, so a client on any port works once it has spoken.
+everything the link broadcasts, so a client on any port works once it has spoken. The peer
+table is bounded and peers expire (:mod:`autopilot.mavlink.peers`; the configured remote stays).
+
+Per call, :meth:`GcsLink.receive` reads at most :data:`RX_BUDGET` datagrams; the rest wait in
+the kernel's buffer for the next loop iteration, so a flood on a ground-station port slows that
+port's traffic, never the simulator link, which the loop serves every iteration (design.md §6.3).
 
 Each link has its own MAVLink 2 encoder (own sequence numbers, advancing with every frame
 the link packs) and one parser per peer. Optional MAVLink 2 signing: with a secret key,
@@ -30,9 +35,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.fastpack import trimmed_payload
 from autopilot.mavlink.framing import WireParser, fast_specs, frame
+from autopilot.mavlink.peers import PeerTable
 from autopilot.mavlink.sockets import enlarge_receive_buffer
 
-__all__ = ["GcsLink", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES"]
+__all__ = ["GcsLink", "MAX_BATCH_BYTES", "FAST_RX_MESSAGES", "RX_BUDGET"]
 
 _MAX_DATAGRAM = 65535
 _UNSIGNED_OK = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
@@ -43,12 +49,14 @@ MAX_BATCH_BYTES = 1472
 FAST_RX_MESSAGES = (mavlink.MAVLink_set_position_target_local_ned_message,
                     mavlink.MAVLink_set_attitude_target_message)
 _FAST_RX = fast_specs(FAST_RX_MESSAGES)
+#: Datagrams read per :meth:`GcsLink.receive` call, i.e. per link per loop iteration: about
+#: 1,400 offboard setpoints, 7 s of a script's 100 Hz stream, in full datagrams.
+RX_BUDGET = 64
 
 
 @dataclass
 class _Peer:
     parser: mavlink.MAVLink
-    last_rx_wall: float
     wire: WireParser | None = None  # the fast path (unsigned links only)
 
 
@@ -81,7 +89,7 @@ class GcsLink:
             self.encoder.signing.sign_outgoing = True
             self.encoder.signing.link_id = 1
             self.encoder.signing.timestamp = int(time.time() * 1e5)
-        self.peers: dict[tuple[str, int], _Peer] = {}
+        self.peers = PeerTable(permanent=remote)  # address -> _Peer
         self._pending: dict[tuple[str, int], list[bytes]] = {}  # frames queued per destination
         self.bad_packets = 0
         self.unsigned_dropped = 0
@@ -105,10 +113,13 @@ class GcsLink:
             dests.append(self.remote)
         return dests
 
-    def receive(self) -> list[tuple[mavlink.MAVLink_message, tuple[str, int]]]:
-        """Drain the socket; decoded messages with their sender. Bad packets are counted."""
-        out = []
-        while True:
+    def receive(self, budget: int = RX_BUDGET) -> list[tuple[mavlink.MAVLink_message, tuple[str, int]]]:
+        """Read up to ``budget`` datagrams (the rest stay queued for the next call); decoded
+        messages with their sender. Bad packets are counted; silent peers are forgotten."""
+        out: list = []
+        now = time.monotonic()
+        self.peers.expire(now)
+        for _ in range(budget):
             try:
                 data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
@@ -124,7 +135,7 @@ class GcsLink:
                     wire = None
                 else:
                     wire = WireParser(parser, specs=_FAST_RX)
-                peer = _Peer(parser, time.monotonic(), wire)
+                peer = _Peer(parser, wire)
             if peer.wire is not None:
                 good, bad = peer.wire.parse(data)
                 self.bad_packets += bad
@@ -137,8 +148,7 @@ class GcsLink:
                 good = [m for m in msgs if m.get_type() != "BAD_DATA"]
                 self.bad_packets += len(msgs) - len(good)
             if good:
-                peer.last_rx_wall = time.monotonic()
-                self.peers[addr] = peer
+                self.peers.heard(addr, peer, now)
             for m in good:
                 out.append((m, addr))
         return out
@@ -184,7 +194,9 @@ class GcsLink:
                 frames.append(buf)
 
     def flush(self) -> None:
-        """Send the queued frames, in order, as few datagrams of at most MAX_BATCH_BYTES as hold them."""
+        """Send the queued frames, in order, as few datagrams of at most MAX_BATCH_BYTES as hold them.
+        Peers silent for PEER_TIMEOUT_S are forgotten here too (a link nobody writes to)."""
+        self.peers.expire(time.monotonic())
         if not self._pending:
             return
         pending, self._pending = self._pending, {}

@@ -57,6 +57,8 @@ YAW_RATE_IGNORE = M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 _NAN = math.nan
+#: Senders whose clock classification is kept (a forgotten one is classified again by its next setpoint).
+_SENDERS_MAX = 256
 
 
 def _masked_w(a: float, b: float, c: float, mask: int, first_bit: int) -> np.ndarray:
@@ -153,6 +155,8 @@ class OffboardService:
         t = int(msg.time_boot_ms) * US_PER_MS
         ahead_max_us = self.params["COM_OF_AHEAD_MAX"] * 1e6
         if key not in self._own_clock:
+            if len(self._own_clock) >= _SENDERS_MAX:  # bounded: a crowd of sources (the oldest forgotten)
+                del self._own_clock[next(iter(self._own_clock))]
             own = t - now_us > ahead_max_us
             self._own_clock[key] = own
             if own:

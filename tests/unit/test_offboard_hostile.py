@@ -163,3 +163,14 @@ def test_a_land_from_the_real_gcs_is_executed_while_a_hostile_schedule_runs():
     assert not gate.defer(land, GCS, s.plant.t)
     assert s.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
     assert s.v.mode is FlightMode.LAND
+
+
+def test_a_crowd_of_sources_does_not_grow_the_offboard_state_without_bound():
+    s = Stack()
+    now_ms = s.plant.t // 1000
+    for i in range(2000):
+        s.send(sp(now_ms, POS_ONLY, (0.0, 0.0, -1.0)), peer=("127.0.0.1", 30000 + i))
+        s.send(sp(now_ms + 1_000_000_000, POS_ONLY, (0.0, 0.0, -1.0)), peer=("127.0.0.1", 30000 + i))
+    assert len(s.offboard._own_clock) <= 256
+    assert len(s.offboard._warned) <= 1025
+    assert s.offboard.too_far_ahead == 2000

@@ -120,7 +120,7 @@ def _bound_ports(pair: SitlPair) -> dict[str, int]:
     """The autopilot's GCS and API link ports, as it printed them."""
     out = {}
     for link in ("GCS", "API"):
-        m = pair.autopilot.wait_for_line(rf"{link} link: udp :(\d+)")
+        m = pair.autopilot.wait_for_line(rf"{link} link: udp [^ ]*?:(\d+) ")
         out[link.lower()] = int(m.group(1))
     return out
 

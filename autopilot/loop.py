@@ -280,6 +280,11 @@ class Lockstep:
                 if ready:
                     self._receive_gcs()
                     self._run_deferred(t_us)
+                # parameter and mission transfers run on the wall clock: a held step does not
+                # hold them (a hostile schedule must not leave a ground station unanswered)
+                wall_us = _us(now)
+                for svc in self.wall_services:
+                    svc.tick(wall_us)
                 if now >= next_hb:  # ground stations see the state while the clock is held
                     next_hb = now + HOLD_HEARTBEAT_S
                     self.outbox.send(self.heartbeat.heartbeat())

@@ -51,6 +51,8 @@ PROBE_TIMEOUT_S = 1.0
 #: Message types whose valid forms change the mode or the arming: left out of the fuzz.
 STATEFUL_MESSAGES = ("SET_MODE",)
 SOURCES = 8  # sending sockets per port (peers)
+#: Left out of the fuzz during the flight as well: valid, they are instructions to fly.
+FLIGHT_COMMANDING = STATEFUL_MESSAGES + ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
 
 
 class Probe:
@@ -190,10 +192,13 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
     return report
 
 
+#: Names that are no parameter (a valid PARAM_SET changes a flight legitimately: the fuzzed flight
+#: writes only these).
+JUNK_PARAM_IDS = (b"NO_SUCH_PARAM", b"", b"\xff\xfe", b"ni_filt_hz", b"NI_FILT_HZZ", b"\x00NI_FILT_HZ")
 #: Parameter names the fuzzer may write over the GCS/API ports in the disarmed runs: anything
 #: but the failsafe and geofence actions and limits (a valid change there is a real command).
 SAFE_PARAM_IDS = (b"NI_FILT_HZ", b"MIS_TAKEOFF_ALT", b"SR_TRUTH", b"NI_NN_GAMMA", b"EKF_FIX_GATE",
-                  b"MPC_LAND_SPEED", b"NO_SUCH_PARAM", b"", b"\xff\xfe", b"NI_FILT_HZ\x00junk")
+                  b"MPC_LAND_SPEED", *JUNK_PARAM_IDS)
 
 
 def fly_under_fuzz(args, out_dir: Path) -> dict:
@@ -207,8 +212,10 @@ def fly_under_fuzz(args, out_dir: Path) -> dict:
         gcs_port = _bound_ports(pair)["gcs"]
 
         def hammer():
-            fz = Fuzzer(args.seed, tuple(m for m in GCS_MESSAGES if m not in STATEFUL_MESSAGES),
-                        exclude_commands=STATE_COMMANDS, param_ids=SAFE_PARAM_IDS)
+            # what would be a real instruction to the flying vehicle when valid (a mode, a
+            # parameter, a setpoint stream: the script owns the stream) stays out
+            fz = Fuzzer(args.seed, tuple(m for m in GCS_MESSAGES if m not in FLIGHT_COMMANDING),
+                        exclude_commands=STATE_COMMANDS, param_ids=JUNK_PARAM_IDS)
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
                 t0 = time.monotonic()
                 while not stop.is_set():
@@ -248,16 +255,21 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     specs = load_schema()
     result = {"packets_per_port": args.packets, "seed": args.seed, "ports": {}}
-    with SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}) as pair:
-        bound = _bound_ports(pair)
-        bound["hil"] = pair.sim_port
-        for i, name in enumerate(args.ports.split(",")):
-            name = name.strip()
+    for i, name in enumerate(args.ports.split(",")):
+        name = name.strip()
+        # a fresh pair for each port: what one port's fuzz left cannot spill into the next
+        with SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}) as pair:
+            bound = _bound_ports(pair)
+            bound["hil"] = pair.sim_port
             probe_port = bound["gcs"] if name != "gcs" else bound["api"]
             probe = Probe(probe_port)
             hold = None
             if name == "hil":
                 v = connect(pair.api_connect, timeout_s=30, progress=None)
+                prearm = dev.MAV_SYS_STATUS_PREARM_CHECK  # the estimator aligned and converged
+                v.wait(lambda v=v: v.latest("SYS_STATUS"),
+                       lambda m, prearm=prearm: bool(m.onboard_control_sensors_health & prearm),
+                       timeout_s=60, description="pre-arm checks healthy")
                 v.arm()
                 v.takeoff(2.0)
                 v.wait_altitude(1.9, 2.1, hold_s=2.0, timeout_s=60)
@@ -272,8 +284,8 @@ def main(argv=None) -> int:
                             seed=args.seed * 100 + i, probe_every=args.probe_every, hil=name == "hil",
                             rate=args.rate, hold=hold)
             probe.close()
-            print(f"  {name}: {rep}", flush=True)
-            result["ports"][name] = rep
+        print(f"  {name}: {rep}", flush=True)
+        result["ports"][name] = rep
     if args.flight:
         print("flying the paper path while the GCS port is fuzzed ...", flush=True)
         args.out.parent.mkdir(parents=True, exist_ok=True)

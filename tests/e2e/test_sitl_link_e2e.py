@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from e2e_util import REPO_ROOT, UdpPeer, start_module, start_sitl
+from sensor_frames import make_frame
 
 from autopilot.mavlink.hil_codec import encode_actuators, mavlink
 from autopilot.mavlink.simlink import SimLink
@@ -319,8 +320,6 @@ def test_simlink_flies_the_real_plant_in_lockstep(tmp_path):
 # --- the autopilot end against a scripted plant (no processes) ------------------------------
 
 def _scripted_frame(t_us: int):
-    from test_hil_codec import make_frame
-
     return make_frame(t=t_us, with_gps=False, with_fix=t_us >= 10_000)  # fix stamped 10 ms earlier
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from test_hil_codec import random_frames
+from sensor_frames import random_frames
 
 from autopilot.control.filters import LowPass2
 from autopilot.mavlink.messages import MessageRegistry

@@ -9,7 +9,7 @@ import time
 from contextlib import contextmanager
 
 import pytest
-from test_hil_codec import make_frame
+from sensor_frames import make_frame
 
 from autopilot.mavlink.framing import WireParser, new_parser, pack
 from autopilot.mavlink.hil_codec import HilCodec, mavlink

@@ -6,8 +6,9 @@
   lands. One ``asyncio.run`` with a total timeout; each wait is a bounded subscription.
 * **MAVProxy**, headless (``--daemon --non-interactive``, HOME and MPLCONFIGDIR in tmp_path):
   fetches every parameter and sets one, checked in the values file and over pymavlink.
-  MAVProxy's pip dependencies pull in opencv and vtk (~1.3 GB), so it is optional: the test is
-  skipped, saying so, when ``MAVProxy`` is not importable (README: "Real ground-station clients").
+  MAVProxy's pip dependencies pull in opencv and vtk (~1.3 GB) that a headless run never
+  imports: the README's test command and CI install it with ``--no-deps`` (pyserial and future
+  come with the test extra); without it the test is skipped, saying so.
 """
 
 from __future__ import annotations
@@ -120,8 +121,8 @@ def test_mavsdk_connects_reads_telemetry_and_params_arms_takes_off_flies_offboar
 MAVPROXY_MISSING = importlib.util.find_spec("MAVProxy") is None
 
 
-@pytest.mark.skipif(MAVPROXY_MISSING, reason="MAVProxy not installed (optional: pip install MAVProxy; "
-                                             "it pulls in opencv and vtk; see README)")
+@pytest.mark.skipif(MAVPROXY_MISSING, reason="MAVProxy not installed (pip install --no-deps MAVProxy; "
+                                             "see README: Real ground-station clients)")
 def test_mavproxy_headless_fetches_every_parameter_and_sets_one(start_pair, tmp_path):
     pair = start_pair()
     home_dir = tmp_path / "home"

@@ -13,7 +13,8 @@ port's traffic, never the simulator link, which the loop serves every iteration 
 Each link has its own MAVLink 2 encoder (own sequence numbers, advancing with every frame
 the link packs) and one parser per peer. Optional MAVLink 2 signing: with a secret key,
 outgoing packets are signed and unsigned incoming packets are dropped (except HEARTBEAT and
-RADIO_STATUS, as the signing specification allows), keeping unauthorised senders out.
+RADIO_STATUS, as the signing specification allows), keeping unauthorised senders out; such an
+allowed unsigned frame does not make its sender a peer, so it gets no broadcasts (design.md §6.3).
 
 Outgoing frames are queued per destination (:meth:`GcsLink.queue`) and go out at
 :meth:`GcsLink.flush` packed back to back into as few datagrams as fit in
@@ -147,7 +148,8 @@ class GcsLink:
                     continue
                 good = [m for m in msgs if m.get_type() != "BAD_DATA"]
                 self.bad_packets += len(msgs) - len(good)
-            if good:
+            if good and (peer.wire is not None or any(m._signed for m in good)):
+                # while signing, only a signed frame makes its sender a peer (design.md §6.3)
                 self.peers.heard(addr, peer, now)
             for m in good:
                 out.append((m, addr))

@@ -1,6 +1,6 @@
 """MAVLink 2 signing as README "Security" describes it: with ``--signing-key``, a pymavlink
 client set up with the same secret is answered; an unsigned client's request is dropped, but
-its HEARTBEAT is allowed and it receives telemetry."""
+its HEARTBEAT is allowed but does not make it a telemetry peer (design.md §6.3)."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def test_a_signed_client_is_answered_and_an_unsigned_request_is_dropped(tmp_path
             assert msg is not None and msg.param_id == "MPC_LAND_SPEED"
             msg, heard = _param(unsigned, 3.0)
             assert msg is None  # dropped: unsigned
-            assert "HEARTBEAT" in heard  # its unsigned HEARTBEAT made it a peer: telemetry flows
+            assert not heard  # its unsigned HEARTBEAT is allowed but makes it no peer: no telemetry
             assert "warning" not in proc.stderr, proc.stderr
         finally:
             signed.close()

@@ -249,6 +249,7 @@ def config_from_args(args):
         sim_timeout_s=args.sim_timeout,
         signing_key=_signing_key(args.signing_key if args.signing_key_file is None
                                  else _read_key_file(args.signing_key_file)),
+        signing_key_file=args.signing_key_file,
     )
 
 

@@ -26,6 +26,7 @@ from autopilot.mavlink.offboard import OffboardService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.mavlink.schedule_gate import ScheduleGate
 from autopilot.mavlink.service import Outbox, mavlink
+from autopilot.mavlink.signing_setup import SigningSetup
 from autopilot.mavlink.simlink import SimLink
 from autopilot.mavlink.snapshot import SnapshotBuilder
 from autopilot.mavlink.telemetry import TelemetryService
@@ -65,6 +66,7 @@ class AutopilotConfig:
     sim_timeout_s: float | None
     signing_key: bytes | None
     persist: bool = True
+    signing_key_file: Path | None = None  # where SETUP_SIGNING stores a new key (design.md §6.3)
 
 
 class Autopilot(Lockstep):
@@ -130,6 +132,9 @@ class Autopilot(Lockstep):
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
         self.links = [self.gcs, self.api]
+        # SETUP_SIGNING: disarmed, loopback only (design.md §6.3)
+        self.wall_services.append(SigningSetup(self.outbox, self.vehicle, self.links, sysid, compid,
+                                               cfg.signing_key_file))
         self.gate = ScheduleGate(self.vehicle, lambda: self.offboard.owner)  # per source (design.md §6.3)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
         self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]

@@ -83,17 +83,22 @@ class GcsLink:
         self.sock.setblocking(False)
         self.remote = remote
         self.sysid, self.compid = sysid, compid
-        self._signing_key = signing_key
+        self._signing_key = None
         self.encoder = self._new_mav(sysid, compid)
-        if signing_key is not None:
-            self.encoder.signing.secret_key = signing_key
-            self.encoder.signing.sign_outgoing = True
-            self.encoder.signing.link_id = 1
-            self.encoder.signing.timestamp = int(time.time() * 1e5)
         self.peers = PeerTable(permanent=remote)  # address -> _Peer
+        if signing_key is not None:
+            self.set_signing_key(signing_key, int(time.time() * 1e5))
         self._pending: dict[tuple[str, int], list[bytes]] = {}  # frames queued per destination
         self.bad_packets = 0
         self.unsigned_dropped = 0
+
+    def set_signing_key(self, key: bytes, timestamp: int) -> None:
+        """Sign with ``key`` from now on, starting at ``timestamp`` [10 µs]; the peers are forgotten
+        (their parsers knew the old key, or none): each must speak again, signed."""
+        self._signing_key = key
+        sig = self.encoder.signing
+        sig.secret_key, sig.sign_outgoing, sig.link_id, sig.timestamp = key, True, 1, timestamp
+        self.peers = PeerTable(permanent=self.remote)
 
     @staticmethod
     def _new_mav(sysid: int, compid: int) -> mavlink.MAVLink:

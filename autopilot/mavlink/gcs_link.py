@@ -13,7 +13,8 @@ port's traffic, never the simulator link, which the loop serves every iteration 
 Each link has its own MAVLink 2 encoder (own sequence numbers, advancing with every frame
 the link packs) and one parser per peer. Optional MAVLink 2 signing: with a secret key,
 outgoing packets are signed and unsigned incoming packets are dropped (except HEARTBEAT and
-RADIO_STATUS, as the signing specification allows), keeping unauthorised senders out.
+RADIO_STATUS, as the signing specification allows), keeping unauthorised senders out; such an
+allowed unsigned frame does not make its sender a peer, so it gets no broadcasts (design.md §6.3).
 
 Outgoing frames are queued per destination (:meth:`GcsLink.queue`) and go out at
 :meth:`GcsLink.flush` packed back to back into as few datagrams as fit in
@@ -82,17 +83,22 @@ class GcsLink:
         self.sock.setblocking(False)
         self.remote = remote
         self.sysid, self.compid = sysid, compid
-        self._signing_key = signing_key
+        self._signing_key = None
         self.encoder = self._new_mav(sysid, compid)
-        if signing_key is not None:
-            self.encoder.signing.secret_key = signing_key
-            self.encoder.signing.sign_outgoing = True
-            self.encoder.signing.link_id = 1
-            self.encoder.signing.timestamp = int(time.time() * 1e5)
         self.peers = PeerTable(permanent=remote)  # address -> _Peer
+        if signing_key is not None:
+            self.set_signing_key(signing_key, int(time.time() * 1e5))
         self._pending: dict[tuple[str, int], list[bytes]] = {}  # frames queued per destination
         self.bad_packets = 0
         self.unsigned_dropped = 0
+
+    def set_signing_key(self, key: bytes, timestamp: int) -> None:
+        """Sign with ``key`` from now on, starting at ``timestamp`` [10 µs]; the peers are forgotten
+        (their parsers knew the old key, or none): each must speak again, signed."""
+        self._signing_key = key
+        sig = self.encoder.signing
+        sig.secret_key, sig.sign_outgoing, sig.link_id, sig.timestamp = key, True, 1, timestamp
+        self.peers = PeerTable(permanent=self.remote)
 
     @staticmethod
     def _new_mav(sysid: int, compid: int) -> mavlink.MAVLink:
@@ -147,7 +153,8 @@ class GcsLink:
                     continue
                 good = [m for m in msgs if m.get_type() != "BAD_DATA"]
                 self.bad_packets += len(msgs) - len(good)
-            if good:
+            if good and (peer.wire is not None or any(m._signed for m in good)):
+                # while signing, only a signed frame makes its sender a peer (design.md §6.3)
                 self.peers.heard(addr, peer, now)
             for m in good:
                 out.append((m, addr))

@@ -16,7 +16,7 @@ Counted per port and written to ``bench/results/fuzz.json``:
 * ``hangs``: probes not answered within 1 s;
 * ``bad_states``: parameters non-finite or out of their schema range afterwards, an arming or
   mode change nobody asked for (the fuzzer leaves out the commands and messages that change
-  them when valid: ``fuzzgen.STATE_COMMANDS``, SET_MODE), and, on the HIL port, the hovering
+  them when valid: ``fuzzgen.STATE_COMMANDS``, SET_MODE, SETUP_SIGNING), and, on the HIL port, the hovering
   vehicle off its hold by more than 0.3 m.
 
 ``--flight`` adds the paper flight (150 s path, paper wind, EKF) over the API link with the
@@ -48,8 +48,8 @@ from gcs_scripts.flight.plan import FlightPlan  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "fuzz.json"
 PROBE_TIMEOUT_S = 1.0
-#: Message types whose valid forms change the mode or the arming: left out of the fuzz.
-STATEFUL_MESSAGES = ("SET_MODE",)
+#: Message types whose valid forms change the mode, the arming or the signing key: left out of the fuzz.
+STATEFUL_MESSAGES = ("SET_MODE", "SETUP_SIGNING")
 SOURCES = 8  # sending sockets per port (peers)
 #: Left out of the fuzz during the flight as well: valid, they are instructions to fly.
 FLIGHT_COMMANDING = STATEFUL_MESSAGES + ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.navigation.mission_items import MissionItem
+from gcs_scripts.client.waits import RetryTimer
 
 __all__ = ["same_item", "ParamRejected", "MissionError", "ParamMissionMixin"]
 
@@ -66,14 +67,14 @@ class ParamMissionMixin:
 
     def get_param(self, name: str, timeout_s: float = 5.0) -> float:
         """Read one parameter by name (PARAM_REQUEST_READ, index -1)."""
-        sent = [-math.inf]
+        retry = RetryTimer(self.clock.now, _RESEND_S)
 
         def getter():
-            if time.monotonic() - sent[0] > _RESEND_S:
+            if retry.due():
                 self.conn.mav.param_request_read_send(
                     self.target_system, self.target_component, name.encode(), -1
                 )
-                sent[0] = time.monotonic()
+                retry.sent()
             m = self.pump()
             return (
                 m if m is not None and m.get_type() == "PARAM_VALUE" and _name(m.param_id) == name else None
@@ -90,14 +91,14 @@ class ParamMissionMixin:
 
         Raises :class:`ParamRejected` when ``check`` and the echo differs (float32 rounding aside).
         """
-        sent = [-math.inf]
+        retry = RetryTimer(self.clock.now, _RESEND_S)
 
         def getter():
-            if time.monotonic() - sent[0] > _RESEND_S:
+            if retry.due():
                 self.conn.mav.param_set_send(
                     self.target_system, self.target_component, name.encode(), float(value), _REAL32
                 )
-                sent[0] = time.monotonic()
+                retry.sent()
             m = self.pump()
             return (
                 m if m is not None and m.get_type() == "PARAM_VALUE" and _name(m.param_id) == name else None

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["WaitTimeout", "VehicleClock", "wait_and_maintain", "DEFAULT_STALL_TIMEOUT_S",
+__all__ = ["WaitTimeout", "VehicleClock", "RetryTimer", "wait_and_maintain", "DEFAULT_STALL_TIMEOUT_S",
            "DEFAULT_BACKLOG_GRACE_S"]
 
 #: Wall seconds without any vehicle-clock progress before a wait gives up.
@@ -90,6 +90,39 @@ class VehicleClock:
         if self._vehicle_s is None or self._offset is None:
             return self._wall() - self._wall0
         return self._vehicle_s + self._offset
+
+
+class RetryTimer:
+    """When an unanswered request is sent again: ``interval_s`` after the last send, counted in
+    wall time *or* in vehicle time, whichever passes first.
+
+    The waits time out in vehicle time; an unpaced simulation (``--speed max``) can run that
+    many times faster than the wall clock, and a request re-sent on the wall clock alone would
+    be sent once per timeout, so one lost datagram would fail the exchange.
+
+    Parameters
+    ----------
+    clock : the vehicle clock [s] (:meth:`VehicleClock.now`).
+    interval_s : the retry interval [s].
+    wall : the wall clock [s].
+    """
+
+    def __init__(self, clock: Callable[[], float], interval_s: float,
+                 wall: Callable[[], float] = time.monotonic):
+        self._clock, self._wall, self.interval_s = clock, wall, interval_s
+        self._sent: tuple[float, float] | None = None
+
+    def due(self) -> bool:
+        """True if nothing was sent yet or ``interval_s`` has passed on either clock."""
+        if self._sent is None:
+            return True
+        wall0, clock0 = self._sent
+        return (self._wall() - wall0 > self.interval_s
+                or abs(self._clock() - clock0) > self.interval_s)
+
+    def sent(self) -> None:
+        """Record a send now."""
+        self._sent = (self._wall(), self._clock())
 
 
 def wait_and_maintain(

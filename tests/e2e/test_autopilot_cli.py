@@ -105,6 +105,7 @@ def test_a_bad_entry_in_the_params_file_never_makes_the_autopilot_unbootable(tmp
         for entry, why in entries.items():
             path, ap = procs[entry]
             ap.wait_for_line("ready")
+            ap.stop()  # stdout and stderr are read by two threads: collect both whole before counting
             warnings = [ln for ln in ap.stderr.splitlines() if "warning:" in ln]
             assert len(warnings) == 1 and str(path) in warnings[0] and why in warnings[0], ap.stderr
             assert "Traceback" not in ap.stderr

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from gcs_scripts.client import vehicle as client
-from gcs_scripts.client.waits import VehicleClock, WaitTimeout, wait_and_maintain
+from gcs_scripts.client.waits import RetryTimer, VehicleClock, WaitTimeout, wait_and_maintain
 from gcs_scripts.flight.processes import free_udp_port
 
 
@@ -390,3 +390,21 @@ def test_batched_sends_whole_frames_in_mtu_sized_datagrams_in_order_with_advanci
     finally:
         conn.close()
         rx.close()
+
+
+def test_a_request_is_retried_after_the_interval_on_either_clock():
+    """An unpaced vehicle clock can outrun the wall clock: the retry follows whichever is first."""
+    t = {"wall": 0.0, "vehicle": 100.0}
+    retry = RetryTimer(lambda: t["vehicle"], 0.5, wall=lambda: t["wall"])
+    assert retry.due()
+    retry.sent()
+    assert not retry.due()
+    t["vehicle"] += 0.6  # vehicle time only
+    assert retry.due()
+    retry.sent()
+    t["wall"] += 0.6  # wall time only
+    assert retry.due()
+    retry.sent()
+    t["wall"] += 0.4
+    t["vehicle"] += 0.4
+    assert not retry.due()

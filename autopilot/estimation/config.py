@@ -22,9 +22,10 @@ PARAM_NAMES = {
     "div_reject": "EKF_DIV_REJECT", "div_nis": "EKF_DIV_NIS", "nis_window": "EKF_NIS_WINDOW",
     "align_time_s": "EKF_ALIGN_TIME", "p0_pos": "EKF_P0_POS", "p0_vel": "EKF_P0_VEL",
     "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
-    "fix_reset": "EKF_FIX_RESET",
+    "fix_reset": "EKF_FIX_RESET", "horizon_max_s": "EKF_HORIZON_MAX", "div_resets": "EKF_DIV_RESETS",
+    "div_reset_window_s": "EKF_DIV_RST_T",
 }
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset"}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets"}
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,9 @@ class EkfConfig:
     p0_gbias: float
     p0_abias: float
     fix_reset: int
+    horizon_max_s: float = 0.0
+    div_resets: int = 0
+    div_reset_window_s: float = 10.0
     delayed_fusion: bool = True
     backend: str = "numba"
 

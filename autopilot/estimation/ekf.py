@@ -12,8 +12,13 @@ against the state at that time. A measurement between two IMU epochs is fused at
 after it with its prediction moved back by ``dt_off = t_meas - t_epoch`` (``p + v dt_off``,
 ``(I - [ω]× dt_off) R_WBᵀ m_W``). The output predictor re-integrates the nominal state from the
 delayed epoch over the buffered IMU samples on every IMU sample -- exact, and cheap at
-a few buffered samples (20 ms = 2 at 100 Hz). A measurement older than the delayed epoch by more
-than one IMU period is dropped and counted (``stale``). ``delayed_fusion=False`` is a study switch:
+a few buffered samples (20 ms = 2 at 100 Hz). The horizon is sized to the sensors (design.md §5.1):
+it starts at ``EKF_HORIZON`` and a measurement that arrives older than the horizon grows it to
+its measured delay (newest IMU stamp minus its stamp), up to ``EKF_HORIZON_MAX``; the delayed
+filter then waits until the buffer spans the new horizon, and from then on measurements with
+that delay are fused at their stamps. A measurement older than the delayed epoch by more than
+one IMU period is dropped and counted (``stale``; those in flight when the horizon grows, and
+any older than EKF_HORIZON_MAX). ``delayed_fusion=False`` is a study switch:
 horizon 0 and every measurement fused at arrival against the current state (what a naive EKF does).
 
 Magnetometer: full 3-axis field update (``h = R_WBᵀ m_W``) -- with a known, undisturbed field
@@ -21,6 +26,12 @@ Magnetometer: full 3-axis field update (``h = R_WBᵀ m_W``) -- with a known, un
 a scalar offset estimator (PX4 style) learns ``alt - p_z`` while fixes are fused, and the
 offset-corrected altitude is fused (R = noise² + offset variance) when the fix is starved
 (``EKF_BARO_MODE`` = 1) or always (= 2).
+
+Nothing escapes (design.md §5.2): an innovation covariance that cannot be inverted skips the
+update (counted, ``singular``); any exception inside an input step is caught, counted and latches
+divergence ("numerical fault") until :meth:`Navig8EKF.initialise`. Divergence tests: covariance
+bounds, consecutive rejections, the running NIS average and the reset rate (EKF_DIV_RESETS resets
+within EKF_DIV_RST_T).
 
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
@@ -80,6 +91,10 @@ class EkfStatus(NamedTuple):
     cov_diag: np.ndarray
     fix_ratio: float
     mag_ratio: float
+    horizon_s: float = 0.0
+    fix_stale: int = 0
+    singular: int = 0
+    faults: int = 0
 
 
 @dataclass
@@ -114,6 +129,8 @@ class Navig8EKF:
         self._qd_dt = -1.0
         self._qd = np.zeros(M.N_ERR)
         self._horizon_us = int(round(cfg.horizon_s * 1e6)) if cfg.delayed_fusion else 0
+        self._horizon_max_us = (max(self._horizon_us, int(round(cfg.horizon_max_s * 1e6)))
+                                if cfg.delayed_fusion else 0)
         alpha = 1.0 / cfg.nis_window
         self._fix = SensorStats(3, float(chi2.ppf(cfg.fix_gate_p, 3)), alpha)
         self._mag = SensorStats(3, float(chi2.ppf(cfg.mag_gate_p, 3)), alpha)
@@ -140,7 +157,10 @@ class Navig8EKF:
         self._pbb = cfg.baro_p0 ** 2
         self._t_bb: int | None = None
         self._resets = 0
+        self._reset_times: deque = deque()    # delayed-epoch stamps of the recent resets [us]
         self._imu_rejected = 0
+        self._faults = 0                      # exceptions caught inside the filter (design.md §5.2)
+        self._fault = ""                      # the first one (latches diverged until initialise)
         self._version = 0                     # bumped by every input; health() is cached on it
         self._health: EkfHealth | None = None
         self._health_version = -1
@@ -184,6 +204,8 @@ class Navig8EKF:
         self._imu_buf.clear()
         for q in (self._qfix, self._qmag, self._qbaro):
             q.items.clear()
+        self._reset_times.clear()
+        self._fault = ""
         self._initialised = True
 
     def align(self, imu_samples, mag_samples, pos_W=None) -> None:
@@ -219,14 +241,28 @@ class Navig8EKF:
         self._accel_now = np.asarray(imu_samples[-1].accel_B, dtype=float)
 
     # --- prediction ---------------------------------------------------------------------------
+    def _guarded(self, step, arg) -> None:
+        """Run one input step; an exception raised inside the filter is caught here, counted and
+        latched as divergence ("numerical fault", design.md §5.2): nothing escapes the estimator."""
+        try:
+            step(arg)
+        except Exception as exc:  # noqa: BLE001 - the estimator boundary: nothing escapes
+            self._faults += 1
+            self._version += 1
+            if not self._fault:
+                self._fault = f"{type(exc).__name__}: {exc}"
+
     def predict(self, imu: ImuSample) -> None:
         """Take one IMU sample (gyro [rad/s], specific force [m/s²], B frame, stamped ``time_us``).
 
         Buffers it, advances the delayed filter to ``newest - EKF_HORIZON`` (propagating the
         nominal state and P, and fusing the queued measurements it reaches at their stamps), and
         refreshes the output predictor. Ignored before initialisation and for a stamp not after the
-        previous one.
+        previous one. An exception inside is caught and latched as divergence (:meth:`_guarded`).
         """
+        self._guarded(self._predict, imu)
+
+    def _predict(self, imu: ImuSample) -> None:
         t = imu.time_us
         self._version += 1
         if t > self._t_latest:
@@ -262,6 +298,9 @@ class Navig8EKF:
         the delayed filter is one period further behind the newest sample than the horizon asks:
         still correct, no longer bit-equal.
         """
+        self._guarded(self._advance_ahead, None)
+
+    def _advance_ahead(self, _unused) -> None:
         if not self._initialised or self._dt_now_us <= 0:
             return
         t_target = self._t_now + self._dt_now_us - self._horizon_us
@@ -333,12 +372,22 @@ class Navig8EKF:
         self._arrive(baro, self._qbaro, self._baro, self._fuse_baro)
 
     def _arrive(self, m, queue: _Queue, stats: SensorStats, fuse) -> None:
+        self._guarded(self._arrive_now, (m, queue, stats, fuse))
+
+    def _arrive_now(self, args) -> None:
+        m, queue, stats, fuse = args
         t = m.time_us
         self._version += 1
         if t > self._t_latest:
             self._t_latest = t
         if not self._initialised:
             return
+        age = self._t_now - t
+        if age > self._horizon_us and self._horizon_us < self._horizon_max_us:
+            # measured delay beyond the horizon: the filter falls further behind the newest IMU
+            # sample (it waits until the buffer spans the new horizon), so the next ones with this
+            # delay are fused at their stamps; this one is already behind it (design.md §5.1)
+            self._horizon_us = min(self._horizon_max_us, age)
         if not self.cfg.delayed_fusion:
             fuse(m, 0.0)                      # naive: the stamp is ignored
         elif t > self._t_d:
@@ -357,6 +406,9 @@ class Navig8EKF:
         st = self._fix
         if self.cfg.backend == "numba":
             M.fuse_fix(self._xn, self.kf.P, z, r, dt_off, st.gate, self._out)
+            if self._out[1] < -0.5:
+                st.singular += 1              # S not invertible: skipped (design.md §5.2)
+                return
         else:
             self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
                                   st.gate)
@@ -378,7 +430,7 @@ class Navig8EKF:
             P[:, sl] = 0.0
             P[sl, sl] = np.diag(var)
         self._fix.consecutive = 0
-        self._resets += 1
+        self._count_reset()
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
         z = np.asarray(mag.field_B, dtype=float)
@@ -386,6 +438,9 @@ class Navig8EKF:
         m_W = self.cfg.mag_field_W
         if self.cfg.backend == "numba":
             M.fuse_mag(self._xn, self.kf.P, z, m_W, self._mag_r, self._gyro_d, dt_off, st.gate, self._out)
+            if self._out[1] < -0.5:
+                st.singular += 1
+                return
         else:
             self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
                                   M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * self._mag_r,
@@ -418,6 +473,9 @@ class Navig8EKF:
         r = self._baro_r + self._pbb
         if c.backend == "numba":
             M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, st.gate, self._out)
+            if self._out[1] < -0.5:
+                st.singular += 1
+                return
         else:
             self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
                                   M.h_baro(self._xn, dt_off), np.array([[r]]), st.gate)
@@ -439,7 +497,19 @@ class Navig8EKF:
             P[:, i] = 0.0
             P[i, i] = var
         self._baro.consecutive = 0
+        self._count_reset()
+
+    def _count_reset(self) -> None:
         self._resets += 1
+        self._reset_times.append(self._t_d)
+
+    def _recent_resets(self, now_us: int) -> int:
+        """Resets within EKF_DIV_RST_T before ``now_us`` (the reset-rate test, design.md §5.2)."""
+        rt = self._reset_times
+        window_us = self.cfg.div_reset_window_s * 1e6
+        while rt and now_us - rt[0] > window_us:
+            rt.popleft()
+        return len(rt)
 
     def _filterpy_update(self, z, H, hx, R, gate) -> None:
         """Reference update through ExtendedKalmanFilter.update (Joseph form), gated first."""
@@ -523,7 +593,8 @@ class Navig8EKF:
         starved_imu, starved_fix, reason = self._checks()
         return EkfStatus(bool(reason), starved_imu or starved_fix, starved_imu, starved_fix, reason,
                          self.kf.P.diagonal().copy(), self._fix.nis / self._fix.gate,
-                         self._mag.nis / self._mag.gate)
+                         self._mag.nis / self._mag.gate, self._horizon_us / 1e6, self._fix.stale,
+                         self._fix.singular + self._mag.singular + self._baro.singular, self._faults)
 
     def _checks(self) -> tuple[bool, bool, str]:
         c = self.cfg
@@ -532,9 +603,11 @@ class Navig8EKF:
         last_fix = self._fix.last_accept_us if self._fix.last_accept_us is not None else self._t_init
         starved_fix = (now - last_fix) * 1e-6 > c.fix_timeout_s
         code = M.cov_check(self._xn, self.kf.P, self._div_pos_var, self._div_att_var)
-        reason = COV_REASONS[code]
+        reason = "numerical fault" if self._fault else COV_REASONS[code]
         if reason:
             pass
+        elif c.div_resets > 0 and self._recent_resets(now) >= c.div_resets:
+            reason = "reset rate"
         elif max(self._fix.consecutive, self._mag.consecutive) >= c.div_reject:
             reason = "consecutive rejections"
         elif any(s.accepted >= c.nis_window and s.nis_avg > c.div_nis * s.dof
@@ -555,5 +628,6 @@ class Navig8EKF:
             mag=self._mag.snapshot(now), baro=self._baro.snapshot(now), cov_diag=d,
             cov_trace=float(d.sum()), baro_offset_m=self._bb, resets=self._resets,
             imu_rejected=self._imu_rejected, starved_imu=starved_imu, starved_fix=starved_fix,
-            starved=starved_imu or starved_fix, diverged=bool(reason), diverged_reason=reason)
+            starved=starved_imu or starved_fix, diverged=bool(reason), diverged_reason=reason,
+            horizon_s=self._horizon_us / 1e6, faults=self._faults, fault=self._fault)
         return self._health

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["EkfFlags", "InnovationHealth", "EkfHealth", "SensorStats", "COV_REASONS"]
+__all__ = ["EkfFlags", "InnovationHealth", "EkfHealth", "SensorStats", "COV_REASONS", "UNUSABLE_REASONS"]
 
 
 class EkfFlags(NamedTuple):
@@ -20,6 +20,10 @@ class EkfFlags(NamedTuple):
 
 COV_REASONS = ("", "non-finite state or covariance", "position covariance", "attitude covariance")
 
+#: Divergence reasons after which the attitude estimate cannot be flown on (design.md §5.2: the
+#: estimator failsafe then terminates instead of landing, COM_EKF_TERM).
+UNUSABLE_REASONS = frozenset({"non-finite state or covariance", "attitude covariance", "numerical fault"})
+
 
 @dataclass(frozen=True, slots=True)
 class InnovationHealth:
@@ -27,7 +31,8 @@ class InnovationHealth:
 
     nis : latest normalised innovation squared; nis_avg : exponential running average of the
     accepted ones (window EKF_NIS_WINDOW); nis_mean : mean of all accepted; test_ratio : latest
-    nis / gate (> 1 rejected); accepted, rejected, stale : counts; consecutive_rejected;
+    nis / gate (> 1 rejected); accepted, rejected, stale (older than the fusion horizon), singular
+    (skipped: innovation covariance not invertible) : counts; consecutive_rejected;
     since_accept_s : time since the last accepted one [s] (inf if never).
     """
 
@@ -41,6 +46,7 @@ class InnovationHealth:
     stale: int
     consecutive_rejected: int
     since_accept_s: float
+    singular: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +56,9 @@ class EkfHealth:
     cov_diag : (15,) diagonal of P at the delayed epoch; cov_trace : its sum.
     resets : position resets to the fix (EKF_FIX_RESET); imu_rejected : non-finite IMU samples
     dropped; baro_offset_m : the learnt barometer offset [m]. starved_imu / starved_fix say which
-    input is missing; diverged_reason names the first failed check.
+    input is missing; diverged_reason names the first failed check. horizon_s : the fusion horizon
+    now [s] (grows with the measured delay, EKF_HORIZON_MAX); faults : exceptions caught inside
+    the filter (each latches diverged, reason "numerical fault"; fault names the first).
     """
 
     time_us: int
@@ -68,6 +76,9 @@ class EkfHealth:
     starved: bool
     diverged: bool
     diverged_reason: str
+    horizon_s: float = 0.0
+    faults: int = 0
+    fault: str = ""
 
 
 @dataclass
@@ -83,6 +94,7 @@ class SensorStats:
     accepted: int = 0
     rejected: int = 0
     stale: int = 0
+    singular: int = 0
     consecutive: int = 0
     last_accept_us: int | None = None
 
@@ -103,4 +115,5 @@ class SensorStats:
         return InnovationHealth(dof=self.dof, nis=self.nis, nis_avg=self.nis_avg,
                             nis_mean=self.nis_sum / self.accepted if self.accepted else float("nan"),
                             test_ratio=self.nis / self.gate, accepted=self.accepted, rejected=self.rejected,
-                            stale=self.stale, consecutive_rejected=self.consecutive, since_accept_s=since)
+                            stale=self.stale, consecutive_rejected=self.consecutive, since_accept_s=since,
+                            singular=self.singular)

@@ -245,23 +245,39 @@ def inject_reset(xn, P, dx):
 
 
 @njit(cache=True)
-def _inv_small(S):
-    """Inverse of a 1x1, 2x2 or 3x3 symmetric matrix (adjugate / determinant)."""
+def _inv_small(S, Si):
+    """Inverse of a 1x1, 2x2 or 3x3 symmetric matrix (adjugate / determinant) into ``Si``.
+
+    Returns False, leaving ``Si`` unset, when S is not invertible as an innovation covariance
+    must be: a non-finite entry or a determinant that is not > 0 (design.md §5.2: the update is
+    skipped and counted; a 1/det here once raised ZeroDivisionError out of a flight)."""
     m = S.shape[0]
+    for a in range(m):
+        for b in range(m):
+            if not math.isfinite(S[a, b]):
+                return False
     if m == 1:
-        return np.full((1, 1), 1.0 / S[0, 0])
+        if not S[0, 0] > 0.0:
+            return False
+        Si[0, 0] = 1.0 / S[0, 0]
+        return True
     if m == 3:
         a, b, c = S[0, 0], S[0, 1], S[0, 2]
         d, e, f = S[1, 0], S[1, 1], S[1, 2]
         g, h, k = S[2, 0], S[2, 1], S[2, 2]
         A, B, C = e * k - f * h, -(d * k - f * g), d * h - e * g
         det = a * A + b * B + c * C
-        Si = np.empty((3, 3))
+        if not (det > 0.0 and math.isfinite(det)):
+            return False
         Si[0, 0], Si[1, 0], Si[2, 0] = A / det, B / det, C / det
         Si[0, 1], Si[1, 1], Si[2, 1] = -(b * k - c * h) / det, (a * k - c * g) / det, -(a * h - b * g) / det
         Si[0, 2], Si[1, 2], Si[2, 2] = (b * f - c * e) / det, -(a * f - c * d) / det, (a * e - b * d) / det
-        return Si
-    return np.linalg.inv(S)
+        return True
+    det = np.linalg.det(S)
+    if not (det > 0.0 and math.isfinite(det)):
+        return False
+    Si[:, :] = np.linalg.inv(S)
+    return True
 
 
 @njit(cache=True)
@@ -299,7 +315,8 @@ def _times_small(A, B):
 def _fuse(xn, P, H, y, R, gate, out):
     """Gated EKF update with the Joseph form ``P ← (I-KH) P (I-KH)ᵀ + K R Kᵀ``, evaluated through
     the structure of ``A = I - KH`` (``A P = P - K (P Hᵀ)ᵀ``, ``(A P) Aᵀ = A P - (A P Hᵀ) Kᵀ``, P
-    symmetric) and skipping H's zeros; out = (nis, accepted)."""
+    symmetric) and skipping H's zeros; out = (nis, accepted): accepted 1.0, rejected by the gate
+    0.0, skipped as numerically unusable (S singular or non-finite, :func:`_inv_small`) -1.0."""
     m = H.shape[0]
     n = N_ERR
     PHt = _times_Ht(P, H)
@@ -310,7 +327,11 @@ def _fuse(xn, P, H, y, R, gate, out):
             if h != 0.0:
                 for b in range(m):
                     S[a, b] += h * PHt[k, b]
-    Si = _inv_small(S)
+    Si = np.empty((m, m))
+    if not _inv_small(S, Si):                 # singular / non-finite S: skipped, out[1] = -1
+        out[0] = np.nan
+        out[1] = -1.0
+        return
     nis = 0.0
     for a in range(m):
         for b in range(m):

@@ -86,7 +86,13 @@ params:
     min: 0.0
     max: 0.5
     unit: s
-    description: Fusion horizon (delay of the filter behind the newest IMU sample); >= the largest sensor latency.
+    description: Fusion horizon (delay of the filter behind the newest IMU sample) at start; >= the largest sensor latency. It grows to the measured delay up to EKF_HORIZON_MAX.
+  EKF_HORIZON_MAX:
+    default: 0.2
+    min: 0.0
+    max: 0.5
+    unit: s
+    description: Largest fusion horizon. A measurement arriving older than the horizon grows the horizon to its measured delay, up to this bound (a value <= EKF_HORIZON keeps the horizon fixed); older ones are dropped, counted and reported.
   EKF_IMU_TOUT:
     default: 0.05
     min: 0.001
@@ -118,6 +124,19 @@ params:
     unit: "-"
     type: int
     description: Diverged after this many consecutive gate rejections of the fix or the magnetometer.
+  EKF_DIV_RESETS:
+    default: 3
+    min: 0
+    max: 1000
+    unit: "-"
+    type: int
+    description: Diverged while this many position or height resets fall within EKF_DIV_RST_T (0 = off).
+  EKF_DIV_RST_T:
+    default: 10.0
+    min: 0.1
+    max: 600.0
+    unit: s
+    description: Window of the reset-rate divergence test (EKF_DIV_RESETS).
   EKF_DIV_NIS:
     default: 4.0
     min: 1.0

@@ -186,11 +186,36 @@ def test_delayed_fusion_with_latency_matches_the_zero_latency_filter():
     np.testing.assert_allclose(late.pos_err, zero.pos_err, atol=1e-12)
 
 
-def test_a_fix_older_than_the_horizon_is_dropped_as_stale():
+def test_a_fix_older_than_a_fixed_horizon_is_dropped_as_stale():
     tr = paper_truth()
-    r = fly(tr, cfg(horizon_s=0.01), latency_us=30_000, t_end_s=3.0)
+    r = fly(tr, cfg(horizon_s=0.01, horizon_max_s=0.0), latency_us=30_000, t_end_s=3.0)
     h = r.ekf.health()
     assert h.fix.stale > 90 and h.fix.accepted == 0
+    assert h.horizon_s == 0.01 and r.ekf.status().fix_stale == h.fix.stale
+
+
+def test_the_nominal_10ms_fix_keeps_the_20ms_horizon():
+    assert nominal_run().ekf.health().horizon_s == 0.02
+
+
+@pytest.mark.parametrize("latency_ms", [40, 100])
+def test_a_late_fix_grows_the_horizon_to_its_delay_and_is_fused_at_its_stamp(latency_ms):
+    tr = paper_truth()
+    r = fly(tr, cfg(), latency_us=latency_ms * 1000, t_end_s=30.0)
+    h = r.ekf.health()
+    assert h.horizon_s == pytest.approx(latency_ms * 1e-3)
+    # only the fixes already in flight when the first late one arrives (one latency at 50 Hz) are lost
+    assert 1 <= h.fix.stale <= latency_ms // 20 and h.fix.accepted > 1400
+    assert NEES_BAND[0] < r.nees.mean() < NEES_BAND[1], r.nees.mean()
+    assert rms(r.pos_err) < 0.01 and not h.diverged and not h.starved
+
+
+def test_the_horizon_grows_no_further_than_EKF_HORIZON_MAX_and_older_fixes_are_counted():
+    tr = paper_truth()
+    r = fly(tr, cfg(horizon_max_s=0.05), latency_us=80_000, t_end_s=3.0)
+    h = r.ekf.health()
+    assert h.horizon_s == 0.05
+    assert h.fix.accepted == 0 and h.fix.stale > 90 and h.starved_fix
 
 
 # --- gates, starvation, divergence -------------------------------------------------------------

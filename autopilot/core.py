@@ -18,6 +18,13 @@ Feedback modes:
   ``--precise-truth``); the EKF does not run. The INDI loops still use the IMU sample
   (noiseless when the plant runs ``--noiseless``). Test mode only: a real vehicle has no truth.
 
+Nothing escapes a step (design.md §5.2): the EKF catches its own faults (and reports them as
+divergence); the control step is guarded here: an exception in it, or a non-finite command,
+holds the last good command and is counted (:attr:`FlightCore.control_faults`,
+:attr:`FlightCore.control_held`); :attr:`FlightCore.controller_ok` is False while it lasts. A
+non-finite estimate makes :attr:`FlightCore.estimator_ok` False and the estimate unusable
+(:attr:`FlightCore.estimate_usable`: the estimator failsafe terminates instead of landing).
+
 The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
 samples at rest (gyro bias from the mean, attitude by TRIAD) and takes position from the
 first fix. Until then :attr:`FlightCore.aligned` is False and the core commands the
@@ -26,12 +33,14 @@ actuators it was given at :meth:`reset` (rotors stopped on the ground, or the ho
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
+from autopilot.estimation.health import UNUSABLE_REASONS
 from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import (
@@ -114,6 +123,14 @@ class FlightCore:
         self._health = None
         self._status = None
         self.last: CoreOutput | None = None
+        #: exceptions caught in the control step; steps whose command was held (exception,
+        #: non-finite input or command); the first exception's text
+        self.control_faults = 0
+        self.control_held = 0
+        self.control_fault = ""
+        self.controller_ok = True     # False while the command is being held (design.md §5.2)
+        self._nav_finite = True
+        self._last_good: ActuatorCommand | None = None
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -137,6 +154,9 @@ class FlightCore:
         self._controller_ready = False
         self.ekf = Navig8EKF(EkfConfig.from_params(self.params, self.mag_field_W, self.airframe.gravity))
         self.last = None
+        self.controller_ok = True
+        self._nav_finite = True
+        self._last_good = None
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:
@@ -170,7 +190,12 @@ class FlightCore:
         self._health = None
         self._status = None
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
-        return nav_from_truth(frame.truth) if self.feedback == "truth" else ekf_nav
+        if self.feedback == "truth":
+            return nav_from_truth(frame.truth)
+        if ekf_nav is not None:
+            p, v, e = ekf_nav.pos_W, ekf_nav.vel_W, ekf_nav.euler
+            self._nav_finite = math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + e[0] + e[1] + e[2])
+        return ekf_nav
 
     def advance_ahead(self) -> None:
         """After the step's answer has gone out: the estimator's delayed-filter work of the next
@@ -202,6 +227,7 @@ class FlightCore:
             out = CoreOutput(cmd=self._hold(t), nav=nav, control=None, aligned=False)
         elif ref is None or not armed:
             self._controller_ready = False
+            self.controller_ok = True
             out = CoreOutput(
                 cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav, control=None, aligned=True
             )
@@ -214,12 +240,33 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
-            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
-            c = ctrl.cmd
-            cmd = ActuatorCommand(t, float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4]), True)
-            out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
+            out = self._control(t, frame, nav, ref)
         self.last = out
         return out
+
+    def _control(self, t: int, frame: SensorFrame, nav: NavState, ref: Reference) -> CoreOutput:
+        """The guarded control step: an exception or a non-finite command holds the last good
+        command (the trim before any), counted; the controller is not ok while held."""
+        try:
+            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
+            c = ctrl.cmd
+            w1, tl, w3, a1, a3 = float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4])
+            good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3)
+        except Exception as exc:  # noqa: BLE001 - the controller boundary: nothing escapes a step
+            self.control_faults += 1
+            if not self.control_fault:
+                self.control_fault = f"{type(exc).__name__}: {exc}"
+            ctrl, good = None, False
+        if good:
+            cmd = ActuatorCommand(t, w1, tl, w3, a1, a3, True)
+            self._last_good = cmd
+            self.controller_ok = True
+        else:
+            self.control_held += 1
+            self.controller_ok = False
+            h = self._last_good if self._last_good is not None else self._hold(t)
+            cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True)
+        return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
 
     def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
         """:meth:`estimate` then :meth:`control` (the in-process loop's whole step)."""
@@ -233,7 +280,33 @@ class FlightCore:
         if self.feedback == "truth":
             return True
         s = self.status()  # the flags of health(), without building the whole EkfHealth
-        return not (s.diverged or s.starved)
+        return not (s.diverged or s.starved) and self._nav_finite
+
+    @property
+    def estimate_usable(self) -> bool:
+        """Whether the vehicle can still be flown (landed) on the estimate and the controller:
+        finite, the EKF's divergence not of an attitude-destroying kind (UNUSABLE_REASONS), the
+        controller producing commands. False: the estimator failsafe terminates (COM_EKF_TERM)."""
+        if not self.controller_ok or not self._nav_finite:
+            return False
+        if self.feedback == "truth" or not self.aligned:
+            return True
+        return self.status().reason not in UNUSABLE_REASONS
+
+    @property
+    def failure_reason(self) -> str:
+        """Why the core is unhealthy ('' if healthy): the EKF's reason, starvation, a
+        non-finite estimate, or the controller holding its command."""
+        if not self.controller_ok:
+            return "controller: command held" + (f" ({self.control_fault})" if self.control_fault else "")
+        if not self.aligned:
+            return "not aligned"
+        if self.feedback == "truth":
+            return ""
+        if not self._nav_finite:
+            return "non-finite estimate"
+        s = self.status()
+        return s.reason or ("fix starved" if s.starved_fix else "IMU starved" if s.starved_imu else "")
 
     def _hold(self, t: int) -> ActuatorCommand:
         h = self._hold_cmd

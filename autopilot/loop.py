@@ -71,6 +71,10 @@ class Lockstep:
         self.step_wall_s = 0.0
         self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
         self._est_seen_ok = False  # healthy once: from then on, changes are reported
+        self._horizon_reported: float | None = None  # the fusion horizon last reported [s]
+        self._stale_reported = False  # a fix older than the horizon reported
+        self._ctl_was_ok = True       # the flight core's controller_ok last seen
+        self._faults_reported = 0
         #: What the first ground station to speak is told once (STATUSTEXT): e.g. the values
         #: file's refused entries, replaced by their defaults at start.
         self.boot_warnings: list[str] = []
@@ -173,7 +177,12 @@ class Lockstep:
         if est_ok != self._est_ok_reported:
             self._report_estimator(est_ok)
         # a frame arrived: the link is up (its loss is supervised on the wall clock, poll_once)
-        vout = self.vehicle.step(now, nav, est_ok, True)
+        core = self.core
+        if core.aligned and core.feedback == "ekf":
+            self._report_fusion(core.status())
+        if core.controller_ok != self._ctl_was_ok:
+            self._report_control()
+        vout = self.vehicle.step(now, nav, est_ok, True, core.controller_ok, core.estimate_usable)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         # --- ground-station side, after the plant has its answer ---
@@ -200,12 +209,42 @@ class Lockstep:
         if ok:
             self._statustext("Estimator healthy again", mavlink.MAV_SEVERITY_INFO)
             return
-        why = "not aligned"
-        if self.core.aligned and self.core.feedback != "truth":
-            st = self.core.status()
-            starved = "fix starved" if st.starved_fix else "IMU starved" if st.starved_imu else "unhealthy"
-            why = st.reason or starved
+        why = self.core.failure_reason or "unhealthy"
         self._statustext(f"Estimator unhealthy: {why}", mavlink.MAV_SEVERITY_WARNING)
+
+    def _report_fusion(self, st) -> None:
+        """STATUSTEXT when the EKF's fusion horizon grows to a measured delay, and once when a fix
+        older than the horizon is dropped (design.md §5.1): never a silent starvation."""
+        if self._horizon_reported is None:
+            self._horizon_reported = st.horizon_s
+        elif st.horizon_s > self._horizon_reported:
+            self._horizon_reported = st.horizon_s
+            self._statustext(f"Estimator: fusion horizon grown to {st.horizon_s * 1e3:.0f} ms (sensor delay)",
+                             mavlink.MAV_SEVERITY_INFO)
+        if st.fix_stale and not self._stale_reported and st.starved_fix:
+            self._stale_reported = True
+            self._statustext(f"Estimator: position fixes older than the {st.horizon_s * 1e3:.0f} ms horizon "
+                             f"dropped ({st.fix_stale}); raise EKF_HORIZON_MAX",
+                             mavlink.MAV_SEVERITY_CRITICAL)
+        if st.faults != self._faults_reported:
+            first = self._faults_reported == 0
+            self._faults_reported = st.faults
+            if first:
+                self._statustext(f"Estimator fault caught: {self.core.ekf.health().fault}"[:200],
+                                 mavlink.MAV_SEVERITY_CRITICAL)
+
+    def _report_control(self) -> None:
+        """STATUSTEXT when the flight core starts holding its command (an exception or a
+        non-finite command in the control step, design.md §5.2), once per episode."""
+        core = self.core
+        self._ctl_was_ok = core.controller_ok
+        if core.controller_ok:
+            self._statustext(f"Controller: commands again ({core.control_held} steps held so far)",
+                             mavlink.MAV_SEVERITY_INFO)
+        else:
+            self._statustext("Controller: command held" + (f": {core.control_fault}" if core.control_fault
+                                                           else " (non-finite input or command)"),
+                             mavlink.MAV_SEVERITY_CRITICAL)
 
     # --- the loop ------------------------------------------------------------------------------
     def poll_once(self, timeout_s: float = 0.02) -> None:

@@ -45,13 +45,16 @@ class PerfectPlant:
         self.psi = 0.0
         self.estimator_ok = True
         self.sim_ok = True
+        self.controller_ok = True
+        self.estimate_usable = True
         self.outputs: list[VehicleOutput] = []
 
     def nav(self) -> NavState:
         return nav_at(self.t, self.pos, self.vel, self.psi)
 
     def step(self) -> VehicleOutput:
-        out = self.v.step(self.t, self.nav(), self.estimator_ok, self.sim_ok)
+        out = self.v.step(self.t, self.nav(), self.estimator_ok, self.sim_ok, self.controller_ok,
+                          self.estimate_usable)
         self.outputs.append(out)
         ref: Reference | None = out.ref
         if ref is not None:

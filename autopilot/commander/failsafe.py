@@ -1,6 +1,6 @@
 """Failsafe detection (design.md §6.2; docs/mavlink.md "Failsafes"). Pure: values in, triggers out.
 
-Five conditions, each with a timeout counted in vehicle time and an action parameter:
+Six conditions, each with a timeout counted in vehicle time and an action parameter:
 
 =====================  ==========================================  ================  ===========
 condition              fires when                                  timeout           action
@@ -14,7 +14,12 @@ sim_link_loss          the shell reports the plant link down       COM_SIM_LOSS_
                        time, since no sensor step arrives, and
                        runs the check at once: Vehicle.sim_link_lost)
 estimator_failure      the estimator, once ok, reports not-ok      COM_EKF_FAIL_T    COM_EKF_ACT
-                       for the timeout
+                       for the timeout (the vehicle terminates
+                       instead when the estimate is unusable and
+                       COM_EKF_TERM = 1, design.md §5.2)
+controller_failure     the flight core holds its command (an       COM_CTL_FAIL_T    COM_CTL_ACT
+                       exception or a non-finite command) for
+                       the timeout
 geofence               horizontal distance from home >             none              GF_ACTION
                        GF_MAX_HOR_DIST or height > GF_MAX_VER_DIST
 =====================  ==========================================  ================  ===========
@@ -61,6 +66,7 @@ CONDITIONS: dict[str, tuple[str | None, str]] = {
     "offboard_loss": ("COM_OF_LOSS_T", "COM_OBL_ACT"),
     "sim_link_loss": (None, "COM_SIM_LOSS_ACT"),
     "estimator_failure": ("COM_EKF_FAIL_T", "COM_EKF_ACT"),
+    "controller_failure": ("COM_CTL_FAIL_T", "COM_CTL_ACT"),
     "geofence": (None, "GF_ACTION"),
 }
 
@@ -69,6 +75,7 @@ _TEXT = {
     "offboard_loss": "Offboard setpoints lost",
     "sim_link_loss": "Simulator link lost",
     "estimator_failure": "Estimator failure",
+    "controller_failure": "Controller failure",
     "geofence": "Geofence breached",
 }
 
@@ -85,6 +92,7 @@ class FailsafeInputs:
     estimator_ok: bool
     pos_W: np.ndarray | None  # about home (W origin), ground plane z = 0
     link_time_scale: float = 1.0  # vehicle seconds per wall second, for the wall-clock links
+    controller_ok: bool = True
 
 
 @dataclass(frozen=True)
@@ -104,6 +112,7 @@ class FailsafeMonitor:
         self.active_conditions: tuple[str, ...] = ()
         self._ekf_bad_since: int | None = None
         self._ekf_was_ok = False  # a not-yet-converged estimator is not a failure
+        self._ctl_bad_since: int | None = None
 
     def _timeout_us(self, name: str) -> int:
         return int(round(self.params[name] * 1e6))
@@ -111,11 +120,11 @@ class FailsafeMonitor:
     def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
         """Conditions that became true in this step, most severe action first."""
         return self.check(x.now_us, x.gcs_last_us, x.offboard_active, x.offboard_last_us, x.sim_link_ok,
-                          x.estimator_ok, x.pos_W, x.link_time_scale)
+                          x.estimator_ok, x.pos_W, x.link_time_scale, x.controller_ok)
 
     def check(self, now_us: int, gcs_last_us: int | None, offboard_active: bool, offboard_last_us: int | None,
-              sim_link_ok: bool, estimator_ok: bool, pos_W, link_time_scale: float = 1.0
-              ) -> list[FailsafeTrigger]:
+              sim_link_ok: bool, estimator_ok: bool, pos_W, link_time_scale: float = 1.0,
+              controller_ok: bool = True) -> list[FailsafeTrigger]:
         """:meth:`update` with the fields of :class:`FailsafeInputs` as arguments (the vehicle's
         per-step call: no inputs object; Python scalars)."""
         p = self.params
@@ -130,6 +139,12 @@ class FailsafeMonitor:
             self._ekf_bad_since = now_us
         bad = self._ekf_bad_since
         ekf = bad is not None and now_us - bad >= self._timeout_us("COM_EKF_FAIL_T")
+        if controller_ok:
+            self._ctl_bad_since = None
+        elif self._ctl_bad_since is None:
+            self._ctl_bad_since = now_us
+        cbad = self._ctl_bad_since
+        ctl = cbad is not None and now_us - cbad >= self._timeout_us("COM_CTL_FAIL_T")
         fence = False
         if pos_W is not None:
             r, h = p["GF_MAX_HOR_DIST"], p["GF_MAX_VER_DIST"]
@@ -140,7 +155,7 @@ class FailsafeMonitor:
         out = None
         changed = False
         for name, now_true in (("gcs_loss", gcs), ("offboard_loss", off), ("sim_link_loss", not sim_link_ok),
-                               ("estimator_failure", ekf), ("geofence", fence)):
+                               ("estimator_failure", ekf), ("controller_failure", ctl), ("geofence", fence)):
             was = active[name]
             if now_true == was:
                 continue

@@ -47,6 +47,8 @@ class Vehicle:
         self._nav: NavState | None = None
         self._est_ok = False
         self._sim_ok = False
+        self._ctl_ok = True
+        self._est_usable = True
         self._land = LandDetector(params)
         self._disarm = AutoDisarm(params)
         self._events: list[VehicleEvent] = []
@@ -242,8 +244,13 @@ class Vehicle:
         self.event(f"Mode {mode_info(mode).name}")
 
     # --- the step ----------------------------------------------------------------------------
-    def step(self, now_us: int, nav: NavState | None, estimator_ok: bool, sim_link_ok: bool) -> VehicleOutput:
+    def step(self, now_us: int, nav: NavState | None, estimator_ok: bool, sim_link_ok: bool,
+             controller_ok: bool = True, estimate_usable: bool = True) -> VehicleOutput:
         """Advance the state machine to ``now_us`` and produce this step's reference.
+
+        ``controller_ok``: the flight core produced its command (last step); ``estimate_usable``:
+        the estimate can still be flown on (:attr:`autopilot.core.FlightCore.estimate_usable`;
+        with COM_EKF_TERM an estimator failure then terminates, design.md §5.2).
 
         A clock that goes back (the simulator restarted) re-initialises the vehicle: disarmed,
         offboard queue and timers cleared, mode kept."""
@@ -254,6 +261,7 @@ class Vehicle:
         if nav is not None:
             self._nav = nav
         self._est_ok, self._sim_ok = bool(estimator_ok), bool(sim_link_ok)
+        self._ctl_ok, self._est_usable = bool(controller_ok), bool(estimate_usable)
         self._off.advance(now_us)
         self._update_landed(now_us)
         self._failsafes(now_us)
@@ -302,7 +310,10 @@ class Vehicle:
     def _failsafes(self, now_us: int) -> None:
         pos = None if self._nav is None else self._nav.pos_W
         triggers = self._fs.check(now_us, self._gcs_last_us, self.mode is FlightMode.OFFBOARD,
-                                  self._off.last_us, self._sim_ok, self._est_ok, pos, self.link_time_scale)
+                                  self._off.last_us, self._sim_ok, self._est_ok, pos, self.link_time_scale,
+                                  self._ctl_ok)
+        terminate = (self.armed and not self._est_usable and self._fs.active["estimator_failure"]
+                     and int(self.params["COM_EKF_TERM"]) == 1)
         for i, t in enumerate(triggers):
             act = t.action if self.armed else FailsafeAction.NONE
             self.event(f"Failsafe: {t.text} - {act.name.lower()}", A.MAV_SEVERITY_CRITICAL)
@@ -314,6 +325,11 @@ class Vehicle:
                 mode = FAILSAFE_MODES[act]
                 if mode is not self.mode or mode is FlightMode.LOITER:  # a hold re-captures
                     self._enter(mode)
+        if terminate and self.armed:
+            # the estimator failsafe cannot land on an estimate that has no attitude (or with a
+            # controller that makes no command): flight termination (design.md §5.2)
+            self.event("Failsafe: estimate unusable - terminate", A.MAV_SEVERITY_EMERGENCY)
+            self.disarm(now_us, force=True, reason="flight termination")
 
     def _auto_disarm(self, now_us: int, ref: Reference | None) -> None:
         if self.armed:

@@ -193,7 +193,29 @@ params:
     unit: "-"
     type: int
     values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
-    description: Action on estimator failure.
+    description: Action on estimator failure (hold, RTL and land fly on the remaining estimate; see COM_EKF_TERM).
+  COM_EKF_TERM:
+    default: 1
+    min: 0
+    max: 1
+    unit: "-"
+    type: int
+    values: {0: "always COM_EKF_ACT", 1: "terminate (disarm) when the estimate cannot be flown on"}
+    description: On estimator failure, flight termination instead of COM_EKF_ACT when the estimate is unusable (non-finite, attitude covariance beyond EKF_DIV_ATT_SD, a numerical fault in the filter, or the controller failing); also escalates an estimator failsafe already in progress.
+  COM_CTL_FAIL_T:
+    default: 0.1
+    min: 0.0
+    max: 10.0
+    unit: s
+    description: Time the flight core must hold its command (an exception or a non-finite command in the control step) before the controller failsafe acts (vehicle time).
+  COM_CTL_ACT:
+    default: 4
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action on controller failure (default disarm, flight termination - no mode can be flown without the controller).
   GF_MAX_HOR_DIST:
     default: 100.0
     min: 0.0

@@ -96,6 +96,66 @@ def test_estimator_failure_lands_after_its_timeout():
     assert v.mode is FlightMode.LAND
 
 
+def test_estimator_failure_with_an_unusable_estimate_terminates_within_its_timeout():
+    v, plant = flying(COM_EKF_FAIL_T=0.5)
+    plant.estimator_ok = False
+    plant.estimate_usable = False
+    plant.run(0.45)
+    assert v.armed
+    plant.run(0.1)
+    assert not v.armed and not v.landed
+    texts = [e.text for o in plant.outputs[-15:] for e in o.events]
+    assert "Failsafe: estimate unusable - terminate" in texts
+    assert "Disarmed (flight termination)" in texts
+
+
+def test_an_estimator_failsafe_landing_is_escalated_to_termination_when_the_estimate_is_lost():
+    v, plant = flying(COM_EKF_FAIL_T=0.5)
+    plant.estimator_ok = False
+    plant.run(1.0)
+    assert v.mode is FlightMode.LAND and v.armed            # landing on the remaining estimate
+    plant.estimate_usable = False
+    plant.step()
+    assert not v.armed
+
+
+def test_COM_EKF_TERM_0_keeps_the_configured_action():
+    v, plant = flying(COM_EKF_FAIL_T=0.5, COM_EKF_TERM=0)
+    plant.estimator_ok = False
+    plant.estimate_usable = False
+    plant.run(1.0)
+    assert v.mode is FlightMode.LAND and v.armed
+
+
+def test_a_usable_estimate_without_failure_is_never_terminated():
+    v, plant = flying()
+    plant.estimate_usable = False                            # (estimator_ok: no failsafe active)
+    plant.run(1.0)
+    assert v.armed
+
+
+def test_controller_failure_terminates_after_COM_CTL_FAIL_T():
+    v, plant = flying(COM_CTL_FAIL_T=0.1)
+    plant.controller_ok = False
+    plant.run(0.09)
+    assert v.armed
+    plant.run(0.03)
+    assert not v.armed
+    texts = [e.text for o in plant.outputs[-5:] for e in o.events]
+    assert "Failsafe: Controller failure - disarm" in texts
+
+
+def test_controller_failure_timer_restarts_when_commands_come_back():
+    fs = FailsafeMonitor(params(COM_CTL_FAIL_T=0.1))
+    for k in range(9):
+        assert fs.check(k * 10_000, None, False, None, True, True, None, 1.0, False) == []
+    assert fs.check(90_000, None, False, None, True, True, None, 1.0, True) == []
+    for k in range(10, 19):
+        assert fs.check(k * 10_000, None, False, None, True, True, None, 1.0, False) == []
+    trig = fs.check(200_000, None, False, None, True, True, None, 1.0, False)
+    assert [t.condition for t in trig] == ["controller_failure"] and trig[0].action is FailsafeAction.DISARM
+
+
 def test_estimator_not_yet_converged_is_not_a_failure():
     fs = FailsafeMonitor(params())
     for k in range(500):

@@ -13,7 +13,6 @@ give a one-line message and exit code 2.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import signal
 import sys
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.mavlink.framing import parse_hostport
+from autopilot.mavlink.signing_setup import key_from_text, read_key_text
 from autopilot.mavlink.simlink import MAX_SPEED_HINT
 from autopilot.mavlink.sockets import DEFAULT_BIND_HOST, check_reachable, exposure_warning
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, ConfigError
@@ -153,27 +153,17 @@ def _bind(text: str) -> tuple[str | None, int]:
 def _read_key_file(path: Path) -> str:
     """The key text of a ``--signing-key-file`` (its first line); ValueError in one line."""
     try:
-        text = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"--signing-key-file {path}: cannot read it ({exc})") from None
-    if not text or not text[0].strip():
-        raise ValueError(f"--signing-key-file {path}: empty")
+        text = read_key_text(path)
+    except ValueError as exc:
+        raise ValueError(f"--signing-key-file {exc}") from None
     if path.stat().st_mode & 0o077:
         print(f"navig8-autopilot: warning: --signing-key-file {path} may be read by other users "
               "(chmod 600 it)", file=sys.stderr, flush=True)
-    return text[0].strip()
+    return text
 
 
 def _signing_key(text: str | None) -> bytes | None:
-    if text is None:
-        return None
-    try:
-        key = bytes.fromhex(text)
-        if len(key) == 32:
-            return key
-    except ValueError:
-        pass
-    return hashlib.sha256(text.encode("utf-8")).digest()
+    return None if text is None else key_from_text(text)
 
 
 def _remote(text: str | None, default_port: int) -> tuple[str, int] | None:

@@ -235,7 +235,7 @@ class AutopilotSitl(SitlPair):
         super().start(together=True)
         return self
 
-    def connect(self, timeout_s: float = 20.0, ready: bool = True):
+    def connect(self, timeout_s: float = 20.0, ready: bool = True, signing_key: bytes | None = None):
         """A :class:`gcs_scripts.client.vehicle.Vehicle` on the API link (silent progress).
 
         ``ready``: also wait until SYS_STATUS reports the pre-arm checks healthy (estimator
@@ -244,7 +244,7 @@ class AutopilotSitl(SitlPair):
         seconds on a loaded machine): waits give up only after :data:`PAIR_STALL_TIMEOUT_S`
         wall seconds without vehicle-time progress.
         """
-        v = client.connect(self.api_connect, timeout_s=timeout_s, progress=None)
+        v = client.connect(self.api_connect, timeout_s=timeout_s, progress=None, signing_key=signing_key)
         v.stall_timeout_s = PAIR_STALL_TIMEOUT_S
         if ready:
             prearm = client.mavlink.MAV_SYS_STATUS_PREARM_CHECK

@@ -21,6 +21,7 @@ one STATUSTEXT to the sender, nothing changes.
 
 from __future__ import annotations
 
+import hashlib
 import ipaddress
 import os
 from pathlib import Path
@@ -28,7 +29,7 @@ from pathlib import Path
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.service import Outbox, Peer, addressed_to_us, mavlink
 
-__all__ = ["SigningSetup"]
+__all__ = ["SigningSetup", "key_from_text", "read_key_text", "store_key", "remove_stale_tmp"]
 
 _LOOPBACK = ipaddress.ip_network("127.0.0.0/8")
 
@@ -40,17 +41,64 @@ def _is_loopback(peer: Peer) -> bool:
         return False
 
 
-def store_key(path: Path, key: bytes) -> None:
-    """Write ``key`` as 64 hex digits to ``path``, mode 0600, atomically (OSError if it cannot)."""
-    tmp = path.with_name(path.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+def key_from_text(text: str) -> bytes:
+    """The 32-byte secret of a key text: 64 hex digits are the secret itself; anything else is a
+    passphrase whose SHA-256 is the secret (what MAVProxy's ``signing key PASSPHRASE`` uses)."""
     try:
-        os.fchmod(fd, 0o600)
-        os.write(fd, (key.hex() + "\n").encode())
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
+        key = bytes.fromhex(text)
+        if len(key) == 32:
+            return key
+    except ValueError:
+        pass
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def read_key_text(path: Path) -> str:
+    """The key text of a key file: its first line, stripped; ValueError (one line) if the file
+    cannot be read or that line is empty. After a SETUP_SIGNING the file holds the new key as
+    64 hex digits, whatever it held before (a passphrase is not recoverable from its hash)."""
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read it ({exc})") from None
+    if not lines or not lines[0].strip():
+        raise ValueError(f"{path}: empty")
+    return lines[0].strip()
+
+
+def _tmp_path(path: Path) -> Path:
+    return path.with_name(path.name + ".tmp")
+
+
+def remove_stale_tmp(path: Path) -> bool:
+    """Remove the temporary file a write of ``path`` killed half-way left behind (True if one was)."""
+    try:
+        _tmp_path(path).unlink()
+    except FileNotFoundError:
+        return False
+    return True
+
+
+def store_key(path: Path, key: bytes) -> None:
+    """Write ``key`` as 64 hex digits to ``path``, mode 0600, atomically (OSError if it cannot).
+
+    The temporary file is created exclusively and never through a symbolic link (a stale one is
+    removed first), and removed again if the write fails.
+    """
+    tmp = _tmp_path(path)
+    remove_stale_tmp(path)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    try:
+        try:
+            os.fchmod(fd, 0o600)
+            os.write(fd, (key.hex() + "\n").encode())
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except OSError:
+        remove_stale_tmp(path)
+        raise
 
 
 class SigningSetup:
@@ -60,6 +108,11 @@ class SigningSetup:
         self.outbox, self.vehicle, self.links = outbox, vehicle, links
         self.sysid, self.compid = sysid, compid
         self.key_file = key_file
+        if key_file is not None:
+            try:
+                remove_stale_tmp(key_file)  # left by a write that was killed (design.md §6.3)
+            except OSError:
+                pass  # reported when a SETUP_SIGNING cannot store its key
 
     def handle(self, msg, peer: Peer, now_us: int) -> bool:
         if msg.get_msgId() != mavlink.MAVLINK_MSG_ID_SETUP_SIGNING:

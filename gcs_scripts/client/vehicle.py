@@ -120,8 +120,13 @@ def connect(
     *,
     source_system: int = GCS_SYSID,
     progress: Callable[[str], None] | None = print,
+    signing_key: bytes | None = None,
 ) -> Vehicle:
     """Open ``conn_str`` (any pymavlink connection string, or a .tlog path) and wait for a vehicle.
+
+    ``signing_key``: the 32-byte MAVLink 2 signing secret of a vehicle started with a signing key
+    (:func:`autopilot.mavlink.signing_setup.key_from_text` of its key text); every frame sent is
+    then signed, and unsigned frames received are dropped (pymavlink's signing).
 
     Raises
     ------
@@ -135,6 +140,8 @@ def connect(
     except OSError as err:
         raise NoVehicle(f"cannot open {conn_str!r}: {err}") from err
     enlarge_receive_buffer(conn)
+    if signing_key is not None:
+        conn.setup_signing(signing_key, sign_outgoing=True)
     vehicle = Vehicle(conn, progress=progress)
     vehicle.send_heartbeats = not isinstance(conn, mavutil.mavlogfile)  # a log replay is read-only
     try:

@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.service import Outbox
-from autopilot.mavlink.signing_setup import SigningSetup
+from autopilot.mavlink.signing_setup import SigningSetup, store_key
 
 KEY = bytes(range(1, 33))
 LOCAL = ("127.0.0.1", 45000)
@@ -118,3 +118,31 @@ def test_a_key_file_that_cannot_be_written_refuses_and_changes_nothing(stack, tm
     assert svc.handle(_setup(), LOCAL, 0)
     assert all(link.pack_key() is not None for link in stack.links)
     assert [t for _, t in _texts(stack.outbox)] == ["SETUP_SIGNING refused: key file not writable"]
+
+
+def test_a_stale_temporary_key_file_is_removed_at_start_and_a_symlink_is_never_followed(stack, tmp_path):
+    """A write killed between create and rename leaves ``key.tmp``: gone when the service starts;
+    a symbolic link planted there is replaced, never written through."""
+    key_file = tmp_path / "k2"
+    (tmp_path / "k2.tmp").write_text("half a key")
+    SigningSetup(stack.outbox, stack.vehicle, stack.links, 1, 1, key_file)
+    assert not (tmp_path / "k2.tmp").exists()
+    victim = tmp_path / "victim"
+    victim.write_text("precious\n")
+    (tmp_path / "k2.tmp").symlink_to(victim)
+    store_key(key_file, KEY)
+    assert victim.read_text() == "precious\n"
+    assert key_file.read_text().strip() == KEY.hex()
+    assert not (tmp_path / "k2.tmp").exists()
+
+
+def test_a_failed_key_write_leaves_no_temporary_file(stack, tmp_path, monkeypatch):
+    key_file = tmp_path / "k3"
+
+    def refuse(*_args):
+        raise OSError("disk full")
+
+    monkeypatch.setattr("autopilot.mavlink.signing_setup.os.replace", refuse)
+    with pytest.raises(OSError):
+        store_key(key_file, KEY)
+    assert not (tmp_path / "k3.tmp").exists() and not key_file.exists()

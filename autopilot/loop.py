@@ -263,18 +263,19 @@ class Lockstep:
 
     def _await_setpoints(self, t_us: int) -> None:
         """Before stepping ``t_us``: run the deferred commands that are due, and hold the step
-        (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream has not covered it
-        (autopilot.mavlink.schedule_gate)."""
+        (at most AWAIT_SETPOINT_S wall, less after holds that ran out) while a scheduled
+        offboard stream has not covered it (autopilot.mavlink.schedule_gate)."""
         self._run_deferred(t_us)
         if self.gate.holding(t_us):
-            deadline = time.monotonic() + AWAIT_SETPOINT_S
+            start = time.monotonic()
+            deadline = start + self.gate.hold_limit_s(start, AWAIT_SETPOINT_S)
             fds = [link.fileno() for link in self.links]
             next_hb = time.monotonic() + HOLD_HEARTBEAT_S
             while self.gate.holding(t_us):
                 now = time.monotonic()
                 left = deadline - now
                 if left <= 0:
-                    self.gate.give_up()
+                    self.gate.give_up(now)
                     break
                 ready, _, _ = select.select(fds, [], [], min(left, 0.01))
                 if ready:

@@ -33,7 +33,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.commander.modes import FlightMode, decode_custom_mode, mode_from_px4, mode_from_standard
 from autopilot.mavlink.validate import integral
 
-__all__ = ["ScheduleGate", "DEFERRABLE", "urgent", "source_of"]
+__all__ = ["ScheduleGate", "DEFERRABLE", "HOLD_BACKOFF_RESET_S", "urgent", "source_of"]
 
 M = mavlink
 #: Messages that take effect at the end of a scheduled offboard stream.
@@ -43,6 +43,8 @@ DEFERRABLE = frozenset({M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_
 _URGENT_COMMANDS = frozenset({M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                               M.MAV_CMD_DO_FLIGHTTERMINATION})
 _DOWN_MODES = (FlightMode.LAND, FlightMode.RTL)
+#: Wall time without a hold running out after which holds get their full length again [s].
+HOLD_BACKOFF_RESET_S = 10.0
 
 
 def source_of(msg, peer: Hashable) -> tuple:
@@ -87,6 +89,8 @@ class ScheduleGate:
         self.owner = owner
         self.deferred: list = []
         self._gave_up: int | None = None
+        self._give_ups = 0                      # holds that ran out, for the back-off
+        self._last_give_up_s: float | None = None
 
     def defer(self, msg, peer, now_us: int) -> bool:
         """Keep ``msg`` for later if it is a command from the stream's owner, the schedule runs
@@ -116,6 +120,22 @@ class ScheduleGate:
         v = self.vehicle
         return v.awaiting_setpoints(t_us) and self._gave_up != v.offboard_scheduled_until_us
 
-    def give_up(self) -> None:
-        """The wall-clock wait ran out: step on."""
+    def hold_limit_s(self, wall_s: float, full_s: float) -> float:
+        """The wall time the next hold may last: ``full_s``, halved for every hold that ran out
+        (:meth:`give_up`) without :data:`HOLD_BACKOFF_RESET_S` of wall time since the last one.
+
+        A stream owner that schedules a little ahead and then falls silent, again and again,
+        would otherwise stop the clock ``full_s`` per schedule end; with the back-off all its
+        holds together last at most ``2 * full_s`` per :data:`HOLD_BACKOFF_RESET_S` of quiet, and
+        a script that stopped once still gets the whole first wait (design.md §6.3)."""
+        if self._last_give_up_s is not None and wall_s - self._last_give_up_s > HOLD_BACKOFF_RESET_S:
+            self._give_ups = 0
+        return 0.0 if self._give_ups >= 30 else full_s / 2.0 ** self._give_ups
+
+    def give_up(self, wall_s: float | None = None) -> None:
+        """The wall-clock wait ran out (at ``wall_s``, for the back-off of :meth:`hold_limit_s`):
+        step on."""
         self._gave_up = self.vehicle.offboard_scheduled_until_us
+        if wall_s is not None:
+            self._give_ups += 1
+            self._last_give_up_s = wall_s

@@ -13,7 +13,7 @@ from test_offboard import CUSTOM, POS_ONLY, SYSID, sp, start_offboard
 from vehicle_sim import GCS, Stack, wire
 
 from autopilot.commander.modes import FlightMode
-from autopilot.mavlink.schedule_gate import ScheduleGate, urgent
+from autopilot.mavlink.schedule_gate import HOLD_BACKOFF_RESET_S, ScheduleGate, urgent
 
 M = dev
 HOSTILE = ("127.0.0.1", 40001)
@@ -174,3 +174,21 @@ def test_a_crowd_of_sources_does_not_grow_the_offboard_state_without_bound():
     assert len(s.offboard._own_clock) <= 256
     assert len(s.offboard._warned) <= 1025
     assert s.offboard.too_far_ahead == 2000
+
+
+def test_holds_that_run_out_back_off_so_a_silent_owner_cannot_stop_the_clock_per_schedule_end():
+    """Each hold that runs out halves the next one; the whole series is bounded by twice the
+    full wait, and after HOLD_BACKOFF_RESET_S of wall time without one the full wait is back."""
+    _, gate = _gated_stack()
+    full = 3.0
+    wall, total = 100.0, 0.0
+    for _ in range(40):  # a hostile owner: schedule a little ahead, fall silent, again and again
+        limit = gate.hold_limit_s(wall, full)
+        total += limit
+        wall += limit
+        gate.give_up(wall)
+    assert gate.hold_limit_s(wall, full) < 1e-6
+    assert total <= 2 * full
+    assert gate.hold_limit_s(wall + HOLD_BACKOFF_RESET_S + 0.1, full) == full
+    _, fresh = _gated_stack()
+    assert fresh.hold_limit_s(0.0, full) == full  # a script that stopped once gets the whole wait

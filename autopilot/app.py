@@ -9,6 +9,7 @@ link and the two ground-station links. The loop that runs them is :class:`autopi
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from autopilot.core import FlightCore, warm_up
 from autopilot.loop import Lockstep
 from autopilot.mavlink.commands import CommandService
 from autopilot.mavlink.gcs_link import GcsLink
-from autopilot.mavlink.heartbeat import HeartbeatService
+from autopilot.mavlink.heartbeat import HeartbeatService, statustext
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.offboard import OffboardService
@@ -126,6 +127,7 @@ class Autopilot(Lockstep):
             home=self.home,
             link_timeout_s=self._sim_loss_wall_s(cfg),
             speed_factor=1.0,
+            report=self._sim_report,
         )
         # flying on the estimate, the truth is decoded only when telemetry forwards it
         self.sim.decode_truth = cfg.feedback == "truth"
@@ -138,6 +140,13 @@ class Autopilot(Lockstep):
         self.gate = ScheduleGate(self.vehicle, lambda: self.offboard.owner)  # per source (design.md §6.3)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
         self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]
+
+    def _sim_report(self, text: str) -> None:
+        """The simulator link's once-per-session reports (a foreign sender dropped, a sample
+        refused): on standard error and, as a warning STATUSTEXT, to the ground stations."""
+        print(text, file=sys.stderr, flush=True)
+        for m in statustext(f"Sim link: {text.removeprefix('simlink: ')}", mavlink.MAV_SEVERITY_WARNING):
+            self.outbox.send(m)
 
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout

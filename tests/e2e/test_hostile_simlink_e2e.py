@@ -72,6 +72,8 @@ def test_a_hostile_hil_sensor_from_another_port_leaves_the_hover_alone(start_pai
         assert attacker.recv(0.0) is None                  # never answered, never greeted
     assert max(abs(a - alt0) for a in alts) < ALT_TOL_M, (min(alts), max(alts), alt0)
     assert not any("Simulator" in t for t in v.statustexts[n0:]), v.statustexts[n0:]
+    # the ground station is told, once: the foreign sender was dropped
+    assert sum("Sim link: packets from" in t for t in v.statustexts[n0:]) == 1, v.statustexts[n0:]
     assert pair.autopilot.popen.poll() is None and pair.sitl.popen.poll() is None
     v.land()
     v.wait_landed(timeout_s=60)

@@ -73,3 +73,5 @@ wind:
   gust_start:     {value: 5.0,    unit: s,   description: "time of the first discrete gust"}
   gust_period:    {value: 20.0,   unit: s,   description: "repeat period of the discrete gusts (0 = a single gust)"}
   gust_azimuth:   {value: 1.5708, unit: rad, description: "direction of the discrete gust (pi/2: toward W +y, west)"}
+plant:
+  changes:        {value: [],     unit: "-", description: "plant-only perturbations of the airframe, applied before any --plant (design.md §3.7): a list of NAME=VALUE or NAME=xFACTOR, e.g. [mass=x1.2, motor_tau=0.06, C_T=x0.9]; the autopilot's model is never changed"}

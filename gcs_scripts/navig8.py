@@ -2,7 +2,12 @@
 
     navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
-    navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
+                    [--plant NAME=VALUE|NAME=xFACTOR ...] [--sim SECTION.KEY=VALUE ...]
+    navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...]
+
+``--plant`` and ``--sim`` change the plant only (design.md §3.7); the result JSON records them
+(``plant``) and the flight's ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``,
+``exception:<Type>``; design.md §7.1).
 
 ``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
 two processes, flies CASE with the matching ground-station script over MAVLink/UDP in
@@ -24,6 +29,17 @@ from gcs_scripts.flight import session
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
+
+
+def _add_plant_args(p: argparse.ArgumentParser) -> None:
+    """``--plant`` and ``--sim``: plant-only perturbations (design.md §3.7)."""
+    p.add_argument("--plant", action="append", default=[], metavar="NAME=VALUE|NAME=xFACTOR",
+                   help="change the plant's airframe only, never the autopilot's model (repeatable): an "
+                        "airframe field (mass, motor_tau, C_T_main, Ixx, ...) or a group (C_T, inertia), "
+                        "e.g. mass=x1.2, motor_tau=0.06")
+    p.add_argument("--sim", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="change a plant setting of params/sim.yaml (repeatable), "
+                        "e.g. sensors.fix_latency=0.04")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,6 +68,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
+    _add_plant_args(fly)
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
     sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
     sim.add_argument("--wind", choices=WIND_MODELS, default="none")
@@ -66,6 +83,7 @@ def _parser() -> argparse.ArgumentParser:
                           "passphrase) read from FILE's first line")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
+    _add_plant_args(sim)
     return ap
 
 

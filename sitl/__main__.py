@@ -22,6 +22,7 @@ from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigErro
 from autopilot.model.geo import Home
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig
+from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
 from sitl.trim import TrimError
 from sitl.truthlog import TruthLog
@@ -115,8 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="'max' (lockstep as fast as the pair can go, default) or a real-time factor")
     p.add_argument("--params", default=str(DEFAULT_AIRFRAME_PATH), metavar="FILE",
                    help="airframe YAML (default params/navig8.yaml)")
-    p.add_argument("--sim", default=str(DEFAULT_SIM_PATH), metavar="FILE",
-                   help="simulation YAML (default params/sim.yaml)")
+    p.add_argument("--sim", action="append", default=[], metavar="FILE|SECTION.KEY=VALUE",
+                   help="the simulation YAML (default params/sim.yaml), or (repeatable) a setting of it "
+                        "changed for this run, e.g. sensors.fix_latency=0.04 (design.md §3.7)")
+    p.add_argument("--plant", action="append", default=[], metavar="NAME=VALUE|NAME=xFACTOR",
+                   help="change the plant's airframe (repeatable; after the sim file's plant.changes): a "
+                        "field of the airframe YAML or a group (C_T, inertia), e.g. mass=x1.2, "
+                        "motor_tau=0.06; the autopilot's model is untouched (design.md §3.7)")
     p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth per step as CSV")
     p.add_argument("--duration", type=_duration, default=None, metavar="S",
                    help="stop after S simulated seconds (default: run until stopped)")
@@ -144,13 +150,27 @@ def _home(cfg: dict) -> Home:
     return home
 
 
-def _build_plant(args, cfg: dict) -> Plant:
-    """The plant of :meth:`sitl.plant.Plant.from_config`, with the CLI's noise override."""
-    if not args.noiseless:
-        return Plant.from_config(args.params, args.sim, args.wind, args.seed)
-    cfg = {k: dict(v) for k, v in cfg.items()}
-    cfg.setdefault("sensors", {})["noiseless"] = True
-    return Plant.from_sim(Airframe.from_yaml(args.params), cfg, args.wind, args.seed)
+def _split_sim(args) -> None:
+    """``--sim`` items: SECTION.KEY=VALUE ones become ``args.sim_overrides``, the one other is the file."""
+    files = [s for s in args.sim if "=" not in s]
+    if len(files) > 1:
+        raise ConfigError(f"--sim: one simulation file only, got {files}")
+    args.sim_overrides = [s for s in args.sim if "=" in s]
+    args.sim = files[0] if files else str(DEFAULT_SIM_PATH)
+
+
+def _setup(args, cfg: dict) -> PlantSetup:
+    """The plant's airframe and sim config: the files, ``--noiseless``, ``--plant``, ``--sim K=V``."""
+    if args.noiseless:
+        cfg = {k: dict(v) for k, v in cfg.items()}
+        cfg.setdefault("sensors", {})["noiseless"] = True
+    return plant_setup(Airframe.from_yaml(args.params), cfg, args.plant, args.sim_overrides)
+
+
+def _build_plant(args, cfg: dict) -> tuple[Plant, PlantSetup]:
+    """The plant of :meth:`sitl.plant.Plant.from_sim` on :func:`_setup`, and that setup."""
+    setup = _setup(args, cfg)
+    return Plant.from_sim(setup.airframe, setup.sim, args.wind, args.seed), setup
 
 
 def _fail(text: str) -> None:
@@ -165,19 +185,23 @@ def _say(text: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        _split_sim(args)
         cfg = load_sim_config(args.sim)
-        link_cfg = LinkConfig.from_section(cfg.get("link", {}))
-        home = _home(cfg)
-        plant = _build_plant(args, cfg)
+        plant, setup = _build_plant(args, cfg)
+        link_cfg = LinkConfig.from_section(setup.sim.get("link", {}))
+        home = _home(setup.sim)
+        if setup.perturbed:  # the perturbed plant must still hover (design.md §3.7)
+            hover_trim_or_explain(plant, setup)
         state0 = None
         if args.initial is not None:
+            hover_trim_or_explain(plant, setup)
             state0 = plant.hover_trim_state(np.array(args.initial), 0.0, 0.0)
             plant.reset(state0)
 
         def fresh_plant():
             """The plant as at start-up (same seed: wind and noise streams restart too)."""
             try:
-                p = _build_plant(args, cfg)
+                p, _ = _build_plant(args, load_sim_config(args.sim))
             except (ConfigError, TrimError) as exc:   # a YAML edited while running
                 why = " ".join(str(exc).split())
                 _say(f"sitl: cannot rebuild the plant ({why}); resetting its state only")
@@ -188,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, TrimError) as exc:
         _fail(str(exc))
         return EXIT_USAGE
+    if setup.perturbed:
+        _say(f"sitl: plant perturbed (the autopilot's model is not): {setup.note}")
     if state0 is not None:
         cmd = plant.hover_trim(0.0, 0.0).command
         _say(f"sitl: initial hover trim at {args.initial}: command w1={cmd.w1!r} tail={cmd.tail!r} "

@@ -38,7 +38,7 @@ from autopilot.commander.modes import FlightMode
 from autopilot.params.store import ParamStore
 
 __all__ = ["FailsafeAction", "FailsafeInputs", "FailsafeTrigger", "FailsafeMonitor", "CONDITIONS",
-           "FAILSAFE_MODES"]
+           "FAILSAFE_MODES", "CONDITION_TEXT"]
 
 
 class FailsafeAction(enum.IntEnum):
@@ -71,6 +71,8 @@ _TEXT = {
     "estimator_failure": "Estimator failure",
     "geofence": "Geofence breached",
 }
+#: condition name -> the text of its ``Failsafe: <text> - <action>`` STATUSTEXT (ground stations map it back)
+CONDITION_TEXT: dict[str, str] = _TEXT
 
 
 @dataclass(slots=True)

@@ -18,6 +18,7 @@ import numpy as np
 from autopilot.navigation.trajectory import make_trajectory
 from gcs_scripts.analysis import plots, scoring
 from gcs_scripts.analysis.flight_record import FlightRecord, write_csv
+from gcs_scripts.analysis.outcome import failsafe_kind
 from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_telemetry, flight_from_truth_trace
 from gcs_scripts.analysis.tlog import TlogWriter
 from gcs_scripts.client.streams import request_streams
@@ -159,10 +160,15 @@ def run_case(
     try:
         vt0 = v.clock.now()
         rec = TelemetryRecorder()
-        times, record, source, score = fly_and_score(
-            v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress, rec=rec
-        )
+        try:
+            times, record, source, score = fly_and_score(
+                v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress, rec=rec
+            )
+        except Exception as exc:
+            exc.statustexts = list(v.statustexts)  # the caller's outcome (design.md §7.1)
+            raise
         sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
+        failsafes = [k for k in (failsafe_kind(t) for t in v.statustexts) if k is not None]
     finally:
         if tlog is not None:
             tlog.close()
@@ -190,6 +196,7 @@ def run_case(
     result["path_start_s"] = times.path_start_ms / 1000.0
     result["path_end_s"] = times.path_end_ms / 1000.0
     result["late_setpoints"] = times.late_setpoints  # 0: the flight did not depend on the speed
+    result["failsafes"] = failsafes  # condition names of the vehicle's "Failsafe: ..." STATUSTEXTs
     if json_path:
         scoring.write_json(json_path, result)
     if csv_path:

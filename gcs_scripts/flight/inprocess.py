@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from autopilot.commander.failsafe import FailsafeAction, FailsafeMonitor
 from autopilot.core import FlightCore
 from autopilot.model import frames
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
@@ -30,6 +32,8 @@ from autopilot.model.datatypes import Reference
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
+from gcs_scripts.analysis.outcome import flight_outcome, sample_diverged
+from sitl.perturb import hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
 
 __all__ = ["InProcessResult", "fly_in_process", "HOVER_HEIGHT_M"]
@@ -66,6 +70,10 @@ class InProcessResult:
     est_err: np.ndarray      # (M, 15) EKF error state: truth minus estimate (pos, vel, att, bg, ba)
     sim_time_s: float
     wall_time_s: float
+    plant: dict = field(default_factory=dict)       # the perturbation applied (sitl.perturb.describe)
+    outcome: str = "ok"                             # ok | failsafe:<kind> | diverged | exception:<Type>
+    #: failsafes [{kind, t_s}], diverged {t_s, reason}, error "Type: message"
+    outcome_detail: dict = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -85,7 +93,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    airframe_path=DEFAULT_AIRFRAME_PATH, sim_path=DEFAULT_SIM_PATH,
                    param_overrides: dict[str, float] | None = None,
                    noiseless: bool | None = None, nees_every: int = 0, theta_target_rad: float = 0.8,
-                   distance_m: float = 2.0) -> InProcessResult:
+                   distance_m: float = 2.0, plant: Sequence[str] = (),
+                   sim_overrides: Sequence[str] = ()) -> InProcessResult:
     """Fly ``case`` in-process and record it.
 
     Parameters
@@ -102,12 +111,23 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     theta_target_rad, distance_m : the pitch-hover target and the sidestep/climb distance.
     nees_every : with EKF feedback, record the EKF's NEES and error state against the plant's
         truth (and its sensors' true biases) every this many steps (0: off).
+    plant : plant-only airframe changes, ``NAME=VALUE`` / ``NAME=xFACTOR`` (:mod:`sitl.perturb`),
+        after the sim file's ``plant.changes``; the autopilot's airframe is never changed.
+    sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
+        keeps the file's IMU rate and magnetic field, as the autopilot process does).
+
+    A bad ``plant``/``sim_overrides`` spec is a :class:`ConfigError`; a perturbed plant with no
+    hover trim a :class:`sitl.trim.TrimError` (both before the flight). During the flight nothing
+    escapes: an exception ends it with ``outcome`` ``exception:<Type>`` (message in ``error``); a
+    failsafe of the commander's monitor (:func:`_failsafe_monitor`) or a diverged truth state
+    (:func:`gcs_scripts.analysis.outcome.diverged_at`) ends it at that step (design.md §7.1).
     """
     airframe = Airframe.from_yaml(airframe_path)
     sim = load_sim_config(sim_path)
     if noiseless is None:
         noiseless = feedback == "truth"
     sim["sensors"]["noiseless"] = bool(noiseless)
+    setup = plant_setup(airframe, sim, plant, sim_overrides)
     params = ParamStore.load(values_path=params_path, persist=False,
                              context={"LOOP_HZ": float(sim["link"]["imu_rate_hz"])})
     for problem in params.load_problems:
@@ -118,29 +138,20 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                            theta_target_rad=theta_target_rad, distance_m=distance_m)
     duration_s = traj.duration_s if duration_s is None else float(duration_s)
 
-    plant = Plant.from_sim(airframe, sim, wind, seed)
+    plant = Plant.from_sim(setup.airframe, setup.sim, wind, seed)
     ref0 = traj.reference(0.0)
-    trim = plant.hover_trim(ref0.theta, ref0.psi)
+    trim = hover_trim_or_explain(plant, setup, ref0.theta, ref0.psi)  # the plant's own trim
     plant.reset(plant.hover_trim_state(ref0.pos_W, ref0.theta, ref0.psi))
     dt = 1.0 / float(sim["link"]["imu_rate_hz"])
     mag_W = frames.w_from_ned(np.asarray(sim["sensors"]["mag_field_ned"], dtype=float))
     core = FlightCore(airframe, params, mag_W, dt, feedback=feedback)
     core.reset(trim.command, trim.actuators)
 
-    # --- alignment at the trim, no wind yet ----------------------------------------------
-    real_wind = plant.wind
-    plant.wind = _NoWind()
-    frame = plant.frame()
-    wall0 = time.perf_counter()
-    guard = int(10.0 / dt)
-    while not core.aligned:
-        out = core.step(frame, None, armed=True)
-        frame = plant.step(out.cmd)
-        guard -= 1
-        if guard <= 0:
-            raise RuntimeError("estimator did not align within 10 s of simulated time")
-    plant.wind = real_wind
-    t_offset = plant.time_us
+    monitor = FailsafeMonitor(params)  # the commander's failsafes on the inputs the loop has
+    failsafes: list[str] = []
+    failsafe_t: list[float] = []
+    diverged: tuple[float, str] | None = None
+    error: BaseException | None = None
 
     n = int(round(duration_s / dt)) + 1
     # per-step records go to lists (appends are cheaper than numpy row writes); stacked after the loop
@@ -158,42 +169,78 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     nees, est_err = [], []
     check_ekf = nees_every > 0 and feedback == "ekf"
     zero3 = (0.0, 0.0, 0.0)
-    for k in range(n):
-        t_path = (frame.time_us - t_offset) * 1e-6
-        ref: Reference = traj.reference(t_path)
-        c0 = clock()
-        out = core.step(frame, ref, armed=True)
-        core_us[k] = (clock() - c0) * 1e6
-        tr = frame.truth
-        tt[k] = t_path
-        l_pos.append(tr.pos_W)
-        l_vel.append(tr.vel_W)
-        l_q.append(tr.q_WB)
-        l_pos_d.append(ref.pos_W)
-        ctrl = out.control
-        l_euler_d.append((ctrl.phi_d if ctrl is not None else 0.0, ref.theta, ref.psi))
-        nav = out.nav
-        if nav is not None:
-            l_est_pos.append(nav.pos_W)
-            l_est_euler.append(nav.euler)
-        else:
-            l_est_pos.append(zero3)
-            l_est_euler.append(zero3)
-        l_act.append(plant.actuator_state)
-        c = out.cmd
-        l_cmds.append((c.w1, c.tail, c.w3, c.a1, c.a3))
-        l_wind_vel.append(plant.wind_velocity_W)
-        l_wind_force.append(plant.wind_force_B)
-        if ctrl is not None:
-            v_ad[k] = ctrl.v_ad
-            sat[k] = ctrl.saturated
-        if check_ekf and k % nees_every == 0:
-            args = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
-            nees.append(core.ekf.nees(*args))
-            est_err.append(core.ekf.error_state(*args))
-        c0 = clock()
-        frame = plant.step(out.cmd)
-        plant_us[k] = (clock() - c0) * 1e6
+    wall0 = time.perf_counter()
+    acting = False
+    try:
+        # --- alignment at the trim, no wind yet ------------------------------------------
+        real_wind = plant.wind
+        plant.wind = _NoWind()
+        frame = plant.frame()
+        guard = int(10.0 / dt)
+        while not core.aligned:
+            out = core.step(frame, None, armed=True)
+            frame = plant.step(out.cmd)
+            guard -= 1
+            if guard <= 0:
+                raise RuntimeError("estimator did not align within 10 s of simulated time")
+        plant.wind = real_wind
+        t_offset = plant.time_us
+
+        for k in range(n):
+            t_path = (frame.time_us - t_offset) * 1e-6
+            ref: Reference = traj.reference(t_path)
+            c0 = clock()
+            out = core.step(frame, ref, armed=True)
+            core_us[k] = (clock() - c0) * 1e6
+            tr = frame.truth
+            tt[k] = t_path
+            l_pos.append(tr.pos_W)
+            l_vel.append(tr.vel_W)
+            l_q.append(tr.q_WB)
+            l_pos_d.append(ref.pos_W)
+            ctrl = out.control
+            l_euler_d.append((ctrl.phi_d if ctrl is not None else 0.0, ref.theta, ref.psi))
+            nav = out.nav
+            if nav is not None:
+                l_est_pos.append(nav.pos_W)
+                l_est_euler.append(nav.euler)
+            else:
+                l_est_pos.append(zero3)
+                l_est_euler.append(zero3)
+            l_act.append(plant.actuator_state)
+            c = out.cmd
+            l_cmds.append((c.w1, c.tail, c.w3, c.a1, c.a3))
+            l_wind_vel.append(plant.wind_velocity_W)
+            l_wind_force.append(plant.wind_force_B)
+            if ctrl is not None:
+                v_ad[k] = ctrl.v_ad
+                sat[k] = ctrl.saturated
+            if check_ekf and k % nees_every == 0:
+                args = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
+                nees.append(core.ekf.nees(*args))
+                est_err.append(core.ekf.error_state(*args))
+            why = sample_diverged(tr.pos_W, tr.q_WB, ref.pos_W)
+            if why is not None:
+                diverged = (t_path, why)
+                break
+            acting = False
+            for trig in monitor.check(frame.time_us, None, False, None, True, core.estimator_ok,
+                                      None if nav is None else nav.pos_W):
+                failsafes.append(trig.condition)
+                failsafe_t.append(t_path)
+                acting = acting or trig.action is not FailsafeAction.NONE
+            if acting:  # the commander would take over here (land, hold, disarm): the path ends
+                break
+            c0 = clock()
+            frame = plant.step(out.cmd)
+            plant_us[k] = (clock() - c0) * 1e6
+    except Exception as exc:  # noqa: BLE001 - a flight's failure is its outcome, never a traceback
+        error = exc
+    full = min(len(lst) for lst in lists.values()) == n and diverged is None and error is None and not acting
+    n = min(len(lst) for lst in lists.values())  # the steps recorded whole (all unless it ended early)
+    for lst in lists.values():
+        del lst[n:]
+    tt, v_ad, sat, core_us, plant_us = tt[:n], v_ad[:n], sat[:n], core_us[:n], plant_us[:n]
     rec = {k: np.array(lists[k], dtype=float).reshape(n, 3) for k in ("pos", "vel", "pos_d", "euler_d",
                                                                       "est_pos", "est_euler", "wind_vel",
                                                                       "wind_force")}
@@ -203,11 +250,18 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    dtype=float).reshape(n, 5)
     cmds = np.array(l_cmds, dtype=float).reshape(n, 5)
     wall = time.perf_counter() - wall0
+    detail: dict = {"failsafes": [{"kind": f, "t_s": t} for f, t in zip(failsafes, failsafe_t, strict=True)]}
+    if diverged is not None:
+        detail["diverged"] = {"t_s": diverged[0], "reason": diverged[1]}
+    if error is not None:
+        detail["error"] = f"{type(error).__name__}: {error}"
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
                            commands=cmds, v_ad=v_ad, saturated=sat, core_us=core_us, plant_us=plant_us,
                            nees=np.array(nees), est_err=np.array(est_err).reshape(-1, 15),
-                           sim_time_s=duration_s,
-                           wall_time_s=wall, **rec)
+                           sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
+                           wall_time_s=wall, plant=setup.description(),
+                           outcome=flight_outcome(failsafes, diverged is not None, error),
+                           outcome_detail=detail, **rec)
 
 
 def default_out_dir() -> Path:

@@ -63,6 +63,8 @@ class SitlPair:
         process warns on stderr.
     signing_key_file : the autopilot's ``--signing-key-file`` (MAVLink 2 signing on its GCS and
         API links), or None.
+    plant, sim_overrides : the plant's ``--plant NAME=VALUE|NAME=xFACTOR`` and ``--sim SECTION.KEY=VALUE``
+        (plant-only perturbations, design.md §3.7; the autopilot is started unchanged).
     """
 
     def __init__(
@@ -89,6 +91,8 @@ class SitlPair:
         cwd: Path | None = None,
         bind: str | None = None,
         signing_key_file: Path | None = None,
+        plant: Sequence[str] = (),
+        sim_overrides: Sequence[str] = (),
     ):
         self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
         src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
@@ -148,6 +152,14 @@ class SitlPair:
             self.sitl_argv += ["--noiseless"]
         if feedback == "truth":
             self.sitl_argv += ["--precise-truth"]
+        if isinstance(plant, str) or isinstance(sim_overrides, str):
+            raise ValueError("plant and sim_overrides must be sequences of specs, not one string")
+        for spec in plant:
+            self.sitl_argv += ["--plant", str(spec)]
+        for spec in sim_overrides:
+            if "=" not in str(spec):
+                raise ValueError(f"sim override {spec!r}: expected section.key=value")
+            self.sitl_argv += ["--sim", str(spec)]
         self.sitl_argv += list(sitl_args)
         self.echo = echo
         self.procs: list[Proc] = []  # every process started, in order (restarts append)

@@ -10,6 +10,7 @@ SITL defaults (4560, 14550, 14540) so every tool connects unconfigured, every so
 
 from __future__ import annotations
 
+import math
 import shutil
 import signal
 import sys
@@ -17,23 +18,49 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from autopilot.model.airframe import ConfigError
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
 from gcs_scripts.analysis import scoring
 from gcs_scripts.analysis.flight_record import from_inprocess
+from gcs_scripts.analysis.outcome import diverged_at, failsafe_kind, flight_outcome
 from gcs_scripts.analysis.plots import write_all
 from gcs_scripts.cli import parse_overrides
 from gcs_scripts.flight.cases import run_case
 from gcs_scripts.flight.inprocess import fly_in_process
 from gcs_scripts.flight.launch import SitlPair
-from gcs_scripts.flight.plan import FlightPlan
+from gcs_scripts.flight.plan import FlightAborted, FlightPlan
+from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
+from sitl.trim import TrimError
 
-__all__ = ["fly_udp", "fly_in_process_cmd", "run_sim", "report"]
+__all__ = ["fly_udp", "fly_in_process_cmd", "run_sim", "report", "plant_precheck"]
+
+
+def plant_precheck(args) -> PlantSetup:
+    """The plant's setup from ``--plant``/``--sim`` on the default files, its hover trim solved:
+    a bad spec or a plant with no trim fails here, before any process starts (ConfigError, TrimError)."""
+    from autopilot.model.airframe import Airframe
+    from autopilot.model.sim_config import load_sim_config
+    from sitl.plant import Plant
+
+    setup = plant_setup(Airframe.from_yaml(), load_sim_config(), args.plant, args.sim)
+    if setup.perturbed:
+        hover_trim_or_explain(Plant.from_sim(setup.airframe, setup.sim, "none", 0), setup)
+    return setup
 
 
 def fly_udp(args) -> int:
-    """``navig8 fly CASE``: the pair, the case's ground-station script over UDP, the report."""
+    """``navig8 fly CASE``: the pair, the case's ground-station script over UDP, the report.
+
+    Once the pair is up, the JSON is always written (exit 0): a flight the vehicle left (a
+    failsafe, a disarm) or that failed is scored NaN with its ``outcome`` (design.md §7.1)."""
     overrides = parse_overrides(args.set)
+    try:
+        setup = plant_precheck(args)
+    except (ConfigError, TrimError) as exc:
+        print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     out_dir = Path("out")
     out_dir.mkdir(exist_ok=True)
     truth = Path(tempfile.mkdtemp(prefix="navig8-truth-")) / "truth.csv"
@@ -45,30 +72,49 @@ def fly_udp(args) -> int:
         params_values=overrides,
         params_file=args.params,
         truth_log=truth,
+        plant=args.plant,
+        sim_overrides=args.sim,
     )
+    started = False
+    failure: Exception | None = None
+    wall0 = time.monotonic()
     try:
         with pair:
-            res = run_case(
-                args.case,
-                connect_str=pair.api_connect,
-                timeout_s=args.timeout,
-                plan=FlightPlan(),
-                truth_csv=str(truth),
-                feedback=args.feedback,
-                wind=args.wind,
-                seed=args.seed,
-                duration_s=args.duration,
-                progress=None,
-            )
+            started = True
+            try:
+                res = run_case(
+                    args.case,
+                    connect_str=pair.api_connect,
+                    timeout_s=args.timeout,
+                    plan=FlightPlan(),
+                    truth_csv=str(truth),
+                    feedback=args.feedback,
+                    wind=args.wind,
+                    seed=args.seed,
+                    duration_s=args.duration,
+                    progress=None,
+                )
+            except Exception as exc:  # noqa: BLE001 - the flight's failure is its outcome
+                failure = exc
     except RuntimeError as exc:
-        print(f"navig8: {exc}", file=sys.stderr)
-        return 1
+        if not started:
+            print(f"navig8: {exc}", file=sys.stderr)
+            return 1
+        failure = failure or exc
     finally:
         shutil.rmtree(truth.parent, ignore_errors=True)
+    if failure is not None:
+        return _report_failed_udp(args, failure, setup, time.monotonic() - wall0)
     if res.truth_source != "truth-csv":
         print(
             f"navig8: warning: scored against {res.truth_source}, not the plant's truth log", file=sys.stderr
         )
+    failsafes = list(res.json.get("failsafes", []))
+    rec = res.record
+    div = diverged_at(rec.pos_W, rec.euler, rec.pos_d_W)
+    detail = {"failsafes": [{"kind": k} for k in failsafes]}
+    if div is not None:
+        detail["diverged"] = {"t_s": float(rec.t_s[div[0]]), "reason": div[1]}
     return report(
         args,
         res.record,
@@ -76,46 +122,108 @@ def fly_udp(args) -> int:
         res.record.duration_s,
         res.wall_time_s,
         int(res.json.get("saturated_steps", 0)),
+        plant=setup.description(),
+        outcome=flight_outcome(failsafes, div is not None),
+        detail=detail,
     )
 
 
-def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int) -> int:
-    """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON and (unless
-    ``--no-plots``) the plots."""
-    score = scoring.score_flight(record)
+def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: float) -> int:
+    """The JSON of a UDP flight that did not fly its path to the end: NaN scores and the outcome,
+    ``failsafe:<kind>`` if the vehicle reported one, ``diverged`` if it left the flight otherwise
+    (:class:`FlightAborted`: it disarmed or changed mode), else ``exception:<Type>``."""
+    texts = getattr(failure, "statustexts", [])
+    failsafes = [k for k in (failsafe_kind(t) for t in texts) if k is not None]
+    aborted = isinstance(failure, FlightAborted)
+    detail = {"failsafes": [{"kind": k} for k in failsafes], "error": f"{type(failure).__name__}: {failure}"}
+    if aborted and not failsafes:
+        detail["diverged"] = {"reason": "the vehicle left the flight (disarmed or changed mode)"}
+    outcome = flight_outcome(failsafes, aborted, None if (aborted or failsafes) else failure)
+    print(f"navig8 fly {args.case}: the flight did not complete ({outcome}): "
+          f"{' '.join(str(failure).split())}", file=sys.stderr)
+    nan = {k: math.nan for k in scoring.AXES}
+    rec = scoring.result_json(case=args.case, transport="udp", feedback=args.feedback, wind=args.wind,
+                              seed=args.seed, sim_time_s=math.nan, wall_time_s=wall_s,
+                              score=scoring.Score(rmse=dict(nan), max_abs_error=dict(nan), n_samples=0),
+                              saturated_steps=0)
+    rec.update(plant=setup.description(), outcome=outcome, outcome_detail=detail)
+    out = args.json or Path("out") / f"{args.case}-udp.json"
+    scoring.write_json(out, rec)
+    print(f"result JSON: {out}")
+    return 0
+
+
+def _score(record) -> scoring.Score:
+    """The record's score; a record with non-finite samples (a diverged flight) is scored over its
+    finite ones, an empty one is NaN."""
+    try:
+        return scoring.score_flight(record)
+    except ValueError:
+        pass
+    err = scoring.tracking_errors(record.window(0.0, None))
+    err = err[np.all(np.isfinite(err), axis=1)]
+    if len(err):
+        return scoring.score_errors(err)
+    nan = {k: math.nan for k in scoring.AXES}
+    return scoring.Score(rmse=dict(nan), max_abs_error=dict(nan), n_samples=0)
+
+
+def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
+           plant: dict | None = None, outcome: str = "ok", detail: dict | None = None) -> int:
+    """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
+    ``outcome``, design.md §7.1) and (unless ``--no-plots``) the plots."""
+    score = _score(record)
     label = f"{transport}/{args.feedback}"
     print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
           f"transport={transport}; {sim_time_s:.1f} s simulated in {wall_time_s:.1f} s "
           f"({sim_time_s / max(wall_time_s, 1e-9):.1f}x real time)")
+    if plant:
+        print(f"plant-only changes: {plant}")
     print(scoring.format_table(score, label=label))
+    print(f"outcome: {outcome}")
     out = args.json or Path("out") / f"{args.case}-{transport}.json"
     rec = scoring.result_json(case=args.case, transport=transport, feedback=args.feedback, wind=args.wind,
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
+    rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
     scoring.write_json(out, rec)
     print(f"result JSON: {out}")
-    if not args.no_plots:
-        paths = write_all(record, args.plots)
-        print(f"plots: {len(paths)} PNGs in {args.plots}/")
+    if not args.no_plots and score.n_samples:
+        try:
+            paths = write_all(record, args.plots)
+        except (ValueError, OverflowError) as exc:  # a diverged record may not plot
+            print(f"navig8: warning: no plots ({exc})", file=sys.stderr)
+        else:
+            print(f"plots: {len(paths)} PNGs in {args.plots}/")
     return 0
 
 
 def fly_in_process_cmd(args) -> int:
-    """``navig8 fly CASE --in-process``: plant and flight core in one loop, then the report."""
+    """``navig8 fly CASE --in-process``: plant and flight core in one loop, then the report
+    (an exception in the flight is its outcome, design.md §7.1: the JSON is written, exit 0)."""
     try:
         res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
                              duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
-                             param_overrides=parse_overrides(args.set))
-    except (ConfigError, ParamError) as exc:
-        print(f"navig8: {exc}", file=sys.stderr)
+                             param_overrides=parse_overrides(args.set), plant=args.plant,
+                             sim_overrides=args.sim)
+    except (ConfigError, ParamError, TrimError) as exc:
+        print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    if res.outcome.startswith("exception:"):
+        print(f"navig8: the flight raised {res.outcome_detail.get('error', res.outcome)}", file=sys.stderr)
     record = from_inprocess(res)
     sat = int(res.saturated.sum())
-    return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat)
+    return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
+                  outcome=res.outcome, detail=res.outcome_detail)
 
 
 def run_sim(args) -> int:
     """``navig8 sim``: the pair on PX4's default ports, paced, until Ctrl-C."""
+    try:
+        plant_precheck(args)
+    except (ConfigError, TrimError) as exc:
+        print(f"navig8 sim: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     pair = SitlPair(
         wind=args.wind,
         seed=args.seed,
@@ -127,6 +235,8 @@ def run_sim(args) -> int:
         instance=args.instance,
         bind=getattr(args, "bind", None),
         signing_key_file=getattr(args, "signing_key", None),
+        plant=getattr(args, "plant", ()),
+        sim_overrides=getattr(args, "sim", ()),
     )
     stop = {"flag": False}
 

@@ -21,8 +21,13 @@ Feedback modes:
 Nothing escapes a step (design.md §5.2): the EKF catches its own faults (and reports them as
 divergence); the control step is guarded here: an exception in it, or a non-finite command,
 holds the last good command and is counted (:attr:`FlightCore.control_faults`,
-:attr:`FlightCore.control_held`); :attr:`FlightCore.controller_ok` is False while it lasts. A
-non-finite estimate makes :attr:`FlightCore.estimator_ok` False and the estimate unusable
+:attr:`FlightCore.control_held`); :attr:`FlightCore.controller_ok` is False while it lasts, and
+while the controller is not tracking (the failure detector: the time spent with the estimated
+roll or pitch further than FD_FAIL_R / FD_FAIL_P from its command, or the position further than
+FD_FAIL_POS from the reference and moving away at more than FD_FAIL_POS per second, less a
+quarter of the time within, reaches FD_FAIL_T; the commander's
+controller failsafe acts COM_CTL_FAIL_T later). A non-finite estimate
+makes :attr:`FlightCore.estimator_ok` False and the estimate unusable
 (:attr:`FlightCore.estimate_usable`: the estimator failsafe terminates instead of landing).
 
 The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
@@ -128,7 +133,11 @@ class FlightCore:
         self.control_faults = 0
         self.control_held = 0
         self.control_fault = ""
-        self.controller_ok = True     # False while the command is being held (design.md §5.2)
+        self._holding = False         # the command is being held (design.md §5.2)
+        self.tracking = ""            # why the failure detector says the controller is not tracking
+        self._fd_bad_s = 0.0          # the failure detector's leaky time beyond its bounds [s]
+        self._fd_why = ""
+        self._fd = self._fd_limits()
         self._nav_finite = True
         self._last_good: ActuatorCommand | None = None
 
@@ -139,7 +148,18 @@ class FlightCore:
     def _refresh_gains(self) -> None:
         if self._gains_dirty:
             self.controller.set_gains(ControlGains.from_params(self.params))
+            self._fd = self._fd_limits()
             self._gains_dirty = False
+
+    def _fd_limits(self) -> tuple[float, float, float, float]:
+        p = self.params
+        return (math.radians(p["FD_FAIL_R"]), math.radians(p["FD_FAIL_P"]), float(p["FD_FAIL_POS"]),
+                float(p["FD_FAIL_T"]))
+
+    @property
+    def controller_ok(self) -> bool:
+        """The controller makes its commands (none held) and tracks them (the failure detector)."""
+        return not self._holding and not self.tracking
 
     def reset(self, hold_cmd: ActuatorCommand, actuator_state: ActuatorState) -> None:
         """Start over: forget the alignment; until aligned, command ``hold_cmd``.
@@ -154,7 +174,9 @@ class FlightCore:
         self._controller_ready = False
         self.ekf = Navig8EKF(EkfConfig.from_params(self.params, self.mag_field_W, self.airframe.gravity))
         self.last = None
-        self.controller_ok = True
+        self._holding = False
+        self.tracking = ""
+        self._fd_bad_s = 0.0
         self._nav_finite = True
         self._last_good = None
 
@@ -227,7 +249,9 @@ class FlightCore:
             out = CoreOutput(cmd=self._hold(t), nav=nav, control=None, aligned=False)
         elif ref is None or not armed:
             self._controller_ready = False
-            self.controller_ok = True
+            self._holding = False
+            self.tracking = ""
+            self._fd_bad_s = 0.0
             out = CoreOutput(
                 cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav, control=None, aligned=True
             )
@@ -260,10 +284,11 @@ class FlightCore:
         if good:
             cmd = ActuatorCommand(t, w1, tl, w3, a1, a3, True)
             self._last_good = cmd
-            self.controller_ok = True
+            self._holding = False
+            self.tracking = self._failure_detector(nav, ctrl, ref)
         else:
             self.control_held += 1
-            self.controller_ok = False
+            self._holding = True
             h = self._last_good if self._last_good is not None else self._hold(t)
             cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True)
         return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
@@ -271,6 +296,33 @@ class FlightCore:
     def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
         """:meth:`estimate` then :meth:`control` (the in-process loop's whole step)."""
         return self.control(frame, self.estimate(frame), ref, armed)
+
+    def _failure_detector(self, nav: NavState, ctrl: ControlOutput, ref: Reference) -> str:
+        """'' while the controller tracks; else what it failed to track last (design.md §5.2):
+        a leaky timer, up by dt beyond a bound, down by dt/4 within, trips at FD_FAIL_T."""
+        r_max, p_max, pos_max, t_max = self._fd
+        e = nav.euler
+        why = ""
+        if r_max > 0.0 and abs(math.remainder(e[0] - ctrl.phi_d, math.tau)) > r_max:
+            why = "roll error"
+        elif p_max > 0.0 and abs(math.remainder(e[1] - ctrl.theta_d, math.tau)) > p_max:
+            why = "pitch error"
+        elif pos_max > 0.0:
+            p, v, r, vr = nav.pos_W.tolist(), nav.vel_W.tolist(), ref.pos_W.tolist(), ref.vel_W.tolist()
+            ex, ey, ez = p[0] - r[0], p[1] - r[1], p[2] - r[2]
+            err = math.sqrt(ex * ex + ey * ey + ez * ez)
+            # growing at more than pos_max per second: d|e|/dt = e·(v - v_ref) / |e|
+            rate_x_err = ex * (v[0] - vr[0]) + ey * (v[1] - vr[1]) + ez * (v[2] - vr[2])
+            if err > pos_max and rate_x_err > pos_max * err:
+                why = "position error"
+        if why:
+            self._fd_bad_s += self.dt_s
+            self._fd_why = why
+        elif self._fd_bad_s > 0.0:
+            self._fd_bad_s = max(0.0, self._fd_bad_s - 0.25 * self.dt_s)
+        if self._fd_bad_s >= t_max:
+            return self._fd_why
+        return "" if self._fd_bad_s < 0.5 * t_max or not self.tracking else self.tracking
 
     @property
     def estimator_ok(self) -> bool:
@@ -297,8 +349,10 @@ class FlightCore:
     def failure_reason(self) -> str:
         """Why the core is unhealthy ('' if healthy): the EKF's reason, starvation, a
         non-finite estimate, or the controller holding its command."""
-        if not self.controller_ok:
+        if self._holding:
             return "controller: command held" + (f" ({self.control_fault})" if self.control_fault else "")
+        if self.tracking:
+            return f"controller: {self.tracking} beyond its failure-detector bound"
         if not self.aligned:
             return "not aligned"
         if self.feedback == "truth":

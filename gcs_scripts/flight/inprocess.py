@@ -72,7 +72,8 @@ class InProcessResult:
     wall_time_s: float
     plant: dict = field(default_factory=dict)       # the perturbation applied (sitl.perturb.describe)
     outcome: str = "ok"                             # ok | failsafe:<kind> | diverged | exception:<Type>
-    #: failsafes [{kind, t_s}], diverged {t_s, reason}, error "Type: message"
+    #: failsafes [{kind, t_s, action}], diverged {t_s, reason}, error "Type: message", estimator {reason,
+    #: horizon_s, fix_stale, resets, faults, singular, control_held} (EKF feedback, at the end)
     outcome_detail: dict = field(default_factory=dict)
 
     @property
@@ -86,6 +87,15 @@ class _NoWind:
     def update(self, t_s, pos_W, vel_W, R_WB):
         z = np.zeros(3)
         return z, z
+
+
+def _failsafe_action(trig, core: FlightCore, params: ParamStore) -> str:
+    """The action the commander takes for ``trig`` (autopilot.commander.vehicle): its parameter's,
+    or ``terminate`` for an estimator failure on an unusable estimate (COM_EKF_TERM, design.md §5.2)."""
+    if (trig.condition == "estimator_failure" and not core.estimate_usable
+            and int(params["COM_EKF_TERM"]) == 1 and trig.action is not FailsafeAction.NONE):
+        return "terminate"
+    return trig.action.name.lower()
 
 
 def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ekf", seed: int = 1,
@@ -150,6 +160,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     monitor = FailsafeMonitor(params)  # the commander's failsafes on the inputs the loop has
     failsafes: list[str] = []
     failsafe_t: list[float] = []
+    failsafe_act: list[str] = []
     diverged: tuple[float, str] | None = None
     error: BaseException | None = None
 
@@ -225,9 +236,10 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 break
             acting = False
             for trig in monitor.check(frame.time_us, None, False, None, True, core.estimator_ok,
-                                      None if nav is None else nav.pos_W):
+                                      None if nav is None else nav.pos_W, 1.0, core.controller_ok):
                 failsafes.append(trig.condition)
                 failsafe_t.append(t_path)
+                failsafe_act.append(_failsafe_action(trig, core, params))
                 acting = acting or trig.action is not FailsafeAction.NONE
             if acting:  # the commander would take over here (land, hold, disarm): the path ends
                 break
@@ -250,7 +262,14 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    dtype=float).reshape(n, 5)
     cmds = np.array(l_cmds, dtype=float).reshape(n, 5)
     wall = time.perf_counter() - wall0
-    detail: dict = {"failsafes": [{"kind": f, "t_s": t} for f, t in zip(failsafes, failsafe_t, strict=True)]}
+    detail: dict = {"failsafes": [{"kind": f, "t_s": t, "action": a}
+                                  for f, t, a in zip(failsafes, failsafe_t, failsafe_act, strict=True)]}
+    if feedback == "ekf" and core.aligned:
+        h = core.health()
+        detail["estimator"] = {"reason": h.diverged_reason or ("starved" if h.starved else ""),
+                               "horizon_s": h.horizon_s, "fix_stale": h.fix.stale, "resets": h.resets,
+                               "faults": h.faults, "singular": h.fix.singular + h.mag.singular
+                               + h.baro.singular, "control_held": core.control_held}
     if diverged is not None:
         detail["diverged"] = {"t_s": diverged[0], "reason": diverged[1]}
     if error is not None:

@@ -203,7 +203,7 @@ params:
     values: {0: "always COM_EKF_ACT", 1: "terminate (disarm) when the estimate cannot be flown on"}
     description: On estimator failure, flight termination instead of COM_EKF_ACT when the estimate is unusable (non-finite, attitude covariance beyond EKF_DIV_ATT_SD, a numerical fault in the filter, or the controller failing); also escalates an estimator failsafe already in progress.
   COM_CTL_FAIL_T:
-    default: 0.1
+    default: 0.05
     min: 0.0
     max: 10.0
     unit: s
@@ -216,6 +216,30 @@ params:
     type: int
     values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
     description: Action on controller failure (default disarm, flight termination - no mode can be flown without the controller).
+  FD_FAIL_R:
+    default: 35.0
+    min: 0.0
+    max: 180.0
+    unit: deg
+    description: Failure detector bound on the roll error, estimated roll minus the commanded roll phi_d (0 = off; PX4's FD_FAIL_R bounds the roll itself). See FD_FAIL_T.
+  FD_FAIL_P:
+    default: 35.0
+    min: 0.0
+    max: 180.0
+    unit: deg
+    description: Failure detector bound on the pitch error, estimated pitch minus the commanded pitch theta_d after its cap (0 = off). See FD_FAIL_T.
+  FD_FAIL_POS:
+    default: 2.0
+    min: 0.0
+    max: 1000.0
+    unit: m
+    description: Failure detector bound on the position error, estimate minus reference, while it grows faster than this per second (0 = off). An error that is shrinking (a far offboard setpoint being flown to) never counts. See FD_FAIL_T.
+  FD_FAIL_T:
+    default: 0.2
+    min: 0.01
+    max: 10.0
+    unit: s
+    description: The failure detector trips (controller failure, then COM_CTL_FAIL_T and COM_CTL_ACT) when the time spent beyond an FD_FAIL_* bound, less a quarter of the time spent within them (never below 0), reaches this - a growing oscillation trips it, one reference step's transient does not.
   GF_MAX_HOR_DIST:
     default: 100.0
     min: 0.0

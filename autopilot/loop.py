@@ -234,17 +234,16 @@ class Lockstep:
                                  mavlink.MAV_SEVERITY_CRITICAL)
 
     def _report_control(self) -> None:
-        """STATUSTEXT when the flight core starts holding its command (an exception or a
-        non-finite command in the control step, design.md §5.2), once per episode."""
+        """STATUSTEXT when the flight core's controller starts failing (its command held: an
+        exception or a non-finite command; or the failure detector tripped, design.md §5.2), and
+        when it is back while armed."""
         core = self.core
         self._ctl_was_ok = core.controller_ok
-        if core.controller_ok:
-            self._statustext(f"Controller: commands again ({core.control_held} steps held so far)",
-                             mavlink.MAV_SEVERITY_INFO)
-        else:
-            self._statustext("Controller: command held" + (f": {core.control_fault}" if core.control_fault
-                                                           else " (non-finite input or command)"),
-                             mavlink.MAV_SEVERITY_CRITICAL)
+        if not core.controller_ok:
+            why = core.failure_reason.removeprefix("controller: ")
+            self._statustext(f"Controller failing: {why}"[:200], mavlink.MAV_SEVERITY_CRITICAL)
+        elif self.vehicle.armed:
+            self._statustext("Controller ok again", mavlink.MAV_SEVERITY_INFO)
 
     # --- the loop ------------------------------------------------------------------------------
     def poll_once(self, timeout_s: float = 0.02) -> None:

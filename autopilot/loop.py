@@ -219,12 +219,11 @@ class Lockstep:
             self._horizon_reported = st.horizon_s
         elif st.horizon_s > self._horizon_reported:
             self._horizon_reported = st.horizon_s
-            self._statustext(f"Estimator: fusion horizon grown to {st.horizon_s * 1e3:.0f} ms (sensor delay)",
+            self._statustext(f"EKF horizon grown to {st.horizon_s * 1e3:.0f} ms (sensor delay)",
                              mavlink.MAV_SEVERITY_INFO)
         if st.fix_stale and not self._stale_reported and st.starved_fix:
             self._stale_reported = True
-            self._statustext(f"Estimator: position fixes older than the {st.horizon_s * 1e3:.0f} ms horizon "
-                             f"dropped ({st.fix_stale}); raise EKF_HORIZON_MAX",
+            self._statustext(f"EKF: {st.fix_stale} fixes older than {st.horizon_s * 1e3:.0f} ms horizon",
                              mavlink.MAV_SEVERITY_CRITICAL)
         if st.faults != self._faults_reported:
             first = self._faults_reported == 0
@@ -240,7 +239,7 @@ class Lockstep:
         core = self.core
         self._ctl_was_ok = core.controller_ok
         if not core.controller_ok:
-            why = core.failure_reason.removeprefix("controller: ")
+            why = core.tracking or "command held" + (f" ({core.control_fault})" if core.control_fault else "")
             self._statustext(f"Controller failing: {why}"[:200], mavlink.MAV_SEVERITY_CRITICAL)
         elif self.vehicle.armed:
             self._statustext("Controller ok again", mavlink.MAV_SEVERITY_INFO)

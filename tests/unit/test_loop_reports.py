@@ -44,7 +44,8 @@ def test_horizon_growth_is_reported_once_per_growth_and_the_start_value_not_at_a
     assert lp.outbox.texts == []
     lp._report_fusion(_status(horizon_s=0.1, fix_stale=5))
     lp._report_fusion(_status(horizon_s=0.1, fix_stale=5))
-    assert lp.outbox.texts == ["Estimator: fusion horizon grown to 100 ms (sensor delay)"]
+    assert len(lp.outbox.texts[0]) <= 50
+    assert lp.outbox.texts == ["EKF horizon grown to 100 ms (sensor delay)"]
 
 
 def test_fixes_older_than_the_horizon_that_starve_the_filter_are_reported_once():
@@ -52,8 +53,7 @@ def test_fixes_older_than_the_horizon_that_starve_the_filter_are_reported_once()
     lp._report_fusion(_status())
     for n in range(1, 60):
         lp._report_fusion(_status(fix_stale=n, starved_fix=n > 50))
-    assert lp.outbox.texts == ["Estimator: position fixes older than the 20 ms horizon dropped (51); "
-                               "raise EKF_HORIZON_MAX"]
+    assert lp.outbox.texts == ["EKF: 51 fixes older than 20 ms horizon"]
 
 
 def test_a_caught_estimator_fault_is_reported_once_with_its_exception():
@@ -65,9 +65,12 @@ def test_a_caught_estimator_fault_is_reported_once_with_its_exception():
 
 
 def test_the_controller_failing_and_back_are_reported():
-    lp = _loop(controller_ok=False, failure_reason="controller: roll error beyond its failure-detector bound")
+    lp = _loop(controller_ok=False, tracking="roll error", control_fault="")
     lp._report_control()
-    lp.core.controller_ok = True
+    lp.core.controller_ok, lp.core.tracking = True, ""
     lp._report_control()
-    assert lp.outbox.texts == ["Controller failing: roll error beyond its failure-detector bound",
-                               "Controller ok again"]
+    lp.core.controller_ok, lp.core.control_fault = False, "ZeroDivisionError: float division by zero"
+    lp._report_control()
+    assert lp.outbox.texts == ["Controller failing: roll error", "Controller ok again",
+                               "Controller failing: command held (ZeroDivisionError: float division by zero)"]
+    assert all(len(t) <= 50 for t in lp.outbox.texts[:2])        # one STATUSTEXT each, not chunks

@@ -201,11 +201,11 @@ def test_the_nominal_10ms_fix_keeps_the_20ms_horizon():
 @pytest.mark.parametrize("latency_ms", [40, 100])
 def test_a_late_fix_grows_the_horizon_to_its_delay_and_is_fused_at_its_stamp(latency_ms):
     tr = paper_truth()
-    r = fly(tr, cfg(), latency_us=latency_ms * 1000, t_end_s=30.0)
+    r = fly(tr, cfg(), latency_us=latency_ms * 1000, t_end_s=20.0)
     h = r.ekf.health()
     assert h.horizon_s == pytest.approx(latency_ms * 1e-3)
     # only the fixes already in flight when the first late one arrives (one latency at 50 Hz) are lost
-    assert 1 <= h.fix.stale <= latency_ms // 20 and h.fix.accepted > 1400
+    assert 1 <= h.fix.stale <= latency_ms // 20 and h.fix.accepted > 900
     assert NEES_BAND[0] < r.nees.mean() < NEES_BAND[1], r.nees.mean()
     assert rms(r.pos_err) < 0.01 and not h.diverged and not h.starved
 

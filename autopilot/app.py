@@ -18,6 +18,8 @@ from autopilot.commander.vehicle import Vehicle
 from autopilot.core import FlightCore, warm_up
 from autopilot.loop import Lockstep
 from autopilot.mavlink.commands import CommandService
+from autopilot.mavlink.component_metadata import ComponentMetadata
+from autopilot.mavlink.ftp_service import FtpService, ftp_files
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.heartbeat import HeartbeatService
 from autopilot.mavlink.messages import MessageRegistry
@@ -107,7 +109,8 @@ class Autopilot(Lockstep):
         self.mission_service = MissionService(self.missions, self.outbox, sysid, compid, self.home)
         self.param_service = ParamService(self.params, self.outbox, sysid, compid, PARAMS_PER_TICK)
         self.heartbeat = HeartbeatService(
-            self.outbox, self.registry, self.vehicle, self.params, sysid, compid
+            self.outbox, self.registry, self.vehicle, self.params, sysid, compid,
+            capabilities=mavlink.MAV_PROTOCOL_CAPABILITY_FTP,
         )
         self.commands = CommandService(self.outbox, self.registry, self.vehicle, self.home, sysid, compid)
         self.offboard = OffboardService(self.outbox, self.vehicle, self.params, sysid, compid)
@@ -118,6 +121,11 @@ class Autopilot(Lockstep):
         )
         self.vehicle_services = [self.heartbeat, self.commands, self.offboard, self.telemetry, self.registry]
         self.wall_services = [self.param_service, self.mission_service]
+        # MAVLink FTP (read-only: the parameter set, the component metadata files; design.md §6.2)
+        self.files = ftp_files(self.params)
+        self.component_metadata = ComponentMetadata(self.params.specs, self.files, self.registry, compid,
+                                                    self.heartbeat.version)
+        self.wall_services.append(FtpService(self.files, self.outbox, sysid, compid))
         self.sim = SimLink(
             cfg.sim_bind[0],
             cfg.sim_bind[1],

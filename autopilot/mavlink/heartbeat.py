@@ -2,8 +2,11 @@
 
 mavlink.io "Heartbeat/Connection Protocol": HEARTBEAT at 1 Hz from component 1
 (MAV_COMP_ID_AUTOPILOT1), ``type`` MAV_TYPE_TRICOPTER (ground stations show multirotor
-controls), ``autopilot`` MAV_AUTOPILOT_GENERIC, ``base_mode`` with CUSTOM_MODE_ENABLED and
-SAFETY_ARMED (:func:`autopilot.commander.modes.base_mode_flags`), ``custom_mode`` in PX4's main/sub layout,
+controls), ``autopilot`` MAV_AUTOPILOT_PX4 (the identity every client decodes the PX4 custom
+modes by: QGroundControl's PX4 plugin, pymavlink's ``mode_string_v10`` and MAVProxy's ``mode``,
+MAVSDK; with MAV_AUTOPILOT_GENERIC they show a number, docs/mavlink.md "Ground stations"),
+``base_mode`` with CUSTOM_MODE_ENABLED and SAFETY_ARMED
+(:func:`autopilot.commander.modes.base_mode_flags`), ``custom_mode`` in PX4's main/sub layout,
 ``system_status`` STANDBY (disarmed), ACTIVE (armed) or CRITICAL (armed with a failsafe active);
 with the simulator link lost (no sensor data: the vehicle cannot navigate) EMERGENCY when armed
 and CRITICAL when disarmed (design.md §6.3).
@@ -19,7 +22,12 @@ any message object, and a ground station needs that dialect to decode them.
 
 "Camera/Autopilot version": AUTOPILOT_VERSION with the capabilities actually implemented:
 MAVLINK2, PARAM_ENCODE_BYTEWISE, MISSION_INT, COMMAND_INT, SET_POSITION_TARGET_LOCAL_NED,
-SET_ATTITUDE_TARGET (pitch only, see offboard.py).
+SET_ATTITUDE_TARGET (pitch only, see offboard.py), and what the shell adds for the services it
+wires (FTP, :mod:`autopilot.mavlink.ftp_service`). As a PX4 identity, ``flight_sw_version`` is
+the PX4 release whose interface the autopilot follows (:data:`PX4_INTERFACE_VERSION`: custom
+modes, standard modes, command and parameter-protocol behaviour; QGroundControl's PX4 plugin
+warns about releases older than it supports), and ``middleware_sw_version`` is Navig8's own
+version, both ``major<<24 | minor<<16 | patch<<8 | FIRMWARE_VERSION_TYPE``.
 """
 
 from __future__ import annotations
@@ -32,13 +40,17 @@ from autopilot.mavlink.service import Outbox, Peer, mavlink
 from autopilot.mavlink.validate import integral
 from autopilot.params.store import ParamStore
 
-__all__ = ["HeartbeatService", "statustext", "CAPABILITIES", "STATUSTEXT_LEN", "HEARTBEAT_HZ"]
+__all__ = ["HeartbeatService", "statustext", "CAPABILITIES", "STATUSTEXT_LEN", "HEARTBEAT_HZ",
+           "PX4_INTERFACE_VERSION"]
 
 M = mavlink
 HEARTBEAT_HZ = 1.0  # mavlink.io heartbeat protocol: 1 Hz
 STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
 MODE_NAME_LEN = 35  # AVAILABLE_MODES.mode_name is char[35] (null-terminated)
 MAVLINK_VERSION = 3  # HEARTBEAT.mavlink_version for MAVLink 2
+#: AUTOPILOT_VERSION.flight_sw_version: the PX4 release whose interface is followed (the first
+#: with the standard modes protocol, AVAILABLE_MODES / CURRENT_MODE).
+PX4_INTERFACE_VERSION = "1.15.0"
 
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -80,12 +92,16 @@ class HeartbeatService:
     params : for SR_CURRENT_MODE.
     sysid, compid : ours (compid 1 = MAV_COMP_ID_AUTOPILOT1).
     version : software version for AUTOPILOT_VERSION (``"major.minor.patch"``).
+    capabilities : MAV_PROTOCOL_CAPABILITY bits of the services the shell wired, added to
+        :data:`CAPABILITIES` (FTP when the FTP server runs).
     """
 
     def __init__(self, outbox: Outbox, registry: MessageRegistry, vehicle, params: ParamStore,
-                 sysid: int, compid: int = M.MAV_COMP_ID_AUTOPILOT1, version: str = "0.1.0"):
+                 sysid: int, compid: int = M.MAV_COMP_ID_AUTOPILOT1, version: str = "0.1.0",
+                 capabilities: int = 0):
         self.outbox, self.registry, self.vehicle, self.params = outbox, registry, vehicle, params
         self.sysid, self.compid, self.version = sysid, compid, version
+        self.capabilities = CAPABILITIES | int(capabilities)
         self.gcs_peers: dict[Peer, int] = {}  # peer -> last GCS heartbeat [µs]
         self._announced_mode = None
         registry.register_stream(M.MAVLINK_MSG_ID_HEARTBEAT, lambda now: [self.heartbeat()],
@@ -107,15 +123,18 @@ class HeartbeatService:
             status = M.MAV_STATE_CRITICAL
         else:
             status = M.MAV_STATE_ACTIVE
-        return M.MAVLink_heartbeat_message(M.MAV_TYPE_TRICOPTER, M.MAV_AUTOPILOT_GENERIC,
+        return M.MAVLink_heartbeat_message(M.MAV_TYPE_TRICOPTER, M.MAV_AUTOPILOT_PX4,
                                            base_mode_flags(v.mode, v.armed), v.mode.custom_mode, status,
                                            MAVLINK_VERSION)
 
     def autopilot_version(self) -> mavlink.MAVLink_autopilot_version_message:
         uid = (self.sysid << 8) | self.compid  # unique per vehicle on one machine
         z8 = [0] * 8
-        return M.MAVLink_autopilot_version_message(CAPABILITIES, _version_word(self.version), 0, 0, 0,
-                                                   z8, z8, z8, 0, 0, uid, [0] * 18)
+        return M.MAVLink_autopilot_version_message(
+            capabilities=self.capabilities, flight_sw_version=_version_word(PX4_INTERFACE_VERSION),
+            middleware_sw_version=_version_word(self.version), os_sw_version=0, board_version=0,
+            flight_custom_version=z8, middleware_custom_version=z8, os_custom_version=z8, vendor_id=0,
+            product_id=0, uid=uid, uid2=[0] * 18)
 
     def current_mode(self) -> dev.MAVLink_current_mode_message:
         v = self.vehicle

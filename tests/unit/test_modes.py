@@ -70,7 +70,7 @@ def test_heartbeat_identity_and_mode():
     s = Stack()
     s.step()
     hb = next(m for m in s.drain() if m.get_type() == "HEARTBEAT")
-    assert hb.type == M.MAV_TYPE_TRICOPTER and hb.autopilot == M.MAV_AUTOPILOT_GENERIC
+    assert hb.type == M.MAV_TYPE_TRICOPTER and hb.autopilot == M.MAV_AUTOPILOT_PX4
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.custom_mode == FlightMode.LOITER.custom_mode and hb.system_status == M.MAV_STATE_STANDBY

@@ -5,7 +5,9 @@
   and home, gets and sets a parameter, arms, takes off, flies an offboard position setpoint,
   lands. One ``asyncio.run`` with a total timeout; each wait is a bounded subscription.
 * **MAVProxy**, headless (``--daemon --non-interactive``, HOME and MPLCONFIGDIR in tmp_path):
-  fetches every parameter and sets one, checked in the values file and over pymavlink.
+  fetches every parameter by MAVLink FTP (``@PARAM/param.pck``, within 3 s), lists the modes and
+  shows the current one by name, changes the mode, sets a parameter (checked in the values file
+  and over pymavlink).
   MAVProxy's pip dependencies pull in opencv and vtk (~1.3 GB) that a headless run never
   imports: the README's test command and CI install it with ``--no-deps`` (pyserial and future
   come with the test extra); without it the test is skipped, saying so.
@@ -18,6 +20,7 @@ import importlib.util
 import math
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -121,25 +124,45 @@ def test_mavsdk_connects_reads_telemetry_and_params_arms_takes_off_flies_offboar
 MAVPROXY_MISSING = importlib.util.find_spec("MAVProxy") is None
 
 
+#: What MAVProxy's "param fetch" over MAVLink FTP may take, from the first HEARTBEAT it hears [s wall].
+MAVPROXY_FTP_FETCH_S = 3.0
+
+
 @pytest.mark.skipif(MAVPROXY_MISSING, reason="MAVProxy not installed (pip install --no-deps MAVProxy; "
                                              "see README: Real ground-station clients)")
-def test_mavproxy_headless_fetches_every_parameter_and_sets_one(start_pair, tmp_path):
+def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_modes_and_sets_a_parameter(
+        start_pair, tmp_path):
     pair = start_pair()
     home_dir = tmp_path / "home"
     home_dir.mkdir()
     mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
     argv = [mavproxy] if mavproxy else [sys.executable, "-m", "MAVProxy.mavproxy"]
-    # No MAVLink FTP (else a ~12 s wait before the fallback). MAVProxy only sets a parameter it
-    # has fetched, so the set repeats until the list is in; "param show" prints its cache,
-    # which follows the vehicle's PARAM_VALUE echoes.
-    cmds = ("module unload ftp; param fetch; repeat add 0.5 param set MPC_TKO_SPEED 1.75; "
-            "repeat add 0.5 param show MPC_TKO_SPEED")
+    # "param fetch" reads @PARAM/param.pck over MAVLink FTP. MAVProxy only sets a parameter it
+    # has fetched, so the set repeats until the list is in; "param show" prints its cache, which
+    # follows the vehicle's PARAM_VALUE echoes. "mode" lists the modes once the vehicle is known
+    # (the commands run at start, before). MAVProxy 1.8.75's "mode NAME" cannot set a PX4 mode
+    # (it hands pymavlink's px4_map tuple to set_mode: "required argument is not a float", before
+    # anything is sent), so the mode is set with DO_SET_MODE in PX4 form, what "mode" would send.
+    main, sub = 3, 0  # POSCTL
+    cmds = ("param fetch; repeat add 1 mode; repeat add 0.5 param set MPC_TKO_SPEED 1.75; "
+            f"repeat add 0.5 param show MPC_TKO_SPEED; repeat add 1 long DO_SET_MODE 1 {main} {sub}")
     proc = Proc([*argv, f"--master=udpin:127.0.0.1:{pair.api_port}", "--daemon", "--non-interactive",
                  "--source-system=250", "--state-basedir", str(tmp_path), "--nowait", f"--cmd={cmds}"],
                 env={"HOME": str(home_dir), "MPLCONFIGDIR": str(tmp_path / "mpl")}, cwd=tmp_path)
     with proc:
-        proc.wait_for_line(rf"Received {len(load_schema())} parameters", timeout_s=60)
+        proc.wait_for_line(r"Detected vehicle", timeout_s=60)
+        t0 = time.monotonic()
+        proc.wait_for_line(rf"Received {len(load_schema())} parameters \(ftp\)", timeout_s=30)
+        fetch_s = time.monotonic() - t0
+        print(f"MAVProxy param fetch by FTP: {fetch_s:.2f} s")
+        proc.wait_for_line(r"Mode LOITER", timeout_s=10)  # the boot mode (Hold), by name
+        listed = proc.wait_for_line(r"Available modes:.*POSCTL.*", timeout_s=10).group(0)
+        proc.wait_for_line(r"Mode POSCTL", timeout_s=20)
         proc.wait_for_line(r"MPC_TKO_SPEED\s+1\.75", timeout_s=30)
+    assert fetch_s < MAVPROXY_FTP_FETCH_S, f"param fetch by FTP took {fetch_s:.1f} s"
+    for name in ("POSCTL", "LOITER", "TAKEOFF", "LAND", "RTL", "MISSION", "OFFBOARD"):
+        assert name in listed
+    assert not any("ftp" in line.lower() and "fail" in line.lower() for line in proc.stdout_lines)
     assert yaml.safe_load(pair.params_path.read_text())["MPC_TKO_SPEED"] == pytest.approx(1.75)
     v = pair.connect(ready=False)  # the API port is ours again
     assert v.get_param("MPC_TKO_SPEED") == pytest.approx(1.75)

@@ -47,7 +47,12 @@ COMMANDS = sorted(STATE_COMMANDS | {
 })
 FLOAT_EDGES = (math.nan, math.inf, -math.inf, 1e30, -1e30, 3.4028235e38, -3.4028235e38, 1e-45, -0.0, 0.0,
                1.0, -1.0, 0.5, 2.0**31, -2.0**31, 2.0**24, 21196.0, 435.0, 511.0, 512.0)
-MESSAGE_IDS = (30, 31, 32, 33, 74, 105, 107, 113, 115, 148, 242, 245, 253, 331, 435, 436, 12915)
+MESSAGE_IDS = (30, 31, 32, 33, 74, 105, 107, 113, 115, 148, 242, 245, 253, 331, 395, 397, 435, 436, 12915)
+#: MAVLink FTP (design.md §6.2): every opcode and a few past them, the paths served and escapes.
+FTP_OPCODES = tuple(range(0, 18)) + (128, 129, 255)
+FTP_PATHS = (b"@PARAM/param.pck", b"@PARAM/param.pck?withdefaults=1", b"/component/general.json",
+             b"component/parameters.json", b"/", b"component", b"../etc/passwd", b"/@PARAM/../../x", b"",
+             b"A" * 239, b"\xff\xfe", b"component/general.json\x00junk")
 _INT_LIMITS = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767),
                "uint16_t": (0, 65535), "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1),
                "int64_t": (-2**63, 2**63 - 1), "uint64_t": (0, 2**64 - 1), "char": (0, 255)}
@@ -122,6 +127,18 @@ class Fuzzer:
             return self._float()
         return self._int(base)
 
+    def ftp_payload(self) -> list[int]:
+        """A FILE_TRANSFER_PROTOCOL payload: a header of a real opcode (mostly) with hostile session,
+        size, offset and burst fields, and a served path, an escape or junk as its data."""
+        r = self.rng
+        data = r.choice(FTP_PATHS) if r.random() < 0.7 else r.randbytes(r.randrange(0, 240))
+        size = r.choice((len(data), 0, 1, 239, 240, 255, r.randrange(256)))
+        offset = r.choice((0, 1, 238, 239, 2048, 2**31, 2**32 - 1, r.randrange(2**32)))
+        hdr = struct.pack("<HBBBBBBI", r.randrange(65536), r.choice((0, 1, 2, 255, r.randrange(256))),
+                          r.choice(FTP_OPCODES) if r.random() < 0.9 else r.randrange(256), size,
+                          r.randrange(256), r.randrange(2), r.randrange(256), offset)
+        return list((hdr + data)[:251].ljust(251, b"\x00"))
+
     def message(self):
         """One message object with hostile field values."""
         cls = self.rng.choice(self.classes)
@@ -130,6 +147,8 @@ class Fuzzer:
         lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
         for name, kind in zip(cls.fieldnames, cls.fieldtypes):
             kw[name] = self._value(name, kind, lengths[name], cls.msgname)
+        if cls.msgname == "FILE_TRANSFER_PROTOCOL" and self.rng.random() < 0.8:
+            kw["payload"] = self.ftp_payload()
         if cls.msgname in ("COMMAND_LONG", "COMMAND_INT") and kw.get("command") in self.exclude:
             kw["command"] = self.rng.choice(self.commands)
         return cls(**kw)

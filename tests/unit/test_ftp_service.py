@@ -6,6 +6,8 @@ import struct
 import zlib
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from vehicle_sim import SYSID, wire
 
 from autopilot.mavlink import ftp_service
@@ -186,3 +188,24 @@ def test_hostile_sizes_and_offsets_are_answered_within_bounds(svc):
     # a header whose size exceeds the data: the data is capped, the path still resolves
     (r,) = c.raw(header(50, 1, Op.OPEN_FILE_RO, 255, 0, b"big.bin"))
     assert r.opcode == Op.ACK
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 65535), st.integers(0, 3), st.integers(0, 255), st.integers(0, 255),
+                          st.sampled_from([0, 1, 239, 5119, 5120, 2**32 - 1]) | st.integers(0, 2**32 - 1),
+                          st.sampled_from([b"big.bin", b"dir/small.txt", b"dir", b"/", b"..", b""])
+                          | st.binary(max_size=239), st.integers(0, 3)),
+                min_size=1, max_size=12))
+def test_any_request_sequence_gets_bounded_well_formed_replies(reqs):
+    files = FileTree()
+    files.add("big.bin", lambda q: BIG)
+    files.add("dir/small.txt", lambda q: SMALL)
+    svc = FtpService(files, Outbox(), SYSID, 1)
+    for seq, session, opcode, size, offset, data, who in reqs:
+        c = Client(svc, peer=("127.0.0.1", 1000 + who))
+        replies = c.raw(header(seq, session, opcode, size, offset, data))
+        assert 1 <= len(replies) <= BURST_PACKETS
+        for r in replies:
+            assert r.opcode in (Op.ACK, Op.NAK) and r.req_opcode == opcode and r.session == session
+            assert len(r.data) <= MAX_DATA and (r.opcode == Op.ACK or len(r.data) == 1)
+        assert len(svc.sessions) <= SESSIONS_MAX and len(svc._last) <= ftp_service.CLIENTS_MAX

@@ -1,6 +1,7 @@
 """Every service survives any message a peer can send (design.md §6.3), property-based.
 
-hypothesis builds messages of every type the ground-station ports handle, each field drawn
+hypothesis builds messages of every type the ground-station ports handle (FTP requests mostly
+with a real header: every opcode, edge sizes and offsets, served paths and escapes), each field drawn
 from its whole wire type (float32 with NaN/±inf/huge values, every integer of the field's
 width, any bytes in a string), packs them as a ground station would and hands the parsed
 message to the services the way the loop does (the mission and parameter services first,
@@ -15,6 +16,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import struct
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -22,6 +24,8 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import GCS, HOME, SYSID, Stack, wire
 
+from autopilot.mavlink.component_metadata import ComponentMetadata
+from autopilot.mavlink.ftp_service import FtpService, ftp_files
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.navigation.mission import MissionStore
@@ -31,7 +35,7 @@ HANDLED = ("HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUES
            "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
            "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
            "MISSION_SET_CURRENT",
-           "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
+           "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET", "FILE_TRANSFER_PROTOCOL")
 #: Valid forms of these change the arming or the mode: left out of the "nothing changes" property.
 STATE_COMMANDS = {M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND,
                   M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_DO_SET_STANDARD_MODE,
@@ -54,10 +58,22 @@ def _field(name: str, kind: str, length: int):
     elif name == "command":
         one = st.one_of(st.sampled_from([400, 176, 21, 20, 22, 511, 512, 520, 410, 192, 300, 224, 185]),
                         st.integers(0, 65535))
+    elif name == "payload" and length == 251:  # FILE_TRANSFER_PROTOCOL: mostly a real FTP request
+        return st.one_of(_ftp_payload, st.lists(st.integers(0, 255), min_size=251, max_size=251))
     else:
         lo, hi = _INT[kind]
         one = st.one_of(st.sampled_from([lo, hi, 0, 1]), st.integers(lo, hi))
     return st.lists(one, min_size=length, max_size=length) if length else one
+
+
+_FTP_PATHS = [b"@PARAM/param.pck?withdefaults=1", b"component/general.json", b"/component/parameters.json",
+              b"/", b"../x", b""]
+_ftp_payload = st.builds(
+    lambda seq, session, op, size, offset, data: list(
+        (struct.pack("<HBBBBBBI", seq, session, op, size, 0, 0, 0, offset) + data)[:251].ljust(251, b"\x00")),
+    st.integers(0, 65535), st.sampled_from([0, 1, 255]), st.one_of(st.integers(0, 17), st.integers(0, 255)),
+    st.sampled_from([0, 1, 239, 240, 255]), st.sampled_from([0, 239, 2**31, 2**32 - 1]),
+    st.one_of(st.sampled_from(_FTP_PATHS), st.binary(max_size=239)))
 
 
 def _message(name: str):
@@ -77,7 +93,10 @@ class _Vehicle(Stack):
         super().__init__()
         self.params_svc = ParamService(self.params, self.outbox, SYSID, 1, 25)
         self.mission_svc = MissionService(MissionStore.from_params(self.params), self.outbox, SYSID, 1, HOME)
-        self.services = [self.params_svc, self.mission_svc] + self.services
+        files = ftp_files(self.params)
+        ComponentMetadata(self.params.specs, files, self.registry, 1, "0.1.0")
+        self.ftp_svc = FtpService(files, self.outbox, SYSID, 1)
+        self.services = [self.params_svc, self.mission_svc, self.ftp_svc] + self.services
 
 
 @functools.cache
@@ -95,7 +114,7 @@ def _template(flying: bool) -> _Vehicle:
 def _feed(s: _Vehicle, batch) -> None:
     for msg in batch:
         s.send(msg, peer=GCS, src=(255, 190))
-        for svc in (s.params_svc, s.mission_svc):
+        for svc in (s.params_svc, s.mission_svc, s.ftp_svc):
             svc.tick(s.plant.t)
         for m in s.drain():
             wire(m)  # every answer packs

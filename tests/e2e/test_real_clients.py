@@ -143,9 +143,11 @@ def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_mode
     # (the commands run at start, before). MAVProxy 1.8.75's "mode NAME" cannot set a PX4 mode
     # (it hands pymavlink's px4_map tuple to set_mode: "required argument is not a float", before
     # anything is sent), so the mode is set with DO_SET_MODE in PX4 form, what "mode" would send.
+    # "ftp list" lists the component metadata files (ListDirectory).
     main, sub = 3, 0  # POSCTL
     cmds = ("param fetch; repeat add 1 mode; repeat add 0.5 param set MPC_TKO_SPEED 1.75; "
-            f"repeat add 0.5 param show MPC_TKO_SPEED; repeat add 1 long DO_SET_MODE 1 {main} {sub}")
+            f"repeat add 0.5 param show MPC_TKO_SPEED; repeat add 1 long DO_SET_MODE 1 {main} {sub}; "
+            "repeat add 2 ftp list component")
     proc = Proc([*argv, f"--master=udpin:127.0.0.1:{pair.api_port}", "--daemon", "--non-interactive",
                  "--source-system=250", "--state-basedir", str(tmp_path), "--nowait", f"--cmd={cmds}"],
                 env={"HOME": str(home_dir), "MPLCONFIGDIR": str(tmp_path / "mpl")}, cwd=tmp_path)
@@ -159,6 +161,7 @@ def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_mode
         listed = proc.wait_for_line(r"Available modes:.*POSCTL.*", timeout_s=10).group(0)
         proc.wait_for_line(r"Mode POSCTL", timeout_s=20)
         proc.wait_for_line(r"MPC_TKO_SPEED\s+1\.75", timeout_s=30)
+        proc.wait_for_line(r"^\s+parameters\.json\t\d+", timeout_s=20)  # MAVProxy's "ftp list"
     assert fetch_s < MAVPROXY_FTP_FETCH_S, f"param fetch by FTP took {fetch_s:.1f} s"
     for name in ("POSCTL", "LOITER", "TAKEOFF", "LAND", "RTL", "MISSION", "OFFBOARD"):
         assert name in listed

@@ -110,7 +110,7 @@ def fly_udp(args) -> int:
             f"navig8: warning: scored against {res.truth_source}, not the plant's truth log", file=sys.stderr
         )
     failsafes = list(res.json.get("failsafes", []))
-    rec = res.record
+    rec = res.record.window(0.0, None)  # the path, as scored (the record starts at the take-off)
     div = diverged_at(rec.pos_W, rec.euler, rec.pos_d_W)
     detail = {"failsafes": [{"kind": k} for k in failsafes]}
     if div is not None:

@@ -142,3 +142,38 @@ def test_the_per_sample_and_the_array_divergence_tests_agree():
     assert sample_diverged([0, 0, 5.0 + DIVERGED_POS_ERROR_M + 0.01], [1, 0, 0, 0], [0, 0, 5.0]) is not None
     assert sample_diverged([0, 0, 0.01], [1, 0, 0, 0], [0, 0, 0.0]) == "ground contact during the path"
     assert diverged_at(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))) is None
+
+
+# --- the UDP command's JSON for a flight that did not complete ----------------------------------
+def _args(tmp_path):
+    import argparse
+    return argparse.Namespace(case="hover", feedback="ekf", wind="paper", seed=2, json=tmp_path / "r.json",
+                              plant=["mass=x1.2"], sim=[])
+
+
+@pytest.mark.parametrize("texts, exc, outcome", [
+    (["Mode OFFBOARD", "Failsafe: Estimator failure - land", "Mode LAND"], "aborted",
+     "failsafe:estimator_failure"),
+    (["Disarmed"], "aborted", "diverged"),
+    ([], "timeout", "exception:WaitTimeout"),
+])
+def test_a_udp_flight_that_did_not_complete_still_writes_its_json(tmp_path, capsys, texts, exc, outcome):
+    import json
+
+    from autopilot.model.airframe import Airframe
+    from autopilot.model.sim_config import load_sim_config
+    from gcs_scripts.client.waits import WaitTimeout
+    from gcs_scripts.flight.plan import FlightAborted
+    from gcs_scripts.flight.session import _report_failed_udp
+    from sitl.perturb import plant_setup
+
+    err = (FlightAborted("the vehicle left OFFBOARD for LAND") if exc == "aborted"
+           else WaitTimeout("clock", 5.0, None, stalled=True))
+    err.statustexts = texts
+    setup = plant_setup(Airframe.from_yaml(), load_sim_config(), ["mass=x1.2"])
+    assert _report_failed_udp(_args(tmp_path), err, setup, 3.0) == 0
+    res = json.loads((tmp_path / "r.json").read_text())
+    assert res["outcome"] == outcome and res["transport"] == "udp" and res["seed"] == 2
+    assert all(math.isnan(v) for v in res["rmse"].values())
+    assert res["plant"]["mass"]["factor"] == 1.2
+    assert "Traceback" not in capsys.readouterr().err

@@ -13,8 +13,11 @@ answered with exactly one COMMAND_ACK, to the sender (``target_system/component`
 
 Supported: COMPONENT_ARM_DISARM (param1 1/0, param2 21196 forces), NAV_TAKEOFF (param7 /
 COMMAND_INT z: altitude above the takeoff point; NaN or 0 -> MIS_TAKEOFF_ALT; COMMAND_INT in
-MAV_FRAME_GLOBAL(_INT) gives it AMSL), NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_SET_MODE (PX4 form:
-param1 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode),
+MAV_FRAME_GLOBAL(_INT) gives it AMSL; a COMMAND_LONG param7 at or above the home altitude AMSL is
+read as AMSL, as PX4 and QGroundControl's guided takeoff use it, one below it as height above the
+takeoff point, as pymavlink scripts and MAVProxy's ``takeoff`` send it), NAV_LAND,
+NAV_RETURN_TO_LAUNCH, DO_SET_MODE (PX4 form: param1 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+param2 main mode, param3 sub mode),
 DO_SET_STANDARD_MODE, SET_MESSAGE_INTERVAL, REQUEST_MESSAGE (ACK first, then the message, to the
 requester), REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION (legacy forms of REQUEST_MESSAGE),
 DO_REPOSITION (lat/lon/alt; COMMAND_LONG altitude AMSL, COMMAND_INT per frame; NaN / INT32_MAX =
@@ -170,6 +173,8 @@ class CommandService:
             return M.MAV_RESULT_DENIED
         if r.is_int and r.frame in _GLOBAL_AMSL and math.isfinite(alt) and alt != 0.0:
             alt -= self.home.alt_m
+        elif not r.is_int and math.isfinite(alt) and alt >= self.home.alt_m > 0.0:
+            alt -= self.home.alt_m  # PX4's reading of COMMAND_LONG param7 (AMSL): QGroundControl's
         elif r.is_int and r.frame not in _GLOBAL_REL + (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_MISSION):
             return M.MAV_RESULT_DENIED
         # no takeoff higher than a takeoff altitude the parameter itself could hold

@@ -231,3 +231,16 @@ def test_retransmitted_command_is_answered_with_the_first_result_not_redone():
     acks = [m for m in s.drain() if m.get_type() == "COMMAND_ACK"]
     assert len(acks) == 1 and acks[0].result == ACC
     assert s.command(M.MAV_CMD_NAV_TAKEOFF, *takeoff) == TMP  # a new command (confirmation 0) is judged anew
+
+
+def test_takeoff_param7_at_or_above_home_amsl_is_read_as_amsl_as_px4_and_qgroundcontrol_send_it():
+    """QGroundControl's PX4 plugin sends NAV_TAKEOFF param7 as AMSL (home + height); a value
+    below the home altitude stays a height above the takeoff point (pymavlink, MAVProxy)."""
+    s = Stack()
+    home_alt = HOME.alt_m
+    assert home_alt > 100.0  # the sim's home (1111 m): the two readings cannot meet
+    s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert s.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, home_alt + 1.5) == ACC
+    s.run(8.0)
+    assert abs(s.plant.pos[2] - 1.5) < 0.05
+    assert s.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, home_alt + 500.0) == DEN

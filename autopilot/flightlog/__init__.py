@@ -1,0 +1,1 @@
+"""Flight logs: each armed flight as one ULog file (design.md §6.4)."""

@@ -135,7 +135,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="as --signing-key, read from the first line of FILE (kept off the process list; "
         "a warning if others may read it)",
     )
+    ap.add_argument(
+        "--log-dir",
+        default=None,
+        metavar="DIR|none",
+        help="flight logs, one ULog per armed flight (default: logs/ beside --params; none: no logs)",
+    )
     return ap
+
+
+def _log_dir(text: str | None, params_path: Path) -> Path | None:
+    if text is None:
+        return params_path.parent / "logs"
+    return None if text.lower() == "none" else Path(text)
 
 
 def _bind(text: str) -> tuple[str | None, int]:
@@ -250,6 +262,7 @@ def config_from_args(args):
         signing_key=_signing_key(args.signing_key if args.signing_key_file is None
                                  else _read_key_file(args.signing_key_file)),
         signing_key_file=args.signing_key_file,
+        log_dir=_log_dir(args.log_dir, args.params),
     )
 
 
@@ -283,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         warning = exposure_warning(prog, what, host, port)  # design.md §6.3: loopback unless asked
         if warning:
             print(warning, file=sys.stderr, flush=True)
-    print(f"{prog}: sysid {cfg.sysid}, feedback {cfg.feedback}, params {cfg.params_path}", flush=True)
+    print(f"{prog}: sysid {cfg.sysid}, feedback {cfg.feedback}, params {cfg.params_path}, "
+          f"logs {cfg.log_dir if cfg.log_dir is not None else 'off'}", flush=True)
     print(f"{prog}: simulator link: listening on udp {cfg.sim_bind[0]}:{ap.sim.port}", flush=True)
     print(f"{prog}: GCS link: udp {cfg.gcs_bind[0]}:{ap.gcs.port} -> {cfg.gcs_remote}", flush=True)
     print(f"{prog}: API link: udp {cfg.api_bind[0]}:{ap.api.port} -> {cfg.api_remote}", flush=True)

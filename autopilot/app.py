@@ -9,6 +9,7 @@ link and the two ground-station links. The loop that runs them is :class:`autopi
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,10 +17,12 @@ import numpy as np
 
 from autopilot.commander.vehicle import Vehicle
 from autopilot.core import FlightCore, warm_up
+from autopilot.flightlog.logger import FlightLogger
 from autopilot.loop import Lockstep
 from autopilot.mavlink.commands import CommandService
 from autopilot.mavlink.gcs_link import GcsLink
-from autopilot.mavlink.heartbeat import HeartbeatService
+from autopilot.mavlink.heartbeat import HeartbeatService, statustext
+from autopilot.mavlink.log_service import LogService
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.offboard import OffboardService
@@ -67,6 +70,7 @@ class AutopilotConfig:
     signing_key: bytes | None
     persist: bool = True
     signing_key_file: Path | None = None  # where SETUP_SIGNING stores a new key (design.md §6.3)
+    log_dir: Path | None = None  # flight logs (design.md §6.4); None: no logging
 
 
 class Autopilot(Lockstep):
@@ -135,6 +139,10 @@ class Autopilot(Lockstep):
         # SETUP_SIGNING: disarmed, loopback only (design.md §6.3)
         self.wall_services.append(SigningSetup(self.outbox, self.vehicle, self.links, sysid, compid,
                                                cfg.signing_key_file))
+        # flight logs: one ULog per armed flight, served by the log protocol (design.md §6.4)
+        self.flight_log = FlightLogger(cfg.log_dir, self.params, self._log_problem,
+                                       info={"ver_sw": self.heartbeat.version, "sys_id": int(sysid)})
+        self.wall_services.append(LogService(self.flight_log, self.outbox, sysid, compid))
         self.gate = ScheduleGate(self.vehicle, lambda: self.offboard.owner)  # per source (design.md §6.3)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
         self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]
@@ -146,7 +154,14 @@ class Autopilot(Lockstep):
         t = cfg.sim_timeout_s if cfg.sim_timeout_s is not None else float(self.params["COM_SIM_LOSS_T"])
         return max(t / cfg.speed_hint, SIM_LOSS_WALL_FLOOR_S)
 
+    def _log_problem(self, text: str) -> None:
+        """The flight logger stopped (reported once): stderr and a STATUSTEXT."""
+        print(f"navig8-autopilot: {text}", file=sys.stderr, flush=True)
+        for m in statustext(text, mavlink.MAV_SEVERITY_WARNING):
+            self.outbox.send(m)
+
     def close(self) -> None:
+        self.flight_log.close()
         self.sim.close()
         for link in self.links:
             link.close()

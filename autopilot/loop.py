@@ -77,6 +77,9 @@ class Lockstep:
         #: Inbound messages whose handler raised: caught at the service boundary, counted by
         #: message type, reported once per type (stderr and STATUSTEXT); the loop goes on.
         self.handler_errors: dict[str, int] = {}
+        #: The flight logger (autopilot.flightlog.logger.FlightLogger) or None: it sees each step
+        #: after its answer and its telemetry are out, and the STATUSTEXTs sent (design.md §6.4).
+        self.flight_log = None
 
     # --- messages out --------------------------------------------------------------------------
     def _flush(self) -> None:
@@ -85,6 +88,8 @@ class Lockstep:
         items = self.outbox.drain()
         if not items:
             return
+        if self.flight_log is not None:
+            self.flight_log.outgoing(items)  # STATUSTEXTs into the flight log
         links = self.links
         for peer, msg in items:
             if peer is None:
@@ -185,6 +190,10 @@ class Lockstep:
         for svc in self.vehicle_services:
             svc.tick(now)
         self._flush()  # while the plant computes the next step, not before this autopilot answers it
+        if self.flight_log is not None:  # never raises; reads the step's estimator status
+            core = self.core
+            self.flight_log.step(frame, nav, vout, out,
+                                 core.status() if core.aligned and core.feedback != "truth" else None)
         self.core.advance_ahead()  # the next step's delayed-filter work, while the plant computes
         self.steps += 1
         self.step_wall_s += time.perf_counter() - c0

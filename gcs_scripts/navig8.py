@@ -3,6 +3,7 @@
     navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
     navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
+    navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
 
 ``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
 two processes, flies CASE with the matching ground-station script over MAVLink/UDP in
@@ -21,9 +22,16 @@ from pathlib import Path
 
 from autopilot.navigation.trajectory import CASES
 from gcs_scripts.flight import session
+from gcs_scripts.tools import logs as logs_tool
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
+
+
+def argv_after(argv: list[str] | None, word: str) -> list[str]:
+    """The arguments after the sub-command ``word`` (re-parsed by that tool)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return argv[argv.index(word) + 1:]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -66,11 +74,15 @@ def _parser() -> argparse.ArgumentParser:
                           "passphrase) read from FILE's first line")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
+    logs = sub.add_parser("logs", help="flight logs over MAVLink: list, download, plot")
+    logs_tool.add_subcommands(logs)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "logs":
+        return logs_tool.main(argv_after(argv, "logs"))
     if args.command == "fly":
         return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
     return session.run_sim(args)

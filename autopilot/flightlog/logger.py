@@ -50,6 +50,7 @@ SYS_NAME = "Navig8"
 LIMIT_TEXT = "Log size limit reached: logging stopped"
 _STATUSTEXT = mavlink.MAVLink_statustext_message
 _MB = 1024 * 1024
+_MAX_CHUNKS = 8
 
 
 def _text(raw) -> str:
@@ -87,6 +88,7 @@ class FlightLogger:
         self._max_bytes = 0
         self._packer: StepPacker | None = None
         self._pending: list[tuple[int, str]] = []
+        self._chunks: dict[int, list[str]] = {}
         self._next_sync_us = 0
         self._last_t = 0
         self._capped = False  # this flight's log reached SDLOG_DIR_MB
@@ -102,7 +104,17 @@ class FlightLogger:
         log of this step."""
         for _, m in items:
             if type(m) is _STATUSTEXT:
-                self._pending.append((int(m.severity), _text(m.text)))
+                text = _text(m.text)
+                if m.id:  # a chunk of a longer text (mavlink.io STATUSTEXT): joined at its last chunk
+                    if len(self._chunks) > _MAX_CHUNKS and m.id not in self._chunks:
+                        self._chunks.clear()  # texts whose last chunk never came
+                    parts = self._chunks.setdefault(m.id, [])
+                    if len(parts) < _MAX_CHUNKS:
+                        parts.append(text)
+                    if len(text) == 50:
+                        continue
+                    text = "".join(self._chunks.pop(m.id))
+                self._pending.append((int(m.severity), text))
 
     def step(self, frame, nav, vout, out, status) -> None:
         """One vehicle step (SensorFrame, NavState or None, VehicleOutput, CoreOutput, EkfStatus or
@@ -229,6 +241,7 @@ class FlightLogger:
                 self._fail(f"Logging stopped: {self.path_name}: {exc.strerror or exc}")
         self.path = None
         self._pending.clear()
+        self._chunks.clear()
 
     def _fail(self, why: str) -> None:
         """Stop logging for good, reporting ``why`` once."""

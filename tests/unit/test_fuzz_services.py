@@ -3,7 +3,7 @@
 hypothesis builds messages of every type the ground-station ports handle, each field drawn
 from its whole wire type (float32 with NaN/±inf/huge values, every integer of the field's
 width, any bytes in a string), packs them as a ground station would and hands the parsed
-message to the services the way the loop does (the mission and parameter services first,
+message to the services the way the loop does (the mission, parameter and log services first,
 then heartbeat, offboard, commands, telemetry). Required: no exception, every answer packs,
 and the vehicle's state stays finite; on the ground, with the state-changing commands and
 SET_MODE left out, nothing arms or changes mode. The process-level fuzz (every port, ≥ 100 000
@@ -12,9 +12,14 @@ datagrams, hovering) is ``bench/fuzz.py``.
 
 from __future__ import annotations
 
+import atexit
 import copy
 import functools
 import math
+import shutil
+import tempfile
+import types
+from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -22,6 +27,8 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import development as dev
 from vehicle_sim import GCS, HOME, SYSID, Stack, wire
 
+from autopilot.flightlog.store import LogDirectory, log_name
+from autopilot.mavlink.log_service import LogService
 from autopilot.mavlink.mission_service import MissionService
 from autopilot.mavlink.params_service import ParamService
 from autopilot.navigation.mission import MissionStore
@@ -31,7 +38,8 @@ HANDLED = ("HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PARAM_REQUES
            "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
            "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
            "MISSION_SET_CURRENT",
-           "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
+           "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET",
+           "LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_ERASE", "LOG_REQUEST_END")
 #: Valid forms of these change the arming or the mode: left out of the "nothing changes" property.
 STATE_COMMANDS = {M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND,
                   M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_DO_SET_STANDARD_MODE,
@@ -70,14 +78,23 @@ def _message(name: str):
 messages = st.one_of(*[_message(n) for n in HANDLED])
 
 
+#: The flight logs the log service serves (two small files, rewritten when a LOG_ERASE took them).
+LOG_DIR = Path(tempfile.mkdtemp(prefix="navig8-fuzz-logs-"))
+atexit.register(shutil.rmtree, LOG_DIR, True)
+LOG_FILES = {LOG_DIR / log_name(1, 1.7e9): bytes(range(256)) * 3,
+             LOG_DIR / log_name(2, 1.7e9 + 60): b"x" * 900}
+
+
 class _Vehicle(Stack):
-    """The Stack with the parameter and mission services in front, as the loop orders them."""
+    """The Stack with the parameter, mission and log services in front, as the loop orders them."""
 
     def __init__(self):
         super().__init__()
         self.params_svc = ParamService(self.params, self.outbox, SYSID, 1, 25)
         self.mission_svc = MissionService(MissionStore.from_params(self.params), self.outbox, SYSID, 1, HOME)
-        self.services = [self.params_svc, self.mission_svc] + self.services
+        logger = types.SimpleNamespace(dir=LogDirectory(LOG_DIR), path=None, flights=2)
+        self.log_svc = LogService(logger, self.outbox, SYSID, 1)
+        self.services = [self.params_svc, self.mission_svc, self.log_svc] + self.services
 
 
 @functools.cache
@@ -93,10 +110,13 @@ def _template(flying: bool) -> _Vehicle:
 
 
 def _feed(s: _Vehicle, batch) -> None:
-    for msg in batch:
+    for path, data in LOG_FILES.items():
+        if not path.exists():
+            path.write_bytes(data)
+    for k, msg in enumerate(batch):
         s.send(msg, peer=GCS, src=(255, 190))
-        for svc in (s.params_svc, s.mission_svc):
-            svc.tick(s.plant.t)
+        for svc in (s.params_svc, s.mission_svc, s.log_svc):
+            svc.tick(s.plant.t + 20_000 * k)
         for m in s.drain():
             wire(m)  # every answer packs
     s.run(0.05)

@@ -80,7 +80,8 @@ class FlightLogger:
         self.clock = clock
         self.path: Path | None = None  # the file being written (armed), else None
         self.failed = False
-        self.unpackable_steps = 0
+        self._lost_steps = 0  # steps whose unqueued messages could not be packed
+        self._packed_lost = 0  # the same, of the queued messages of earlier logs
         self.flights = 0
         self._file = None
         self._buf = bytearray()
@@ -153,7 +154,7 @@ class FlightLogger:
         try:
             self._packer.pack(buf, frame, nav, vout, out, status)
         except (OverflowError, struct.error):
-            self.unpackable_steps += 1
+            self._lost_steps += 1
         if t >= self._next_sync_us:
             self._next_sync_us = t + SYNC_PERIOD_US
             buf += ulog.sync()
@@ -167,6 +168,11 @@ class FlightLogger:
                 self._close()
                 self._capped = True  # until disarmed
                 self.report(f"Log size limit reached (SDLOG_DIR_MB): {name} stopped")
+
+    @property
+    def unpackable_steps(self) -> int:
+        """Steps that lost messages to a value beyond float32 (this process)."""
+        return self._lost_steps + self._packed_lost + (self._packer.unpackable_steps if self._packer else 0)
 
     @property
     def path_name(self) -> str:
@@ -192,7 +198,9 @@ class FlightLogger:
         self.path = path
         self.flights += 1
         self._written = 0
-        self._packer = StepPacker()
+        if self._packer is not None:
+            self._packed_lost += self._packer.unpackable_steps
+        self._packer = StepPacker(high_rate=p["SDLOG_HIGH_RATE"] >= 1)
         self._next_sync_us = 0
         buf = self._buf
         buf.clear()
@@ -211,6 +219,7 @@ class FlightLogger:
     def _on_param(self, name: str, value: float) -> None:
         if self._file is not None:
             try:
+                self._packer.drain(self._buf)  # the change lands after the data before it
                 self._buf += ulog.parameter(name, value, self.params.specs[name].type == "int")
             except Exception as exc:  # noqa: BLE001
                 self._fail(f"Logging stopped: {exc.__class__.__name__}: {exc}")
@@ -231,6 +240,8 @@ class FlightLogger:
         self._written += len(data)
 
     def _close(self) -> None:
+        if self._packer is not None:
+            self._packer.drain(self._buf)
         if self._buf:
             self._write()
         f, self._file = self._file, None

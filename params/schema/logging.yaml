@@ -31,3 +31,13 @@ params:
       Size budget of the log directory: when a flight is armed, the oldest logs are deleted until
       the rest total at most half of this, and the flight's log stops at the other half (a logged
       string and a STATUSTEXT say so), so the logs never total more than this.
+  SDLOG_HIGH_RATE:
+    default: 0
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    description: >-
+      1 logs the estimate, the setpoints and the controller output at every step (100 Hz) in flight;
+      0 logs them every other step (50 Hz), halving the logger's cost. The IMU sample and the
+      actuator commands are logged at every step either way.

@@ -126,8 +126,34 @@ def test_one_armed_flight_is_one_ulog_file_that_pyulog_reads_with_every_topic(tm
     assert np.all(np.diff(sc.data["timestamp"]) == DT)
 
 
-def test_values_are_logged_in_ned_and_frd_as_float32(tmp_path):
+def _high_rate() -> ParamStore:
+    p = _params()
+    p.set("SDLOG_HIGH_RATE", 1)
+    return p
+
+
+def test_in_flight_the_estimate_is_logged_at_50_hz_and_the_imu_and_actuators_every_step(tmp_path):
     lg = _logger(tmp_path)
+    _fly(lg, 100)
+    log = ULog(str(next((tmp_path / "logs").glob("*.ulg"))))
+    for name in ("sensor_combined", "actuator_outputs"):
+        assert np.all(np.diff(log.get_dataset(name).data["timestamp"]) == DT), name
+    for name in ("vehicle_local_position", "vehicle_attitude", "vehicle_angular_velocity",
+                 "trajectory_setpoint", "vehicle_attitude_setpoint", "navig8_control"):
+        ts = log.get_dataset(name).data["timestamp"]
+        assert np.all(np.diff(ts[:-1]) == 2 * DT) and ts[0] == T0, name  # the last: the disarming step
+
+
+def test_sdlog_high_rate_logs_everything_every_step(tmp_path):
+    lg = _logger(tmp_path, _high_rate())
+    _fly(lg, 100)
+    log = ULog(str(next((tmp_path / "logs").glob("*.ulg"))))
+    for name in ("vehicle_local_position", "navig8_control", "trajectory_setpoint"):
+        assert np.all(np.diff(log.get_dataset(name).data["timestamp"]) == DT), name
+
+
+def test_values_are_logged_in_ned_and_frd_as_float32(tmp_path):
+    lg = _logger(tmp_path, _high_rate())
     _fly(lg, 10)
     log = ULog(str(next((tmp_path / "logs").glob("*.ulg"))))
     k = 3
@@ -180,7 +206,7 @@ def test_parameters_changes_and_statustexts_round_trip(tmp_path):
 
 
 def test_ulog_info_and_ulog2csv_show_the_logged_data(tmp_path, capsys):
-    lg = _logger(tmp_path)
+    lg = _logger(tmp_path, _high_rate())
     _fly(lg, 20)
     path = next((tmp_path / "logs").glob("*.ulg"))
     show_info(ULog(str(path)), verbose=False)
@@ -274,7 +300,7 @@ def test_a_write_error_mid_flight_stops_logging_once(tmp_path):
 
 
 def test_a_value_beyond_float32_loses_that_step_not_the_log(tmp_path):
-    lg = _logger(tmp_path)
+    lg = _logger(tmp_path, _high_rate())
     t = _fly(lg, 5, disarm=False)
     nav = _nav(t, 0)
     bad = NavState(t, np.array([1e300, 0, 0]), nav.vel_W, nav.q_WB, nav.euler, nav.omega_B, nav.accel_W,

@@ -13,9 +13,11 @@ flight is the same bit for bit with logging on or off.
   until, with the new one, at most ``SDLOG_FILES_MAX`` remain and the older ones total at most
   half of ``SDLOG_DIR_MB``; a flight's log stops at the other half (a logged string and one
   STATUSTEXT say so), so the directory never holds more than ``SDLOG_DIR_MB`` of logs.
-* **How.** Messages are packed into an in-memory buffer (:class:`autopilot.flightlog.topics.StepPacker`)
-  and written in chunks of :data:`CHUNK_BYTES` with one ``write`` call each, so the loop pays a
-  few struct packs per step and a 64 KiB write every few seconds of flight (bench/logging.py).
+* **How.** Messages are packed into an in-memory buffer (:class:`autopilot.flightlog.topics.StepPacker`:
+  steps in flight are queued and packed 50 at a time, one struct call each) and written in chunks
+  of :data:`CHUNK_BYTES` with one ``write`` call each, so the loop pays a few struct packs per step
+  and a 64 KiB write every few seconds of flight (bench/logging_cost.py). A parameter change first
+  packs the queued steps, so it lands after the data logged before it.
 * **What.** The definitions (flag bits, system info, every topic's format, every parameter's
   value), then the topics, STATUSTEXTs as logged strings at their severity, parameter changes
   as they happen, a sync message every second.

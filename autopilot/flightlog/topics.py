@@ -115,7 +115,7 @@ LIGHT = ("sensor_combined", "actuator_outputs")
 class StepPacker:
     """Packs one vehicle step into ``buf`` (a bytearray). Plain floats and sign flips only: the
     per-step cost is a few struct packs, one for all the topics of a step in flight
-    (bench/logging.py measures it against the loop)."""
+    (bench/logging_cost.py measures it against the loop)."""
 
     def __init__(self, high_rate: bool = False):
         self.high_rate = bool(high_rate)

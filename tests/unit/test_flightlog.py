@@ -200,6 +200,7 @@ def test_parameters_changes_and_statustexts_round_trip(tmp_path):
     assert log.initial_parameters["MPC_TKO_SPEED"] == pytest.approx(_params()["MPC_TKO_SPEED"])
     assert isinstance(log.initial_parameters["SDLOG_MODE"], int)  # integer parameters as int32_t
     assert [(n, pytest.approx(v)) for _, n, v in log.changed_parameters] == [("MPC_TKO_SPEED", 1.25)]
+    assert log.changed_parameters[0][0] == T0 + 4 * DT  # after the data of the steps before it
     msgs = [(m.log_level_str(), m.message, m.timestamp) for m in log.logged_messages]
     assert msgs == [("INFO", "Armed", T0), ("WARNING", "Failsafe: something", T0 + 5 * DT),
                     ("INFO", "Disarmed", T0 + 10 * DT)]

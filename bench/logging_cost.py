@@ -14,33 +14,29 @@ over the rounds: a load spike during one block moves it least; the pass criterio
 spent inside the logger's own ``step`` is timed too. The two flights must stay bit-identical
 (logging never feeds back): the plants' final states are compared.
 
-Writes ``bench/results/logging.json`` (``--out``). Requirement: logging costs under 5 %.
+Writes ``bench/results/logging.json`` (``--out``). Requirement: logging costs under 5 %. (Named
+``logging_cost.py``, not ``logging.py``: run as ``python bench/X.py``, a ``bench/logging.py`` would
+shadow the standard library's ``logging`` for every script in bench/.)
 
 Usage::
 
-    python bench/logging.py [--duration S] [--block N] [--out PATH]
+    python bench/logging_cost.py [--duration S] [--block N] [--out PATH]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import platform
 import sys
+import tempfile
+import time
+from pathlib import Path
 
-# Run as a script, this file's directory is sys.path[0], where this file would shadow the
-# standard library's ``logging`` (pymavlink imports it): drop it before anything else is imported.
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-ROOT = Path(_HERE).parent
+ROOT = Path(os.path.dirname(os.path.abspath(__file__))).parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

@@ -27,7 +27,8 @@
 The protocol works armed or disarmed, as PX4's does: reads are paced and off the vehicle step.
 Hostile input (design.md §6.3): every id, offset and count is an integer of its wire type,
 checked against the listing and the file size before use; a request names nothing beyond them,
-and the state is one listing and one transfer, whatever the number of requests.
+and the state is one listing and one transfer, whatever the number of requests; a listing is
+rescanned only when a log was opened, closed or erased, or after :data:`LIST_CACHE_S`.
 """
 
 from __future__ import annotations
@@ -142,8 +143,7 @@ class LogService:
         return self._listing
 
     def _request_list(self, msg, peer: Peer) -> None:
-        self._listing = None  # a new request lists the directory as it is now
-        entries = self.entries()
+        entries = self.entries()  # cached: a flood of requests does not rescan the directory
         n = len(entries)
         if n == 0:
             self.outbox.reply(peer, mavlink.MAVLink_log_entry_message(0, 0, 0, 0, 0))

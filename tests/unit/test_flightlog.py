@@ -329,3 +329,15 @@ def test_ulog_messages_refuse_what_the_format_cannot_hold():
         ulog.Topic("bad", (("float128", "x", 0),))
     assert ulog.file_header(5)[:7] == b"ULog\x01\x12\x35" and len(ulog.file_header(5)) == 16
     assert len(ulog.flag_bits()) == 3 + 40
+
+
+def test_a_chunked_statustext_is_logged_as_one_string(tmp_path):
+    from autopilot.mavlink.heartbeat import statustext
+
+    lg = _logger(tmp_path)
+    text = "Failsafe: " + "x" * 95  # 105 characters: three chunks
+    t = _fly(lg, 2, disarm=False)
+    lg.outgoing([(None, m) for m in statustext(text, mavlink.MAV_SEVERITY_CRITICAL, msg_id=7)])
+    _fly(lg, 2, t)
+    log = ULog(str(next((tmp_path / "logs").glob("*.ulg"))))
+    assert [(m.log_level_str(), m.message) for m in log.logged_messages] == [("CRITICAL", text)]

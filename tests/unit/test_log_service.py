@@ -192,3 +192,18 @@ def test_a_log_deleted_under_a_transfer_ends_it_without_an_error(tmp_path):
     paths[0].unlink()
     _send(svc, M.MAVLink_log_request_data_message(SYSID, 1, 0, 0, 0xFFFFFFFF))  # listed, now gone
     assert _run(svc, box, 0.1) == [] and not svc.transferring
+
+
+def test_a_flood_of_list_requests_scans_the_directory_once(tmp_path, monkeypatch):
+    logger, _ = _logs(tmp_path, [100, 200])
+    svc, box = _service(logger)
+    scans = []
+    real = logger.dir.entries
+    monkeypatch.setattr(logger.dir, "entries", lambda exclude=None: scans.append(1) or real(exclude))
+    for _ in range(500):
+        _send(svc, M.MAVLink_log_request_list_message(SYSID, 1, 0, 0xFFFF))
+    assert len(scans) == 1
+    logger.flights += 1  # a log was closed: the next request sees it
+    _send(svc, M.MAVLink_log_request_list_message(SYSID, 1, 0, 0xFFFF))
+    assert len(scans) == 2
+    assert [m.id for _, m in _run(svc, box, 0.05)] == [0, 1]  # the last request's answer, once

@@ -161,8 +161,9 @@ def run(duration_s: float, block: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--duration", type=float, default=60.0, metavar="S", help="vehicle seconds measured")
-    ap.add_argument("--block", type=int, default=100, help="steps per block (default 100)")
+    ap.add_argument("--duration", type=float, default=40.0, metavar="S",
+                    help="vehicle seconds measured (default 40)")
+    ap.add_argument("--block", type=int, default=50, help="steps per block (default 50)")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "logging.json")
     args = ap.parse_args(argv)
     res = run(args.duration, args.block)

@@ -81,7 +81,7 @@ class LogService:
         self._listing: list[LogEntry] | None = None
         self._listing_key = None
         self._listing_wall_us = 0
-        self._to_list: list[tuple[Peer, int]] = []  # (peer, id) LOG_ENTRYs still to send
+        self._to_list: tuple[Peer, int, int] | None = None  # (peer, next id, last id) still to send
         self._list_total = (0, 0)  # num_logs, last_log_num of the listing being sent
         self._xfer: _Transfer | None = None
         self._tokens = 0.0
@@ -115,9 +115,10 @@ class LogService:
             self._tokens = min(self._tokens + self.rate_bps * (now_us - last) * 1e-6,
                                float(self.burst * LOG_DATA_LEN))
         budget = self.burst
-        while self._to_list and budget > 0:
-            peer, i = self._to_list.pop(0)
+        while self._to_list is not None and budget > 0:
+            peer, i, last = self._to_list
             self._send_entry(peer, i)
+            self._to_list = (peer, i + 1, last) if i < last else None
             budget -= 1
         x = self._xfer
         while x is not None and not x.done and budget > 0 and self._tokens >= LOG_DATA_LEN:
@@ -147,12 +148,12 @@ class LogService:
         n = len(entries)
         if n == 0:
             self.outbox.reply(peer, mavlink.MAVLink_log_entry_message(0, 0, 0, 0, 0))
-            self._to_list = []
+            self._to_list = None
             return
         start, end = int(msg.start), int(msg.end)  # uint16 on the wire
         first, last = min(start, n - 1), min(end, n - 1)
         self._list_total = (n, n - 1)
-        self._to_list = [(peer, i) for i in range(first, last + 1)]
+        self._to_list = (peer, first, last) if first <= last else None
 
     def _send_entry(self, peer: Peer, i: int) -> None:
         entries = self._listing or []
@@ -248,7 +249,7 @@ class LogService:
     # --- erase -------------------------------------------------------------------------------------
     def _erase(self, peer: Peer) -> None:
         self._end()
-        self._to_list = []
+        self._to_list = None
         d = self.logger.dir
         n = 0 if d is None else d.erase_all(exclude=self.logger.path)
         self._erased += 1

@@ -20,6 +20,8 @@ from autopilot.core import FlightCore, warm_up
 from autopilot.flightlog.logger import FlightLogger
 from autopilot.loop import Lockstep
 from autopilot.mavlink.commands import CommandService
+from autopilot.mavlink.component_metadata import ComponentMetadata
+from autopilot.mavlink.ftp_service import FtpService, ftp_files
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.heartbeat import HeartbeatService, statustext
 from autopilot.mavlink.log_service import LogService
@@ -111,7 +113,8 @@ class Autopilot(Lockstep):
         self.mission_service = MissionService(self.missions, self.outbox, sysid, compid, self.home)
         self.param_service = ParamService(self.params, self.outbox, sysid, compid, PARAMS_PER_TICK)
         self.heartbeat = HeartbeatService(
-            self.outbox, self.registry, self.vehicle, self.params, sysid, compid
+            self.outbox, self.registry, self.vehicle, self.params, sysid, compid,
+            capabilities=mavlink.MAV_PROTOCOL_CAPABILITY_FTP,
         )
         self.commands = CommandService(self.outbox, self.registry, self.vehicle, self.home, sysid, compid)
         self.offboard = OffboardService(self.outbox, self.vehicle, self.params, sysid, compid)
@@ -122,6 +125,11 @@ class Autopilot(Lockstep):
         )
         self.vehicle_services = [self.heartbeat, self.commands, self.offboard, self.telemetry, self.registry]
         self.wall_services = [self.param_service, self.mission_service]
+        # MAVLink FTP (read-only: the parameter set, the component metadata files; design.md §6.2)
+        self.files = ftp_files(self.params)
+        self.component_metadata = ComponentMetadata(self.params.specs, self.files, self.registry, compid,
+                                                    self.heartbeat.version)
+        self.wall_services.append(FtpService(self.files, self.outbox, sysid, compid))
         self.sim = SimLink(
             cfg.sim_bind[0],
             cfg.sim_bind[1],
@@ -130,6 +138,7 @@ class Autopilot(Lockstep):
             home=self.home,
             link_timeout_s=self._sim_loss_wall_s(cfg),
             speed_factor=1.0,
+            report=self._sim_report,
         )
         # flying on the estimate, the truth is decoded only when telemetry forwards it
         self.sim.decode_truth = cfg.feedback == "truth"
@@ -146,6 +155,13 @@ class Autopilot(Lockstep):
         self.gate = ScheduleGate(self.vehicle, lambda: self.offboard.owner)  # per source (design.md §6.3)
         self.snapshots = SnapshotBuilder(self.core, self.sim)
         self.boot_warnings = [f"Param refused at load: {p}" for p in self.params.load_problems]
+
+    def _sim_report(self, text: str) -> None:
+        """The simulator link's once-per-session reports (a foreign sender dropped, a sample
+        refused): on standard error and, as a warning STATUSTEXT, to the ground stations."""
+        print(text, file=sys.stderr, flush=True)
+        for m in statustext(f"Sim link: {text.removeprefix('simlink: ')}", mavlink.MAV_SEVERITY_WARNING):
+            self.outbox.send(m)
 
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout

@@ -2,8 +2,13 @@
 
     navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
-    navig8 sim [--speed FACTOR] [--wind ...] [--seed N]
+                    [--plant NAME=VALUE|NAME=xFACTOR ...] [--sim SECTION.KEY=VALUE ...]
+    navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...]
     navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
+
+``--plant`` and ``--sim`` change the plant only (design.md §3.7); the result JSON records them
+(``plant``) and the flight's ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``,
+``exception:<Type>``; design.md §7.1).
 
 ``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
 two processes, flies CASE with the matching ground-station script over MAVLink/UDP in
@@ -34,6 +39,17 @@ def argv_after(argv: list[str] | None, word: str) -> list[str]:
     return argv[argv.index(word) + 1:]
 
 
+def _add_plant_args(p: argparse.ArgumentParser) -> None:
+    """``--plant`` and ``--sim``: plant-only perturbations (design.md §3.7)."""
+    p.add_argument("--plant", action="append", default=[], metavar="NAME=VALUE|NAME=xFACTOR",
+                   help="change the plant's airframe only, never the autopilot's model (repeatable): an "
+                        "airframe field (mass, motor_tau, C_T_main, Ixx, ...) or a group (C_T, inertia), "
+                        "e.g. mass=x1.2, motor_tau=0.06")
+    p.add_argument("--sim", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="change a plant setting of params/sim.yaml (repeatable), "
+                        "e.g. sensors.fix_latency=0.04")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="navig8", description="Navig8 SITL: fly cases, run the sim.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -60,6 +76,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
+    _add_plant_args(fly)
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
     sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
     sim.add_argument("--wind", choices=WIND_MODELS, default="none")
@@ -74,6 +91,7 @@ def _parser() -> argparse.ArgumentParser:
                           "passphrase) read from FILE's first line")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
+    _add_plant_args(sim)
     logs = sub.add_parser("logs", help="flight logs over MAVLink: list, download, plot")
     logs_tool.add_subcommands(logs)
     return ap

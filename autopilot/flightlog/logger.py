@@ -51,6 +51,8 @@ SYS_NAME = "Navig8"
 #: The logged string that ends a log cut at its size limit.
 LIMIT_TEXT = "Log size limit reached: logging stopped"
 _STATUSTEXT = mavlink.MAVLink_statustext_message
+#: STATUSTEXTs kept for the next step's log at most (the rest of a burst is not logged).
+MAX_PENDING_TEXTS = 64
 _MB = 1024 * 1024
 _MAX_CHUNKS = 8
 
@@ -117,7 +119,8 @@ class FlightLogger:
                     if len(text) == 50:
                         continue
                     text = "".join(self._chunks.pop(m.id))
-                self._pending.append((int(m.severity), text))
+                if len(self._pending) < MAX_PENDING_TEXTS:  # bounded, whatever a flood makes us say
+                    self._pending.append((int(m.severity), text))
 
     def step(self, frame, nav, vout, out, status) -> None:
         """One vehicle step (SensorFrame, NavState or None, VehicleOutput, CoreOutput, EkfStatus or

@@ -341,3 +341,12 @@ def test_a_chunked_statustext_is_logged_as_one_string(tmp_path):
     _fly(lg, 2, t)
     log = ULog(str(next((tmp_path / "logs").glob("*.ulg"))))
     assert [(m.log_level_str(), m.message) for m in log.logged_messages] == [("CRITICAL", text)]
+
+
+def test_statustexts_sent_while_no_step_runs_are_bounded(tmp_path):
+    from autopilot.flightlog.logger import MAX_PENDING_TEXTS
+
+    lg = _logger(tmp_path)
+    for _ in range(10_000):  # e.g. refusals of a flood, the plant absent: no step clears them
+        lg.outgoing([(None, mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_ERROR, b"refused"))])
+    assert len(lg._pending) == MAX_PENDING_TEXTS

@@ -182,9 +182,9 @@ class StepPacker:
 
     def drain(self, buf: bytearray) -> None:
         """Pack the queued in-flight steps (one struct call each) into ``buf``. The queue holds the
-        step's own immutable values (the sample, the estimate's copies, the controller output)
-        and the reference's values, copied when queued: the navigator's profile arrays change in
-        place."""
+        step's own values, never written again (the decoded sample, the estimate's copies, the
+        controller output), and the reference's values, copied when queued: a Reference's arrays
+        may be held by what produced it (a held setpoint), so the step's values are taken then."""
         q, self._queue = self._queue, []
         fly, h0, h1, h2, h3, h4, h5, h6, h7 = self._fly, *self._h
         light, l0, l1 = self._light, *self._hl

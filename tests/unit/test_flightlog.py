@@ -350,3 +350,19 @@ def test_statustexts_sent_while_no_step_runs_are_bounded(tmp_path):
     for _ in range(10_000):  # e.g. refusals of a flood, the plant absent: no step clears them
         lg.outgoing([(None, mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_ERROR, b"refused"))])
     assert len(lg._pending) == MAX_PENDING_TEXTS
+
+
+def test_a_queued_step_logs_the_reference_as_it_was_at_that_step(tmp_path):
+    lg = _logger(tmp_path, _high_rate())
+    t = T0
+    held = np.array([0.0, 1.0, 2.0])  # an array its producer keeps and changes later
+    for k in range(10):
+        vo = _vout(t, True)
+        vo = VehicleOutput(t, True, Reference(pos_W=held, vel_W=np.zeros(3), acc_W=np.zeros(3)), vo.mode,
+                           vo.intended_mode, False, vo.landed_state, (), True, (), False, ())
+        lg.step(_frame(t, k), _nav(t, k), vo, _out(t, True), STATUS)
+        held[0] += 1.0  # in place, after the step
+        t += DT
+    _fly(lg, 0, t)
+    sp = ULog(str(next((tmp_path / "logs").glob("*.ulg")))).get_dataset("trajectory_setpoint").data
+    assert list(sp["position[0]"]) == [float(k) for k in range(10)]

@@ -3,7 +3,8 @@
 LOG_REQUEST_LIST → LOG_ENTRY (0-based ids, oldest first, paced; "no logs" answered by id 0 /
 num_logs 0), LOG_REQUEST_DATA → LOG_DATA chunks that rebuild the file byte for byte at a bounded
 rate, LOG_ERASE, LOG_REQUEST_END, and requests that name nothing (bad ids, offsets past the
-end, other targets) answered as the spec and PX4 do.
+end, other targets) answered as the spec and PX4 do; any sequence of requests (hypothesis) gets
+only well-formed answers whose data are the files' bytes.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import types
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as M
 from vehicle_sim import wire
 
@@ -207,3 +210,40 @@ def test_a_flood_of_list_requests_scans_the_directory_once(tmp_path, monkeypatch
     _send(svc, M.MAVLink_log_request_list_message(SYSID, 1, 0, 0xFFFF))
     assert len(scans) == 2
     assert [m.id for _, m in _run(svc, box, 0.05)] == [0, 1]  # the last request's answer, once
+
+
+# --- any request sequence (hypothesis) ----------------------------------------------------------
+
+_U16 = st.one_of(st.sampled_from([0, 1, 2, 3, 0xFFFF]), st.integers(0, 0xFFFF))
+_U32 = st.one_of(st.sampled_from([0, 1, 89, 90, 91, 179, 4096, 0xFFFFFFFF]), st.integers(0, 0xFFFFFFFF))
+_REQUESTS = st.one_of(
+    st.builds(M.MAVLink_log_request_list_message, st.just(SYSID), st.sampled_from([0, 1]), _U16, _U16),
+    st.builds(M.MAVLink_log_request_data_message, st.just(SYSID), st.sampled_from([0, 1]), _U16, _U32, _U32),
+    st.builds(M.MAVLink_log_request_end_message, st.just(SYSID), st.sampled_from([0, 1])),
+    st.builds(M.MAVLink_log_erase_message, st.just(SYSID), st.sampled_from([0, 1])),
+)
+_SIZES = (0, 90, 1000, 5000)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(batch=st.lists(st.tuples(_REQUESTS, st.integers(0, 3)), min_size=1, max_size=12))
+def test_any_request_sequence_gets_only_well_formed_answers_from_the_files(tmp_path_factory, batch):
+    tmp = tmp_path_factory.mktemp("logs")
+    logger, paths = _logs(tmp, list(_SIZES))
+    content = {i: p.read_bytes() for i, p in enumerate(paths)}
+    svc, box = _service(logger)
+    t = 0
+    for msg, ticks in batch:
+        _send(svc, msg, now_us=t)
+        for _ in range(ticks):
+            t += TICK_US
+            svc.tick(t)
+        for _, m in box.drain():
+            wire(m, src=(1, 1))  # every answer packs
+            if m.get_type() == "LOG_DATA":
+                data = content[m.id]
+                assert 0 <= m.count <= LOG_DATA_LEN and m.ofs + m.count <= max(len(data), m.ofs)
+                assert bytes(m.data[:m.count]) == data[m.ofs:m.ofs + m.count]
+            elif m.get_type() == "LOG_ENTRY":
+                assert (m.num_logs == 0 and m.id == 0) or m.id <= m.last_log_num < m.num_logs
+    assert len(box.items) == 0 and (svc._to_list is None or svc._to_list[1] <= svc._to_list[2])

@@ -76,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
+    fly.add_argument("--log-dir", default="out/logs", metavar="DIR|none",
+                     help="UDP flight: where the autopilot writes the flight's ULog (default out/logs; "
+                          "none: no log)")
     _add_plant_args(fly)
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
     sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")

@@ -50,6 +50,14 @@ def plant_precheck(args) -> PlantSetup:
     return setup
 
 
+def _log_dir_args(log_dir: str | None) -> list[str]:
+    """The autopilot's ``--log-dir`` for a flight (its parameter copy lives in a temporary directory,
+    so the default log directory beside it would vanish with it): absolute, or ``none``."""
+    if log_dir is None or str(log_dir).lower() == "none":
+        return ["--log-dir", "none"]
+    return ["--log-dir", str(Path(log_dir).resolve())]
+
+
 def fly_udp(args) -> int:
     """``navig8 fly CASE``: the pair, the case's ground-station script over UDP, the report.
 
@@ -74,6 +82,7 @@ def fly_udp(args) -> int:
         truth_log=truth,
         plant=args.plant,
         sim_overrides=args.sim,
+        autopilot_args=_log_dir_args(getattr(args, "log_dir", "none")),
     )
     started = False
     failure: Exception | None = None

@@ -4,6 +4,7 @@
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
                     [--plant NAME=VALUE|NAME=xFACTOR ...] [--sim SECTION.KEY=VALUE ...]
     navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...]
+    navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
 
 ``--plant`` and ``--sim`` change the plant only (design.md §3.7); the result JSON records them
 (``plant``) and the flight's ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``,
@@ -26,9 +27,16 @@ from pathlib import Path
 
 from autopilot.navigation.trajectory import CASES
 from gcs_scripts.flight import session
+from gcs_scripts.tools import logs as logs_tool
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
+
+
+def argv_after(argv: list[str] | None, word: str) -> list[str]:
+    """The arguments after the sub-command ``word`` (re-parsed by that tool)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return argv[argv.index(word) + 1:]
 
 
 def _add_plant_args(p: argparse.ArgumentParser) -> None:
@@ -68,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="UDP flight pacing: max (unpaced) or a real-time factor (default max)")
     fly.add_argument("--timeout", type=float, default=600.0, metavar="S",
                      help="UDP flight: wall-clock limit for the whole flight [s]")
+    fly.add_argument("--log-dir", default="out/logs", metavar="DIR|none",
+                     help="UDP flight: where the autopilot writes the flight's ULog (default out/logs; "
+                          "none: no log)")
     _add_plant_args(fly)
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
     sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
@@ -84,11 +95,15 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
     _add_plant_args(sim)
+    logs = sub.add_parser("logs", help="flight logs over MAVLink: list, download, plot")
+    logs_tool.add_subcommands(logs)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "logs":
+        return logs_tool.main(argv_after(argv, "logs"))
     if args.command == "fly":
         return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
     return session.run_sim(args)

@@ -82,8 +82,9 @@ def test_navig8_fly_over_udp_perturbs_the_plant_process_only(tmp_path, monkeypat
     (pair,) = pairs
     # the autopilot is started exactly as for a nominal flight: no plant option reaches it
     nominal = SitlPair(wind="none", seed=1, speed="max", feedback="ekf", params_values={}, truth_log=None)
-    def unported(a: list[str]) -> list[str]:  # ports and the private params copy differ per pair
-        return [x for i, x in enumerate(a) if a[i - 1] not in ("--sim-port", "--api", "--params")]
+    def unported(a: list[str]) -> list[str]:  # ports, the private params copy and the log directory
+        per_pair = ("--sim-port", "--api", "--params", "--log-dir")  # differ per pair
+        return [x for i, x in enumerate(a) if x not in per_pair and a[i - 1] not in per_pair]
 
     nominal.stop()
     assert unported(pair.autopilot_argv) == unported(nominal.autopilot_argv)

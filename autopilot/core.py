@@ -114,6 +114,11 @@ class FlightCore:
         self._health = None
         self._status = None
         self.last: CoreOutput | None = None
+        #: Steps flown on the actuator model because NI_ACT_FB = 1 had no fresh measurement.
+        self.act_fallbacks = 0
+        #: The actuator feedback of the last controlled step: None (modelled by choice, or not
+        #: flying), "measured", or "fallback" (measured wanted, none fresh: the model).
+        self.act_source: str | None = None
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -214,12 +219,35 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
-            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
+            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref,
+                                          self._measured_actuators(frame))
             c = ctrl.cmd
             cmd = ActuatorCommand(t, float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4]), True)
             out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
         self.last = out
         return out
+
+    def _measured_actuators(self, frame: SensorFrame) -> ActuatorState | None:
+        """The frame's actuator measurement if it is at most NI_ACT_FB_TMO old and within the
+        airframe's limits, else None (design.md §4.2). The controller identifies the actuator
+        time constants from it (NI_ACT_ID) and, with NI_ACT_FB = 1, flies INDI on it; a step
+        of NI_ACT_FB = 1 without one is a fallback to the model, counted."""
+        s = frame.actuators
+        fresh = None
+        if s is not None and 0 <= frame.time_us - s.time_us <= self.params["NI_ACT_FB_TMO"] * 1e6:
+            a, st = self.airframe, s.state
+            w_max, tail_max, tilt = 2.0 * a.omega_main_max, 2.0 * a.omega_tail_max, a.tilt_max + 0.1
+            if (abs(st.omega1) <= w_max and abs(st.omega3) <= w_max and abs(st.omega2) <= tail_max
+                    and abs(st.alpha1) <= tilt and abs(st.alpha3) <= tilt):
+                fresh = st
+        if not self.controller.gains.act_feedback:
+            self.act_source = None
+        elif fresh is None:
+            self.act_fallbacks += 1
+            self.act_source = "fallback"
+        else:
+            self.act_source = "measured"
+        return fresh
 
     def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
         """:meth:`estimate` then :meth:`control` (the in-process loop's whole step)."""

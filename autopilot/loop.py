@@ -71,6 +71,7 @@ class Lockstep:
         self.step_wall_s = 0.0
         self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
         self._est_seen_ok = False  # healthy once: from then on, changes are reported
+        self._act_source_reported: str | None = None  # the INDI actuator feedback last reported
         #: What the first ground station to speak is told once (STATUSTEXT): e.g. the values
         #: file's refused entries, replaced by their defaults at start.
         self.boot_warnings: list[str] = []
@@ -176,6 +177,8 @@ class Lockstep:
         vout = self.vehicle.step(now, nav, est_ok, True)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
+        if self.core.act_source != self._act_source_reported and out.control is not None:
+            self._report_actuator_feedback(self.core.act_source)
         # --- ground-station side, after the plant has its answer ---
         self.mission_service.mission_mode = 1 if vout.mode is FlightMode.MISSION else 2
         if vout.mission_step is not None:
@@ -188,6 +191,17 @@ class Lockstep:
         self.core.advance_ahead()  # the next step's delayed-filter work, while the plant computes
         self.steps += 1
         self.step_wall_s += time.perf_counter() - c0
+
+    def _report_actuator_feedback(self, source: str | None) -> None:
+        """STATUSTEXT when NI_ACT_FB = 1 loses its measurement (INDI falls back to the actuator
+        model) and when it comes back (design.md §4.2)."""
+        was, self._act_source_reported = self._act_source_reported, source
+        if source == "fallback":
+            self._statustext("Actuator feedback stale: INDI on the actuator model",
+                             mavlink.MAV_SEVERITY_WARNING)
+        elif source == "measured" and was == "fallback":
+            self._statustext("Actuator feedback back: INDI on the measured actuators",
+                             mavlink.MAV_SEVERITY_INFO)
 
     def _report_estimator(self, ok: bool) -> None:
         """STATUSTEXT on each estimator health change after it was first healthy, with the

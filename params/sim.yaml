@@ -42,6 +42,11 @@ sensors:
   gps_noise:      {value: 0.5,    unit: m,   description: "GPS horizontal noise (1 sigma)"}
   gps_noise_v:    {value: 1.0,    unit: m,   description: "GPS vertical noise (1 sigma)"}
   gps_vel_noise:  {value: 0.1,    unit: m/s, description: "GPS velocity noise per axis (1 sigma)"}
+actuator_sensors:
+  enabled:        {value: true,   unit: bool, description: "ESC and tilt-servo telemetry every step (ESC_STATUS rotor speeds, ACTUATOR_OUTPUT_STATUS tilts; sitl/actuator_sensors.py)"}
+  esc_noise:      {value: 0.0,    unit: rpm, description: "rotor-speed noise per sample (1 sigma); the wire carries whole rpm"}
+  servo_noise:    {value: 0.0,    unit: rad, description: "tilt-angle noise per sample (1 sigma)"}
+  servo_quant:    {value: 0.0,    unit: rad, description: "tilt-angle resolution (0: none)"}
 home:
   lat_deg:        {value: 51.0784, unit: deg, description: "home latitude (Calgary, the paper's university)"}
   lon_deg:        {value: -114.1340, unit: deg, description: "home longitude"}

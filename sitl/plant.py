@@ -31,6 +31,7 @@ from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigErro
 from autopilot.model.datatypes import ActuatorCommand, ActuatorState, SensorFrame, TruthState
 from autopilot.model.frames import quat_from_euler, quat_to_R
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
+from sitl.actuator_sensors import ActuatorSensorParams, ActuatorSensors
 from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.dynamics import N_STATE, Dynamics
 from sitl.ground import GroundParams, rest_height
@@ -84,10 +85,12 @@ class Plant:
     wind : a :class:`sitl.wind.WindModel` (asked once per link step).
     sensors : a :class:`SensorModel`.
     backend : dynamics backend (``"numba"``; ``"python"`` / ``"reference"`` for tests and benchmarks).
+    actuator_sensors : the ESC and servo telemetry (:class:`sitl.actuator_sensors.ActuatorSensors`;
+        default: noiseless, every step).
     """
 
     def __init__(self, airframe: Airframe, sim_cfg: dict, wind: WindModel, sensors: SensorModel,
-                 backend: str = "numba"):
+                 backend: str = "numba", actuator_sensors: ActuatorSensors | None = None):
         rate_hz = _int_setting(sim_cfg, "physics", "rate_hz")
         imu_hz = _int_setting(sim_cfg, "link", "imu_rate_hz")
         integrator = sim_cfg["physics"].get("integrator", "rk4")
@@ -107,6 +110,8 @@ class Plant:
         self.step_us = US_PER_S // imu_hz
         self.wind = wind
         self.sensors = sensors
+        self.actuator_sensors = (ActuatorSensors(ActuatorSensorParams(), 0, noiseless=True)
+                                 if actuator_sensors is None else actuator_sensors)
         self._x = np.zeros(N_STATE)
         self._act = np.zeros(5)
         self.reset()
@@ -130,7 +135,10 @@ class Plant:
         wind_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
         wind = make_wind(name, cfg.get("wind", {}), wind_seed)
         sensors = make_sensors(cfg.get("sensors", {}), cfg.get("home", {}), sensor_seed)
-        return cls(af, cfg, wind, sensors, backend=backend)
+        act_params = ActuatorSensorParams.from_section(cfg.get("actuator_sensors", {}))
+        act_sensors = ActuatorSensors(act_params, seed,
+                                      noiseless=bool(cfg.get("sensors", {}).get("noiseless", False)))
+        return cls(af, cfg, wind, sensors, backend=backend, actuator_sensors=act_sensors)
 
     # --- state --------------------------------------------------------------------------------
     def resting_state(self) -> PlantState:
@@ -197,7 +205,8 @@ class Plant:
         if self._frame is None or self._frame.time_us != self._time_us:
             truth = self.truth
             imu, mag, baro, fix, gps = self.sensors.measure(self._time_us, truth, self._sf.copy())
-            self._frame = SensorFrame(self._time_us, imu, mag, baro, fix, gps, truth)
+            act = self.actuator_sensors.measure(self._time_us, self.actuator_state)
+            self._frame = SensorFrame(self._time_us, imu, mag, baro, fix, gps, truth, act)
         return self._frame
 
     # --- read-outs ----------------------------------------------------------------------------

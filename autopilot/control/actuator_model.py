@@ -63,7 +63,17 @@ class ActuatorModel:
         self._rate = airframe.servo_rate_max
         self._K = airframe.K
         self._kY = airframe.k_T_main * math.sin(airframe.dihedral)
+        self.motor_tau = airframe.motor_tau
+        self.servo_tau = airframe.servo_tau
         self._set(0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def set_time_constants(self, motor_tau: float, servo_tau: float) -> None:
+        """Use these time constants [s] from now on (identified ones, design.md §4.2)."""
+        self.motor_tau = float(motor_tau)
+        self.servo_tau = float(servo_tau)
+        self._decay = math.exp(-self.dt_s / self.motor_tau)
+        self._tau_s = self.servo_tau
+        self._servo_decay = math.exp(-self.dt_s / self.servo_tau)
 
     def _set(self, w1: float, w2: float, w3: float, a1: float, a3: float) -> None:
         self._w1, self._w2, self._w3, self._a1, self._a3 = w1, w2, w3, a1, a3

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.actuator_id import ActuatorIdentifier
 from autopilot.control.actuator_model import ActuatorModel
 from autopilot.control.allocation import AllocationLimits, Allocator
 from autopilot.control.attitude_indi import AttitudeGains, AttitudeIndi
@@ -52,6 +53,12 @@ class ControlGains:
     theta_max : cap on |θ_d| [rad].
     heading_frame : invert x/y in the heading frame (regular at ψ = ±90°) instead of the
     paper's world-frame decomposition.
+    act_feedback : INDI's actuator state from the measured rotor speeds and tilts when a fresh
+    measurement is given (True), or from the first-order model of the commands (False, the
+    paper's form; design.md §4.2).
+    act_id : identify the motor and servo time constants from the measured actuator state and
+    let the actuator model take an identified one that differs from the model's by more than
+    ``act_id_tol`` (relative) (design.md §4.2).
     """
 
     attitude: AttitudeGains
@@ -63,6 +70,9 @@ class ControlGains:
     filter_sync: bool
     theta_max: float
     heading_frame: bool = False
+    act_feedback: bool = False
+    act_id: bool = False
+    act_id_tol: float = 0.25
 
     @classmethod
     def from_params(cls, store) -> ControlGains:
@@ -92,6 +102,9 @@ class ControlGains:
             filter_sync=bool(p("NI_FILT_SYNC")),
             theta_max=rad(p("NI_THETA_MAX")),
             heading_frame=bool(p("NI_POS_FRAME")),
+            act_feedback=bool(p("NI_ACT_FB")),
+            act_id=bool(p("NI_ACT_ID")),
+            act_id_tol=p("NI_ACT_ID_TOL"),
         )
 
     @classmethod
@@ -113,6 +126,8 @@ class ControlOutput:
     omega_dot_des, omega_dot_0 : desired and measured (filtered) angular acceleration [rad/s²].
     saturated : the allocation hit a limit.  valid : False if a non-finite value appeared
     (the previous command is then held).
+    act_measured : the INDI actuator state of this step is the measured one (False: the model's,
+    by choice or because no fresh measurement was given).
     """
 
     cmd: tuple[float, float, float, float, float]
@@ -129,6 +144,7 @@ class ControlOutput:
     omega_dot_0: tuple[float, float, float]
     saturated: bool
     valid: bool = True
+    act_measured: bool = False
 
     def actuator_command(self, time_us: int, armed: bool) -> ActuatorCommand:
         """The HIL_ACTUATOR_CONTROLS payload for this output."""
@@ -153,6 +169,7 @@ class CascadeController:
         self.dt_s = float(dt_s)
         self.filter = LowPass2(gains.filter_hz, self.dt_s, 12)
         self.actuators = ActuatorModel(airframe, self.dt_s)
+        self.identifier = ActuatorIdentifier(self.dt_s, airframe.servo_rate_max)
         self.allocator = Allocator(airframe, gains.allocation)
         self.attitude = AttitudeIndi(airframe.inertia, gains.attitude)
         self.position = PositionIndi(airframe.mass, gains.position, self.dt_s)
@@ -208,6 +225,7 @@ class CascadeController:
         rates and specific force, integrators and weights zeroed, the lateral reference model
         at the estimate (or at ``ref`` when given)."""
         self.actuators.reset(actuator_state)
+        self.identifier.break_chain()
         s = actuator_state
         self._act_cmd = (s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3)
         phi, theta, psi = nav.euler
@@ -226,7 +244,8 @@ class CascadeController:
         self._last: ControlOutput | None = None
 
     # --- the step -----------------------------------------------------------------------------
-    def update(self, nav: NavState, gyro_B: np.ndarray, accel_B: np.ndarray, ref: Reference) -> ControlOutput:
+    def update(self, nav: NavState, gyro_B: np.ndarray, accel_B: np.ndarray, ref: Reference,
+               act_meas: ActuatorState | None = None) -> ControlOutput:
         """One control step; see the module docstring for the order.
 
         Parameters
@@ -237,9 +256,20 @@ class CascadeController:
             The latest raw IMU sample (B frame): rates [rad/s], specific force [m/s²].
         ref : Reference
             The trajectory at this step.
+        act_meas : ActuatorState or None
+            The measured actuator state at this step's time (ESC and servo feedback), or None
+            when there is no fresh one. Used only with ``gains.act_feedback``.
         """
-        # 1. actuator model under the held command -> [L M N X Z] the actuators make now
-        v_model = self.actuators.step(*self._act_cmd)
+        # 1. the actuators' state now -> [L M N X Z] they make: measured (NI_ACT_FB = 1, when a
+        # fresh sample is given; the model then continues from it) or modelled under the held command
+        if self.gains.act_id:
+            self._identify(act_meas)
+        measured = self.gains.act_feedback and act_meas is not None
+        if measured:
+            self.actuators.reset(act_meas)
+            v_model = self.actuators.v
+        else:
+            v_model = self.actuators.step(*self._act_cmd)
         # 2. the INDI filter, 12 channels
         # (plain floats: the same IEEE operations as the array expressions, without the array overhead)
         gb, bg = gyro_B.tolist(), nav.gyro_bias.tolist()
@@ -313,9 +343,29 @@ class CascadeController:
             v_ad=v_ad, accel_des=(axd, v, azd),
             delta_tau=(tau[0] - tau0[0], tau[1] - tau0[1], tau[2] - tau0[2]),
             delta_force=(X - u0[0], Z - u0[1]), omega_dot_des=wdes, omega_dot_0=wd0,
-            saturated=res.saturated)
+            saturated=res.saturated, act_measured=measured)
         self._last = out
         return out
+
+    def _identify(self, act_meas: ActuatorState | None) -> None:
+        """Feed the identifier (the command held since the last step, the measurement now) and
+        let the actuator model take an identified time constant that differs from its own by
+        more than ``act_id_tol`` (kept within [0.2, 10] x the airframe's; design.md §4.2)."""
+        m = None if act_meas is None else (act_meas.omega1, act_meas.omega2, act_meas.omega3, act_meas.alpha1,
+                                           act_meas.alpha3)
+        ident = self.identifier
+        ident.update(self._act_cmd, m)
+        if m is None:
+            return
+        model, tol = self.actuators, self.gains.act_id_tol
+        tm, ts = ident.motor_tau, ident.servo_tau
+        new_m, new_s = model.motor_tau, model.servo_tau
+        if tm is not None and abs(tm / new_m - 1.0) > tol:
+            new_m = min(max(tm, 0.2 * self.af.motor_tau), 10.0 * self.af.motor_tau)
+        if ts is not None and abs(ts / new_s - 1.0) > tol:
+            new_s = min(max(ts, 0.2 * self.af.servo_tau), 10.0 * self.af.servo_tau)
+        if new_m != model.motor_tau or new_s != model.servo_tau:
+            model.set_time_constants(new_m, new_s)
 
     def _hold(self, demand: np.ndarray) -> ControlOutput:
         """Non-finite input or demand: hold the last command (or the modelled actuators) and

@@ -30,6 +30,9 @@ Messages (PX4 simulator interface, mavlink.io common set):
   and velocity NED, both frame ids MAV_FRAME_LOCAL_NED, quaternion, body rates FRD), sent right
   after HIL_STATE_QUATERNION when the plant is asked to; the decoder takes the acceleration
   from HIL_STATE_QUATERNION. For truth-feedback test runs; a PX4 would fuse it as vision.
+* ESC_STATUS and ACTUATOR_OUTPUT_STATUS (the actuator telemetry, when the plant sends it):
+  the measured rotor speeds [rpm] and tilt angles [rad] at the step's time
+  (:mod:`autopilot.mavlink.actuator_telemetry`), sent just before HIL_SENSOR.
 * HIL_ACTUATOR_CONTROLS (the answer): controls[0] = w1, [1] = tail s, [2] = w3, [3] = a1,
   [4] = a3 (the :class:`~autopilot.model.datatypes.ActuatorCommand` channel map); ``mode`` carries
   MAV_MODE_FLAG_SAFETY_ARMED when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes the
@@ -43,6 +46,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink import actuator_telemetry
 from autopilot.mavlink.framing import message_from_fields, pack, pack_payload, payload_fields
 from autopilot.mavlink.wire_ints import i32
 from autopilot.model import frames
@@ -144,7 +148,8 @@ class HilCodec:
     def encode_frame(self, frame: SensorFrame, airspeed_mps: float = 0.0, with_truth: bool = True,
                      precise_truth: bool = False) -> list[mavlink.MAVLink_message]:
         """All messages of one step in send order: fix, GPS, truth (HIL_STATE_QUATERNION, then
-        ODOMETRY if ``precise_truth``), and HIL_SENSOR last."""
+        ODOMETRY if ``precise_truth``), the actuator telemetry (ESC_STATUS, ACTUATOR_OUTPUT_STATUS)
+        if the frame has it, and HIL_SENSOR last."""
         out: list[mavlink.MAVLink_message] = []
         if frame.fix is not None:
             out.append(self.encode_fix(frame.fix))
@@ -154,6 +159,8 @@ class HilCodec:
             out.append(self.encode_truth(frame.truth, airspeed_mps))
             if precise_truth:
                 out.append(self.encode_truth_odometry(frame.truth))
+        if frame.actuators is not None:
+            out.extend(actuator_telemetry.telemetry_messages(frame.actuators))
         out.append(self.encode_sensor(frame.imu, frame.mag, frame.baro))
         return out
 
@@ -278,6 +285,8 @@ class HilCodec:
             parts.append(self._truth_bytes(mav, frame.truth, airspeed_mps))
             if precise_truth:
                 parts.append(pack(mav, self.encode_truth_odometry(frame.truth)))
+        if frame.actuators is not None:
+            parts.append(actuator_telemetry.telemetry_bytes(mav, frame.actuators))
         parts.append(self._sensor_bytes(mav, frame.imu, frame.mag, frame.baro))
         return b"".join(parts)
 
@@ -307,11 +316,13 @@ class HilCodec:
         """HIL_STATE_QUATERNION message -> TruthState: :meth:`decode_truth_raw`."""
         return self.decode_truth_raw(payload_fields(msg))
 
-    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None,
-                     truth: TruthState | None = None) -> SensorFrame:
+    def decode_frame(self, sensor_msg, fix_msg=None, gps_msg=None, truth: TruthState | None = None,
+                     esc_msg=None, servo_msg=None) -> SensorFrame:
         """One step's messages -> SensorFrame: :meth:`decode_frame_raw`."""
         return self.decode_frame_raw(payload_fields(sensor_msg),
-                                     None if fix_msg is None else payload_fields(fix_msg), gps_msg, truth)
+                                     None if fix_msg is None else payload_fields(fix_msg), gps_msg, truth,
+                                     None if esc_msg is None else payload_fields(esc_msg),
+                                     None if servo_msg is None else payload_fields(servo_msg))
 
     def decode_sensor_raw(self, t: tuple) -> tuple[ImuSample, MagSample | None, BaroSample | None]:
         """HIL_SENSOR payload tuple -> (imu, mag or None, baro or None), paper frames
@@ -348,15 +359,19 @@ class HilCodec:
         )
 
     def decode_frame_raw(self, sensor: tuple, fix: tuple | None = None, gps_msg=None,
-                         truth: TruthState | None = None) -> SensorFrame:
+                         truth: TruthState | None = None, esc: tuple | None = None,
+                         servo: tuple | None = None) -> SensorFrame:
         """One step -> SensorFrame from the HIL_SENSOR and VISION_POSITION_ESTIMATE payload tuples
-        and the HIL_GPS message; ``truth`` is the latest decoded ground truth."""
+        and the HIL_GPS message; ``truth`` is the latest decoded ground truth; ``esc`` and ``servo``
+        the step's ESC_STATUS and ACTUATOR_OUTPUT_STATUS payload tuples (both or neither)."""
         imu, mag, baro = self.decode_sensor_raw(sensor)
         return SensorFrame(
             time_us=imu.time_us, imu=imu, mag=mag, baro=baro,
             fix=None if fix is None else self.decode_fix_raw(fix),
             gps=None if gps_msg is None else self.decode_gps(gps_msg),
             truth=UNKNOWN_TRUTH if truth is None else truth,
+            actuators=(None if esc is None or servo is None
+                       else actuator_telemetry.decode_telemetry_raw(esc, servo)),
         )
 
 

@@ -13,6 +13,10 @@ simulator link (:mod:`autopilot.mavlink.simlink`) drops what fails them and coun
 * VISION_POSITION_ESTIMATE: position finite, the variances used finite and >= 0.
 * HIL_STATE_QUATERNION and ODOMETRY (the truth): the float fields finite.
 * HIL_GPS: latitude within ±90°, longitude within ±180° (every other field is an integer).
+* ESC_STATUS (actuator telemetry): ``index`` 0 (the first four ESCs: the Navig8 has three),
+  every rpm within ±:data:`MAX_RPM`.
+* ACTUATOR_OUTPUT_STATUS (the tilt servos): outputs 0 and 1 active, their angles finite and
+  within ±π rad. (The autopilot core further checks both against the airframe's limits.)
 
 Finite checks use ``s - s == 0.0`` on a sum of the fields: NaN or ±inf in any of them makes the
 sum NaN or inf, and the difference NaN (float32 wire values cannot overflow a float64 sum).
@@ -23,13 +27,16 @@ from __future__ import annotations
 from autopilot.mavlink.hil_codec import FIELDS_BARO, FIELDS_MAG
 
 __all__ = ["MAX_SAMPLE_STEP_US", "RESTART_TIME_US", "sensor_ok", "step_ok", "fix_ok", "truth_ok",
-           "gps_ok", "odometry_ok"]
+           "gps_ok", "odometry_ok", "esc_ok", "servo_ok", "MAX_RPM"]
 
 #: Largest forward step between two samples [µs]: 0.5 s, 50 IMU periods at 100 Hz (a plant at an
 #: IMU rate down to 2 Hz still steps within it; vehicle time + 1e9 µs does not).
 MAX_SAMPLE_STEP_US = 500_000
 #: The time of the first sample after the plant's restart [µs] (sitl.link: the plant rebuilt).
 RESTART_TIME_US = 0
+#: Largest rotor speed an ESC_STATUS may report [rpm] (10x the Navig8's main-rotor limit).
+MAX_RPM = 700_000
+_PI = 3.141592653589793
 _DEGE7_LAT = 900_000_000
 _DEGE7_LON = 1_800_000_000
 
@@ -87,3 +94,15 @@ def odometry_ok(msg) -> bool:
     s = (msg.x + msg.y + msg.z + msg.vx + msg.vy + msg.vz + sum(msg.q) + msg.rollspeed + msg.pitchspeed
          + msg.yawspeed)
     return s - s == 0.0
+
+
+def esc_ok(t: tuple) -> bool:
+    """ESC_STATUS payload tuple (time_usec, rpm[4], voltage[4], current[4], index): index 0, rpm
+    within ±MAX_RPM (voltage and current are not used)."""
+    return t[13] == 0 and all(-MAX_RPM <= v <= MAX_RPM for v in t[1:5])
+
+
+def servo_ok(t: tuple) -> bool:
+    """ACTUATOR_OUTPUT_STATUS payload tuple (time_usec, active, actuator[32]): outputs 0 and 1
+    active, their values finite angles within ±π [rad]."""
+    return t[1] & 0b11 == 0b11 and -_PI <= t[2] <= _PI and -_PI <= t[3] <= _PI

@@ -47,7 +47,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.mavlink import sim_samples
-from autopilot.mavlink.framing import WireParser, new_parser, pack
+from autopilot.mavlink.actuator_telemetry import ESC_STATUS_SPEC_CLASSES, MAVLINK_MSG_ID_ESC_STATUS
+from autopilot.mavlink.framing import SIM_LINK_MESSAGES, WireParser, fast_specs, new_parser, pack
 from autopilot.mavlink.hil_codec import UNKNOWN_TRUTH, HilCodec, encode_actuators_bytes, mavlink
 from autopilot.model.datatypes import ActuatorCommand, SensorFrame, TruthState
 from autopilot.model.geo import Home
@@ -66,6 +67,10 @@ _ID_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
 _ID_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 _ID_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_ID_ESC = MAVLINK_MSG_ID_ESC_STATUS
+_ID_SERVO = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+#: The parser's plans: the simulator-link messages and the actuator telemetry.
+_SPECS = fast_specs(SIM_LINK_MESSAGES + ESC_STATUS_SPEC_CLASSES)
 
 
 @dataclass(slots=True)
@@ -136,8 +141,9 @@ class SimLink:
         self._report = report if report is not None else _stderr
         self._mav = new_parser(sysid, compid)
         # HIL_SENSOR, the fix and the truth come as raw payload tuples (the codec's *_raw decoders)
-        self._rx = WireParser(new_parser(sysid, compid), raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH)),
-                              with_source=True)
+        self._rx = WireParser(new_parser(sysid, compid),
+                              raw_ids=frozenset((_ID_SENSOR, _ID_FIX, _ID_TRUTH, _ID_ESC, _ID_SERVO)),
+                              specs=_SPECS, with_source=True)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((bind_host, port))
         self._queue: deque = deque()
@@ -147,6 +153,8 @@ class SimLink:
         self._last_heard: float | None = None  # wall time of the plant's last HEARTBEAT or sample
         self._fix = None
         self._gps = None
+        self._esc = None    # the step's ESC_STATUS and ACTUATOR_OUTPUT_STATUS payload tuples
+        self._servo = None
         self._truth: TruthState | None = None
         self._truth_raw: tuple | None = None
         self.decode_truth = True
@@ -276,6 +284,13 @@ class SimLink:
                     return None
                 self._truth_raw = raw
                 self._truth = self.codec.decode_truth_raw(raw) if self.decode_truth else None
+            elif mid == _ID_ESC or mid == _ID_SERVO:
+                if not (sim_samples.esc_ok(raw) if mid == _ID_ESC else sim_samples.servo_ok(raw)):
+                    self.rejected_messages += 1
+                elif mid == _ID_ESC:
+                    self._esc = raw
+                else:
+                    self._servo = raw
             elif sim_samples.fix_ok(raw):
                 self._fix = raw
             else:
@@ -319,7 +334,8 @@ class SimLink:
         if mid == _ID_HEARTBEAT or (mid == _ID_SENSOR and sim_samples.sensor_ok(raw)):
             self._pin(src)
         elif mid != _ID_SENSOR and src != self._buffer_src:
-            self._fix = self._gps = self._truth = self._truth_raw = None  # another sender's step
+            # another sender's step
+            self._fix = self._gps = self._truth = self._truth_raw = self._esc = self._servo = None
             self._buffer_src = src
         return True
 
@@ -334,7 +350,7 @@ class SimLink:
         if src == self._pinned:
             return
         if src != self._buffer_src:  # what an earlier sender left is not this plant's
-            self._fix = self._gps = self._truth = self._truth_raw = None
+            self._fix = self._gps = self._truth = self._truth_raw = self._esc = self._servo = None
         self._pinned = self._buffer_src = src
         self._last_heard = self._clock()
         if src[0] != self._plant:
@@ -345,7 +361,10 @@ class SimLink:
         """``msg``: the raw HIL_SENSOR payload (time_usec first) from ``src``."""
         t = msg[0]
         fix, gps = self._fix, self._gps
-        self._fix = self._gps = None
+        esc, servo = self._esc, self._servo
+        self._fix = self._gps = self._esc = self._servo = None
+        if esc is not None and (servo is None or servo[0] != esc[0]):
+            esc = servo = None  # the two halves of one actuator sample, or none
         verdict = sim_samples.step_ok(t, self._last_time_us) if sim_samples.sensor_ok(msg) else "bad"
         if verdict == "bad" or src != self._pinned:  # never integrated, never answered (design.md §6.3)
             self.rejected_samples += 1
@@ -360,14 +379,14 @@ class SimLink:
                 if self._answered_time_us == t and self._answer is not None:
                     self._sock.sendto(self._answer, self._plant)
                 return None
-            return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), False, False)
+            return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth, esc, servo), False, False)
         restarted = verdict == "restart"
         if restarted:
             self.restarts += 1
             self._answered_time_us = None
             self._answer = None
         self._last_time_us = t
-        return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth), True, restarted)
+        return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth, esc, servo), True, restarted)
 
     # --- sending ----------------------------------------------------------------------------
     def send_actuators(self, cmd: ActuatorCommand) -> None:

@@ -103,6 +103,15 @@ class TruthState:
 
 
 @dataclass(slots=True)
+class ActuatorSample:
+    """What the ESCs and tilt servos report at ``time_us`` (design.md §6.1: ESC_STATUS and
+    ACTUATOR_OUTPUT_STATUS): rotor speeds [rad/s] (tail signed) and tilts [rad]."""
+
+    time_us: int
+    state: ActuatorState
+
+
+@dataclass(slots=True)
 class SensorFrame:
     """Everything the plant emits for one lockstep step. HIL_SENSOR (the ``imu`` plus
     ``mag``/``baro`` when updated) is the step trigger; the others are optional."""
@@ -114,6 +123,7 @@ class SensorFrame:
     fix: PositionFix | None
     gps: GpsFix | None
     truth: TruthState
+    actuators: ActuatorSample | None = None
 
 
 @dataclass(slots=True)

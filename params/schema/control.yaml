@@ -251,6 +251,35 @@ params:
     type: int
     values: {0: "tau_0 = latest filtered model output", 1: "tau_0 = mean of the last two filtered outputs (the instant of the differentiated gyro)"}
     description: Which filtered actuator-model sample pairs with the differentiated gyro in the INDI increment.
+  # --- actuator feedback (design.md §4.2) -----------------------------------------------------
+  NI_ACT_FB:
+    default: 0
+    min: 0
+    max: 1
+    unit: enum
+    type: int
+    values: {0: "modelled: first-order model of the commands (the paper's form)", 1: "measured: the ESCs' rotor speeds and the servos' tilts (model fallback when stale)"}
+    description: Where the INDI loops take the actuator state (tau_0, u_0) from. Measured feedback falls back to the model, counted and reported, whenever no sample younger than NI_ACT_FB_TMO has arrived.
+  NI_ACT_FB_TMO:
+    default: 0.005
+    min: 0.0
+    max: 0.1
+    unit: s
+    description: Largest age of an actuator measurement (ESC_STATUS, ACTUATOR_OUTPUT_STATUS) that NI_ACT_FB = 1 uses; older or missing, the step falls back to the model. The default takes only the sample of the step itself.
+  NI_ACT_ID:
+    default: 1
+    min: 0
+    max: 1
+    unit: bool
+    type: int
+    values: {0: "the airframe's time constants", 1: "identified from the actuator telemetry when they differ"}
+    description: Identify the motor and servo time constants online from the ESC and servo telemetry (least squares on the first-order lag) and let the INDI actuator model take an identified one that differs from the model's by more than NI_ACT_ID_TOL. Without telemetry the airframe's values stay.
+  NI_ACT_ID_TOL:
+    default: 0.25
+    min: 0.0
+    max: 10.0
+    unit: "-"
+    description: Relative difference between the identified and the modelled actuator time constant beyond which the model takes the identified one (NI_ACT_ID = 1).
   # --- allocation (design.md §4.1) ----------------------------------------------------------------
   NI_AL_W_ATT:
     default: 10000.0

@@ -211,7 +211,11 @@ class FlightCore:
                 cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav, control=None, aligned=True
             )
         else:
+            measured = self._measured_actuators(frame)
             if not self._controller_ready:
+                # the actuator model and the filters start in the steady state of the hold state
+                # (consistent with the filters' accelerometer start); with NI_ACT_FB = 1 the first
+                # measurement then enters through the filter like any later one (design.md §4.2)
                 self.controller.reset(
                     nav,
                     self._hold_state
@@ -219,8 +223,7 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
-            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref,
-                                          self._measured_actuators(frame))
+            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref, measured)
             c = ctrl.cmd
             cmd = ActuatorCommand(t, float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4]), True)
             out = CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)

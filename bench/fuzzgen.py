@@ -18,6 +18,8 @@ import struct
 
 from pymavlink.dialects.v20 import development as dev
 
+from autopilot.mavlink.actuator_telemetry import MAVLink_esc_status_message
+
 __all__ = ["GCS_MESSAGES", "HIL_MESSAGES", "STATE_COMMANDS", "Fuzzer"]
 
 #: What the ground-station and API ports handle (the services' ``handle``), fuzzed by type.
@@ -30,7 +32,9 @@ GCS_MESSAGES = (
 )
 #: What the simulator port handles.
 HIL_MESSAGES = ("HEARTBEAT", "HIL_SENSOR", "VISION_POSITION_ESTIMATE", "HIL_GPS", "HIL_STATE_QUATERNION",
-                "ODOMETRY", "HIL_ACTUATOR_CONTROLS")
+                "ODOMETRY", "HIL_ACTUATOR_CONTROLS", "ESC_STATUS", "ACTUATOR_OUTPUT_STATUS")
+#: Messages the simulator link speaks that the pinned pymavlink dialect does not define.
+_EXTRA_CLASSES = {"ESC_STATUS": MAVLink_esc_status_message}
 #: Commands that change the arming state or the mode when their parameters are valid: a fuzzer
 #: that wants no intended state change leaves them out (``bench/fuzz.py --no-state-commands``).
 STATE_COMMANDS = frozenset({
@@ -71,7 +75,8 @@ class Fuzzer:
                  broken_fraction: float = 0.15, random_fraction: float = 0.05, param_ids=None):
         self.param_ids = tuple(param_ids) if param_ids is not None else None
         self.rng = random.Random(seed)
-        self.classes = [dev.mavlink_map[getattr(dev, f"MAVLINK_MSG_ID_{name}")] for name in messages]
+        self.classes = [_EXTRA_CLASSES[name] if name in _EXTRA_CLASSES
+                        else dev.mavlink_map[getattr(dev, f"MAVLINK_MSG_ID_{name}")] for name in messages]
         self.target = target
         self.commands = [c for c in COMMANDS if c not in exclude_commands]
         self.exclude = frozenset(exclude_commands)

@@ -44,13 +44,14 @@ class SnapshotBuilder:
                     increments=tuple(float(v) for v in (*ctrl.delta_tau, *ctrl.delta_force)),
                     saturated=bool(ctrl.saturated),
                     actuators=out.cmd,
+                    act_measured=bool(ctrl.act_measured),
                 )
             truth = frame.truth
             if truth is UNKNOWN_TRUTH and truth_raw is not None:
                 truth = self.sim.truth_from_raw(truth_raw)
             return TelemetrySnapshot(time_us=now, nav=nav, vehicle=vout,
                                      estimator=estimator_summary(est_ok, status), controller=csum,
-                                     sensors=sensors, truth=truth)
+                                     sensors=sensors, truth=truth, actuator_sample=frame.actuators)
 
         return build
 

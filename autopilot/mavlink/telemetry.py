@@ -28,7 +28,8 @@ POSITION_TARGET_LOCAL_NED  SR_POS_TARGET     the reference being tracked
 SERVO_OUTPUT_RAW,          SR_ACTUATORS      actuator commands: rotors 1000 + 1000 w, signed
 ACTUATOR_OUTPUT_STATUS                       channels 1500 + 500 s [µs]; raw normalised values
 ESTIMATOR_STATUS           SR_EST_STATUS     solution flags, test ratios, accuracies
-NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL..indi_dZ, sat
+ESC_STATUS                 SR_ACTUATORS      the rotor speeds the plant's ESCs report (rpm, tail signed)
+NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL..indi_dZ, sat, act_meas
 HIL_STATE_QUATERNION       SR_TRUTH          the plant's ground truth, forwarded (off by default;
                                              for scoring scripts: never used for control)
 =========================  ================  ===============================================
@@ -46,12 +47,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.commander.status import VehicleOutput
+from autopilot.mavlink import actuator_telemetry
+from autopilot.mavlink.actuator_telemetry import MAVLINK_MSG_ID_ESC_STATUS
 from autopilot.mavlink.heartbeat import statustext
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.mavlink.service import Outbox, mavlink
 from autopilot.mavlink.wire_ints import i16, i32, u16, u64
-from autopilot.model.datatypes import ActuatorCommand, NavState, TruthState
+from autopilot.model.datatypes import ActuatorCommand, ActuatorSample, NavState, TruthState
 from autopilot.model.frames import euler_ned_from_w, frd_from_b, ned_from_w, quat_ned_from_w
 from autopilot.model.geo import Home
 from autopilot.params.store import ParamStore
@@ -124,13 +127,15 @@ class ControllerSummary:
     saturated: bool
     actuators: ActuatorCommand | None
     increment_names: tuple[str, ...] = INCREMENT_NAMES
+    act_measured: bool = False  # INDI flew on the measured actuator state this step (NI_ACT_FB = 1)
 
     @classmethod
     def from_control(cls, c, actuators: ActuatorCommand | None) -> ControllerSummary:
         """From :class:`autopilot.control.controller.ControlOutput` (duck-typed): the INDI
         increments are Δτ = (ΔL, ΔM, ΔN) [N·m] and (ΔX, ΔZ) [N] (paper Eq. 17, 24)."""
         return cls(v_ad=float(c.v_ad), increments=tuple(float(x) for x in (*c.delta_tau, *c.delta_force)),
-                   saturated=bool(c.saturated), actuators=actuators)
+                   saturated=bool(c.saturated), actuators=actuators,
+                   act_measured=bool(getattr(c, "act_measured", False)))
 
 
 @dataclass(slots=True)
@@ -144,6 +149,7 @@ class TelemetrySnapshot:
     controller: ControllerSummary | None = None
     sensors: SensorHealth | None = None
     truth: TruthState | None = None  # the plant's latest HIL_STATE_QUATERNION (None: none yet)
+    actuator_sample: ActuatorSample | None = None  # the step's ESC/servo telemetry from the plant
 
 
 def _ms(t_us: int) -> int:
@@ -177,6 +183,7 @@ class TelemetryService:
             (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, self.position_target, "SR_POS_TARGET"),
             (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, self.servo_output_raw, "SR_ACTUATORS"),
             (M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, self.actuator_output_status, "SR_ACTUATORS"),
+            (MAVLINK_MSG_ID_ESC_STATUS, self.esc_status, "SR_ACTUATORS"),
             (M.MAVLINK_MSG_ID_ESTIMATOR_STATUS, self.estimator_status, "SR_EST_STATUS"),
             (M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, self.named_values, "SR_NAMED_VALUE"),
             (M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, self.hil_state_quaternion, "SR_TRUTH"),
@@ -362,6 +369,13 @@ class TelemetryService:
         vals = [float(x) for x in a.as_array()] + [0.0] * 27
         return [M.MAVLink_actuator_output_status_message(u64(int(a.time_us)), len(a.as_array()), vals)]
 
+    def esc_status(self) -> list:
+        """ESC_STATUS: the rotor speeds the plant's ESCs measured this step (rpm, tail signed)."""
+        s = self.snap
+        if s is None or s.actuator_sample is None:
+            return []
+        return actuator_telemetry.telemetry_messages(s.actuator_sample)[:1]
+
     def estimator_status(self) -> list:
         s = self.snap
         if s is None or s.estimator is None:
@@ -391,6 +405,7 @@ class TelemetryService:
             tuple(f"indi_du{i}" for i in range(len(c.increments)))
         items = [("v_ad", c.v_ad), *zip(names, c.increments)]
         items.append(("sat", 1.0 if c.saturated else 0.0))
+        items.append(("act_meas", 1.0 if c.act_measured else 0.0))
         return [M.MAVLink_named_value_float_message(t, name.encode()[:NAME_LEN], float(val))
                 for name, val in items]
 

@@ -8,11 +8,13 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sensor_frames import make_frame
 from test_simlink_pinning import STEP_US, pinned_link, poll_step
 
 from autopilot.mavlink import actuator_telemetry as at
-from autopilot.mavlink.framing import WireParser, fast_specs, new_parser, pack
+from autopilot.mavlink.framing import WireParser, fast_specs, new_parser, pack, payload_fields
 from autopilot.mavlink.hil_codec import HilCodec
 from autopilot.mavlink.sim_samples import MAX_RPM, esc_ok, servo_ok
 from autopilot.model.airframe import ConfigError
@@ -159,3 +161,43 @@ def test_bad_actuator_sensor_settings_are_refused(section):
     with pytest.raises(ConfigError):
         ActuatorSensorParams.from_section(section)
 
+
+
+# --- hostile input (design.md §6.3) --------------------------------------------------------------------
+_FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),
+                    st.sampled_from([math.nan, math.inf, -math.inf, 1e30, -1e30, 3.2, -3.2, 0.0]))
+_INTS = st.one_of(st.integers(-2**31, 2**31 - 1), st.sampled_from([0, MAX_RPM, MAX_RPM + 1, -MAX_RPM - 1]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(rpm=st.lists(_INTS, min_size=4, max_size=4), index=st.integers(0, 255),
+       active=st.integers(0, 2**32 - 1), angles=st.lists(_FLOATS, min_size=2, max_size=2),
+       t_off=st.sampled_from([0, -10_000, 10_000]))
+def test_any_telemetry_payload_is_accepted_only_sound_and_never_raises(rpm, index, active, angles, t_off):
+    codec = HilCodec(HOME)
+    t = 50_000
+    esc = (t + t_off, *rpm, *(math.nan,) * 8, index)
+    servo = (t, active, *angles, *(0.0,) * 30)
+    ok = esc_ok(esc) and servo_ok(servo)
+    if ok:
+        f = make_frame(t=t, with_gps=False)
+        sensor = payload_fields(codec.encode_sensor(f.imu, None, None))
+        frame = codec.decode_frame_raw(sensor, None, None, None, esc, servo)
+        s = frame.actuators.state
+        vals = (s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3)
+        assert all(math.isfinite(v) for v in vals)
+        assert max(abs(v) for v in vals[:3]) <= MAX_RPM * 2 * math.pi / 60 + 1e-6
+        assert max(abs(v) for v in vals[3:]) <= math.pi
+
+
+def test_the_esc_status_stream_forwards_the_measured_rotor_speeds():
+    from autopilot.mavlink.messages import MessageRegistry
+    from autopilot.mavlink.service import Outbox
+    from autopilot.mavlink.telemetry import TelemetryService, TelemetrySnapshot
+    from autopilot.params.store import ParamStore
+    box = Outbox()
+    tel = TelemetryService(box, MessageRegistry(box), ParamStore.load(values_path=None, persist=False), HOME)
+    assert tel.esc_status() == []
+    tel.snap = TelemetrySnapshot(time_us=SAMPLE.time_us, nav=None, vehicle=None, actuator_sample=SAMPLE)
+    (m,) = tel.esc_status()
+    assert m.get_type() == "ESC_STATUS" and m.rpm[1] == round(-2100.5 * 60 / (2 * math.pi))

@@ -101,7 +101,7 @@ def test_streams_run_at_their_default_rates_in_vehicle_time():
     assert counts["SYS_STATUS"] == 2 * p["SR_SYS_STATUS"]
     assert counts["EXTENDED_SYS_STATE"] == 2 * p["SR_EXT_STATE"]
     assert counts["HEARTBEAT"] == 2
-    assert counts["NAMED_VALUE_FLOAT"] == 2 * p["SR_NAMED_VALUE"] * 7  # v_ad, 5 increments, sat
+    assert counts["NAMED_VALUE_FLOAT"] == 2 * p["SR_NAMED_VALUE"] * 8  # v_ad, 5 increments, sat, act_meas
 
 
 def test_a_rate_parameter_takes_effect_live():

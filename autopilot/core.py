@@ -237,7 +237,7 @@ class FlightCore:
         of NI_ACT_FB = 1 without one is a fallback to the model, counted."""
         s = frame.actuators
         fresh = None
-        if s is not None and 0 <= frame.time_us - s.time_us <= self.params["NI_ACT_FB_TMO"] * 1e6:
+        if s is not None and 0 <= frame.time_us - s.time_us <= self.controller.gains.act_fb_timeout_s * 1e6:
             a, st = self.airframe, s.state
             w_max, tail_max, tilt = 2.0 * a.omega_main_max, 2.0 * a.omega_tail_max, a.tilt_max + 0.1
             if (abs(st.omega1) <= w_max and abs(st.omega3) <= w_max and abs(st.omega2) <= tail_max

@@ -59,6 +59,7 @@ class ControlGains:
     act_id : identify the motor and servo time constants from the measured actuator state and
     let the actuator model take an identified one that differs from the model's by more than
     ``act_id_tol`` (relative) (design.md §4.2).
+    act_fb_timeout_s : largest age of an actuator measurement the core passes on [s].
     """
 
     attitude: AttitudeGains
@@ -73,6 +74,7 @@ class ControlGains:
     act_feedback: bool = False
     act_id: bool = False
     act_id_tol: float = 0.25
+    act_fb_timeout_s: float = 0.005
 
     @classmethod
     def from_params(cls, store) -> ControlGains:
@@ -105,6 +107,7 @@ class ControlGains:
             act_feedback=bool(p("NI_ACT_FB")),
             act_id=bool(p("NI_ACT_ID")),
             act_id_tol=p("NI_ACT_ID_TOL"),
+            act_fb_timeout_s=p("NI_ACT_FB_TMO"),
         )
 
     @classmethod

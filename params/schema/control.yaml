@@ -20,11 +20,15 @@ params:
     unit: 1/s
     description: Roll rate gain (Euler-rate error -> angular acceleration), paper Table 2.
   NI_ATT_P_P:
-    default: 2.0
+    default: 6.0
     min: 0.0
     max: 50.0
     unit: 1/s
-    description: Pitch angle P gain (angle error -> Euler-rate setpoint), paper Table 2.
+    description: >-
+      Pitch angle P gain (angle error -> Euler-rate setpoint). Paper Table 2 has 2, which with
+      the rate gain 13.3 leaves the pitch loop at 5.2 rad/s, damping 1.29; 6 puts it at 8.9 rad/s,
+      damping 0.75, and halves the pitch error a lagging tilt servo leaves (servo tau x3: theta
+      2.6x nominal with 2, 1.7x with 6; docs/decisions.md).
   NI_ATT_P_D:
     default: 13.3
     min: 0.0

@@ -40,7 +40,8 @@ def test_defaults_are_paper_table2_in_si_units_but_the_roll_p_and_the_indi_later
     # beyond Table 2 (docs/decisions.md "Lateral stiffness with the EKF"): roll angle P 8 (2.9 in
     # the paper) and the INDI lateral law's own y gains; the paper's NDI law keeps Table 2's y row
     g = ControlGains.defaults()
-    assert g.attitude.kp == pytest.approx((8.0, 2.0, 4.8)) and g.attitude.kd == pytest.approx((16, 13.3, 16))
+    # and pitch angle P 6 (2 in the paper; docs/decisions.md "Actuator feedback")
+    assert g.attitude.kp == pytest.approx((8.0, 6.0, 4.8)) and g.attitude.kd == pytest.approx((16, 13.3, 16))
     p = g.position
     assert (p.kp_x, p.ki_x, p.kd_x, p.kp_z, p.ki_z, p.kd_z) == pytest.approx((3.1, 0.1, 2.7, 5.3, 1, 2.9))
     assert g.lateral.law == LAW_INDI and (g.lateral.k_p, g.lateral.k_d) == pytest.approx((9.0, 4.2))

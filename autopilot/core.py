@@ -18,6 +18,12 @@ Feedback modes:
   ``--precise-truth``); the EKF does not run. The INDI loops still use the IMU sample
   (noiseless when the plant runs ``--noiseless``). Test mode only: a real vehicle has no truth.
 
+Actuator telemetry (``frame.actuators``: the rotor speeds and tilts the plant's ESCs and servos
+report, design.md §6.1) is handed to the controller when it is at most ``NI_ACT_FB_TMO`` old
+and within the airframe's limits: it identifies the actuator time constants (``NI_ACT_ID``) and,
+with ``NI_ACT_FB = 1``, is the INDI loops' actuator state; a step of ``NI_ACT_FB = 1`` without it
+flies on the model and is counted in :attr:`FlightCore.act_fallbacks` (design.md §4.2).
+
 The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
 samples at rest (gyro bias from the mean, attitude by TRIAD) and takes position from the
 first fix. Until then :attr:`FlightCore.aligned` is False and the core commands the

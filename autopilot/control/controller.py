@@ -4,6 +4,8 @@ channels (design.md §4; paper §4).
 Per step (order matters; the INDI increments need the actuators' state *now*)::
 
     1. actuator model ← the command sent last step        → [L M N X Z]_model, Y_model
+       (NI_ACT_FB = 1: ← the measured actuator state; NI_ACT_ID: its time constants identified
+       from the measurements, design.md §4.2)
     2. one LowPass2 on 12 channels: gyro − b_g (3), accel − b_a (3), [L M N X Z]_model (5), sin φ
        → Ω̇_0 = d/dt gyro_f, f_B,f, τ_0, û_0 (same filter, same delay; Smeur et al. 2016)
     3. x, z:  PID → x̂̈_des → position INDI (Eq. 27) → X, Z

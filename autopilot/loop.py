@@ -72,6 +72,10 @@ class Lockstep:
         self._est_ok_reported: bool | None = None  # the estimator health last seen (None: no step yet)
         self._est_seen_ok = False  # healthy once: from then on, changes are reported
         self._act_source_reported: str | None = None  # the INDI actuator feedback last reported
+        self._horizon_reported: float | None = None  # the fusion horizon last reported [s]
+        self._stale_reported = False  # a fix older than the horizon reported
+        self._ctl_was_ok = True       # the flight core's controller_ok last seen
+        self._faults_reported = 0
         #: What the first ground station to speak is told once (STATUSTEXT): e.g. the values
         #: file's refused entries, replaced by their defaults at start.
         self.boot_warnings: list[str] = []
@@ -174,7 +178,12 @@ class Lockstep:
         if est_ok != self._est_ok_reported:
             self._report_estimator(est_ok)
         # a frame arrived: the link is up (its loss is supervised on the wall clock, poll_once)
-        vout = self.vehicle.step(now, nav, est_ok, True)
+        core = self.core
+        if core.aligned and core.feedback == "ekf":
+            self._report_fusion(core.status())
+        if core.controller_ok != self._ctl_was_ok:
+            self._report_control()
+        vout = self.vehicle.step(now, nav, est_ok, True, core.controller_ok, core.estimate_usable)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         if self.core.act_source != self._act_source_reported and out.control is not None:
@@ -214,12 +223,40 @@ class Lockstep:
         if ok:
             self._statustext("Estimator healthy again", mavlink.MAV_SEVERITY_INFO)
             return
-        why = "not aligned"
-        if self.core.aligned and self.core.feedback != "truth":
-            st = self.core.status()
-            starved = "fix starved" if st.starved_fix else "IMU starved" if st.starved_imu else "unhealthy"
-            why = st.reason or starved
+        why = self.core.failure_reason or "unhealthy"
         self._statustext(f"Estimator unhealthy: {why}", mavlink.MAV_SEVERITY_WARNING)
+
+    def _report_fusion(self, st) -> None:
+        """STATUSTEXT when the EKF's fusion horizon grows to a measured delay, and once when a fix
+        older than the horizon is dropped (design.md §5.1): never a silent starvation."""
+        if self._horizon_reported is None:
+            self._horizon_reported = st.horizon_s
+        elif st.horizon_s > self._horizon_reported:
+            self._horizon_reported = st.horizon_s
+            self._statustext(f"EKF horizon grown to {st.horizon_s * 1e3:.0f} ms (sensor delay)",
+                             mavlink.MAV_SEVERITY_INFO)
+        if st.fix_stale and not self._stale_reported and st.starved_fix:
+            self._stale_reported = True
+            self._statustext(f"EKF: {st.fix_stale} fixes older than {st.horizon_s * 1e3:.0f} ms horizon",
+                             mavlink.MAV_SEVERITY_CRITICAL)
+        if st.faults != self._faults_reported:
+            first = self._faults_reported == 0
+            self._faults_reported = st.faults
+            if first:
+                self._statustext(f"Estimator fault caught: {self.core.ekf.health().fault}"[:200],
+                                 mavlink.MAV_SEVERITY_CRITICAL)
+
+    def _report_control(self) -> None:
+        """STATUSTEXT when the flight core's controller starts failing (its command held: an
+        exception or a non-finite command; or the failure detector tripped, design.md §5.2), and
+        when it is back while armed."""
+        core = self.core
+        self._ctl_was_ok = core.controller_ok
+        if not core.controller_ok:
+            why = core.tracking or "command held" + (f" ({core.control_fault})" if core.control_fault else "")
+            self._statustext(f"Controller failing: {why}"[:200], mavlink.MAV_SEVERITY_CRITICAL)
+        elif self.vehicle.armed:
+            self._statustext("Controller ok again", mavlink.MAV_SEVERITY_INFO)
 
     # --- the loop ------------------------------------------------------------------------------
     def poll_once(self, timeout_s: float = 0.02) -> None:
@@ -277,18 +314,19 @@ class Lockstep:
 
     def _await_setpoints(self, t_us: int) -> None:
         """Before stepping ``t_us``: run the deferred commands that are due, and hold the step
-        (at most AWAIT_SETPOINT_S wall) while a scheduled offboard stream has not covered it
-        (autopilot.mavlink.schedule_gate)."""
+        (at most AWAIT_SETPOINT_S wall, less after holds that ran out) while a scheduled
+        offboard stream has not covered it (autopilot.mavlink.schedule_gate)."""
         self._run_deferred(t_us)
         if self.gate.holding(t_us):
-            deadline = time.monotonic() + AWAIT_SETPOINT_S
+            start = time.monotonic()
+            deadline = start + self.gate.hold_limit_s(start, AWAIT_SETPOINT_S)
             fds = [link.fileno() for link in self.links]
             next_hb = time.monotonic() + HOLD_HEARTBEAT_S
             while self.gate.holding(t_us):
                 now = time.monotonic()
                 left = deadline - now
                 if left <= 0:
-                    self.gate.give_up()
+                    self.gate.give_up(now)
                     break
                 ready, _, _ = select.select(fds, [], [], min(left, 0.01))
                 if ready:

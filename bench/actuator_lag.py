@@ -1,98 +1,74 @@
 """Actuator lag and the INDI actuator feedback: the done-when rows of design.md §4.2 (seeds 1-3).
 
 Flies the paper path in-process (EKF feedback, paper wind; the all-at-once row Dryden 5 m/s)
-with the *plant's* airframe perturbed and the autopilot's model left nominal, for each
-actuator feedback (NI_ACT_FB 0 = modelled, the paper's form; 1 = measured), and writes
-``bench/results/actuator_lag.json``: per row and seed the RMSE and max |error| of x, y, z [m],
-θ, ψ [rad], the row's mean RMSE, its ratio to the nominal mean (seeds 1-3 unperturbed,
-modelled) and whether every axis is within 2x.
+with the *plant's* airframe perturbed and the autopilot's model left nominal
+(``fly_in_process(plant=..., sim_overrides=...)``, design.md §3.7), for each actuator feedback
+(NI_ACT_FB 0 = modelled, the paper's form; 1 = measured), and writes
+``bench/results/actuator_lag.json``: per row and seed the outcome, RMSE and max |error| of
+x, y, z [m], θ, ψ [rad], the row's mean RMSE, its ratio to the nominal mean (seeds 1-3
+unperturbed) and whether every axis is within 2x.
 
     PYTHONPATH=$PWD python bench/actuator_lag.py [--seeds 1,2,3] [--rows nominal,motor3_measured]
         [--duration 150] [--set NAME=VALUE] [--out FILE]
-
-Plant-only perturbation: through ``fly_in_process(plant=..., sim_overrides=...)`` when the
-runner has them, else by building the plant from a replaced airframe here (the flight core keeps
-the nominal one either way).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import dataclasses
-import inspect
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from autopilot.model.sim_config import load_sim_config
 from gcs_scripts.flight import inprocess
-from sitl.plant import Plant
 
 AXES = ("x", "y", "z", "theta", "psi")
 OUT = Path(__file__).resolve().parent / "results" / "actuator_lag.json"
 
-#: The all-at-once perturbation of the done-when (factors of the nominal airframe / sensors).
-ALL_AT_ONCE = {"C_T_main": 0.9, "C_T_tail": 0.9, "mass": 1.2, "Ixx": 1.5, "Iyy": 1.5, "Izz": 1.5,
-               "Ixz": 1.5, "motor_tau": 2.0, "servo_tau": 2.0}
-ALL_AT_ONCE_SIM = {"sensors.gyro_noise": 3.0, "sensors.accel_noise": 3.0, "sensors.fix_noise": 3.0}
+#: The all-at-once perturbation of the done-when: airframe changes and sensor-noise factors.
+ALL_AT_ONCE = ["C_T=x0.9", "mass=x1.2", "inertia=x1.5", "motor_tau=x2", "servo_tau=x2"]
+_NOISE_X3 = {"gyro_noise": 3.0, "accel_noise": 3.0, "fix_noise": 3.0}
 
-#: name -> (airframe factors, sensor factors, wind, dryden mean [m/s] or None, parameter overrides)
+#: name -> (plant changes, sensor-noise factors, wind, sim overrides, parameter overrides)
 ROWS = {
-    "nominal": ({}, {}, "paper", None, {}),
-    "nominal_measured": ({}, {}, "paper", None, {"NI_ACT_FB": 1}),
-    "motor3_modelled_paper": ({"motor_tau": 3.0}, {}, "paper", None, {"NI_ACT_ID": 0}),
-    "motor3_modelled": ({"motor_tau": 3.0}, {}, "paper", None, {}),
-    "motor3_measured": ({"motor_tau": 3.0}, {}, "paper", None, {"NI_ACT_FB": 1}),
-    "servo3_modelled": ({"servo_tau": 3.0}, {}, "paper", None, {}),
-    "servo3_measured": ({"servo_tau": 3.0}, {}, "paper", None, {"NI_ACT_FB": 1}),
-    "all_at_once_modelled": (ALL_AT_ONCE, ALL_AT_ONCE_SIM, "dryden", 5.0, {}),
-    "all_at_once_measured": (ALL_AT_ONCE, ALL_AT_ONCE_SIM, "dryden", 5.0, {"NI_ACT_FB": 1}),
+    "nominal": ([], {}, "paper", [], {}),
+    "nominal_measured": ([], {}, "paper", [], {"NI_ACT_FB": 1}),
+    "motor3_modelled_paper": (["motor_tau=x3"], {}, "paper", [], {"NI_ACT_ID": 0}),
+    "motor3_modelled": (["motor_tau=x3"], {}, "paper", [], {}),
+    "motor3_measured": (["motor_tau=x3"], {}, "paper", [], {"NI_ACT_FB": 1}),
+    "servo3_modelled": (["servo_tau=x3"], {}, "paper", [], {}),
+    "servo3_measured": (["servo_tau=x3"], {}, "paper", [], {"NI_ACT_FB": 1}),
+    "all_at_once_modelled": (ALL_AT_ONCE, _NOISE_X3, "dryden", ["wind.dryden_mean=5.0"], {}),
+    "all_at_once_measured": (ALL_AT_ONCE, _NOISE_X3, "dryden", ["wind.dryden_mean=5.0"], {"NI_ACT_FB": 1}),
 }
 
 
-@contextlib.contextmanager
-def _plant_only(factors: dict, sim_factors: dict, dryden_mean):
-    """Plant.from_sim builds the perturbed plant (the flight core's airframe stays nominal)."""
-    orig = Plant.from_sim.__func__
-
-    def from_sim(cls, af, cfg, wind_name=None, seed=0, backend="numba"):
-        af2 = dataclasses.replace(af, **{k: getattr(af, k) * f for k, f in factors.items()})
-        for key, f in sim_factors.items():
-            sec, name = key.split(".")
-            cfg[sec][name] = cfg[sec][name] * f
-        if dryden_mean is not None:
-            cfg["wind"]["dryden_mean"] = dryden_mean
-        return orig(cls, af2, cfg, wind_name, seed, backend)
-
-    Plant.from_sim = classmethod(from_sim)
-    try:
-        yield
-    finally:
-        Plant.from_sim = classmethod(orig)
+def _sim_overrides(noise: dict, extra: list) -> list[str]:
+    """``sensors.KEY=VALUE`` for the noise factors (of params/sim.yaml's values), then ``extra``."""
+    sensors = load_sim_config()["sensors"]
+    return [f"sensors.{k}={sensors[k] * f!r}" for k, f in noise.items()] + list(extra)
 
 
 def fly(row: str, seed: int, duration_s: float | None, extra: dict | None = None) -> dict:
     """One flight of ``row`` (``extra``: parameters set on top of the row's): outcome, RMSE and
-    max |error| per axis."""
-    factors, sim_factors, wind, dryden_mean, params = ROWS[row]
+    max |error| per axis (over the samples flown; a diverged flight ends early)."""
+    changes, noise, wind, sim_extra, params = ROWS[row]
     params = {**params, **(extra or {})}
     t0 = time.perf_counter()
-    try:
-        with _plant_only(factors, sim_factors, dryden_mean):
-            r = inprocess.fly_in_process("paper", wind=wind, seed=seed, param_overrides=params,
-                                         duration_s=duration_s)
-    except Exception as exc:  # noqa: BLE001 - a bench row records the failure
-        return {"seed": seed, "outcome": f"error: {exc!r}"[:200]}
+    r = inprocess.fly_in_process("paper", wind=wind, seed=seed, param_overrides=params, duration_s=duration_s,
+                                 plant=changes, sim_overrides=_sim_overrides(noise, sim_extra))
     e = np.column_stack([r.pos - r.pos_d, r.euler[:, 1] - r.euler_d[:, 1],
                          (r.euler[:, 2] - r.euler_d[:, 2] + np.pi) % (2 * np.pi) - np.pi])
-    ok = bool(np.all(np.isfinite(e)) and np.max(np.abs(e[:, :3])) < 5.0)
+    ok = r.outcome == "ok" and bool(np.all(np.isfinite(e)) and np.max(np.abs(e[:, :3])) < 5.0)
     e = np.nan_to_num(e, nan=1e9)
-    return {"seed": seed, "outcome": "ok" if ok else "diverged",
+    return {"seed": seed, "outcome": r.outcome if r.outcome != "ok" or ok else "diverged",
+            "t_end_s": float(r.t[-1]) if len(r.t) else 0.0,
             "rmse": dict(zip(AXES, map(float, np.sqrt(np.mean(e ** 2, axis=0))))),
             "max_abs_error": dict(zip(AXES, map(float, np.max(np.abs(e), axis=0)))),
-            "max_abs_phi_rad": float(np.max(np.abs(r.euler[:, 0]))), "wall_s": time.perf_counter() - t0}
+            "max_abs_phi_rad": float(np.max(np.abs(r.euler[:, 0]))),
+            "wall_s": time.perf_counter() - t0}
 
 
 def main(argv=None) -> int:
@@ -110,18 +86,16 @@ def main(argv=None) -> int:
         extra[name] = float(value)
     seeds = [int(s) for s in a.seeds.split(",")]
     rows = ["nominal"] + [r for r in a.rows.split(",") if r != "nominal"]
-    runner_has_plant = "plant" in inspect.signature(inprocess.fly_in_process).parameters
-    via = "fly_in_process(plant=...)" if runner_has_plant else "bench plant-only airframe"
-    out = {"seeds": seeds, "case": "paper", "feedback": "ekf", "duration_s": a.duration,
-           "perturbation_via": via, "params": extra, "rows": {}}
+    out = {"seeds": seeds, "case": "paper", "feedback": "ekf", "duration_s": a.duration, "params": extra,
+           "rows": {}}
     for row in rows:
         flights = [fly(row, s, a.duration, extra) for s in seeds]
         good = [f for f in flights if f["outcome"] == "ok"]
         mean = None
         if len(good) == len(flights):
             mean = {k: float(np.mean([f["rmse"][k] for f in good])) for k in AXES}
-        fa, sf, wind, dm, params = ROWS[row]
-        out["rows"][row] = {"airframe_factors": fa, "sensor_factors": sf, "wind": wind, "dryden_mean": dm,
+        changes, noise, wind, sim_extra, params = ROWS[row]
+        out["rows"][row] = {"plant": changes, "sim": _sim_overrides(noise, sim_extra), "wind": wind,
                             "params": params, "flights": flights, "mean_rmse": mean}
         print(row, [f["outcome"] for f in flights], mean and {k: round(v, 4) for k, v in mean.items()},
               flush=True)

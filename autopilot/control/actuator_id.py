@@ -10,14 +10,18 @@ actuators, design.md §3.1)::
 
     ω_{k+1} − c_k = a (ω_k − c_k),   a = e^(−dt/τ)
 
-by exponentially forgotten least squares over the three rotors (one ``motor_tau``) and over the
-two servos (one ``servo_tau``; only steps where the servo stayed off its rate limit)::
+by exponentially forgotten instrumental-variable least squares over the three rotors (one
+``motor_tau``) and over the two servos (one ``servo_tau``; only steps where the servo stayed off
+its rate limit). The regressor x_k = ω_k − c_k carries the measurement noise of ω_k, which
+would bias plain least squares towards â = 0 (errors in variables: with 0.002 rad of servo
+noise τ̂_s came out 0.017 s for 0.04); the instrument z_k = ω_{k−1} − c_k (the sample before,
+whose noise is independent of ω_k's and ω_{k+1}'s) removes that bias::
 
-    S_xy ← λ S_xy + Σ (ω_k − c_k)(ω_{k+1} − c_k),   S_xx ← λ S_xx + Σ (ω_k − c_k)²,
-    â = S_xy / S_xx,   τ̂ = −dt / ln â          (once S_xx ≥ the excitation threshold, 0 < â < 1)
+    S_zy ← λ S_zy + Σ z_k (ω_{k+1} − c_k),   S_zx ← λ S_zx + Σ z_k x_k,
+    â = S_zy / S_zx,   τ̂ = −dt / ln â          (once S_zx ≥ the excitation threshold, 0 < â < 1)
 
-λ = 1 − dt/T_f with the forgetting horizon T_f. Noise on the measured speeds biases â towards 0
-(τ̂ low: errors in variables); the telemetry of the default plant is noiseless.
+λ = 1 − dt/T_f with the forgetting horizon T_f. On noiseless samples of a first-order lag both
+estimators are exact.
 """
 
 from __future__ import annotations
@@ -28,13 +32,13 @@ __all__ = ["ActuatorIdentifier"]
 
 #: Forgetting horizon T_f [s].
 FORGET_S = 5.0
-#: Excitation threshold on S_xx: rotors [(rad/s)²], servos [rad²].
+#: Excitation threshold on S_zx: rotors [(rad/s)²], servos [rad²].
 MIN_SXX_ROTOR = 1.0e4
 MIN_SXX_SERVO = 1.0e-3
 
 
 class ActuatorIdentifier:
-    """Least-squares estimate of the motor and servo time constants (module docstring).
+    """Instrumental-variable estimate of the motor and servo time constants (module docstring).
 
     Parameters
     ----------
@@ -54,34 +58,39 @@ class ActuatorIdentifier:
     def reset(self) -> None:
         """Forget every sample."""
         self._m_xy = self._m_xx = self._s_xy = self._s_xx = 0.0
-        self._prev = None
+        self._prev = self._prev2 = None
 
     def break_chain(self) -> None:
-        """The next sample starts a new pair (a controller reset: the held command is unknown)."""
-        self._prev = None
+        """The next sample starts a new chain (a controller reset: the held command is unknown)."""
+        self._prev = self._prev2 = None
 
     def update(self, cmd, meas) -> None:
         """One step: ``cmd`` the physical targets (ω1, ω2, ω3, α1, α3) held since the previous
         measurement, ``meas`` the measured state now (same order); None breaks the chain."""
-        prev, self._prev = self._prev, meas
-        if prev is None or meas is None or cmd is None:
+        prev2, prev = self._prev2, self._prev
+        self._prev2, self._prev = prev, meas
+        if prev2 is None or prev is None or meas is None or cmd is None:
+            if meas is None or cmd is None:
+                self._prev2 = self._prev = None
             return
         lam = self._lam
-        xy = xx = 0.0
+        zy = zx = 0.0
         for i in (0, 1, 2):
-            x, y = prev[i] - cmd[i], meas[i] - cmd[i]
-            xy += x * y
-            xx += x * x
-        self._m_xy = lam * self._m_xy + xy
-        self._m_xx = lam * self._m_xx + xx
-        xy = xx = 0.0
+            c = cmd[i]
+            z, x, y = prev2[i] - c, prev[i] - c, meas[i] - c
+            zy += z * y
+            zx += z * x
+        self._m_xy = lam * self._m_xy + zy
+        self._m_xx = lam * self._m_xx + zx
+        zy = zx = 0.0
         for i in (3, 4):
             if abs(meas[i] - prev[i]) < self._dmax:
-                x, y = prev[i] - cmd[i], meas[i] - cmd[i]
-                xy += x * y
-                xx += x * x
-        self._s_xy = lam * self._s_xy + xy
-        self._s_xx = lam * self._s_xx + xx
+                c = cmd[i]
+                z, x, y = prev2[i] - c, prev[i] - c, meas[i] - c
+                zy += z * y
+                zx += z * x
+        self._s_xy = lam * self._s_xy + zy
+        self._s_xx = lam * self._s_xx + zx
 
     def _tau(self, xy: float, xx: float, min_xx: float) -> float | None:
         if not xx >= min_xx:

@@ -191,3 +191,22 @@ def test_the_adapted_model_steps_with_the_new_time_constant(af):
     m.set_time_constants(0.09, 0.12)
     m.step(1000.0, 0.0, 1000.0, 0.0, 0.0)
     assert m.state.omega1 == pytest.approx(1000.0 * (1.0 - math.exp(-DT / 0.09)), rel=1e-12)
+
+
+def test_measurement_noise_does_not_bias_the_identified_time_constants():
+    # errors in variables: plain least squares on noisy samples reads the lag faster than it is
+    # (0.002 rad of servo noise: 0.017 s for 0.04); the instrument (the sample before) does not
+    rng = np.random.default_rng(7)
+    tau_m, tau_s = 0.03, 0.04
+    am, as_ = math.exp(-DT / tau_m), math.exp(-DT / tau_s)
+    x = np.array([4000.0, 100.0, 4000.0, 0.0, 0.0])
+    c = x.copy()
+    noise = np.array([5.0, 5.0, 5.0, 0.002, 0.002])
+    ident = ActuatorIdentifier(DT, servo_rate_max=5.0)
+    for k in range(6000):
+        ident.update(tuple(c), tuple(x + noise * rng.standard_normal(5)))  # x: reached under c
+        if k % 10 == 0:  # a command that moves now and then, as a flight's does
+            c = x + np.concatenate([rng.normal(0, 40.0, 3), rng.normal(0, 0.004, 2)])
+        x = c + (x - c) * np.array([am, am, am, as_, as_])
+    assert ident.motor_tau == pytest.approx(tau_m, rel=0.05)
+    assert ident.servo_tau == pytest.approx(tau_s, rel=0.1)

@@ -30,6 +30,12 @@ controller failsafe acts COM_CTL_FAIL_T later). A non-finite estimate
 makes :attr:`FlightCore.estimator_ok` False and the estimate unusable
 (:attr:`FlightCore.estimate_usable`: the estimator failsafe terminates instead of landing).
 
+Actuator telemetry (``frame.actuators``: the rotor speeds and tilts the plant's ESCs and servos
+report, design.md §6.1) is handed to the controller when it is at most ``NI_ACT_FB_TMO`` old
+and within the airframe's limits: it identifies the actuator time constants (``NI_ACT_ID``) and,
+with ``NI_ACT_FB = 1``, is the INDI loops' actuator state; a step of ``NI_ACT_FB = 1`` without it
+flies on the model and is counted in :attr:`FlightCore.act_fallbacks` (design.md §4.2).
+
 The estimator first aligns: it collects ``EKF_ALIGN_T`` seconds of IMU and magnetometer
 samples at rest (gyro bias from the mean, attitude by TRIAD) and takes position from the
 first fix. Until then :attr:`FlightCore.aligned` is False and the core commands the
@@ -128,6 +134,11 @@ class FlightCore:
         self._health = None
         self._status = None
         self.last: CoreOutput | None = None
+        #: Steps flown on the actuator model because NI_ACT_FB = 1 had no fresh measurement.
+        self.act_fallbacks = 0
+        #: The actuator feedback of the last controlled step: None (modelled by choice, or not
+        #: flying), "measured", or "fallback" (measured wanted, none fresh: the model).
+        self.act_source: str | None = None
         #: exceptions caught in the control step; steps whose command was held (exception,
         #: non-finite input or command); the first exception's text
         self.control_faults = 0
@@ -256,7 +267,11 @@ class FlightCore:
                 cmd=ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False), nav=nav, control=None, aligned=True
             )
         else:
+            measured = self._measured_actuators(frame)
             if not self._controller_ready:
+                # the actuator model and the filters start in the steady state of the hold state
+                # (consistent with the filters' accelerometer start); with NI_ACT_FB = 1 the first
+                # measurement then enters through the filter like any later one (design.md §4.2)
                 self.controller.reset(
                     nav,
                     self._hold_state
@@ -264,15 +279,16 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
-            out = self._control(t, frame, nav, ref)
+            out = self._control(t, frame, nav, ref, measured)
         self.last = out
         return out
 
-    def _control(self, t: int, frame: SensorFrame, nav: NavState, ref: Reference) -> CoreOutput:
+    def _control(self, t: int, frame: SensorFrame, nav: NavState, ref: Reference,
+                 measured: ActuatorState | None = None) -> CoreOutput:
         """The guarded control step: an exception or a non-finite command holds the last good
         command (the trim before any), counted; the controller is not ok while held."""
         try:
-            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref)
+            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref, measured)
             c = ctrl.cmd
             w1, tl, w3, a1, a3 = float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4])
             good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3)
@@ -292,6 +308,28 @@ class FlightCore:
             h = self._last_good if self._last_good is not None else self._hold(t)
             cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True)
         return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
+
+    def _measured_actuators(self, frame: SensorFrame) -> ActuatorState | None:
+        """The frame's actuator measurement if it is at most NI_ACT_FB_TMO old and within the
+        airframe's limits, else None (design.md §4.2). The controller identifies the actuator
+        time constants from it (NI_ACT_ID) and, with NI_ACT_FB = 1, flies INDI on it; a step
+        of NI_ACT_FB = 1 without one is a fallback to the model, counted."""
+        s = frame.actuators
+        fresh = None
+        if s is not None and 0 <= frame.time_us - s.time_us <= self.controller.gains.act_fb_timeout_s * 1e6:
+            a, st = self.airframe, s.state
+            w_max, tail_max, tilt = 2.0 * a.omega_main_max, 2.0 * a.omega_tail_max, a.tilt_max + 0.1
+            if (abs(st.omega1) <= w_max and abs(st.omega3) <= w_max and abs(st.omega2) <= tail_max
+                    and abs(st.alpha1) <= tilt and abs(st.alpha3) <= tilt):
+                fresh = st
+        if not self.controller.gains.act_feedback:
+            self.act_source = None
+        elif fresh is None:
+            self.act_fallbacks += 1
+            self.act_source = "fallback"
+        else:
+            self.act_source = "measured"
+        return fresh
 
     def step(self, frame: SensorFrame, ref: Reference | None, armed: bool) -> CoreOutput:
         """:meth:`estimate` then :meth:`control` (the in-process loop's whole step)."""

@@ -106,7 +106,8 @@ def test_steps_advance_by_exactly_one_step_with_fix_and_truth_before_hil_sensor(
         seen = run_steps(peer, addr, 60)
     sensor_t = [m.time_usec for m in seen if m.get_type() == "HIL_SENSOR"]
     assert sensor_t == [i * STEP_US for i in range(60)]
-    # every step: ground truth (and the fix when due) first, HIL_SENSOR last, same time stamp
+    # every step: ground truth (and the fix when due), then the actuator telemetry (rotor speeds
+    # as ESC_STATUS, id 291, tilts as ACTUATOR_OUTPUT_STATUS), HIL_SENSOR last, same time stamp
     step_msgs: list = []
     fixes = 0
     for m in seen:
@@ -116,9 +117,9 @@ def test_steps_advance_by_exactly_one_step_with_fix_and_truth_before_hil_sensor(
             step_msgs.append(m)
             continue
         kinds = [x.get_type() for x in step_msgs]
-        assert "HIL_STATE_QUATERNION" in kinds and kinds[-1] == "HIL_STATE_QUATERNION"
-        hsq = step_msgs[-1]
-        assert hsq.time_usec == m.time_usec
+        assert kinds[-3:] == ["HIL_STATE_QUATERNION", "UNKNOWN_291", "ACTUATOR_OUTPUT_STATUS"], kinds
+        hsq, servo = step_msgs[-3], step_msgs[-1]
+        assert hsq.time_usec == m.time_usec and servo.time_usec == m.time_usec
         for x in step_msgs:
             if x.get_type() == "VISION_POSITION_ESTIMATE":
                 fixes += 1

@@ -386,7 +386,10 @@ class FlightCore:
     @property
     def failure_reason(self) -> str:
         """Why the core is unhealthy ('' if healthy): the EKF's reason, starvation, a
-        non-finite estimate, or the controller holding its command."""
+        non-finite estimate, or the controller holding its command. A non-finite estimate comes
+        first: the controller holding on it is its consequence, not the cause."""
+        if self.aligned and self.feedback != "truth" and not self._nav_finite:
+            return "non-finite estimate"
         if self._holding:
             return "controller: command held" + (f" ({self.control_fault})" if self.control_fault else "")
         if self.tracking:

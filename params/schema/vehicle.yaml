@@ -235,7 +235,7 @@ params:
     unit: m
     description: Failure detector bound on the position error, estimate minus reference, while it grows faster than this per second (0 = off). An error that is shrinking (a far offboard setpoint being flown to) never counts. See FD_FAIL_T.
   FD_FAIL_T:
-    default: 0.2
+    default: 0.15
     min: 0.01
     max: 10.0
     unit: s

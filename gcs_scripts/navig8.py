@@ -21,6 +21,7 @@ from pathlib import Path
 
 from autopilot.navigation.trajectory import CASES
 from gcs_scripts.flight import session
+from gcs_scripts.tuning import cli as tune_cli
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
@@ -66,6 +67,7 @@ def _parser() -> argparse.ArgumentParser:
                           "passphrase) read from FILE's first line")
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
+    tune_cli.add_parser(sub)
     return ap
 
 
@@ -73,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "fly":
         return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
+    if args.command == "tune":
+        return tune_cli.run(args)
     return session.run_sim(args)
 
 

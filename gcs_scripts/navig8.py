@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from autopilot.navigation.trajectory import CASES
+from gcs_scripts.campaign import cli as campaign_cli
 from gcs_scripts.flight import session
 from gcs_scripts.tuning import cli as tune_cli
 from sitl.wind import WIND_MODELS
@@ -68,6 +69,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--params", type=Path, default=None, metavar="FILE",
                      help="autopilot parameter values YAML it loads and persists to")
     tune_cli.add_parser(sub)
+    campaign_cli.add_parser(sub, tune_cli.add_backend_args)
     return ap
 
 
@@ -77,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
     if args.command == "tune":
         return tune_cli.run(args)
+    if args.command == "campaign":
+        return campaign_cli.run(args)
     return session.run_sim(args)
 
 

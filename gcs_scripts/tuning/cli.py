@@ -81,6 +81,13 @@ def _config(a) -> TuneConfig:
                       constraint=a.constraint, current=current, table2=table2)
 
 
+def _parser_for_tests(argv: list[str]) -> TuneConfig:
+    """The TuneConfig ``navig8 tune ARGS`` would run (tests drive :func:`run_nsga2` with it)."""
+    from gcs_scripts.navig8 import _parser
+
+    return _config(_parser().parse_args(argv))
+
+
 def run(a) -> int:
     try:
         cfg = _config(a)

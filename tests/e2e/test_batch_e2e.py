@@ -1,0 +1,107 @@
+"""The execution layer, the tuner and the campaign on real worker processes, pool and Dask
+(design.md §7.1-§7.3): tiny problems, 5 s flights.
+
+- a job that raises is retried once and then recorded failed, a job that kills its worker is
+  retried, and the rest of the batch is unaffected, on both backends;
+- NSGA-II, population 4, 2 generations: the ``navig8 tune`` command on the pool writes the
+  front; the same run interrupted (Ctrl-C) during generation 2 and resumed on Dask ends with
+  the identical front;
+- a 4-flight campaign gives the identical campaign.json on the pool and on Dask.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from gcs_scripts.batch.executor import DaskBackend, PoolBackend
+from gcs_scripts.campaign.cli import run_campaign
+from gcs_scripts.navig8 import main as navig8
+from gcs_scripts.tuning.cli import _parser_for_tests
+from gcs_scripts.tuning.nsga import run_nsga2
+
+pytestmark = pytest.mark.e2e
+
+TESTS = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def backends():
+    """A 2-process pool and a 2-worker Dask LocalCluster, shared by the tests of this module."""
+    path = os.environ.get("PYTHONPATH", "")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(TESTS), path) if p)  # batch_helpers
+    import sys
+    sys.path.insert(0, str(TESTS))
+    pool, dask = PoolBackend(2), DaskBackend("local", 2)
+    try:
+        yield {"pool": pool, "dask": dask}
+    finally:
+        pool.close()
+        dask.close()
+        os.environ["PYTHONPATH"] = path
+
+
+@pytest.mark.parametrize("name", ["pool", "dask"])
+def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_and_the_batch_goes_on(
+        backends, name, tmp_path):
+    import batch_helpers as h
+
+    jobs = [("square", 3), ("raise_always", 1), ("raise_once", str(tmp_path / "a")),
+            ("exit_worker_once", str(tmp_path / "b")), ("square", 7)]
+    res = backends[name].run(h.dispatch, jobs)
+    assert [r.index for r in res] == list(range(5))               # job order, not arrival
+    assert res[0].value == 9 and res[4].value == 49 and res[0].ok and res[4].ok
+    assert not res[1].ok and res[1].value is None and res[1].attempts == 2
+    assert res[1].error == "RuntimeError: job 1 always fails"
+    assert res[2].ok and res[2].attempts == 2 and res[2].value == "second attempt ok"
+    assert res[3].ok and res[3].value == "survived"
+
+
+class _InterruptAt:
+    """The real backend, interrupted (as by Ctrl-C) when its ``n``-th batch starts."""
+
+    def __init__(self, backend, n):
+        self.backend, self.n, self.calls = backend, n, 0
+
+    def run(self, fn, jobs, on_done=None):
+        self.calls += 1
+        if self.calls == self.n:
+            raise KeyboardInterrupt
+        return self.backend.run(fn, jobs, on_done)
+
+
+def test_nsga2_pop4_gen2_front_on_the_pool_equals_the_run_interrupted_and_resumed_on_dask(backends, tmp_path):
+    args = ["tune", "--algorithm", "nsga2", "--pop", "4", "--gen", "2", "--duration", "5", "--no-progress"]
+    full = tmp_path / "full"
+    assert navig8([*args, "--workers", "2", "--out", str(full)]) == 0
+    front = json.loads((full / "front.json").read_text())
+    assert front and all(set(p["objectives"]) == {"itae", "ise"} and len(p["params"]) == 14 for p in front)
+    assert (full / "front.png").stat().st_size > 0 and (full / "front.csv").exists()
+    summary = json.loads((full / "tune.json").read_text())
+    assert summary["generations_done"] == 2 and summary["flights"] == 4 + 1 + 4   # + Table 2's point
+
+    cut = tmp_path / "cut"
+    cfg = _parser_for_tests([*args, "--out", str(cut)])
+    with pytest.raises(KeyboardInterrupt):
+        run_nsga2(cfg, _InterruptAt(backends["pool"], 3), cut, progress=False)   # Table 2, gen 1, (gen 2)
+    partial = json.loads((cut / "tune.json").read_text())
+    assert partial["generations_done"] == 1 and json.loads((cut / "front.json").read_text())
+    run_nsga2(cfg, backends["dask"], cut, resume=True, progress=False)
+    assert (cut / "front.json").read_text() == (full / "front.json").read_text()
+
+
+def test_a_4_flight_campaign_is_identical_on_the_pool_and_on_dask(backends, tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("seed: 11\ncase: paper\nduration: 5\nmode: joint\nwind: {paper: 0.5, dryden: 0.5}\n"
+                   "plant:\n  mass: {factor: {uniform: [0.9, 1.2]}}\n"
+                   "sim:\n  sensors.fix_latency: {value: {uniform: [0.0, 0.02]}}\n"
+                   "nominal: {seeds: [1]}\n")
+    a = run_campaign(cfg, 4, backends["pool"], progress=False)
+    b = run_campaign(cfg, 4, backends["dask"], progress=False)
+    assert json.dumps(a) == json.dumps(b)
+    assert a["runs"] == 4 and set(a["rmse_percentiles"]) == {"x", "y", "z", "theta", "psi"}
+    assert a["failures"]["total"] == 0 and a["flown"] == 4
+    assert all(f["plant"][0].startswith("mass=x") for f in a["flights"])

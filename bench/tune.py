@@ -1,6 +1,6 @@
 """Throughput of the batch execution layer: flights per minute on the pool (1, 2 workers) and on
 a Dask LocalCluster (2 workers), the same jobs side by side, and whether they agree bit for bit
-(design.md §7.2).
+(design.md §7.3).
 
     python bench/tune.py [--flights 8] [--duration 20] [--out bench/results/tune.json]
 

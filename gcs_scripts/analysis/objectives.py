@@ -1,4 +1,4 @@
-"""The tuning objectives ITAE and ISE of the tracking error (design.md §7.1).
+"""The tuning objectives ITAE and ISE of the tracking error (design.md §7.2).
 
 The paper tuned its gains with NSGA-II minimising ITAE and ISE (Taherinezhad &
 Ramirez-Serrano 2023, §3 after Eq. 30). Here both integrate the five scored errors of

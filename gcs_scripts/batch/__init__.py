@@ -1,1 +1,1 @@
-"""One execution layer for batches of in-process flights: jobs, backends, retries (design.md §7.2)."""
+"""One execution layer for batches of in-process flights: jobs, backends, retries (design.md §7.3)."""

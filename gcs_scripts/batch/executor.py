@@ -1,4 +1,4 @@
-"""Run a list of jobs on a local process pool or a Dask cluster, in job order (design.md §7.2).
+"""Run a list of jobs on a local process pool or a Dask cluster, in job order (design.md §7.3).
 
 ``backend.run(fn, jobs)`` calls ``fn(job)`` for every job and returns one :class:`JobResult`
 per job, **in job order** (never arrival order), so a batch's output depends only on the jobs:

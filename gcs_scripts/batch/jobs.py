@@ -1,4 +1,4 @@
-"""A flight job: a picklable, deterministic in-process flight spec, and what it returns (design.md §7.2).
+"""A flight job: a picklable, deterministic in-process flight spec, and what it returns (design.md §7.3).
 
 A :class:`FlightJob` names everything that decides a flight (case, wind, feedback, seed,
 duration, parameter values file and overrides, plant perturbations and sim overrides), so the
@@ -20,11 +20,7 @@ from gcs_scripts.analysis.flight_record import from_inprocess
 from gcs_scripts.analysis.objectives import itae_ise
 from gcs_scripts.flight.inprocess import fly_in_process
 
-__all__ = ["FlightJob", "run_flight", "DIVERGED_POS_M"]
-
-#: A flight whose true position is ever this far from the desired one [m], or non-finite, is
-#: "diverged" (unless the flight itself reported an outcome).
-DIVERGED_POS_M = 10.0
+__all__ = ["FlightJob", "run_flight"]
 
 
 @dataclass(frozen=True)
@@ -72,9 +68,9 @@ def run_flight(job: FlightJob) -> dict:
     """Fly ``job`` and summarise it: outcome, RMSE and max |error| per axis, ITAE, ISE, saturation.
 
     ``outcome`` is the flight's own (``ok``, ``failsafe:<kind>``, ``diverged``,
-    ``exception:<Type>``) where the in-process runner reports one, else ``diverged`` when the
-    tracking error is non-finite or ever above :data:`DIVERGED_POS_M`, else ``ok``. Exceptions
-    from the flight propagate (the executor retries, then records the job failed).
+    ``exception:<Type>``; design.md §7.1); a flight that ended early is scored over the samples
+    it has. Exceptions before the flight starts (e.g. no hover trim for the perturbed plant)
+    propagate: the executor retries, then records the job failed.
     """
     kwargs = {}
     if job.params_path:
@@ -86,10 +82,8 @@ def run_flight(job: FlightJob) -> dict:
     res = fly_in_process(job.case, wind=job.wind, feedback=job.feedback, seed=job.seed,
                          duration_s=job.duration_s, param_overrides=dict(job.param_overrides), **kwargs)
     errors = scoring.tracking_errors(from_inprocess(res))
-    finite = bool(np.all(np.isfinite(errors)))
-    pos_err = np.abs(errors[:, :3])
-    diverged = (not finite) or bool(np.nanmax(pos_err) > DIVERGED_POS_M) if errors.size else True
-    outcome = getattr(res, "outcome", None) or ("diverged" if diverged else "ok")
+    errors = errors[np.all(np.isfinite(errors), axis=1)]
+    outcome = res.outcome if errors.size else (res.outcome if res.outcome != "ok" else "diverged")
     rmse = np.sqrt(np.mean(errors**2, axis=0)) if errors.size else np.full(len(scoring.AXES), np.nan)
     mx = np.max(np.abs(errors), axis=0) if errors.size else np.full(len(scoring.AXES), np.nan)
     itae, ise = itae_ise(res.t, errors) if errors.shape[0] >= 2 else (math.inf, math.inf)

@@ -1,2 +1,2 @@
 """``navig8 campaign``: Monte Carlo flight campaigns over plant, sensor and wind distributions
-(design.md §7.3)."""
+(design.md §7.4)."""

@@ -1,4 +1,4 @@
-"""``navig8 campaign CONFIG --runs N --workers W [--dask ...] --out DIR`` (design.md §7.3)."""
+"""``navig8 campaign CONFIG --runs N --workers W [--dask ...] --out DIR`` (design.md §7.4)."""
 
 from __future__ import annotations
 

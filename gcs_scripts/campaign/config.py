@@ -1,4 +1,4 @@
-"""A campaign's configuration and its deterministic sampling into flight jobs (design.md §7.3).
+"""A campaign's configuration and its deterministic sampling into flight jobs (design.md §7.4).
 
 The YAML (example: ``params/campaigns/margins.yaml``)::
 

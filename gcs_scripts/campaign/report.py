@@ -1,4 +1,4 @@
-"""A campaign's report: failures by kind, RMSE percentiles, worst cases, margins, plots (design.md §7.3).
+"""A campaign's report: failures by kind, RMSE percentiles, worst cases, margins, plots (design.md §7.4).
 
 ``campaign.json`` holds only what the flights decide (no wall times), so the same campaign gives
 the same file bit for bit on any backend and worker count:

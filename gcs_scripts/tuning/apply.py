@@ -1,5 +1,5 @@
 """``navig8 tune --apply``: a chosen front point as a parameter file or onto a running autopilot
-(design.md §7.1).
+(design.md §7.2).
 
 ``--apply FILE`` writes a parameter values YAML loadable by ``--params``: the run's base values
 file (if any) with the chosen gains over it. ``--apply udp:HOST:PORT`` (any pymavlink

@@ -1,4 +1,4 @@
-"""``navig8 tune``: the command line of the NSGA-II tuner (design.md §7.1).
+"""``navig8 tune``: the command line of the NSGA-II tuner (design.md §7.2).
 
     navig8 tune --algorithm nsga2 --pop N --gen G --duration S --workers W [--dask local|tcp://...]
                 --out DIR [--var NAME[=LO:HI]]... [--seeds K] [--robust] [--constraint]
@@ -22,7 +22,7 @@ from gcs_scripts.tuning.nsga import TuneConfig, front_points, run_nsga2
 from gcs_scripts.tuning.variables import TABLE2, parse_variables
 from sitl.wind import WIND_MODELS
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "add_backend_args", "config_from_args", "run"]
 
 
 def add_backend_args(p: argparse.ArgumentParser) -> None:
@@ -48,7 +48,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seeds", type=int, default=1, metavar="K",
                    help="fly each individual on seeds 1..K and average (default 1)")
     p.add_argument("--robust", action="store_true",
-                   help="also fly each seed on the perturbed plants of design.md §7.1 and average")
+                   help="also fly each seed on the perturbed plants of design.md §7.2 and average")
     p.add_argument("--constraint", action="store_true",
                    help="feasible only without allocation saturation (and always: without failure)")
     p.add_argument("--var", action="append", default=[], metavar="NAME[=LO:HI]",
@@ -66,7 +66,8 @@ def add_parser(sub) -> None:
     add_backend_args(p)
 
 
-def _config(a) -> TuneConfig:
+def config_from_args(a) -> TuneConfig:
+    """The TuneConfig of parsed ``navig8 tune`` arguments."""
     store = ParamStore.load(values_path=a.params or DEFAULT_VALUES_PATH, persist=False)
     variables = tuple(parse_variables(a.var, store))
     names = tuple(v.name for v in variables)
@@ -81,16 +82,9 @@ def _config(a) -> TuneConfig:
                       constraint=a.constraint, current=current, table2=table2)
 
 
-def _parser_for_tests(argv: list[str]) -> TuneConfig:
-    """The TuneConfig ``navig8 tune ARGS`` would run (tests drive :func:`run_nsga2` with it)."""
-    from gcs_scripts.navig8 import _parser
-
-    return _config(_parser().parse_args(argv))
-
-
 def run(a) -> int:
     try:
-        cfg = _config(a)
+        cfg = config_from_args(a)
     except (ValueError, ConfigError, ParamError) as exc:
         print(f"navig8 tune: {exc}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""One tuner evaluation: a gain vector flown on fixed seeds (and perturbed plants), averaged (design.md §7.1).
+"""One tuner evaluation: a gain vector flown on fixed seeds (and perturbed plants), averaged (design.md §7.2).
 
 Common random numbers: every individual flies the same seeds (and, with ``--robust``, the same
 plant perturbations), so two gain vectors are compared on identical sensor noise and wind. The

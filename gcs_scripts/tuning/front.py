@@ -1,4 +1,4 @@
-"""The Pareto front of a tuning run: non-dominated points, the knee, JSON/CSV/PNG (design.md §7.1).
+"""The Pareto front of a tuning run: non-dominated points, the knee, JSON/CSV/PNG (design.md §7.2).
 
 ``front.json`` is a list of points sorted by ITAE, each ``{"params": {NAME: value},
 "objectives": {"itae": ..., "ise": ...}, "rmse": {axis: mean RMSE}, "generation": g}``;

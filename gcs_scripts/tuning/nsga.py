@@ -1,4 +1,4 @@
-"""NSGA-II over gain vectors with checkpoints and resume (design.md §7.1).
+"""NSGA-II over gain vectors with checkpoints and resume (design.md §7.2).
 
 pymoo's NSGA-II in its ask/tell form: each generation asks for ``pop`` gain vectors, flies all
 their evaluations as one batch on the execution layer (:mod:`gcs_scripts.batch.executor`),

@@ -1,4 +1,4 @@
-"""Decision variables of the tuner: named parameters with bounds (design.md §7.1).
+"""Decision variables of the tuner: named parameters with bounds (design.md §7.2).
 
 The default set is the paper's outer-loop gains of Table 2 (design.md §4.5): the attitude PD
 gains of roll, pitch and yaw and the position PID gains of x, y and z, with the y row taken from

@@ -1,5 +1,5 @@
 """The execution layer, the tuner and the campaign on real worker processes, pool and Dask
-(design.md §7.1-§7.3): tiny problems, 5 s flights.
+(design.md §7.2-§7.4): tiny problems, 5 s flights.
 
 - a job that raises is retried once and then recorded failed, a job that kills its worker is
   retried, and the rest of the batch is unaffected, on both backends;
@@ -19,8 +19,9 @@ import pytest
 
 from gcs_scripts.batch.executor import DaskBackend, PoolBackend
 from gcs_scripts.campaign.cli import run_campaign
+from gcs_scripts.navig8 import _parser
 from gcs_scripts.navig8 import main as navig8
-from gcs_scripts.tuning.cli import _parser_for_tests
+from gcs_scripts.tuning.cli import config_from_args
 from gcs_scripts.tuning.nsga import run_nsga2
 
 pytestmark = pytest.mark.e2e
@@ -84,7 +85,7 @@ def test_nsga2_pop4_gen2_front_on_the_pool_equals_the_run_interrupted_and_resume
     assert summary["generations_done"] == 2 and summary["flights"] == 4 + 1 + 4   # + Table 2's point
 
     cut = tmp_path / "cut"
-    cfg = _parser_for_tests([*args, "--out", str(cut)])
+    cfg = config_from_args(_parser().parse_args([*args, "--out", str(cut)]))
     with pytest.raises(KeyboardInterrupt):
         run_nsga2(cfg, _InterruptAt(backends["pool"], 3), cut, progress=False)   # Table 2, gen 1, (gen 2)
     partial = json.loads((cut / "tune.json").read_text())

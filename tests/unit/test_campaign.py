@@ -1,4 +1,4 @@
-"""Campaign sampling and report without flights (design.md §7.3)."""
+"""Campaign sampling and report without flights (design.md §7.4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The tuner's pieces without flights: objectives, front and knee, variables, apply (design.md §7.1)."""
+"""The tuner's pieces without flights: objectives, front and knee, variables, apply (design.md §7.2)."""
 
 from __future__ import annotations
 

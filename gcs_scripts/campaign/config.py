@@ -6,7 +6,7 @@ The YAML (example: ``params/campaigns/margins.yaml``)::
     case: paper                # the flown case, its path time, feedback, parameter file
     duration: 150
     feedback: ekf
-    params: null
+    params: null               # a values file (relative: to the working directory)
     mode: joint                # joint: every distribution sampled on every run;
                                # one-at-a-time: each run perturbs one (uniformly picked) entry
     seeds: [1, 1000000]        # the flight seed, uniform integer in [lo, hi]
@@ -136,7 +136,8 @@ def load_campaign(path: str | Path, sim_path=DEFAULT_SIM_PATH) -> Campaign:
     nominal = raw.get("nominal") or {}
     return Campaign(path=where, seed=int(raw.get("seed", 1)), case=str(raw.get("case", "paper")),
                     duration_s=None if raw.get("duration") is None else float(raw["duration"]),
-                    feedback=str(raw.get("feedback", "ekf")), params=raw.get("params"), mode=mode,
+                    feedback=str(raw.get("feedback", "ekf")), mode=mode,
+                    params=str(Path(raw["params"]).resolve()) if raw.get("params") else None,
                     seed_range=(int(seeds[0]), int(seeds[1])),
                     winds=tuple((str(k), float(v) / total) for k, v in wind.items()),
                     entries=tuple(entries), nominal_seeds=tuple(int(s) for s in nominal.get("seeds", ())),

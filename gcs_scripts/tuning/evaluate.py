@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -60,8 +61,10 @@ class EvalSpec:
 def jobs_for(spec: EvalSpec, x: Sequence[float]) -> list[FlightJob]:
     """The flights of one gain vector ``x`` (order of ``spec.names``): seeds × plants."""
     overrides = tuple((n, f32(v)) for n, v in zip(spec.names, x))
+    # resolved here, in the client: a worker's working directory may be another one
+    params = str(Path(spec.params_path).resolve()) if spec.params_path else None
     return [FlightJob(case=spec.case, wind=spec.wind, feedback=spec.feedback, seed=s,
-                      duration_s=spec.duration_s, params_path=spec.params_path, param_overrides=overrides,
+                      duration_s=spec.duration_s, params_path=params, param_overrides=overrides,
                       plant=p)
             for s in spec.seeds for p in spec.plants()]
 

@@ -106,3 +106,21 @@ def test_a_4_flight_campaign_is_identical_on_the_pool_and_on_dask(backends, tmp_
     assert a["runs"] == 4 and set(a["rmse_percentiles"]) == {"x", "y", "z", "theta", "psi"}
     assert a["failures"]["total"] == 0 and a["flown"] == 4
     assert all(f["plant"][0].startswith("mass=x") for f in a["flights"])
+
+
+def test_apply_pushes_the_picked_gains_to_a_running_autopilot_with_the_echo_checked(tmp_path):
+    from gcs_scripts.client.vehicle import connect
+    from gcs_scripts.flight.launch import SitlPair
+    from gcs_scripts.tuning.apply import apply_point
+
+    point = {"params": {"NI_POS_X_P": 4.25, "NI_ATT_P_D": 14.5}, "objectives": {"itae": 1.0, "ise": 2.0}}
+    lines = []
+    with SitlPair(params_values={}, seed=1) as pair:
+        apply_point(point, pair.api_connect, None, timeout_s=20, progress=lines.append)
+        v = connect(pair.api_connect, timeout_s=20, progress=None)
+        try:
+            assert v.get_param("NI_POS_X_P", timeout_s=10) == pytest.approx(4.25)
+            assert v.get_param("NI_ATT_P_D", timeout_s=10) == pytest.approx(14.5)
+        finally:
+            v.close()
+    assert len(lines) == 2 and all("echoed" in ln for ln in lines)

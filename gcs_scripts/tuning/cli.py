@@ -1,7 +1,7 @@
 """``navig8 tune``: the command line of the NSGA-II tuner (design.md §7.2).
 
     navig8 tune --algorithm nsga2 --pop N --gen G --duration S --workers W [--dask local|tcp://...]
-                --out DIR [--var NAME[=LO:HI]]... [--seeds K] [--robust] [--constraint]
+                --out DIR [--var NAME[=LO:HI]]... [--seeds K] [--robust] [--constraint] [--no-worse]
                 [--feedback ekf|truth] [--params FILE] [--resume] [--apply FILE|udp:HOST:PORT]
 """
 
@@ -51,6 +51,8 @@ def add_parser(sub) -> None:
                    help="also fly each seed on the perturbed plants of design.md §7.2 and average")
     p.add_argument("--constraint", action="store_true",
                    help="feasible only without allocation saturation (and always: without failure)")
+    p.add_argument("--no-worse", action="store_true",
+                   help="feasible only if no axis' RMSE is above Table 2's gains' on the same flights")
     p.add_argument("--var", action="append", default=[], metavar="NAME[=LO:HI]",
                    help="a decision variable (repeatable; default: Table 2's outer-loop gains)")
     p.add_argument("--params", type=Path, default=None, metavar="FILE",
@@ -79,7 +81,7 @@ def config_from_args(a) -> TuneConfig:
                     seeds=tuple(range(1, a.seeds + 1)), duration_s=a.duration,
                     params_path=str(a.params) if a.params else None, robust=a.robust)
     return TuneConfig(variables=variables, spec=spec, pop=a.pop, gen=a.gen, seed=a.seed,
-                      constraint=a.constraint, current=current, table2=table2)
+                      constraint=a.constraint, no_worse=a.no_worse, current=current, table2=table2)
 
 
 def run(a) -> int:

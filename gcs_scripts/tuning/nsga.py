@@ -48,6 +48,7 @@ class TuneConfig:
     gen: int = 10
     seed: int = 1
     constraint: bool = False
+    no_worse: bool = False                    # feasible only with no axis' RMSE above Table 2's
     current: tuple[float, ...] = ()           # the loaded gains: the first individual
     table2: tuple[float, ...] | None = None   # Table 2's gains, scored on the same flights
 
@@ -118,10 +119,17 @@ def _evaluate(state: TuneState, X: np.ndarray, backend, gen: int) -> list[dict]:
     return recs
 
 
-def _constraint(cfg: TuneConfig, rec: dict) -> float:
+def _constraint(state: TuneState, rec: dict) -> float:
+    """<= 0 feasible: no failed flight; with --constraint no saturation; with --no-worse no
+    axis' mean RMSE above Table 2's on the same flights (the largest relative excess)."""
+    cfg = state.config
     if not rec["ok"]:
         return 1.0
-    return rec["saturation"] if cfg.constraint else 0.0
+    g = rec["saturation"] if cfg.constraint else 0.0
+    ref = state.reference
+    if cfg.no_worse and ref is not None and ref["ok"]:
+        g = max(g, max(rec["rmse"][a] / ref["rmse"][a] - 1.0 for a in AXES))
+    return float(g)
 
 
 def save(state: TuneState, out: Path) -> None:
@@ -144,8 +152,7 @@ def load(out: Path) -> TuneState:
 
 def front_points(state: TuneState) -> list[dict]:
     """The non-dominated feasible evaluations, sorted by ITAE, de-duplicated by parameters."""
-    cfg = state.config
-    good = [r for r in state.evaluations if r["ok"] and _constraint(cfg, r) <= 0.0]
+    good = [r for r in state.evaluations if r["ok"] and _constraint(state, r) <= 0.0]
     uniq: dict[tuple, dict] = {}
     for r in good:
         uniq.setdefault(tuple(r["params"].values()), r)
@@ -177,7 +184,7 @@ def write_outputs(state: TuneState, out: Path) -> dict:
              if t2 and p["objectives"]["itae"] < t2[0] and p["objectives"]["ise"] < t2[1]]
     summary = {
         "algorithm": "nsga2", "pop": cfg.pop, "generations_done": state.gen_done, "generations": cfg.gen,
-        "seed": cfg.seed, "constraint": cfg.constraint,
+        "seed": cfg.seed, "constraint": cfg.constraint, "no_worse": cfg.no_worse,
         "variables": [asdict(v) for v in cfg.variables],
         "evaluation": {**asdict(cfg.spec), "seeds": list(cfg.spec.seeds)},
         "flights": state.flights, "evaluations": len(state.evaluations),
@@ -213,7 +220,7 @@ def run_nsga2(cfg: TuneConfig, backend, out: Path, resume: bool = False, progres
             X = pop.get("X")
             recs = _evaluate(state, X, backend, state.gen_done + 1)
             F = np.array([[r["objectives"]["itae"], r["objectives"]["ise"]] for r in recs])
-            G = np.array([[_constraint(cfg, r)] for r in recs])
+            G = np.array([[_constraint(state, r)] for r in recs])
             Evaluator().eval(StaticProblem(algo.problem, F=F, G=G), pop)
             algo.tell(infills=pop)
             state.evaluations.extend(recs)

@@ -135,3 +135,20 @@ def test_a_jobs_command_is_a_valid_navig8_fly_line_with_every_float_exact():
     args = _parser().parse_args(shlex.split(job.command())[1:])
     assert args.case == "paper" and args.in_process and args.wind == "dryden" and args.seed == 42
     assert args.set == [f"NI_POS_X_P={0.1 + 0.2!r}"] and float(args.set[0].split("=")[1]) == 0.1 + 0.2
+
+
+def test_no_worse_makes_any_axis_above_table2s_rmse_infeasible_and_a_failed_flight_always():
+    from gcs_scripts.tuning.nsga import TuneConfig, _constraint, new_state
+    from gcs_scripts.tuning.variables import Variable
+
+    cfg = TuneConfig(variables=(Variable("NI_POS_X_P", 1.0, 6.0),), spec=EvalSpec(names=("NI_POS_X_P",)),
+                     pop=4, gen=1, no_worse=True)
+    state = new_state(cfg)
+    state.reference = {"ok": True, "rmse": dict.fromkeys(AXES, 0.01)}
+    rec = {"ok": True, "saturation": 0.2, "rmse": dict.fromkeys(AXES, 0.01)}
+    assert _constraint(state, rec) == 0.0                           # equal: feasible (saturation ignored)
+    rec["rmse"] = {**rec["rmse"], "theta": 0.0125}
+    assert _constraint(state, rec) == pytest.approx(0.25)           # theta 25 % worse
+    assert _constraint(state, {"ok": False}) == 1.0
+    free = new_state(TuneConfig(variables=cfg.variables, spec=cfg.spec, pop=4, gen=1))
+    assert _constraint(free, rec) == 0.0

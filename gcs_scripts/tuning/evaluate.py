@@ -26,8 +26,8 @@ __all__ = ["EvalSpec", "ROBUST_PLANTS", "PENALTY", "jobs_for", "combine", "f32"]
 PENALTY = 1e12
 
 #: The plant perturbations of ``--robust`` (plant-only, the autopilot's model stays nominal),
-#: each flown on every seed besides the nominal plant: well inside the margins of README
-#: "Robustness margins" (heavier, weaker rotors, slower motors and servos, more inertia).
+#: each flown on every seed besides the nominal plant: well inside the margins of design.md §7.1
+#: (heavier, weaker rotors, slower motors and servos, more inertia).
 ROBUST_PLANTS: tuple[tuple[str, ...], ...] = (
     ("mass=x1.2",),
     ("C_T=x0.8",),

@@ -1,4 +1,4 @@
-# Monte Carlo over the robustness grid of README "Robustness margins" (design.md §7.4):
+# Monte Carlo over the robustness grid of bench/margins.py (design.md §7.1, §7.4):
 #   navig8 campaign params/campaigns/margins.yaml --runs 200 --out out/campaign-margins
 # One plant or sensor change per run (one-at-a-time), sampled over a range that spans each row's
 # boundary, paper path in paper wind (Dryden for the turbulence row), EKF feedback; the report's

@@ -30,12 +30,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[101, 102, 103, 104, 105])
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--dask", default=None)
+    ap.add_argument("--points", type=int, nargs="+", default=None, metavar="I",
+                    help="front indices to fly (default: every point that beats Table 2, else the knee)")
     ap.add_argument("--out", type=Path, default=Path("bench/results/tune_heldout.json"))
     a = ap.parse_args(argv)
     summary = json.loads((a.run_dir / "tune.json").read_text())
     front = json.loads((a.run_dir / "front.json").read_text())
     ev = summary["evaluation"]
-    cands = summary["front_beats_table2"] or ([summary["knee"]] if summary["knee"] is not None else [])
+    knee = [summary["knee"]] if summary["knee"] is not None else []
+    cands = a.points or summary["front_beats_table2"] or knee
     table2 = summary["table2"]["params"]
     sets = [("table2", table2)] + [(f"front[{i}]", front[i]["params"]) for i in cands]
 

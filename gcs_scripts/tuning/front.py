@@ -2,10 +2,11 @@
 
 ``front.json`` is a list of points sorted by ITAE, each ``{"params": {NAME: value},
 "objectives": {"itae": ..., "ise": ...}, "rmse": {axis: mean RMSE}, "generation": g}``;
-``front.csv`` the same as columns; ``front.png`` ITAE against ISE for every flown individual,
-the front, Table 2's point and the knee point. The knee is the front point farthest from the
-straight line through the front's two extreme points, in objectives normalised to [0, 1] over
-the front (with fewer than three points: the one with the smallest normalised sum).
+``front.csv`` the same as columns; ``front.png`` ITAE against ISE for every flown individual
+(the view spans the front and Table 2), the front, Table 2's point and the knee point. The
+knee is the front point farthest from the straight line through the front's two extreme
+points, in objectives normalised to [0, 1] over the front (with fewer than three points: the
+one with the smallest normalised sum).
 """
 
 from __future__ import annotations
@@ -87,6 +88,12 @@ def plot_front(path: Path, all_F: np.ndarray, front_F: np.ndarray, knee: int | N
     if knee is not None and len(front_F):
         ax.scatter([front_F[knee, 1]], [front_F[knee, 0]], marker="D", s=70, facecolors="none",
                    edgecolors="k", linewidths=1.5, zorder=6, label="knee")
+    key = np.vstack([front_F.reshape(-1, 2)] + ([np.array([table2])] if table2 is not None else []))
+    if len(key):  # the view: the front and Table 2, with a margin (far individuals fall outside)
+        lo, hi = key.min(axis=0), key.max(axis=0)
+        pad = np.maximum(0.15 * (hi - lo), 0.05 * np.abs(hi))
+        ax.set_xlim(lo[1] - pad[1], hi[1] + pad[1])
+        ax.set_ylim(lo[0] - pad[0], hi[0] + pad[0])
     ax.set_xlabel("ISE [s]")
     ax.set_ylabel("ITAE [s²]")
     ax.set_title(title, fontsize=9)

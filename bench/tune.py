@@ -2,10 +2,11 @@
 a Dask LocalCluster (2 workers), the same jobs side by side, and whether they agree bit for bit
 (design.md §7.3).
 
-    python bench/tune.py [--flights 8] [--duration 20] [--out bench/results/tune.json]
+    python bench/tune.py [--flights 16] [--duration 30] [--out bench/results/tune.json]
 
-Each backend first flies one short warm-up flight per worker (process start, imports and the numba
-cache load are not what a long campaign pays per flight), then the timed batch: FLIGHTS paper-path
+Each backend first warms every worker with a short flight (rounds of one 1 s flight per worker,
+each holding its worker 1 s, until every worker process has flown: process start, imports and the
+numba cache load are not what a long campaign pays per flight), then the timed batch: FLIGHTS paper-path
 flights of DURATION s in paper wind, EKF feedback, seeds 1..FLIGHTS. ``identical_across_backends``
 compares every flight summary except its wall time. The machine's load average is recorded:
 the figures are only comparable on a quiet machine.
@@ -20,7 +21,7 @@ import time
 from pathlib import Path
 
 from gcs_scripts.batch.executor import DaskBackend, PoolBackend
-from gcs_scripts.batch.jobs import FlightJob, run_flight
+from gcs_scripts.batch.jobs import FlightJob, run_flight, warm_up
 
 
 def _strip(results):
@@ -28,8 +29,12 @@ def _strip(results):
 
 
 def measure(backend, jobs, workers: int) -> tuple[float, list]:
-    warm = [FlightJob(case="paper", wind="paper", seed=100 + i, duration_s=1.0) for i in range(2 * workers)]
-    backend.run(run_flight, warm)
+    warm = [FlightJob(case="paper", wind="paper", seed=100 + i, duration_s=1.0) for i in range(workers)]
+    pids: set[int] = set()
+    for _round in range(6):  # until every worker has flown once
+        pids |= {r.value for r in backend.run(warm_up, warm) if r.ok}
+        if len(pids) >= workers:
+            break
     t0 = time.perf_counter()
     res = backend.run(run_flight, jobs)
     wall = time.perf_counter() - t0
@@ -38,8 +43,8 @@ def measure(backend, jobs, workers: int) -> tuple[float, list]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--flights", type=int, default=8)
-    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--flights", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--out", type=Path, default=Path("bench/results/tune.json"))
     a = ap.parse_args(argv)
     jobs = [FlightJob(case="paper", wind="paper", feedback="ekf", seed=s, duration_s=a.duration)

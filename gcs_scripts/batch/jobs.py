@@ -10,7 +10,9 @@ with the same code. The summary is a plain dict of JSON types (no wall times but
 from __future__ import annotations
 
 import math
+import os
 import shlex
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +22,7 @@ from gcs_scripts.analysis.flight_record import from_inprocess
 from gcs_scripts.analysis.objectives import itae_ise
 from gcs_scripts.flight.inprocess import fly_in_process
 
-__all__ = ["FlightJob", "run_flight"]
+__all__ = ["FlightJob", "run_flight", "warm_up"]
 
 
 @dataclass(frozen=True)
@@ -97,3 +99,11 @@ def run_flight(job: FlightJob) -> dict:
         "n_samples": int(errors.shape[0]),
         "wall_time_s": float(res.wall_time_s),
     }
+
+
+def warm_up(job: FlightJob) -> int:
+    """Fly ``job`` (a short one), hold the worker 1 s, and return its process id: a benchmark warms
+    every worker (imports, numba cache) by repeating a round of these until each pid was seen."""
+    run_flight(job)
+    time.sleep(1.0)
+    return os.getpid()

@@ -1,12 +1,13 @@
 """The execution layer, the tuner and the campaign on real worker processes, pool and Dask
 (design.md §7.2-§7.4): tiny problems, 5 s flights.
 
+- NSGA-II, population 4, 2 generations: the ``navig8 tune`` command on a running Dask cluster
+  (``--dask tcp://...``) writes the front; the same run on the pool, interrupted (Ctrl-C)
+  during generation 2 and resumed on Dask, ends with the identical front;
+- a 4-flight campaign gives the identical campaign.json on the pool and on Dask;
+- ``--apply udp:...`` sets the gains on a running autopilot, echo checked;
 - a job that raises is retried once and then recorded failed, a job that kills its worker is
-  retried, and the rest of the batch is unaffected, on both backends;
-- NSGA-II, population 4, 2 generations: the ``navig8 tune`` command on the pool writes the
-  front; the same run interrupted (Ctrl-C) during generation 2 and resumed on Dask ends with
-  the identical front;
-- a 4-flight campaign gives the identical campaign.json on the pool and on Dask.
+  retried, and the rest of the batch is unaffected, on both backends (last: it kills workers).
 """
 
 from __future__ import annotations
@@ -45,22 +46,6 @@ def backends():
         os.environ["PYTHONPATH"] = path
 
 
-@pytest.mark.parametrize("name", ["pool", "dask"])
-def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_and_the_batch_goes_on(
-        backends, name, tmp_path):
-    import batch_helpers as h
-
-    jobs = [("square", 3), ("raise_always", 1), ("raise_once", str(tmp_path / "a")),
-            ("exit_worker_once", str(tmp_path / "b")), ("square", 7)]
-    res = backends[name].run(h.dispatch, jobs)
-    assert [r.index for r in res] == list(range(5))               # job order, not arrival
-    assert res[0].value == 9 and res[4].value == 49 and res[0].ok and res[4].ok
-    assert not res[1].ok and res[1].value is None and res[1].attempts == 2
-    assert res[1].error == "RuntimeError: job 1 always fails"
-    assert res[2].ok and res[2].attempts == 2 and res[2].value == "second attempt ok"
-    assert res[3].ok and res[3].value == "survived"
-
-
 class _InterruptAt:
     """The real backend, interrupted (as by Ctrl-C) when its ``n``-th batch starts."""
 
@@ -74,10 +59,12 @@ class _InterruptAt:
         return self.backend.run(fn, jobs, on_done)
 
 
-def test_nsga2_pop4_gen2_front_on_the_pool_equals_the_run_interrupted_and_resumed_on_dask(backends, tmp_path):
+def test_nsga2_pop4_gen2_front_on_dask_equals_the_run_interrupted_on_the_pool_and_resumed(backends, tmp_path):
     args = ["tune", "--algorithm", "nsga2", "--pop", "4", "--gen", "2", "--duration", "5", "--no-progress"]
     full = tmp_path / "full"
-    assert navig8([*args, "--workers", "2", "--out", str(full)]) == 0
+    address = backends["dask"].client.scheduler.address          # the command on a running cluster
+    assert address.startswith("tcp://")
+    assert navig8([*args, "--dask", address, "--out", str(full)]) == 0
     front = json.loads((full / "front.json").read_text())
     assert front and all(set(p["objectives"]) == {"itae", "ise"} and len(p["params"]) == 14 for p in front)
     assert (full / "front.png").stat().st_size > 0 and (full / "front.csv").exists()
@@ -124,3 +111,19 @@ def test_apply_pushes_the_picked_gains_to_a_running_autopilot_with_the_echo_chec
         finally:
             v.close()
     assert len(lines) == 2 and all("echoed" in ln for ln in lines)
+
+
+@pytest.mark.parametrize("name", ["pool", "dask"])
+def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_and_the_batch_goes_on(
+        backends, name, tmp_path):
+    import batch_helpers as h
+
+    jobs = [("square", 3), ("raise_always", 1), ("raise_once", str(tmp_path / "a")),
+            ("exit_worker_once", str(tmp_path / "b")), ("square", 7)]
+    res = backends[name].run(h.dispatch, jobs)
+    assert [r.index for r in res] == list(range(5))               # job order, not arrival
+    assert res[0].value == 9 and res[4].value == 49 and res[0].ok and res[4].ok
+    assert not res[1].ok and res[1].value is None and res[1].attempts == 2
+    assert res[1].error == "RuntimeError: job 1 always fails"
+    assert res[2].ok and res[2].attempts == 2 and res[2].value == "second attempt ok"
+    assert res[3].ok and res[3].value == "survived"

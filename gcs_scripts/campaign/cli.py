@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -33,8 +34,6 @@ def run_campaign(config: Path, runs: int, backend, duration_s: float | None = No
     """Sample, fly (nominal reference first) and summarise; returns the campaign.json record."""
     c = load_campaign(config)
     if duration_s is not None:
-        from dataclasses import replace
-
         c = replace(c, duration_s=float(duration_s))
     drawn = [sample_run(c, i) for i in range(runs)]
     jobs = [j for j, _ in drawn]

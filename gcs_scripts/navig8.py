@@ -26,8 +26,10 @@ import sys
 from pathlib import Path
 
 from autopilot.navigation.trajectory import CASES
+from gcs_scripts.campaign import cli as campaign_cli
 from gcs_scripts.flight import session
 from gcs_scripts.tools import logs as logs_tool
+from gcs_scripts.tuning import cli as tune_cli
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
@@ -97,6 +99,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_plant_args(sim)
     logs = sub.add_parser("logs", help="flight logs over MAVLink: list, download, plot")
     logs_tool.add_subcommands(logs)
+    tune_cli.add_parser(sub)
+    campaign_cli.add_parser(sub, tune_cli.add_backend_args)
     return ap
 
 
@@ -106,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         return logs_tool.main(argv_after(argv, "logs"))
     if args.command == "fly":
         return session.fly_in_process_cmd(args) if args.in_process else session.fly_udp(args)
+    if args.command == "tune":
+        return tune_cli.run(args)
+    if args.command == "campaign":
+        return campaign_cli.run(args)
     return session.run_sim(args)
 
 

@@ -40,7 +40,13 @@ from autopilot.mavlink.sockets import enlarge_receive_buffer as _enlarge  # noqa
 from gcs_scripts.client.protocols import MissionError, ParamMissionMixin, ParamRejected  # noqa: E402
 from gcs_scripts.client.px4_modes import PX4_MODES, custom_mode_of, mode_name  # noqa: E402
 from gcs_scripts.client.receive import FastReceiver  # noqa: E402
-from gcs_scripts.client.waits import DEFAULT_STALL_TIMEOUT_S, VehicleClock, WaitTimeout, wait_and_maintain  # noqa: E402
+from gcs_scripts.client.waits import (  # noqa: E402
+    DEFAULT_STALL_TIMEOUT_S,
+    RetryTimer,
+    VehicleClock,
+    WaitTimeout,
+    wait_and_maintain,
+)
 
 mavlink = mavutil.mavlink
 
@@ -339,14 +345,17 @@ class Vehicle(ParamMissionMixin):
         when ``accept_in_progress``).
         """
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
-        state = {"sent": -math.inf, "confirmation": 0}
+        state = {"confirmation": 0}
+        # re-sent on wall or vehicle time (RetryTimer): a repeat (confirmation > 0) is answered
+        # from the vehicle's cache, never executed twice (the command protocol)
+        retry = RetryTimer(self.clock.now, RESEND_S)
 
         def getter():
-            if time.monotonic() - state["sent"] > RESEND_S:
+            if retry.due():
                 self.conn.mav.command_long_send(
                     self.target_system, self.target_component, command, min(state["confirmation"], 255), *p
                 )
-                state["sent"] = time.monotonic()
+                retry.sent()
                 state["confirmation"] += 1
             msg = self.pump()
             if msg is not None and msg.get_type() == "COMMAND_ACK" and msg.command == command:

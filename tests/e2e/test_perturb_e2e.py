@@ -35,7 +35,9 @@ def test_navig8_fly_in_process_with_a_heavier_plant_writes_plant_and_outcome(tmp
 def test_navig8_fly_in_process_records_a_diverged_flight_and_exits_zero(tmp_path, capsys):
     out = tmp_path / "r.json"
     rc = navig8.main(["fly", "hover", "--in-process", "--feedback", "truth", "--duration", "5", "--plant",
-                      "b=-0.26", "--json", str(out), "--plots", str(tmp_path / "plots")])
+                      "b=-0.26", "--json", str(out), "--plots", str(tmp_path / "plots"),
+                      # the failure detector off, or it fails safe before the tip-over
+                      "--set", "FD_FAIL_R=0", "--set", "FD_FAIL_P=0", "--set", "FD_FAIL_POS=0"])
     assert rc == 0
     assert "Traceback" not in capsys.readouterr().err
     res = json.loads(out.read_text())

@@ -71,8 +71,18 @@ def test_a_bad_spec_is_a_config_error():
         fly_in_process(**HOVER, duration_s=0.3, sim_overrides=["sensors.nope=1"])
 
 
-def test_a_plant_the_controller_cannot_fly_ends_diverged():
+#: The failure detector off (design.md §5.2), so a plant the controller cannot fly runs on to divergence.
+NO_DETECTOR = {"FD_FAIL_R": 0.0, "FD_FAIL_P": 0.0, "FD_FAIL_POS": 0.0}
+
+
+def test_a_plant_the_controller_cannot_fly_trips_the_controller_failsafe_before_it_tips_over():
     res = fly_in_process(**HOVER, duration_s=5.0, plant=["b=-0.26"])  # rotors swapped: roll reversed
+    assert res.outcome == "failsafe:controller_failure"
+    assert "diverged" not in res.outcome_detail
+
+
+def test_a_plant_the_controller_cannot_fly_ends_diverged():
+    res = fly_in_process(**HOVER, duration_s=5.0, plant=["b=-0.26"], param_overrides=NO_DETECTOR)
     assert res.outcome == "diverged"
     assert res.outcome_detail["diverged"]["reason"] == "tilt above 90 deg"
     assert res.t[-1] < 5.0 and len(res.t) == len(res.pos) == len(res.actuators)  # stopped there

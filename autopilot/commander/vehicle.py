@@ -2,9 +2,10 @@
 
 Pure: no sockets, no clocks. The process shell calls :meth:`Vehicle.step` once per vehicle
 step (100 Hz, the HIL_SENSOR clock) and hands :attr:`VehicleOutput.ref` to the flight core;
-the MAVLink services call the command methods, which answer with a MAV_RESULT. Everything is
-in the paper's W frame (x north, y west, z up) about the home point, which is the W origin;
-the ground is the plane z = 0 (home altitude). Headings are paper ψ = −yaw_NED.
+the MAVLink services call the command methods (:mod:`autopilot.commander.commands`), which
+answer with a MAV_RESULT. Everything is in the paper's W frame (x north, y west, z up) about
+the home point, which is the W origin; the ground is the plane z = 0 (home altitude). Headings
+are paper ψ = −yaw_NED.
 
 Modes are PX4's (:mod:`autopilot.commander.modes`); what each one flies is the navigator's
 (:mod:`autopilot.navigation.navigator`). Armed on the ground in a hold mode the reference is
@@ -13,14 +14,13 @@ None (motors idle); the auto-disarm and pre-arm rules are :mod:`autopilot.comman
 
 from __future__ import annotations
 
-import math
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.arming import AutoDisarm, prearm_failures
+from autopilot.commander.commands import Commands
 from autopilot.commander.failsafe import FAILSAFE_MODES, FailsafeAction, FailsafeMonitor
 from autopilot.commander.land_detector import LandDetector, landed_state
-from autopilot.commander.modes import FlightMode, mode_from_px4, mode_info
+from autopilot.commander.modes import FlightMode, mode_info
 from autopilot.commander.status import VehicleEvent, VehicleOutput
 from autopilot.model.datatypes import NavState, Reference
 from autopilot.model.geo import Home
@@ -35,9 +35,11 @@ FORCE_MAGIC = 21196
 A = mavlink  # short alias for MAV_RESULT_* / MAV_LANDED_STATE_* / MAV_SEVERITY_*
 
 
-class Vehicle:
+class Vehicle(Commands):
     """The commander: modes, arming, landed detection and failsafes (module doc); the reference
-    of each mode comes from its :class:`~autopilot.navigation.navigator.Navigator`."""
+    of each mode comes from its :class:`~autopilot.navigation.navigator.Navigator`; the command
+    methods (arm, disarm, set_mode, takeoff, land, rtl, reposition) from
+    :class:`~autopilot.commander.commands.Commands`."""
 
     def __init__(self, params: ParamStore, home: Home, mission: MissionSource | None = None):
         self.params, self.home = params, home
@@ -147,88 +149,6 @@ class Vehicle:
 
     def _offboard_stream_ok(self) -> bool:
         return self._off.stream_ok(self._now_us, self.params["COM_OF_LOSS_T"] * self.link_time_scale)
-
-    # --- commands (each returns a MAV_RESULT) -----------------------------------------------
-    def arm(self, now_us: int, force: bool = False) -> int:
-        if self.armed:
-            return A.MAV_RESULT_ACCEPTED
-        fails = self.prearm_failures()
-        if fails and not force:
-            self.event("Arming denied: " + ", ".join(fails), A.MAV_SEVERITY_CRITICAL)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        self.armed = True
-        self._disarm.on_arm(now_us)
-        self.navigator.reset()
-        self.event("Armed" + (" (forced)" if force else ""))
-        self.navigator.on_arm(now_us)
-        return A.MAV_RESULT_ACCEPTED
-
-    def disarm(self, now_us: int, force: bool = False, reason: str = "") -> int:
-        if not self.armed:
-            return A.MAV_RESULT_ACCEPTED
-        if not self.landed and not force:
-            self.event("Disarming denied: not landed", A.MAV_SEVERITY_CRITICAL)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        self.armed = False
-        self.navigator.reset()
-        self._off.scheduled_until_us = None  # a disarm ends a scheduled flight: the gate lets go
-        self.event("Disarmed" + (f" ({reason})" if reason else ""))
-        return A.MAV_RESULT_ACCEPTED
-
-    def set_mode(self, main: int, sub: int) -> int:
-        """DO_SET_MODE / SET_MODE with a PX4 (main, sub) pair."""
-        mode = mode_from_px4(main, sub)
-        if mode is None:
-            return A.MAV_RESULT_DENIED
-        return self.set_flight_mode(mode)
-
-    def set_flight_mode(self, mode: FlightMode, user: bool = True) -> int:
-        if mode is FlightMode.OFFBOARD and not self._offboard_stream_ok():
-            self.event("Offboard denied: no setpoint stream", A.MAV_SEVERITY_WARNING)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        if mode is FlightMode.MISSION and not self._has_mission():
-            self.event("Mission denied: no mission", A.MAV_SEVERITY_WARNING)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        if mode is FlightMode.TAKEOFF:
-            return self.takeoff(None)
-        if user:
-            self.intended_mode = mode
-        if mode is not self.mode:
-            self._enter(mode)
-        return A.MAV_RESULT_ACCEPTED
-
-    def takeoff(self, alt_m: float | None) -> int:
-        """Climb ``alt_m`` above the takeoff point (None/NaN/0: MIS_TAKEOFF_ALT). Accepted on
-        the ground armed or not (the climb starts when armed, PX4 behaviour)."""
-        if alt_m is None or math.isnan(alt_m) or alt_m == 0.0:
-            alt_m = self.params["MIS_TAKEOFF_ALT"]
-        if not math.isfinite(alt_m) or alt_m < 0.0:
-            return A.MAV_RESULT_DENIED
-        if not self.landed:
-            self.event("Takeoff denied: already flying", A.MAV_SEVERITY_WARNING)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        self.navigator.takeoff_alt = float(alt_m)
-        self.intended_mode = FlightMode.TAKEOFF
-        self._enter(FlightMode.TAKEOFF)
-        return A.MAV_RESULT_ACCEPTED
-
-    def land(self) -> int:
-        return self.set_flight_mode(FlightMode.LAND)
-
-    def rtl(self) -> int:
-        return self.set_flight_mode(FlightMode.RTL)
-
-    def reposition(self, pos_W, psi: float = math.nan, speed: float | None = None) -> int:
-        """Fly to ``pos_W`` (NaN components: keep the current target's) and hold there, in
-        AUTO.LOITER (PX4's DO_REPOSITION). Only when flying."""
-        if not self.armed or self.landed:
-            self.event("Reposition denied: not flying", A.MAV_SEVERITY_WARNING)
-            return A.MAV_RESULT_TEMPORARILY_REJECTED
-        if self.mode is not FlightMode.LOITER:
-            self.intended_mode = FlightMode.LOITER
-            self._enter(FlightMode.LOITER)
-        self.navigator.reposition(pos_W, psi, speed)
-        return A.MAV_RESULT_ACCEPTED
 
     # --- mode entry -------------------------------------------------------------------------
     def switch_mode(self, mode: FlightMode) -> None:

@@ -26,10 +26,25 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 __all__ = ["JobResult", "Backend", "PoolBackend", "DaskBackend", "make_backend", "MAX_ATTEMPTS",
-           "default_workers"]
+           "default_workers", "DASK_WORKER_CONFIG"]
 
 #: Attempts per job: the first run and one retry.
 MAX_ATTEMPTS = 2
+
+#: Dask settings for the LocalCluster this module starts. A flight is one long CPU-bound task,
+#: and on a machine whose every core runs one, each cycle a worker's housekeeping takes is a
+#: cycle a flight loses. The statistical profiler (a stack sample every 10 ms) only feeds the
+#: dashboard, which is off here; the event-loop tick (20 ms) only detects a blocked loop; the
+#: memory and system monitors need not poll ten times a second for flights of a few MB. Measured
+#: with ``python bench/tune.py`` (docs/tuning.md): Dask's per-flight wall time above the
+#: pool's with the defaults (11-25 %), within the run-to-run noise with these. For ``dask worker``
+#: processes on other machines the same keys are set in the environment (README).
+DASK_WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "200ms",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 
 
 @dataclass(frozen=True)
@@ -158,15 +173,21 @@ class DaskBackend:
     """Dask distributed: ``address`` "local" starts a LocalCluster of ``workers`` processes
     (one thread each), else ``tcp://HOST:PORT`` connects to a running scheduler."""
 
-    def __init__(self, address: str = "local", workers: int | None = None):
+    def __init__(self, address: str = "local", workers: int | None = None,
+                 config: dict | None = None):
+        """``config``: the Dask settings of a LocalCluster (default :data:`DASK_WORKER_CONFIG`;
+        ``{}`` for Dask's own defaults, as ``bench/tune.py --dask-defaults`` compares)."""
         from distributed import Client, LocalCluster  # optional at import time of this module
 
         self.address = address
         self.workers = int(workers or default_workers())
         self._cluster = None
         if address == "local":
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.CRITICAL)
+            import dask
+
+            with dask.config.set(DASK_WORKER_CONFIG if config is None else config):  # into every worker
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.CRITICAL)
             self.client = Client(self._cluster)
         else:
             self.client = Client(address)

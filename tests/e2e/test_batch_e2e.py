@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs_scripts.batch.executor import DaskBackend, PoolBackend
+from gcs_scripts.batch.executor import DASK_WORKER_CONFIG, DaskBackend, PoolBackend
 from gcs_scripts.campaign.cli import run_campaign
 from gcs_scripts.navig8 import _parser
 from gcs_scripts.navig8 import main as navig8
@@ -113,6 +113,20 @@ def test_apply_pushes_the_picked_gains_to_a_running_autopilot_with_the_echo_chec
     assert len(lines) == 2 and all("echoed" in ln for ln in lines)
 
 
+def _worker_settings(dask_backend):
+    import dask
+
+    keys = list(DASK_WORKER_CONFIG)
+    return dask_backend.client.run(lambda: [dask.config.get(k) for k in keys])
+
+
+def test_every_local_cluster_worker_runs_with_the_flight_settings(backends):
+    """The LocalCluster's workers carry DASK_WORKER_CONFIG (no profiler, slow ticks and
+    monitors)."""
+    got = _worker_settings(backends["dask"])
+    assert len(got) == 2 and all(v == list(DASK_WORKER_CONFIG.values()) for v in got.values())
+
+
 @pytest.mark.parametrize("name", ["pool", "dask"])
 def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_and_the_batch_goes_on(
         backends, name, tmp_path):
@@ -127,3 +141,6 @@ def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_an
     assert res[1].error == "RuntimeError: job 1 always fails"
     assert res[2].ok and res[2].attempts == 2 and res[2].value == "second attempt ok"
     assert res[3].ok and res[3].value == "survived"
+    if name == "dask":  # the nanny restarted the killed worker with the same settings
+        got = _worker_settings(backends["dask"])
+        assert all(v == list(DASK_WORKER_CONFIG.values()) for v in got.values())

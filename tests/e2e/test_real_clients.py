@@ -140,14 +140,15 @@ def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_mode
     # "param fetch" reads @PARAM/param.pck over MAVLink FTP. MAVProxy only sets a parameter it
     # has fetched, so the set repeats until the list is in; "param show" prints its cache, which
     # follows the vehicle's PARAM_VALUE echoes. "mode" lists the modes once the vehicle is known
-    # (the commands run at start, before). MAVProxy 1.8.75's "mode NAME" cannot set a PX4 mode
+    # (the commands run at start, before). MAVProxy 1.8.75's own "mode NAME" cannot set a PX4 mode
     # (it hands pymavlink's px4_map tuple to set_mode: "required argument is not a float", before
-    # anything is sent), so the mode is set with DO_SET_MODE in PX4 form, what "mode" would send.
-    # "ftp list" lists the component metadata files (ListDirectory).
-    main, sub = 3, 0  # POSCTL
-    cmds = ("param fetch; repeat add 1 mode; repeat add 0.5 param set MPC_TKO_SPEED 1.75; "
-            f"repeat add 0.5 param show MPC_TKO_SPEED; repeat add 1 long DO_SET_MODE 1 {main} {sub}; "
-            "repeat add 2 ftp list component")
+    # anything is sent); the project's MAVProxy module (gcs_scripts.client.mavproxy_modes)
+    # (loaded by the first --cmd command, after MAVProxy's own modules) replaces the command,
+    # so "mode POSCTL" sends px4_map's DO_SET_MODE(81, 3, 0) (base mode
+    # flags, main, sub). "ftp list" lists the component metadata files (ListDirectory).
+    cmds = ("module load gcs_scripts.client.mavproxy_modes; param fetch; repeat add 1 mode; "
+            "repeat add 0.5 param set MPC_TKO_SPEED 1.75; repeat add 0.5 param show MPC_TKO_SPEED; "
+            "repeat add 1 mode POSCTL; repeat add 2 ftp list component")
     proc = Proc([*argv, f"--master=udpin:127.0.0.1:{pair.api_port}", "--daemon", "--non-interactive",
                  "--source-system=250", "--state-basedir", str(tmp_path), "--nowait", f"--cmd={cmds}"],
                 env={"HOME": str(home_dir), "MPLCONFIGDIR": str(tmp_path / "mpl")}, cwd=tmp_path)
@@ -159,6 +160,7 @@ def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_mode
         print(f"MAVProxy param fetch by FTP: {fetch_s:.2f} s")
         proc.wait_for_line(r"Mode LOITER", timeout_s=10)  # the boot mode (Hold), by name
         listed = proc.wait_for_line(r"Available modes:.*POSCTL.*", timeout_s=10).group(0)
+        proc.wait_for_line(r"Loaded module gcs_scripts\.client\.mavproxy_modes", timeout_s=5)
         proc.wait_for_line(r"Mode POSCTL", timeout_s=20)
         proc.wait_for_line(r"MPC_TKO_SPEED\s+1\.75", timeout_s=30)
         proc.wait_for_line(r"^\s+parameters\.json\t\d+", timeout_s=20)  # MAVProxy's "ftp list"
@@ -166,6 +168,7 @@ def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_mode
     for name in ("POSCTL", "LOITER", "TAKEOFF", "LAND", "RTL", "MISSION", "OFFBOARD"):
         assert name in listed
     assert not any("ftp" in line.lower() and "fail" in line.lower() for line in proc.stdout_lines)
+    assert not any("not a float" in line for line in proc.stdout_lines)
     assert yaml.safe_load(pair.params_path.read_text())["MPC_TKO_SPEED"] == pytest.approx(1.75)
     v = pair.connect(ready=False)  # the API port is ours again
     assert v.get_param("MPC_TKO_SPEED") == pytest.approx(1.75)

@@ -17,11 +17,11 @@ plant:
   C_T:        {factor: {uniform: [0.4, 2.6]}}
   mass:       {factor: {uniform: [0.8, 2.3]}}
   inertia:    {factor: {loguniform: [0.3, 3.6]}}
-  motor_tau:  {factor: {uniform: [1.0, 2.8]}}
-  servo_tau:  {factor: {uniform: [1.0, 3.6]}}
+  motor_tau:  {factor: {uniform: [1.0, 4.0]}}
+  servo_tau:  {factor: {uniform: [1.0, 4.5]}}
 sim:
   "sensors.gyro_noise,sensors.accel_noise": {factor: {uniform: [1.0, 3.5]}}
-  sensors.fix_latency: {value: {uniform: [0.0, 0.045]}}
+  sensors.fix_latency: {value: {uniform: [0.0, 0.15]}}
   wind.dryden_mean: {value: {uniform: [1.0, 25.0]}, wind: dryden}
 nominal: {seeds: [1, 2, 3, 4, 5], wind: paper}
 within: 2.0

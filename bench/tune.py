@@ -28,7 +28,7 @@ import statistics
 import time
 from pathlib import Path
 
-from gcs_scripts.batch.executor import DASK_WORKER_CONFIG, DaskBackend, PoolBackend
+from gcs_scripts.batch.executor import DASK_CONFIG, DaskBackend, PoolBackend
 from gcs_scripts.batch.jobs import FlightJob, run_flight, warm_up
 
 BACKENDS = {
@@ -37,7 +37,7 @@ BACKENDS = {
     "dask_2": (lambda: DaskBackend("local", 2), 2),
 }
 #: With --dask-defaults: the same LocalCluster with Dask's own settings instead of
-#: DASK_WORKER_CONFIG, to show what those settings are worth.
+#: DASK_CONFIG, to show what those settings are worth.
 DASK_DEFAULTS = ("dask_2_dask_defaults", (lambda: DaskBackend("local", 2, config={}), 2))
 
 
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
         "targets": {"scaling_min": 1.8, "dask_within": 0.10,
                     "met": scaling >= 1.8 and abs(dask_ratio - 1.0) <= 0.10},
         **extra,
-        "dask_worker_config": DASK_WORKER_CONFIG,
+        "dask_config": DASK_CONFIG,
         "rounds": rounds,
         "flights": a.flights, "duration_s": a.duration, "case": "paper", "wind": "paper", "feedback": "ekf",
         "cores": os.cpu_count(), "loadavg_before": load0, "loadavg_after": os.getloadavg(),

@@ -32,8 +32,15 @@ def exit_worker_once(marker: str) -> str:
     return "survived"
 
 
+def exit_worker_always(counter: str) -> str:
+    """Kills its worker process every time, after appending a line to ``counter``."""
+    with open(counter, "a") as f:
+        f.write("run\n")
+    os._exit(3)
+
+
 def dispatch(job: tuple[str, object]):
     """Run job = (name of one of the functions above, its argument)."""
     name, arg = job
     return {"square": square, "raise_always": raise_always, "raise_once": raise_once,
-            "exit_worker_once": exit_worker_once}[name](arg)
+            "exit_worker_once": exit_worker_once, "exit_worker_always": exit_worker_always}[name](arg)

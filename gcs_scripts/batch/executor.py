@@ -26,20 +26,28 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 __all__ = ["JobResult", "Backend", "PoolBackend", "DaskBackend", "make_backend", "MAX_ATTEMPTS",
-           "default_workers", "DASK_WORKER_CONFIG"]
+           "default_workers", "DASK_CONFIG"]
 
 #: Attempts per job: the first run and one retry.
 MAX_ATTEMPTS = 2
 
-#: Dask settings for the LocalCluster this module starts. A flight is one long CPU-bound task,
-#: and on a machine whose every core runs one, each cycle a worker's housekeeping takes is a
-#: cycle a flight loses. The statistical profiler (a stack sample every 10 ms) only feeds the
-#: dashboard, which is off here; the event-loop tick (20 ms) only detects a blocked loop; the
-#: memory and system monitors need not poll ten times a second for flights of a few MB. Measured
-#: with ``python bench/tune.py`` (docs/tuning.md): Dask's per-flight wall time above the
-#: pool's with the defaults (11-25 %), within the run-to-run noise with these. For ``dask worker``
-#: processes on other machines the same keys are set in the environment (README).
-DASK_WORKER_CONFIG = {
+#: Dask settings for the LocalCluster this module starts (scheduler and workers).
+#:
+#: ``allowed-failures`` 0: a task whose worker dies fails at once (KilledWorker) instead of
+#: being re-run by the scheduler up to three times unseen, so that a job is run exactly as often
+#: as its :class:`JobResult` ``attempts`` say, as on the pool: a job on a worker that dies is
+#: counted one attempt (even one that had finished and not yet reported).
+#:
+#: The rest is speed. A flight is one long CPU-bound task, and on a machine whose every core
+#: runs one, each cycle a worker's housekeeping takes is a cycle a flight loses. The statistical
+#: profiler (a stack sample every 10 ms) only feeds the dashboard, which is off here; the
+#: event-loop tick (20 ms) only detects a blocked loop; the memory and system monitors need not
+#: poll ten times a second for flights of a few MB. Measured with ``python bench/tune.py``
+#: (docs/tuning.md): Dask's per-flight wall time above the pool's with the defaults (11-25 %),
+#: within the run-to-run noise with these. For a scheduler and ``dask worker`` processes on
+#: other machines the same keys are set in the environment (README).
+DASK_CONFIG = {
+    "distributed.scheduler.allowed-failures": 0,
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "200ms",
     "distributed.worker.memory.monitor-interval": "1s",
@@ -175,7 +183,7 @@ class DaskBackend:
 
     def __init__(self, address: str = "local", workers: int | None = None,
                  config: dict | None = None):
-        """``config``: the Dask settings of a LocalCluster (default :data:`DASK_WORKER_CONFIG`;
+        """``config``: the Dask settings of a LocalCluster (default :data:`DASK_CONFIG`;
         ``{}`` for Dask's own defaults, as ``bench/tune.py --dask-defaults`` compares)."""
         from distributed import Client, LocalCluster  # optional at import time of this module
 
@@ -185,7 +193,7 @@ class DaskBackend:
         if address == "local":
             import dask
 
-            with dask.config.set(DASK_WORKER_CONFIG if config is None else config):  # into every worker
+            with dask.config.set(DASK_CONFIG if config is None else config):  # into every worker
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                              dashboard_address=None, silence_logs=logging.CRITICAL)
             self.client = Client(self._cluster)
@@ -206,25 +214,28 @@ class DaskBackend:
             key = f"navig8-{batch}-{i}-{track.attempts[i]}"
             return self.client.submit(fn, jobs[i], key=key, pure=False, retries=0)
 
-        futures = {submit(i): i for i in range(len(jobs))}
-        ac = dask_as_completed(list(futures))
-        try:
-            for fut in ac:
-                i = futures.pop(fut)
-                try:
-                    value = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a raising job or a killed worker
-                    if track.failure(i, exc):
-                        nf = submit(i)
-                        futures[nf] = i
-                        ac.add(nf)
-                else:
-                    track.success(i, value)
-                fut.release()
-        except BaseException:
-            for f in list(futures):
-                f.cancel()
-            raise
+        # In rounds, as the pool: the retries of a round are submitted once it has settled, so a
+        # retry never runs beside the first attempt of a job that kills its worker.
+        pending = list(range(len(jobs)))
+        while pending:
+            futures = {submit(i): i for i in pending}
+            pending = []
+            try:
+                for fut in dask_as_completed(list(futures)):
+                    i = futures[fut]
+                    try:
+                        value = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - a raising job or a killed worker
+                        if track.failure(i, exc):
+                            pending.append(i)
+                    else:
+                        track.success(i, value)
+                    fut.release()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+            pending.sort()
         return track.done()
 
     def close(self) -> None:

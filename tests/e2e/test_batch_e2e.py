@@ -7,7 +7,9 @@
 - a 4-flight campaign gives the identical campaign.json on the pool and on Dask;
 - ``--apply udp:...`` sets the gains on a running autopilot, echo checked;
 - a job that raises is retried once and then recorded failed, a job that kills its worker is
-  retried, and the rest of the batch is unaffected, on both backends (last: it kills workers).
+  retried, and the rest of the batch is unaffected, on both backends; a job that kills its
+  worker every time runs exactly twice on either, Dask's own re-runs being off (these two
+  come last: they kill workers).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs_scripts.batch.executor import DASK_WORKER_CONFIG, DaskBackend, PoolBackend
+from gcs_scripts.batch.executor import DASK_CONFIG, DaskBackend, PoolBackend
 from gcs_scripts.campaign.cli import run_campaign
 from gcs_scripts.navig8 import _parser
 from gcs_scripts.navig8 import main as navig8
@@ -116,15 +118,17 @@ def test_apply_pushes_the_picked_gains_to_a_running_autopilot_with_the_echo_chec
 def _worker_settings(dask_backend):
     import dask
 
-    keys = list(DASK_WORKER_CONFIG)
+    keys = list(DASK_CONFIG)
     return dask_backend.client.run(lambda: [dask.config.get(k) for k in keys])
 
 
 def test_every_local_cluster_worker_runs_with_the_flight_settings(backends):
-    """The LocalCluster's workers carry DASK_WORKER_CONFIG (no profiler, slow ticks and
-    monitors)."""
+    """The LocalCluster's workers carry DASK_CONFIG (no profiler, slow ticks and monitors),
+    and its scheduler re-runs no task whose worker died."""
     got = _worker_settings(backends["dask"])
-    assert len(got) == 2 and all(v == list(DASK_WORKER_CONFIG.values()) for v in got.values())
+    assert len(got) == 2 and all(v == list(DASK_CONFIG.values()) for v in got.values())
+    client = backends["dask"].client
+    assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.allowed_failures) == 0
 
 
 @pytest.mark.parametrize("name", ["pool", "dask"])
@@ -143,4 +147,18 @@ def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_an
     assert res[3].ok and res[3].value == "survived"
     if name == "dask":  # the nanny restarted the killed worker with the same settings
         got = _worker_settings(backends["dask"])
-        assert all(v == list(DASK_WORKER_CONFIG.values()) for v in got.values())
+        assert all(v == list(DASK_CONFIG.values()) for v in got.values())
+
+
+@pytest.mark.parametrize("name", ["pool", "dask"])
+def test_a_job_that_kills_its_worker_every_time_runs_exactly_twice_then_is_recorded_failed(
+        backends, name, tmp_path):
+    import batch_helpers as h
+
+    counter = tmp_path / "runs"
+    res = backends[name].run(h.dispatch, [("exit_worker_always", str(counter))])
+    assert not res[0].ok and res[0].attempts == 2
+    assert counter.read_text().splitlines() == ["run", "run"]         # no unseen re-run
+    again = backends[name].run(h.dispatch, [("square", 5)])            # the backend still works
+    assert again[0].ok and again[0].value == 25
+

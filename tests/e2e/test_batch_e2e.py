@@ -6,10 +6,10 @@
   during generation 2 and resumed on Dask, ends with the identical front;
 - a 4-flight campaign gives the identical campaign.json on the pool and on Dask;
 - ``--apply udp:...`` sets the gains on a running autopilot, echo checked;
-- a job that raises is retried once and then recorded failed, a job that kills its worker is
-  retried, and the rest of the batch is unaffected, on both backends; a job that kills its
-  worker every time runs exactly twice on either, Dask's own re-runs being off (these two
-  come last: they kill workers).
+- a job that raises is retried once and then recorded failed, and the rest of the batch is
+  unaffected; a job that kills its worker is retried and the jobs beside it succeed; a job that
+  kills its worker every time runs exactly twice, Dask's own re-runs being off; all on both
+  backends (the last two come last: they kill workers).
 """
 
 from __future__ import annotations
@@ -132,19 +132,33 @@ def test_every_local_cluster_worker_runs_with_the_flight_settings(backends):
 
 
 @pytest.mark.parametrize("name", ["pool", "dask"])
-def test_a_raising_job_is_retried_once_then_failed_a_killed_worker_is_retried_and_the_batch_goes_on(
-        backends, name, tmp_path):
+def test_a_raising_job_is_retried_once_then_failed_and_the_batch_goes_on(backends, name, tmp_path):
     import batch_helpers as h
 
-    jobs = [("square", 3), ("raise_always", 1), ("raise_once", str(tmp_path / "a")),
-            ("exit_worker_once", str(tmp_path / "b")), ("square", 7)]
+    jobs = [("square", 3), ("raise_always", 1), ("raise_once", str(tmp_path / "a")), ("square", 7)]
     res = backends[name].run(h.dispatch, jobs)
-    assert [r.index for r in res] == list(range(5))               # job order, not arrival
-    assert res[0].value == 9 and res[4].value == 49 and res[0].ok and res[4].ok
+    assert [r.index for r in res] == list(range(4))               # job order, not arrival
+    assert res[0].value == 9 and res[3].value == 49 and res[0].ok and res[3].ok
+    assert res[0].attempts == res[3].attempts == 1
     assert not res[1].ok and res[1].value is None and res[1].attempts == 2
     assert res[1].error == "RuntimeError: job 1 always fails"
     assert res[2].ok and res[2].attempts == 2 and res[2].value == "second attempt ok"
-    assert res[3].ok and res[3].value == "survived"
+
+
+@pytest.mark.parametrize("name", ["pool", "dask"])
+def test_a_killed_worker_is_retried_and_the_jobs_beside_it_still_succeed(backends, name, tmp_path):
+    """A job on a worker that dies counts one attempt, the killer's and any other job's then
+    in flight (design.md §7.3): which others were in flight is up to the scheduling, so the
+    jobs beside the killer are asserted to succeed (one death costs at most one of their two
+    attempts), not their attempt counts. Kept apart from the raising jobs of the test above,
+    whose attempt counts are exact only without a death beside them."""
+    import batch_helpers as h
+
+    jobs = [("square", 3), ("exit_worker_once", str(tmp_path / "b")), ("square", 7), ("square", 8)]
+    res = backends[name].run(h.dispatch, jobs)
+    assert [r.index for r in res] == list(range(4))
+    assert [r.value for r in res] == [9, "survived", 49, 64] and all(r.ok for r in res)
+    assert res[1].attempts == 2
     if name == "dask":  # the nanny restarted the killed worker with the same settings
         got = _worker_settings(backends["dask"])
         assert all(v == list(DASK_CONFIG.values()) for v in got.values())

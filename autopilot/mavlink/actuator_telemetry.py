@@ -26,7 +26,7 @@ import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.framing import pack_payload
+from autopilot.mavlink.framing import DialectMessage, pack_payload
 from autopilot.model.datatypes import ActuatorSample, ActuatorState
 
 __all__ = ["MAVLINK_MSG_ID_ESC_STATUS", "MAVLink_esc_status_message", "RPM_PER_RAD_S", "SERVO_ACTIVE",
@@ -43,7 +43,7 @@ _NAN4 = (math.nan,) * 4
 _ZEROS_30 = (0.0,) * 30
 
 
-class MAVLink_esc_status_message(mavlink.MAVLink_message):
+class MAVLink_esc_status_message(DialectMessage):
     """ESC information for higher rate streaming (common.xml ESC_STATUS, id 291)."""
 
     id = MAVLINK_MSG_ID_ESC_STATUS
@@ -64,16 +64,7 @@ class MAVLink_esc_status_message(mavlink.MAVLink_message):
     instance_offset = 56
 
     def __init__(self, index: int, time_usec: int, rpm, voltage, current):
-        cls = MAVLink_esc_status_message
-        mavlink.MAVLink_message.__init__(self, cls.id, cls.msgname)
-        self._fieldnames = MAVLink_esc_status_message.fieldnames
-        self._instance_field = MAVLink_esc_status_message.instance_field
-        self._instance_offset = MAVLink_esc_status_message.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.rpm = rpm
-        self.voltage = voltage
-        self.current = current
+        super().__init__(index, time_usec, rpm, voltage, current)
 
     def pack(self, mav, force_mavlink1: bool = False) -> bytes:
         return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, *self.rpm, *self.voltage,

@@ -28,8 +28,7 @@ from __future__ import annotations
 import json
 import struct
 
-from pymavlink.dialects.v20 import common as _pm
-
+from autopilot.mavlink.framing import DialectMessage
 from autopilot.mavlink.ftp_files import FileTree, ftp_crc32
 from autopilot.mavlink.messages import MessageRegistry
 from autopilot.params.metadata import parameter_metadata_json
@@ -46,7 +45,7 @@ PARAMETERS_PATH = "component/parameters.json"
 URI_LEN = 100
 
 
-class ComponentMetadataMessage(_pm.MAVLink_message):
+class ComponentMetadataMessage(DialectMessage):
     """COMPONENT_METADATA (397), as pymavlink's generator writes a message class."""
 
     id = MSG_ID_COMPONENT_METADATA
@@ -67,14 +66,8 @@ class ComponentMetadataMessage(_pm.MAVLink_message):
     instance_offset = -1
 
     def __init__(self, time_boot_ms: int, file_crc: int, uri: bytes):
-        _pm.MAVLink_message.__init__(self, ComponentMetadataMessage.id, ComponentMetadataMessage.msgname)
-        self._fieldnames = ComponentMetadataMessage.fieldnames
-        self._instance_field = ComponentMetadataMessage.instance_field
-        self._instance_offset = ComponentMetadataMessage.instance_offset
-        self.time_boot_ms = time_boot_ms
-        self.file_crc = file_crc
+        super().__init__(time_boot_ms, file_crc, uri.split(b"\x00", 1)[0].decode("ascii", errors="replace"))
         self._uri_raw = uri
-        self.uri = uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
 
     def pack(self, mav, force_mavlink1: bool = False) -> bytes:
         body = self.unpacker.pack(self.time_boot_ms, self.file_crc, self._uri_raw)

@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 __all__ = [
     "frame",
     "pack_payload",
+    "DialectMessage",
     "new_parser",
     "pack",
     "parse_datagram",
@@ -51,6 +52,24 @@ def frame(body: bytes, msg_id: int, crc_extra: int, seq: int, sysid: int, compid
     head = _V2_HEADER.pack(_MAGIC_V2, len(body), 0, 0, seq, sysid, compid, msg_id & 0xFFFF, msg_id >> 16)
     crc = crc16.mcrf4xx(bytes((crc_extra,)), crc16.mcrf4xx(head[1:] + body))  # header (magic excluded), body
     return head + body + _CRC_STRUCT.pack(crc)
+
+
+class DialectMessage(mavlink.MAVLink_message):
+    """Base of a message class written as pymavlink's generator writes one, for a message the
+    installed dialect lacks (ESC_STATUS, COMPONENT_METADATA). A subclass sets the generator's
+    class attributes (``id``, ``msgname``, ``fieldnames``, ``ordered_fieldnames``, ``fieldtypes``,
+    ``orders``, ``lengths``, ``array_lengths``, ``crc_extra``, ``unpacker``, ``instance_field``,
+    ``instance_offset``, ...) and ``pack``; ``__init__`` takes the fields in ``fieldnames``
+    order, as pymavlink's parser calls it."""
+
+    def __init__(self, *values):
+        cls = type(self)
+        mavlink.MAVLink_message.__init__(self, cls.id, cls.msgname)
+        self._fieldnames = cls.fieldnames
+        self._instance_field = cls.instance_field
+        self._instance_offset = cls.instance_offset
+        for name, value in zip(cls.fieldnames, values, strict=True):
+            setattr(self, name, value)
 
 
 def pack_payload(mav: mavlink.MAVLink, msg_id: int, crc_extra: int, payload: bytes) -> bytes:

@@ -51,21 +51,29 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _three_panels(t_est, est, t_sp, sp, ylabels, title: str, path: Path) -> Path:
+    """Three stacked axes, each an estimate beside its setpoint (``sp`` None: no setpoints)."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    for i, (ax, label) in enumerate(zip(axes, ylabels)):
+        ax.plot(t_est, est[i], **_EST)
+        if sp is not None:
+            ax.plot(t_sp, sp[i], **_SP)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(title)
+    return _save(fig, path)
+
+
 def plot_position(log: ULog, path: Path) -> Path | None:
     est, sp = _topic(log, "vehicle_local_position"), _topic(log, "trajectory_setpoint")
     if est is None:
         return None
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-    for i, (ax, f) in enumerate(zip(axes, ("x", "y", "z"))):
-        ax.plot(_t(log, est), est[f], **_EST)
-        if sp is not None:
-            ax.plot(_t(log, sp), sp[f"position[{i}]"], **_SP)
-        ax.set_ylabel(f"{f} NED [m]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best")
-    axes[-1].set_xlabel("time [s]")
-    axes[0].set_title("Position")
-    return _save(fig, path)
+    axes = ("x", "y", "z")
+    sp_series = None if sp is None else [sp[f"position[{i}]"] for i in range(3)]
+    return _three_panels(_t(log, est), [est[f] for f in axes], None if sp is None else _t(log, sp), sp_series,
+                         [f"{f} NED [m]" for f in axes], "Position", path)
 
 
 def plot_attitude(log: ULog, path: Path) -> Path | None:
@@ -73,18 +81,10 @@ def plot_attitude(log: ULog, path: Path) -> Path | None:
     if att is None:
         return None
     angles = euler_from_q(*(att[f"q[{i}]"] for i in range(4)))
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
     names = (("roll", "roll_body"), ("pitch", "pitch_body"), ("yaw", "yaw_body"))
-    for ax, a, (name, f) in zip(axes, angles, names):
-        ax.plot(_t(log, att), np.degrees(a), **_EST)
-        if sp is not None:
-            ax.plot(_t(log, sp), np.degrees(sp[f]), **_SP)
-        ax.set_ylabel(f"{name} [deg]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best")
-    axes[-1].set_xlabel("time [s]")
-    axes[0].set_title("Attitude (NED, FRD)")
-    return _save(fig, path)
+    sp_series = None if sp is None else [np.degrees(sp[f]) for _, f in names]
+    return _three_panels(_t(log, att), [np.degrees(a) for a in angles], None if sp is None else _t(log, sp),
+                         sp_series, [f"{name} [deg]" for name, _ in names], "Attitude (NED, FRD)", path)
 
 
 def plot_actuators(log: ULog, path: Path) -> Path | None:

@@ -6,29 +6,20 @@ import math
 
 import numpy as np
 import pytest
+from core_sim import core_at_hover
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.core import FlightCore
-from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import Reference
-from autopilot.model.sim_config import load_sim_config
 from autopilot.params.store import ParamStore
-from sitl.plant import Plant
 
 
 @pytest.fixture(scope="module")
 def hovering():
     """A core aligned and flying at the hover trim for 1.5 s (EKF feedback), and its plant."""
-    af = Airframe.from_yaml()
-    sim = load_sim_config()
-    plant = Plant.from_sim(af, sim, "none", 2)
-    trim = plant.hover_trim()
-    plant.reset(plant.hover_trim_state((0.0, 0.0, 5.0)))
-    mag_W = frames.w_from_ned(np.asarray(sim["sensors"]["mag_field_ned"], dtype=float))
-    core = FlightCore(af, ParamStore.load(persist=False), mag_W, 0.01)
-    core.reset(trim.command, trim.actuators)
+    core, plant = core_at_hover()
     z3 = np.zeros(3)
     ref = Reference(pos_W=np.array([0.0, 0.0, 5.0]), vel_W=z3, acc_W=z3)
     frame = plant.frame()

@@ -27,21 +27,9 @@ def test_filter_update_lists_matches_update_derivative_and_midpoint_bit_for_bit(
 
 
 def test_ekf_status_reports_the_values_of_health():
-    from autopilot.core import FlightCore
-    from autopilot.model import frames
-    from autopilot.model.airframe import Airframe
-    from autopilot.model.sim_config import load_sim_config
-    from autopilot.params.store import ParamStore
-    from sitl.plant import Plant
+    from core_sim import core_at_hover
 
-    af = Airframe.from_yaml()
-    sim = load_sim_config()
-    plant = Plant.from_sim(af, sim, "none", 2)
-    trim = plant.hover_trim()
-    plant.reset(plant.hover_trim_state((0.0, 0.0, 5.0)))
-    mag_W = frames.w_from_ned(np.asarray(sim["sensors"]["mag_field_ned"], dtype=float))
-    core = FlightCore(af, ParamStore.load(persist=False), mag_W, 0.01)
-    core.reset(trim.command, trim.actuators)
+    core, plant = core_at_hover()
     frame = plant.frame()
     for _ in range(300):
         out = core.step(frame, None, armed=True)

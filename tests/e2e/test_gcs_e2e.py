@@ -14,6 +14,7 @@ from e2e_util import REPO_ROOT, start_module
 
 from gcs_scripts.client import vehicle as client
 from gcs_scripts.flight.cases import run_case
+from gcs_scripts.flight.launch import sim_timeout_for
 from gcs_scripts.flight.plan import FlightPlan
 from gcs_scripts.flight.processes import free_udp_port
 
@@ -47,11 +48,17 @@ class Pair:
                 "0",
                 "--params",
                 str(self.params),
-                # lockstep: the plant (unpaced, sitl's default) falls silent only when this shared
-                # machine stalls; 5 s of simulator-link silence (wall seconds: no --speed here is a
-                # speed of 1) before the autopilot declares the link lost and a flight is aborted
+                # the plant is unpaced (sitl's default), so the autopilot is told so (--speed max,
+                # as navig8 and SitlPair do): its wall-clock link timeouts (GCS heartbeat loss,
+                # pre-flight auto-disarm) are scaled by the speed. Told a speed of 1, a client
+                # stalled past a schedule hold by a loaded machine saw the vehicle clock race
+                # through them and auto-disarm before its takeoff command. In lockstep the plant
+                # falls silent only when this shared machine stalls: 5 wall seconds of
+                # simulator-link silence before the link is declared lost and a flight aborted.
+                "--speed",
+                "max",
                 "--sim-timeout",
-                "5",
+                repr(sim_timeout_for("max", 5.0)),
             ],
         )
         try:

@@ -2,11 +2,12 @@
 a Dask LocalCluster (2 workers), the same jobs side by side, and whether they agree bit for bit
 (design.md §7.3).
 
-    python bench/tune.py [--flights 16] [--duration 30] [--rounds 5] [--dask-defaults]
+    python bench/tune.py [--flights 16] [--duration 30] [--rounds 9] [--dask-defaults]
                          [--out bench/results/tune.json]
 
 A round flies the same batch on each of the three backends: FLIGHTS paper-path flights of
-DURATION s in paper wind, EKF feedback, seeds 1..FLIGHTS. Each backend is started afresh, then
+DURATION s in paper wind, EKF feedback, seeds 1..FLIGHTS. Nine rounds by default: the
+median of five still moved by ±6 % from run to run on this shared 2-core machine. Each backend is started afresh, then
 warmed (rounds of one 1 s flight per worker, each holding its worker 1 s, until every worker
 process has flown: process start, imports and the numba cache load are not what a long campaign
 pays per flight), then timed. The backends' order rotates from round to round, so that a drift
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=16)
     ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--out", type=Path, default=Path("bench/results/tune.json"))
     ap.add_argument("--dask-defaults", action="store_true",
                     help="also fly a LocalCluster with Dask's default settings (a fourth backend)")

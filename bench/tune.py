@@ -6,12 +6,12 @@ a Dask LocalCluster (2 workers), the same jobs side by side, and whether they ag
                          [--out bench/results/tune.json]
 
 A round flies the same batch on each of the three backends: FLIGHTS paper-path flights of
-DURATION s in paper wind, EKF feedback, seeds 1..FLIGHTS. Nine rounds by default: the
-median of five still moved by ±6 % from run to run on this shared 2-core machine. Each backend is started afresh, then
+DURATION s in paper wind, EKF feedback, seeds 1..FLIGHTS. Each backend is started afresh, then
 warmed (rounds of one 1 s flight per worker, each holding its worker 1 s, until every worker
 process has flown: process start, imports and the numba cache load are not what a long campaign
 pays per flight), then timed. The backends' order rotates from round to round, so that a drift
-of the machine's speed (2 cores shared with whatever else runs) falls on each in turn.
+of the machine's speed (2 cores shared with whatever else runs) falls on each in turn. Nine
+rounds by default: the median of five still moved by ±6 % from run to run on this machine.
 
 Reported: every round's figures; per backend the median flights per minute; and the two ratios
 (pool 2 over pool 1, Dask 2 over pool 2) as the median of the per-round ratios, each taken

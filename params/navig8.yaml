@@ -31,3 +31,19 @@ motor_tau:       {value: 0.03,    unit: s,         source: "design.md §3.1 (fir
 servo_tau:       {value: 0.04,    unit: s,         source: "design.md §3.1 (tilt servo time constant)"}
 servo_rate_max:  {value: 5.0,     unit: rad/s,     source: "design.md §3.1 (tilt servo rate limit)"}
 tail_reversible: {value: true,    unit: bool,      source: "design.md §3.1 (variable-pitch tail: signed thrust)"}
+# Variable-pitch blades (design.md §3.8): blade-element momentum theory in hover (Leishman,
+# Principles of Helicopter Aerodynamics ch. 2-3; Cutler & How, J. Dyn. Sys. Meas. Control 137, 2015).
+# The nominal pitch beta0 and the profile drag are not entries: they are solved from Table 3's
+# C_T and C_To, so that the paper's blade is exactly Table 3 (autopilot/model/rotor.py).
+blades_main:     {value: 2,       unit: "-",       source: "design.md §3.8 (assumed: two-bladed rotors, paper gives none)"}
+chord_main:      {value: 0.025,   unit: m,         source: "design.md §3.8 (assumed; solidity 0.069 with r_main)"}
+blades_tail:     {value: 2,       unit: "-",       source: "design.md §3.8 (assumed)"}
+chord_tail:      {value: 0.012,   unit: m,         source: "design.md §3.8 (assumed; solidity 0.078 with r_tail)"}
+lift_slope:      {value: 5.7,     unit: 1/rad,     source: "design.md §3.8 (Leishman ch. 2: thin aerofoil, finite-span corrected)"}
+stall_aoa:       {value: 12.0,    unit: deg,       source: "design.md §3.8 (Leishman ch. 7: blade angle of attack at stall, low Re)"}
+pitch_min_main:  {value: -10.0,   unit: deg,       source: "design.md §3.8 (typical collective range -10..+20 deg)"}
+pitch_max_main:  {value: 20.0,    unit: deg,       source: "design.md §3.8"}
+pitch_min_tail:  {value: -20.0,   unit: deg,       source: "design.md §3.8 (symmetric: the tail's reverse thrust)"}
+pitch_max_tail:  {value: 20.0,    unit: deg,       source: "design.md §3.8"}
+pitch_tau:       {value: 0.015,   unit: s,         source: "design.md §3.8 (hobby collective servo, 10-20 ms)"}
+pitch_rate_max:  {value: 8.0,     unit: rad/s,     source: "design.md §3.8 (hobby collective servo, 5-10 rad/s)"}

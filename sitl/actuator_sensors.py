@@ -7,6 +7,7 @@ feedback). Every link step the plant samples its actuator state at the step's ti
 
     ω_i,meas = ω_i + σ_esc n            (rad/s; σ_esc = ``esc_noise`` rpm · 2π/60)
     α_j,meas = q round((α_j + σ_servo n) / q)      (rad; q = ``servo_quant``, 0: not quantised)
+    δβ_i,meas = q round((δβ_i + σ_servo n) / q)    (the pitch servos, the same model)
 
 The ESC_STATUS wire itself carries whole rpm (0.105 rad/s, 2e-5 of the hover speed). Both
 noises default to zero; ``sensors.noiseless`` turns them off. The noise has its own child of
@@ -81,6 +82,7 @@ class ActuatorSensors:
         if not self.params.enabled:
             return None
         w1, w2, w3, a1, a3 = state.omega1, state.omega2, state.omega3, state.alpha1, state.alpha3
+        b1, b2, b3 = state.dbeta1, state.dbeta2, state.dbeta3
         se, ss, q = self._esc_sigma, self._servo_sigma, self._quant
         if se > 0.0:
             n = self._rng.standard_normal(3).tolist()
@@ -90,4 +92,9 @@ class ActuatorSensors:
             a1, a3 = a1 + ss * n[0], a3 + ss * n[1]
         if q > 0.0:
             a1, a3 = q * round(a1 / q), q * round(a3 / q)
-        return ActuatorSample(time_us, ActuatorState(w1, w2, w3, a1, a3))
+        if ss > 0.0:  # the pitch servos: the same noise and resolution, drawn after the tilts'
+            n = self._rng.standard_normal(3).tolist()
+            b1, b2, b3 = b1 + ss * n[0], b2 + ss * n[1], b3 + ss * n[2]
+        if q > 0.0:
+            b1, b2, b3 = q * round(b1 / q), q * round(b2 / q), q * round(b3 / q)
+        return ActuatorSample(time_us, ActuatorState(w1, w2, w3, a1, a3, b1, b2, b3))

@@ -50,12 +50,15 @@ from numba import njit
 
 from autopilot.model.airframe import Airframe
 from autopilot.model.frames import quat_to_R
+from autopilot.model.rotor import pitch_ratios
 from sitl.actuators import ActuatorParams, actuator_step
 from sitl.ground import GroundParams, contact_wrench
 
-__all__ = ["N_STATE", "pack_constants", "Dynamics", "rhs_reference", "BACKENDS"]
+__all__ = ["N_STATE", "N_ACT", "pack_constants", "Dynamics", "rhs_reference", "BACKENDS"]
 
 N_STATE = 13
+#: actuator state length: (ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)
+N_ACT = 8
 BACKENDS = ("numba", "python", "reference")
 
 # --- indices into the constants array built once by pack_constants ----------------------------
@@ -65,7 +68,11 @@ P_I, P_IINV = 13, 22  # 3x3 row-major each
 P_TAIL_REV, P_GND_ON, P_KF, P_CF, P_MU, P_VEPS, P_NFEET, P_FEET = 31, 32, 33, 34, 35, 36, 37, 38
 N_FEET_MAX = 4
 P_WMAX, P_W2MAX, P_TILTMAX, P_MTAU, P_STAU, P_SRATE = 50, 51, 52, 53, 54, 55
-N_PRM = 56
+#: blades (design.md §3.8): main and tail, 6 each (θ0, σa, C_T0, C_Q0, σC_d0/8, θ_s)
+P_BLADE_MAIN, P_BLADE_TAIL = 56, 62
+#: pitch servo: τ_p, rate; the offsets' range per rotor (lo1, lo2, lo3, hi1, hi2, hi3)
+P_PTAU, P_PRATE, P_PLO, P_PHI = 68, 69, 70, 73
+N_PRM = 76
 
 
 def pack_constants(af: Airframe, ground: GroundParams) -> np.ndarray:
@@ -86,7 +93,19 @@ def pack_constants(af: Airframe, ground: GroundParams) -> np.ndarray:
     p[P_FEET:P_FEET + 3 * len(feet)] = feet.ravel()
     p[P_WMAX], p[P_W2MAX], p[P_TILTMAX] = af.omega_main_max, af.omega_tail_max, af.tilt_max
     p[P_MTAU], p[P_STAU], p[P_SRATE] = af.motor_tau, af.servo_tau, af.servo_rate_max
+    for base, bl in ((P_BLADE_MAIN, af.blade_main), (P_BLADE_TAIL, af.blade_tail)):
+        p[base:base + 6] = (bl.theta0, bl.sigma_a, bl.ct0, bl.cq0, bl.profile, bl.theta_stall)
+    ap = ActuatorParams.from_airframe(af)
+    p[P_PTAU], p[P_PRATE] = af.pitch_tau, af.pitch_rate_max
+    p[P_PLO:P_PLO + 3] = ap.dbeta_lo
+    p[P_PHI:P_PHI + 3] = ap.dbeta_hi
     return p
+
+
+@njit(cache=True, fastmath=False)
+def _ratios(db, prm, base):
+    return pitch_ratios(db, prm[base], prm[base + 1], prm[base + 2], prm[base + 3], prm[base + 4],
+                        prm[base + 5])
 
 
 # --- the fused scalar kernel ------------------------------------------------------------------
@@ -110,10 +129,15 @@ def _rhs(x, act, prm, fext, dx, sf):
     sa1, ca1, sa3, ca3 = math.sin(act[3]), math.cos(act[3]), math.sin(act[4]), math.cos(act[4])
     sg, cg = prm[P_SG], prm[P_CG]
     a, b, c, d = prm[P_A], prm[P_B], prm[P_C], prm[P_D]  # e drops out: F2 is along e_z
+    # blade pitch (§3.8): thrust and torque ratios, exactly 1 at the nominal pitch
+    gt1, gq1 = _ratios(act[5], prm, P_BLADE_MAIN)
+    gt2, gq2 = _ratios(act[6], prm, P_BLADE_TAIL)
+    gt3, gq3 = _ratios(act[7], prm, P_BLADE_MAIN)
     # rotor forces (Eq. 3, §3.2 axes)
-    t1 = prm[P_KT] * w1 * w1
-    t3 = prm[P_KT] * w3 * w3
-    t2 = prm[P_KT2] * w2 * abs(w2)
+    kt1, kt2, kt3 = prm[P_KT] * gt1, prm[P_KT2] * gt2, prm[P_KT] * gt3
+    t1 = kt1 * w1 * w1
+    t3 = kt3 * w3 * w3
+    t2 = kt2 * w2 * abs(w2)
     if t2 < 0.0 and prm[P_TAIL_REV] == 0.0:
         t2 = 0.0
     f1x, f1y, f1z = t1 * sa1, -t1 * sg * ca1, t1 * cg * ca1
@@ -126,11 +150,12 @@ def _rhs(x, act, prm, fext, dx, sf):
     my = (c * f1x - a * f1z) + (c * f3x - a * f3z) - d * t2
     mz = (a * f1y - b * f1x) + (a * f3y + b * f3x)
     # reaction torques s_i k_To w_i^2 n_i (Eq. 4), s1 = +1, s3 = -1, tail +1 whatever its thrust sign
-    q1 = prm[P_KTO] * w1 * w1
-    q3 = prm[P_KTO] * w3 * w3
+    kq1, kq2, kq3 = prm[P_KTO] * gq1, prm[P_KTO2] * gq2, prm[P_KTO] * gq3
+    q1 = kq1 * w1 * w1
+    q3 = kq3 * w3 * w3
     mx += q1 * sa1 - q3 * sa3
     my += -q1 * sg * ca1 - q3 * sg * ca3
-    mz += q1 * cg * ca1 - q3 * cg * ca3 + prm[P_KTO2] * w2 * w2
+    mz += q1 * cg * ca1 - q3 * cg * ca3 + kq2 * w2 * w2
     # ground contact (sitl.ground): one-sided spring-damper feet with regularised Coulomb friction
     if prm[P_GND_ON] != 0.0:
         for k in range(int(prm[P_NFEET])):
@@ -192,13 +217,16 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
     servo_gain_mid = 1.0 - math.exp(-0.5 * h / prm[P_STAU])
     dmax = prm[P_SRATE] * h
     tmax = prm[P_TILTMAX]
+    pitch_gain = 1.0 - math.exp(-h / prm[P_PTAU])
+    pitch_gain_mid = 1.0 - math.exp(-0.5 * h / prm[P_PTAU])
+    pmax = prm[P_PRATE] * h
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
     k3 = np.empty(N_STATE)
     k4 = np.empty(N_STATE)
     xs = np.empty(N_STATE)
-    a1 = np.empty(5)
-    am = np.empty(5)
+    a1 = np.empty(8)
+    am = np.empty(8)
     s0 = s1 = s2 = 0.0  # sum over the substeps of the RK4-weighted stage specific forces
     for _ in range(n_sub):
         for i in range(3):  # exact first-order motor step (end and midpoint of the step)
@@ -211,6 +239,15 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
             dlt = (target[i] - act[i]) * servo_gain_mid
             dlt = min(max(dlt, -0.5 * dmax), 0.5 * dmax)
             am[i] = min(max(act[i] + dlt, -tmax), tmax)
+        for k in range(3):  # rate-limited first-order pitch servo step, within the offsets' range
+            i = 5 + k
+            lo, hi = prm[P_PLO + k], prm[P_PHI + k]
+            dlt = (target[i] - act[i]) * pitch_gain
+            dlt = min(max(dlt, -pmax), pmax)
+            a1[i] = min(max(act[i] + dlt, lo), hi)
+            dlt = (target[i] - act[i]) * pitch_gain_mid
+            dlt = min(max(dlt, -0.5 * pmax), 0.5 * pmax)
+            am[i] = min(max(act[i] + dlt, lo), hi)
         _rhs(x, act, prm, fext, k1, sf)
         s0, s1, s2 = s0 + sf[0], s1 + sf[1], s2 + sf[2]
         for i in range(N_STATE):
@@ -230,7 +267,7 @@ def _advance(x, act, target, prm, fext, h, n_sub, sf, acc):
         qn = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
         for i in range(6, 10):
             x[i] /= qn
-        for i in range(5):
+        for i in range(8):
             act[i] = a1[i]
     _rhs(x, act, prm, fext, k1, sf)
     acc[0], acc[1], acc[2] = k1[3], k1[4], k1[5]
@@ -246,7 +283,8 @@ def _as_python(fn, **overrides):
     return types.FunctionType(fn.py_func.__code__, g, fn.py_func.__name__, fn.py_func.__defaults__)
 
 
-_rhs_py = _as_python(_rhs)
+_ratios_py = _as_python(_ratios, pitch_ratios=pitch_ratios.py_func)
+_rhs_py = _as_python(_rhs, _ratios=_ratios_py)
 _advance_py = _as_python(_advance, _rhs=_rhs_py)
 
 
@@ -257,15 +295,17 @@ def rhs_reference(x: np.ndarray, act: np.ndarray, af: Airframe, ground: GroundPa
     """design.md §3.3-3.4 written with vectors. Returns ``(dx (13,), specific_force_B (3,))``."""
     pos, vel, q, om = x[0:3], x[3:6], x[6:10], x[10:13]
     R = quat_to_R(q / np.linalg.norm(q))
-    w1, w2, w3, a1, a3 = act
+    w1, w2, w3, a1, a3, db1, db2, db3 = act
+    (gt1, gq1), (gt2, gq2), (gt3, gq3) = (af.blade_main.ratios(db1), af.blade_tail.ratios(db2),
+                                          af.blade_main.ratios(db3))
     n1, n2, n3 = af.rotor_axes(a1, a3)
-    t2 = af.k_T_tail * w2 * abs(w2)
+    t2 = af.k_T_tail * gt2 * w2 * abs(w2)
     if not af.tail_reversible:
         t2 = max(t2, 0.0)
-    F1, F2, F3 = af.k_T_main * w1**2 * n1, t2 * n2, af.k_T_main * w3**2 * n3
-    tau = (np.cross(af.p1, F1) + af.k_To_main * w1**2 * n1
-           + np.cross(af.p3, F3) - af.k_To_main * w3**2 * n3
-           + np.cross(af.p2, F2) + af.k_To_tail * w2**2 * n2)
+    F1, F2, F3 = af.k_T_main * gt1 * w1**2 * n1, t2 * n2, af.k_T_main * gt3 * w3**2 * n3
+    tau = (np.cross(af.p1, F1) + af.k_To_main * gq1 * w1**2 * n1
+           + np.cross(af.p3, F3) - af.k_To_main * gq3 * w3**2 * n3
+           + np.cross(af.p2, F2) + af.k_To_tail * gq2 * w2**2 * n2)
     fc, tc = contact_wrench(pos, vel, R, om, ground)
     F = F1 + F2 + F3 + np.asarray(force_ext_B, dtype=float) + fc
     tau = tau + tc
@@ -327,14 +367,17 @@ class Dynamics:
 
     def advance(self, x: np.ndarray, act: np.ndarray, target: np.ndarray, force_ext_B: np.ndarray,
                 n_sub: int) -> tuple[np.ndarray, np.ndarray]:
-        """Advance ``x`` (13,) and ``act`` (5,) **in place** by ``n_sub`` physics steps with the
-        actuator ``target`` (5,) and the external body force ``force_ext_B`` [N] held.
+        """Advance ``x`` (13,) and ``act`` (8,) **in place** by ``n_sub`` physics steps with the
+        actuator ``target`` (8,) and the external body force ``force_ext_B`` [N] held.
 
         Returns copies of the specific force in B [m/s²] and the inertial acceleration in W
         [m/s²] at the final state.
         """
         fext = np.ascontiguousarray(force_ext_B, dtype=np.float64)
         tgt = np.ascontiguousarray(target, dtype=np.float64)
+        if act.shape != (N_ACT,) or tgt.shape != (N_ACT,):
+            raise ValueError(f"actuator state and target must have shape ({N_ACT},), got {act.shape} and "
+                             f"{tgt.shape}")
         if self.backend == "numba":
             _advance(x, act, tgt, self.prm, fext, self.h, int(n_sub), self._sf, self._acc)
         elif self.backend == "python":
@@ -348,6 +391,8 @@ class Dynamics:
                                                                                             np.ndarray]:
         """``(dx (13,), specific_force_B (3,))`` at one state, with this backend's RHS."""
         fext = np.ascontiguousarray(force_ext_B, dtype=np.float64)
+        if np.shape(act) != (N_ACT,):
+            raise ValueError(f"actuator state must have shape ({N_ACT},), got {np.shape(act)}")
         if self.backend == "reference":
             return rhs_reference(np.asarray(x, float), np.asarray(act, float), self.airframe, self.ground,
                                  fext)

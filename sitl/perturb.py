@@ -26,7 +26,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import yaml
 
-from autopilot.model.airframe import Airframe, ConfigError
+from autopilot.model.airframe import BLADE_POSITIVE, Airframe, ConfigError
 from sitl.trim import Trim, TrimError
 
 __all__ = ["PlantChange", "PlantSetup", "parse_plant_spec", "apply_plant_changes", "describe",
@@ -42,11 +42,13 @@ GROUPS: dict[str, tuple[str, ...]] = {"C_T": ("C_T_main", "C_T_tail"),
 #: Groups that take only a factor (one value for every member would not be a valid tensor).
 _FACTOR_ONLY = frozenset({"inertia"})
 #: Fields given in degrees in params/navig8.yaml (the Airframe holds radians).
-DEG_FIELDS = frozenset({"dihedral", "tilt_max"})
+DEG_FIELDS = frozenset({"dihedral", "tilt_max", "stall_aoa", "pitch_min_main", "pitch_max_main",
+                        "pitch_min_tail", "pitch_max_tail"})
 #: Fields physics needs strictly positive (as Airframe.from_yaml checks).
 POSITIVE_FIELDS = frozenset({"mass", "gravity", "air_density", "Ixx", "Iyy", "Izz", "omega_main_max",
                              "omega_tail_max", "tilt_max", "motor_tau", "servo_tau", "servo_rate_max",
-                             "C_T_main", "C_T_tail", "A_main", "A_tail", "r_main", "r_tail"})
+                             "C_T_main", "C_T_tail", "A_main", "A_tail", "r_main", "r_tail",
+                             *BLADE_POSITIVE})
 
 
 @dataclass(frozen=True)
@@ -108,8 +110,9 @@ def _as_changes(changes) -> list[PlantChange]:
 def apply_plant_changes(airframe: Airframe, changes: Sequence[PlantChange | str]) -> Airframe:
     """The airframe with ``changes`` applied in order (a new object; ``airframe`` is untouched).
 
-    Raises ValueError if a result is non-finite, not positive where physics needs it, or the
-    inertia tensor is no longer positive definite."""
+    Raises ValueError if a result is non-finite, not positive where physics needs it, the
+    inertia tensor is no longer positive definite, or a pitch range leaves no hover trim
+    (:meth:`Airframe.check_blades`)."""
     changes = _as_changes(changes)
     if not changes:
         return airframe
@@ -128,6 +131,10 @@ def apply_plant_changes(airframe: Airframe, changes: Sequence[PlantChange | str]
     out = replace(airframe, **values, source=f"{airframe.source} (plant: {note})")
     if np.any(np.linalg.eigvalsh(out.inertia) <= 0):
         raise ValueError(f"plant changes {note}: the inertia tensor is not positive definite")
+    try:
+        out.check_blades()
+    except ValueError as exc:
+        raise ValueError(f"plant changes {note}: {exc}") from None
     return out
 
 

@@ -113,7 +113,7 @@ class Plant:
         self.actuator_sensors = (ActuatorSensors(ActuatorSensorParams(), 0, noiseless=True)
                                  if actuator_sensors is None else actuator_sensors)
         self._x = np.zeros(N_STATE)
-        self._act = np.zeros(5)
+        self._act = np.zeros(8)
         self.reset()
 
     @classmethod
@@ -237,7 +237,7 @@ class Plant:
 
     @property
     def actuator_state(self) -> ActuatorState:
-        """Rotor speeds [rad/s] (tail signed) and tilts [rad] now."""
+        """Rotor speeds [rad/s] (tail signed), tilts [rad] and blade-pitch offsets [rad] now."""
         return array_to_state(self._act)
 
     @property

@@ -96,7 +96,7 @@ def solve_trim(af: Airframe, theta: float, psi: float = 0.0, backend: str = "num
         # unknowns: w1/w_max, (w2|w2|)/w2_max^2 (linear in the tail thrust: no singularity at 0),
         # w3/w_max, alpha1, alpha3, phi
         w2 = math.copysign(math.sqrt(abs(z[1])), z[1]) * af.omega_tail_max
-        return np.array([z[0] * af.omega_main_max, w2, z[2] * af.omega_main_max, z[3], z[4]])
+        return np.array([z[0] * af.omega_main_max, w2, z[2] * af.omega_main_max, z[3], z[4], 0.0, 0.0, 0.0])
 
     def f(z):
         return trim_residual(dyn, actuators(z), z[5], theta, psi)

@@ -7,9 +7,12 @@ the INDI loops with NI_ACT_FB = 1 (design.md §4.2):
   HIL_ACTUATOR_CONTROLS channel order, [0] left main ω1, [1] tail ω2 (negative: reversed, as
   the message defines), [2] right main ω3, [3] 0 (no fourth ESC); ``voltage`` and ``current``
   NaN (not simulated); ``time_usec`` the sample time. Whole rpm on the wire (0.105 rad/s).
-* ACTUATOR_OUTPUT_STATUS (id 375): ``active`` = 0b11; ``actuator[0]`` α1 and ``actuator[1]``
+* ACTUATOR_OUTPUT_STATUS (id 375): ``active`` = 0b11111; ``actuator[0]`` α1 and ``actuator[1]``
   α3, the tilt servos' measured shaft angles [rad] in the airframe's convention (design.md §3.1:
-  positive tilts thrust forward; a servo angle, no frame conversion); the other 30 are 0
+  positive tilts thrust forward; a servo angle, no frame conversion); ``actuator[2..4]`` the
+  pitch servos' measured blade-pitch offsets δβ1, δβ2, δβ3 = β − β0 [rad] (left main, tail,
+  right main; design.md §3.8; a sender without pitch servos sets only bits 0-1 and the pitches
+  read 0, the nominal pitch); the other 27 are 0
   (unused, as the message defines). common.xml has no servo-angle message; this one carries
   "servo / motor output values" without a unit, and the unit is fixed here.
 
@@ -36,11 +39,13 @@ __all__ = ["MAVLINK_MSG_ID_ESC_STATUS", "MAVLink_esc_status_message", "RPM_PER_R
 MAVLINK_MSG_ID_ESC_STATUS = 291
 #: rpm per rad/s.
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
-#: ACTUATOR_OUTPUT_STATUS.active of the two tilt servos (outputs 0 and 1).
-SERVO_ACTIVE = 0b11
+#: ACTUATOR_OUTPUT_STATUS.active: the two tilt servos (outputs 0 and 1), the three pitch servos (2-4).
+SERVO_ACTIVE = 0b11111
+#: The pitch servos' bits of ACTUATOR_OUTPUT_STATUS.active.
+PITCH_ACTIVE = 0b11100
 _INT32_MAX = 2**31 - 1
 _NAN4 = (math.nan,) * 4
-_ZEROS_30 = (0.0,) * 30
+_ZEROS_27 = (0.0,) * 27
 
 
 class MAVLink_esc_status_message(DialectMessage):
@@ -100,7 +105,7 @@ def esc_fields(sample: ActuatorSample) -> tuple:
 def servo_fields(sample: ActuatorSample) -> tuple:
     """ACTUATOR_OUTPUT_STATUS payload fields in wire order: time_usec, active, actuator[32]."""
     s = sample.state
-    return (sample.time_us, SERVO_ACTIVE, s.alpha1, s.alpha3, *_ZEROS_30)
+    return (sample.time_us, SERVO_ACTIVE, s.alpha1, s.alpha3, s.dbeta1, s.dbeta2, s.dbeta3, *_ZEROS_27)
 
 
 def telemetry_messages(sample: ActuatorSample) -> list:
@@ -121,5 +126,9 @@ def decode_telemetry_raw(esc: tuple, servo: tuple) -> ActuatorSample:
     """ESC_STATUS and ACTUATOR_OUTPUT_STATUS payload tuples (checked by
     :func:`autopilot.mavlink.sim_samples.actuator_telemetry_ok`) -> ActuatorSample (rad/s, rad)."""
     k = 1.0 / RPM_PER_RAD_S
+    if servo[1] & PITCH_ACTIVE == PITCH_ACTIVE:
+        b1, b2, b3 = float(servo[4]), float(servo[5]), float(servo[6])
+    else:
+        b1 = b2 = b3 = 0.0
     return ActuatorSample(esc[0], ActuatorState(esc[1] * k, esc[2] * k, esc[3] * k, float(servo[2]),
-                                                float(servo[3])))
+                                                float(servo[3]), b1, b2, b3))

@@ -34,7 +34,8 @@ Messages (PX4 simulator interface, mavlink.io common set):
   the measured rotor speeds [rpm] and tilt angles [rad] at the step's time
   (:mod:`autopilot.mavlink.actuator_telemetry`), sent just before HIL_SENSOR.
 * HIL_ACTUATOR_CONTROLS (the answer): controls[0] = w1, [1] = tail s, [2] = w3, [3] = a1,
-  [4] = a3 (the :class:`~autopilot.model.datatypes.ActuatorCommand` channel map); ``mode`` carries
+  [4] = a3, [5] = b1, [6] = b2, [7] = b3 (blade-pitch offsets, 0 = nominal pitch; the
+  :class:`~autopilot.model.datatypes.ActuatorCommand` channel map, docs/mavlink.md); ``mode`` carries
   MAV_MODE_FLAG_SAFETY_ARMED when armed; ``flags`` bit 0 = lockstep; ``time_usec`` echoes the
   HIL_SENSOR it answers.
 """
@@ -396,7 +397,7 @@ _CRC_SENSOR = mavlink.MAVLink_hil_sensor_message.crc_extra
 _CRC_FIX = mavlink.MAVLink_vision_position_estimate_message.crc_extra
 _CRC_TRUTH = mavlink.MAVLink_hil_state_quaternion_message.crc_extra
 _CRC_ACT = mavlink.MAVLink_hil_actuator_controls_message.crc_extra
-_ZEROS_11 = (0.0,) * (_N_CONTROLS - 5)
+_ZEROS_8 = (0.0,) * (_N_CONTROLS - 8)
 
 
 # --- autopilot -> plant -------------------------------------------------------------------
@@ -418,16 +419,19 @@ def _actuator_fields(cmd: ActuatorCommand) -> tuple:
     mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
     if cmd.armed:
         mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return (cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, *_ZEROS_11, mode)
+    return (cmd.time_us, LOCKSTEP_FLAG, cmd.w1, cmd.tail, cmd.w3, cmd.a1, cmd.a3, cmd.b1, cmd.b2, cmd.b3,
+            *_ZEROS_8, mode)
 
 
 def decode_actuators_raw(t: tuple) -> ActuatorCommand:
     """HIL_ACTUATOR_CONTROLS payload tuple (time_usec, flags, controls[16], mode) -> ActuatorCommand.
     Non-finite channels read 0 and every channel is clipped to its range (rotors [0, 1], tail and
-    tilts [-1, 1]): a plant never flies NaN."""
-    time_us, _, w1, tail, w3, a1, a3 = t[:7]
+    tilts and pitches [-1, 1]): a plant never flies NaN (a NaN pitch channel reads 0, the nominal
+    pitch)."""
+    time_us, _, w1, tail, w3, a1, a3, b1, b2, b3 = t[:10]
     return ActuatorCommand(time_us, _unit_clip(w1), _sym_clip(tail), _unit_clip(w3), _sym_clip(a1),
-                           _sym_clip(a3), bool(t[18] & _SAFETY_ARMED))
+                           _sym_clip(a3), bool(t[18] & _SAFETY_ARMED), _sym_clip(b1), _sym_clip(b2),
+                           _sym_clip(b3))
 
 
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED

@@ -104,5 +104,9 @@ def esc_ok(t: tuple) -> bool:
 
 def servo_ok(t: tuple) -> bool:
     """ACTUATOR_OUTPUT_STATUS payload tuple (time_usec, active, actuator[32]): outputs 0 and 1
-    active, their values finite angles within ±π [rad]."""
-    return t[1] & 0b11 == 0b11 and -_PI <= t[2] <= _PI and -_PI <= t[3] <= _PI
+    active, their values finite angles within ±π [rad]; the pitch outputs 2-4, when active, too."""
+    if not (t[1] & 0b11 == 0b11 and -_PI <= t[2] <= _PI and -_PI <= t[3] <= _PI):
+        return False
+    if t[1] & 0b11100 == 0b11100:
+        return -_PI <= t[4] <= _PI and -_PI <= t[5] <= _PI and -_PI <= t[6] <= _PI
+    return True

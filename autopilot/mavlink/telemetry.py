@@ -366,7 +366,8 @@ class TelemetryService:
         a = self._actuators()
         if a is None:
             return []
-        vals = [float(x) for x in a.as_array()] + [0.0] * 27
+        vals = [float(x) for x in a.as_array()]
+        vals += [0.0] * (32 - len(vals))
         return [M.MAVLink_actuator_output_status_message(u64(int(a.time_us)), len(a.as_array()), vals)]
 
     def esc_status(self) -> list:

@@ -19,10 +19,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from autopilot.model.rotor import BladeModel
+
 __all__ = ["ConfigError", "Airframe", "DEFAULT_AIRFRAME_PATH", "load_yaml_file"]
 
 PARAMS_DIR = Path(__file__).resolve().parents[2] / "params"
 DEFAULT_AIRFRAME_PATH = PARAMS_DIR / "navig8.yaml"
+#: Blade and pitch-servo entries that must be > 0 (design.md §3.8).
+BLADE_POSITIVE = ("blades_main", "chord_main", "blades_tail", "chord_tail", "lift_slope", "stall_aoa",
+                  "pitch_tau", "pitch_rate_max")
 
 
 class ConfigError(ValueError):
@@ -81,6 +86,18 @@ class Airframe:
     servo_tau: float
     servo_rate_max: float
     tail_reversible: bool
+    blades_main: float
+    chord_main: float
+    blades_tail: float
+    chord_tail: float
+    lift_slope: float
+    stall_aoa: float  # rad
+    pitch_min_main: float  # rad (physical blade pitch β)
+    pitch_max_main: float  # rad
+    pitch_min_tail: float  # rad
+    pitch_max_tail: float  # rad
+    pitch_tau: float
+    pitch_rate_max: float
     source: str = field(default="", compare=False)
 
     # --- loading -------------------------------------------------------------------------
@@ -114,13 +131,57 @@ class Airframe:
             values[name] = v
         for positive in ("mass", "gravity", "air_density", "Ixx", "Iyy", "Izz", "omega_main_max",
                          "omega_tail_max", "tilt_max", "motor_tau", "servo_tau", "servo_rate_max",
-                         "C_T_main", "C_T_tail", "A_main", "A_tail", "r_main", "r_tail"):
+                         "C_T_main", "C_T_tail", "A_main", "A_tail", "r_main", "r_tail", *BLADE_POSITIVE):
             if values[positive] <= 0:
                 raise ConfigError(f"{path}: '{positive}' must be > 0, got {values[positive]}")
         af = cls(**values, source=str(path))
         if np.any(np.linalg.eigvalsh(af.inertia) <= 0):
             raise ConfigError(f"{path}: the inertia tensor is not positive definite")
+        try:
+            af.check_blades()
+        except ValueError as exc:
+            raise ConfigError(f"{path}: {exc}") from exc
         return af
+
+    # --- variable-pitch blades (design.md §3.8) ------------------------------------------------
+    @cached_property
+    def blade_main(self) -> BladeModel:
+        """The main rotors' blade, calibrated to Table 3's C_T and C_To (:mod:`autopilot.model.rotor`)."""
+        return BladeModel.calibrate(self.C_T_main, self.C_To_main, self.blades_main, self.chord_main,
+                                    self.r_main, self.lift_slope, self.stall_aoa, self.pitch_min_main,
+                                    self.pitch_max_main)
+
+    @cached_property
+    def blade_tail(self) -> BladeModel:
+        """The tail rotor's blade, calibrated to Table 3's C_T2 and C_To2."""
+        return BladeModel.calibrate(self.C_T_tail, self.C_To_tail, self.blades_tail, self.chord_tail,
+                                    self.r_tail, self.lift_slope, self.stall_aoa, self.pitch_min_tail,
+                                    self.pitch_max_tail)
+
+    def check_blades(self) -> None:
+        """ValueError unless both blades calibrate and the nominal pitch β0 (the hover trim of
+        the paper's configuration) lies strictly inside each pitch range and below stall; a
+        reversible tail also needs negative pitch in its range (its reverse thrust). Every
+        message starts "blade model:"."""
+        try:
+            self.blade_main, self.blade_tail  # noqa: B018 - calibrate both
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+        for name, blade in (("main", self.blade_main), ("tail", self.blade_tail)):
+            lo, hi = blade.pitch_min, blade.pitch_max
+            b0 = blade.theta0
+            if not lo < b0 < hi:
+                raise ValueError(f"blade model: pitch range [{math.degrees(lo):.2f}, "
+                                 f"{math.degrees(hi):.2f}] deg of the {name} rotor leaves no hover trim: "
+                                 f"the nominal pitch beta0 = "
+                                 f"{math.degrees(b0):.2f} deg (Table 3's C_T) is outside it")
+            if not b0 < blade.theta_stall:
+                raise ValueError(f"blade model: the {name} rotor stalls (at "
+                                 f"{math.degrees(blade.theta_stall):.2f} deg) below its nominal pitch "
+                                 f"{math.degrees(b0):.2f} deg")
+        if self.tail_reversible and not self.pitch_min_tail < 0.0:
+            raise ValueError("blade model: a reversible tail needs negative pitch in its range "
+                             "(pitch_min_tail < 0)")
 
     # --- rotor constants (paper Eq. 3-4) -----------------------------------------------------
     @property

@@ -105,7 +105,8 @@ class TruthState:
 @dataclass(slots=True)
 class ActuatorSample:
     """What the ESCs and tilt servos report at ``time_us`` (design.md §6.1: ESC_STATUS and
-    ACTUATOR_OUTPUT_STATUS): rotor speeds [rad/s] (tail signed) and tilts [rad]."""
+    ACTUATOR_OUTPUT_STATUS): rotor speeds [rad/s] (tail signed), tilts [rad] and blade-pitch
+    offsets [rad]."""
 
     time_us: int
     state: ActuatorState
@@ -135,6 +136,8 @@ class ActuatorCommand:
     a1, a3 : tilt / tilt_max, in [-1, 1] (positive tilts thrust forward).
     armed : when False the plant spins the rotors down.
     time_us : the HIL_SENSOR time this command answers.
+    b1, b2, b3 : blade-pitch offset commands δβ_i / Δβ_i in [-1, 1] (left main, tail, right main;
+        0 = the nominal pitch β0, the paper's blade; design.md §3.8).
     """
 
     time_us: int
@@ -144,21 +147,29 @@ class ActuatorCommand:
     a1: float
     a3: float
     armed: bool
+    b1: float = 0.0
+    b2: float = 0.0
+    b3: float = 0.0
 
     def as_array(self) -> np.ndarray:
-        return np.array([self.w1, self.tail, self.w3, self.a1, self.a3])
+        """The eight channels (w1, tail, w3, a1, a3, b1, b2, b3)."""
+        return np.array([self.w1, self.tail, self.w3, self.a1, self.a3, self.b1, self.b2, self.b3])
 
 
 @dataclass(slots=True)
 class ActuatorState:
-    """Physical actuator state: rotor speeds [rad/s] (tail signed: the sign of s) and
-    tilts [rad]."""
+    """Physical actuator state: rotor speeds [rad/s] (tail signed: the sign of s), tilts [rad]
+    and the blade pitches as offsets from their nominal pitch, δβ_i = β_i − β0_i [rad] (0: the
+    paper's fixed blade; design.md §3.8)."""
 
     omega1: float
     omega2: float
     omega3: float
     alpha1: float
     alpha3: float
+    dbeta1: float = 0.0
+    dbeta2: float = 0.0
+    dbeta3: float = 0.0
 
 
 @dataclass(slots=True)

@@ -31,7 +31,7 @@ def random_actuators(tail_sign=None):
     if tail_sign is not None:
         w2 = tail_sign * abs(w2)
     return np.array([rng.uniform(0, AF.omega_main_max), w2, rng.uniform(0, AF.omega_main_max),
-                     rng.uniform(-1, 1) * AF.tilt_max, rng.uniform(-1, 1) * AF.tilt_max])
+                     rng.uniform(-1, 1) * AF.tilt_max, rng.uniform(-1, 1) * AF.tilt_max, 0.0, 0.0, 0.0])
 
 
 def wrench(af, act, ground=NO_GROUND):
@@ -83,7 +83,7 @@ def test_K_matches_plant_forces_and_moments_when_dropped_terms_vanish():
 
 def test_reaction_torque_pitch_term_is_about_minus_0_99_Nm_in_hover():
     w = math.sqrt(AF.mass * AF.gravity / (2 * AF.k_T_main * math.cos(AF.dihedral)))
-    F, tau = wrench(AF, np.array([w, 0.0, w, 0.0, 0.0]))
+    F, tau = wrench(AF, np.array([w, 0.0, w, 0.0, 0.0, 0.0, 0.0, 0.0]))
     assert tau[1] == pytest.approx(-0.99, abs=0.01)
     assert tau[1] == pytest.approx(-AF.k_To_main * math.sin(AF.dihedral) * 2 * w * w, rel=1e-12)
     assert F[2] == pytest.approx(AF.mass * AF.gravity, rel=1e-12)
@@ -100,8 +100,8 @@ def test_side_force_follows_dihedral_formula():
 
 def test_tail_thrust_reverses_but_its_reaction_torque_does_not():
     w2 = 20000.0
-    Fp, tp = wrench(AF, np.array([0.0, w2, 0.0, 0.0, 0.0]))
-    Fn, tn = wrench(AF, np.array([0.0, -w2, 0.0, 0.0, 0.0]))
+    Fp, tp = wrench(AF, np.array([0.0, w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    Fn, tn = wrench(AF, np.array([0.0, -w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
     assert Fp[2] == pytest.approx(AF.k_T_tail * w2 * w2) and Fn[2] == pytest.approx(-Fp[2])
     assert tp[1] == pytest.approx(-AF.d * Fp[2]) and tn[1] == pytest.approx(-tp[1])
     assert tp[2] == pytest.approx(AF.k_To_tail * w2 * w2) and tn[2] == pytest.approx(tp[2])
@@ -109,10 +109,10 @@ def test_tail_thrust_reverses_but_its_reaction_torque_does_not():
 
 def test_non_reversible_tail_clamps_negative_thrust():
     afn = dataclasses.replace(AF, tail_reversible=False)
-    Fn, tn = wrench(afn, np.array([0.0, -20000.0, 0.0, 0.0, 0.0]))
+    Fn, tn = wrench(afn, np.array([0.0, -20000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
     assert Fn[2] == 0.0 and tn[1] == 0.0
     assert tn[2] == pytest.approx(AF.k_To_tail * 20000.0**2)
-    Fp, _ = wrench(afn, np.array([0.0, 20000.0, 0.0, 0.0, 0.0]))
+    Fp, _ = wrench(afn, np.array([0.0, 20000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
     assert Fp[2] == pytest.approx(AF.k_T_tail * 20000.0**2)
 
 
@@ -130,7 +130,7 @@ def test_non_reversible_tail_from_the_yaml_clamps_in_every_backend(tmp_path):
     assert plant.dynamics.backend == "numba"
     x = np.zeros(N_STATE)
     x[6], x[2] = 1.0, 10.0
-    pull = np.array([0.0, -20000.0, 0.0, 0.0, 0.0])
+    pull = np.array([0.0, -20000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     dx, sf = plant.dynamics.derivatives(x, pull, np.zeros(3))
     assert np.array_equal(sf, np.zeros(3)) and dx[5] == -AF.gravity          # no (negative) thrust
     assert np.allclose(AF.inertia @ dx[10:13], [0.0, 0.0, AF.k_To_tail * 20000.0**2], rtol=1e-12)
@@ -154,7 +154,7 @@ def test_torque_free_spin_with_Ixz_conserves_world_angular_momentum_and_energy()
     x = np.zeros(N_STATE)
     x[6:10] = quat_from_euler(0.3, -0.2, 1.0)
     x[10:13] = [2.0, -3.0, 4.0]
-    act = np.zeros(5)
+    act = np.zeros(8)
     I = AF.inertia
 
     def invariants():
@@ -163,7 +163,7 @@ def test_torque_free_spin_with_Ixz_conserves_world_angular_momentum_and_energy()
 
     H0, E0 = invariants()
     for _ in range(300):  # 3 s
-        dyn.advance(x, act, np.zeros(5), np.zeros(3), 10)
+        dyn.advance(x, act, np.zeros(8), np.zeros(3), 10)
     H, E = invariants()
     assert np.linalg.norm(H - H0) / np.linalg.norm(H0) < 1e-8
     assert abs(E - E0) / E0 < 1e-8
@@ -175,9 +175,9 @@ def test_free_fall_follows_z0_minus_half_g_t_squared_with_zero_specific_force():
     dyn = Dynamics(AF, GROUND, 1000.0, "numba")
     x = np.zeros(N_STATE)
     x[6], x[2] = 1.0, 20.0
-    act = np.zeros(5)
+    act = np.zeros(8)
     for k in range(1, 101):
-        sf, acc = dyn.advance(x, act, np.zeros(5), np.zeros(3), 10)
+        sf, acc = dyn.advance(x, act, np.zeros(8), np.zeros(3), 10)
         t = 0.01 * k
         assert x[2] == pytest.approx(20.0 - 0.5 * AF.gravity * t * t, abs=1e-12)
     assert np.allclose(sf, 0.0, atol=1e-15)
@@ -188,13 +188,13 @@ def test_rk4_at_1kHz_matches_a_10x_finer_rk4_on_a_manoeuvre():
     coarse, fine = Dynamics(AF, NO_GROUND, 1000.0, "numba"), Dynamics(AF, NO_GROUND, 10000.0, "numba")
     x0 = np.zeros(N_STATE)
     x0[6], x0[2] = 1.0, 5.0
-    a0 = np.array([4800.0, 12000.0, 4700.0, 0.1, -0.1])
+    a0 = np.array([4800.0, 12000.0, 4700.0, 0.1, -0.1, 0.0, 0.0, 0.0])
     xs = {}
     for name, dyn, n in (("coarse", coarse, 10), ("fine", fine, 100)):
         x, a = x0.copy(), a0.copy()
         for k in range(100):  # 1 s of varying commands
             tgt = np.array([4800 + 300 * math.sin(k / 7), 12000 * math.cos(k / 5), 4700.0,
-                            0.3 * math.sin(k / 9), 0.0])
+                            0.3 * math.sin(k / 9), 0.0, 0.0, 0.0, 0.0])
             dyn.advance(x, a, tgt, np.zeros(3), n)
         xs[name] = x
     # measured 2e-8: the stages see the exact actuator trajectory, so RK4 keeps its order
@@ -214,12 +214,12 @@ def test_the_accelerometer_is_the_steps_mean_specific_force_so_a_touchdown_integ
     dyn = Dynamics(AF, GROUND, 1000.0, "numba")
     x = np.zeros(N_STATE)
     x[6], x[2], x[5] = 1.0, 0.02, -0.5
-    act = np.zeros(5)
+    act = np.zeros(8)
     T = 0.01
     worst_mean, worst_point = 0.0, 0.0
     for _ in range(30):
         vz0 = x[5]
-        sf, _ = dyn.advance(x, act, np.zeros(5), np.zeros(3), 10)
+        sf, _ = dyn.advance(x, act, np.zeros(8), np.zeros(3), 10)
         point = dyn.derivatives(x, act, np.zeros(3))[1]
         dv = x[5] - vz0
         worst_mean = max(worst_mean, abs((sf[2] - AF.gravity) * T - dv))

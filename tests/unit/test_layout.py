@@ -60,7 +60,7 @@ def test_every_airframe_constant_has_a_value_a_unit_and_a_source_note():
         assert set(entry) == {"value", "unit", "source"}, name
         assert str(entry["unit"]).strip() and str(entry["source"]).strip(), name
         src = entry["source"]
-        assert src.startswith("Table 3") or src.startswith("design.md §3.1"), (name, src)
+        assert src.startswith(("Table 3", "design.md §3.1", "design.md §3.8")), (name, src)
     sim = yaml.safe_load((REPO_ROOT / "params" / "sim.yaml").read_text())
     for section, entries in sim.items():
         for key, entry in entries.items():

@@ -174,8 +174,13 @@ def test_a_factor_spec_round_trips_and_scales_every_member(name, factor):
     assert parse_plant_spec(ch.text) == ch
     try:
         out = apply_plant_changes(AF, [ch])
-    except ValueError as exc:  # only a non-definite tensor (Ixx, Iyy, Izz or Ixz alone) is refused
-        assert "positive definite" in str(exc) and name in ("Ixx", "Izz", "Ixz")
+    except ValueError as exc:  # only a non-definite tensor (Ixx, Iyy, Izz or Ixz alone) is refused,
+        # or a blade that no longer trims at its nominal pitch (design.md §3.8)
+        blade = ("C_T", "C_T_main", "C_T_tail", "C_To_main", "C_To_tail", "r_main", "r_tail", "blades_main",
+                 "chord_main", "blades_tail", "chord_tail", "lift_slope", "stall_aoa", "pitch_min_main",
+                 "pitch_max_main", "pitch_min_tail", "pitch_max_tail")
+        assert (("positive definite" in str(exc) and name in ("Ixx", "Izz", "Ixz"))
+                or ("blade model:" in str(exc) and name in blade)), str(exc)
         return
     for m in ch.members:
         assert getattr(out, m) == getattr(AF, m) * factor
@@ -195,5 +200,9 @@ def test_a_value_spec_is_accepted_only_when_finite_and_positive(name, v):
         assert not (math.isfinite(v) and v > 0)
         return
     assert math.isfinite(v) and v > 0
-    out = apply_plant_changes(AF, [ch])
+    try:
+        out = apply_plant_changes(AF, [ch])
+    except ValueError as exc:  # a blade that no longer trims at its nominal pitch (design.md §3.8)
+        assert "blade model:" in str(exc) and name not in ("mass", "motor_tau", "servo_tau", "pitch_tau")
+        return
     assert getattr(out, name) == pytest.approx(math.radians(v) if name in DEG_FIELDS else v)

@@ -159,8 +159,8 @@ def test_actuator_outputs_map_the_command():
     assert (raw.servo1_raw, raw.servo2_raw, raw.servo3_raw, raw.servo4_raw, raw.servo5_raw) == \
         (1500, 1400, 1600, 1550, 1000)
     st = wire(s.telemetry.actuator_output_status()[0])
-    assert st.active == 5
-    np.testing.assert_allclose(st.actuator[:5], CMD.as_array(), rtol=1e-6)
+    assert st.active == 8
+    np.testing.assert_allclose(st.actuator[:8], CMD.as_array(), rtol=1e-6)
 
 
 def test_estimator_status_carries_flags_and_ratios():

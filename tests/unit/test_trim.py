@@ -44,7 +44,7 @@ def test_trim_without_dihedral_is_symmetric_and_needs_no_tail():
 
 def test_trim_command_maps_back_to_the_trim_actuators():
     tr = solve_trim(AF, 0.3, 0.2)
-    t = command_targets(tr.command, ActuatorParams.from_airframe(AF), np.zeros(5))
+    t = command_targets(tr.command, ActuatorParams.from_airframe(AF), np.zeros(8))
     assert np.allclose(t, state_to_array(tr.actuators), rtol=1e-14, atol=1e-12)
     assert tr.command.armed
     assert np.isclose(np.linalg.norm(tr.q_WB), 1.0)

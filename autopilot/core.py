@@ -291,14 +291,15 @@ class FlightCore:
             ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref, measured)
             c = ctrl.cmd
             w1, tl, w3, a1, a3 = float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4])
-            good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3)
+            b1, b2, b3 = float(c[5]), float(c[6]), float(c[7])
+            good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3 + b1 + b2 + b3)
         except Exception as exc:  # noqa: BLE001 - the controller boundary: nothing escapes a step
             self.control_faults += 1
             if not self.control_fault:
                 self.control_fault = f"{type(exc).__name__}: {exc}"
             ctrl, good = None, False
         if good:
-            cmd = ActuatorCommand(t, w1, tl, w3, a1, a3, True)
+            cmd = ActuatorCommand(t, w1, tl, w3, a1, a3, True, b1, b2, b3)
             self._last_good = cmd
             self._holding = False
             self.tracking = self._failure_detector(nav, ctrl, ref)
@@ -306,7 +307,7 @@ class FlightCore:
             self.control_held += 1
             self._holding = True
             h = self._last_good if self._last_good is not None else self._hold(t)
-            cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True)
+            cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True, h.b1, h.b2, h.b3)
         return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
 
     def _measured_actuators(self, frame: SensorFrame) -> ActuatorState | None:
@@ -407,7 +408,7 @@ class FlightCore:
         h = self._hold_cmd
         if h is None:
             return ActuatorCommand(t, 0.0, 0.0, 0.0, 0.0, 0.0, False)
-        return ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, h.armed)
+        return ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, h.armed, h.b1, h.b2, h.b3)
 
 
 def warm_up(airframe: Airframe, params: ParamStore, mag_field_W, dt_s: float) -> float:

@@ -26,6 +26,27 @@ rectangle inscribed in the disk at the solution's tilt and the problem is solved
 any remaining violation (tilt limits below 90°) is removed by projecting onto the feasible
 set (speed scaled down along the tilt, tilt clipped). The result is feasible by construction.
 The saturation flag is raised whenever the unconstrained solution was infeasible.
+
+**Eight inputs: rotor speed, tilt and blade pitch** (design.md §4.8). U stays the paper's five
+virtual inputs, read as *thrust-equivalent* squared speeds: a rotor makes T_i = k_T g_T(δβ_i) ω_i²,
+so its component of U is Ω_i = g_T(δβ_i) ω_i² (the tail's g_T ω2|ω2|). ``mode``
+(NI_ALLOC_MODE) splits each Ω_i between speed and pitch:
+
+* 0, speed only (the paper): δβ = 0, ω = √Ω, the code above unchanged (bit for bit);
+* 1, pitch only (the paper's option ii): ω at a governed speed (``gov_frac`` ω_max, the tail
+  ``gov_frac_tail`` ω2_max), δβ from g_T(δβ) = Ω / ω̂²;
+* 2, speed and pitch (option iii): ω* = √Ω, the speed at which the blade sits at its nominal,
+  efficient pitch (the tail at least ``tail_min_frac`` ω2_max, turning one way), and δβ from
+  g_T(δβ) = Ω / ω̂²: the pitch carries what the slower motor has not reached yet.
+
+ω̂ is the speed the actuator model predicts at the end of the coming step under ω*
+(ω̂ = ω* + (ω_model − ω*) e^(−dt/τ_m)); g_T⁻¹ is closed form (:meth:`BladeModel.dbeta_for_thrust_ratio`),
+clipped to the pitch range cut at stall. Reaction torques change with pitch: Q_i = k_To g_Q ω_i²
+= k_To (g_Q / g_T) Ω_i, so in modes 1 and 2 the k_To entries of rotor i's columns of K are
+scaled by h_i = g_Q(δβ_i) / g_T(δβ_i) at the modelled pitch (main rotors; the tail's reaction
+torque stays at its nominal coefficient, INDI's increment absorbing the difference), and K⁻¹ v
+becomes a solve with that K. The limits on U, and so the attitude-first saturation, are those of
+mode 0 in every mode.
 """
 
 from __future__ import annotations
@@ -41,10 +62,13 @@ from scipy.optimize import lsq_linear
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import ActuatorState
 
+#: NI_ALLOC_MODE values: 0 rotor speed only, 1 blade pitch only, 2 speed and pitch (design.md §4.8).
+ALLOC_MODES = (0, 1, 2)
+
 _TOL = 1e-9  # relative tolerance of the feasibility test (rounding of the projection)
 
-__all__ = ["AllocationLimits", "AllocationResult", "Allocator", "actuators_from_U", "bvls_active_set",
-           "trim_actuator_state"]
+__all__ = ["ALLOC_MODES", "AllocationLimits", "torque_scaled_K", "AllocationResult", "Allocator",
+           "actuators_from_U", "bvls_active_set", "trim_actuator_state"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,11 +78,18 @@ class AllocationLimits:
     omega_min_frac : minimum main-rotor speed as a fraction of omega_main_max [-].
     w_att : weight of the moment rows relative to the force rows in the WLS problem [-].
     tail_reversible : False forbids negative tail thrust (u5 ≥ 0).
+    mode : NI_ALLOC_MODE, 0 speed only, 1 pitch only, 2 speed and pitch (module docstring).
+    gov_frac, gov_frac_tail : mode 1's governed speeds, fractions of ω_max and ω2_max [-].
+    tail_min_frac : mode 2's least tail speed, a fraction of ω2_max [-].
     """
 
     omega_min_frac: float = 0.1
     w_att: float = 1.0e4
     tail_reversible: bool = True
+    mode: int = 0
+    gov_frac: float = 0.75
+    gov_frac_tail: float = 0.4
+    tail_min_frac: float = 0.2
 
 
 class AllocationResult(NamedTuple):
@@ -67,9 +98,10 @@ class AllocationResult(NamedTuple):
     U : (5,) the allocated U (feasible).
     omega1, omega3 : main rotor speeds [rad/s]; omega2 : signed tail speed [rad/s].
     alpha1, alpha3 : tilts [rad].
-    cmd : (w1, tail, w3, a1, a3), the normalised channels of design.md §6.1.
+    cmd : (w1, tail, w3, a1, a3, b1, b2, b3), the normalised channels of design.md §6.1.
     achieved : (5,) K U, the [L M N X Z] the allocation actually makes.
     saturated : True when a limit bit (the WLS path was taken).
+    dbeta1, dbeta2, dbeta3 : blade-pitch offsets [rad] (0 in mode 0).
     """
 
     U: np.ndarray
@@ -78,9 +110,12 @@ class AllocationResult(NamedTuple):
     omega3: float
     alpha1: float
     alpha3: float
-    cmd: tuple[float, float, float, float, float]
+    cmd: tuple[float, float, float, float, float, float, float, float]
     achieved: np.ndarray
     saturated: bool
+    dbeta1: float = 0.0
+    dbeta2: float = 0.0
+    dbeta3: float = 0.0
 
 
 @njit(cache=True)
@@ -171,6 +206,17 @@ def bvls_active_set(AtA: np.ndarray, Atb: np.ndarray, lb: np.ndarray, ub: np.nda
                         f(ub, dtype=np.float64), f(x0, dtype=np.float64), int(max_iter))
 
 
+def torque_scaled_K(K: np.ndarray, h1: float, h3: float) -> np.ndarray:
+    """K with the reaction-torque (k_To) entries of rotor 1's and rotor 3's columns scaled by
+    h1 and h3 (module docstring: Q_i = k_To h_i Ω_i)."""
+    Kh = K.copy()
+    Kh[0, 1] *= h1  # L: k_To u2
+    Kh[2, 0] *= h1  # N: k_To cos γ u1
+    Kh[0, 3] *= h3  # L: −k_To u4
+    Kh[2, 2] *= h3  # N: −k_To cos γ u3
+    return Kh
+
+
 def actuators_from_U(U) -> tuple[float, float, float, float, float]:
     """Eq. 10: U → (ω1, α1, ω3, α3, ω2 signed) [rad/s, rad]."""
     u1, u2, u3, u4, u5 = U.tolist() if isinstance(U, np.ndarray) else (float(v) for v in U)
@@ -218,6 +264,14 @@ class Allocator:
         self.solver = solver
         if solver not in ("active-set", "scipy"):
             raise ValueError(f"solver must be 'active-set' or 'scipy', got {solver!r}")
+        if limits.mode not in ALLOC_MODES:
+            raise ValueError(f"allocation mode must be one of {ALLOC_MODES}, got {limits.mode!r}")
+        self.mode = int(limits.mode)
+        self._blade_m, self._blade_t = airframe.blade_main, airframe.blade_tail
+        self._bscale_m, self._bscale_t = self._blade_m.dbeta_scale, self._blade_t.dbeta_scale
+        self._w_gov = limits.gov_frac * self.omega_max
+        self._w2_gov = limits.gov_frac_tail * self.omega2_max
+        self._w2_min = limits.tail_min_frac * self.omega2_max
         s_tilt = min(1.0, math.sin(self.tilt_max))
         tail_lo = -1.0 if self.tail_reversible else 0.0
         c_min = self.r_min / self.r_main
@@ -258,17 +312,23 @@ class Allocator:
         return np.array([u1, u2, u3, u4, u5])
 
     # --- the allocation -------------------------------------------------------------------------
-    def _box_lsq(self, b: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    def _box_lsq(self, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, mats=None) -> np.ndarray:
+        A, A_inv, AtA = (self._A, self._A_inv, self._AtA) if mats is None else mats
         if self.solver == "scipy":
-            return lsq_linear(self._A, b, bounds=(lb, ub), method="bvls").x
-        x0 = np.clip(self._A_inv @ b, lb, ub)
-        return bvls_active_set(self._AtA, self._A.T @ b, lb, ub, x0)
+            return lsq_linear(A, b, bounds=(lb, ub), method="bvls").x
+        x0 = np.clip(A_inv @ b, lb, ub)
+        return bvls_active_set(AtA, A.T @ b, lb, ub, x0)
 
-    def wls(self, v) -> np.ndarray:
-        """Bounded weighted least squares (attitude rows weighted w_att); a feasible U."""
+    def wls(self, v, K: np.ndarray | None = None) -> np.ndarray:
+        """Bounded weighted least squares (attitude rows weighted w_att); a feasible U.
+        ``K`` another effectiveness (the pitch-scaled one of modes 1 and 2; default ``self.K``)."""
         b = self._wv * np.asarray(v, dtype=float)
         lb, ub = self._lb.copy(), self._ub.copy()
-        x = self._box_lsq(b, lb, ub)
+        mats = None
+        if K is not None:
+            A = self._wv[:, None] * K * self._S[None, :]
+            mats = (A, np.linalg.inv(A), A.T @ A)
+        x = self._box_lsq(b, lb, ub, mats)
         refine = False
         for i in (0, 2):  # shrink a rotor's box to the rectangle inscribed in its disk
             r = math.hypot(x[i], x[i + 1])
@@ -278,11 +338,16 @@ class Allocator:
                 lb[i + 1], ub[i + 1] = -sa, sa
                 refine = True
         if refine:
-            x = self._box_lsq(b, lb, ub)
+            x = self._box_lsq(b, lb, ub, mats)
         return self.project(x * self._S)
 
-    def allocate(self, v) -> AllocationResult:
-        """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring."""
+    def allocate(self, v, model=None) -> AllocationResult:
+        """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring.
+
+        ``model`` the INDI actuator model (:class:`autopilot.control.actuator_model.ActuatorModel`:
+        its speeds, pitch offsets and motor decay), used by modes 1 and 2 (None: at steady state)."""
+        if self.mode != 0:
+            return self._allocate_vpp(v, model)
         U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
         saturated = not self.feasible(U)
         if saturated:
@@ -296,16 +361,76 @@ class Allocator:
         """Actuators and normalised channels of a feasible U."""
         w1, a1, w3, a3, w2 = actuators_from_U(U)
         cmd = (w1 / self.omega_max, w2 / self.omega2_max, w3 / self.omega_max,
-               a1 / self.tilt_max, a3 / self.tilt_max)
+               a1 / self.tilt_max, a3 / self.tilt_max, 0.0, 0.0, 0.0)
         return AllocationResult(U=U, omega1=w1, omega2=w2, omega3=w3, alpha1=a1, alpha3=a3, cmd=cmd,
                                 achieved=achieved, saturated=saturated)
 
+    # --- blade pitch: modes 1 and 2 (module docstring) ------------------------------------------
+    def torque_ratios(self, db1: float, db3: float) -> tuple[float, float]:
+        """h1, h3 = g_Q / g_T of the main rotors at the pitch offsets [rad] (g_T floored at 0.05)."""
+        gt1, gq1 = self._blade_m.ratios(db1)
+        gt3, gq3 = self._blade_m.ratios(db3)
+        return gq1 / max(gt1, 0.05), gq3 / max(gt3, 0.05)
+
+    def _allocate_vpp(self, v, model) -> AllocationResult:
+        if model is None:
+            w_now, db, decay = None, (0.0, 0.0, 0.0), 0.0
+        else:
+            w_now, db, decay = model.speeds, model.dbeta, model.motor_decay
+        h1, h3 = self.torque_ratios(db[0], db[2])
+        K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
+        U = np.linalg.solve(K, np.asarray(v, dtype=float))
+        saturated = not self.feasible(U)
+        if saturated:
+            U = self.wls(v, K)
+            achieved = K.dot(U)
+        else:
+            achieved = np.array(v, dtype=float)
+        return self.split(U, achieved, saturated, w_now, decay)
+
+    def split(self, U, achieved, saturated: bool, w_now=None, decay: float = 0.0) -> AllocationResult:
+        """Each rotor's thrust-equivalent Ω_i of a feasible U between speed and pitch (modes 1, 2).
+
+        ``w_now`` the actuator model's speeds (ω1, ω2, ω3) now and ``decay`` its e^(−dt/τ_m): the
+        pitch is set against the speed predicted at the end of the step (None: the target speed)."""
+        u1, u2, u3, u4, u5 = U.tolist() if isinstance(U, np.ndarray) else (float(x) for x in U)
+        om1, om3 = math.hypot(u1, u2), math.hypot(u3, u4)
+        a1, a3 = math.atan2(u2, u1), math.atan2(u4, u3)
+        if self.mode == 1:
+            w1 = w3 = self._w_gov
+            w2 = self._w2_gov
+        else:
+            w1, w3 = math.sqrt(om1), math.sqrt(om3)
+            w2 = max(math.sqrt(abs(u5)), self._w2_min)
+        if w_now is None:
+            p1, p2, p3 = w1, w2, w3
+        else:
+            p1 = w1 + (w_now[0] - w1) * decay
+            p2 = w2 + (w_now[1] - w2) * decay
+            p3 = w3 + (w_now[2] - w3) * decay
+        bm, bt = self._blade_m, self._blade_t
+        db1 = bm.dbeta_for_thrust_ratio(om1 / max(p1 * p1, 1.0))
+        db3 = bm.dbeta_for_thrust_ratio(om3 / max(p3 * p3, 1.0))
+        db2 = bt.dbeta_for_thrust_ratio(u5 / max(p2 * abs(p2), 1.0))
+        cmd = (w1 / self.omega_max, w2 / self.omega2_max, w3 / self.omega_max, a1 / self.tilt_max,
+               a3 / self.tilt_max, db1 / self._bscale_m, db2 / self._bscale_t, db3 / self._bscale_m)
+        return AllocationResult(U=U, omega1=w1, omega2=w2, omega3=w3, alpha1=a1, alpha3=a3, cmd=cmd,
+                                achieved=achieved, saturated=saturated, dbeta1=db1, dbeta2=db2, dbeta3=db3)
+
     def U_from_cmd(self, cmd) -> np.ndarray:
-        """Inverse map: normalised channels (w1, tail, w3, a1, a3) → U."""
-        w1, s, w3, a1, a3 = (float(c) for c in cmd)
+        """Inverse map: normalised channels (w1, tail, w3, a1, a3[, b1, b2, b3]) → U (thrust-equivalent:
+        each rotor's ω² times its g_T at the commanded pitch)."""
+        c = [float(x) for x in cmd]
+        w1, s, w3, a1, a3 = c[:5]
         om1, om3 = w1 * self.omega_max, w3 * self.omega_max
         om2 = s * self.omega2_max
-        return self.af.U_from_actuators(om1, om2 * abs(om2), om3, a1 * self.tilt_max, a3 * self.tilt_max)
+        U = self.af.U_from_actuators(om1, om2 * abs(om2), om3, a1 * self.tilt_max, a3 * self.tilt_max)
+        if len(c) == 8 and (c[5] or c[6] or c[7]):
+            g1 = self._blade_m.ratios(c[5] * self._bscale_m)[0]
+            g2 = self._blade_t.ratios(c[6] * self._bscale_t)[0]
+            g3 = self._blade_m.ratios(c[7] * self._bscale_m)[0]
+            U = U * np.array([g1, g1, g3, g3, g2])
+        return U
 
 
 def trim_actuator_state(airframe: Airframe, v) -> ActuatorState:

@@ -101,7 +101,10 @@ class ControlGains:
                                   kappa=p("NI_NN_KAPPA"), w_max=p("NI_NN_WMAX"), v_max=p("NI_NN_VMAX"),
                                   bias=bool(p("NI_NN_BIAS")), normalise=bool(p("NI_NN_NORM"))),
             allocation=AllocationLimits(omega_min_frac=p("NI_AL_WMIN"), w_att=p("NI_AL_W_ATT"),
-                                        tail_reversible=bool(p("NI_AL_TAIL_REV"))),
+                                        tail_reversible=bool(p("NI_AL_TAIL_REV")),
+                                        mode=int(p("NI_ALLOC_MODE")),
+                                        gov_frac=p("NI_VPP_GOV"), gov_frac_tail=p("NI_VPP_GOV_T"),
+                                        tail_min_frac=p("NI_VPP_TMIN")),
             filter_hz=p("NI_FILT_HZ"),
             filter_sync=bool(p("NI_FILT_SYNC")),
             theta_max=rad(p("NI_THETA_MAX")),
@@ -122,7 +125,7 @@ class ControlGains:
 class ControlOutput:
     """One controller step.
 
-    cmd : (w1, tail, w3, a1, a3), the normalised channels of design.md §6.1.
+    cmd : (w1, tail, w3, a1, a3, b1, b2, b3), the normalised channels of design.md §6.1.
     U : (5,) allocated U.  demand : (5,) demanded [L M N X Z] [N·m, N].
     achieved : (5,) K U, what the allocation makes.
     phi_d, theta_d : attitude commands [rad] (theta_d after the cap).
@@ -135,7 +138,7 @@ class ControlOutput:
     by choice or because no fresh measurement was given).
     """
 
-    cmd: tuple[float, float, float, float, float]
+    cmd: tuple[float, float, float, float, float, float, float, float]
     U: np.ndarray
     demand: np.ndarray
     achieved: np.ndarray
@@ -153,8 +156,9 @@ class ControlOutput:
 
     def actuator_command(self, time_us: int, armed: bool) -> ActuatorCommand:
         """The HIL_ACTUATOR_CONTROLS payload for this output."""
-        w1, s, w3, a1, a3 = self.cmd
-        return ActuatorCommand(time_us=time_us, w1=w1, tail=s, w3=w3, a1=a1, a3=a3, armed=armed)
+        w1, s, w3, a1, a3, b1, b2, b3 = self.cmd
+        return ActuatorCommand(time_us=time_us, w1=w1, tail=s, w3=w3, a1=a1, a3=a3, armed=armed, b1=b1, b2=b2,
+                               b3=b3)
 
 
 class CascadeController:
@@ -222,7 +226,8 @@ class CascadeController:
         nav = NavState(time_us=0, pos_W=z3, vel_W=z3, q_WB=np.array([1.0, 0, 0, 0]), euler=(0.0, 0.0, 0.0),
                        omega_B=z3, accel_W=z3, gyro_bias=z3, accel_bias=z3)
         res = self.allocator.allocate(np.array([0.0, 0.0, 0.0, 0.0, self.af.mass * self._g]))
-        self.reset(nav, ActuatorState(res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3))
+        self.reset(nav, ActuatorState(res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3, res.dbeta1,
+                                      res.dbeta2, res.dbeta3))
 
     def reset(self, nav: NavState, actuator_state: ActuatorState, ref: Reference | None = None) -> None:
         """Initialise every state to a steady state: actuator model at ``actuator_state`` (and
@@ -232,7 +237,7 @@ class CascadeController:
         self.actuators.reset(actuator_state)
         self.identifier.break_chain()
         s = actuator_state
-        self._act_cmd = (s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3)
+        self._act_cmd = (s.omega1, s.omega2, s.omega3, s.alpha1, s.alpha3, s.dbeta1, s.dbeta2, s.dbeta3)
         phi, theta, psi = nav.euler
         R = R_from_euler(phi, theta, psi)
         a_W = np.asarray(nav.accel_W, dtype=float) + np.array([0.0, 0.0, self._g])
@@ -340,9 +345,10 @@ class CascadeController:
         # 6. allocation
         if not all(map(math.isfinite, (tau[0], tau[1], tau[2], X, Z))):
             return self._hold(demand)
-        res = self.allocator.allocate(demand)
+        res = self.allocator.allocate(demand, self.actuators)
         self._saturated = res.saturated
-        self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3)
+        self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3, res.dbeta1, res.dbeta2,
+                         res.dbeta3)
         out = ControlOutput(
             cmd=res.cmd, U=res.U, demand=demand, achieved=res.achieved, phi_d=phi_d, theta_d=th_d,
             v_ad=v_ad, accel_des=(axd, v, azd),
@@ -359,7 +365,7 @@ class CascadeController:
         m = None if act_meas is None else (act_meas.omega1, act_meas.omega2, act_meas.omega3, act_meas.alpha1,
                                            act_meas.alpha3)
         ident = self.identifier
-        ident.update(self._act_cmd, m)
+        ident.update(self._act_cmd[:5], m)
         if m is None:
             return
         model, tol = self.actuators, self.gains.act_id_tol

@@ -305,3 +305,30 @@ params:
     type: int
     values: {0: "non-reversible tail (T2 >= 0)", 1: "reversible if the airframe's tail is"}
     description: Allow negative tail thrust in allocation (only when the airframe tail_reversible is true).
+  # --- blade pitch: allocation over the eight signals (design.md §4.8) ----------------------------
+  NI_ALLOC_MODE:
+    default: 0
+    min: 0
+    max: 2
+    unit: enum
+    type: int
+    values: {0: "rotor speed only, blades at their nominal pitch (the paper)", 1: "blade pitch only, rotors at a governed speed (the paper's option ii)", 2: "speed and pitch together: pitch for the fast part, speed to keep the blade at its nominal pitch (option iii)"}
+    description: How each rotor's thrust is split between rotor speed and blade pitch. Safe to change in flight (PARAM_SET) - the switch is bumpless, the pitch being set against the modelled rotor speed.
+  NI_VPP_GOV:
+    default: 0.75
+    min: 0.3
+    max: 1.0
+    unit: "-"
+    description: Governed main-rotor speed of NI_ALLOC_MODE 1, as a fraction of omega_main_max.
+  NI_VPP_GOV_T:
+    default: 0.4
+    min: 0.05
+    max: 1.0
+    unit: "-"
+    description: Governed tail-rotor speed of NI_ALLOC_MODE 1, as a fraction of omega_tail_max.
+  NI_VPP_TMIN:
+    default: 0.2
+    min: 0.0
+    max: 1.0
+    unit: "-"
+    description: Least tail-rotor speed of NI_ALLOC_MODE 2, as a fraction of omega_tail_max (the tail turns one way and reverses its thrust by pitch).

@@ -46,7 +46,8 @@ def test_demand_to_channels_to_demand_round_trip_when_unsaturated(af, alloc):
 
 def test_channels_follow_the_simlink_map(af, alloc):
     res = alloc.allocate(np.array([0.1, 0.3, -0.05, 2.0, 50.0]))
-    w1, s, w3, a1, a3 = res.cmd
+    w1, s, w3, a1, a3, b1, b2, b3 = res.cmd
+    assert (b1, b2, b3) == (0.0, 0.0, 0.0)  # mode 0: the nominal pitch
     assert w1 == pytest.approx(res.omega1 / af.omega_main_max)
     assert w3 == pytest.approx(res.omega3 / af.omega_main_max)
     assert a1 == pytest.approx(res.alpha1 / af.tilt_max) and a3 == pytest.approx(res.alpha3 / af.tilt_max)

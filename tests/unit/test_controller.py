@@ -154,9 +154,10 @@ class _RigidBody:
         return F1 + F2 + F3, tau
 
     def step(self, cmd):
-        """Hold the normalised channels ``cmd`` (w1, tail, w3, a1, a3) for one control step."""
+        """Hold the normalised channels ``cmd`` (w1, tail, w3, a1, a3, nominal pitch) for one control step."""
         h, af = DT / self.n, self.af
-        w1, s, w3, a1, a3 = cmd
+        w1, s, w3, a1, a3 = cmd[:5]
+        assert tuple(cmd[5:]) == (0.0, 0.0, 0.0)  # mode 0: this body has no blade pitch
         targets = (w1 * af.omega_main_max, s * af.omega_tail_max, w3 * af.omega_main_max,
                    a1 * af.tilt_max, a3 * af.tilt_max)
         for _ in range(self.n):

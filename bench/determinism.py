@@ -12,8 +12,12 @@ path with paper wind and EKF feedback, seed 1, twice over:
   the wall-clock timings is hashed.
 
 ``python bench/determinism.py --out DIR`` writes ``DIR/determinism.json`` (the in-process
-digest, the truth CSV's path and row count) and the truth CSV. Run it before and after a change
-and compare: ``python bench/determinism.py --compare A.json B.json`` exits 1 on any difference.
+digest, one digest per array, the truth CSV's path and row count) and the truth CSV. Run it
+before and after a change and compare: ``python bench/determinism.py --compare A.json B.json``
+exits 1 on any difference. A change that *adds* a recorded array or a truth-log column (a new
+signal, e.g. the blade pitches) is compared on what both runs recorded: every array both have
+must be identical, and the truth logs identical over the columns both have; the added ones
+are named in the output.
 """
 
 from __future__ import annotations
@@ -50,9 +54,14 @@ def _compare_udp(a: dict, b: dict) -> str | None:
     ra = Path(a["truth_csv"]).read_text().splitlines()
     rb = Path(b["truth_csv"]).read_text().splitlines()
     n = min(len(ra), len(rb))
-    for i in range(n):
+    ha, hb = ra[0].split(","), rb[0].split(",") if rb else []
+    common = [c for c in ha if c in hb]
+    ia, ib = [ha.index(c) for c in common], [hb.index(c) for c in common]
+    for i in range(1, n):
         if ra[i] != rb[i]:
-            return f"truth logs differ at row {i} (t = {ra[i].split(',')[0]} s)"
+            fa, fb = ra[i].split(","), rb[i].split(",")
+            if [fa[k] for k in ia] != [fb[k] for k in ib]:
+                return f"truth logs differ at row {i} (t = {fa[0]} s)"
     # row 0 is the header, row k the step at t = (k - 1) * 10 ms
     need = max(a["times_ms"]["path_end_ms"], b["times_ms"]["path_end_ms"]) // 10 + 1
     if n <= need:
@@ -70,15 +79,32 @@ def _inprocess(duration_s: float | None) -> dict:
     res = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, duration_s=duration_s)
     h = hashlib.sha256()
     names = []
+    digests = {}
     for name, value in sorted(vars(res).items()):
         if name in _WALL_FIELDS or not isinstance(value, np.ndarray):
             continue
         names.append(name)
+        data = np.ascontiguousarray(value).tobytes()
         h.update(name.encode())
-        h.update(np.ascontiguousarray(value).tobytes())
+        h.update(data)
+        digests[name] = hashlib.sha256(data).hexdigest()
     pos_err = res.pos - res.pos_d
-    return {"arrays": names, "steps": int(res.t.size), "sha256": h.hexdigest(),
+    return {"arrays": names, "steps": int(res.t.size), "sha256": h.hexdigest(), "digests": digests,
             "rmse_pos": [float(x) for x in np.sqrt(np.mean(pos_err ** 2, axis=0))]}
+
+
+def _compare_inprocess(a: dict, b: dict) -> tuple[str | None, list[str]]:
+    """(what differs or None, the arrays only one run recorded)."""
+    if "digests" not in a or "digests" not in b:
+        return (None if a == b else "in-process flight records differ"), []
+    da, db = a["digests"], b["digests"]
+    only = sorted(set(da) ^ set(db))
+    bad = sorted(k for k in set(da) & set(db) if da[k] != db[k])
+    if bad:
+        return f"in-process arrays differ: {', '.join(bad)}", only
+    if a["steps"] != b["steps"] or a["rmse_pos"] != b["rmse_pos"]:
+        return "in-process flight records differ (steps or scores)", only
+    return None, only
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,8 +117,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         a, b = (json.loads(p.read_text()) for p in args.compare)
         problems = []
-        if "inprocess" in a and "inprocess" in b and a["inprocess"] != b["inprocess"]:
-            problems.append("in-process flight records differ")
+        if "inprocess" in a and "inprocess" in b:
+            why, only = _compare_inprocess(a["inprocess"], b["inprocess"])
+            if why:
+                problems.append(why)
+            if only:
+                print(f"recorded by one run only (not compared): {', '.join(only)}")
+        if "udp" in a and "udp" in b:
+            ha = Path(a["udp"]["truth_csv"]).read_text().split("\n", 1)[0].split(",")
+            hb = Path(b["udp"]["truth_csv"]).read_text().split("\n", 1)[0].split(",")
+            if ha != hb:
+                only = ", ".join(sorted(set(ha) ^ set(hb)))
+                print(f"truth-log columns of one run only (not compared): {only}")
         if "udp" in a and "udp" in b:
             why = _compare_udp(a["udp"], b["udp"])
             if why:

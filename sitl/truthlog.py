@@ -18,6 +18,8 @@ Columns::
     wind_speed, wind_azimuth    horizontal wind speed [m/s] and direction blown toward,
                                 from W x toward W y [rad]
     wind_fx, wind_fy, wind_fz   wind force on the body, B [N]
+    dbeta1, dbeta2, dbeta3      blade-pitch offsets from the nominal pitch, β − β0 [rad]
+                                (design.md §3.8; a log without them reads as nominal pitch)
 
 A plant reset (``--on-reconnect reset``) shows as ``time_s`` going back to 0.
 """
@@ -39,7 +41,10 @@ COLUMNS = (
     "time_s", "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "phi", "theta", "psi",
     "p", "q", "r", "omega1", "omega2", "omega3", "alpha1", "alpha3",
     "wind_x", "wind_y", "wind_z", "wind_speed", "wind_azimuth", "wind_fx", "wind_fy", "wind_fz",
+    "dbeta1", "dbeta2", "dbeta3",
 )
+#: The columns of a log written before blade pitch (read as nominal pitch).
+COLUMNS_FIXED_PITCH = COLUMNS[:-3]
 US_PER_S = 1_000_000
 
 
@@ -60,7 +65,8 @@ class TruthLog:
         vals = [truth.time_us / US_PER_S, *truth.pos_W.tolist(), *truth.vel_W.tolist(), *q,
                 *euler_from_quat(q), *truth.omega_B.tolist(),
                 act.omega1, act.omega2, act.omega3, act.alpha1, act.alpha3,
-                *w, math.hypot(w[0], w[1]), math.atan2(w[1], w[0]), *wind_force_B.tolist()]
+                *w, math.hypot(w[0], w[1]), math.atan2(w[1], w[0]), *wind_force_B.tolist(),
+                act.dbeta1, act.dbeta2, act.dbeta3]
         self._f.write(",".join(map(repr, map(float, vals))) + "\n")
         self.rows += 1
 
@@ -90,6 +96,7 @@ class TruthTrace:
     wind_speed: np.ndarray      # (N,)
     wind_azimuth: np.ndarray    # (N,)
     wind_force_B: np.ndarray    # (N, 3)
+    pitch: np.ndarray | None = None  # (N, 3) dbeta1, dbeta2, dbeta3 [rad]
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -100,11 +107,13 @@ def read_truth_log(path) -> TruthTrace:
     path = Path(path)
     with open(path, encoding="ascii") as f:
         header = f.readline().strip().split(",")
-    if tuple(header) != COLUMNS:
+    if tuple(header) not in (COLUMNS, COLUMNS_FIXED_PITCH):
         raise ValueError(f"{path}: not a truth log (unexpected header)")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     if data.size == 0:
-        data = np.zeros((0, len(COLUMNS)))
+        data = np.zeros((0, len(header)))
+    if len(header) == len(COLUMNS_FIXED_PITCH):
+        data = np.hstack([data, np.zeros((data.shape[0], 3))])
     c = {name: i for i, name in enumerate(COLUMNS)}
 
     def cols(*names: str) -> np.ndarray:
@@ -116,4 +125,5 @@ def read_truth_log(path) -> TruthTrace:
         actuators=cols("omega1", "omega2", "omega3", "alpha1", "alpha3"),
         wind_W=cols("wind_x", "wind_y", "wind_z"), wind_speed=data[:, c["wind_speed"]],
         wind_azimuth=data[:, c["wind_azimuth"]], wind_force_B=cols("wind_fx", "wind_fy", "wind_fz"),
+        pitch=cols("dbeta1", "dbeta2", "dbeta3"),
     )

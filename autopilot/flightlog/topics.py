@@ -27,8 +27,11 @@ estimator_status          10 Hz, EKF feedback         gyro_bias[3], accel_bias[3
 trajectory_setpoint       50 Hz [*]_, reference       position[3], velocity[3], acceleration[3]
                                                       (NED), yaw, yawspeed, pitch, pitchspeed
 vehicle_attitude_setpoint 50 Hz [*]_, controller      roll_body, pitch_body, yaw_body [rad] (NED)
-actuator_outputs          every step                  noutputs (5), output[5] (the normalised
-                                                      channels, HIL_ACTUATOR_CONTROLS order), armed
+actuator_outputs          every step                  noutputs (8), output[8] (the normalised
+                                                      channels, HIL_ACTUATOR_CONTROLS order: w1,
+                                                      tail, w3, a1, a3, b1, b2, b3), armed
+navig8_blade_pitch        every actuator sample       dbeta[3]: the measured blade-pitch offsets
+                                                      β − β0 [rad] (design.md §3.8)
 navig8_control            50 Hz [*]_, controller      v_ad [m/s²], delta_tau[3] [N·m],
                                                       delta_force[2] [N], demand[5], saturated
 vehicle_status            on change and 1 Hz          arming_state (1 standby, 2 armed, as PX4),
@@ -79,7 +82,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("trajectory_setpoint", ((F, "position", 3), (F, "velocity", 3), (F, "acceleration", 3),
                                   (F, "yaw", 0), (F, "yawspeed", 0), (F, "pitch", 0), (F, "pitchspeed", 0))),
     Topic("vehicle_attitude_setpoint", ((F, "roll_body", 0), (F, "pitch_body", 0), (F, "yaw_body", 0))),
-    Topic("actuator_outputs", ((U32, "noutputs", 0), (F, "output", 5), (B, "armed", 0))),
+    Topic("actuator_outputs", ((U32, "noutputs", 0), (F, "output", 8), (B, "armed", 0))),
+    Topic("navig8_blade_pitch", ((F, "dbeta", 3),)),
     Topic("navig8_control", ((F, "v_ad", 0), (F, "delta_tau", 3), (F, "delta_force", 2), (F, "demand", 5),
                              (B, "saturated", 0))),
     Topic("vehicle_status", ((U8, "arming_state", 0), (U32, "custom_mode", 0), (U8, "landed_state", 0),
@@ -128,7 +132,8 @@ class StepPacker:
                            ("lpos", "vehicle_local_position"), ("att", "vehicle_attitude"),
                            ("rate", "vehicle_angular_velocity"), ("est", "estimator_status"),
                            ("sp", "trajectory_setpoint"), ("asp", "vehicle_attitude_setpoint"),
-                           ("act", "actuator_outputs"), ("ctl", "navig8_control"), ("st", "vehicle_status")):
+                           ("act", "actuator_outputs"), ("ctl", "navig8_control"), ("st", "vehicle_status"),
+                           ("bp", "navig8_blade_pitch")):
             setattr(self, f"_{attr}", _p(name))
         self._queue: list[tuple] = []
         #: Steps lost to a value no ULog field can hold (a float beyond float32).
@@ -196,7 +201,7 @@ class StepPacker:
                 g, a = imu.gyro_B.tolist(), imu.accel_B.tolist()
                 try:
                     buf += light(l0, imu.time_us, g[0], -g[1], -g[2], a[0], -a[1], -a[2],
-                                 l1, t, 5, c.w1, c.tail, c.w3, c.a1, c.a3, c.armed)
+                                 l1, t, 8, c.w1, c.tail, c.w3, c.a1, c.a3, c.b1, c.b2, c.b3, c.armed)
                     sensors(buf, frame)
                 except (OverflowError, struct.error):
                     self.unpackable_steps += 1
@@ -215,7 +220,7 @@ class StepPacker:
                     h3, t, w[0], -w[1], -w[2],
                     h4, t, rp[0], -rp[1], -rp[2], rv[0], -rv[1], -rv[2], ra[0], -ra[1], -ra[2],
                     -psi, -psi_dot, -theta, -theta_dot,
-                    h5, t, 5, c.w1, c.tail, c.w3, c.a1, c.a3, c.armed,
+                    h5, t, 8, c.w1, c.tail, c.w3, c.a1, c.a3, c.b1, c.b2, c.b3, c.armed,
                     h6, t, ctl.phi_d, -ctl.theta_d, -psi,
                     h7, t, ctl.v_ad, dt[0], dt[1], dt[2], df[0], df[1], *ctl.demand.tolist(), ctl.saturated)
                 buf += m
@@ -236,6 +241,10 @@ class StepPacker:
         if fx is not None:
             p = fx.pos_W.tolist()
             buf += self._fix(fx.time_us, p[0], -p[1], -p[2], *fx.var_m2.tolist())
+        am = frame.actuators
+        if am is not None:
+            st = am.state
+            buf += self._bp(am.time_us, st.dbeta1, st.dbeta2, st.dbeta3)
         gp = frame.gps
         if gp is not None:
             v = gp.vel_W.tolist()
@@ -258,7 +267,7 @@ class StepPacker:
             p, v, ac = r.pos_W.tolist(), r.vel_W.tolist(), r.acc_W.tolist()
             buf += self._sp(t, p[0], -p[1], -p[2], v[0], -v[1], -v[2], ac[0], -ac[1], -ac[2],
                             -r.psi, -r.psi_dot, -r.theta, -r.theta_dot)
-        buf += self._act(t, 5, c.w1, c.tail, c.w3, c.a1, c.a3, c.armed)
+        buf += self._act(t, 8, c.w1, c.tail, c.w3, c.a1, c.a3, c.b1, c.b2, c.b3, c.armed)
         if ctl is not None:
             buf += self._asp(t, ctl.phi_d, -ctl.theta_d, -r.psi if r is not None else 0.0)
             dt, df = ctl.delta_tau, ctl.delta_force

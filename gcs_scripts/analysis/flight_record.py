@@ -45,6 +45,9 @@ class FlightRecord:
     vel_W : (N, 3) true velocity, W [m/s].
     actuators : (N, 5) physical actuator state (omega1, omega2, omega3 [rad/s], alpha1, alpha3 [rad]).
     commands : (N, 5) normalised commands (w1, tail, w3, a1, a3) as HIL_ACTUATOR_CONTROLS carries.
+    pitch : (N, 3) blade-pitch offsets from the nominal pitch, β − β0 (dbeta1, dbeta2, dbeta3) [rad]
+        (design.md §3.8).
+    pitch_cmd : (N, 3) normalised blade-pitch commands (b1, b2, b3).
     wind_vel_W : (N, 3) wind velocity at the vehicle, W [m/s].
     wind_force_B : (N, 3) wind force on the body, B [N].
     saturated : (N,) allocation saturation flag per step.
@@ -63,6 +66,8 @@ class FlightRecord:
     wind_force_B: np.ndarray | None = None
     saturated: np.ndarray | None = None
     case: str = ""
+    pitch: np.ndarray | None = None
+    pitch_cmd: np.ndarray | None = None
 
     def __post_init__(self):
         t = _as("t_s", self.t_s, (), None)
@@ -80,6 +85,8 @@ class FlightRecord:
             "commands": (5,),
             "wind_vel_W": (3,),
             "wind_force_B": (3,),
+            "pitch": (3,),
+            "pitch_cmd": (3,),
         }
         for name, tail in tails.items():
             value = getattr(self, name)
@@ -126,6 +133,8 @@ def from_inprocess(result) -> FlightRecord:
         wind_force_B=getattr(result, "wind_force", None),
         saturated=getattr(result, "saturated", None),
         case=getattr(result, "case", ""),
+        pitch=getattr(result, "pitch", None),
+        pitch_cmd=getattr(result, "pitch_cmd", None),
     )
 
 
@@ -142,6 +151,8 @@ CSV_GROUPS: dict[str, tuple[str, ...]] = {
     "wind_vel_W": ("wind_x", "wind_y", "wind_z"),
     "wind_force_B": ("wind_fx", "wind_fy", "wind_fz"),
     "saturated": ("saturated",),
+    "pitch": ("dbeta1", "dbeta2", "dbeta3"),
+    "pitch_cmd": ("cmd_b1", "cmd_b2", "cmd_b3"),
 }
 
 

@@ -135,11 +135,22 @@ def plot_errors(flight: FlightRecord, path: Path) -> Path:
 
 
 def plot_actuators(flight: FlightRecord, path: Path) -> Path:
-    """Actuator histories: rotor speeds [rad/s] and tilts [deg]."""
+    """Actuator histories: rotor speeds [rad/s], tilts [deg] and, when recorded and not all at the
+    nominal pitch, the blade-pitch offsets β − β0 [deg] (design.md §3.8)."""
     if flight.actuators is None:
         raise ValueError("flight has no actuator record")
     a = flight.actuators
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True)
+    pitch = flight.pitch if flight.pitch is not None and np.any(flight.pitch != 0.0) else None
+    if pitch is None:
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True)
+        axes = (a1, a2)
+    else:
+        fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+        axes = (a1, a2, a3)
+        for i, k in enumerate(("δβ1 (left)", "δβ2 (tail)", "δβ3 (right)")):
+            a3.plot(flight.t_s, np.degrees(pitch[:, i]), lw=1.0, label=k)
+        a3.set_ylabel("blade pitch β − β0 [deg]")
+        a3.legend(fontsize=8)
     for i, k in enumerate(("ω1 (left)", "ω2 (tail)", "ω3 (right)")):
         a1.plot(flight.t_s, a[:, i], lw=1.0, label=k)
     a1.set_ylabel("rotor speed [rad/s]")
@@ -148,9 +159,9 @@ def plot_actuators(flight: FlightRecord, path: Path) -> Path:
     a2.plot(flight.t_s, np.degrees(a[:, 3]), lw=1.0, label="α1 (left)")
     a2.plot(flight.t_s, np.degrees(a[:, 4]), lw=1.0, label="α3 (right)")
     a2.set_ylabel("tilt [deg]")
-    a2.set_xlabel("time [s]")
+    axes[-1].set_xlabel("time [s]")
     a2.legend(fontsize=8)
-    for ax in (a1, a2):
+    for ax in axes:
         ax.grid(True, alpha=0.3)
     return _save(fig, path)
 

@@ -113,6 +113,7 @@ def flight_from_truth_trace(
         actuators=trace.actuators,
         wind_vel_W=trace.wind_W,
         wind_force_B=trace.wind_force_B,
+        pitch=getattr(trace, "pitch", None),
     )
 
 

@@ -22,7 +22,7 @@ __all__ = ["write_all", "euler_from_q"]
 _DPI = 110
 _EST = {"color": "tab:blue", "lw": 1.2, "label": "estimate"}
 _SP = {"color": "tab:red", "lw": 1.0, "ls": "--", "label": "setpoint"}
-_CHANNELS = ("rotor 1", "tail", "rotor 3", "tilt 1", "tilt 3")
+_CHANNELS = ("rotor 1", "tail", "rotor 3", "tilt 1", "tilt 3", "pitch 1", "pitch 2", "pitch 3")
 
 
 def euler_from_q(w, x, y, z):
@@ -93,12 +93,13 @@ def plot_actuators(log: ULog, path: Path) -> Path | None:
         return None
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, name in enumerate(_CHANNELS):
-        ax.plot(_t(log, act), act[f"output[{i}]"], lw=1.0, label=name)
+        if f"output[{i}]" in act:  # a log from before blade pitch has the first five only
+            ax.plot(_t(log, act), act[f"output[{i}]"], lw=1.0, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("normalised command")
     ax.set_title("Actuator commands")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", ncol=5, fontsize="small")
+    ax.legend(loc="best", ncol=4, fontsize="small")
     return _save(fig, path)
 
 

@@ -60,6 +60,8 @@ class InProcessResult:
     est_euler: np.ndarray    # (N, 3)
     actuators: np.ndarray    # (N, 5) physical (omega1, omega2, omega3, alpha1, alpha3)
     commands: np.ndarray     # (N, 5) normalised channel values
+    pitch: np.ndarray        # (N, 3) blade-pitch offsets β − β0 [rad] (design.md §3.8)
+    pitch_cmd: np.ndarray    # (N, 3) normalised blade-pitch channels (b1, b2, b3)
     wind_vel: np.ndarray     # (N, 3) wind velocity W
     wind_force: np.ndarray   # (N, 3) wind force B
     v_ad: np.ndarray         # (N,) network output
@@ -167,10 +169,10 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     n = int(round(duration_s / dt)) + 1
     # per-step records go to lists (appends are cheaper than numpy row writes); stacked after the loop
     keys = ("pos", "vel", "q", "pos_d", "euler_d", "est_pos", "est_euler", "wind_vel", "wind_force", "act",
-            "cmds")
+            "cmds", "pcmds")
     lists: dict[str, list] = {k: [] for k in keys}
     (l_pos, l_vel, l_q, l_pos_d, l_euler_d, l_est_pos, l_est_euler, l_wind_vel, l_wind_force, l_act,
-     l_cmds) = (lists[k] for k in keys)
+     l_cmds, l_pcmds) = (lists[k] for k in keys)
     v_ad = np.zeros(n)
     sat = np.zeros(n, dtype=bool)
     tt = np.zeros(n)
@@ -221,6 +223,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
             l_act.append(plant.actuator_state)
             c = out.cmd
             l_cmds.append((c.w1, c.tail, c.w3, c.a1, c.a3))
+            l_pcmds.append((c.b1, c.b2, c.b3))
             l_wind_vel.append(plant.wind_velocity_W)
             l_wind_force.append(plant.wind_force_B)
             if ctrl is not None:
@@ -261,6 +264,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     act = np.array([(a.omega1, a.omega2, a.omega3, a.alpha1, a.alpha3) for a in l_act],
                    dtype=float).reshape(n, 5)
     cmds = np.array(l_cmds, dtype=float).reshape(n, 5)
+    pitch = np.array([(a.dbeta1, a.dbeta2, a.dbeta3) for a in l_act], dtype=float).reshape(n, 3)
+    pcmds = np.array(l_pcmds, dtype=float).reshape(n, 3)
     wall = time.perf_counter() - wall0
     detail: dict = {"failsafes": [{"kind": f, "t_s": t, "action": a}
                                   for f, t, a in zip(failsafes, failsafe_t, failsafe_act, strict=True)]}
@@ -275,7 +280,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     if error is not None:
         detail["error"] = f"{type(error).__name__}: {error}"
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
-                           commands=cmds, v_ad=v_ad, saturated=sat, core_us=core_us, plant_us=plant_us,
+                           commands=cmds, pitch=pitch, pitch_cmd=pcmds, v_ad=v_ad, saturated=sat,
+                           core_us=core_us, plant_us=plant_us,
                            nees=np.array(nees), est_err=np.array(est_err).reshape(-1, 15),
                            sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
                            wall_time_s=wall, plant=setup.description(),

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.model.airframe import ConfigError
+from autopilot.model.airframe import Airframe, ConfigError
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
 from gcs_scripts.analysis import scoring
 from gcs_scripts.analysis.flight_record import from_inprocess
@@ -177,6 +177,24 @@ def _score(record) -> scoring.Score:
     return scoring.Score(rmse=dict(nan), max_abs_error=dict(nan), n_samples=0)
 
 
+def blade_pitch_summary(record, overrides: dict) -> dict | None:
+    """The flight JSON's ``blade_pitch`` (design.md §3.8, §7.1): the allocation mode asked for
+    (``NI_ALLOC_MODE`` of ``--set``, else "default"), each rotor's nominal pitch β0 and the
+    pitch β it flew (mean, min, max over the record) [deg]; None without a pitch record."""
+    if record.pitch is None or not len(record):
+        return None
+    af = Airframe.from_yaml()
+    b0 = (af.blade_main.theta0, af.blade_tail.theta0, af.blade_main.theta0)
+    beta = np.degrees(np.asarray(record.pitch) + np.array(b0))
+    out = {"NI_ALLOC_MODE": overrides.get("NI_ALLOC_MODE", "default"),
+           "rotors": ["left main", "tail", "right main"],
+           "beta0_deg": [float(np.degrees(b)) for b in b0],
+           "mean_deg": [float(v) for v in beta.mean(axis=0)],
+           "min_deg": [float(v) for v in beta.min(axis=0)],
+           "max_deg": [float(v) for v in beta.max(axis=0)]}
+    return out
+
+
 def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
            plant: dict | None = None, outcome: str = "ok", detail: dict | None = None) -> int:
     """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
@@ -195,6 +213,9 @@ def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, 
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
     rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
+    pitch = blade_pitch_summary(record, parse_overrides(getattr(args, "set", None) or []))
+    if pitch is not None:
+        rec["blade_pitch"] = pitch
     scoring.write_json(out, rec)
     print(f"result JSON: {out}")
     if not args.no_plots and score.n_samples:

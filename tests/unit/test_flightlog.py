@@ -29,6 +29,8 @@ from autopilot.flightlog.store import LogDirectory, log_name
 from autopilot.flightlog.topics import TOPICS
 from autopilot.model.datatypes import (
     ActuatorCommand,
+    ActuatorSample,
+    ActuatorState,
     BaroSample,
     ImuSample,
     MagSample,
@@ -57,6 +59,7 @@ def _frame(t, k):
         fix=PositionFix(t - 20_000, np.array([1.0, 2.0, 3.0 + k]), np.full(3, 1e-4)) if k % 4 == 0 else None,
         gps=None,
         truth=None,
+        actuators=ActuatorSample(t, ActuatorState(4800.0, 100.0, 4800.0, 0.0, 0.0, 1e-3 * k, -2e-3, 0.0)),
     )
 
 
@@ -123,6 +126,8 @@ def test_one_armed_flight_is_one_ulog_file_that_pyulog_reads_with_every_topic(tm
     assert not log.file_corruption
     sc = log.get_dataset("sensor_combined")
     assert len(sc.data["timestamp"]) == 301  # arming step to disarming step, both included
+    bp = log.get_dataset("navig8_blade_pitch").data  # the measured pitch, every actuator sample
+    assert len(bp["timestamp"]) == 301 and bp["dbeta[0]"][10] == pytest.approx(1e-2) and bp["dbeta[1]"][0] < 0
     assert np.all(np.diff(sc.data["timestamp"]) == DT)
 
 
@@ -172,7 +177,7 @@ def test_values_are_logged_in_ned_and_frd_as_float32(tmp_path):
     assert (sp["position[1]"][0], sp["position[2]"][0], sp["yaw"][0], sp["pitch"][0]) == pytest.approx(
         (-1.0, -2.0, -0.4, -0.05), rel=1e-6)
     act = log.get_dataset("actuator_outputs").data
-    assert act["noutputs"][0] == 5 and act["output[0]"][0] == pytest.approx(0.5) and act["armed"][0] == 1
+    assert act["noutputs"][0] == 8 and act["output[0]"][0] == pytest.approx(0.5) and act["armed"][0] == 1
     assert act["armed"][-1] == 0  # the disarming step
     fix = log.get_dataset("vehicle_visual_odometry").data
     assert fix["timestamp"][0] == T0 - 20_000  # the fix's measurement time

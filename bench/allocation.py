@@ -9,7 +9,9 @@ side by side in one run.
 2. **Flight** (``--flight-s`` > 0): the paper path (paper wind, EKF, seed 1) in process for
    ``--flight-s`` seconds, mode 0 and mode 2 alternately, ``--flights`` times each, the order
    swapped every round; the real-time factor of each and the median of the per-round ratios
-   mode 2 / mode 0 (a load change hits both alike). Requirement: at least 0.8.
+   mode 2 / mode 0 (a load change hits both alike). Requirement: at least 0.8. Also the median
+   over the steps of each flight's autopilot + plant step time (core_us + plant_us: a median
+   filters out the preemptions a loaded machine adds to the wall-clock RTF), and its ratio.
 
 Writes ``bench/results/allocation.json`` (``--out``) with the machine's load average.
 
@@ -69,7 +71,8 @@ def flights(seconds: float, count: int) -> dict:
     from gcs_scripts.flight.inprocess import fly_in_process
 
     rtf = {0: [], 2: []}
-    ratios = []
+    step_us = {0: [], 2: []}
+    ratios, step_ratios = [], []
     fly_in_process("paper", wind="paper", feedback="ekf", seed=1, duration_s=2.0)  # warm
     for r in range(count):
         here = {}
@@ -78,9 +81,14 @@ def flights(seconds: float, count: int) -> dict:
                                  param_overrides={"NI_ALLOC_MODE": m})
             here[m] = res.real_time_factor
             rtf[m].append(here[m])
+            here[("us", m)] = float(np.median(res.core_us + res.plant_us))
+            step_us[m].append(here[("us", m)])
         ratios.append(here[2] / here[0])
+        step_ratios.append(here[("us", 0)] / here[("us", 2)])
     return {"flight_s": seconds, "rtf_mode_0": rtf[0], "rtf_mode_2": rtf[2],
-            "ratio_mode2_over_mode0_median": statistics.median(ratios), "ratios": ratios}
+            "ratio_mode2_over_mode0_median": statistics.median(ratios), "ratios": ratios,
+            "step_us_median_mode_0": step_us[0], "step_us_median_mode_2": step_us[2],
+            "step_speed_ratio_mode2_over_mode0_median": statistics.median(step_ratios)}
 
 
 def main(argv: list[str] | None = None) -> int:

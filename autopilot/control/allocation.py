@@ -190,6 +190,36 @@ def _bvls_kernel(AtA, Atb, lb, ub, x0, max_iter):  # pragma: no cover - compiled
     return np.minimum(np.maximum(x, lb), ub)
 
 
+@njit(cache=True)
+def _solve_small(A, b):  # pragma: no cover - compiled by numba
+    """x = A⁻¹ b by Gaussian elimination with partial pivoting (n ≤ a handful): np.linalg.solve's
+    answer without its per-call overhead (a few µs at n = 5)."""
+    n = b.shape[0]
+    M = A.copy()
+    x = b.copy()
+    for k in range(n):
+        p = k
+        big = abs(M[k, k])
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > big:
+                big, p = abs(M[i, k]), i
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            x[k], x[p] = x[p], x[k]
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= f * M[k, j]
+            x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= M[k, j] * x[j]
+        x[k] = s / M[k, k]
+    return x
+
+
 def bvls_active_set(AtA: np.ndarray, Atb: np.ndarray, lb: np.ndarray, ub: np.ndarray, x0: np.ndarray,
                     max_iter: int = 50) -> np.ndarray:
     """min ‖A x − b‖² subject to lb ≤ x ≤ ub, by a primal active-set method on the normal
@@ -379,7 +409,7 @@ class Allocator:
             w_now, db, decay = model.speeds, model.dbeta, model.motor_decay
         h1, h3 = self.torque_ratios(db[0], db[2])
         K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
-        U = np.linalg.solve(K, np.asarray(v, dtype=float))
+        U = _solve_small(K, np.ascontiguousarray(v, dtype=np.float64))
         saturated = not self.feasible(U)
         if saturated:
             U = self.wls(v, K)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from numba import njit
 
@@ -106,26 +107,26 @@ class BladeModel:
                 hi = mid
         return cls(sigma, lift_slope, theta0, cd0, lo, ct0, cq0, pitch_min, pitch_max)
 
-    @property
+    @cached_property
     def sigma_a(self) -> float:
         return self.sigma * self.lift_slope
 
-    @property
+    @cached_property
     def profile(self) -> float:
         """σ C_d0 / 8 (the torque coefficient at zero thrust)."""
         return self.sigma * self.cd0 / 8.0
 
-    @property
+    @cached_property
     def dbeta_min(self) -> float:
         """Lowest usable pitch offset [rad]: the servo's range, cut at stall."""
         return max(self.pitch_min, -self.theta_stall) - self.theta0
 
-    @property
+    @cached_property
     def dbeta_max(self) -> float:
         """Highest usable pitch offset [rad]: the servo's range, cut at stall."""
         return min(self.pitch_max, self.theta_stall) - self.theta0
 
-    @property
+    @cached_property
     def dbeta_scale(self) -> float:
         """The pitch channel's full scale [rad]: δβ = b · scale, b in [-1, 1] (design.md §6.1)."""
         return max(self.pitch_max - self.theta0, self.theta0 - self.pitch_min)
@@ -142,8 +143,11 @@ class BladeModel:
 
     def ratios(self, dbeta: float) -> tuple[float, float]:
         """``(g_T, g_Q)`` at the offset ``dbeta`` (the kernel's :func:`pitch_ratios`)."""
-        return pitch_ratios_py(dbeta, self.theta0, self.sigma_a, self.ct0, self.cq0, self.profile,
-                               self.theta_stall)
+        return pitch_ratios_py(dbeta, *self._args)
+
+    @cached_property
+    def _args(self) -> tuple[float, ...]:
+        return (self.theta0, self.sigma_a, self.ct0, self.cq0, self.profile, self.theta_stall)
 
     def dbeta_for_thrust_ratio(self, g: float) -> float:
         """The pitch offset whose g_T is ``g`` (closed form, signed; clipped to the usable range)."""
@@ -154,12 +158,12 @@ class BladeModel:
         lo, hi = self.dbeta_min, self.dbeta_max
         return lo if d < lo else hi if d > hi else d
 
-    @property
+    @cached_property
     def g_max(self) -> float:
         """Largest thrust ratio in the usable range."""
         return self.ratios(self.dbeta_max)[0]
 
-    @property
+    @cached_property
     def g_min(self) -> float:
         """Smallest (most negative) thrust ratio in the usable range."""
         return self.ratios(self.dbeta_min)[0]

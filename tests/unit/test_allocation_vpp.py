@@ -164,3 +164,13 @@ def test_a_mode_number_that_does_not_exist_is_refused_by_the_store_and_changes_n
         with pytest.raises(ValueError):
             store.set("NI_ALLOC_MODE", bad)
         assert store["NI_ALLOC_MODE"] == 0
+
+
+def test_the_small_solver_matches_numpy():
+    from autopilot.control.allocation import _solve_small
+
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        K = torque_scaled_K(AF.K, *rng.uniform(0.3, 3.0, 2))
+        v = rng.normal(size=5)
+        assert np.allclose(_solve_small(K, v), np.linalg.solve(K, v), rtol=1e-10, atol=1e-12)

@@ -5,6 +5,8 @@
                     [--plant NAME=VALUE|NAME=xFACTOR ...] [--sim SECTION.KEY=VALUE ...]
     navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...]
     navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
+    navig8 fly CASE ... --view [--view-port P] | --rrd FILE        the 3-D viewer (gcs_scripts.view)
+    navig8 view FILE.rrd | FILE.ulg | udp:HOST:PORT [--port P]
 
 ``--plant`` and ``--sim`` change the plant only (design.md §3.7); the result JSON records them
 (``plant``) and the flight's ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``,
@@ -30,6 +32,7 @@ from gcs_scripts.campaign import cli as campaign_cli
 from gcs_scripts.flight import session
 from gcs_scripts.tools import logs as logs_tool
 from gcs_scripts.tuning import cli as tune_cli
+from gcs_scripts.view import cli as view_cli
 from sitl.wind import WIND_MODELS
 
 __all__ = ["main"]
@@ -82,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="UDP flight: where the autopilot writes the flight's ULog (default out/logs; "
                           "none: no log)")
     _add_plant_args(fly)
+    view_cli.add_fly_args(fly)
     sim = sub.add_parser("sim", help="start plant + autopilot for a ground station; Ctrl-C stops")
     sim.add_argument("--speed", default="1", help="real-time factor or max (unpaced) (default 1)")
     sim.add_argument("--wind", choices=WIND_MODELS, default="none")
@@ -101,6 +105,7 @@ def _parser() -> argparse.ArgumentParser:
     logs_tool.add_subcommands(logs)
     tune_cli.add_parser(sub)
     campaign_cli.add_parser(sub, tune_cli.add_backend_args)
+    view_cli.add_parser(sub)
     return ap
 
 
@@ -114,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         return tune_cli.run(args)
     if args.command == "campaign":
         return campaign_cli.run(args)
+    if args.command == "view":
+        return view_cli.run(args)
     return session.run_sim(args)
 
 

@@ -136,13 +136,15 @@ def run_case(
     theta_target_rad: float = 0.8,
     duration_s: float | None = None,
     progress=print,
+    listeners=(),
 ) -> CaseResult:
     """Connect to ``connect_str``, fly ``case`` as :func:`fly_case` does, score it, print the table.
 
     ``feedback``, ``wind`` and ``seed`` describe how the processes were started; they go into
     the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
     (:func:`autopilot.navigation.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
-    ``tlog_path`` a telemetry log of the flight.
+    ``tlog_path`` a telemetry log of the flight. ``listeners`` are further
+    :attr:`Vehicle.listeners` for the flight (the viewer's telemetry feed, design.md §7.4).
     """
     wall0 = time.monotonic()
     traj = make_trajectory(
@@ -157,6 +159,7 @@ def run_case(
     if tlog_path:
         tlog = TlogWriter(tlog_path)
         v.listeners.append(tlog)
+    v.listeners.extend(listeners)
     try:
         vt0 = v.clock.now()
         rec = TelemetryRecorder()

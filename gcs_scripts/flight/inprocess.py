@@ -16,6 +16,7 @@ path only.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -104,7 +105,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    param_overrides: dict[str, float] | None = None,
                    noiseless: bool | None = None, nees_every: int = 0, theta_target_rad: float = 0.8,
                    distance_m: float = 2.0, plant: Sequence[str] = (),
-                   sim_overrides: Sequence[str] = ()) -> InProcessResult:
+                   sim_overrides: Sequence[str] = (), observer=None) -> InProcessResult:
     """Fly ``case`` in-process and record it.
 
     Parameters
@@ -125,6 +126,10 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         after the sim file's ``plant.changes``; the autopilot's airframe is never changed.
     sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
         keeps the file's IMU rate and magnetic field, as the autopilot process does).
+    observer : optional watcher of the flight (the viewer's :class:`gcs_scripts.view.feeds.InProcessFeed`,
+        design.md §7.4): ``observer.due(t_s)``, then ``observer.step(t_s, truth, ref, phi_d,
+        actuator_state)`` for the steps it wants, and ``observer.event(t_s, text)``; ``t_s`` is
+        simulation time. It only reads: the flight is the same with or without it.
 
     A bad ``plant``/``sim_overrides`` spec is a :class:`ConfigError`; a perturbed plant with no
     hover trim a :class:`sitl.trim.TrimError` (both before the flight). During the flight nothing
@@ -196,6 +201,9 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 raise RuntimeError("estimator did not align within 10 s of simulated time")
         plant.wind = real_wind
         t_offset = plant.time_us
+        if observer is not None:
+            observer.event(t_offset * 1e-6, f"aligned, armed: {case} path starts (wind {wind}, "
+                                             f"feedback {feedback}, seed {seed})")
 
         for k in range(n):
             t_path = (frame.time_us - t_offset) * 1e-6
@@ -230,9 +238,14 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 args = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
                 nees.append(core.ekf.nees(*args))
                 est_err.append(core.ekf.error_state(*args))
+            if observer is not None and observer.due(frame.time_us * 1e-6):
+                observer.step(frame.time_us * 1e-6, tr, ref, ctrl.phi_d if ctrl is not None else math.nan,
+                              plant.actuator_state)
             why = sample_diverged(tr.pos_W, tr.q_WB, ref.pos_W)
             if why is not None:
                 diverged = (t_path, why)
+                if observer is not None:
+                    observer.event(frame.time_us * 1e-6, f"diverged: {why}")
                 break
             acting = False
             for trig in monitor.check(frame.time_us, None, False, None, True, core.estimator_ok,
@@ -240,6 +253,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 failsafes.append(trig.condition)
                 failsafe_t.append(t_path)
                 failsafe_act.append(_failsafe_action(trig, core, params))
+                if observer is not None:
+                    observer.event(frame.time_us * 1e-6, f"Failsafe: {trig.condition} -> {failsafe_act[-1]}")
                 acting = acting or trig.action is not FailsafeAction.NONE
             if acting:  # the commander would take over here (land, hold, disarm): the path ends
                 break
@@ -248,6 +263,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
             plant_us[k] = (clock() - c0) * 1e6
     except Exception as exc:  # noqa: BLE001 - a flight's failure is its outcome, never a traceback
         error = exc
+        if observer is not None:
+            observer.event(plant.time_us * 1e-6, f"exception: {type(exc).__name__}: {exc}")
     full = min(len(lst) for lst in lists.values()) == n and diverged is None and error is None and not acting
     n = min(len(lst) for lst in lists.values())  # the steps recorded whole (all unless it ended early)
     for lst in lists.values():

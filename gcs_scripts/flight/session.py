@@ -69,6 +69,11 @@ def fly_udp(args) -> int:
     except (ConfigError, TrimError) as exc:
         print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    try:
+        view = _open_view(args)
+    except RuntimeError as exc:
+        print(f"navig8: {exc}", file=sys.stderr)
+        return 2
     out_dir = Path("out")
     out_dir.mkdir(exist_ok=True)
     truth = Path(tempfile.mkdtemp(prefix="navig8-truth-")) / "truth.csv"
@@ -102,6 +107,7 @@ def fly_udp(args) -> int:
                     seed=args.seed,
                     duration_s=args.duration,
                     progress=None,
+                    listeners=() if view is None else (_telemetry_feed(view),),
                 )
             except Exception as exc:  # noqa: BLE001 - the flight's failure is its outcome
                 failure = exc
@@ -113,7 +119,8 @@ def fly_udp(args) -> int:
     finally:
         shutil.rmtree(truth.parent, ignore_errors=True)
     if failure is not None:
-        return _report_failed_udp(args, failure, setup, time.monotonic() - wall0)
+        rc = _report_failed_udp(args, failure, setup, time.monotonic() - wall0)
+        return _close_view(view, rc)
     if res.truth_source != "truth-csv":
         print(
             f"navig8: warning: scored against {res.truth_source}, not the plant's truth log", file=sys.stderr
@@ -124,7 +131,7 @@ def fly_udp(args) -> int:
     detail = {"failsafes": [{"kind": k} for k in failsafes]}
     if div is not None:
         detail["diverged"] = {"t_s": float(rec.t_s[div[0]]), "reason": div[1]}
-    return report(
+    rc = report(
         args,
         res.record,
         "udp",
@@ -135,6 +142,38 @@ def fly_udp(args) -> int:
         outcome=flight_outcome(failsafes, div is not None),
         detail=detail,
     )
+    return _close_view(view, rc)
+
+
+def _open_view(args):
+    """The viewer ``--view``/``--rrd`` ask for, or None (design.md §7.4); RuntimeError if
+    rerun-sdk is missing."""
+    if not getattr(args, "view", False) and getattr(args, "rrd", None) is None:
+        return None
+    from gcs_scripts.view.cli import open_flight_view
+
+    return open_flight_view(args)
+
+
+def _telemetry_feed(view):
+    from gcs_scripts.view.feeds import TelemetryFeed
+
+    return TelemetryFeed(view)
+
+
+def _close_view(view, rc: int) -> int:
+    """Complete the recording; with ``--view``, keep serving until Ctrl-C."""
+    if view is None:
+        return rc
+    view.close()
+    if view.rrd_path is not None:
+        print(f"recording: {view.rrd_path}")
+    if view.url is not None:
+        from gcs_scripts.view.cli import wait_for_ctrl_c
+
+        print(f"viewer: {view.url}", flush=True)
+        wait_for_ctrl_c()
+    return rc
 
 
 def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: float) -> int:
@@ -211,19 +250,32 @@ def fly_in_process_cmd(args) -> int:
     """``navig8 fly CASE --in-process``: plant and flight core in one loop, then the report
     (an exception in the flight is its outcome, design.md §7.1: the JSON is written, exit 0)."""
     try:
+        view = _open_view(args)
+    except RuntimeError as exc:
+        print(f"navig8: {exc}", file=sys.stderr)
+        return 2
+    observer = None
+    if view is not None:
+        from gcs_scripts.view.feeds import InProcessFeed
+
+        observer = InProcessFeed(view)
+    try:
         res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
                              duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
                              param_overrides=parse_overrides(args.set), plant=args.plant,
-                             sim_overrides=args.sim)
+                             sim_overrides=args.sim, observer=observer)
     except (ConfigError, ParamError, TrimError) as exc:
         print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        return _close_view(view, 2)
+    if view is not None:
+        view.event(view.last_t_s, f"end of flight: outcome {res.outcome}")
     if res.outcome.startswith("exception:"):
         print(f"navig8: the flight raised {res.outcome_detail.get('error', res.outcome)}", file=sys.stderr)
     record = from_inprocess(res)
     sat = int(res.saturated.sum())
-    return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
-                  outcome=res.outcome, detail=res.outcome_detail)
+    rc = report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
+                outcome=res.outcome, detail=res.outcome_detail)
+    return _close_view(view, rc)
 
 
 def run_sim(args) -> int:

@@ -144,7 +144,7 @@ def run_case(
     the JSON only. ``distance_m``/``theta_target_rad``/``duration_s`` shape the case
     (:func:`autopilot.navigation.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
     ``tlog_path`` a telemetry log of the flight. ``listeners`` are further
-    :attr:`Vehicle.listeners` for the flight (the viewer's telemetry feed, design.md §7.4).
+    :attr:`Vehicle.listeners` for the flight (the viewer's telemetry feed, design.md §7.5).
     """
     wall0 = time.monotonic()
     traj = make_trajectory(

@@ -127,7 +127,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
         keeps the file's IMU rate and magnetic field, as the autopilot process does).
     observer : optional watcher of the flight (the viewer's :class:`gcs_scripts.view.feeds.InProcessFeed`,
-        design.md §7.4): ``observer.due(t_s)``, then ``observer.step(t_s, truth, ref, phi_d,
+        design.md §7.5): ``observer.due(t_s)``, then ``observer.step(t_s, truth, ref, phi_d,
         actuator_state)`` for the steps it wants, and ``observer.event(t_s, text)``; ``t_s`` is
         simulation time. It only reads: the flight is the same with or without it.
 

@@ -146,7 +146,7 @@ def fly_udp(args) -> int:
 
 
 def _open_view(args):
-    """The viewer ``--view``/``--rrd`` ask for, or None (design.md §7.4); RuntimeError if
+    """The viewer ``--view``/``--rrd`` ask for, or None (design.md §7.5); RuntimeError if
     rerun-sdk is missing."""
     if not getattr(args, "view", False) and getattr(args, "rrd", None) is None:
         return None

@@ -1,4 +1,4 @@
-"""``navig8 view`` and the ``--view``/``--rrd`` options of ``navig8 fly`` (design.md §7.4).
+"""``navig8 view`` and the ``--view``/``--rrd`` options of ``navig8 fly`` (design.md §7.5).
 
     navig8 fly CASE [--in-process] --view [--view-port P]   live, in the browser, while it flies
     navig8 fly CASE [--in-process] --rrd FILE               the same as a recording file

@@ -1,4 +1,4 @@
-"""Sources of a viewed flight (design.md §7.4): the in-process loop, MAVLink telemetry, a ULog.
+"""Sources of a viewed flight (design.md §7.5): the in-process loop, MAVLink telemetry, a ULog.
 
 Each turns what it has into :class:`gcs_scripts.view.scene.ViewSample` s and events for a
 :class:`gcs_scripts.view.stream.FlightView` (or anything with ``sample``, ``event`` and ``due``):
@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.mavlink.actuator_telemetry import MAVLink_esc_status_message
 from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.geo import Home
@@ -38,6 +39,7 @@ __all__ = ["InProcessFeed", "TelemetryFeed", "replay_ulog", "physical_from_comma
 #: The normalised command channels in HIL_ACTUATOR_CONTROLS order, with their physical names.
 COMMAND_CHANNELS = ("omega1", "omega2", "omega3", "alpha1", "alpha3")
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+_ESC = MAVLink_esc_status_message.unpacker
 _SEVERITY = {0: "CRITICAL", 1: "CRITICAL", 2: "CRITICAL", 3: "ERROR", 4: "WARN", 5: "INFO", 6: "INFO",
              7: "DEBUG"}
 
@@ -126,10 +128,20 @@ class TelemetryFeed:
         elif kind == "ATTITUDE_TARGET":
             phi, theta, _ = frames.euler_from_quat(frames.quat_w_from_ned(np.asarray(msg.q, dtype=float)))
             self.euler_d[0], self.euler_d[1] = phi, theta
-        elif kind == "ESC_STATUS" and msg.index == 0:
-            self._esc_seen = True
-            for i, name in enumerate(("omega1", "omega2", "omega3")):
-                self.actuators[name] = float(msg.rpm[i]) * RPM_TO_RAD_S
+        elif kind in ("ESC_STATUS", "UNKNOWN_291"):
+            # pymavlink's common dialect lacks ESC_STATUS (id 291): decoded here from its payload
+            if kind == "UNKNOWN_291":
+                frame = bytes(msg.data)  # the whole frame: header (10 bytes in MAVLink 2), payload, CRC
+                head = 10 if frame[0] == 0xFD else 6
+                raw = frame[head:head + frame[1]].ljust(_ESC.size, b"\0")[:_ESC.size]
+                vals = _ESC.unpack(raw)
+                index, rpm = vals[-1], vals[1:5]
+            else:
+                index, rpm = msg.index, msg.rpm
+            if index == 0:
+                self._esc_seen = True
+                for i, name in enumerate(("omega1", "omega2", "omega3")):
+                    self.actuators[name] = float(rpm[i]) * RPM_TO_RAD_S
         elif kind == "ACTUATOR_OUTPUT_STATUS" and msg.active >= 5:
             # the tilts (and any further channel) as commanded; the rotor speeds too until the
             # ESCs report them

@@ -1,4 +1,4 @@
-"""What the viewer draws, as pure geometry: the vehicle, its rotors and their thrust (design.md §7.4).
+"""What the viewer draws, as pure geometry: the vehicle, its rotors and their thrust (design.md §7.5).
 
 Everything here is in the paper's frames (design.md §2): body B forward-left-up, world W
 z up, the rotor positions p1, p2, p3 and thrust axes n1, n2, n3 of design.md §3.2; values

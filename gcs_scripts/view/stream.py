@@ -1,4 +1,4 @@
-"""The flight on Rerun: a live web viewer on loopback, or a recording file (design.md §7.4).
+"""The flight on Rerun: a live web viewer on loopback, or a recording file (design.md §7.5).
 
 :class:`FlightView` turns :class:`gcs_scripts.view.scene.ViewSample` s and event texts into Rerun
 entities on the ``sim_time`` timeline (simulation time, never the wall clock):
@@ -73,9 +73,10 @@ def blueprint():
     the other actuator channels and the event log stacked on the right."""
     import rerun.blueprint as rrb
 
+    eye = rrb.EyeControls3D(position=[-1.0, -12.0, 10.0], look_target=[0.0, 2.0, 5.0], eye_up=[0.0, 0.0, 1.0])
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="vehicle (W: x north, y west, z up)", origin="world"),
+            rrb.Spatial3DView(name="vehicle (W: x north, y west, z up)", origin="world", eye_controls=eye),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="position error [m]", origin="errors/position"),
                 rrb.TimeSeriesView(name="attitude error [rad]", origin="errors/attitude"),
@@ -154,8 +155,6 @@ class FlightView:
     def _static(self) -> None:
         rr, rec, g = self.rr, self.rec, self.geom
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[5.0, 5.0, 0.005]],
-                                           colors=[[90, 110, 90, 80]]), static=True)
         rec.log("world/vehicle/frame", rr.LineStrips3D(g.frame_segments(), radii=0.015,
                                                        colors=[[60, 60, 70]]), static=True)
         rec.log("world/vehicle/axes", rr.Arrows3D(origins=np.zeros((3, 3)), vectors=0.25 * np.eye(3),
@@ -179,7 +178,7 @@ class FlightView:
     def desired_path(self, points_W: np.ndarray) -> None:
         """The whole desired path (N, 3) [m], when the trajectory is known beforehand."""
         self.rec.log("world/path/desired", self.rr.LineStrips3D([np.asarray(points_W, dtype=float)],
-                                                                 radii=0.01, colors=[[40, 120, 230]]),
+                                                                 radii=0.02, colors=[[40, 120, 230]]),
                      static=True)
 
     # --- per-sample content -----------------------------------------------------------------
@@ -284,6 +283,10 @@ def _xyzw(q_wxyz) -> list[float]:
     return [float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3]), float(q_wxyz[0])]
 
 
+#: Streams of served recordings, kept alive for the process's life.
+_SERVING: list = []
+
+
 def serve_recording_file(path: Path, *, web_port: int | None = None, relay_port: int | None = None,
                          note: Callable[[str], None] = print) -> str:
     """Serve a saved ``.rrd`` on 127.0.0.1 for replay: its chunks go to a relay the web viewer reads;
@@ -297,7 +300,14 @@ def serve_recording_file(path: Path, *, web_port: int | None = None, relay_port:
     web_port = web_port or free_port()
     relay = rec.serve_relay(bind_ip="127.0.0.1", grpc_port=relay_port, default_blueprint=blueprint(),
                             server_memory_limit="2GiB")
-    rec.log_file_from_path(path)
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    if not reader.recordings():
+        raise ValueError(f"{path}: no recording in this file")
+    rec.send_chunks(reader.stream(store=reader.recordings()[0]))
+    rec.flush()
+    _SERVING.append(rec)  # the relay lives as long as its stream
     rr.serve_web_viewer(bind_ip="127.0.0.1", web_port=web_port, open_browser=False, connect_to=relay)
     url = viewer_url(web_port, relay)
     note(f"viewer: {url}")

@@ -56,7 +56,7 @@ from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightPlan, fly_case
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The loop's speed targets (real-time factor of the two-process flight, README speed table).
+#: The loop's speed targets (real-time factor of the two-process flight, the speed table of docs/results.md).
 TARGET_REALTIME_FACTOR = 20.0
 TARGET_PARAM_DOWNLOAD_S = 0.3
 #: Vehicle-time spacing of the listener's samples [ms].

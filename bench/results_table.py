@@ -1,4 +1,4 @@
-"""The RMSE table of the README: paper Table 4 against our flights (in-process), seed 1.
+"""The in-process RMSE table of docs/results.md: paper Table 4 against our flights (in-process), seed 1.
 
     python bench/results_table.py [--out bench/results/results_table.json]
 

@@ -1,8 +1,7 @@
 """Generate the parameter reference from the YAML schema (STYLE habit 6).
 
-``python -m autopilot.params.docs`` rewrites ``docs/parameters.md`` and the table between
-the ``<!-- params:begin -->`` / ``<!-- params:end -->`` markers in README.md;
-``--check`` exits 1 if either is stale (the test suite runs the check).
+``python -m autopilot.params.docs`` rewrites ``docs/parameters.md`` (the parameter reference the
+README links to); ``--check`` exits 1 if it is stale (the test suite runs the check).
 """
 
 from __future__ import annotations
@@ -14,9 +13,7 @@ from pathlib import Path
 from autopilot.params.store import SCHEMA_DIR, ParamSpec, load_schema
 
 ROOT = Path(__file__).resolve().parents[2]
-README = ROOT / "README.md"
 DOC = ROOT / "docs" / "parameters.md"
-BEGIN, END = "<!-- params:begin -->", "<!-- params:end -->"
 
 
 def _fmt(x: float) -> str:
@@ -48,33 +45,21 @@ def table(schema_dir=SCHEMA_DIR) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def render_readme(text: str, tbl: str) -> str:
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"README.md lacks the {BEGIN} / {END} markers")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n{tbl}{END}{tail}"
-
-
 def render_doc(tbl: str) -> str:
     return "# Autopilot parameters\n\n" + tbl
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 if README.md or docs/parameters.md is stale")
+    ap.add_argument("--check", action="store_true", help="exit 1 if docs/parameters.md is stale")
     args = ap.parse_args(argv)
     tbl = table()
-    readme_new = render_readme(README.read_text(encoding="utf-8"), tbl)
     doc_new = render_doc(tbl)
     if args.check:
-        stale = [p.name for p, new in ((README, readme_new), (DOC, doc_new))
-                 if not p.exists() or p.read_text(encoding="utf-8") != new]
-        if stale:
-            print(f"stale: {', '.join(stale)}; run python -m autopilot.params.docs", file=sys.stderr)
+        if not DOC.exists() or DOC.read_text(encoding="utf-8") != doc_new:
+            print(f"stale: {DOC.name}; run python -m autopilot.params.docs", file=sys.stderr)
             return 1
         return 0
-    README.write_text(readme_new, encoding="utf-8")
     DOC.parent.mkdir(exist_ok=True)
     DOC.write_text(doc_new, encoding="utf-8")
     return 0

@@ -45,7 +45,7 @@ MAX_ATTEMPTS = 2
 #: poll ten times a second for flights of a few MB. Measured with ``python bench/tune.py``
 #: (docs/tuning.md): Dask's per-flight wall time above the pool's with the defaults (11-25 %),
 #: within the run-to-run noise with these. For a scheduler and ``dask worker`` processes on
-#: other machines the same keys are set in the environment (README).
+#: other machines the same keys are set in the environment (docs/using.md).
 DASK_CONFIG = {
     "distributed.scheduler.allowed-failures": 0,
     "distributed.worker.profile.enabled": False,

@@ -1,5 +1,5 @@
 """A MAVProxy module that makes ``mode NAME`` work for a PX4-identity vehicle, this one included
-(docs/mavlink.md "Modes"; README, "Ground stations").
+(docs/mavlink.md "Modes"; docs/ground-stations.md).
 
 MAVProxy 1.8.75's ``mode NAME`` looks the name up in pymavlink's ``px4_map`` and hands the
 (base_mode, main_mode, sub_mode) tuple it finds, as one argument, to ``mavfile.set_mode``, which

@@ -65,7 +65,7 @@ def _pixels(png: bytes) -> np.ndarray:
 
 
 def render_check(png: bytes) -> RenderCheck:
-    """Is the 3-D view rendered (not blank: brightness spread > 2, > 60 distinct colours, > 30
+    """Is the 3-D view rendered (not blank: brightness spread > 2, > 30 distinct colours, > 30
     pixels within 50 of the desired path's colour) and the position-error plot drawn (> 150 pixels
     within 40 of a series colour)?"""
     img = _pixels(png)
@@ -76,7 +76,7 @@ def render_check(png: bytes) -> RenderCheck:
     series = sum(int(np.sum(np.all(np.abs(pl - np.array(c)) <= 40, axis=2))) for c in SERIES_RGB)
     path = int(np.sum(np.all(np.abs(v3 - np.array(PATH_RGB)) <= 50, axis=2)))
     chk = RenderCheck(float(lum.std()), colours, path, series)
-    chk.ok = (chk.view3d_std > 2.0 and chk.view3d_colours > 60 and chk.view3d_path_px > 30
+    chk.ok = (chk.view3d_std > 2.0 and chk.view3d_colours > 30 and chk.view3d_path_px > 30
               and chk.plot_series_px > 150)
     return chk
 

@@ -69,8 +69,8 @@ def test_a_short_flight_is_logged_listed_downloaded_and_plotted(start_pair, tmp_
     assert all(Path(p).stat().st_size > 10_000 for p in pngs)
 
     if MAVPROXY_MISSING:
-        pytest.skip("MAVProxy not installed (pip install --no-deps MAVProxy; README: Real ground-station "
-                    "clients): the navig8 part passed")
+        pytest.skip("MAVProxy not installed (pip install --no-deps MAVProxy; docs/ground-stations.md: Real "
+                    "ground-station clients): the navig8 part passed")
     home = tmp_path / "home"
     home.mkdir()
     mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))

@@ -129,7 +129,7 @@ MAVPROXY_FTP_FETCH_S = 3.0
 
 
 @pytest.mark.skipif(MAVPROXY_MISSING, reason="MAVProxy not installed (pip install --no-deps MAVProxy; "
-                                             "see README: Real ground-station clients)")
+                                             "see docs/ground-stations.md: Real ground-station clients)")
 def test_mavproxy_headless_fetches_every_parameter_by_ftp_names_and_changes_modes_and_sets_a_parameter(
         start_pair, tmp_path):
     pair = start_pair()

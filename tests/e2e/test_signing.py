@@ -1,4 +1,4 @@
-"""MAVLink 2 signing as README "Security" describes it: with ``--signing-key``, a pymavlink
+"""MAVLink 2 signing as docs/security.md describes it: with ``--signing-key``, a pymavlink
 client set up with the same secret is answered; an unsigned client's request is dropped, but
 its HEARTBEAT is allowed but does not make it a telemetry peer (design.md §6.3).
 

@@ -39,15 +39,15 @@ def _readme_test_command() -> str:
 
 def test_ci_runs_exactly_the_readme_test_command_in_a_fresh_venv():
     cmd = _readme_test_command()
-    assert "pip install -e '.[test]'" in cmd
+    assert "pip install -e '.[test,view]'" in cmd        # the viewer's tests need its extra
     pytest_cmd = cmd.split("&&")[-1].strip()
     assert pytest_cmd.startswith("python -m pytest")
     ci = (REPO_ROOT / ".ci" / "run").read_text()
     ci_lines = [ln.strip() for ln in ci.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     assert ci_lines[-1] == pytest_cmd                     # the last thing CI does is the README's command
     assert any(ln.startswith("python3 -m venv") for ln in ci_lines)
-    assert "python -m pip install -q -e '.[test]'" in ci_lines
-    assert ci_lines.index("python -m pip install -q -e '.[test]'") < len(ci_lines) - 1
+    assert "python -m pip install -q -e '.[test,view]'" in ci_lines
+    assert ci_lines.index("python -m pip install -q -e '.[test,view]'") < len(ci_lines) - 1
 
 
 def test_every_airframe_constant_has_a_value_a_unit_and_a_source_note():

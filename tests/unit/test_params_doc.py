@@ -1,4 +1,5 @@
-"""The README parameter table and docs/parameters.md are generated from the schema and current."""
+"""The parameter reference docs/parameters.md (the README links to it) is generated from the schema
+and current."""
 
 from autopilot.params import docs as params_doc
 

@@ -3,7 +3,7 @@
     navig8 fly CASE [--in-process] --view [--view-port P]   live, in the browser, while it flies
     navig8 fly CASE [--in-process] --rrd FILE               the same as a recording file
     navig8 view FILE.rrd | FILE.ulg [--port P]              replay a recording or a flight log
-    navig8 view udp:HOST:PORT [--port P]                    a running ``navig8 sim``, live
+    navig8 view udp:HOST:PORT [--port P] [--rrd FILE]       a running ``navig8 sim``, live
 
 Every server binds 127.0.0.1; the printed URL opens the web viewer shipped in rerun-sdk (no
 internet needed; ``pip install -e '.[view]'``). The servers stay up until Ctrl-C.
@@ -80,6 +80,8 @@ def add_parser(sub) -> None:
                         "navig8 sim's ground-station port (18570 + instance) to attach to as a peer; any "
                         "other pymavlink connection string (udpin:0.0.0.0:14550) is used as it is")
     p.add_argument("--port", type=int, default=None, metavar="P", help="TCP port of the web viewer")
+    p.add_argument("--rrd", type=Path, default=None, metavar="FILE",
+                   help="udp: also record what is shown to this file")
     p.add_argument("--timeout", type=float, default=20.0, metavar="S",
                    help="udp: wall seconds to wait for the vehicle's first heartbeat (default 20)")
 
@@ -149,7 +151,7 @@ def _live(src: str, args) -> int:
             if feed is None:
                 if msg.get_type() != "HEARTBEAT" or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
                     continue
-                view = FlightView(serve=True, web_port=args.port)
+                view = FlightView(serve=True, web_port=args.port, rrd_path=args.rrd)
                 feed = TelemetryFeed(view)
                 print(f"viewer: attached to system {msg.get_srcSystem()} on {src} (Ctrl-C stops)", flush=True)
             feed(msg)

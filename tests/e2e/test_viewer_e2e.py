@@ -9,6 +9,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 import urllib.request
 from pathlib import Path
 
@@ -161,6 +162,35 @@ def test_a_udp_flight_records_its_telemetry_and_its_ulog_replays(tmp_path):
     assert t1 - t0 > 4.0
     assert "armed" in _texts(rep["/events"])
     assert rep.get("/actuators/omega", {}).get("t1") is not None
+
+
+def test_navig8_view_attaches_to_a_running_sim_as_a_ground_station_peer(tmp_path):
+    from gcs_scripts.flight.launch import SitlPair
+    from gcs_scripts.flight.processes import free_px4_instance
+
+    n = free_px4_instance()
+    rrd = tmp_path / "live.rrd"
+    with SitlPair(ports="px4", instance=n, speed="1", params_values={}):
+        proc = subprocess.Popen(NAVIG8 + ["view", f"udp:127.0.0.1:{18570 + n}", "--rrd", str(rrd)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
+        try:
+            lines = [proc.stdout.readline(), proc.stdout.readline()]
+            assert any(ln.startswith("viewer: http://127.0.0.1:") for ln in lines), lines
+            assert any(f"attached to system {n + 1}" in ln for ln in lines), lines
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and (not rrd.exists() or rrd.stat().st_size < 20_000):
+                time.sleep(0.5)  # 0.5 wall s per flush: the recording grows while the sim runs
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.communicate(timeout=30)
+            assert proc.returncode == 0
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+    ents = _entities(rrd)
+    assert ents["/world/vehicle"]["rows"] > 10, sorted(ents)       # the estimate, at 20 Hz
+    assert any(t.startswith("mode ") for t in _texts(ents["/events"]))
 
 
 def test_navig8_view_refuses_a_missing_file_with_one_line():

@@ -1,7 +1,8 @@
-"""What the 3-D viewer costs an in-process flight (design.md §7.4): the real-time factor with and
+"""What the 3-D viewer costs an in-process flight (design.md §7.5): the real-time factor with and
 without viewing, side by side in one run.
 
-Each round flies the same in-process case twice (:func:`gcs_scripts.flight.inprocess.fly_in_process`,
+Each round flies the same in-process case twice, each flight in a fresh process (one recording
+per process, as a user's; after a 2 s warm-up flight) (:func:`gcs_scripts.flight.inprocess.fly_in_process`,
 EKF feedback, seed 1), once plain and once observed by the viewer
 (:class:`gcs_scripts.view.feeds.InProcessFeed` into a :class:`gcs_scripts.view.stream.FlightView`
 writing a recording file, or with ``--serve`` also serving the web viewer on loopback), the
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import platform
 import sys
@@ -55,6 +57,19 @@ def _fly(case: str, duration_s: float, view: FlightView | None):
     return res, time.process_time() - cpu0
 
 
+def _one(job: tuple) -> tuple[float, float, np.ndarray]:
+    """One flight in a fresh process (as a user's: one recording per process), after a 2 s
+    warm-up flight (numba's cache, imports): (RTF, CPU s, true positions)."""
+    case, duration_s, kind, rrd, serve, rate = job
+    _fly(case, 2.0, None)
+    view = None
+    if kind == "view":
+        opts = {} if rate is None else {"rate_hz": rate}
+        view = FlightView(serve=serve, rrd_path=Path(rrd), note=lambda s: None, **opts)
+    res, cpu = _fly(case, duration_s, view)
+    return res.real_time_factor, cpu, res.pos
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="paper")
@@ -67,19 +82,18 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     rows = []
     identical = True
-    with tempfile.TemporaryDirectory(prefix="navig8-view-bench-") as tmp:
-        _fly(a.case, 2.0, None)  # warm-up: JIT, imports, the viewer's first recording
-        _fly(a.case, 5.0, FlightView(serve=a.serve, rrd_path=Path(tmp) / "warm.rrd", note=lambda s: None))
+    ctx = multiprocessing.get_context("spawn")
+    with tempfile.TemporaryDirectory(prefix="navig8-view-bench-") as tmp, \
+            ctx.Pool(1, maxtasksperchild=1) as pool:
         for k in range(a.rounds):
             order = ("plain", "view") if k % 2 == 0 else ("view", "plain")
-            got, cpu = {}, {}
+            got = {}
             for kind in order:
-                opts = {} if a.rate is None else {"rate_hz": a.rate}
-                view = (FlightView(serve=a.serve, rrd_path=Path(tmp) / f"r{k}.rrd", note=lambda s: None,
-                                   **opts) if kind == "view" else None)
-                got[kind], cpu[kind] = _fly(a.case, a.duration, view)
-            identical &= bool(np.array_equal(got["plain"].pos, got["view"].pos))
-            rtf = {kind: r.real_time_factor for kind, r in got.items()}
+                job = (a.case, a.duration, kind, str(Path(tmp) / f"r{k}.rrd"), a.serve, a.rate)
+                got[kind] = pool.apply(_one, (job,))
+            identical &= bool(np.array_equal(got["plain"][2], got["view"][2]))
+            rtf = {kind: g[0] for kind, g in got.items()}
+            cpu = {kind: g[1] for kind, g in got.items()}
             rows.append({"order": list(order), "rtf_plain": rtf["plain"], "rtf_view": rtf["view"],
                          "cost": 1.0 - rtf["view"] / rtf["plain"], "cpu_plain_s": cpu["plain"],
                          "cpu_view_s": cpu["view"], "cpu_cost": cpu["view"] / cpu["plain"] - 1.0})

@@ -103,12 +103,14 @@ class FlightView:
     web_port, relay_port : TCP ports of the web viewer and of its data relay (default: free ones).
     rate_hz : samples taken per simulated second (the rest are skipped; default 20).
     trail_s : length of the trail behind the vehicle [s].
+    flush_sim_s, flush_wall_s : samples are sent every this much simulated time [s] or wall time
+        [s], whichever comes first (default 30 and 1: a live viewer lags at most a second).
     note : where the URL line goes (default print).
     """
 
     def __init__(self, airframe: Airframe | None = None, *, serve: bool = False, rrd_path: Path | None = None,
                  web_port: int | None = None, relay_port: int | None = None, rate_hz: float = 20.0,
-                 trail_s: float = 3.0, flush_sim_s: float = 10.0, flush_wall_s: float = 0.5,
+                 trail_s: float = 3.0, flush_sim_s: float = 30.0, flush_wall_s: float = 1.0,
                  note: Callable[[str], None] = print):
         if not serve and rrd_path is None:
             raise ValueError("FlightView needs serve=True or an rrd_path")

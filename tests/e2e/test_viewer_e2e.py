@@ -175,15 +175,19 @@ def test_navig8_view_attaches_to_a_running_sim_as_a_ground_station_peer(tmp_path
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 start_new_session=True)
         try:
-            lines = [proc.stdout.readline(), proc.stdout.readline()]
+            lines: list[str] = []
+            while not any("attached to system" in ln for ln in lines) and len(lines) < 20:
+                ln = proc.stdout.readline()
+                assert ln, lines
+                lines.append(ln)
             assert any(ln.startswith("viewer: http://127.0.0.1:") for ln in lines), lines
             assert any(f"attached to system {n + 1}" in ln for ln in lines), lines
             deadline = time.monotonic() + 30
             while time.monotonic() < deadline and (not rrd.exists() or rrd.stat().st_size < 20_000):
                 time.sleep(0.5)  # 0.5 wall s per flush: the recording grows while the sim runs
             os.killpg(proc.pid, signal.SIGINT)
-            proc.communicate(timeout=30)
-            assert proc.returncode == 0
+            rest, _ = proc.communicate(timeout=30)
+            assert proc.returncode == 0, "".join(lines) + rest
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)

@@ -27,9 +27,10 @@ overrides the defaults. Writes to it are atomic (temporary file, fsync, rename, 
 directory), so a crash mid-write never loses or corrupts what was saved; the file keeps its
 mode, and temporary files a crash left behind are removed when the store opens the file.
 A file the store cannot read as a mapping is a :class:`ConfigError`. An entry that fails (an
-unknown name, a value out of range, not a number, failing a cross-constraint) never makes the
-vehicle unbootable: it is reported in :attr:`ParamStore.load_problems` by file and name, the
-default is used, and the rest of the file applies.
+unknown name, a value out of range, not a number, an integer beyond any float, failing a
+cross-constraint, or any other exception its check raises) never makes the vehicle
+unbootable: it is reported in :attr:`ParamStore.load_problems` by file and name, the default is
+used, and the rest of the file applies.
 
 All values are stored as float32 (MAVLink REAL32), so what PARAM_SET echoes is exactly what
 is stored, and bytewise and C-cast encodings agree. Integer-like parameters (flags, enums)
@@ -85,7 +86,10 @@ class ParamSpec:
         """The float32 value to store, or :class:`ParamError` saying why not."""
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
             raise ParamError(f"{self.name}: not a number ({value!r})")
-        v = float(value)
+        try:
+            v = float(value)
+        except (OverflowError, ValueError) as exc:  # an integer beyond any float (10**400)
+            raise ParamError(f"{self.name}: value out of any range ({str(value)[:12]}...)") from exc
         if not math.isfinite(v):
             raise ParamError(f"{self.name}: value must be finite, got {v}")
         v = f32(v)
@@ -195,6 +199,9 @@ class ParamStore:
                 self._values[name] = self.specs[name].check(value)
             except ParamError as exc:
                 self.load_problems.append(f"{path}: {exc}; default {self.specs[name].default:g} used")
+            except Exception as exc:  # noqa: BLE001 - whatever a value can raise, it is not used
+                self.load_problems.append(f"{path}: {name}: unusable value ({type(exc).__name__}); "
+                                          f"default {self.specs[name].default:g} used")
         for name, why in self._failed_checks(self._values):
             self._values[name] = self.specs[name].default
             self.load_problems.append(f"{path}: {why}; default {self.specs[name].default:g} used")

@@ -95,6 +95,7 @@ def test_a_bad_entry_in_the_params_file_never_makes_the_autopilot_unbootable(tmp
         "MPC_LAND_SPEED: fast": "MPC_LAND_SPEED: not a number",
         "MPC_LAND_SPEED: .nan": "MPC_LAND_SPEED: value must be finite",
         "NI_FILT_HZ: 60.0": "NI_FILT_HZ < 0.5 * LOOP_HZ does not hold",
+        "MPC_LAND_SPEED: 1" + "0" * 400: "MPC_LAND_SPEED: value out of any range",  # 1e400 as an integer
     }
     procs = {}
     try:

@@ -48,7 +48,7 @@ def test_accepted_values_are_persisted_and_reloaded(store, path):
 
 @pytest.mark.parametrize("name, value", [
     ("TST_GAIN", 10.5), ("TST_GAIN", -0.1), ("TST_GAIN", math.nan), ("TST_GAIN", math.inf),
-    ("TST_GAIN", "3"), ("TST_GAIN", True), ("TST_MODE", 1.5), ("TST_NOPE", 1.0),
+    ("TST_GAIN", "3"), ("TST_GAIN", True), ("TST_MODE", 1.5), ("TST_NOPE", 1.0), ("TST_GAIN", 10**400),
 ])
 def test_bad_names_and_values_are_refused_with_nothing_changed_or_written(store, path, name, value):
     store.set("TST_OTHER", 1.0)
@@ -106,7 +106,9 @@ def test_listeners_see_each_accepted_change_once(store):
                                       ("TST_GAIN: 99.0", "TST_GAIN: 99 out of range"),
                                       ("TST_GAIN: fast", "TST_GAIN: not a number"),
                                       ("TST_GAIN: .nan", "TST_GAIN: value must be finite"),
-                                      ("TST_MODE: 1.5", "TST_MODE: must be a whole number")])
+                                      ("TST_MODE: 1.5", "TST_MODE: must be a whole number"),
+                                      ("TST_GAIN: 1" + "0" * 400, "TST_GAIN: value out of any range"),
+                                      ("TST_MODE: -1" + "0" * 400, "TST_MODE: value out of any range")])
 def test_a_bad_entry_in_the_values_file_is_reported_by_name_and_file_and_the_rest_is_used(path, bad, why):
     path.parent.mkdir(parents=True)
     text = f"TST_OTHER: 3.0\n{bad}\n"

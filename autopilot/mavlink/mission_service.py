@@ -34,8 +34,9 @@ Operations, as the spec defines them (the vehicle is the server):
   MISSION_STATE_PAUSED while the vehicle is out of mission mode.
 
 Mission types: MAV_MISSION_TYPE_MISSION is executed; FENCE and RALLY plans are stored and
-returned (items must be fence / rally commands, else MAV_MISSION_UNSUPPORTED), for the geofence
-failsafe to read; any other type is answered MAV_MISSION_UNSUPPORTED.
+returned (items must be fence / rally commands, else MAV_MISSION_UNSUPPORTED, with a frame,
+position and params checked as a waypoint's: :func:`validate_item`), for the geofence failsafe to
+read; any other type is answered MAV_MISSION_UNSUPPORTED.
 
 All protocol replies go to the requesting peer (:meth:`Outbox.reply`) addressed to its system and
 component; MISSION_CURRENT and MISSION_ITEM_REACHED are broadcast. Timeouts count in vehicle

@@ -152,14 +152,68 @@ class MissionItem:
             self.param3, self.param4, self.x, self.y, self.z, self.mission_type)
 
 
+_PARAM_RESULTS = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2, M.MAV_MISSION_INVALID_PARAM3,
+                  M.MAV_MISSION_INVALID_PARAM4)
+_FENCE_VERTICES = frozenset({M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                             M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION})
+_FENCE_CIRCLES = frozenset({M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION})
+#: Largest polygon a fence vertex may announce (param1), and circle radius (param1) [m].
+MAX_FENCE_VERTICES = 65535
+MAX_FENCE_RADIUS_M = 1e6
+
+
+def _position_result(item: MissionItem) -> int:
+    """A positional item's frame and x/y/z, as for a waypoint: a NAV frame, lat/lon on the Earth
+    (global frames), z finite."""
+    if item.frame not in NAV_FRAMES:
+        return M.MAV_MISSION_UNSUPPORTED_FRAME
+    if item.frame != M.MAV_FRAME_LOCAL_NED:
+        if abs(item.x) > 90 * LAT_LON_SCALE:
+            return M.MAV_MISSION_INVALID_PARAM5_X
+        if abs(item.y) > 180 * LAT_LON_SCALE:
+            return M.MAV_MISSION_INVALID_PARAM6_Y
+    if not math.isfinite(item.z):
+        return M.MAV_MISSION_INVALID_PARAM7
+    return M.MAV_MISSION_ACCEPTED
+
+
+def _no_infinite_params(item: MissionItem, n: int = 4) -> int:
+    """MAV_MISSION_INVALID_PARAMk for the first of param1..param``n`` that is ±inf (NaN, "not
+    given", passes)."""
+    for k, v in enumerate((item.param1, item.param2, item.param3, item.param4)[:n]):
+        if math.isinf(v):
+            return _PARAM_RESULTS[k]
+    return M.MAV_MISSION_ACCEPTED
+
+
+def _validate_fence_or_rally(item: MissionItem, commands: frozenset) -> int:
+    """A fence or rally item: its command, its position as a waypoint's, and its params finite
+    where they mean something (a polygon's vertex count a whole number >= 3, a circle's radius
+    > 0), never ±inf elsewhere."""
+    if item.command not in commands:
+        return M.MAV_MISSION_UNSUPPORTED
+    result = _position_result(item)
+    if result != M.MAV_MISSION_ACCEPTED:
+        return result
+    if item.command in _FENCE_VERTICES:
+        n = item.param1
+        if not (math.isfinite(n) and n == int(n) and 3 <= n <= MAX_FENCE_VERTICES):
+            return M.MAV_MISSION_INVALID_PARAM1
+    elif item.command in _FENCE_CIRCLES:
+        if not (math.isfinite(item.param1) and 0 < item.param1 <= MAX_FENCE_RADIUS_M):
+            return M.MAV_MISSION_INVALID_PARAM1
+    return _no_infinite_params(item)
+
+
 def validate_item(item: MissionItem, mission_type: int) -> int:
-    """The MAV_MISSION_RESULT for one uploaded item: MAV_MISSION_ACCEPTED or the reason it is refused."""
+    """The MAV_MISSION_RESULT for one uploaded item: MAV_MISSION_ACCEPTED or the reason it is refused
+    (design.md §6.3: every mission type's positions are checked as a waypoint's)."""
     if item.mission_type != mission_type:
         return M.MAV_MISSION_ERROR
     if mission_type == M.MAV_MISSION_TYPE_FENCE:
-        return M.MAV_MISSION_ACCEPTED if item.command in FENCE_COMMANDS else M.MAV_MISSION_UNSUPPORTED
+        return _validate_fence_or_rally(item, FENCE_COMMANDS)
     if mission_type == M.MAV_MISSION_TYPE_RALLY:
-        return M.MAV_MISSION_ACCEPTED if item.command in RALLY_COMMANDS else M.MAV_MISSION_UNSUPPORTED
+        return _validate_fence_or_rally(item, RALLY_COMMANDS)
     if item.command in DO_COMMANDS:
         if item.command == M.MAV_CMD_DO_CHANGE_SPEED:
             if item.param1 not in (M.SPEED_TYPE_AIRSPEED, M.SPEED_TYPE_GROUNDSPEED):
@@ -177,15 +231,10 @@ def validate_item(item: MissionItem, mission_type: int) -> int:
         if not (math.isfinite(item.param2) and item.param2 >= 0):
             return M.MAV_MISSION_INVALID_PARAM2
     if item.command != M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-        if math.isinf(item.param4):
-            return M.MAV_MISSION_INVALID_PARAM4
-        if item.frame != M.MAV_FRAME_LOCAL_NED:
-            if abs(item.x) > 90 * LAT_LON_SCALE:
-                return M.MAV_MISSION_INVALID_PARAM5_X
-            if abs(item.y) > 180 * LAT_LON_SCALE:
-                return M.MAV_MISSION_INVALID_PARAM6_Y
-        if not math.isfinite(item.z):
-            return M.MAV_MISSION_INVALID_PARAM7
+        result = _no_infinite_params(item)  # e.g. NAV_TAKEOFF's pitch, NAV_LAND's abort altitude
+        if result == M.MAV_MISSION_ACCEPTED:
+            result = _position_result(item)
+        return result
     return M.MAV_MISSION_ACCEPTED
 
 
@@ -220,7 +269,16 @@ class MissionStore:
 
     @classmethod
     def from_params(cls, params: ParamStore) -> MissionStore:
-        return cls(max_items=int(params["MIS_MAX_ITEMS"]))
+        """A store bounded by MIS_MAX_ITEMS, which applies to the next upload as soon as it is set
+        (a plan already on board stays)."""
+        store = cls(max_items=int(params["MIS_MAX_ITEMS"]))
+
+        def on_change(name: str, value: float) -> None:
+            if name == "MIS_MAX_ITEMS":
+                store.max_items = int(value)
+
+        params.on_change(on_change)
+        return store
 
     def items(self, mission_type: int = M.MAV_MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]:
         return self.plans[mission_type]

@@ -34,4 +34,5 @@ params:
     unit: items
     description: >-
       Largest plan (items per mission type) accepted on upload; a larger MISSION_COUNT is answered
-      MAV_MISSION_NO_SPACE.
+      MAV_MISSION_NO_SPACE. Applies to the next upload as soon as it is set; a plan already on
+      board stays.

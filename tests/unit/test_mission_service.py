@@ -212,6 +212,68 @@ def test_fence_and_rally_plans_are_stored_apart_and_returned(svc):
     assert download(svc, mission_type=M.MAV_MISSION_TYPE_RALLY) == []
 
 
+_LAT, _LON = 473977000, 85455000
+_FT, _RT = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
+_GI = M.MAV_FRAME_GLOBAL_INT
+_VERTEX, _CIRCLE = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+
+
+@pytest.mark.parametrize("mtype, item, result", [
+    (_FT, MissionItem(0, _GI, _VERTEX, param1=3, x=91 * 10**7, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM5_X),
+    (_FT, MissionItem(0, _GI, _VERTEX, param1=3, x=_LAT, y=-181 * 10**7, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM6_Y),
+    (_FT, MissionItem(0, _GI, _VERTEX, param1=3, x=_LAT, y=_LON, z=math.inf, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM7),
+    (_FT, MissionItem(0, _GI, _VERTEX, param1=math.nan, x=_LAT, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM1),
+    (_FT, MissionItem(0, _GI, _VERTEX, param1=3, param2=math.inf, x=_LAT, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM2),
+    (_FT, MissionItem(0, _GI, _CIRCLE, param1=math.inf, x=_LAT, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM1),
+    (_FT, MissionItem(0, _GI, _CIRCLE, param1=-5.0, x=_LAT, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_INVALID_PARAM1),
+    (_FT, MissionItem(0, M.MAV_FRAME_BODY_FRD, _CIRCLE, param1=50.0, x=_LAT, y=_LON, mission_type=_FT),
+     M.MAV_MISSION_UNSUPPORTED_FRAME),
+    (_RT, MissionItem(0, _GI, M.MAV_CMD_NAV_RALLY_POINT, x=2**31 - 1, y=_LON, z=10.0, mission_type=_RT),
+     M.MAV_MISSION_INVALID_PARAM5_X),
+    (_RT, MissionItem(0, _GI, M.MAV_CMD_NAV_RALLY_POINT, x=_LAT, y=_LON, z=-math.inf, mission_type=_RT),
+     M.MAV_MISSION_INVALID_PARAM7),
+    (_RT, MissionItem(0, _GI, M.MAV_CMD_NAV_RALLY_POINT, param3=math.inf, x=_LAT, y=_LON, mission_type=_RT),
+     M.MAV_MISSION_INVALID_PARAM3),
+    (MT, MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, param1=math.inf, z=3.0),
+     M.MAV_MISSION_INVALID_PARAM1),
+    (MT, MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, param2=-math.inf, z=3.0),
+     M.MAV_MISSION_INVALID_PARAM2),
+    (MT, MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, param3=math.inf, z=3.0),
+     M.MAV_MISSION_INVALID_PARAM3),
+])
+def test_hostile_fence_rally_and_takeoff_items_are_refused_with_a_mission_ack_error(svc, mtype, item, result):
+    """Every mission type's items are checked as waypoints are (design.md §6.3): frame, command,
+    finite, on the Earth; the refusal is the upload's MISSION_ACK and no plan changes."""
+    good = [MissionItem(i, _GI, _VERTEX, param1=3, x=_LAT + i, y=_LON, mission_type=_FT) for i in range(3)]
+    assert upload(svc, good, mission_type=_FT).type == M.MAV_MISSION_ACCEPTED
+    before = {t: svc.store.items(t) for t in (MT, _FT, _RT)}
+    assert upload(svc, [item], mission_type=mtype).type == result
+    assert {t: svc.store.items(t) for t in (MT, _FT, _RT)} == before
+    assert download(svc, mission_type=mtype) == list(before[mtype])  # nothing hostile echoed
+
+
+def test_mis_max_items_applies_when_set():
+    """MIS_MAX_ITEMS bounds the next upload as soon as it is set, no restart (design.md §6.2)."""
+    from autopilot.params.store import ParamStore
+    params = ParamStore.load(values_path=None, persist=False)
+    store = MissionStore.from_params(params)
+    svc = MissionService(store, Outbox(), SYSID, COMPID, HOME)
+    mission = five_item_mission()
+    assert upload(svc, mission).type == M.MAV_MISSION_ACCEPTED
+    params.set("MIS_MAX_ITEMS", 4)
+    assert upload(svc, mission).type == M.MAV_MISSION_NO_SPACE
+    assert strip_current(download(svc)) == mission  # the plan on board is kept
+    params.set("MIS_MAX_ITEMS", 5)
+    assert upload(svc, mission).type == M.MAV_MISSION_ACCEPTED
+
+
 def test_clear_removes_the_mission_and_acks(svc):
     upload(svc, five_item_mission())
     svc.handle(wire(M.MAVLink_mission_clear_all_message(SYSID, COMPID, MT)), GCS, 0)

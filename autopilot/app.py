@@ -41,6 +41,7 @@ from autopilot.model.datatypes import ActuatorCommand, ActuatorState
 from autopilot.model.geo import Home
 from autopilot.navigation.mission import MissionExecutor, MissionStore
 from autopilot.params.store import ParamStore
+from autopilot.params.writer import CoalescedWriter
 
 __all__ = ["AutopilotConfig", "Autopilot"]
 
@@ -88,6 +89,8 @@ class Autopilot(Lockstep):
         # LOOP_HZ: the rate the control loop runs at, for the parameters' cross-constraints
         self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist,
                                       context={"LOOP_HZ": float(cfg.imu_rate_hz)})
+        if self.params.persist:  # the values file written off the loop, coalesced (design.md §6.2)
+            self.params.attach_writer(CoalescedWriter(self.params))
         self.dt_s = 1.0 / cfg.imu_rate_hz
         # compile the numba kernels now, before the plant is answered (autopilot.core.warm_up)
         self.warm_up_s = warm_up(self.airframe, self.params, cfg.mag_field_W, self.dt_s)
@@ -177,6 +180,8 @@ class Autopilot(Lockstep):
             self.outbox.send(m)
 
     def close(self) -> None:
+        if self.params.writer is not None:
+            self.params.writer.close()  # what is pending is written before the process ends
         self.flight_log.close()
         self.sim.close()
         for link in self.links:

@@ -10,7 +10,9 @@ Serves the :class:`autopilot.params.ParamStore` to ground stations:
 * ``PARAM_REQUEST_READ`` by name (``param_index`` = -1) or by index (``param_index`` >= 0;
   the name is then ignored, as the message definition says) -> one ``PARAM_VALUE``.
 * ``PARAM_SET`` -> ``store.set``; the answer is always a ``PARAM_VALUE`` carrying exactly
-  the value now stored (float32), whether the write succeeded or not. A refused value
+  the value now stored (float32), whether the write succeeded or not. With the store's
+  coalesced writer (:mod:`autopilot.params.writer`) the echo of a change goes out once the
+  values file holds it (a later tick), so an echoed value survives a ``kill -9``. A refused value
   (non-finite, out of range, not a whole number for an integer parameter, or an
   unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why.
 
@@ -73,12 +75,14 @@ def decode_param_id(raw) -> str:
     return str(raw).split("\x00", 1)[0][:PARAM_ID_LEN]
 
 
-def param_value_msg(store: ParamStore, index: int) -> mavlink.MAVLink_param_value_message:
-    """``PARAM_VALUE`` for the parameter at ``index`` (REAL32, with count and index)."""
+def param_value_msg(store: ParamStore, index: int, value: float | None = None
+                    ) -> mavlink.MAVLink_param_value_message:
+    """``PARAM_VALUE`` for the parameter at ``index`` (REAL32, with count and index), carrying
+    ``value`` if given, else the stored value."""
     name = store.name_at(index)
     return mavlink.MAVLink_param_value_message(
         param_id=name.encode("ascii"),
-        param_value=store[name],
+        param_value=store[name] if value is None else value,
         param_type=mavlink.MAV_PARAM_TYPE_REAL32,
         param_count=len(store),
         param_index=index,
@@ -128,6 +132,8 @@ class ParamService:
         self._announced = False  # set by the change listener during a PARAM_SET
         self._peer: Peer | None = None  # the requester being answered (for PARAM_ERROR)
         self._src = (0, 0)
+        #: Changes whose echo waits for the coalesced writer: (generation, index, value).
+        self._unsaved: list[tuple[int, int, float]] = []
         store.on_change(self._on_store_change)
 
     # --- Service interface ------------------------------------------------------------------
@@ -148,7 +154,10 @@ class ParamService:
         return True
 
     def tick(self, now_us: int) -> None:
-        """Send the next ``rate_per_tick`` PARAM_VALUEs of a streaming list."""
+        """Echo the changes the values file now holds; send the next ``rate_per_tick``
+        PARAM_VALUEs of a streaming list."""
+        if self._unsaved:
+            self._echo_saved()
         if self._next_index is None:
             return
         end = min(self._next_index + self.rate_per_tick, len(self.store))
@@ -196,9 +205,31 @@ class ParamService:
         self._announced = False
 
     def _on_store_change(self, name: str, value: float) -> None:
-        """A parameter changed (by any path): broadcast it, as the spec asks."""
-        self.outbox.send(param_value_msg(self.store, self.store.index(name)))
+        """A parameter changed (by any path): broadcast it, as the spec asks; with a coalesced
+        writer, once the values file holds it (:meth:`_echo_saved`)."""
+        index = self.store.index(name)
+        if self.store.writer is not None and self.store.persist:
+            self._unsaved.append((self.store.change_gen, index, value))
+        else:
+            self.outbox.send(param_value_msg(self.store, index))
         self._announced = True
+
+    def _echo_saved(self) -> None:
+        """PARAM_VALUE for each change whose generation the writer has settled (design.md §6.2):
+        an echo means the value is on disk; a failed write is said with the echo (the value
+        applies) and retried by the writer."""
+        writer = self.store.writer
+        settled = writer.settled_gen
+        n = 0
+        while n < len(self._unsaved) and self._unsaved[n][0] <= settled:
+            n += 1
+        if n == 0:
+            return
+        done, self._unsaved = self._unsaved[:n], self._unsaved[n:]
+        if done[-1][0] > writer.written_gen and writer.error:
+            self.outbox.send(_statustext(f"Param not saved: {writer.error}"))
+        for _, index, value in done:
+            self.outbox.send(param_value_msg(self.store, index, value))
 
     def _refuse_unknown(self, text: str, name: str, index: int) -> None:
         self.outbox.send(_statustext(text))

@@ -45,6 +45,7 @@ import operator
 import os
 import re
 import tempfile
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,6 +60,7 @@ __all__ = ["ParamSpec", "ParamError", "ParamStore", "SCHEMA_DIR", "DEFAULT_VALUE
 SCHEMA_DIR = PARAMS_DIR / "schema"
 DEFAULT_VALUES_PATH = PARAMS_DIR / "autopilot.yaml"
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: the same text, faster
 _SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check"}
 
 
@@ -179,10 +181,27 @@ class ParamStore:
         self.values_path = Path(values_path) if values_path is not None else None
         self.persist = persist and self.values_path is not None
         self._listeners: list[Callable[[str, float], None]] = []
+        #: Generation of the values: +1 per accepted change (the coalesced writer's clock).
+        self.change_gen = 0
+        #: Held while the values change and while the coalesced writer copies them.
+        self.lock = threading.Lock()
+        #: The :class:`autopilot.params.writer.CoalescedWriter` (None: every set writes at once).
+        self.writer = None
         if self.values_path is not None:
             remove_stale_temp_files(self.values_path)
             if self.values_path.exists():
                 self._load_values(self.values_path)
+
+    def __getstate__(self) -> dict:
+        """A copy (copy.deepcopy, pickle) gets its own lock and no writer thread."""
+        state = self.__dict__.copy()
+        state["lock"] = None
+        state["writer"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.lock = threading.Lock()
 
     @classmethod
     def load(cls, values_path=DEFAULT_VALUES_PATH, schema_dir=SCHEMA_DIR, persist: bool = True,
@@ -268,12 +287,18 @@ class ParamStore:
             failed = self._failed_checks({**self._values, name: v})
             if failed:
                 raise ParamError(failed[0][1])
-        self._values[name] = v
-        if self.persist:
+        with self.lock:
+            self._values[name] = v
+            self.change_gen += 1
+        if self.persist and self.writer is not None:
+            self.writer.request()  # written off the loop, coalesced (autopilot.params.writer)
+        elif self.persist:
             try:
                 self.save(self.values_path)
             except OSError as exc:
-                self._values[name] = old
+                with self.lock:
+                    self._values[name] = old
+                    self.change_gen -= 1
                 raise ParamError(f"{name}: could not persist to {self.values_path}: {exc}") from exc
         for fn in self._listeners:
             fn(name, v)
@@ -284,11 +309,22 @@ class ParamStore:
 
     def save(self, path) -> None:
         """Atomically write the non-default values as a ``NAME: value`` YAML mapping."""
-        path = Path(path)
-        body = yaml.safe_dump(self.non_default(), sort_keys=True, default_flow_style=False)
-        text = ("# Navig8 autopilot parameter values (overrides of params/schema defaults).\n"
+        atomic_write_text(Path(path), self.render(self._values))
+
+    def render(self, values: dict[str, float]) -> str:
+        """The values file's text for ``values`` (their non-default entries)."""
+        changed = {n: v for n, v in values.items() if v != self.specs[n].default}
+        body = yaml.dump(changed, Dumper=_Dumper, sort_keys=True, default_flow_style=False)
+        return ("# Navig8 autopilot parameter values (overrides of params/schema defaults).\n"
                 "# Written atomically by the autopilot on every accepted PARAM_SET.\n" + body)
-        atomic_write_text(path, text)
+
+    def write_values(self, values: dict[str, float]) -> None:
+        """Atomically write ``values`` (a snapshot) to the values file (the coalesced writer's call)."""
+        atomic_write_text(self.values_path, self.render(values))
+
+    def attach_writer(self, writer) -> None:
+        """Persist through ``writer`` (:class:`autopilot.params.writer.CoalescedWriter`) from now on."""
+        self.writer = writer
 
 
 class Constraint:

@@ -197,6 +197,11 @@ class SimRelay:
             except OSError:
                 continue
 
+    def inject(self, data: bytes) -> None:
+        """Send ``data`` to the autopilot from the relay's socket: the plant's own address as the
+        autopilot sees it (a glitch between the two processes)."""
+        self.sock.sendto(data, self.autopilot_addr)
+
     def close(self) -> None:
         self._running = False
         self._thread.join(STOP_TIMEOUT_S)

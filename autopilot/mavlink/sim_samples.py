@@ -9,7 +9,9 @@ simulator link (:mod:`autopilot.mavlink.simlink`) drops what fails them and coun
 * the step's time (:func:`step_ok`): the plant steps one IMU period (10 ms) at a time and
   re-sends repeat the time; a sample more than :data:`MAX_SAMPLE_STEP_US` ahead of the last one
   is refused, and so is one behind it, except the plant's own restart, which rebuilds from
-  ``t = 0`` (``sitl --on-reconnect reset``; a new plant process also starts at 0).
+  ``t = 0`` (``sitl --on-reconnect reset``; a new plant process also starts at 0). Within
+  those bounds, while the samples flow, a sample off the plant's cadence (:func:`in_cadence`:
+  a jump ahead of more than 1.5 steps, or t = 0) is held until the plant re-sends it.
 * VISION_POSITION_ESTIMATE: position finite, the variances used finite and >= 0.
 * HIL_STATE_QUATERNION and ODOMETRY (the truth): the float fields finite.
 * HIL_GPS: latitude within ±90°, longitude within ±180° (every other field is an integer).
@@ -26,12 +28,15 @@ from __future__ import annotations
 
 from autopilot.mavlink.hil_codec import FIELDS_BARO, FIELDS_MAG
 
-__all__ = ["MAX_SAMPLE_STEP_US", "RESTART_TIME_US", "sensor_ok", "step_ok", "fix_ok", "truth_ok",
-           "gps_ok", "odometry_ok", "esc_ok", "servo_ok", "MAX_RPM"]
+__all__ = ["MAX_SAMPLE_STEP_US", "CADENCE_WINDOW", "RESTART_TIME_US", "sensor_ok", "step_ok", "in_cadence",
+           "fix_ok", "truth_ok", "gps_ok", "odometry_ok", "esc_ok", "servo_ok", "MAX_RPM"]
 
 #: Largest forward step between two samples [µs]: 0.5 s, 50 IMU periods at 100 Hz (a plant at an
 #: IMU rate down to 2 Hz still steps within it; vehicle time + 1e9 µs does not).
 MAX_SAMPLE_STEP_US = 500_000
+#: A sample up to this many of the plant's steps ahead of the last is its next step (the plant
+#: steps one IMU period at a time; a rate that does not divide 1 s alternates by 1 µs).
+CADENCE_WINDOW = 1.5
 #: The time of the first sample after the plant's restart [µs] (sitl.link: the plant rebuilt).
 RESTART_TIME_US = 0
 #: Largest rotor speed an ESC_STATUS may report [rpm] (10x the Navig8's main-rotor limit).
@@ -56,6 +61,16 @@ def sensor_ok(t: tuple) -> bool:
         if s - s != 0.0:
             return False
     return True
+
+
+def in_cadence(t_us: int, last_us: int, step_us: int | None) -> bool:
+    """Is ``t_us`` the plant's next step after ``last_us``: ahead by at most
+    :data:`CADENCE_WINDOW` of its step ``step_us`` (None: not yet known, any forward step within
+    :data:`MAX_SAMPLE_STEP_US`)? A sample off this cadence (a jump ahead, or back, t = 0
+    included) while the samples flow is a step only once the plant re-sends it (design.md §6.3)."""
+    if step_us is None:
+        return last_us < t_us <= last_us + MAX_SAMPLE_STEP_US
+    return last_us < t_us <= last_us + int(CADENCE_WINDOW * step_us)
 
 
 def step_ok(t_us: int, last_us: int | None) -> str:

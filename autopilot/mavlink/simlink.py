@@ -159,6 +159,8 @@ class SimLink:
         self._truth_raw: tuple | None = None
         self.decode_truth = True
         self._last_time_us: int | None = None
+        self._step_us: int | None = None  # the plant's step, learnt from two samples in cadence
+        self._held_us: int | None = None  # an off-cadence sample waiting for the plant's re-send
         self._answered_time_us: int | None = None
         self._answer: bytes | None = None
         self._last_sensor_wall: float | None = None
@@ -175,6 +177,10 @@ class SimLink:
         self.resends = 0
         self.restarts = 0
         self.unsent_answers = 0
+        #: Off-cadence samples held (counted in rejected_samples too), and those the plant then
+        #: re-sent, taken as its clock (design.md §6.3).
+        self.held_samples = 0
+        self.resyncs = 0
 
     # --- properties -------------------------------------------------------------------------
     @property
@@ -365,13 +371,19 @@ class SimLink:
         self._fix = self._gps = self._esc = self._servo = None
         if esc is not None and (servo is None or servo[0] != esc[0]):
             esc = servo = None  # the two halves of one actuator sample, or none
-        verdict = sim_samples.step_ok(t, self._last_time_us) if sim_samples.sensor_ok(msg) else "bad"
+        last = self._last_time_us
+        verdict = sim_samples.step_ok(t, last) if sim_samples.sensor_ok(msg) else "bad"
+        if verdict in ("new", "restart") and src == self._pinned and last is not None:
+            verdict = self._cadence(t, last, verdict)
         if verdict == "bad" or src != self._pinned:  # never integrated, never answered (design.md §6.3)
             self.rejected_samples += 1
             if self.rejected_samples == 1:
                 self._report(f"simlink: HIL_SENSOR t = {t} us refused (non-finite field or time step out of "
-                             f"bounds after {self._last_time_us}); counted, not answered")
+                             f"bounds after {last}); counted, not answered")
             return None
+        if verdict == "new" and last is not None and self._held_us is None:
+            self._step_us = t - last  # the plant's step (a re-synchronised jump teaches nothing)
+        self._held_us = None
         self._last_sensor_wall = self._last_heard = self._clock()
         if verdict == "resend":
             self.resends += 1
@@ -387,6 +399,27 @@ class SimLink:
             self._answer = None
         self._last_time_us = t
         return SimStep(self.codec.decode_frame_raw(msg, fix, gps, self._truth, esc, servo), True, restarted)
+
+    def _cadence(self, t: int, last: int, verdict: str) -> str:
+        """``verdict`` ("new" or "restart", within the bounds) kept for a sample on the plant's
+        cadence; for one off it (a jump ahead, or t = 0) while samples flow: "bad" until the
+        plant re-sends that very time, which makes it the plant's clock (a resynchronisation;
+        the plant knows its own step, a glitch is not repeated). A lost link (a new or
+        restarted plant) takes it at once."""
+        if verdict == "new" and sim_samples.in_cadence(t, last, self._step_us):
+            return verdict
+        if self.link_lost():
+            self._step_us = None
+            return verdict
+        if self._held_us == t:
+            self.resyncs += 1
+            self._step_us = None  # learnt again from the next two samples
+            self._report(f"simlink: HIL_SENSOR t = {t} us re-sent by the plant after a jump from {last} us: "
+                         f"taken as its clock")
+            return verdict
+        self._held_us = t
+        self.held_samples += 1
+        return "bad"
 
     # --- sending ----------------------------------------------------------------------------
     def send_actuators(self, cmd: ActuatorCommand) -> None:

@@ -10,6 +10,7 @@ import time
 import pytest
 from e2e_util import PAIR_STALL_TIMEOUT_S, UdpPeer
 
+from autopilot.mavlink.framing import new_parser, pack
 from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, mavlink
 from gcs_scripts.client.vehicle import Vehicle
 
@@ -74,6 +75,45 @@ def test_a_hostile_hil_sensor_from_another_port_leaves_the_hover_alone(start_pai
     assert not any("Simulator" in t for t in v.statustexts[n0:]), v.statustexts[n0:]
     # the ground station is told, once: the foreign sender was dropped
     assert sum("Sim link: packets from" in t for t in v.statustexts[n0:]) == 1, v.statustexts[n0:]
+    assert pair.autopilot.popen.poll() is None and pair.sitl.popen.poll() is None
+    v.land()
+    v.wait_landed(timeout_s=60)
+    v.close()
+
+
+def _watch_hover(pair, v: Vehicle, n0: int, alt0: float, mode0) -> list[float]:
+    """WATCH_S vehicle seconds: alive, armed, same mode; the altitudes seen."""
+    t_end = v.clock.now() + WATCH_S
+    stall_at = time.monotonic() + PAIR_STALL_TIMEOUT_S
+    alts = []
+    while v.clock.now() < t_end:
+        assert time.monotonic() < stall_at, "vehicle time stopped: the plant stalled"
+        v.pump()
+        assert pair.autopilot.popen.poll() is None, "the autopilot died"
+        assert v.armed, f"disarmed after the glitch: {v.statustexts[n0:]}"
+        assert v.mode == mode0, f"mode {v.mode} after the glitch: {v.statustexts[n0:]}"
+        alts.append(relative_alt_m(v))
+    return alts
+
+
+@pytest.mark.parametrize("glitch", ["ahead_0.4s", "time_0"])
+def test_one_glitched_sample_from_the_plants_own_address_leaves_the_hover_intact(start_pair, glitch):
+    """One HIL_SENSOR 0.4 s ahead, or at t = 0, from the plant's own address and identity (through
+    the relay: a plant clock glitch, or anything between the processes). Was: every real sample
+    after it refused as behind, the lockstep plant waiting, the link lost and the vehicle disarmed
+    at 2 m. Now it is held until the plant re-sends it, which the plant never does (design.md §6.3)."""
+    pair = start_pair(relay=True)
+    v = pair.connect()
+    v.arm()
+    v.takeoff(HOVER_ALT_M)
+    v.wait_altitude(HOVER_ALT_M - 0.1, HOVER_ALT_M + 0.1, hold_s=2.0, timeout_s=30)
+    mode0, n0, alt0 = v.mode, len(v.statustexts), relative_alt_m(v)
+    t_us = vehicle_time_us(v)
+    msg = hil_sensor(t_us + 400_000 if glitch == "ahead_0.4s" else 0)
+    pair.relay.inject(pack(new_parser(1, 51), msg))  # the plant's sysid/compid, from its address
+    alts = _watch_hover(pair, v, n0, alt0, mode0)
+    assert max(abs(a - alt0) for a in alts) < ALT_TOL_M, (min(alts), max(alts), alt0)
+    assert not any("Simulator" in t for t in v.statustexts[n0:]), v.statustexts[n0:]
     assert pair.autopilot.popen.poll() is None and pair.sitl.popen.poll() is None
     v.land()
     v.wait_landed(timeout_s=60)

@@ -401,7 +401,9 @@ def test_simlink_reports_a_plant_restart_when_time_goes_back():
             send_step(t)
             step = link.poll(1.0)
             link.send_actuators(ActuatorCommand(t, 0, 0, 0, 0, 0, False))
-        send_step(0)
+        send_step(0)  # while samples flow, t = 0 is held until the plant re-sends it (design.md §6.3)
+        assert link.poll(0.2) is None and link.restarts == 0
+        send_step(0)  # the restarted plant's re-send of its unanswered first step
         step = link.poll(1.0)
         assert step.is_new and step.plant_restarted and link.restarts == 1
 

@@ -147,15 +147,52 @@ def test_a_sample_too_far_ahead_is_rejected_even_from_the_plant(dt_us):
         plant.step(link, 2 * STEP_US + dt_us)
         assert poll_step(link, 0.1) is None and plant.answers() == []
         assert link.rejected_samples == 1 and link.last_time_us == 2 * STEP_US
-        plant.step(link, 2 * STEP_US + MAX_SAMPLE_STEP_US)  # the bound itself is accepted
-        assert poll_step(link).is_new
+        # the bound itself is accepted once the plant confirms it (a jump off its cadence is held
+        # until the plant re-sends that time, design.md §6.3)
+        plant.step(link, 2 * STEP_US + MAX_SAMPLE_STEP_US)
+        assert poll_step(link, 0.1) is None
+        plant.step(link, 2 * STEP_US + MAX_SAMPLE_STEP_US)
+        assert poll_step(link).is_new and link.resyncs == 1
 
 
 def test_time_back_to_zero_from_the_pinned_plant_is_its_restart():
+    """While samples flow, t = 0 is the plant's restart once the plant re-sends it (a restarted
+    plant re-sends its unanswered first step after 0.5 s): one t = 0 alone is a glitch."""
     with pinned_link() as (link, plant, attacker):
         plant.step(link, 0)
+        assert poll_step(link, 0.1) is None and link.restarts == 0 and plant.answers() == []
+        plant.step(link, 0)
         step = poll_step(link)
-        assert step.is_new and step.plant_restarted and link.restarts == 1
+        assert step.is_new and step.plant_restarted and link.restarts == 1 and link.resyncs == 1
+
+
+@pytest.mark.parametrize("glitch_us", [0, 2 * STEP_US + 400_000, 2 * STEP_US + 2 * STEP_US])
+def test_one_sample_off_the_cadence_from_the_plant_is_held_and_the_plant_steps_on(glitch_us):
+    """A sample at t = 0 or up to 0.5 s ahead from the plant's own address (a clock glitch, or
+    anything between the processes), not re-sent: never stepped, never answered, no restart; the
+    plant's next step follows on its cadence (was: every real sample after it refused as behind,
+    or a restart)."""
+    with pinned_link() as (link, plant, attacker):
+        plant.step(link, glitch_us)
+        assert poll_step(link, 0.1) is None and plant.answers() == []
+        assert link.held_samples == 1 and link.last_time_us == 2 * STEP_US
+        for t in (3 * STEP_US, 4 * STEP_US, 5 * STEP_US):
+            plant.step(link, t)
+            step = poll_step(link)
+            assert step.is_new and not step.plant_restarted and step.frame.time_us == t
+            link.send_actuators(ActuatorCommand(t, 0.5, 0.0, 0.5, 0.0, 0.0, True))
+        assert plant.answers(3) == [3 * STEP_US, 4 * STEP_US, 5 * STEP_US]
+        assert link.restarts == 0 and link.resyncs == 0
+
+
+def test_a_restart_after_the_link_was_lost_is_taken_at_once():
+    now = [100.0]
+    with pinned_link(link_timeout_s=1.0, clock=lambda: now[0]) as (link, plant, attacker):
+        now[0] += 1.1
+        assert link.link_lost()
+        plant.step(link, 0)
+        step = poll_step(link)
+        assert step.is_new and step.plant_restarted and link.resyncs == 0
 
 
 def test_time_back_to_other_than_zero_is_rejected_even_from_the_plant():

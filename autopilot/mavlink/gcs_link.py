@@ -155,7 +155,9 @@ class GcsLink:
                 self.bad_packets += len(msgs) - len(good)
             if good and (peer.wire is not None or any(m._signed for m in good)):
                 # while signing, only a signed frame makes its sender a peer (design.md §6.3)
-                self.peers.heard(addr, peer, now)
+                # anything but HEARTBEAT / RADIO_STATUS shows a ground station (peers.py)
+                gs = any(m.get_msgId() not in _UNSIGNED_OK for m in good)
+                self.peers.heard(addr, peer, now, gs)
             for m in good:
                 out.append((m, addr))
         return out

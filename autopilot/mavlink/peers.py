@@ -8,7 +8,10 @@ of every broadcast, without limit:
 * a peer heard of for no packet for :data:`PEER_TIMEOUT_S` of wall time is forgotten (a
   ground station sends HEARTBEAT at 1 Hz: ten missed ones, as COM_DL_LOSS_T's default);
 * at most :data:`MAX_PEERS` peers are kept; a new one beyond that evicts the least recently
-  heard;
+  heard *heartbeat-only* peer: a peer that has shown it is a ground station (it sent anything
+  but HEARTBEAT / RADIO_STATUS: commands, parameter or mission traffic, setpoints) is evicted
+  only to make room for another such peer, so a crowd of heartbeat-only senders never pushes a
+  ground station out (a heartbeat-only newcomer to a table full of ground stations is not kept);
 * the link's configured remote (``--gcs`` / ``--api``, 14550 / 14540 by default) is a
   permanent destination, as in PX4: never expired, never evicted (nor counted in the bound).
 
@@ -44,7 +47,7 @@ class PeerTable:
         self.permanent = permanent
         self.max_peers = max_peers
         self.timeout_s = timeout_s
-        self._entries: OrderedDict = OrderedDict()  # addr -> (value, last heard [s wall])
+        self._entries: OrderedDict = OrderedDict()  # addr -> (value, last heard [s wall], ground station)
         self._permanent_entry: tuple | None = None
         self.evicted = 0
         self.expired = 0
@@ -57,18 +60,35 @@ class PeerTable:
             e = self._entries.get(addr)
         return None if e is None else e[0]
 
-    def heard(self, addr, value, now_s: float) -> None:
+    def heard(self, addr, value, now_s: float, ground_station: bool = False) -> None:
         """``addr`` sent a valid packet at ``now_s``: keep (or refresh) it as the most recent peer,
-        evicting the least recently heard one beyond the bound."""
+        evicting beyond the bound (module doc). ``ground_station``: the packet showed it is one
+        (remembered until the peer expires)."""
         if addr == self.permanent:
-            self._permanent_entry = (value, now_s)
+            self._permanent_entry = (value, now_s, True)
             return
         entries = self._entries
-        entries[addr] = (value, now_s)
+        old = entries.get(addr)
+        gs = ground_station or (old is not None and old[2])
+        entries[addr] = (value, now_s, gs)
         entries.move_to_end(addr)
-        while len(entries) > self.max_peers:
-            entries.popitem(last=False)
-            self.evicted += 1
+        if len(entries) > self.max_peers:
+            self._evict(addr, gs)
+
+    def _evict(self, newcomer, newcomer_gs: bool) -> None:
+        """Drop one peer: the least recently heard heartbeat-only one; else (all ground stations)
+        the newcomer if it is heartbeat-only, or the least recently heard ground station."""
+        entries = self._entries
+        victim = next((addr for addr, e in entries.items() if not e[2]), None)
+        if victim is None:
+            victim = next(iter(entries)) if newcomer_gs else newcomer
+        del entries[victim]
+        self.evicted += 1
+
+    def is_ground_station(self, addr) -> bool:
+        """Has ``addr`` shown it is a ground station (module doc)?"""
+        e = self._permanent_entry if addr == self.permanent else self._entries.get(addr)
+        return e is not None and e[2]
 
     def expire(self, now_s: float) -> None:
         """Forget the peers not heard of for ``timeout_s`` (the oldest first: stops at the first
@@ -76,7 +96,7 @@ class PeerTable:
         entries = self._entries
         limit = now_s - self.timeout_s
         while entries:
-            addr, (_, last) = next(iter(entries.items()))
+            addr, (_, last, _) = next(iter(entries.items()))
             if last > limit:
                 return
             del entries[addr]

@@ -4,6 +4,8 @@
   at real time within 0.8 of real time, measured beside a flood of same-value sets (which never
   wrote the file); the port answers a parameter read within 1 s after the flood, and the values
   file holds the last value echoed.
+* A ground station on an ephemeral port keeps its telemetry while 64 heartbeat-only ports come
+  and go (about 190 HEARTBEAT/s): it has sent parameter traffic, so they never evict it.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ import threading
 import time
 
 import yaml
+from e2e_util import UdpPeer
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_scripts.client.vehicle import connect
 from gcs_scripts.flight.launch import SitlPair
+from gcs_scripts.flight.processes import free_udp_port
 
 FLOOD_S = 4.0
 FLOOD_RATE = 4000.0  # PARAM_SET per second (the link reads 64 datagrams per loop iteration)
@@ -98,3 +102,58 @@ def test_a_param_set_flood_keeps_the_vehicle_clock_and_the_port_answers_after_it
         on_disk = yaml.safe_load(pair.params_path.read_text()) or {}
         assert on_disk.get("MIS_TAKEOFF_ALT") in (2.0, 3.0)
         assert re.search(r"Traceback", pair.autopilot.stderr) is None
+
+
+def _count(peer: UdpPeer, seconds: float, hb, api, during=None) -> dict[str, int]:
+    """Messages of each type the ground station ``peer`` receives in ``seconds`` of wall time
+    (it sends its HEARTBEAT at 1 Hz; ``during`` is called every 0.05 s)."""
+    counts: dict[str, int] = {}
+    t_end = time.monotonic() + seconds
+    next_hb = 0.0
+    while (now := time.monotonic()) < t_end:
+        if now >= next_hb:
+            peer.send(hb, api)
+            next_hb = now + 1.0
+        if during is not None:
+            during()
+        got = peer.recv(0.05)
+        while got is not None:
+            kind = got[0].get_type()
+            counts[kind] = counts.get(kind, 0) + 1
+            got = peer.recv(0.0)
+    return counts
+
+
+def test_a_ground_station_keeps_its_telemetry_while_64_heartbeat_ports_come_and_go(start_pair):
+    api = ("127.0.0.1", free_udp_port())
+    pair = start_pair(autopilot_args=["--api-bind", str(api[1])])
+    pair.connect().close()  # the pair stepping, pre-arm checks healthy
+    hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    crowd_enc = mavlink.MAVLink(None, srcSystem=201, srcComponent=190)
+    crowd_hb = hb.pack(crowd_enc)
+    crowd: list[socket.socket] = []
+    state = {"next": 0.0}
+
+    def churn():
+        """64 ports, each a HEARTBEAT about 3 times a second, replaced by new ports every second."""
+        now = time.monotonic()
+        if now >= state["next"]:
+            state["next"] = now + 1.0
+            for s in crowd:
+                s.close()
+            crowd[:] = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(64)]
+        for s in crowd[int(now * 20) % 4::4]:   # a quarter of them every 0.05 s
+            s.sendto(crowd_hb, api)
+
+    with UdpPeer(sysid=255, compid=190) as gcs:
+        gcs.send(mavlink.MAVLink_param_request_read_message(1, 1, b"MPC_LAND_SPEED", -1), api)
+        gcs.wait_for("PARAM_VALUE", 5.0)
+        before = _count(gcs, 2.0, hb, api)
+        try:
+            during = _count(gcs, 4.0, hb, api, churn)
+        finally:
+            for s in crowd:
+                s.close()
+    rate = {k: (before.get(k, 0) / 2.0, during.get(k, 0) / 4.0) for k in ("HEARTBEAT", "ATTITUDE")}
+    print(f"per wall second, before / during the crowd: {rate}")
+    assert rate["HEARTBEAT"][1] > 0 and rate["ATTITUDE"][1] >= 0.5 * rate["ATTITUDE"][0], rate

@@ -116,3 +116,44 @@ def test_many_one_heartbeat_peers_leave_the_table_at_its_bound(link):
     finally:
         for s in socks:
             s.close()
+
+
+def test_a_ground_station_is_not_evicted_by_heartbeat_only_peers():
+    """A peer that sent ground-station traffic stays while heartbeat-only peers come and go
+    (design.md §6.3); only another ground station may take its place."""
+    t = PeerTable(REMOTE, max_peers=4, timeout_s=60.0)
+    t.heard(_addr(1), "qgc", 0.0, ground_station=True)
+    t.heard(_addr(1), "qgc", 0.5)                    # its heartbeats keep the flag
+    for k in range(10):                              # 64 ports, again and again, all more recent
+        for i in range(100, 164):
+            t.heard(_addr(i), i, 1.0 + k + i * 1e-3)
+    assert t.get(_addr(1)) == "qgc" and t.is_ground_station(_addr(1)) and len(t) == 4
+    for i in range(2, 5):                            # a table of ground stations only
+        t.heard(_addr(i), i, 20.0, ground_station=True)
+    t.heard(_addr(200), 200, 21.0)                   # a heartbeat-only newcomer is not kept
+    assert t.get(_addr(200)) is None and sorted(t) == [_addr(i) for i in range(1, 5)]
+    t.heard(_addr(5), 5, 22.0, ground_station=True)  # another ground station evicts the oldest one
+    assert t.get(_addr(1)) is None and t.get(_addr(5)) == 5
+    t.expire(1e6)                                    # and a ground station still expires
+    assert len(t) == 0
+
+
+def test_a_link_keeps_a_ground_station_among_a_crowd_of_heartbeat_ports(link):
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    crowd = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(64)]
+    enc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    try:
+        gcs.sendto(_heartbeat(255) + mavlink.MAVLink_param_request_read_message(
+            1, 1, b"MPC_LAND_SPEED", -1).pack(enc), ("127.0.0.1", link.port))
+        assert len(_wait_queued(link, 2)) == 2
+        for _ in range(3):
+            for s in crowd:
+                s.sendto(_heartbeat(200), ("127.0.0.1", link.port))
+            _wait_queued(link, len(crowd))
+        me = ("127.0.0.1", gcs.getsockname()[1])
+        assert me in link.peers and me in link.destinations() and len(link.peers) == MAX_PEERS
+    finally:
+        gcs.close()
+        for s in crowd:
+            s.close()

@@ -10,7 +10,8 @@ deterministic per seed) from several source sockets:
 
 Every ``--probe-every`` packets a health probe asks for a parameter (PARAM_REQUEST_READ) and
 waits up to 1 s of wall time for its PARAM_VALUE; after each port every parameter is read back.
-Counted per port and written to ``bench/results/fuzz.json``:
+Each probe's wall-clock latency is recorded (``latency_ms``: median, p99, max per port; an
+unanswered probe counts as 1 s). Counted per port and written to ``bench/results/fuzz.json``:
 
 * ``crashes``: the autopilot or the plant process ended;
 * ``hangs``: probes not answered within 1 s;
@@ -18,6 +19,12 @@ Counted per port and written to ``bench/results/fuzz.json``:
   mode change nobody asked for (the fuzzer leaves out the commands and messages that change
   them when valid: ``fuzzgen.STATE_COMMANDS``, SET_MODE, SETUP_SIGNING), and, on the HIL port, the hovering
   vehicle off its hold by more than 0.3 m.
+
+``--repeat N`` runs the whole sweep N times (the JSON keeps each run and, under ``ports``, the
+worst of them per port); ``--load N`` runs N CPU-hog processes beside it (busy loops the bench
+starts and stops, each ending by itself after the bench's bound), standing for a loaded CI
+machine. One run of the defaults takes about 2 minutes (three ports of 20 s of fuzz plus the
+start of a pair and the hover each); the machine's load average is recorded before and after.
 
 ``--flight`` adds the paper flight (150 s path, paper wind, EKF) over the API link with the
 GCS port fuzzed throughout: it must finish and beat paper Table 4 (``flight`` in the JSON).
@@ -28,7 +35,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import socket
+import statistics
+import subprocess
 import sys
 import threading
 import time
@@ -89,16 +99,17 @@ class Probe:
                 return found
         return []
 
-    def ask(self, name: str = "MIS_TAKEOFF_ALT") -> bool:
-        """Is a PARAM_REQUEST_READ answered within PROBE_TIMEOUT_S?"""
+    def ask(self, name: str = "MIS_TAKEOFF_ALT") -> float | None:
+        """Seconds until a PARAM_REQUEST_READ is answered, or None if not within PROBE_TIMEOUT_S."""
         self.sock.sendto(self.enc.heartbeat_encode(6, 8, 0, 0, 4, 3).pack(self.enc), self.addr)
         req = self.enc.param_request_read_encode(1, 1, name.encode(), -1)
+        t0 = time.monotonic()
         self.sock.sendto(req.pack(self.enc), self.addr)
-        deadline = time.monotonic() + PROBE_TIMEOUT_S
+        deadline = t0 + PROBE_TIMEOUT_S
         while time.monotonic() < deadline:
             if any(m.param_id == name for m in self._drain("PARAM_VALUE", deadline)):
-                return True
-        return False
+                return time.monotonic() - t0
+        return None
 
     def read_all(self, n_expected: int, timeout_s: float = 10.0) -> dict[str, float]:
         self.sock.sendto(self.enc.param_request_list_encode(1, 1).pack(self.enc), self.addr)
@@ -149,6 +160,7 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
         socks.append(s)
     state0 = probe.state()
     report = {"packets": 0, "crashes": 0, "hangs": 0, "bad_states": 0, "bad_details": []}
+    latencies: list[float] = []  # per probe [s]; an unanswered one counts as PROBE_TIMEOUT_S
     t0 = time.monotonic()
     try:
         for k in range(packets):
@@ -165,12 +177,15 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
                 if not (pair.autopilot.alive() and pair.sitl.alive()):
                     report["crashes"] += 1
                     break
-                if not probe.ask():
+                answered_s = probe.ask()
+                if answered_s is None:
                     report["hangs"] += 1
+                latencies.append(PROBE_TIMEOUT_S if answered_s is None else answered_s)
     finally:
         for s in socks:
             s.close()
     report["seconds"] = round(time.monotonic() - t0, 1)
+    report["latency_ms"] = latency_summary(latencies)
     alive = pair.autopilot.alive() and pair.sitl.alive()
     if not alive and report["crashes"] == 0:
         report["crashes"] += 1
@@ -190,6 +205,31 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
                 report["bad_states"] += 1
                 report["bad_details"].append(f"off the hover hold by {off} m")
     return report
+
+
+def latency_summary(latencies_s: list[float]) -> dict:
+    """``latency_ms``: the probes' median, p99 (nearest rank) and max [ms], and their number."""
+    if not latencies_s:
+        return {"probes": 0, "median": None, "p99": None, "max": None}
+    xs = sorted(latencies_s)
+    p99 = xs[min(len(xs) - 1, math.ceil(0.99 * len(xs)) - 1)]
+    return {"probes": len(xs), "median": round(1e3 * statistics.median(xs), 2),
+            "p99": round(1e3 * p99, 2), "max": round(1e3 * xs[-1], 2)}
+
+
+class CpuLoad:
+    """``n`` CPU-hog processes (a busy loop each, standing for a loaded CI machine), started and
+    stopped by this bench; each also ends by itself after ``max_s``, so none can outlive it."""
+
+    def __init__(self, n: int, max_s: float):
+        code = f"import time\nend = time.monotonic() + {max_s!r}\nwhile time.monotonic() < end:\n    pass\n"
+        self.procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(n)]
+
+    def stop(self) -> None:
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
 
 
 #: Names that are no parameter (a valid PARAM_SET changes a flight legitimately: the fuzzed flight
@@ -242,19 +282,9 @@ def fly_under_fuzz(args, out_dir: Path) -> dict:
             "beats_table4": all(rmse[k] < PAPER_TABLE4_RMSE[k] for k in PAPER_TABLE4_RMSE)}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--packets", type=int, default=100_000, help="datagrams per port (default 100000)")
-    ap.add_argument("--ports", default="gcs,api,hil", help="which ports, comma-separated")
-    ap.add_argument("--probe-every", type=int, default=1000)
-    ap.add_argument("--rate", type=float, default=5000.0, help="datagrams per second (default 5000)")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=OUT)
-    ap.add_argument("--flight", action="store_true",
-                    help="also fly the 150 s paper path while the GCS port is fuzzed")
-    args = ap.parse_args(argv)
-    specs = load_schema()
-    result = {"packets_per_port": args.packets, "seed": args.seed, "ports": {}}
+def fuzz_ports(args, specs) -> dict[str, dict]:
+    """One run: each port of ``args.ports`` fuzzed on a fresh pair; the report per port."""
+    ports: dict[str, dict] = {}
     for i, name in enumerate(args.ports.split(",")):
         name = name.strip()
         # a fresh pair for each port: what one port's fuzz left cannot spill into the next
@@ -285,15 +315,74 @@ def main(argv=None) -> int:
                             rate=args.rate, hold=hold)
             probe.close()
         print(f"  {name}: {rep}", flush=True)
-        result["ports"][name] = rep
-    if args.flight:
-        print("flying the paper path while the GCS port is fuzzed ...", flush=True)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        result["flight"] = fly_under_fuzz(args, args.out.parent)
-        print(f"  flight: {result['flight']}", flush=True)
+        ports[name] = rep
+    return ports
+
+
+def worst_of(runs: list[dict[str, dict]]) -> dict[str, dict]:
+    """Per port, the worst of the runs: the largest counts and latencies (and the runs' details)."""
+    out: dict[str, dict] = {}
+    for run in runs:
+        for name, rep in run.items():
+            w = out.setdefault(name, {"runs": 0, "packets": 0, "crashes": 0, "hangs": 0, "bad_states": 0,
+                                      "bad_details": [], "latency_ms": {}})
+            w["runs"] += 1
+            w["packets"] = max(w["packets"], rep["packets"])
+            for k in ("crashes", "hangs", "bad_states"):
+                w[k] = max(w[k], rep[k])
+            w["bad_details"] += rep["bad_details"]
+            for k, v in rep["latency_ms"].items():
+                if v is not None and (w["latency_ms"].get(k) is None or v > w["latency_ms"][k]):
+                    w["latency_ms"][k] = v
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--packets", type=int, default=100_000, help="datagrams per port (default 100000)")
+    ap.add_argument("--ports", default="gcs,api,hil", help="which ports, comma-separated")
+    ap.add_argument("--probe-every", type=int, default=1000)
+    ap.add_argument("--rate", type=float, default=5000.0, help="datagrams per second (default 5000)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=1, help="runs in a row (the JSON has each and the worst)")
+    ap.add_argument("--load", type=int, default=0,
+                    help="CPU-hog processes to run beside the bench (a loaded CI machine)")
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--flight", action="store_true",
+                    help="also fly the 150 s paper path while the GCS port is fuzzed")
+    args = ap.parse_args(argv)
+    if args.repeat < 1 or args.load < 0:
+        ap.error("--repeat must be >= 1 and --load >= 0")
+    specs = load_schema()
+    result = {"packets_per_port": args.packets, "seed": args.seed, "repeat": args.repeat, "load": args.load,
+              "loadavg_before": [round(x, 2) for x in os.getloadavg()], "runs": [], "ports": {}}
+    # bounded: every hog ends by itself well after the bench could (a port takes about
+    # packets / rate + 30 s; the flight 150 s of vehicle time)
+    n_ports = len(args.ports.split(","))
+    hog_s = args.repeat * n_ports * (args.packets / args.rate + 120.0) + (300.0 if args.flight else 0.0)
+    load = CpuLoad(args.load, hog_s)
+    t0 = time.monotonic()
+    try:
+        for k in range(args.repeat):
+            if args.repeat > 1:
+                print(f"run {k + 1} of {args.repeat}", flush=True)
+            result["runs"].append(fuzz_ports(args, specs))
+        result["ports"] = worst_of(result["runs"])
+        if args.flight:
+            print("flying the paper path while the GCS port is fuzzed ...", flush=True)
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            result["flight"] = fly_under_fuzz(args, args.out.parent)
+            print(f"  flight: {result['flight']}", flush=True)
+    finally:
+        load.stop()
+    result["seconds"] = round(time.monotonic() - t0, 1)
+    result["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    for name, w in result["ports"].items():
+        print(f"worst of {w['runs']} run(s), {name}: crashes {w['crashes']}, hangs {w['hangs']}, "
+              f"bad states {w['bad_states']}, probe latency ms {w['latency_ms']}")
+    print(f"wrote {args.out} ({result['seconds']} s)")
     bad = sum(r["crashes"] + r["hangs"] + r["bad_states"] for r in result["ports"].values())
     if args.flight and not result["flight"]["beats_table4"]:
         bad += 1

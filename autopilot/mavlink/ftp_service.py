@@ -24,8 +24,10 @@ sequence number is received"): a request identical to the client's previous one 
 reply again, not a second execution, except a burst, which is re-sent (reading is idempotent).
 
 Bounds (hostile input, design.md §6.3): at most :data:`SESSIONS_MAX` open sessions over all
-clients (NAK NoSessionsAvailable beyond; sessions idle for :data:`SESSION_IDLE_S` wall seconds
-are closed first), the last reply kept for at most :data:`CLIENTS_MAX` clients, one burst at
+clients and :data:`SESSIONS_PER_PEER` per peer address (NAK NoSessionsAvailable beyond;
+sessions idle for :data:`SESSION_IDLE_S` wall seconds are closed first, and, when another
+peer needs the room, those idle for :data:`CONTESTED_IDLE_S`: one client never locks another
+out for more than that), the last reply kept for at most :data:`CLIENTS_MAX` clients, one burst at
 most :data:`BURST_PACKETS` replies, offsets and sizes taken from their wire types and compared,
 never used to allocate. A client is (address, system id, component id); replies go to it only,
 ``target_system/component`` set to its ids. Ticks on the wall clock (a transfer's timeouts are
@@ -45,10 +47,14 @@ from autopilot.params import packed
 from autopilot.params.store import ParamStore
 
 __all__ = ["FtpService", "ftp_files", "PARAM_FILE", "SESSIONS_MAX", "SESSION_IDLE_S", "CLIENTS_MAX",
-           "BURST_PACKETS"]
+           "BURST_PACKETS", "SESSIONS_PER_PEER", "CONTESTED_IDLE_S"]
 
 SESSIONS_MAX = 4
 SESSION_IDLE_S = 30.0
+#: Sessions one peer address may hold (QGroundControl and MAVProxy use one at a time).
+SESSIONS_PER_PEER = 2
+#: Idle time after which another peer's session is closed when a new one needs its room [s wall].
+CONTESTED_IDLE_S = 3.0
 CLIENTS_MAX = 16
 #: Replies per BurstReadFile request: 16 × 239 bytes, 3.8 kB, about three full UDP datagrams.
 BURST_PACKETS = 16
@@ -150,6 +156,11 @@ class FtpService:
         key = (client, req.session)
         if key not in self.sessions:
             self._expire(now_us)
+            peer = client[0]
+            if sum(k[0][0] == peer for k in self.sessions) >= SESSIONS_PER_PEER:
+                return _nak(req, Err.NO_SESSIONS_AVAILABLE)
+            if len(self.sessions) >= SESSIONS_MAX:
+                self._reclaim(peer, now_us)
             if len(self.sessions) >= SESSIONS_MAX:
                 return _nak(req, Err.NO_SESSIONS_AVAILABLE)
         self.sessions[key] = _Session(data, now_us)  # re-opening a session replaces its file
@@ -203,6 +214,15 @@ class FtpService:
                 break
             body += item
         return reply_payload(req, Op.ACK, body)
+
+    def _reclaim(self, peer, now_us: int) -> None:
+        """Room for ``peer``: close the least recently used session of another peer idle for
+        CONTESTED_IDLE_S."""
+        idle_us = int(CONTESTED_IDLE_S * 1e6)
+        others = [(s.last_us, k) for k, s in self.sessions.items()
+                  if k[0][0] != peer and now_us - s.last_us > idle_us]
+        if others:
+            del self.sessions[min(others)[1]]
 
     def _expire(self, now_us: int) -> None:
         idle_us = int(SESSION_IDLE_S * 1e6)

@@ -13,7 +13,12 @@ Operations, as the spec defines them (the vehicle is the server):
   of the final item after the upload completed gets the ACCEPTED ack again (our ack was lost).
   MISSION_COUNT = 0 clears the plan. A count above the store's limit gets MAV_MISSION_NO_SPACE.
   One upload per plan at a time: a second peer's MISSION_COUNT for a plan that another peer is
-  uploading gets MAV_MISSION_DENIED (a new MISSION_COUNT from the same peer restarts its upload).
+  uploading gets MAV_MISSION_DENIED (a new MISSION_COUNT from the same peer restarts its upload)
+  while that upload progresses: an item accepted within :data:`UPLOAD_STALL_US`, and younger
+  than :data:`UPLOAD_HOLD_US` plus :data:`UPLOAD_ITEM_US` per item (a restart by its own peer
+  does not make it younger). Else the held upload is cancelled (MISSION_ACK
+  MAV_MISSION_OPERATION_CANCELLED to its peer, a STATUSTEXT) and the new one starts, so one peer
+  never locks another out for more than a few seconds.
   A MISSION_ACK from the GCS during its upload cancels it.
 * Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT(i) -> MISSION_ITEM_INT(i)
   ... -> MISSION_ACK (from the GCS). Items come from a snapshot taken at MISSION_COUNT, so a
@@ -67,6 +72,11 @@ M = mavlink
 DEFAULT_TIMEOUT_US = 1_500_000  # mavlink.io mission protocol, "Timeouts and Retries"
 ITEM_TIMEOUT_US = 250_000  # ditto, waiting for mission items
 MAX_RETRIES = 5  # ditto
+#: A held upload blocks another peer's only while it progressed within this [µs] ...
+UPLOAD_STALL_US = 2_000_000
+#: ... and is younger than this plus UPLOAD_ITEM_US per item [µs].
+UPLOAD_HOLD_US = 3_000_000
+UPLOAD_ITEM_US = 50_000
 MISSION_CURRENT_PERIOD_US = 1_000_000  # MISSION_CURRENT "should be streamed all the time (nominally at 1Hz)"
 UINT16_MAX = 65535
 STATUSTEXT_LEN = 50
@@ -80,6 +90,13 @@ class _Upload:
     deadline_us: int
     items: list[MissionItem] = field(default_factory=list)
     retries: int = 0
+    since_us: int = 0     # when this peer's hold on the plan began
+    progress_us: int = 0  # the last item accepted (or the start)
+
+    def blocks(self, now_us: int) -> bool:
+        """Does this upload still hold its plan against another peer (module doc)?"""
+        return (now_us - self.progress_us <= UPLOAD_STALL_US
+                and now_us - self.since_us <= UPLOAD_HOLD_US + UPLOAD_ITEM_US * self.count)
 
 
 @dataclass
@@ -196,9 +213,20 @@ class MissionService:
     def _on_count(self, msg, peer, now_us) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = msg.mission_type
-        self._uploads.pop(peer, None)
+        mine = self._uploads.pop(peer, None)
+        again = mine is not None and mine.mission_type == mtype  # a restart by the holder: no progress
+        since_us, progress_us = (mine.since_us, mine.progress_us) if again else (now_us, now_us)
         self._completed.pop(peer, None)
-        busy = any(up.mission_type == mtype for p, up in self._uploads.items() if p != peer)
+        busy = False
+        for p, up in list(self._uploads.items()):
+            if p == peer or up.mission_type != mtype:
+                continue
+            if up.blocks(now_us):
+                busy = True
+            else:  # stalled or too long: it no longer locks others out
+                del self._uploads[p]
+                self._ack(p, up.src, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+                self._statustext("Mission upload stalled, cancelled for another ground station")
         if mtype not in SUPPORTED_MISSION_TYPES:
             self._ack(peer, src, M.MAV_MISSION_UNSUPPORTED, mtype)
         elif busy:
@@ -209,7 +237,8 @@ class MissionService:
         elif msg.count == 0:
             self._install(peer, src, mtype, [])
         else:
-            up = _Upload(mission_type=mtype, count=msg.count, src=src, deadline_us=now_us)
+            up = _Upload(mission_type=mtype, count=msg.count, src=src, deadline_us=now_us, since_us=since_us,
+                         progress_us=progress_us)
             self._uploads[peer] = up
             self._request(peer, up, now_us)
 
@@ -241,6 +270,7 @@ class MissionService:
             return
         up.items.append(item)
         up.retries = 0
+        up.progress_us = now_us
         if len(up.items) == up.count:
             del self._uploads[peer]
             self._install(peer, up.src, up.mission_type, up.items)

@@ -13,7 +13,13 @@ from vehicle_sim import SYSID, wire
 from autopilot.mavlink import ftp_service
 from autopilot.mavlink.ftp_files import FileTree, ftp_crc32
 from autopilot.mavlink.ftp_protocol import MAX_DATA, Err, Op, parse
-from autopilot.mavlink.ftp_service import BURST_PACKETS, SESSIONS_MAX, FtpService
+from autopilot.mavlink.ftp_service import (
+    BURST_PACKETS,
+    CONTESTED_IDLE_S,
+    SESSIONS_MAX,
+    SESSIONS_PER_PEER,
+    FtpService,
+)
 from autopilot.mavlink.service import Outbox, mavlink
 
 BIG = bytes(range(256)) * 20  # 5120 bytes: several bursts
@@ -209,3 +215,27 @@ def test_any_request_sequence_gets_bounded_well_formed_replies(reqs):
             assert r.opcode in (Op.ACK, Op.NAK) and r.req_opcode == opcode and r.session == session
             assert len(r.data) <= MAX_DATA and (r.opcode == Op.ACK or len(r.data) == 1)
         assert len(svc.sessions) <= SESSIONS_MAX and len(svc._last) <= ftp_service.CLIENTS_MAX
+
+
+def _open_at(svc, peer, session: int, now_us: int, seq: int = 0):
+    payload = header(seq, session, Op.OPEN_FILE_RO, 7, 0, b"big.bin")
+    msg = mavlink.MAVLink_file_transfer_protocol_message(0, SYSID, 1, payload)
+    assert svc.handle(wire(msg), peer, now_us)
+    (_, reply), = svc.outbox.drain()
+    return parse(reply.payload)
+
+
+def test_one_peer_cannot_hold_every_session_and_another_is_locked_out_seconds_at_most(svc):
+    """design.md §6.3: at most SESSIONS_PER_PEER per peer address; when the server is full,
+    another peer's session idle for CONTESTED_IDLE_S is closed for a newcomer."""
+    hog1, hog2, qgc = ("127.0.0.1", 1), ("127.0.0.1", 2), ("127.0.0.1", 3)
+    assert SESSIONS_PER_PEER < SESSIONS_MAX
+    for s in range(SESSIONS_PER_PEER):
+        assert _open_at(svc, hog1, s, 0).opcode == Op.ACK
+    assert nak(_open_at(svc, hog1, 9, 0), Err.NO_SESSIONS_AVAILABLE)   # its own bound
+    for s in range(SESSIONS_MAX - SESSIONS_PER_PEER):
+        assert _open_at(svc, hog2, s, 0).opcode == Op.ACK
+    assert nak(_open_at(svc, qgc, 0, 1_000_000), Err.NO_SESSIONS_AVAILABLE)  # all busy a moment ago
+    later = int((CONTESTED_IDLE_S + 0.1) * 1e6)
+    assert _open_at(svc, qgc, 0, later, seq=1).opcode == Op.ACK            # an idle one is reclaimed
+    assert len(svc.sessions) == SESSIONS_MAX

@@ -445,3 +445,40 @@ def test_on_change_is_called_after_upload_and_clear():
     upload(svc, five_item_mission())
     svc.handle(wire(M.MAVLink_mission_clear_all_message(SYSID, COMPID, M.MAV_MISSION_TYPE_ALL)), GCS, 0)
     assert seen == [MT, M.MAV_MISSION_TYPE_ALL]
+
+
+def test_an_upload_held_open_by_one_peer_locks_another_out_for_a_few_seconds_at_most(svc):
+    """A peer that re-sends MISSION_COUNT and never an item (or stalls) holds the plan only
+    while it progresses (design.md §6.3): after UPLOAD_STALL_US another peer's upload proceeds
+    and the holder is told its upload was cancelled."""
+    from autopilot.mavlink.mission_service import UPLOAD_STALL_US
+    a = five_item_mission()
+    count = wire(M.MAVLink_mission_count_message(SYSID, COMPID, 20, MT))
+    t = 0
+    svc.handle(count, GCS, t)
+    out(svc, GCS)
+    while t < UPLOAD_STALL_US - 500_000:       # the holder restarts its upload every 0.5 s
+        t += 500_000
+        svc.handle(count, GCS, t)
+        svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, len(a), MT)), API, t)
+        assert of(out(svc, API), "MISSION_ACK")[-1].type == M.MAV_MISSION_DENIED
+        out(svc, GCS)
+    t += UPLOAD_STALL_US                        # no item came within the stall time
+    svc.handle(count, GCS, t - 1)               # a restart by the holder is no progress
+    out(svc, GCS)
+    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, len(a), MT)), API, t)
+    sent = [(p, wire(m)) for p, m in svc.outbox.drain()]
+    assert [m.type for p, m in sent if p == GCS and m.get_type() == "MISSION_ACK"] == [
+        M.MAV_MISSION_OPERATION_CANCELLED]     # the holder is told
+    assert [m.seq for p, m in sent if p == API and m.get_type() == "MISSION_REQUEST_INT"] == [0]
+    assert upload(svc, a, peer=API, now_us=t).type == M.MAV_MISSION_ACCEPTED
+    assert strip_current(download(svc, peer=API)) == a
+
+
+def test_a_progressing_upload_is_not_taken_over(svc):
+    a = five_item_mission()
+    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, len(a), MT)), GCS, 0)
+    for i, it in enumerate(a[:-1]):             # an item every 0.5 s: progress
+        svc.handle(wire(it.to_msg(SYSID, COMPID)), GCS, (i + 1) * 500_000)
+    svc.handle(wire(M.MAVLink_mission_count_message(SYSID, COMPID, 2, MT)), API, 2_600_000)
+    assert of(out(svc, API), "MISSION_ACK")[-1].type == M.MAV_MISSION_DENIED

@@ -145,6 +145,7 @@ class Autopilot(Lockstep):
         )
         # flying on the estimate, the truth is decoded only when telemetry forwards it
         self.sim.decode_truth = cfg.feedback == "truth"
+        self.params.on_change(self._apply_param)
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
         self.links = [self.gcs, self.api]
@@ -165,6 +166,12 @@ class Autopilot(Lockstep):
         print(text, file=sys.stderr, flush=True)
         for m in statustext(f"Sim link: {text.removeprefix('simlink: ')}", mavlink.MAV_SEVERITY_WARNING):
             self.outbox.send(m)
+
+    def _apply_param(self, name: str, value: float) -> None:
+        """What the process shell itself reads of the parameters, applied when set (design.md
+        §6.2): COM_SIM_LOSS_T (unless ``--sim-timeout`` overrides it)."""
+        if name == "COM_SIM_LOSS_T" and self.cfg.sim_timeout_s is None:
+            self.sim.link_timeout_s = self._sim_loss_wall_s(self.cfg)
 
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout

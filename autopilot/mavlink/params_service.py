@@ -14,7 +14,9 @@ Serves the :class:`autopilot.params.ParamStore` to ground stations:
   coalesced writer (:mod:`autopilot.params.writer`) the echo of a change goes out once the
   values file holds it (a later tick), so an echoed value survives a ``kill -9``. A refused value
   (non-finite, out of range, not a whole number for an integer parameter, or an
-  unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why.
+  unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why. A change
+  of a parameter that applies only after a restart (``reboot_required`` in its schema) gets a
+  ``STATUSTEXT`` (severity WARNING) saying so.
 
 Unknown names (decision, per the spec): there is no value to put in a ``PARAM_VALUE``, so none
 is sent (the spec's older behaviour, also PX4's: ignore the request), but a ``STATUSTEXT``
@@ -202,6 +204,9 @@ class ParamService:
                 self._send_param_error(name, -1, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
         if not self._announced:  # unchanged (refused, or the same value): echo the stored value
             self.outbox.send(param_value_msg(self.store, index))
+        elif self.store.specs[name].reboot:  # stored, but read only at start (design.md §6.2)
+            self.outbox.send(_statustext(f"{name} set: applies after a restart",
+                                         mavlink.MAV_SEVERITY_WARNING))
         self._announced = False
 
     def _on_store_change(self, name: str, value: float) -> None:

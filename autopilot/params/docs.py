@@ -29,6 +29,8 @@ def _row(s: ParamSpec) -> str:
         desc += " (" + ", ".join(f"{k}: {v}" for k, v in s.values) + ")"
     if s.check_expr:
         desc += f" Must hold: `{s.check_expr}` (LOOP_HZ: the control loop rate)."
+    if s.reboot:
+        desc += " Applies after a restart."
     return f"| `{s.name}` | {_fmt(s.default)} | {_fmt(s.min)} … {_fmt(s.max)} | {s.unit} | {desc} |"
 
 

@@ -7,7 +7,8 @@ REAL32 on the wire, integer-like ones included, so the type matches what PARAM_V
 ``shortDesc`` (the description's first sentence), ``longDesc`` (the whole description),
 ``units`` (none for the schema's ``-``, ``enum``, ``bool``), ``default``, ``min``, ``max``,
 ``decimalPlaces`` (0 for integer-like parameters),
-``group`` (the schema file's group), ``category`` ("Standard") and, for enums, ``values``
+``group`` (the schema file's group), ``category`` ("Standard"), ``rebootRequired`` for a
+parameter that applies only after a restart, and, for enums, ``values``
 (value and meaning). It is served over MAVLink FTP and announced through the general metadata
 file (:mod:`autopilot.mavlink.component_metadata`). The file is a pure function of the schema,
 so its CRC is fixed for a build: ground stations cache it by that CRC.
@@ -47,6 +48,8 @@ def _entry(s: ParamSpec) -> dict:
          "default": _number(s.default),
          "min": _number(s.min), "max": _number(s.max), "decimalPlaces": 0 if s.type == "int" else 3,
          "group": s.group, "category": "Standard"}
+    if s.reboot:
+        e["rebootRequired"] = True  # QGroundControl's FactMetaData key: applies after a restart
     if s.values:
         e["values"] = [{"value": int(v), "description": str(d)} for v, d in s.values]
     return e

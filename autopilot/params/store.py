@@ -18,7 +18,12 @@ and the quantities only the running process knows (``LOOP_HZ``, the control loop
         ...
         check: NI_FILT_HZ < 0.5 * LOOP_HZ  # a low-pass cut-off below the loop's Nyquist rate
 
-It is checked on every set and on load, wherever the store knows every name it uses (a store
+A parameter read only when the autopilot starts (or, for the estimator's, when it initialises:
+at start and after a plant restart) says so with ``reboot_required: true``: its PARAM metadata
+carries ``rebootRequired``, the reference says "Applies after a restart", and a set is
+answered with a STATUSTEXT saying so. Every other parameter applies when set.
+
+A cross-constraint is checked on every set and on load, wherever the store knows every name it uses (a store
 built without a ``context`` skips the checks that need one); the parameter reference shows it.
 
 The values a user changes (over MAVLink or by editing) live in a separate *values file*
@@ -61,7 +66,7 @@ SCHEMA_DIR = PARAMS_DIR / "schema"
 DEFAULT_VALUES_PATH = PARAMS_DIR / "autopilot.yaml"
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
 _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: the same text, faster
-_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check"}
+_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check", "reboot_required"}
 
 
 def f32(x: float) -> float:
@@ -83,6 +88,7 @@ class ParamSpec:
     type: str = "float"  # "float" or "int"
     values: tuple[tuple[int, str], ...] = ()
     check_expr: str = ""  # cross-constraint (module doc), "" for none
+    reboot: bool = False  # read only when the autopilot (or its estimator) starts: applies after a restart
 
     def check(self, value) -> float:
         """The float32 value to store, or :class:`ParamError` saying why not."""
@@ -141,7 +147,10 @@ def load_schema(schema_dir=SCHEMA_DIR) -> dict[str, ParamSpec]:
                              unit=str(entry["unit"]), description=str(entry["description"]).strip(),
                              type=str(entry.get("type", "float")),
                              values=tuple(sorted((int(k), str(v)) for k, v in enum.items())),
-                             check_expr=str(entry.get("check", "")).strip())
+                             check_expr=str(entry.get("check", "")).strip(),
+                             reboot=entry.get("reboot_required", False))
+            if not isinstance(spec.reboot, bool):
+                raise ConfigError(f"{path}: {name}: reboot_required must be true or false")
             if spec.check_expr:
                 try:
                     Constraint(spec.check_expr)

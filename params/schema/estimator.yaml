@@ -6,60 +6,70 @@ params:
     min: 1.0e-6
     max: 1.0
     unit: rad/s
+    reboot_required: true
     description: Gyro white noise, 1 sigma per IMU sample (process noise Q_theta = (sigma dt)^2).
   EKF_ACC_NOISE:
     default: 0.03
     min: 1.0e-5
     max: 10.0
     unit: m/s^2
+    reboot_required: true
     description: Accelerometer white noise, 1 sigma per IMU sample (Q_v = (sigma dt)^2).
   EKF_GYR_BRW:
     default: 1.0e-4
     min: 1.0e-9
     max: 0.1
     unit: rad/s/sqrt(s)
+    reboot_required: true
     description: Gyro bias random walk density (Q_bg = sigma^2 dt).
   EKF_ACC_BRW:
     default: 1.0e-3
     min: 1.0e-9
     max: 1.0
     unit: m/s^2/sqrt(s)
+    reboot_required: true
     description: Accelerometer bias random walk density (Q_ba = sigma^2 dt).
   EKF_FIX_NOISE:
     default: 0.01
     min: 1.0e-5
     max: 100.0
     unit: m
+    reboot_required: true
     description: Position fix noise floor per axis, 1 sigma; R = max(fix var_m2, this squared).
   EKF_MAG_NOISE:
     default: 0.003
     min: 1.0e-6
     max: 1.0
     unit: gauss
+    reboot_required: true
     description: Magnetometer white noise per axis, 1 sigma (3-axis field update).
   EKF_BARO_NOISE:
     default: 0.1
     min: 1.0e-4
     max: 100.0
     unit: m
+    reboot_required: true
     description: Barometer altitude noise, 1 sigma.
   EKF_BARO_DRIFT:
     default: 0.002
     min: 0.0
     max: 1.0
     unit: m/sqrt(s)
+    reboot_required: true
     description: Random walk of the barometer offset (its scalar offset estimator).
   EKF_BARO_P0:
     default: 1.0
     min: 1.0e-4
     max: 1000.0
     unit: m
+    reboot_required: true
     description: Initial 1 sigma of the barometer offset.
   EKF_BARO_MODE:
     default: 1
     min: 0
     max: 2
     unit: "-"
+    reboot_required: true
     type: int
     values: {0: "off", 1: "fallback: learn offset while fixes are fused, fuse when the fix is starved", 2: "always fuse"}
     description: How the barometer is used.
@@ -68,60 +78,70 @@ params:
     min: 0.5
     max: 0.999999
     unit: "-"
+    reboot_required: true
     description: Chi-square gate probability of the position fix innovation (3 DOF).
   EKF_MAG_GATE:
     default: 0.9999
     min: 0.5
     max: 0.999999
     unit: "-"
+    reboot_required: true
     description: Chi-square gate probability of the magnetometer innovation (3 DOF).
   EKF_BARO_GATE:
     default: 0.9999
     min: 0.5
     max: 0.999999
     unit: "-"
+    reboot_required: true
     description: Chi-square gate probability of the barometer innovation (1 DOF).
   EKF_HORIZON:
     default: 0.02
     min: 0.0
     max: 0.5
     unit: s
+    reboot_required: true
     description: Fusion horizon (delay of the filter behind the newest IMU sample) at start; >= the largest sensor latency. It grows to the measured delay up to EKF_HORIZON_MAX.
   EKF_HORIZON_MAX:
     default: 0.2
     min: 0.0
     max: 0.5
     unit: s
+    reboot_required: true
     description: Largest fusion horizon. A measurement arriving older than the horizon grows the horizon to its measured delay, up to this bound (a value <= EKF_HORIZON keeps the horizon fixed); older ones are dropped, counted and reported.
   EKF_IMU_TOUT:
     default: 0.05
     min: 0.001
     max: 10.0
     unit: s
+    reboot_required: true
     description: Starved if no IMU sample for this long (measured on the other sensors' stamps).
   EKF_FIX_TOUT:
     default: 0.5
     min: 0.01
     max: 60.0
     unit: s
+    reboot_required: true
     description: Starved if no position fix accepted for this long.
   EKF_DIV_POS_SD:
     default: 1.0
     min: 0.001
     max: 1000.0
     unit: m
+    reboot_required: true
     description: Diverged if any position 1 sigma exceeds this while fixes are expected.
   EKF_DIV_ATT_SD:
     default: 0.2
     min: 0.001
     max: 3.2
     unit: rad
+    reboot_required: true
     description: Diverged if any attitude error 1 sigma exceeds this.
   EKF_DIV_REJECT:
     default: 10
     min: 1
     max: 1000
     unit: "-"
+    reboot_required: true
     type: int
     description: Diverged after this many consecutive gate rejections of the fix or the magnetometer.
   EKF_DIV_RESETS:
@@ -129,6 +149,7 @@ params:
     min: 0
     max: 1000
     unit: "-"
+    reboot_required: true
     type: int
     description: Diverged while this many position or height resets fall within EKF_DIV_RST_T (0 = off).
   EKF_DIV_RST_T:
@@ -136,18 +157,21 @@ params:
     min: 0.1
     max: 600.0
     unit: s
+    reboot_required: true
     description: Window of the reset-rate divergence test (EKF_DIV_RESETS).
   EKF_DIV_NIS:
     default: 4.0
     min: 1.0
     max: 1000.0
     unit: "-"
+    reboot_required: true
     description: Diverged if a sensor's running-average NIS exceeds this many times its DOF.
   EKF_NIS_WINDOW:
     default: 50
     min: 1
     max: 100000
     unit: samples
+    reboot_required: true
     type: int
     description: Length of the exponential running average of each sensor's NIS.
   EKF_ALIGN_TIME:
@@ -155,42 +179,49 @@ params:
     min: 0.05
     max: 60.0
     unit: s
+    reboot_required: true
     description: Stationary alignment time (gyro bias mean, TRIAD attitude).
   EKF_P0_POS:
     default: 0.1
     min: 1.0e-4
     max: 1000.0
     unit: m
+    reboot_required: true
     description: Initial position 1 sigma.
   EKF_P0_VEL:
     default: 0.05
     min: 1.0e-4
     max: 100.0
     unit: m/s
+    reboot_required: true
     description: Initial velocity 1 sigma.
   EKF_P0_ATT:
     default: 0.02
     min: 1.0e-5
     max: 3.2
     unit: rad
+    reboot_required: true
     description: Initial attitude 1 sigma (initialise) or heading 1 sigma (alignment).
   EKF_P0_GBIAS:
     default: 0.01
     min: 1.0e-6
     max: 1.0
     unit: rad/s
+    reboot_required: true
     description: Initial gyro bias 1 sigma (initialise without alignment).
   EKF_P0_ABIAS:
     default: 0.05
     min: 1.0e-6
     max: 10.0
     unit: m/s^2
+    reboot_required: true
     description: Initial accelerometer bias 1 sigma.
   EKF_FIX_RESET:
     default: 1
     min: 0
     max: 1
     unit: "-"
+    reboot_required: true
     type: int
     values: {0: "never", 1: "reset position to the fix"}
     description: After EKF_DIV_REJECT consecutive fix rejections spanning EKF_FIX_TOUT, reset position to the fix and re-open the velocity and accel-bias uncertainty.

@@ -158,6 +158,7 @@ params:
     min: 1
     max: 200000
     unit: "-"
+    reboot_required: true
     type: int
     description: Maximum number of offboard setpoints scheduled ahead (time_boot_ms in the future); more are refused.
   COM_OF_AHEAD_MAX:

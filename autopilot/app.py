@@ -41,6 +41,7 @@ from autopilot.model.datatypes import ActuatorCommand, ActuatorState
 from autopilot.model.geo import Home
 from autopilot.navigation.mission import MissionExecutor, MissionStore
 from autopilot.params.store import ParamStore
+from autopilot.params.writer import CoalescedWriter
 
 __all__ = ["AutopilotConfig", "Autopilot"]
 
@@ -88,6 +89,8 @@ class Autopilot(Lockstep):
         # LOOP_HZ: the rate the control loop runs at, for the parameters' cross-constraints
         self.params = ParamStore.load(values_path=cfg.params_path, persist=cfg.persist,
                                       context={"LOOP_HZ": float(cfg.imu_rate_hz)})
+        if self.params.persist:  # the values file written off the loop, coalesced (design.md §6.2)
+            self.params.attach_writer(CoalescedWriter(self.params))
         self.dt_s = 1.0 / cfg.imu_rate_hz
         # compile the numba kernels now, before the plant is answered (autopilot.core.warm_up)
         self.warm_up_s = warm_up(self.airframe, self.params, cfg.mag_field_W, self.dt_s)
@@ -142,6 +145,7 @@ class Autopilot(Lockstep):
         )
         # flying on the estimate, the truth is decoded only when telemetry forwards it
         self.sim.decode_truth = cfg.feedback == "truth"
+        self.params.on_change(self._apply_param)
         self.gcs = GcsLink("gcs", cfg.gcs_bind, cfg.gcs_remote, sysid, compid, cfg.signing_key)
         self.api = GcsLink("api", cfg.api_bind, cfg.api_remote, sysid, compid, cfg.signing_key)
         self.links = [self.gcs, self.api]
@@ -163,6 +167,12 @@ class Autopilot(Lockstep):
         for m in statustext(f"Sim link: {text.removeprefix('simlink: ')}", mavlink.MAV_SEVERITY_WARNING):
             self.outbox.send(m)
 
+    def _apply_param(self, name: str, value: float) -> None:
+        """What the process shell itself reads of the parameters, applied when set (design.md
+        §6.2): COM_SIM_LOSS_T (unless ``--sim-timeout`` overrides it)."""
+        if name == "COM_SIM_LOSS_T" and self.cfg.sim_timeout_s is None:
+            self.sim.link_timeout_s = self._sim_loss_wall_s(self.cfg)
+
     def _sim_loss_wall_s(self, cfg: AutopilotConfig) -> float:
         """Wall seconds of simulator silence that count as link loss: the vehicle-time timeout
         (``--sim-timeout`` or COM_SIM_LOSS_T) scaled by the expected speed, but never below
@@ -177,6 +187,8 @@ class Autopilot(Lockstep):
             self.outbox.send(m)
 
     def close(self) -> None:
+        if self.params.writer is not None:
+            self.params.writer.close()  # what is pending is written before the process ends
         self.flight_log.close()
         self.sim.close()
         for link in self.links:

@@ -10,9 +10,13 @@ Serves the :class:`autopilot.params.ParamStore` to ground stations:
 * ``PARAM_REQUEST_READ`` by name (``param_index`` = -1) or by index (``param_index`` >= 0;
   the name is then ignored, as the message definition says) -> one ``PARAM_VALUE``.
 * ``PARAM_SET`` -> ``store.set``; the answer is always a ``PARAM_VALUE`` carrying exactly
-  the value now stored (float32), whether the write succeeded or not. A refused value
+  the value now stored (float32), whether the write succeeded or not. With the store's
+  coalesced writer (:mod:`autopilot.params.writer`) the echo of a change goes out once the
+  values file holds it (a later tick), so an echoed value survives a ``kill -9``. A refused value
   (non-finite, out of range, not a whole number for an integer parameter, or an
-  unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why.
+  unsupported ``param_type``) also gets a ``STATUSTEXT`` (severity ERROR) saying why. A change
+  of a parameter that applies only after a restart (``reboot_required`` in its schema) gets a
+  ``STATUSTEXT`` (severity WARNING) saying so.
 
 Unknown names (decision, per the spec): there is no value to put in a ``PARAM_VALUE``, so none
 is sent (the spec's older behaviour, also PX4's: ignore the request), but a ``STATUSTEXT``
@@ -73,12 +77,14 @@ def decode_param_id(raw) -> str:
     return str(raw).split("\x00", 1)[0][:PARAM_ID_LEN]
 
 
-def param_value_msg(store: ParamStore, index: int) -> mavlink.MAVLink_param_value_message:
-    """``PARAM_VALUE`` for the parameter at ``index`` (REAL32, with count and index)."""
+def param_value_msg(store: ParamStore, index: int, value: float | None = None
+                    ) -> mavlink.MAVLink_param_value_message:
+    """``PARAM_VALUE`` for the parameter at ``index`` (REAL32, with count and index), carrying
+    ``value`` if given, else the stored value."""
     name = store.name_at(index)
     return mavlink.MAVLink_param_value_message(
         param_id=name.encode("ascii"),
-        param_value=store[name],
+        param_value=store[name] if value is None else value,
         param_type=mavlink.MAV_PARAM_TYPE_REAL32,
         param_count=len(store),
         param_index=index,
@@ -128,6 +134,8 @@ class ParamService:
         self._announced = False  # set by the change listener during a PARAM_SET
         self._peer: Peer | None = None  # the requester being answered (for PARAM_ERROR)
         self._src = (0, 0)
+        #: Changes whose echo waits for the coalesced writer: (generation, index, value).
+        self._unsaved: list[tuple[int, int, float]] = []
         store.on_change(self._on_store_change)
 
     # --- Service interface ------------------------------------------------------------------
@@ -148,7 +156,10 @@ class ParamService:
         return True
 
     def tick(self, now_us: int) -> None:
-        """Send the next ``rate_per_tick`` PARAM_VALUEs of a streaming list."""
+        """Echo the changes the values file now holds; send the next ``rate_per_tick``
+        PARAM_VALUEs of a streaming list."""
+        if self._unsaved:
+            self._echo_saved()
         if self._next_index is None:
             return
         end = min(self._next_index + self.rate_per_tick, len(self.store))
@@ -193,12 +204,37 @@ class ParamService:
                 self._send_param_error(name, -1, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
         if not self._announced:  # unchanged (refused, or the same value): echo the stored value
             self.outbox.send(param_value_msg(self.store, index))
+        elif self.store.specs[name].reboot:  # stored, but read only at start (design.md §6.2)
+            self.outbox.send(_statustext(f"{name} set: applies after a restart",
+                                         mavlink.MAV_SEVERITY_WARNING))
         self._announced = False
 
     def _on_store_change(self, name: str, value: float) -> None:
-        """A parameter changed (by any path): broadcast it, as the spec asks."""
-        self.outbox.send(param_value_msg(self.store, self.store.index(name)))
+        """A parameter changed (by any path): broadcast it, as the spec asks; with a coalesced
+        writer, once the values file holds it (:meth:`_echo_saved`)."""
+        index = self.store.index(name)
+        if self.store.writer is not None and self.store.persist:
+            self._unsaved.append((self.store.change_gen, index, value))
+        else:
+            self.outbox.send(param_value_msg(self.store, index))
         self._announced = True
+
+    def _echo_saved(self) -> None:
+        """PARAM_VALUE for each change whose generation the writer has settled (design.md §6.2):
+        an echo means the value is on disk; a failed write is said with the echo (the value
+        applies) and retried by the writer."""
+        writer = self.store.writer
+        settled = writer.settled_gen
+        n = 0
+        while n < len(self._unsaved) and self._unsaved[n][0] <= settled:
+            n += 1
+        if n == 0:
+            return
+        done, self._unsaved = self._unsaved[:n], self._unsaved[n:]
+        if done[-1][0] > writer.written_gen and writer.error:
+            self.outbox.send(_statustext(f"Param not saved: {writer.error}"))
+        for _, index, value in done:
+            self.outbox.send(param_value_msg(self.store, index, value))
 
     def _refuse_unknown(self, text: str, name: str, index: int) -> None:
         self.outbox.send(_statustext(text))

@@ -18,7 +18,12 @@ and the quantities only the running process knows (``LOOP_HZ``, the control loop
         ...
         check: NI_FILT_HZ < 0.5 * LOOP_HZ  # a low-pass cut-off below the loop's Nyquist rate
 
-It is checked on every set and on load, wherever the store knows every name it uses (a store
+A parameter read only when the autopilot starts (or, for the estimator's, when it initialises:
+at start and after a plant restart) says so with ``reboot_required: true``: its PARAM metadata
+carries ``rebootRequired``, the reference says "Applies after a restart", and a set is
+answered with a STATUSTEXT saying so. Every other parameter applies when set.
+
+A cross-constraint is checked on every set and on load, wherever the store knows every name it uses (a store
 built without a ``context`` skips the checks that need one); the parameter reference shows it.
 
 The values a user changes (over MAVLink or by editing) live in a separate *values file*
@@ -27,9 +32,10 @@ overrides the defaults. Writes to it are atomic (temporary file, fsync, rename, 
 directory), so a crash mid-write never loses or corrupts what was saved; the file keeps its
 mode, and temporary files a crash left behind are removed when the store opens the file.
 A file the store cannot read as a mapping is a :class:`ConfigError`. An entry that fails (an
-unknown name, a value out of range, not a number, failing a cross-constraint) never makes the
-vehicle unbootable: it is reported in :attr:`ParamStore.load_problems` by file and name, the
-default is used, and the rest of the file applies.
+unknown name, a value out of range, not a number, an integer beyond any float, failing a
+cross-constraint, or any other exception its check raises) never makes the vehicle
+unbootable: it is reported in :attr:`ParamStore.load_problems` by file and name, the default is
+used, and the rest of the file applies.
 
 All values are stored as float32 (MAVLink REAL32), so what PARAM_SET echoes is exactly what
 is stored, and bytewise and C-cast encodings agree. Integer-like parameters (flags, enums)
@@ -44,6 +50,7 @@ import operator
 import os
 import re
 import tempfile
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,7 +65,8 @@ __all__ = ["ParamSpec", "ParamError", "ParamStore", "SCHEMA_DIR", "DEFAULT_VALUE
 SCHEMA_DIR = PARAMS_DIR / "schema"
 DEFAULT_VALUES_PATH = PARAMS_DIR / "autopilot.yaml"
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
-_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check"}
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: the same text, faster
+_SPEC_KEYS = {"default", "min", "max", "unit", "description", "type", "values", "check", "reboot_required"}
 
 
 def f32(x: float) -> float:
@@ -80,12 +88,16 @@ class ParamSpec:
     type: str = "float"  # "float" or "int"
     values: tuple[tuple[int, str], ...] = ()
     check_expr: str = ""  # cross-constraint (module doc), "" for none
+    reboot: bool = False  # read only when the autopilot (or its estimator) starts: applies after a restart
 
     def check(self, value) -> float:
         """The float32 value to store, or :class:`ParamError` saying why not."""
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
             raise ParamError(f"{self.name}: not a number ({value!r})")
-        v = float(value)
+        try:
+            v = float(value)
+        except (OverflowError, ValueError) as exc:  # an integer beyond any float (10**400)
+            raise ParamError(f"{self.name}: value out of any range ({str(value)[:12]}...)") from exc
         if not math.isfinite(v):
             raise ParamError(f"{self.name}: value must be finite, got {v}")
         v = f32(v)
@@ -135,7 +147,10 @@ def load_schema(schema_dir=SCHEMA_DIR) -> dict[str, ParamSpec]:
                              unit=str(entry["unit"]), description=str(entry["description"]).strip(),
                              type=str(entry.get("type", "float")),
                              values=tuple(sorted((int(k), str(v)) for k, v in enum.items())),
-                             check_expr=str(entry.get("check", "")).strip())
+                             check_expr=str(entry.get("check", "")).strip(),
+                             reboot=entry.get("reboot_required", False))
+            if not isinstance(spec.reboot, bool):
+                raise ConfigError(f"{path}: {name}: reboot_required must be true or false")
             if spec.check_expr:
                 try:
                     Constraint(spec.check_expr)
@@ -175,10 +190,27 @@ class ParamStore:
         self.values_path = Path(values_path) if values_path is not None else None
         self.persist = persist and self.values_path is not None
         self._listeners: list[Callable[[str, float], None]] = []
+        #: Generation of the values: +1 per accepted change (the coalesced writer's clock).
+        self.change_gen = 0
+        #: Held while the values change and while the coalesced writer copies them.
+        self.lock = threading.Lock()
+        #: The :class:`autopilot.params.writer.CoalescedWriter` (None: every set writes at once).
+        self.writer = None
         if self.values_path is not None:
             remove_stale_temp_files(self.values_path)
             if self.values_path.exists():
                 self._load_values(self.values_path)
+
+    def __getstate__(self) -> dict:
+        """A copy (copy.deepcopy, pickle) gets its own lock and no writer thread."""
+        state = self.__dict__.copy()
+        state["lock"] = None
+        state["writer"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.lock = threading.Lock()
 
     @classmethod
     def load(cls, values_path=DEFAULT_VALUES_PATH, schema_dir=SCHEMA_DIR, persist: bool = True,
@@ -195,6 +227,9 @@ class ParamStore:
                 self._values[name] = self.specs[name].check(value)
             except ParamError as exc:
                 self.load_problems.append(f"{path}: {exc}; default {self.specs[name].default:g} used")
+            except Exception as exc:  # noqa: BLE001 - whatever a value can raise, it is not used
+                self.load_problems.append(f"{path}: {name}: unusable value ({type(exc).__name__}); "
+                                          f"default {self.specs[name].default:g} used")
         for name, why in self._failed_checks(self._values):
             self._values[name] = self.specs[name].default
             self.load_problems.append(f"{path}: {why}; default {self.specs[name].default:g} used")
@@ -261,12 +296,18 @@ class ParamStore:
             failed = self._failed_checks({**self._values, name: v})
             if failed:
                 raise ParamError(failed[0][1])
-        self._values[name] = v
-        if self.persist:
+        with self.lock:
+            self._values[name] = v
+            self.change_gen += 1
+        if self.persist and self.writer is not None:
+            self.writer.request()  # written off the loop, coalesced (autopilot.params.writer)
+        elif self.persist:
             try:
                 self.save(self.values_path)
             except OSError as exc:
-                self._values[name] = old
+                with self.lock:
+                    self._values[name] = old
+                    self.change_gen -= 1
                 raise ParamError(f"{name}: could not persist to {self.values_path}: {exc}") from exc
         for fn in self._listeners:
             fn(name, v)
@@ -277,11 +318,22 @@ class ParamStore:
 
     def save(self, path) -> None:
         """Atomically write the non-default values as a ``NAME: value`` YAML mapping."""
-        path = Path(path)
-        body = yaml.safe_dump(self.non_default(), sort_keys=True, default_flow_style=False)
-        text = ("# Navig8 autopilot parameter values (overrides of params/schema defaults).\n"
+        atomic_write_text(Path(path), self.render(self._values))
+
+    def render(self, values: dict[str, float]) -> str:
+        """The values file's text for ``values`` (their non-default entries)."""
+        changed = {n: v for n, v in values.items() if v != self.specs[n].default}
+        body = yaml.dump(changed, Dumper=_Dumper, sort_keys=True, default_flow_style=False)
+        return ("# Navig8 autopilot parameter values (overrides of params/schema defaults).\n"
                 "# Written atomically by the autopilot on every accepted PARAM_SET.\n" + body)
-        atomic_write_text(path, text)
+
+    def write_values(self, values: dict[str, float]) -> None:
+        """Atomically write ``values`` (a snapshot) to the values file (the coalesced writer's call)."""
+        atomic_write_text(self.values_path, self.render(values))
+
+    def attach_writer(self, writer) -> None:
+        """Persist through ``writer`` (:class:`autopilot.params.writer.CoalescedWriter`) from now on."""
+        self.writer = writer
 
 
 class Constraint:

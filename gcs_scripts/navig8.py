@@ -3,12 +3,13 @@
     navig8 fly CASE [--in-process] [--wind none|paper|paper-physical|dryden|gust] [--feedback ekf|truth]
                     [--seed N] [--json PATH] [--plots DIR | --no-plots] [--duration S]
                     [--plant NAME=VALUE|NAME=xFACTOR ...] [--sim SECTION.KEY=VALUE ...]
-    navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...]
+                    [--fault UNIT[:INSTANCE]=TYPE@T ...]
+    navig8 sim [--speed FACTOR] [--wind ...] [--seed N] [--plant ...] [--sim ...] [--fault ...]
     navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
 
-``--plant`` and ``--sim`` change the plant only (design.md §3.7); the result JSON records them
-(``plant``) and the flight's ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``,
-``exception:<Type>``; design.md §7.1).
+``--plant`` and ``--sim`` change the plant only (design.md §3.7), ``--fault`` fails a part of
+it (design.md §3.8); the result JSON records them (``plant``, ``faults``) and the flight's
+``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``, ``exception:<Type>``; design.md §7.1).
 
 ``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
 two processes, flies CASE with the matching ground-station script over MAVLink/UDP in
@@ -50,6 +51,10 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sim", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="change a plant setting of params/sim.yaml (repeatable), "
                         "e.g. sensors.fix_latency=0.04")
+    p.add_argument("--fault", action="append", default=[], metavar="UNIT[:INSTANCE]=TYPE@T",
+                   help="inject a failure into the plant at simulated time T [s] (repeatable; design.md "
+                        "§3.8): units motor (1 left, 2 tail, 3 right), servo (1, 3), blade, gyro, accel, "
+                        "mag, baro, vio, gps; types off, stuck, garbage, intermittent, e.g. motor:2=stuck@60")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -21,6 +21,7 @@ from autopilot.mavlink.sockets import DEFAULT_BIND_HOST, check_reachable, exposu
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe, ConfigError
 from autopilot.model.geo import Home
 from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
+from sitl.faults import FaultSet, parse_faults
 from sitl.link import RECONNECT_MODES, HilServer, LinkConfig
 from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
@@ -123,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="change the plant's airframe (repeatable; after the sim file's plant.changes): a "
                         "field of the airframe YAML or a group (C_T, inertia), e.g. mass=x1.2, "
                         "motor_tau=0.06; the autopilot's model is untouched (design.md §3.7)")
+    p.add_argument("--fault", action="append", default=[], metavar="UNIT[:INSTANCE]=TYPE@T",
+                   help="fail a part of the plant at simulated time T [s] (repeatable), e.g. "
+                        "motor:2=stuck@60, mag=garbage@30 (design.md §3.8)")
     p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth per step as CSV")
     p.add_argument("--duration", type=_duration, default=None, metavar="S",
                    help="stop after S simulated seconds (default: run until stopped)")
@@ -170,7 +174,11 @@ def _setup(args, cfg: dict) -> PlantSetup:
 def _build_plant(args, cfg: dict) -> tuple[Plant, PlantSetup]:
     """The plant of :meth:`sitl.plant.Plant.from_sim` on :func:`_setup`, and that setup."""
     setup = _setup(args, cfg)
-    return Plant.from_sim(setup.airframe, setup.sim, args.wind, args.seed), setup
+    plant = Plant.from_sim(setup.airframe, setup.sim, args.wind, args.seed)
+    specs = parse_faults(args.fault)
+    if specs:
+        plant.faults = FaultSet(specs, args.seed)
+    return plant, setup
 
 
 def _fail(text: str) -> None:

@@ -12,7 +12,9 @@ the start of the step, not the command, so :meth:`Plant.prepare` may ask it earl
 does, while it waits for the autopilot's answer: off the lockstep path); :meth:`step` asks it
 if nobody did, so the wind sees the same calls either way. The command becomes actuator targets
 (:func:`sitl.actuators.command_targets`); :class:`sitl.dynamics.Dynamics` advances the body and
-the actuators; the sensors measure the truth and the specific force at the new time.
+the actuators; the sensors measure the truth and the specific force at the new time. Injected
+failures (:attr:`Plant.faults`, :mod:`sitl.faults`, design.md §3.8) change the actuator targets
+and the sensor samples; None (the default) changes nothing.
 
 Determinism: the wind and the sensors each get one child of ``SeedSequence(seed).spawn(2)``;
 the kernel is compiled without fastmath, so the same seed and command stream give the same
@@ -114,6 +116,8 @@ class Plant:
                                  if actuator_sensors is None else actuator_sensors)
         self._x = np.zeros(N_STATE)
         self._act = np.zeros(5)
+        #: injected failures (:class:`sitl.faults.FaultSet`, design.md §3.8); None: none
+        self.faults = None
         self.reset()
 
     @classmethod
@@ -194,6 +198,8 @@ class Plant:
         self._wind_force_B, self._wind_vel_W = self._next_wind
         self._next_wind = None
         target = command_targets(cmd, self.dynamics.actuator_params, self._act)
+        if self.faults:
+            self.faults.actuator_targets(self._time_us, target, self._act)
         self._sf, self._acc = self.dynamics.advance(self._x, self._act, target, self._wind_force_B,
                                                     self.n_substeps)
         self._time_us += self.step_us
@@ -205,6 +211,8 @@ class Plant:
         if self._frame is None or self._frame.time_us != self._time_us:
             truth = self.truth
             imu, mag, baro, fix, gps = self.sensors.measure(self._time_us, truth, self._sf.copy())
+            if self.faults:
+                imu, mag, baro, fix, gps = self.faults.sensors(self._time_us, imu, mag, baro, fix, gps)
             act = self.actuator_sensors.measure(self._time_us, self.actuator_state)
             self._frame = SensorFrame(self._time_us, imu, mag, baro, fix, gps, truth, act)
         return self._frame

@@ -33,6 +33,7 @@ from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
 from gcs_scripts.analysis.outcome import flight_outcome, sample_diverged
+from sitl.faults import FaultSet, parse_faults
 from sitl.perturb import hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
 
@@ -104,7 +105,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    param_overrides: dict[str, float] | None = None,
                    noiseless: bool | None = None, nees_every: int = 0, theta_target_rad: float = 0.8,
                    distance_m: float = 2.0, plant: Sequence[str] = (),
-                   sim_overrides: Sequence[str] = ()) -> InProcessResult:
+                   sim_overrides: Sequence[str] = (), faults: Sequence[str] = ()) -> InProcessResult:
     """Fly ``case`` in-process and record it.
 
     Parameters
@@ -125,6 +126,9 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         after the sim file's ``plant.changes``; the autopilot's airframe is never changed.
     sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
         keeps the file's IMU rate and magnetic field, as the autopilot process does).
+    faults : ``UNIT[:INSTANCE]=TYPE@T`` failures of the plant (:mod:`sitl.faults`), T on the path's
+        clock (from the end of the alignment); listed in ``faults`` with what the autopilot made
+        of them (design.md §3.8).
 
     A bad ``plant``/``sim_overrides`` spec is a :class:`ConfigError`; a perturbed plant with no
     hover trim a :class:`sitl.trim.TrimError` (both before the flight). During the flight nothing
@@ -138,6 +142,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         noiseless = feedback == "truth"
     sim["sensors"]["noiseless"] = bool(noiseless)
     setup = plant_setup(airframe, sim, plant, sim_overrides)
+    fault_specs = parse_faults(faults)
     params = ParamStore.load(values_path=params_path, persist=False,
                              context={"LOOP_HZ": float(sim["link"]["imu_rate_hz"])})
     for problem in params.load_problems:
@@ -196,6 +201,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 raise RuntimeError("estimator did not align within 10 s of simulated time")
         plant.wind = real_wind
         t_offset = plant.time_us
+        if fault_specs:
+            plant.faults = FaultSet(fault_specs, seed, t0_us=t_offset)
 
         for k in range(n):
             t_path = (frame.time_us - t_offset) * 1e-6

@@ -65,6 +65,7 @@ class SitlPair:
         API links), or None.
     plant, sim_overrides : the plant's ``--plant NAME=VALUE|NAME=xFACTOR`` and ``--sim SECTION.KEY=VALUE``
         (plant-only perturbations, design.md §3.7; the autopilot is started unchanged).
+    faults : the plant's ``--fault UNIT[:INSTANCE]=TYPE@T`` specs (design.md §3.8).
     """
 
     def __init__(
@@ -93,6 +94,7 @@ class SitlPair:
         signing_key_file: Path | None = None,
         plant: Sequence[str] = (),
         sim_overrides: Sequence[str] = (),
+        faults: Sequence[str] = (),
     ):
         self.tmp = Path(tempfile.mkdtemp(prefix="navig8-"))
         src = Path(params_file) if params_file is not None else DEFAULT_VALUES_PATH
@@ -160,6 +162,10 @@ class SitlPair:
             if "=" not in str(spec):
                 raise ValueError(f"sim override {spec!r}: expected section.key=value")
             self.sitl_argv += ["--sim", str(spec)]
+        if isinstance(faults, str):
+            raise ValueError("faults must be a sequence of specs, not one string")
+        for spec in faults:
+            self.sitl_argv += ["--fault", str(spec)]
         self.sitl_argv += list(sitl_args)
         self.echo = echo
         self.procs: list[Proc] = []  # every process started, in order (restarts append)

@@ -31,6 +31,7 @@ from gcs_scripts.flight.cases import run_case
 from gcs_scripts.flight.inprocess import fly_in_process
 from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightAborted, FlightPlan
+from sitl.faults import parse_faults
 from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
 from sitl.trim import TrimError
 
@@ -45,6 +46,7 @@ def plant_precheck(args) -> PlantSetup:
     from sitl.plant import Plant
 
     setup = plant_setup(Airframe.from_yaml(), load_sim_config(), args.plant, args.sim)
+    parse_faults(getattr(args, "fault", ()))  # a spec that means nothing fails here (ConfigError)
     if setup.perturbed:
         hover_trim_or_explain(Plant.from_sim(setup.airframe, setup.sim, "none", 0), setup)
     return setup
@@ -82,6 +84,7 @@ def fly_udp(args) -> int:
         truth_log=truth,
         plant=args.plant,
         sim_overrides=args.sim,
+        faults=getattr(args, "fault", ()),
         autopilot_args=_log_dir_args(getattr(args, "log_dir", "none")),
     )
     started = False
@@ -214,7 +217,7 @@ def fly_in_process_cmd(args) -> int:
         res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
                              duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
                              param_overrides=parse_overrides(args.set), plant=args.plant,
-                             sim_overrides=args.sim)
+                             sim_overrides=args.sim, faults=getattr(args, "fault", ()))
     except (ConfigError, ParamError, TrimError) as exc:
         print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -246,6 +249,7 @@ def run_sim(args) -> int:
         signing_key_file=getattr(args, "signing_key", None),
         plant=getattr(args, "plant", ()),
         sim_overrides=getattr(args, "sim", ()),
+        faults=getattr(args, "fault", ()),
     )
     stop = {"flag": False}
 

@@ -1,0 +1,282 @@
+"""Failures injected into the plant: actuators and sensors that fail on purpose (design.md §3.8).
+
+A failure is physical, so it lives in the plant: the autopilot only sees what a real vehicle
+would (a rotor that no longer follows its command, a sensor that reads nothing or nonsense) and
+must find it out itself. Specs are named after MAVLink's FAILURE_UNIT and FAILURE_TYPE (the
+``failure`` command of PX4, MAV_CMD_INJECT_FAILURE)::
+
+    UNIT[:INSTANCE]=TYPE@T          e.g.  motor:2=stuck@60   mag=garbage@30   vio=off@45.5
+
+Units and instances: ``motor`` 1 left main, 2 tail, 3 right main (the paper's numbering);
+``servo`` 1, 3 (the left and right tilts); ``blade`` 1-3 (blade pitches, on an airframe with
+variable-pitch blades only); ``gyro``, ``accel``, ``mag``, ``baro``, ``vio`` (the position
+fix), ``gps`` (instance 1). An omitted instance, or 0 (MAVLink's "all"), is every instance of
+the unit. T is the simulated time [s] of the clock the flight is recorded on (the plant's
+clock over UDP; the path's clock in process).
+
+What each type does (:data:`SUPPORTED` lists the pairs with a meaning; any other is refused):
+
+* actuators: ``off`` the motor is unpowered (rotor target 0: it spins down with its time
+  constant); ``stuck`` the rotor speed or the tilt stays at its value at T whatever is
+  commanded (the ESC and servo telemetry report the true value).
+* sensors: ``off`` no more samples (a gyro or accelerometer that is off reads NaN, so the IMU
+  sample is dropped as it is on a real bus); ``stuck`` every sample repeats the last value
+  before T (with a fresh time stamp); ``garbage`` uniform noise over the sensor's range
+  (:data:`GARBAGE_RANGE`); ``intermittent`` each sample lost with probability 1/2.
+
+Determinism: the random draws (garbage, intermittent) come from their own generator,
+``SeedSequence(seed, spawn_key=(3,))``, created only when a spec needs one, so a flight without
+faults, or with only deterministic ones, draws exactly the same noise as before.
+
+Pure: no clock, no I/O; :class:`FaultSet` is the small state object the plant steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from autopilot.model.airframe import ConfigError
+
+__all__ = ["FaultSpec", "FaultSet", "parse_fault", "parse_faults", "UNITS", "TYPES", "SUPPORTED",
+           "GARBAGE_RANGE", "ACTUATOR_UNITS", "SENSOR_UNITS"]
+
+#: Units (MAVLink FAILURE_UNIT names) and their instances.
+UNITS: dict[str, tuple[int, ...]] = {
+    "motor": (1, 2, 3), "servo": (1, 3), "blade": (1, 2, 3),
+    "gyro": (1,), "accel": (1,), "mag": (1,), "baro": (1,), "vio": (1,), "gps": (1,),
+}
+ACTUATOR_UNITS = ("motor", "servo", "blade")
+SENSOR_UNITS = ("gyro", "accel", "mag", "baro", "vio", "gps")
+#: Types (MAVLink FAILURE_TYPE names, without the prefix), in the enum's order (0 ok ... 7 intermittent).
+TYPES = ("ok", "off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
+_SENSOR_TYPES = frozenset({"off", "stuck", "garbage", "intermittent"})
+#: The unit x type pairs with a meaning here.
+SUPPORTED: dict[str, frozenset[str]] = {
+    "motor": frozenset({"off", "stuck"}), "servo": frozenset({"stuck"}), "blade": frozenset({"stuck"}),
+    **{u: _SENSOR_TYPES for u in SENSOR_UNITS},
+}
+#: Half-range of a garbage reading per sensor (SI, paper frames): gyro rad/s, accel m/s², mag
+#: gauss, baro m, vio and gps m (about the true value for baro, vio, gps: a wild reading).
+GARBAGE_RANGE = {"gyro": 10.0, "accel": 50.0, "mag": 1.0, "baro": 100.0, "vio": 100.0, "gps": 100.0}
+#: actuator state index of each actuator instance: (omega1, omega2, omega3, alpha1, alpha3)
+_ACT_INDEX = {("motor", 1): 0, ("motor", 2): 1, ("motor", 3): 2, ("servo", 1): 3, ("servo", 3): 4}
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One failure: ``unit`` (:data:`UNITS`), ``instance`` (1-based, one of the unit's), ``type``
+    (:data:`SUPPORTED`), ``t_s`` when it starts [s, simulated]."""
+
+    unit: str
+    instance: int
+    type: str
+    t_s: float
+
+    def __str__(self) -> str:
+        return f"{self.unit}:{self.instance}={self.type}@{self.t_s:g}"
+
+    def as_dict(self) -> dict:
+        return {"unit": self.unit, "instance": self.instance, "type": self.type, "t_s": self.t_s}
+
+
+def check_fault(unit: str, instance: int, ftype: str, t_s: float, blades: bool = False) -> list[FaultSpec]:
+    """The specs of one failure, checked (instance 0: every instance of the unit). Raises
+    :class:`ConfigError` (one line) for an unknown unit or type, an instance out of range, a type
+    with no meaning for the unit, a time that is negative or not finite, or blade pitch on an
+    airframe without variable-pitch blades (``blades`` False)."""
+    if unit not in UNITS:
+        raise ConfigError(f"fault: unknown unit {unit!r} (one of {', '.join(UNITS)})")
+    if ftype not in TYPES or ftype == "ok":
+        raise ConfigError(f"fault: unknown type {ftype!r} (one of {', '.join(TYPES[1:])})")
+    if ftype not in SUPPORTED[unit]:
+        raise ConfigError(f"fault: type {ftype!r} has no meaning for unit {unit!r} "
+                          f"(it supports {', '.join(sorted(SUPPORTED[unit]))})")
+    bad = isinstance(instance, bool) or not isinstance(instance, int)
+    if bad or (instance and instance not in UNITS[unit]):
+        raise ConfigError(f"fault: {unit} instance {instance!r} out of range "
+                          f"({', '.join(map(str, UNITS[unit]))}, or 0 for all)")
+    if not (isinstance(t_s, (int, float)) and math.isfinite(t_s) and t_s >= 0.0):
+        raise ConfigError(f"fault: time {t_s!r} must be finite and not negative [s]")
+    if unit == "blade" and not blades:
+        raise ConfigError("fault: unit 'blade' needs an airframe with variable-pitch blades")
+    inst = UNITS[unit] if instance == 0 else (instance,)
+    return [FaultSpec(unit, i, ftype, float(t_s)) for i in inst]
+
+
+def parse_fault(text: str, blades: bool = False) -> list[FaultSpec]:
+    """``UNIT[:INSTANCE]=TYPE@T`` -> the specs it names (module docstring); ConfigError if it
+    means nothing (:func:`check_fault`)."""
+    s = str(text).strip()
+    head, eq, rest = s.partition("=")
+    kind, at, when = rest.partition("@")
+    if not eq or not at or not head or not kind or not when:
+        raise ConfigError(f"fault {s!r}: expected UNIT[:INSTANCE]=TYPE@T, e.g. motor:2=stuck@60")
+    unit, colon, inst = head.strip().lower().partition(":")
+    try:
+        instance = int(inst) if colon else 0
+    except ValueError:
+        raise ConfigError(f"fault {s!r}: instance {inst!r} is not an integer") from None
+    try:
+        t_s = float(when)
+    except ValueError:
+        raise ConfigError(f"fault {s!r}: time {when!r} is not a number [s]") from None
+    try:
+        return check_fault(unit, instance, kind.strip().lower(), t_s, blades)
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} in {s!r}") from None
+
+
+def parse_faults(texts, blades: bool = False) -> list[FaultSpec]:
+    """Every ``--fault`` spec, in order (:func:`parse_fault`)."""
+    out: list[FaultSpec] = []
+    for t in texts:
+        out += parse_fault(t, blades)
+    return out
+
+
+class FaultSet:
+    """The failures of one plant, stepped with it (pure state: no clock, no I/O).
+
+    Parameters
+    ----------
+    specs : the failures (:func:`parse_faults`); more may come later (:meth:`inject`).
+    seed : the plant's seed (the random draws use ``SeedSequence(seed, spawn_key=(3,))``).
+    t0_us : the plant time [µs] that a spec's ``t_s`` counts from (the path's start in process).
+    """
+
+    def __init__(self, specs=(), seed: int = 0, t0_us: int = 0):
+        self.specs: list[FaultSpec] = []
+        self._seed = int(seed)
+        self._rng: np.random.Generator | None = None
+        self.t0_us = int(t0_us)
+        self._stuck_act: dict[int, float] = {}
+        self._last: dict[str, object] = {}     # the last sample of each sensor before it failed
+        self.started: list[FaultSpec] = []     # the failures that have started, in order
+        for s in specs:
+            self.inject(s)
+
+    def inject(self, spec: FaultSpec) -> None:
+        """Add a failure (from the command line, or the simulator link at run time)."""
+        self.specs.append(spec)
+        if spec.type in ("garbage", "intermittent") and self._rng is None:
+            self._rng = np.random.default_rng(np.random.SeedSequence(self._seed, spawn_key=(3,)))
+
+    def __bool__(self) -> bool:
+        return bool(self.specs)
+
+    def _active(self, t_us: int) -> list[FaultSpec]:
+        t = (t_us - self.t0_us) * 1e-6
+        out = []
+        for s in self.specs:
+            if t >= s.t_s - 1e-9:
+                out.append(s)
+                if s not in self.started:
+                    self.started.append(s)
+        return out
+
+    # --- actuators ------------------------------------------------------------------------
+    def actuator_targets(self, t_us: int, target: np.ndarray, act: np.ndarray) -> None:
+        """Apply the actuator failures active at ``t_us`` (the step's start) to the physical
+        ``target`` (5,), in place; ``act`` (5,) is the actuator state now (a stuck actuator
+        keeps its value at the failure's start)."""
+        for s in self._active(t_us):
+            i = _ACT_INDEX.get((s.unit, s.instance))
+            if i is None:
+                continue
+            if s.type == "off" and s.unit == "motor":
+                target[i] = 0.0
+            elif s.type == "stuck":
+                target[i] = self._stuck_act.setdefault(i, float(act[i]))
+
+    # --- sensors --------------------------------------------------------------------------
+    def sensors(self, t_us: int, imu, mag, baro, fix, gps):
+        """The five samples of a step (:data:`sitl.sensors.SensorSamples`) with the sensor failures
+        active at ``t_us`` applied (new objects; the inputs are not changed)."""
+        active = [s for s in self._active(t_us) if s.unit in SENSOR_UNITS]
+        if not active:
+            self._remember(imu, mag, baro, fix, gps)
+            return imu, mag, baro, fix, gps
+        by_unit = {s.unit: s.type for s in active}
+        self._remember(imu if "gyro" not in by_unit and "accel" not in by_unit else None,
+                       None if "mag" in by_unit else mag, None if "baro" in by_unit else baro,
+                       None if "vio" in by_unit else fix, None if "gps" in by_unit else gps)
+        for unit in ("gyro", "accel"):
+            kind = by_unit.get(unit)
+            if kind is not None:
+                imu = self._imu(imu, unit, kind)
+        mag = self._vector(mag, "mag", by_unit.get("mag"), "field_B")
+        fix = self._vector(fix, "vio", by_unit.get("vio"), "pos_W")
+        kind = by_unit.get("baro")
+        if kind is not None and baro is not None:
+            baro = self._baro(baro, kind)
+        kind = by_unit.get("gps")
+        if kind is not None and gps is not None:
+            gps = self._gps(gps, kind)
+        return imu, mag, baro, fix, gps
+
+    def _remember(self, imu, mag, baro, fix, gps) -> None:
+        for key, v in (("imu", imu), ("mag", mag), ("baro", baro), ("vio", fix), ("gps", gps)):
+            if v is not None:
+                self._last[key] = v
+
+    def _lost(self) -> bool:
+        return bool(self._rng.random() < 0.5)
+
+    def _imu(self, imu, unit: str, kind: str):
+        field = "gyro_B" if unit == "gyro" else "accel_B"
+        if kind == "off":
+            v = np.full(3, np.nan)
+        elif kind == "stuck":
+            last = self._last.get("imu")
+            v = np.array(getattr(last if last is not None else imu, field), dtype=float)
+        elif kind == "garbage":
+            v = self._rng.uniform(-GARBAGE_RANGE[unit], GARBAGE_RANGE[unit], 3)
+        else:  # intermittent: a lost IMU sample is a NaN sample (the step trigger still comes)
+            v = np.full(3, np.nan) if self._lost() else np.array(getattr(imu, field), dtype=float)
+        return replace(imu, **{field: v})
+
+    def _vector(self, sample, unit: str, kind: str | None, field: str):
+        if kind is None or sample is None:
+            return sample
+        if kind == "off" or (kind == "intermittent" and self._lost()):
+            return None
+        if kind == "stuck":
+            last = self._last.get(unit)
+            return replace(sample, **{field: np.array(getattr(last if last is not None else sample, field))})
+        if kind == "garbage":
+            r = GARBAGE_RANGE[unit]
+            base = 0.0 if unit == "mag" else np.asarray(getattr(sample, field), dtype=float)
+            return replace(sample, **{field: base + self._rng.uniform(-r, r, 3)})
+        return sample
+
+    def _baro(self, baro, kind: str):
+        if kind == "off" or (kind == "intermittent" and self._lost()):
+            return None
+        if kind == "stuck":
+            last = self._last.get("baro", baro)
+            return replace(baro, alt_m=last.alt_m, pressure_hpa=last.pressure_hpa)
+        if kind == "garbage":
+            from sitl.sensors import isa_pressure_hpa
+
+            alt = baro.alt_m + float(self._rng.uniform(-GARBAGE_RANGE["baro"], GARBAGE_RANGE["baro"]))
+            dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
+            return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)
+        return baro
+
+    def _gps(self, gps, kind: str):
+        if kind == "off" or (kind == "intermittent" and self._lost()):
+            return None
+        if kind == "stuck":
+            last = self._last.get("gps", gps)
+            return replace(gps, lat_deg=last.lat_deg, lon_deg=last.lon_deg, alt_m=last.alt_m,
+                           vel_W=np.array(last.vel_W))
+        if kind == "garbage":
+            r = GARBAGE_RANGE["gps"]
+            d = self._rng.uniform(-r, r, 3)
+            deg = d / 111_320.0  # m -> degrees, roughly: garbage needs no geodesy
+            return replace(gps, lat_deg=gps.lat_deg + deg[0], lon_deg=gps.lon_deg + deg[1],
+                           alt_m=gps.alt_m + d[2], vel_W=self._rng.uniform(-r, r, 3) * 0.1)
+        return gps

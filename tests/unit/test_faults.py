@@ -1,0 +1,152 @@
+"""Injected failures in the plant (sitl.faults, design.md §3.8): specs, errors, what each does."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.model.airframe import ConfigError
+from autopilot.model.datatypes import ActuatorCommand
+from gcs_scripts import navig8
+from sitl import __main__ as sitl_main
+from sitl.faults import SUPPORTED, FaultSet, FaultSpec, parse_fault, parse_faults
+from sitl.plant import Plant
+
+
+def test_a_spec_names_unit_instance_type_and_time():
+    assert parse_fault("motor:2=stuck@60") == [FaultSpec("motor", 2, "stuck", 60.0)]
+    assert parse_fault(" MAG=Garbage@12.5 ") == [FaultSpec("mag", 1, "garbage", 12.5)]
+    assert [s.instance for s in parse_fault("motor=off@1")] == [1, 2, 3]        # no instance: all
+    assert [s.instance for s in parse_fault("servo:0=stuck@0")] == [1, 3]       # 0 is MAVLink's all
+    assert str(parse_fault("vio=off@45.5")[0]) == "vio:1=off@45.5"
+
+
+@pytest.mark.parametrize("text, words", [
+    ("wing:1=off@3", "unknown unit"),
+    ("motor:4=off@3", "out of range"),
+    ("servo:2=stuck@3", "out of range"),
+    ("motor:x=off@3", "not an integer"),
+    ("motor:1=melted@3", "unknown type"),
+    ("mag=slow@3", "no meaning"),
+    ("servo:1=off@3", "no meaning"),
+    ("motor:1=stuck@-1", "not negative"),
+    ("motor:1=stuck@nan", "finite"),
+    ("motor:1=stuck@inf", "finite"),
+    ("motor:1=stuck@soon", "not a number"),
+    ("motor:1=stuck", "expected UNIT"),
+    ("blade:1=stuck@3", "variable-pitch"),
+])
+def test_a_spec_that_means_nothing_is_one_line_error(text, words):
+    with pytest.raises(ConfigError) as e:
+        parse_fault(text)
+    assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_every_supported_pair_parses():
+    for unit, types in SUPPORTED.items():
+        for t in types:
+            assert parse_fault(f"{unit}={t}@1", blades=True)[0].type == t
+
+
+@pytest.mark.parametrize("argv", [
+    ["fly", "paper", "--in-process", "--no-plots", "--fault", "motor:9=off@1"],
+    ["fly", "paper", "--no-plots", "--fault", "mag=slow@1"],
+    ["sim", "--fault", "gyro=off@-2"],
+])
+def test_navig8_refuses_a_bad_fault_with_exit_2_and_one_line(argv, capsys):
+    assert navig8.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "fault" in err and len(err.splitlines()) == 1
+
+
+def test_python_m_sitl_refuses_a_bad_fault_with_exit_2(capsys):
+    assert sitl_main.main(["--fault", "baro=off@x"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "fault" in err and len(err.splitlines()) == 1
+
+
+def _hover_plant(faults=(), seed=1):
+    plant = Plant.from_config(seed=seed)
+    plant.reset(plant.hover_trim_state([0.0, 0.0, 5.0]))
+    if faults:
+        plant.faults = FaultSet(parse_faults(faults), seed)
+    return plant, plant.hover_trim().command
+
+
+def _fly(plant, cmd_of, n):
+    frames = []
+    for k in range(n):
+        frames.append(plant.step(cmd_of(k)))
+    return frames
+
+
+def test_a_stuck_motor_keeps_its_speed_whatever_is_commanded():
+    plant, trim = _hover_plant(["motor:1=stuck@0.5"])
+    hi = ActuatorCommand(0, 0.9, trim.tail, trim.w3, trim.a1, trim.a3, True)
+    _fly(plant, lambda k: trim, 50)
+    w_at = plant.actuator_state.omega1
+    _fly(plant, lambda k: hi, 30)
+    assert plant.actuator_state.omega1 == pytest.approx(w_at, rel=1e-12)
+    assert plant.frame().actuators.state.omega1 == pytest.approx(w_at, rel=1e-12)  # the ESC tells
+
+
+def test_an_off_motor_spins_down_and_a_stuck_servo_holds():
+    plant, trim = _hover_plant(["motor:2=off@0", "servo:3=stuck@0"])
+    a3, w2 = plant.actuator_state.alpha3, plant.actuator_state.omega2
+    tilt = ActuatorCommand(0, trim.w1, trim.tail, trim.w3, trim.a1, 0.5, True)
+    _fly(plant, lambda k: tilt, 30)
+    s = plant.actuator_state
+    assert abs(s.omega2) < abs(w2) * math.exp(-0.3 / plant.airframe.motor_tau) * 1.01 and w2 != 0.0
+    assert s.alpha3 == pytest.approx(a3, abs=1e-12)
+
+
+def test_sensor_failures_off_stuck_garbage_intermittent():
+    plant, trim = _hover_plant(["mag=off@0.1", "vio=stuck@0.1", "baro=garbage@0.1", "gyro=intermittent@0.1"])
+    frames = _fly(plant, lambda k: trim, 60)
+    before, after = frames[:9], frames[10:]
+    assert any(f.mag is not None for f in before) and all(f.mag is None for f in after)
+    fixes = [f.fix.pos_W for f in after if f.fix is not None]
+    assert fixes and all(np.array_equal(p, fixes[0]) for p in fixes)
+    baro = [abs(f.baro.alt_m - f.truth.pos_W[2]) for f in after if f.baro is not None]
+    assert max(baro) > 5.0
+    lost = sum(not np.isfinite(f.imu.gyro_B).all() for f in after)
+    assert 0.2 * len(after) < lost < 0.8 * len(after)
+
+
+def test_an_imu_that_is_off_reads_nan():
+    plant, trim = _hover_plant(["accel=off@0"])
+    f = plant.step(trim)
+    assert np.isnan(f.imu.accel_B).all() and np.isfinite(f.imu.gyro_B).all()
+
+
+def test_a_fault_draws_nothing_until_it_starts_and_other_streams_are_unchanged():
+    a, trim = _hover_plant()
+    b, _ = _hover_plant(["mag=garbage@0.3", "motor:3=stuck@0.3"])
+    fa, fb = _fly(a, lambda k: trim, 29), _fly(b, lambda k: trim, 29)
+    for x, y in zip(fa, fb, strict=True):
+        assert np.array_equal(x.truth.pos_W, y.truth.pos_W) and np.array_equal(x.imu.gyro_B, y.imu.gyro_B)
+        assert (x.mag is None) == (y.mag is None)
+        if x.mag is not None:
+            assert np.array_equal(x.mag.field_B, y.mag.field_B)
+    fa, fb = _fly(a, lambda k: trim, 20), _fly(b, lambda k: trim, 20)
+    assert all(np.array_equal(x.imu.gyro_B, y.imu.gyro_B) for x, y in zip(fa[:1], fb[:1], strict=True))
+    assert any(not np.array_equal(x.mag.field_B, y.mag.field_B) for x, y in zip(fa, fb, strict=True)
+               if x.mag is not None)
+
+
+def test_the_same_seed_gives_the_same_failure():
+    runs = []
+    for _ in range(2):
+        p, trim = _hover_plant(["mag=garbage@0", "vio=intermittent@0"], seed=4)
+        runs.append([(None if f.mag is None else f.mag.field_B.tolist(), f.fix is None)
+                     for f in (p.step(trim) for _ in range(40))])
+    assert runs[0] == runs[1]
+
+
+def test_started_lists_the_failures_in_the_order_they_began():
+    fs = FaultSet(parse_faults(["mag=off@0.2", "vio=off@0.1"]), 0, t0_us=1_000_000)
+    fs._active(1_050_000)
+    assert fs.started == []
+    fs._active(1_150_000)
+    fs._active(1_250_000)
+    assert [s.unit for s in fs.started] == ["vio", "mag"]

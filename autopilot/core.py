@@ -52,6 +52,7 @@ import numpy as np
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
 from autopilot.estimation.health import UNUSABLE_REASONS
+from autopilot.fault_log import DetectedFault, FaultLog
 from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import (
@@ -151,6 +152,9 @@ class FlightCore:
         self._fd = self._fd_limits()
         self._nav_finite = True
         self._last_good: ActuatorCommand | None = None
+        #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
+        self.fault_log = FaultLog()
+        self.new_faults: list[DetectedFault] = []
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -190,6 +194,8 @@ class FlightCore:
         self._fd_bad_s = 0.0
         self._nav_finite = True
         self._last_good = None
+        self.fault_log.clear()
+        self.new_faults = []
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:
@@ -222,13 +228,27 @@ class FlightCore:
         self._refresh_gains()
         self._health = None
         self._status = None
+        self.new_faults = []
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
         if self.feedback == "truth":
             return nav_from_truth(frame.truth)
         if ekf_nav is not None:
             p, v, e = ekf_nav.pos_W, ekf_nav.vel_W, ekf_nav.euler
             self._nav_finite = math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + e[0] + e[1] + e[2])
+            self._detect_sensor_faults(frame)
         return ekf_nav
+
+    def _detect_sensor_faults(self, frame: SensorFrame) -> None:
+        """This step's newly detected sensor failures (design.md §5.3): the estimator's failed
+        aiding sensors, a starved fix, a starved IMU (which part: the non-finite one)."""
+        ekf = self.ekf
+        s = self.status()
+        imu_failed = None
+        if s.starved_imu:
+            g, a = frame.imu.gyro_B, frame.imu.accel_B
+            imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
+                          else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
+        self.new_faults = self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
 
     def advance_ahead(self) -> None:
         """After the step's answer has gone out: the estimator's delayed-filter work of the next

@@ -179,6 +179,8 @@ class Lockstep:
             )
         self._now_us = now = frame.time_us
         nav = self.core.estimate(frame)
+        for fault in self.core.new_faults:  # each detected failure once (design.md §5.3)
+            self._statustext(fault.text, mavlink.MAV_SEVERITY_CRITICAL)
         est_ok = self.core.estimator_ok
         if est_ok != self._est_ok_reported:
             self._report_estimator(est_ok)

@@ -23,9 +23,10 @@ PARAM_NAMES = {
     "align_time_s": "EKF_ALIGN_TIME", "p0_pos": "EKF_P0_POS", "p0_vel": "EKF_P0_VEL",
     "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
     "fix_reset": "EKF_FIX_RESET", "horizon_max_s": "EKF_HORIZON_MAX", "div_resets": "EKF_DIV_RESETS",
-    "div_reset_window_s": "EKF_DIV_RST_T",
+    "div_reset_window_s": "EKF_DIV_RST_T", "sensor_iso": "EKF_SNS_ISO", "sensor_fail_sd": "EKF_SNS_FAIL",
+    "sensor_timeout_s": "EKF_SNS_TOUT",
 }
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets"}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets", "sensor_iso"}
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,9 @@ class EkfConfig:
     horizon_max_s: float = 0.0
     div_resets: int = 0
     div_reset_window_s: float = 10.0
+    sensor_iso: int = 0
+    sensor_fail_sd: float = 50.0
+    sensor_timeout_s: float = 0.5
     delayed_fusion: bool = True
     backend: str = "numba"
 

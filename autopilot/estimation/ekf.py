@@ -33,6 +33,12 @@ divergence ("numerical fault") until :meth:`Navig8EKF.initialise`. Divergence te
 bounds, consecutive rejections, the running NIS average and the reset rate (EKF_DIV_RESETS resets
 within EKF_DIV_RST_T).
 
+Per-sensor consistency (EKF_SNS_ISO, design.md §5.3): the magnetometer and the barometer each
+have a :class:`autopilot.estimation.isolation.SensorConsistency`; a sensor noisier than its model
+is fused with its R scaled to its innovations, one reading nonsense (EKF_SNS_FAIL) or silent
+(EKF_SNS_TOUT) is failed and no longer fused (:meth:`Navig8EKF.sensor_faults`), and the
+magnetometer's rejections and NIS are then its own, not the divergence tests'.
+
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
@@ -61,6 +67,7 @@ from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, InnovationHealth, SensorStats
+from autopilot.estimation.isolation import SensorConsistency
 from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.model.frames import quat_conj, quat_mul
 
@@ -166,6 +173,10 @@ class Navig8EKF:
         self._health_version = -1
         self._div_pos_var = cfg.div_pos_sd ** 2
         self._div_att_var = cfg.div_att_sd ** 2
+        # per-sensor consistency of the aiding sensors beside the fix (design.md §5.3)
+        iso = {"fail_scale": cfg.sensor_fail_sd ** 2, "timeout_s": cfg.sensor_timeout_s}
+        self._mag_iso = SensorConsistency(3, window=100, **iso) if cfg.sensor_iso else None
+        self._baro_iso = SensorConsistency(1, window=50, **iso) if cfg.sensor_iso else None
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -276,6 +287,10 @@ class Navig8EKF:
             return
         self._dt_now_us = t - self._t_now
         self._t_now = t
+        if self._mag_iso is not None:
+            self._mag_iso.check_timeout(t, self._t_init)
+            if self.cfg.baro_mode:
+                self._baro_iso.check_timeout(t, self._t_init)
         self._gyro_now = g
         self._accel_now = a
         self._imu_buf.append(imu)
@@ -433,19 +448,25 @@ class Navig8EKF:
         self._count_reset()
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
+        iso = self._mag_iso
+        if iso is not None and iso.failed:
+            iso.last_us = mag.time_us
+            return                            # failed: no longer fused (design.md §5.3)
         z = np.asarray(mag.field_B, dtype=float)
         st = self._mag
         m_W = self.cfg.mag_field_W
+        r = self._mag_r if iso is None else self._mag_r * iso.scale
         if self.cfg.backend == "numba":
-            M.fuse_mag(self._xn, self.kf.P, z, m_W, self._mag_r, self._gyro_d, dt_off, st.gate, self._out)
+            M.fuse_mag(self._xn, self.kf.P, z, m_W, r, self._gyro_d, dt_off, st.gate, self._out)
             if self._out[1] < -0.5:
                 st.singular += 1
                 return
         else:
             self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
-                                  M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * self._mag_r,
-                                  st.gate)
+                                  M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * r, st.gate)
         st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
+        if iso is not None:
+            iso.observe(self._out[0], mag.time_us)
 
     def _fuse_baro(self, baro: BaroSample, dt_off: float) -> None:
         c = self.cfg
@@ -454,6 +475,11 @@ class Navig8EKF:
             self._pbb += c.baro_drift_rw ** 2 * (t - self._t_bb) * 1e-6
         self._t_bb = t if self._t_bb is None else max(t, self._t_bb)
         st = self._baro
+        iso = self._baro_iso
+        if iso is not None and iso.failed:
+            iso.last_us = t
+            return                            # failed: no longer fused (design.md §5.3)
+        baro_r = self._baro_r if iso is None else self._baro_r * iso.scale
         fix_ok = (self._fix.last_accept_us is not None
                   and (self._t_d - self._fix.last_accept_us) * 1e-6 <= c.fix_timeout_s)
         alt = float(baro.alt_m)
@@ -461,7 +487,7 @@ class Navig8EKF:
             # learn the offset against the fix-aided height: e = alt - p_z - b
             P = self.kf.P
             e = alt - (self._xn[2] + self._xn[5] * dt_off) - self._bb
-            s = self._pbb + self._baro_r + P[2, 2]
+            s = self._pbb + baro_r + P[2, 2]
             nis = e * e / s
             ok = nis <= st.gate
             if ok:
@@ -469,8 +495,10 @@ class Navig8EKF:
                 self._bb += k * e
                 self._pbb *= 1.0 - k
             st.record(nis, ok, t)
+            if iso is not None:
+                iso.observe(nis, t)
             return
-        r = self._baro_r + self._pbb
+        r = baro_r + self._pbb
         if c.backend == "numba":
             M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, st.gate, self._out)
             if self._out[1] < -0.5:
@@ -480,6 +508,8 @@ class Navig8EKF:
             self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
                                   M.h_baro(self._xn, dt_off), np.array([[r]]), st.gate)
         st.record(self._out[0], self._out[1] > 0.5, t)
+        if iso is not None:
+            iso.observe(self._out[0], t)
         if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
             self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
 
@@ -608,12 +638,34 @@ class Navig8EKF:
             pass
         elif c.div_resets > 0 and self._recent_resets(now) >= c.div_resets:
             reason = "reset rate"
-        elif max(self._fix.consecutive, self._mag.consecutive) >= c.div_reject:
+        elif max(self._fix.consecutive, self._mag_blamed().consecutive) >= c.div_reject:
             reason = "consecutive rejections"
         elif any(s.accepted >= c.nis_window and s.nis_avg > c.div_nis * s.dof
-                 for s in (self._fix, self._mag)):
+                 for s in (self._fix, self._mag_blamed())):
             reason = "innovation NIS average"
         return starved_imu, starved_fix, reason
+
+    _NOT_BLAMED = SensorStats(3, 1.0, 1.0)   # never rejected, no NIS: what an isolated sensor adds
+
+    def _mag_blamed(self) -> SensorStats:
+        """The magnetometer's statistics as the divergence tests see them: with per-sensor
+        consistency on (EKF_SNS_ISO), its rejections and NIS are its own (its noise scale and
+        failure, design.md §5.3), not the estimator's."""
+        return self._mag if self._mag_iso is None else self._NOT_BLAMED
+
+    def sensor_faults(self) -> list[tuple[str, str, int]]:
+        """The aiding sensors declared failed, as ``(sensor, cause, time_us)``: ``mag`` or
+        ``baro``, ``off`` or ``garbage`` (design.md §5.3); empty with EKF_SNS_ISO = 0."""
+        out = []
+        for name, iso in (("mag", self._mag_iso), ("baro", self._baro_iso)):
+            if iso is not None and iso.failed:
+                out.append((name, iso.cause, iso.failed_us))
+        return out
+
+    def noise_scales(self) -> tuple[float, float]:
+        """The magnetometer's and the barometer's noise scales now (R / R₀, 1 when nominal)."""
+        return (1.0 if self._mag_iso is None else self._mag_iso.scale,
+                1.0 if self._baro_iso is None else self._baro_iso.scale)
 
     def health(self) -> EkfHealth:
         """Health at the newest stamp seen (any sensor); the same object until the next input."""

@@ -31,7 +31,7 @@ class SnapshotBuilder:
         holds this step's values (the estimator status is this step's, cached by the core)."""
         core = self.core
         status = None if core.feedback == "truth" or not core.aligned else core.status()
-        sensors = sensor_health(frame)
+        sensors = sensor_health(frame, core.fault_log)
         now = frame.time_us
         truth_raw = None if self.sim.decode_truth else self.sim.truth_raw  # decoded on demand
 
@@ -74,5 +74,12 @@ def estimator_summary(ok: bool, h) -> EstimatorSummary:
     )
 
 
-def sensor_health(frame: SensorFrame) -> SensorHealth:
-    return _SENSORS_GPS if frame.gps is not None else _SENSORS_NO_GPS
+def sensor_health(frame: SensorFrame, faults=None) -> SensorHealth:
+    """Present and healthy sensors; one the flight software has found failed (``faults``, an
+    :class:`autopilot.fault_log.FaultLog`, design.md §5.3) is present but not healthy."""
+    base = _SENSORS_GPS if frame.gps is not None else _SENSORS_NO_GPS
+    if faults is None or not faults.faults:
+        return base
+    ok = faults.healthy
+    return SensorHealth(gyro=ok("gyro"), accel=ok("accel"), mag=ok("mag"), baro=ok("baro"),
+                        vision=ok("vio"), gps_present=base.gps_present, gps=base.gps and ok("gps"))

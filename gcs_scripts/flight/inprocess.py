@@ -76,6 +76,8 @@ class InProcessResult:
     #: failsafes [{kind, t_s, action}], diverged {t_s, reason}, error "Type: message", estimator {reason,
     #: horizon_s, fix_stale, resets, faults, singular, control_held} (EKF feedback, at the end)
     outcome_detail: dict = field(default_factory=dict)
+    #: injected and detected failures [{unit, instance, type, t_s, detected_t_s, action}] (design.md §3.8)
+    faults: list = field(default_factory=list)
 
     @property
     def real_time_factor(self) -> float:
@@ -187,6 +189,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     zero3 = (0.0, 0.0, 0.0)
     wall0 = time.perf_counter()
     acting = False
+    t_offset = 0
     try:
         # --- alignment at the trim, no wind yet ------------------------------------------
         real_wind = plant.wind
@@ -279,6 +282,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                                + h.baro.singular, "control_held": core.control_held}
     if diverged is not None:
         detail["diverged"] = {"t_s": diverged[0], "reason": diverged[1]}
+    fault_list = fault_records(plant.faults.started if plant.faults else [], core.fault_log.faults,
+                               t_offset if core.aligned else 0, detail["failsafes"])
     if error is not None:
         detail["error"] = f"{type(error).__name__}: {error}"
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
@@ -287,7 +292,31 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                            sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
                            wall_time_s=wall, plant=setup.description(),
                            outcome=flight_outcome(failsafes, diverged is not None, error),
-                           outcome_detail=detail, **rec)
+                           outcome_detail=detail, faults=fault_list, **rec)
+
+
+def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]:
+    """The flight JSON's ``faults`` (design.md §3.8): every failure that started, with when and
+    how the flight software found it (``detected_t_s`` None: never), and every detection that
+    matches none (a false alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
+    autopilot met with a failsafe (a lost fix) has that failsafe's action."""
+    out, used = [], set()
+    for spec in injected:
+        rec = {**spec.as_dict(), "detected_t_s": None, "action": "none"}
+        for i, d in enumerate(detected):
+            if i not in used and d.unit == spec.unit and d.instance == spec.instance:
+                used.add(i)
+                rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
+                rec["action"] = d.action
+                if spec.unit == "vio" and failsafes:
+                    rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
+                break
+        out.append(rec)
+    for i, d in enumerate(detected):
+        if i not in used:
+            out.append({"unit": d.unit, "instance": d.instance, "type": d.type, "t_s": None,
+                        "detected_t_s": (d.detected_us - t0_us) * 1e-6, "action": d.action})
+    return out
 
 
 def default_out_dir() -> Path:

@@ -181,7 +181,8 @@ def _score(record) -> scoring.Score:
 
 
 def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
-           plant: dict | None = None, outcome: str = "ok", detail: dict | None = None) -> int:
+           plant: dict | None = None, outcome: str = "ok", detail: dict | None = None,
+           faults: list | None = None) -> int:
     """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
     ``outcome``, design.md §7.1) and (unless ``--no-plots``) the plots."""
     score = _score(record)
@@ -198,6 +199,11 @@ def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, 
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
     rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
+    if faults is not None:
+        rec["faults"] = list(faults)
+        for f in faults:
+            seen = "not detected" if f["detected_t_s"] is None else f"detected at {f['detected_t_s']:.2f} s"
+            print(f"fault {f['unit']}:{f['instance']}={f['type']}@{f['t_s']}: {seen}, {f['action']}")
     scoring.write_json(out, rec)
     print(f"result JSON: {out}")
     if not args.no_plots and score.n_samples:
@@ -226,7 +232,7 @@ def fly_in_process_cmd(args) -> int:
     record = from_inprocess(res)
     sat = int(res.saturated.sum())
     return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
-                  outcome=res.outcome, detail=res.outcome_detail)
+                  outcome=res.outcome, detail=res.outcome_detail, faults=res.faults)
 
 
 def run_sim(args) -> int:

@@ -123,7 +123,7 @@ params:
     max: 1000
     unit: "-"
     type: int
-    description: Diverged after this many consecutive gate rejections of the fix or the magnetometer.
+    description: Diverged after this many consecutive gate rejections of the fix (and of the magnetometer when EKF_SNS_ISO = 0; with it, the magnetometer's rejections are its own).
   EKF_DIV_RESETS:
     default: 3
     min: 0
@@ -142,7 +142,7 @@ params:
     min: 1.0
     max: 1000.0
     unit: "-"
-    description: Diverged if a sensor's running-average NIS exceeds this many times its DOF.
+    description: Diverged if the fix's (and, when EKF_SNS_ISO = 0, the magnetometer's) running-average NIS exceeds this many times its DOF.
   EKF_NIS_WINDOW:
     default: 50
     min: 1
@@ -194,3 +194,23 @@ params:
     type: int
     values: {0: "never", 1: "reset position to the fix"}
     description: After EKF_DIV_REJECT consecutive fix rejections spanning EKF_FIX_TOUT, reset position to the fix and re-open the velocity and accel-bias uncertainty.
+  EKF_SNS_ISO:
+    default: 1
+    min: 0
+    max: 1
+    unit: "-"
+    type: int
+    values: {0: "off", 1: "noise scale and isolation of the magnetometer and the barometer"}
+    description: Per-sensor consistency (design.md §5.3) of the magnetometer and the barometer, the aiding sensors beside the fix. A sensor noisier than its model is fused with its noise scaled to its innovations; one past EKF_SNS_FAIL, or silent for EKF_SNS_TOUT, is declared failed and no longer fused, and its rejections are not the estimator's divergence.
+  EKF_SNS_FAIL:
+    default: 50.0
+    min: 2.0
+    max: 1.0e6
+    unit: "-"
+    description: A magnetometer or barometer whose innovations say its noise is this many times its model (1 sigma) is failed (garbage) and no longer fused.
+  EKF_SNS_TOUT:
+    default: 0.5
+    min: 0.0
+    max: 60.0
+    unit: s
+    description: A magnetometer or barometer silent this long is failed (off); 0 never.

@@ -1,0 +1,90 @@
+"""The failures the flight software has detected, each reported once (design.md §5.3).
+
+:class:`FaultLog` collects what the estimator and the controller found out (a magnetometer or
+barometer failed by its consistency test, the position fix or the IMU gone) into one list of
+:class:`DetectedFault`, each once, with the time it was detected, the action taken and the
+STATUSTEXT in PX4's words (its sensor validator: ``"Mag #0 fail: TIMEOUT!"``; ``ERR DNST``, the
+error density, for a sensor that reads nonsense). The shell sends the text (MAV_SEVERITY_CRITICAL),
+the flight log records it, SYS_STATUS clears the sensor's health bit (:meth:`FaultLog.healthy`),
+and the in-process flight lists it in the result JSON (``faults``).
+
+Pure: inputs in, the new faults out; no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["DetectedFault", "FaultLog", "ACTIONS"]
+
+#: What the vehicle does about a detected failure.
+ACTIONS = {
+    "mag": "isolated: no longer fused, heading from the fix and the accelerations",
+    "baro": "isolated: no longer fused",
+    "vio": "estimator failsafe (COM_EKF_ACT)",
+    "gyro": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
+    "accel": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
+}
+_PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST"}
+
+
+@dataclass(frozen=True, slots=True)
+class DetectedFault:
+    """One detected failure: ``unit`` (MAVLink FAILURE_UNIT name), ``instance`` (1-based),
+    ``type`` (what it looked like: ``off`` or ``garbage``), ``detected_us`` [µs, sensor clock],
+    ``action`` (:data:`ACTIONS`) and ``text`` (the STATUSTEXT)."""
+
+    unit: str
+    instance: int
+    type: str
+    detected_us: int
+    action: str
+    text: str
+
+
+class FaultLog:
+    """The detected failures of one vehicle, in the order they were found (module docstring)."""
+
+    def __init__(self):
+        self.faults: list[DetectedFault] = []
+        self._units: set[str] = set()
+
+    def clear(self) -> None:
+        self.faults.clear()
+        self._units.clear()
+
+    def healthy(self, unit: str) -> bool:
+        """False once ``unit`` has been found failed (SYS_STATUS health bits)."""
+        return unit not in self._units
+
+    def update(self, t_us: int, sensor_faults, starved_fix: bool,
+               imu_failed: str | None) -> list[DetectedFault]:
+        """The failures new at this step.
+
+        Parameters
+        ----------
+        t_us : the step's time [µs].
+        sensor_faults : the estimator's failed aiding sensors, ``(unit, cause, time_us)``
+            (:meth:`autopilot.estimation.ekf.Navig8EKF.sensor_faults`).
+        starved_fix : the estimator's fix starvation (the fix gone).
+        imu_failed : with the IMU starved, the part of the last sample that was not finite
+            (``gyro`` or ``accel``), else None.
+        """
+        new: list[DetectedFault] = []
+        for unit, cause, when in sensor_faults:
+            self._add(new, unit, cause, int(when))
+        if starved_fix:
+            self._add(new, "vio", "off", t_us)
+        if imu_failed is not None:
+            self._add(new, imu_failed, "off", t_us)
+        return new
+
+    def _add(self, new: list, unit: str, cause: str, t_us: int) -> None:
+        if unit in self._units:
+            return
+        self._units.add(unit)
+        text = f"{_PX4_NAME[unit]} #0 fail: {_PX4_CAUSE.get(cause, cause.upper())}!"
+        f = DetectedFault(unit, 1, cause, t_us, ACTIONS[unit], text)
+        self.faults.append(f)
+        new.append(f)

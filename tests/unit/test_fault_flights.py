@@ -1,0 +1,35 @@
+"""Failures in flight, in process (design.md §3.8, §5.3): detected once, isolated, listed in
+``faults``; a sensor noisier than its model is neither a failure nor a failsafe."""
+
+import pytest
+
+from gcs_scripts.flight.inprocess import fly_in_process
+
+
+def _fly(duration_s=8.0, **kw):
+    return fly_in_process("paper", wind="paper", feedback="ekf", seed=1, duration_s=duration_s, **kw)
+
+
+@pytest.mark.parametrize("kind, within_s", [("garbage", 1.5), ("off", 0.6)])
+def test_a_failed_magnetometer_is_isolated_and_the_flight_goes_on(kind, within_s):
+    r = _fly(faults=[f"mag={kind}@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"], f["t_s"]) == ("mag", 1, kind, 3.0)
+    assert 3.0 < f["detected_t_s"] <= 3.0 + within_s and f["action"].startswith("isolated")
+
+
+def test_ten_times_the_magnetometer_noise_is_no_failure_and_no_failsafe():
+    r = _fly(sim_overrides=["sensors.mag_noise=0.03"])
+    assert r.outcome == "ok" and r.faults == [] and r.outcome_detail["failsafes"] == []
+
+
+def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe():
+    r = _fly(faults=["vio=off@3"])
+    assert r.outcome == "failsafe:estimator_failure"
+    (f,) = r.faults
+    assert f["unit"] == "vio" and 3.0 < f["detected_t_s"] < 3.6 and "land" in f["action"]
+
+
+def test_a_fault_that_the_flight_never_reaches_is_not_listed():
+    assert _fly(duration_s=2.0, faults=["baro=garbage@50"]).faults == []

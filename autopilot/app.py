@@ -21,6 +21,7 @@ from autopilot.flightlog.logger import FlightLogger
 from autopilot.loop import Lockstep
 from autopilot.mavlink.commands import CommandService
 from autopilot.mavlink.component_metadata import ComponentMetadata
+from autopilot.mavlink.failure_inject import FailureInjection
 from autopilot.mavlink.ftp_service import FtpService, ftp_files
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.heartbeat import HeartbeatService, statustext
@@ -124,6 +125,11 @@ class Autopilot(Lockstep):
             lambda r: self.mission_service.set_current_command(int(r.param1), int(r.param2), self._now_us),
         )
         self.vehicle_services = [self.heartbeat, self.commands, self.offboard, self.telemetry, self.registry]
+        # MAV_CMD_INJECT_FAILURE: SYS_FAILURE_EN, relayed to the plant (design.md §3.8); the
+        # simulator link is made below, so the relay looks it up when called
+        self.failures = FailureInjection(self.params, lambda u, t, i: self.sim.send_failure(u, t, i),
+                                         lambda text: self.vehicle.event(text, mavlink.MAV_SEVERITY_WARNING))
+        self.commands.register_command_handler(mavlink.MAV_CMD_INJECT_FAILURE, self.failures.handle)
         self.wall_services = [self.param_service, self.mission_service]
         # MAVLink FTP (read-only: the parameter set, the component metadata files; design.md §6.2)
         self.files = ftp_files(self.params)

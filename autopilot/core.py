@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.actuator_faults import ACTUATOR_UNITS, ActuatorFaultDetector
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
 from autopilot.estimation.health import UNUSABLE_REASONS
@@ -155,6 +156,8 @@ class FlightCore:
         #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
         self.fault_log = FaultLog()
         self.new_faults: list[DetectedFault] = []
+        self.actuator_faults = ActuatorFaultDetector(airframe)
+        self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -196,6 +199,10 @@ class FlightCore:
         self._last_good = None
         self.fault_log.clear()
         self.new_faults = []
+        self.actuator_faults = ActuatorFaultDetector(self.airframe)
+        self._cmd_phys = None
+        self.controller.failed_actuators.clear()
+        self.controller.allocator.fixed.clear()
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:
@@ -299,9 +306,29 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
+            self._detect_actuator_faults(frame, measured)
             out = self._control(t, frame, nav, ref, measured)
+        if out.control is None:
+            self._cmd_phys = None
+            self.actuator_faults.reset()
+        else:
+            c, a = out.cmd, self.airframe
+            self._cmd_phys = (c.w1 * a.omega_main_max, c.tail * a.omega_tail_max, c.w3 * a.omega_main_max,
+                              c.a1 * a.tilt_max, c.a3 * a.tilt_max)
         self.last = out
         return out
+
+    def _detect_actuator_faults(self, frame: SensorFrame, measured: ActuatorState | None) -> None:
+        """Stuck and dead actuators from the telemetry against the command held (design.md §5.4);
+        a new one is reported once and flown around (the allocation holds it at its measured state)."""
+        m = None if measured is None else (measured.omega1, measured.omega2, measured.omega3,
+                                           measured.alpha1, measured.alpha3)
+        for i, kind in self.actuator_faults.update(self._cmd_phys, m):
+            unit, inst = ACTUATOR_UNITS[i]
+            self.controller.fail_actuator(i)
+            f = self.fault_log.add_actuator(unit, inst, kind, frame.time_us)
+            if f is not None:
+                self.new_faults.append(f)
 
     def _control(self, t: int, frame: SensorFrame, nav: NavState, ref: Reference,
                  measured: ActuatorState | None = None) -> CoreOutput:

@@ -25,6 +25,8 @@ ACTIONS = {
     "gyro": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
     "accel": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
 }
+#: what the vehicle does about a failed actuator (design.md §5.4)
+ACTUATOR_ACTION = "allocated around: held at its measured state"
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST"}
 
@@ -55,8 +57,9 @@ class FaultLog:
         self._units.clear()
 
     def healthy(self, unit: str) -> bool:
-        """False once ``unit`` has been found failed (SYS_STATUS health bits)."""
-        return unit not in self._units
+        """False once ``unit`` (a sensor, or ``motor`` / ``servo``: any of them) has been found
+        failed (SYS_STATUS health bits)."""
+        return unit not in self._units and not any(k.startswith(unit + ":") for k in self._units)
 
     def update(self, t_us: int, sensor_faults, starved_fix: bool,
                imu_failed: str | None) -> list[DetectedFault]:
@@ -79,6 +82,19 @@ class FaultLog:
         if imu_failed is not None:
             self._add(new, imu_failed, "off", t_us)
         return new
+
+    def add_actuator(self, unit: str, instance: int, kind: str, t_us: int) -> DetectedFault | None:
+        """A failed motor or servo (``kind`` stuck or off), found at ``t_us``; None if known."""
+        key = f"{unit}:{instance}"
+        if key in self._units:
+            return None
+        self._units.add(key)
+        name = "Motor" if unit == "motor" else "Servo"
+        what = "stuck" if kind == "stuck" else "no response"
+        f = DetectedFault(unit, instance, kind, int(t_us), ACTUATOR_ACTION,
+                          f"{name} {instance} failure: {what}, flying around it")
+        self.faults.append(f)
+        return f
 
     def _add(self, new: list, unit: str, cause: str, t_us: int) -> None:
         if unit in self._units:

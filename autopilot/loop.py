@@ -179,8 +179,6 @@ class Lockstep:
             )
         self._now_us = now = frame.time_us
         nav = self.core.estimate(frame)
-        for fault in self.core.new_faults:  # each detected failure once (design.md §5.3)
-            self._statustext(fault.text, mavlink.MAV_SEVERITY_CRITICAL)
         est_ok = self.core.estimator_ok
         if est_ok != self._est_ok_reported:
             self._report_estimator(est_ok)
@@ -193,6 +191,8 @@ class Lockstep:
         vout = self.vehicle.step(now, nav, est_ok, True, core.controller_ok, core.estimate_usable)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
+        for fault in self.core.new_faults:  # each detected failure once (design.md §5.3, §5.4)
+            self._statustext(fault.text, mavlink.MAV_SEVERITY_CRITICAL)
         if self.core.act_source != self._act_source_reported and out.control is not None:
             self._report_actuator_feedback(self.core.act_source)
         # --- ground-station side, after the plant has its answer ---

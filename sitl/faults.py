@@ -39,25 +39,19 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from autopilot.model.airframe import ConfigError
+from autopilot.model.failures import (
+    ACTUATOR_UNITS,
+    SENSOR_UNITS,
+    SUPPORTED,
+    TYPES,
+    UNITS,
+    type_of_mav,
+    unit_of_mav,
+)
 
-__all__ = ["FaultSpec", "FaultSet", "parse_fault", "parse_faults", "UNITS", "TYPES", "SUPPORTED",
-           "GARBAGE_RANGE", "ACTUATOR_UNITS", "SENSOR_UNITS"]
+__all__ = ["FaultSpec", "FaultSet", "parse_fault", "parse_faults", "specs_from_mavlink", "check_fault",
+           "UNITS", "TYPES", "SUPPORTED", "GARBAGE_RANGE", "ACTUATOR_UNITS", "SENSOR_UNITS"]
 
-#: Units (MAVLink FAILURE_UNIT names) and their instances.
-UNITS: dict[str, tuple[int, ...]] = {
-    "motor": (1, 2, 3), "servo": (1, 3), "blade": (1, 2, 3),
-    "gyro": (1,), "accel": (1,), "mag": (1,), "baro": (1,), "vio": (1,), "gps": (1,),
-}
-ACTUATOR_UNITS = ("motor", "servo", "blade")
-SENSOR_UNITS = ("gyro", "accel", "mag", "baro", "vio", "gps")
-#: Types (MAVLink FAILURE_TYPE names, without the prefix), in the enum's order (0 ok ... 7 intermittent).
-TYPES = ("ok", "off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
-_SENSOR_TYPES = frozenset({"off", "stuck", "garbage", "intermittent"})
-#: The unit x type pairs with a meaning here.
-SUPPORTED: dict[str, frozenset[str]] = {
-    "motor": frozenset({"off", "stuck"}), "servo": frozenset({"stuck"}), "blade": frozenset({"stuck"}),
-    **{u: _SENSOR_TYPES for u in SENSOR_UNITS},
-}
 #: Half-range of a garbage reading per sensor (SI, paper frames): gyro rad/s, accel m/s², mag
 #: gauss, baro m, vio and gps m (about the true value for baro, vio, gps: a wild reading).
 GARBAGE_RANGE = {"gyro": 10.0, "accel": 50.0, "mag": 1.0, "baro": 100.0, "vio": 100.0, "gps": 100.0}
@@ -127,6 +121,25 @@ def parse_fault(text: str, blades: bool = False) -> list[FaultSpec]:
         return check_fault(unit, instance, kind.strip().lower(), t_s, blades)
     except ConfigError as exc:
         raise ConfigError(f"{exc} in {s!r}") from None
+
+
+def specs_from_mavlink(unit_value: float, type_value: float, instance_value: float, t_s: float,
+                       blades: bool = False) -> list[FaultSpec]:
+    """The specs of a MAV_CMD_INJECT_FAILURE (param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3
+    instance, 0 for all) starting at ``t_s``; ConfigError for a value that is not an integer of
+    the enums, a unit this vehicle lacks or a pair with no meaning (:func:`check_fault`)."""
+    vals = []
+    for name, v in (("unit", unit_value), ("type", type_value), ("instance", instance_value)):
+        f = float(v)
+        if not (math.isfinite(f) and f == int(f) and 0 <= f <= 255):
+            raise ConfigError(f"fault: {name} {v!r} is not a small non-negative integer")
+        vals.append(int(f))
+    unit, ftype = unit_of_mav(vals[0]), type_of_mav(vals[1])
+    if unit is None:
+        raise ConfigError(f"fault: FAILURE_UNIT {vals[0]} is not a unit of this vehicle")
+    if ftype is None:
+        raise ConfigError(f"fault: FAILURE_TYPE {vals[1]} is out of the enum")
+    return check_fault(unit, vals[2], ftype, t_s, blades)
 
 
 def parse_faults(texts, blades: bool = False) -> list[FaultSpec]:

@@ -50,6 +50,7 @@ from autopilot.mavlink.hil_codec import HilCodec, decode_actuators, decode_actua
 from autopilot.model.airframe import ConfigError
 from autopilot.model.datatypes import ActuatorCommand, SensorFrame
 from sitl.config import section_to_kwargs
+from sitl.faults import specs_from_mavlink
 from sitl.truthlog import TruthLog
 
 __all__ = ["LinkConfig", "LinkStats", "HilServer", "RECONNECT_MODES"]
@@ -67,6 +68,7 @@ _BAD_LOG_EVERY = 1000
 _MAX_WAIT_S = 0.1
 _ID_ACT = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 _ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_ID_COMMAND_LONG = mavlink.MAVLINK_MSG_ID_COMMAND_LONG
 #: ``--autopilot`` hosts that mean "whoever speaks first" (design.md §6.3).
 _WILDCARD_HOSTS = ("0.0.0.0", "")
 
@@ -111,6 +113,7 @@ class LinkStats:
     ignored_messages: int = 0
     reconnects: int = 0
     foreign_packets: int = 0
+    refused_failures: int = 0   # MAV_CMD_INJECT_FAILURE that meant nothing (design.md §3.8)
 
 
 class HilServer:
@@ -318,8 +321,30 @@ class HilServer:
                 self._last_rx = self._clock()
                 self._pinned = True
                 self._heard = True
+            elif mid == _ID_COMMAND_LONG and m.command == mavlink.MAV_CMD_INJECT_FAILURE:
+                self._inject_failure(m)
             else:
                 self.stats.ignored_messages += 1
+
+    def _inject_failure(self, m) -> None:
+        """MAV_CMD_INJECT_FAILURE relayed by the autopilot (design.md §3.8, docs/mavlink.md): the
+        failure starts now (the next step); one that means nothing is refused, counted, said."""
+        faults = getattr(self.plant, "faults", None)
+        t0 = faults.t0_us if faults is not None else 0
+        t_s = max(0.0, (self.plant.time_us - t0) / US_PER_S)
+        try:
+            specs = specs_from_mavlink(m.param1, m.param2, m.param3, t_s)
+        except (ConfigError, ValueError, TypeError, OverflowError) as exc:
+            self.stats.refused_failures += 1
+            self._out(f"sitl: failure refused: {' '.join(str(exc).split())}")
+            return
+        inject = getattr(self.plant, "inject_fault", None)
+        if inject is None:
+            self.stats.refused_failures += 1
+            return
+        for spec in specs:
+            inject(spec)
+            self._out(f"sitl: failure injected: {spec}")
 
     # --- helpers ------------------------------------------------------------------------------
     def _off_lockstep_path(self) -> None:

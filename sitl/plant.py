@@ -36,6 +36,7 @@ from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from sitl.actuator_sensors import ActuatorSensorParams, ActuatorSensors
 from sitl.actuators import array_to_state, command_targets, state_to_array
 from sitl.dynamics import N_STATE, Dynamics
+from sitl.faults import FaultSet, FaultSpec
 from sitl.ground import GroundParams, rest_height
 from sitl.sensors import SensorSamples, make_sensors
 from sitl.trim import Trim, solve_trim
@@ -117,7 +118,8 @@ class Plant:
         self._x = np.zeros(N_STATE)
         self._act = np.zeros(5)
         #: injected failures (:class:`sitl.faults.FaultSet`, design.md §3.8); None: none
-        self.faults = None
+        self.faults: FaultSet | None = None
+        self.seed = 0  # the seed it was built with (the failures' draws, from_sim sets it)
         self.reset()
 
     @classmethod
@@ -142,7 +144,9 @@ class Plant:
         act_params = ActuatorSensorParams.from_section(cfg.get("actuator_sensors", {}))
         act_sensors = ActuatorSensors(act_params, seed,
                                       noiseless=bool(cfg.get("sensors", {}).get("noiseless", False)))
-        return cls(af, cfg, wind, sensors, backend=backend, actuator_sensors=act_sensors)
+        plant = cls(af, cfg, wind, sensors, backend=backend, actuator_sensors=act_sensors)
+        plant.seed = int(seed)
+        return plant
 
     # --- state --------------------------------------------------------------------------------
     def resting_state(self) -> PlantState:
@@ -178,6 +182,12 @@ class Plant:
         self._sf = sf.copy()
         self._acc = dx[3:6].copy()
         self._frame: SensorFrame | None = None
+
+    def inject_fault(self, spec: FaultSpec) -> None:
+        """Add a failure now or later (``spec.t_s`` on the clock of :attr:`faults`, design.md §3.8)."""
+        if self.faults is None:
+            self.faults = FaultSet((), self.seed)
+        self.faults.inject(spec)
 
     # --- stepping -----------------------------------------------------------------------------
     def prepare(self) -> None:

@@ -223,6 +223,9 @@ class Allocator:
         c_min = self.r_min / self.r_main
         self._lb = np.array([c_min, -s_tilt, c_min, -s_tilt, tail_lo])
         self._ub = np.array([1.0, s_tilt, 1.0, s_tilt, 1.0])
+        #: U entries held at a failed actuator's measured state (index -> value, U units; design.md
+        #: §5.4): the WLS problem then allocates the others around it. Empty: the nominal allocation.
+        self.fixed: dict[int, float] = {}
 
     # --- feasibility --------------------------------------------------------------------------
     def _rotor_ok(self, uc: float, us: float) -> bool:
@@ -268,6 +271,8 @@ class Allocator:
         """Bounded weighted least squares (attitude rows weighted w_att); a feasible U."""
         b = self._wv * np.asarray(v, dtype=float)
         lb, ub = self._lb.copy(), self._ub.copy()
+        for i, val in self.fixed.items():
+            lb[i] = ub[i] = val / self._S[i]
         x = self._box_lsq(b, lb, ub)
         refine = False
         for i in (0, 2):  # shrink a rotor's box to the rectangle inscribed in its disk
@@ -279,11 +284,19 @@ class Allocator:
                 refine = True
         if refine:
             x = self._box_lsq(b, lb, ub)
-        return self.project(x * self._S)
+        U = self.project(x * self._S)
+        for i, val in self.fixed.items():
+            U[i] = val
+        return U
 
     def allocate(self, v) -> AllocationResult:
         """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring."""
         U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
+        if self.fixed:  # around a failed actuator (design.md §5.4): saturated when the demand is not met
+            U = self.wls(v)
+            achieved = self.K.dot(U)
+            err = np.abs(achieved - np.asarray(v, dtype=float))
+            return self.result_from_U(U, achieved, bool(np.any(err > 1e-3 * (1.0 + np.abs(v)))))
         saturated = not self.feasible(U)
         if saturated:
             U = self.wls(v)

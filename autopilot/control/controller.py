@@ -176,6 +176,8 @@ class CascadeController:
         self.actuators = ActuatorModel(airframe, self.dt_s)
         self.identifier = ActuatorIdentifier(self.dt_s, airframe.servo_rate_max)
         self.allocator = Allocator(airframe, gains.allocation)
+        #: failed actuators flown around (fail_actuator, design.md §5.4)
+        self.failed_actuators: set[int] = set()
         self.attitude = AttitudeIndi(airframe.inertia, gains.attitude)
         self.position = PositionIndi(airframe.mass, gains.position, self.dt_s)
         self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
@@ -269,7 +271,9 @@ class CascadeController:
         # fresh sample is given; the model then continues from it) or modelled under the held command
         if self.gains.act_id:
             self._identify(act_meas)
-        measured = self.gains.act_feedback and act_meas is not None
+        measured = (self.gains.act_feedback or bool(self.failed_actuators)) and act_meas is not None
+        if measured and self.failed_actuators:
+            self._hold_failed(act_meas)
         if measured:
             self.actuators.reset(act_meas)
             v_model = self.actuators.v
@@ -351,6 +355,27 @@ class CascadeController:
             saturated=res.saturated, act_measured=measured)
         self._last = out
         return out
+
+    def fail_actuator(self, index: int) -> None:
+        """Fly around a failed actuator (index of ``(ω1, ω2, ω3, α1, α3)``, design.md §5.4): from
+        now on INDI takes the actuator state from the measurement (whatever NI_ACT_FB says) and the
+        allocation holds the failed actuator's U entries at its measured state."""
+        self.failed_actuators.add(int(index))
+
+    def _hold_failed(self, m: ActuatorState) -> None:
+        """The allocation's fixed U entries from the measured state of the failed actuators: a
+        main rotor's (ω² cos α, ω² sin α) (its tilt held with it), the tail's ω2|ω2|; a failed tilt
+        holds its rotor's pair too (α at its measured value, ω at its measured speed)."""
+        fixed = self.allocator.fixed
+        for i in self.failed_actuators:
+            if i in (0, 3):
+                w2 = m.omega1 * m.omega1
+                fixed[0], fixed[1] = w2 * math.cos(m.alpha1), w2 * math.sin(m.alpha1)
+            elif i in (2, 4):
+                w2 = m.omega3 * m.omega3
+                fixed[2], fixed[3] = w2 * math.cos(m.alpha3), w2 * math.sin(m.alpha3)
+            else:
+                fixed[4] = m.omega2 * abs(m.omega2)
 
     def _identify(self, act_meas: ActuatorState | None) -> None:
         """Feed the identifier (the command held since the last step, the measurement now) and

@@ -399,6 +399,19 @@ class SimLink:
             return
         self._sock.sendto(packet, self._plant)
 
+    def send_failure(self, unit: int, ftype: int, instance: int) -> bool:
+        """Relay a failure injection to the plant: MAV_CMD_INJECT_FAILURE in a COMMAND_LONG
+        (param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance; design.md §3.8, docs/mavlink.md).
+        False (nothing sent) before the plant has been heard from."""
+        if self._plant is None:
+            return False
+        ident = self._pinned
+        sys_id, comp_id = (ident[1], ident[2]) if ident is not None else (0, 0)
+        msg = mavlink.MAVLink_command_long_message(sys_id, comp_id, mavlink.MAV_CMD_INJECT_FAILURE, 0,
+                                                   float(unit), float(ftype), float(instance), 0, 0, 0, 0)
+        self._sock.sendto(pack(self._mav, msg), self._plant)
+        return True
+
     def heartbeat(self, now_wall: float, msg: mavlink.MAVLink_heartbeat_message | None = None) -> bool:
         """Send HEARTBEAT to the plant when one is due (``heartbeat_hz``, wall clock).
 

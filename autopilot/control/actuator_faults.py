@@ -1,0 +1,86 @@
+"""Actuator failure detection from the ESC and servo telemetry (design.md §5.4).
+
+What a healthy actuator cannot do, whatever its time constant: a first-order rotor or a
+rate-limited servo always moves toward the command it holds (ω̇ = (c − ω)/τ; a τ four times
+the model's only slows it down). So, per actuator i of ``(ω1, ω2, ω3, α1, α3)``, with the
+command c held over the step (sent at k − 1) and the measurement m at k:
+
+* **stuck**: for ``n_stuck`` steps in a row the measurement is ``thr_i`` or more from the command
+  and moves less than ``eps_i`` per step (a healthy one moves by at least
+  thr_i (1 − e^(−dt/4τ)), 11 rad/s for a main rotor, ~20 eps_i);
+* **off** (a rotor): for ``n_away`` steps in a row it is ``thr_i`` or more from the command and
+  moves *away* from it by more than ``eps_i`` (spinning down while commanded up).
+
+Thresholds: ``thr`` 2 % of the range (140 rad/s main, 600 rad/s tail, 0.02 rad tilt), ``eps``
+0.5 rad/s for the rotors (the telemetry's 1 rpm is 0.1 rad/s) and 1e-4 rad for the tilts;
+windows 10 (stuck) and 5 (off) steps. Without a fresh measurement the windows restart. Noise
+on the telemetry can only hide a failure (a noisy stuck rotor looks like it moves), never
+invent one... unless it is many times ``eps`` and always against the command, five times in
+a row. Pure: values in, the new failures out.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.model.airframe import Airframe
+
+__all__ = ["ActuatorFaultDetector", "ACTUATOR_UNITS"]
+
+#: (unit, instance) of each index of ``(ω1, ω2, ω3, α1, α3)``.
+ACTUATOR_UNITS = (("motor", 1), ("motor", 2), ("motor", 3), ("servo", 1), ("servo", 3))
+
+
+class ActuatorFaultDetector:
+    """Stuck and dead actuators, from the commands and the telemetry (module docstring).
+
+    Parameters
+    ----------
+    airframe : limits (the thresholds are fractions of the ranges).
+    n_stuck, n_away : consecutive steps of the stuck and off tests.
+    frac : the far-from-command threshold as a fraction of each range [-].
+    """
+
+    def __init__(self, airframe: Airframe, n_stuck: int = 10, n_away: int = 5, frac: float = 0.02):
+        wm, wt, tm = airframe.omega_main_max, airframe.omega_tail_max, airframe.tilt_max
+        self.thr = (frac * wm, frac * wt, frac * wm, frac * tm, frac * tm)
+        self.eps = (0.5, 0.5, 0.5, 1e-4, 1e-4)
+        self.n_stuck, self.n_away = int(n_stuck), int(n_away)
+        self.failed: dict[int, str] = {}        # index -> "stuck" | "off"
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the windows (not the failures)."""
+        self._prev: list[float] | None = None
+        self._stuck = [0] * 5
+        self._away = [0] * 5
+
+    def update(self, cmd_prev, meas) -> list[tuple[int, str]]:
+        """One step: ``cmd_prev`` (5,) the physical command held over the step [rad/s, rad],
+        ``meas`` (5,) the measured state at its end (None: no fresh measurement). Returns the
+        actuators found failed at this step, ``(index, type)``."""
+        if meas is None or cmd_prev is None:
+            self.reset()
+            return []
+        m = [float(v) for v in meas]
+        c = [float(v) for v in cmd_prev]
+        prev, self._prev = self._prev, m
+        if prev is None or not all(map(math.isfinite, m + c)):
+            return []
+        new = []
+        for i in range(5):
+            if i in self.failed:
+                continue
+            err = c[i] - prev[i]
+            move = m[i] - prev[i]
+            far = abs(c[i] - m[i]) >= self.thr[i] and abs(err) >= self.thr[i]
+            self._stuck[i] = self._stuck[i] + 1 if far and abs(move) < self.eps[i] else 0
+            away = far and abs(move) > self.eps[i] and (move > 0.0) != (err > 0.0)
+            self._away[i] = self._away[i] + 1 if away and i < 3 else 0
+            if self._stuck[i] >= self.n_stuck:
+                self.failed[i] = "stuck"
+                new.append((i, "stuck"))
+            elif self._away[i] >= self.n_away:
+                self.failed[i] = "off"
+                new.append((i, "off"))
+        return new

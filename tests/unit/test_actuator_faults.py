@@ -1,0 +1,73 @@
+"""Actuator failure detection and allocation around a failed actuator (design.md §5.4)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.control.actuator_faults import ActuatorFaultDetector
+from autopilot.control.allocation import AllocationLimits, Allocator
+from autopilot.model.airframe import Airframe
+
+AF = Airframe.from_yaml()
+DT = 0.01
+
+
+def _first_order(m, c, tau):
+    return [c[i] + (m[i] - c[i]) * math.exp(-DT / tau) for i in range(5)]
+
+
+def _commands(n, seed=0):
+    """A busy command history: every actuator stepping and ramping over its range."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([0.2 * AF.omega_main_max, -0.5 * AF.omega_tail_max, 0.2 * AF.omega_main_max, -1.0, -1.0])
+    hi = np.array([AF.omega_main_max, 0.5 * AF.omega_tail_max, AF.omega_main_max, 1.0, 1.0])
+    c = (lo + hi) / 2
+    for k in range(n):
+        if k % 7 == 0:
+            c = rng.uniform(lo, hi)
+        yield list(c)
+
+
+@pytest.mark.parametrize("tau_factor", [0.5, 1.0, 4.0])
+def test_a_healthy_actuator_of_any_lag_is_never_flagged(tau_factor):
+    det = ActuatorFaultDetector(AF)
+    m = [0.5 * AF.omega_main_max, 0.0, 0.5 * AF.omega_main_max, 0.0, 0.0]
+    tau = AF.motor_tau * tau_factor
+    for c in _commands(5000):
+        m = _first_order(m, c, tau)
+        m_q = [round(v * 60 / (2 * math.pi)) * 2 * math.pi / 60 for v in m[:3]] + m[3:]  # 1 rpm wire
+        assert det.update(c, m_q) == []
+
+
+def test_a_stuck_rotor_is_found_in_ten_steps_of_disagreement_and_a_dead_one_in_five():
+    det = ActuatorFaultDetector(AF)
+    m = [4000.0, 900.0, 4000.0, 0.1, 0.1]
+    found = []
+    for k, c in enumerate(_commands(200, seed=3)):
+        new = [c[0], c[1], c[2], c[3], c[4]]
+        nxt = _first_order(m, new, AF.motor_tau)
+        nxt[1] = m[1]                          # the tail stuck
+        nxt[0] = m[0] * math.exp(-DT / AF.motor_tau)   # the left main spinning down: off
+        m = nxt
+        found += [(k, i, t) for i, t in det.update(new, m)]
+    kinds = {i: t for _, i, t in found}
+    assert kinds == {0: "off", 1: "stuck"}
+    assert all(k < 40 for k, _, _ in found)
+
+
+def test_without_a_fresh_measurement_nothing_is_concluded():
+    det = ActuatorFaultDetector(AF)
+    for _ in range(50):
+        assert det.update([5000.0] * 5, None) == []
+
+
+def test_the_allocation_holds_a_fixed_entry_and_meets_the_moments_with_the_rest():
+    al = Allocator(AF, AllocationLimits())
+    hover = al.allocate(np.array([0.0, 0.0, 0.0, 0.0, AF.mass * AF.gravity]))
+    al.fixed = {4: float(hover.U[4])}
+    v = np.array([0.05, 0.0, 0.02, 0.0, AF.mass * AF.gravity])
+    res = al.allocate(v)
+    assert res.U[4] == hover.U[4]
+    assert np.allclose(res.achieved[[0, 2]], v[[0, 2]], atol=1e-6)
+    assert al.feasible(res.U)

@@ -252,6 +252,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--flight", action="store_true",
                     help="also fly the 150 s paper path while the GCS port is fuzzed")
+    ap.add_argument("--inject", type=int, default=0, metavar="N",
+                    help="also N hostile MAV_CMD_INJECT_FAILURE on the GCS and API links "
+                         "(bench/fuzz_inject.py)")
     args = ap.parse_args(argv)
     specs = load_schema()
     result = {"packets_per_port": args.packets, "seed": args.seed, "ports": {}}
@@ -291,11 +294,18 @@ def main(argv=None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         result["flight"] = fly_under_fuzz(args, args.out.parent)
         print(f"  flight: {result['flight']}", flush=True)
+    if args.inject:  # failure injection with SYS_FAILURE_EN = 0: always denied, never relayed
+        from fuzz_inject import fuzz_inject
+
+        result["inject"] = fuzz_inject(args.inject, args.seed)
+        print(f"  inject: {result['inject']}", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.out}")
     bad = sum(r["crashes"] + r["hangs"] + r["bad_states"] for r in result["ports"].values())
     if args.flight and not result["flight"]["beats_table4"]:
+        bad += 1
+    if args.inject and not result["inject"]["ok"]:
         bad += 1
     return 0 if bad == 0 else 1
 

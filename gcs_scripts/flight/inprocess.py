@@ -33,6 +33,7 @@ from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
 from gcs_scripts.analysis.outcome import flight_outcome, sample_diverged
+from gcs_scripts.flight.failsafe_landing import fly_failsafe_to_ground
 from sitl.faults import FaultSet, parse_faults
 from sitl.perturb import hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
@@ -78,6 +79,9 @@ class InProcessResult:
     outcome_detail: dict = field(default_factory=dict)
     #: injected and detected failures [{unit, instance, type, t_s, detected_t_s, action}] (design.md §3.8)
     faults: list = field(default_factory=list)
+    #: the first foot contact {t_s, vz_mps, position} (a failsafe landing, a fall, a path into the
+    #: ground), None if the vehicle never reached the ground (design.md §7.1)
+    touchdown: dict | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -252,12 +256,27 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 failsafe_act.append(_failsafe_action(trig, core, params))
                 acting = acting or trig.action is not FailsafeAction.NONE
             if acting:  # the commander would take over here (land, hold, disarm): the path ends
+                act_frame, act_psi = frame, ref.psi
                 break
             c0 = clock()
             frame = plant.step(out.cmd)
             plant_us[k] = (clock() - c0) * 1e6
     except Exception as exc:  # noqa: BLE001 - a flight's failure is its outcome, never a traceback
         error = exc
+    touchdown = None
+    if diverged is not None and diverged[1] == "ground contact during the path":
+        tr = frame.truth  # (the path's last sample in the air is not kept: this one's speed)
+        touchdown = {"t_s": diverged[0], "vz_mps": float(tr.vel_W[2]),
+                     "position": [float(v) for v in tr.pos_W]}
+    elif acting and error is None:
+        action = next(a for a, f in zip(failsafe_act, failsafes, strict=True) if a != "none")
+        try:  # what the commander would fly, down to the ground (design.md §7.1)
+            landing = fly_failsafe_to_ground(plant, core, act_frame, action, params, t_offset, act_psi)
+        except Exception as exc:  # noqa: BLE001 - as in the flight
+            landing = {"touchdown": None, "why": f"{type(exc).__name__}: {exc}"}
+        touchdown = landing["touchdown"]
+        if touchdown is None:
+            detail_landing = landing["why"]
     full = min(len(lst) for lst in lists.values()) == n and diverged is None and error is None and not acting
     n = min(len(lst) for lst in lists.values())  # the steps recorded whole (all unless it ended early)
     for lst in lists.values():
@@ -282,6 +301,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                                + h.baro.singular, "control_held": core.control_held}
     if diverged is not None:
         detail["diverged"] = {"t_s": diverged[0], "reason": diverged[1]}
+    if acting and touchdown is None and error is None:
+        detail["landing"] = detail_landing
     fault_list = fault_records(plant.faults.started if plant.faults else [], core.fault_log.faults,
                                t_offset if core.aligned else 0, detail["failsafes"])
     if error is not None:
@@ -292,7 +313,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                            sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
                            wall_time_s=wall, plant=setup.description(),
                            outcome=flight_outcome(failsafes, diverged is not None, error),
-                           outcome_detail=detail, faults=fault_list, **rec)
+                           outcome_detail=detail, faults=fault_list, touchdown=touchdown, **rec)
 
 
 def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]:
@@ -308,7 +329,7 @@ def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]
                 used.add(i)
                 rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
                 rec["action"] = d.action
-                if spec.unit == "vio" and failsafes:
+                if spec.unit in ("vio", "gyro", "accel") and failsafes:
                     rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
                 break
         out.append(rec)

@@ -182,7 +182,7 @@ def _score(record) -> scoring.Score:
 
 def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
            plant: dict | None = None, outcome: str = "ok", detail: dict | None = None,
-           faults: list | None = None) -> int:
+           faults: list | None = None, touchdown: dict | None = None) -> int:
     """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
     ``outcome``, design.md §7.1) and (unless ``--no-plots``) the plots."""
     score = _score(record)
@@ -199,6 +199,9 @@ def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, 
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
     rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
+    if touchdown is not None:
+        rec["touchdown"] = dict(touchdown)
+        print(f"touchdown at {touchdown['t_s']:.2f} s, {touchdown['vz_mps']:.2f} m/s vertical")
     if faults is not None:
         rec["faults"] = list(faults)
         for f in faults:
@@ -232,7 +235,8 @@ def fly_in_process_cmd(args) -> int:
     record = from_inprocess(res)
     sat = int(res.saturated.sum())
     return report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
-                  outcome=res.outcome, detail=res.outcome_detail, faults=res.faults)
+                  outcome=res.outcome, detail=res.outcome_detail, faults=res.faults,
+                  touchdown=res.touchdown)
 
 
 def run_sim(args) -> int:

@@ -22,13 +22,25 @@ def test_a_failed_magnetometer_is_isolated_and_the_flight_goes_on(kind, within_s
 def test_ten_times_the_magnetometer_noise_is_no_failure_and_no_failsafe():
     r = _fly(sim_overrides=["sensors.mag_noise=0.03"])
     assert r.outcome == "ok" and r.faults == [] and r.outcome_detail["failsafes"] == []
+    assert r.touchdown is None
 
 
-def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe():
+def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe_and_a_soft_landing():
     r = _fly(faults=["vio=off@3"])
     assert r.outcome == "failsafe:estimator_failure"
     (f,) = r.faults
     assert f["unit"] == "vio" and 3.0 < f["detected_t_s"] < 3.6 and "land" in f["action"]
+    td = r.touchdown
+    assert td is not None and td["t_s"] > 4.0 and -1.5 < td["vz_mps"] <= 0.0
+    assert td["position"][2] <= 0.05
+
+
+def test_a_lost_gyro_terminates_and_the_fall_is_recorded():
+    r = _fly(faults=["gyro=off@3"])
+    assert r.outcome.startswith("failsafe:") and r.outcome_detail["failsafes"][0]["action"] in ("disarm",
+                                                                                               "terminate")
+    assert r.faults[0]["unit"] == "gyro" and r.faults[0]["detected_t_s"] < 3.2
+    assert r.touchdown is not None and r.touchdown["vz_mps"] < -5.0
 
 
 def test_a_fault_that_the_flight_never_reaches_is_not_listed():

@@ -1,0 +1,63 @@
+"""The in-process flight after a failsafe: what the commander would fly, down to the ground
+(design.md §7.1).
+
+Over UDP the commander takes over at a failsafe and lands or terminates; in process there is
+no commander, so the loop flies its action here until the vehicle reaches the ground, and the
+flight JSON gets its ``touchdown``: ``{t_s, vz_mps, position}`` (path time of the first foot
+contact, the true vertical speed of the last sample before it (within one step the stiff contact
+has already slowed the vehicle), the true position at the contact). ``land`` descends as AUTO.LAND does
+(a :class:`autopilot.navigation.setpoints.MotionProfile` from the estimate, at MPC_LAND_SPEED,
+over the estimated position, to the ground); ``terminate`` and ``disarm`` stop the rotors and
+the vehicle falls. Other actions (hold, RTL, none) fly on elsewhere: no touchdown. The path's
+records are not extended (the score stays the path's); a flight that tips over (tilt past 90°)
+or does not reach the ground within ``limit_s`` has no touchdown and says so.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.model.datatypes import ActuatorCommand, Reference
+from autopilot.navigation.setpoints import MotionLimits, MotionProfile
+
+__all__ = ["fly_failsafe_to_ground", "LANDING_ACTIONS"]
+
+LANDING_ACTIONS = ("land", "terminate", "disarm")
+
+
+def fly_failsafe_to_ground(plant, core, frame, action: str, params, t_offset_us: int, psi: float,
+                           limit_s: float = 60.0) -> dict:
+    """Fly ``action`` from ``frame`` (the step the failsafe acted at) until the first foot
+    contact. Returns ``{"touchdown": {...} | None, "why": str}`` (why: the reason there is none)."""
+    if action not in LANDING_ACTIONS:
+        return {"touchdown": None, "why": f"{action}: no landing"}
+    gear = float(plant.ground.gear_height)
+    nav = core.last.nav if core.last is not None else None
+    pos0 = np.asarray(nav.pos_W if nav is not None else frame.truth.pos_W, dtype=float)
+    vel0 = np.asarray(nav.vel_W if nav is not None else frame.truth.vel_W, dtype=float)
+    prof = MotionProfile(pos0, vel0)
+    target = np.array([pos0[0], pos0[1], 0.0])
+    lim = MotionLimits.from_params(params, v_down=float(params["MPC_LAND_SPEED"]))
+    dt = plant.dt_s
+    vz_before = float(frame.truth.vel_W[2])  # the last sample in the air: the contact spring is stiff
+    for _ in range(int(limit_s / dt)):
+        tr = frame.truth
+        z = float(tr.pos_W[2])
+        R22 = 1.0 - 2.0 * (tr.q_WB[1] ** 2 + tr.q_WB[2] ** 2)   # body z . world z
+        if not math.isfinite(z) or R22 < 0.0:
+            return {"touchdown": None, "why": "tipped over before the ground"}
+        if z <= gear:
+            return {"touchdown": {"t_s": (frame.time_us - t_offset_us) * 1e-6,
+                                  "vz_mps": vz_before,
+                                  "position": [float(v) for v in tr.pos_W]}, "why": ""}
+        vz_before = float(tr.vel_W[2])
+        if action == "land":
+            prof.step(target, dt, lim)
+            ref = Reference(pos_W=prof.pos, vel_W=prof.vel, acc_W=prof.acc, psi=psi)
+            cmd = core.step(frame, ref, armed=True).cmd
+        else:
+            cmd = ActuatorCommand(frame.time_us, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+        frame = plant.step(cmd)
+    return {"touchdown": None, "why": f"not on the ground within {limit_s:g} s"}

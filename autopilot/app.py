@@ -125,7 +125,7 @@ class Autopilot(Lockstep):
             lambda r: self.mission_service.set_current_command(int(r.param1), int(r.param2), self._now_us),
         )
         self.vehicle_services = [self.heartbeat, self.commands, self.offboard, self.telemetry, self.registry]
-        # MAV_CMD_INJECT_FAILURE: SYS_FAILURE_EN, relayed to the plant (design.md §3.8); the
+        # MAV_CMD_INJECT_FAILURE: SYS_FAILURE_EN, relayed to the plant (design.md §3.9); the
         # simulator link is made below, so the relay looks it up when called
         self.failures = FailureInjection(self.params, lambda u, t, i: self.sim.send_failure(u, t, i),
                                          lambda text: self.vehicle.event(text, mavlink.MAV_SEVERITY_WARNING))

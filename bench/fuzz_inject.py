@@ -1,4 +1,4 @@
-"""Fuzz case: hostile MAV_CMD_INJECT_FAILURE on the GCS and API links (design.md §3.8, §6.3).
+"""Fuzz case: hostile MAV_CMD_INJECT_FAILURE on the GCS and API links (design.md §3.9, §6.3).
 
 ``python bench/fuzz.py --inject N`` (or ``python bench/fuzz_inject.py``) starts the pair with
 ``SYS_FAILURE_EN`` = 0 (its default) and sends N COMMAND_LONG and COMMAND_INT MAV_CMD_INJECT_FAILURE

@@ -8,7 +8,7 @@
     navig8 logs list | download [ID|last] [--out DIR] | plot FILE.ulg   (gcs_scripts.tools.logs)
 
 ``--plant`` and ``--sim`` change the plant only (design.md §3.7), ``--fault`` fails a part of
-it (design.md §3.8); the result JSON records them (``plant``, ``faults``) and the flight's
+it (design.md §3.9); the result JSON records them (``plant``, ``faults``) and the flight's
 ``outcome`` (``ok``, ``failsafe:<kind>``, ``diverged``, ``exception:<Type>``; design.md §7.1).
 
 ``fly`` without ``--in-process`` is the real thing: it starts the plant and the autopilot as
@@ -53,7 +53,7 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
                         "e.g. sensors.fix_latency=0.04")
     p.add_argument("--fault", action="append", default=[], metavar="UNIT[:INSTANCE]=TYPE@T",
                    help="inject a failure into the plant at simulated time T [s] (repeatable; design.md "
-                        "§3.8): units motor (1 left, 2 tail, 3 right), servo (1, 3), blade, gyro, accel, "
+                        "§3.9): units motor (1 left, 2 tail, 3 right), servo (1, 3), blade, gyro, accel, "
                         "mag, baro, vio, gps; types off, stuck, garbage, intermittent, e.g. motor:2=stuck@60")
 
 

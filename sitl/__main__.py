@@ -126,7 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "motor_tau=0.06; the autopilot's model is untouched (design.md §3.7)")
     p.add_argument("--fault", action="append", default=[], metavar="UNIT[:INSTANCE]=TYPE@T",
                    help="fail a part of the plant at simulated time T [s] (repeatable), e.g. "
-                        "motor:2=stuck@60, mag=garbage@30 (design.md §3.8)")
+                        "motor:2=stuck@60, mag=garbage@30 (design.md §3.9)")
     p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth per step as CSV")
     p.add_argument("--duration", type=_duration, default=None, metavar="S",
                    help="stop after S simulated seconds (default: run until stopped)")

@@ -1,4 +1,4 @@
-"""Failures injected into the plant: actuators and sensors that fail on purpose (design.md §3.8).
+"""Failures injected into the plant: actuators and sensors that fail on purpose (design.md §3.9).
 
 A failure is physical, so it lives in the plant: the autopilot only sees what a real vehicle
 would (a rotor that no longer follows its command, a sensor that reads nothing or nonsense) and

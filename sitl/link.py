@@ -113,7 +113,7 @@ class LinkStats:
     ignored_messages: int = 0
     reconnects: int = 0
     foreign_packets: int = 0
-    refused_failures: int = 0   # MAV_CMD_INJECT_FAILURE that meant nothing (design.md §3.8)
+    refused_failures: int = 0   # MAV_CMD_INJECT_FAILURE that meant nothing (design.md §3.9)
 
 
 class HilServer:
@@ -327,7 +327,7 @@ class HilServer:
                 self.stats.ignored_messages += 1
 
     def _inject_failure(self, m) -> None:
-        """MAV_CMD_INJECT_FAILURE relayed by the autopilot (design.md §3.8, docs/mavlink.md): the
+        """MAV_CMD_INJECT_FAILURE relayed by the autopilot (design.md §3.9, docs/mavlink.md): the
         failure starts now (the next step); one that means nothing is refused, counted, said."""
         faults = getattr(self.plant, "faults", None)
         t0 = faults.t0_us if faults is not None else 0

@@ -13,7 +13,7 @@ does, while it waits for the autopilot's answer: off the lockstep path); :meth:`
 if nobody did, so the wind sees the same calls either way. The command becomes actuator targets
 (:func:`sitl.actuators.command_targets`); :class:`sitl.dynamics.Dynamics` advances the body and
 the actuators; the sensors measure the truth and the specific force at the new time. Injected
-failures (:attr:`Plant.faults`, :mod:`sitl.faults`, design.md §3.8) change the actuator targets
+failures (:attr:`Plant.faults`, :mod:`sitl.faults`, design.md §3.9) change the actuator targets
 and the sensor samples; None (the default) changes nothing.
 
 Determinism: the wind and the sensors each get one child of ``SeedSequence(seed).spawn(2)``;
@@ -117,7 +117,7 @@ class Plant:
                                  if actuator_sensors is None else actuator_sensors)
         self._x = np.zeros(N_STATE)
         self._act = np.zeros(5)
-        #: injected failures (:class:`sitl.faults.FaultSet`, design.md §3.8); None: none
+        #: injected failures (:class:`sitl.faults.FaultSet`, design.md §3.9); None: none
         self.faults: FaultSet | None = None
         self.seed = 0  # the seed it was built with (the failures' draws, from_sim sets it)
         self.reset()
@@ -184,7 +184,7 @@ class Plant:
         self._frame: SensorFrame | None = None
 
     def inject_fault(self, spec: FaultSpec) -> None:
-        """Add a failure now or later (``spec.t_s`` on the clock of :attr:`faults`, design.md §3.8)."""
+        """Add a failure now or later (``spec.t_s`` on the clock of :attr:`faults`, design.md §3.9)."""
         if self.faults is None:
             self.faults = FaultSet((), self.seed)
         self.faults.inject(spec)

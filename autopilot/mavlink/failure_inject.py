@@ -1,4 +1,4 @@
-"""MAV_CMD_INJECT_FAILURE from a ground station, relayed to the plant (design.md §3.8).
+"""MAV_CMD_INJECT_FAILURE from a ground station, relayed to the plant (design.md §3.9).
 
 PX4's convention: the command is refused (MAV_RESULT_DENIED) unless the parameter
 ``SYS_FAILURE_EN`` is 1, so no ground station can fail a vehicle by accident. With it, the

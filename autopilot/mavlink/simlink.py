@@ -401,7 +401,7 @@ class SimLink:
 
     def send_failure(self, unit: int, ftype: int, instance: int) -> bool:
         """Relay a failure injection to the plant: MAV_CMD_INJECT_FAILURE in a COMMAND_LONG
-        (param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance; design.md §3.8, docs/mavlink.md).
+        (param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance; design.md §3.9, docs/mavlink.md).
         False (nothing sent) before the plant has been heard from."""
         if self._plant is None:
             return False

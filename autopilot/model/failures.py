@@ -1,5 +1,5 @@
 """Failure units and types, shared by the plant that injects them and the autopilot that relays
-MAV_CMD_INJECT_FAILURE (design.md §3.8; MAVLink's FAILURE_UNIT and FAILURE_TYPE enums).
+MAV_CMD_INJECT_FAILURE (design.md §3.9; MAVLink's FAILURE_UNIT and FAILURE_TYPE enums).
 
 Names are MAVLink's without their prefixes (``motor`` for FAILURE_UNIT_SYSTEM_MOTOR, ``vio`` for
 FAILURE_UNIT_SENSOR_VIO, ``stuck`` for FAILURE_TYPE_STUCK); ``blade`` (a blade pitch) has no

@@ -77,7 +77,7 @@ class InProcessResult:
     #: failsafes [{kind, t_s, action}], diverged {t_s, reason}, error "Type: message", estimator {reason,
     #: horizon_s, fix_stale, resets, faults, singular, control_held} (EKF feedback, at the end)
     outcome_detail: dict = field(default_factory=dict)
-    #: injected and detected failures [{unit, instance, type, t_s, detected_t_s, action}] (design.md §3.8)
+    #: injected and detected failures [{unit, instance, type, t_s, detected_t_s, action}] (design.md §3.9)
     faults: list = field(default_factory=list)
     #: the first foot contact {t_s, vz_mps, position} (a failsafe landing, a fall, a path into the
     #: ground), None if the vehicle never reached the ground (design.md §7.1)
@@ -134,7 +134,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         keeps the file's IMU rate and magnetic field, as the autopilot process does).
     faults : ``UNIT[:INSTANCE]=TYPE@T`` failures of the plant (:mod:`sitl.faults`), T on the path's
         clock (from the end of the alignment); listed in ``faults`` with what the autopilot made
-        of them (design.md §3.8).
+        of them (design.md §3.9).
 
     A bad ``plant``/``sim_overrides`` spec is a :class:`ConfigError`; a perturbed plant with no
     hover trim a :class:`sitl.trim.TrimError` (both before the flight). During the flight nothing
@@ -317,7 +317,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
 
 
 def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]:
-    """The flight JSON's ``faults`` (design.md §3.8): every failure that started, with when and
+    """The flight JSON's ``faults`` (design.md §3.9): every failure that started, with when and
     how the flight software found it (``detected_t_s`` None: never), and every detection that
     matches none (a false alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
     autopilot met with a failsafe (a lost fix) has that failsafe's action."""

@@ -65,7 +65,7 @@ class SitlPair:
         API links), or None.
     plant, sim_overrides : the plant's ``--plant NAME=VALUE|NAME=xFACTOR`` and ``--sim SECTION.KEY=VALUE``
         (plant-only perturbations, design.md §3.7; the autopilot is started unchanged).
-    faults : the plant's ``--fault UNIT[:INSTANCE]=TYPE@T`` specs (design.md §3.8).
+    faults : the plant's ``--fault UNIT[:INSTANCE]=TYPE@T`` specs (design.md §3.9).
     """
 
     def __init__(

@@ -187,7 +187,7 @@ params:
     unit: "-"
     type: int
     values: {0: "disabled: MAV_CMD_INJECT_FAILURE is denied", 1: "enabled: relayed to the plant"}
-    description: Failure injection (PX4's convention). With 1, MAV_CMD_INJECT_FAILURE from a ground station is relayed to the simulated plant, which fails the unit (design.md §3.8); with 0 it is denied.
+    description: Failure injection (PX4's convention). With 1, MAV_CMD_INJECT_FAILURE from a ground station is relayed to the simulated plant, which fails the unit (design.md §3.9); with 0 it is denied.
   COM_EKF_FAIL_T:
     default: 0.5
     min: 0.0

@@ -1,4 +1,4 @@
-"""MAVSDK's Failure plugin against ``navig8 sim`` (design.md §3.8, §5.4; docs/mavlink.md).
+"""MAVSDK's Failure plugin against ``navig8 sim`` (design.md §3.9, §5.4; docs/mavlink.md).
 
 A flight card: connect on the API port of a free PX4 instance; an inject is refused while
 SYS_FAILURE_EN = 0; set it to 1; take off to 2.5 m; inject a stuck tail motor (FAILURE_UNIT

@@ -1,4 +1,4 @@
-"""MAV_CMD_INJECT_FAILURE (autopilot.mavlink.failure_inject, sitl.link; design.md §3.8): denied
+"""MAV_CMD_INJECT_FAILURE (autopilot.mavlink.failure_inject, sitl.link; design.md §3.9): denied
 unless SYS_FAILURE_EN = 1, hostile fields denied, a valid one relayed to the plant and started there."""
 
 import math

@@ -1,4 +1,4 @@
-"""Failures in flight, in process (design.md §3.8, §5.3): detected once, isolated, listed in
+"""Failures in flight, in process (design.md §3.9, §5.3): detected once, isolated, listed in
 ``faults``; a sensor noisier than its model is neither a failure nor a failsafe."""
 
 import pytest

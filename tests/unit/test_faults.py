@@ -1,4 +1,4 @@
-"""Injected failures in the plant (sitl.faults, design.md §3.8): specs, errors, what each does."""
+"""Injected failures in the plant (sitl.faults, design.md §3.9): specs, errors, what each does."""
 
 import math
 

@@ -116,7 +116,7 @@ class Plant:
         self.actuator_sensors = (ActuatorSensors(ActuatorSensorParams(), 0, noiseless=True)
                                  if actuator_sensors is None else actuator_sensors)
         self._x = np.zeros(N_STATE)
-        self._act = np.zeros(5)
+        self._act = np.zeros(8)
         #: injected failures (:class:`sitl.faults.FaultSet`, design.md §3.9); None: none
         self.faults: FaultSet | None = None
         self.seed = 0  # the seed it was built with (the failures' draws, from_sim sets it)
@@ -255,7 +255,7 @@ class Plant:
 
     @property
     def actuator_state(self) -> ActuatorState:
-        """Rotor speeds [rad/s] (tail signed) and tilts [rad] now."""
+        """Rotor speeds [rad/s] (tail signed), tilts [rad] and blade-pitch offsets [rad] now."""
         return array_to_state(self._act)
 
     @property

@@ -158,6 +158,7 @@ class FlightCore:
         self.new_faults: list[DetectedFault] = []
         self.actuator_faults = ActuatorFaultDetector(airframe)
         self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
+        self._dbeta_scale = (airframe.blade_main.dbeta_scale, airframe.blade_tail.dbeta_scale)
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -313,8 +314,9 @@ class FlightCore:
             self.actuator_faults.reset()
         else:
             c, a = out.cmd, self.airframe
+            sm, st = self._dbeta_scale
             self._cmd_phys = (c.w1 * a.omega_main_max, c.tail * a.omega_tail_max, c.w3 * a.omega_main_max,
-                              c.a1 * a.tilt_max, c.a3 * a.tilt_max)
+                              c.a1 * a.tilt_max, c.a3 * a.tilt_max, c.b1 * sm, c.b2 * st, c.b3 * sm)
         self.last = out
         return out
 
@@ -322,7 +324,8 @@ class FlightCore:
         """Stuck and dead actuators from the telemetry against the command held (design.md §5.4);
         a new one is reported once and flown around (the allocation holds it at its measured state)."""
         m = None if measured is None else (measured.omega1, measured.omega2, measured.omega3,
-                                           measured.alpha1, measured.alpha3)
+                                           measured.alpha1, measured.alpha3, measured.dbeta1,
+                                           measured.dbeta2, measured.dbeta3)
         for i, kind in self.actuator_faults.update(self._cmd_phys, m):
             unit, inst = ACTUATOR_UNITS[i]
             self.controller.fail_actuator(i)

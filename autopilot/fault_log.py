@@ -89,7 +89,7 @@ class FaultLog:
         if key in self._units:
             return None
         self._units.add(key)
-        name = "Motor" if unit == "motor" else "Servo"
+        name = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}[unit]
         what = "stuck" if kind == "stuck" else "no response"
         f = DetectedFault(unit, instance, kind, int(t_us), ACTUATOR_ACTION,
                           f"{name} {instance} failure: {what}, flying around it")

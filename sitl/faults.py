@@ -8,11 +8,11 @@ must find it out itself. Specs are named after MAVLink's FAILURE_UNIT and FAILUR
     UNIT[:INSTANCE]=TYPE@T          e.g.  motor:2=stuck@60   mag=garbage@30   vio=off@45.5
 
 Units and instances: ``motor`` 1 left main, 2 tail, 3 right main (the paper's numbering);
-``servo`` 1, 3 (the left and right tilts); ``blade`` 1-3 (blade pitches, on an airframe with
-variable-pitch blades only); ``gyro``, ``accel``, ``mag``, ``baro``, ``vio`` (the position
-fix), ``gps`` (instance 1). An omitted instance, or 0 (MAVLink's "all"), is every instance of
-the unit. T is the simulated time [s] of the clock the flight is recorded on (the plant's
-clock over UDP; the path's clock in process).
+``servo`` 1, 3 (the left and right tilts); ``blade`` 1-3 (the blade pitches, numbered as the
+rotors; refused for a caller that says the airframe has none); ``gyro``, ``accel``, ``mag``,
+``baro``, ``vio`` (the position fix), ``gps`` (instance 1). An omitted instance, or 0
+(MAVLink's "all"), is every instance of the unit. T is the simulated time [s] of the clock
+the flight is recorded on (the plant's clock over UDP; the path's clock in process).
 
 What each type does (:data:`SUPPORTED` lists the pairs with a meaning; any other is refused):
 
@@ -55,8 +55,9 @@ __all__ = ["FaultSpec", "FaultSet", "parse_fault", "parse_faults", "specs_from_m
 #: Half-range of a garbage reading per sensor (SI, paper frames): gyro rad/s, accel m/s², mag
 #: gauss, baro m, vio and gps m (about the true value for baro, vio, gps: a wild reading).
 GARBAGE_RANGE = {"gyro": 10.0, "accel": 50.0, "mag": 1.0, "baro": 100.0, "vio": 100.0, "gps": 100.0}
-#: actuator state index of each actuator instance: (omega1, omega2, omega3, alpha1, alpha3)
-_ACT_INDEX = {("motor", 1): 0, ("motor", 2): 1, ("motor", 3): 2, ("servo", 1): 3, ("servo", 3): 4}
+#: actuator state index of each actuator instance: (ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)
+_ACT_INDEX = {("motor", 1): 0, ("motor", 2): 1, ("motor", 3): 2, ("servo", 1): 3, ("servo", 3): 4,
+              ("blade", 1): 5, ("blade", 2): 6, ("blade", 3): 7}
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ class FaultSpec:
         return {"unit": self.unit, "instance": self.instance, "type": self.type, "t_s": self.t_s}
 
 
-def check_fault(unit: str, instance: int, ftype: str, t_s: float, blades: bool = False) -> list[FaultSpec]:
+def check_fault(unit: str, instance: int, ftype: str, t_s: float, blades: bool = True) -> list[FaultSpec]:
     """The specs of one failure, checked (instance 0: every instance of the unit). Raises
     :class:`ConfigError` (one line) for an unknown unit or type, an instance out of range, a type
     with no meaning for the unit, a time that is negative or not finite, or blade pitch on an
@@ -100,7 +101,7 @@ def check_fault(unit: str, instance: int, ftype: str, t_s: float, blades: bool =
     return [FaultSpec(unit, i, ftype, float(t_s)) for i in inst]
 
 
-def parse_fault(text: str, blades: bool = False) -> list[FaultSpec]:
+def parse_fault(text: str, blades: bool = True) -> list[FaultSpec]:
     """``UNIT[:INSTANCE]=TYPE@T`` -> the specs it names (module docstring); ConfigError if it
     means nothing (:func:`check_fault`)."""
     s = str(text).strip()
@@ -124,7 +125,7 @@ def parse_fault(text: str, blades: bool = False) -> list[FaultSpec]:
 
 
 def specs_from_mavlink(unit_value: float, type_value: float, instance_value: float, t_s: float,
-                       blades: bool = False) -> list[FaultSpec]:
+                       blades: bool = True) -> list[FaultSpec]:
     """The specs of a MAV_CMD_INJECT_FAILURE (param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3
     instance, 0 for all) starting at ``t_s``; ConfigError for a value that is not an integer of
     the enums, a unit this vehicle lacks or a pair with no meaning (:func:`check_fault`)."""
@@ -142,7 +143,7 @@ def specs_from_mavlink(unit_value: float, type_value: float, instance_value: flo
     return check_fault(unit, vals[2], ftype, t_s, blades)
 
 
-def parse_faults(texts, blades: bool = False) -> list[FaultSpec]:
+def parse_faults(texts, blades: bool = True) -> list[FaultSpec]:
     """Every ``--fault`` spec, in order (:func:`parse_fault`)."""
     out: list[FaultSpec] = []
     for t in texts:
@@ -193,7 +194,7 @@ class FaultSet:
     # --- actuators ------------------------------------------------------------------------
     def actuator_targets(self, t_us: int, target: np.ndarray, act: np.ndarray) -> None:
         """Apply the actuator failures active at ``t_us`` (the step's start) to the physical
-        ``target`` (5,), in place; ``act`` (5,) is the actuator state now (a stuck actuator
+        ``target`` (8,), in place; ``act`` (8,) is the actuator state now (a stuck actuator
         keeps its value at the failure's start)."""
         for s in self._active(t_us):
             i = _ACT_INDEX.get((s.unit, s.instance))

@@ -2,7 +2,7 @@
 
 What a healthy actuator cannot do, whatever its time constant: a first-order rotor or a
 rate-limited servo always moves toward the command it holds (ω̇ = (c − ω)/τ; a τ four times
-the model's only slows it down). So, per actuator i of ``(ω1, ω2, ω3, α1, α3)``, with the
+the model's only slows it down). So, per actuator i of ``(ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)``, with the
 command c held over the step (sent at k − 1) and the measurement m at k:
 
 * **stuck**: for ``n_stuck`` steps in a row the measurement is ``thr_i`` or more from the command
@@ -11,8 +11,9 @@ command c held over the step (sent at k − 1) and the measurement m at k:
 * **off** (a rotor): for ``n_away`` steps in a row it is ``thr_i`` or more from the command and
   moves *away* from it by more than ``eps_i`` (spinning down while commanded up).
 
-Thresholds: ``thr`` 2 % of the range (140 rad/s main, 600 rad/s tail, 0.02 rad tilt), ``eps``
-0.5 rad/s for the rotors (the telemetry's 1 rpm is 0.1 rad/s) and 1e-4 rad for the tilts;
+Thresholds: ``thr`` 2 % of the range (140 rad/s main, 600 rad/s tail, 0.02 rad tilt, 2 % of
+each blade's pitch range), ``eps`` 0.5 rad/s for the rotors (the telemetry's 1 rpm is 0.1 rad/s)
+and 1e-4 rad for the tilts and pitches;
 windows 10 (stuck) and 5 (off) steps. Without a fresh measurement the windows restart. Noise
 on the telemetry can only hide a failure (a noisy stuck rotor looks like it moves), never
 invent one... unless it is many times ``eps`` and always against the command, five times in
@@ -27,8 +28,9 @@ from autopilot.model.airframe import Airframe
 
 __all__ = ["ActuatorFaultDetector", "ACTUATOR_UNITS"]
 
-#: (unit, instance) of each index of ``(ω1, ω2, ω3, α1, α3)``.
-ACTUATOR_UNITS = (("motor", 1), ("motor", 2), ("motor", 3), ("servo", 1), ("servo", 3))
+#: (unit, instance) of each index of ``(ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)``.
+ACTUATOR_UNITS = (("motor", 1), ("motor", 2), ("motor", 3), ("servo", 1), ("servo", 3),
+                  ("blade", 1), ("blade", 2), ("blade", 3))
 
 
 class ActuatorFaultDetector:
@@ -43,8 +45,11 @@ class ActuatorFaultDetector:
 
     def __init__(self, airframe: Airframe, n_stuck: int = 10, n_away: int = 5, frac: float = 0.02):
         wm, wt, tm = airframe.omega_main_max, airframe.omega_tail_max, airframe.tilt_max
-        self.thr = (frac * wm, frac * wt, frac * wm, frac * tm, frac * tm)
-        self.eps = (0.5, 0.5, 0.5, 1e-4, 1e-4)
+        bm = airframe.pitch_max_main - airframe.pitch_min_main
+        bt = airframe.pitch_max_tail - airframe.pitch_min_tail
+        self.thr = (frac * wm, frac * wt, frac * wm, frac * tm, frac * tm, frac * bm, frac * bt, frac * bm)
+        self.eps = (0.5, 0.5, 0.5, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
+        self.n = len(self.thr)
         self.n_stuck, self.n_away = int(n_stuck), int(n_away)
         self.failed: dict[int, str] = {}        # index -> "stuck" | "off"
         self.reset()
@@ -52,12 +57,13 @@ class ActuatorFaultDetector:
     def reset(self) -> None:
         """Forget the windows (not the failures)."""
         self._prev: list[float] | None = None
-        self._stuck = [0] * 5
-        self._away = [0] * 5
+        self._stuck = [0] * 8
+        self._away = [0] * 8
 
     def update(self, cmd_prev, meas) -> list[tuple[int, str]]:
-        """One step: ``cmd_prev`` (5,) the physical command held over the step [rad/s, rad],
-        ``meas`` (5,) the measured state at its end (None: no fresh measurement). Returns the
+        """One step: ``cmd_prev`` (5,) or (8,) the physical command held over the step [rad/s,
+        rad] (the blade pitches as offsets from β0), ``meas`` the measured state at its end, as
+        long (None: no fresh measurement). Returns the
         actuators found failed at this step, ``(index, type)``."""
         if meas is None or cmd_prev is None:
             self.reset()
@@ -68,7 +74,7 @@ class ActuatorFaultDetector:
         if prev is None or not all(map(math.isfinite, m + c)):
             return []
         new = []
-        for i in range(5):
+        for i in range(min(len(m), len(c), self.n)):
             if i in self.failed:
                 continue
             err = c[i] - prev[i]

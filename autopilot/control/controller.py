@@ -374,8 +374,9 @@ class CascadeController:
             elif i in (2, 4):
                 w2 = m.omega3 * m.omega3
                 fixed[2], fixed[3] = w2 * math.cos(m.alpha3), w2 * math.sin(m.alpha3)
-            else:
+            elif i == 1:
                 fixed[4] = m.omega2 * abs(m.omega2)
+            # a blade pitch (5-7) is not an allocation variable here: INDI flies on its measurement
 
     def _identify(self, act_meas: ActuatorState | None) -> None:
         """Feed the identifier (the command held since the last step, the measurement now) and

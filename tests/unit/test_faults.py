@@ -34,12 +34,18 @@ def test_a_spec_names_unit_instance_type_and_time():
     ("motor:1=stuck@inf", "finite"),
     ("motor:1=stuck@soon", "not a number"),
     ("motor:1=stuck", "expected UNIT"),
-    ("blade:1=stuck@3", "variable-pitch"),
 ])
 def test_a_spec_that_means_nothing_is_one_line_error(text, words):
     with pytest.raises(ConfigError) as e:
         parse_fault(text)
     assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_blades_need_an_airframe_with_variable_pitch():
+    with pytest.raises(ConfigError) as e:
+        parse_fault("blade:1=stuck@3", blades=False)
+    assert "variable-pitch" in str(e.value)
+    assert parse_fault("blade:3=stuck@3") == [FaultSpec("blade", 3, "stuck", 3.0)]
 
 
 def test_every_supported_pair_parses():
@@ -111,6 +117,14 @@ def test_sensor_failures_off_stuck_garbage_intermittent():
     assert max(baro) > 5.0
     lost = sum(not np.isfinite(f.imu.gyro_B).all() for f in after)
     assert 0.2 * len(after) < lost < 0.8 * len(after)
+
+
+def test_a_stuck_blade_keeps_its_pitch_whatever_is_commanded():
+    plant, trim = _hover_plant(["blade:2=stuck@0"])
+    b = plant.actuator_state.dbeta2
+    cmd = ActuatorCommand(0, trim.w1, trim.tail, trim.w3, trim.a1, trim.a3, True, 0.0, 0.8, 0.0)
+    _fly(plant, lambda k: cmd, 30)
+    assert plant.actuator_state.dbeta2 == pytest.approx(b, abs=1e-12)
 
 
 def test_an_imu_that_is_off_reads_nan():

@@ -30,7 +30,8 @@ class FlightJob:
     """One in-process flight (:func:`gcs_scripts.flight.inprocess.fly_in_process`).
 
     ``param_overrides`` is a tuple of (NAME, value) pairs, ``plant`` and ``sim`` the plant
-    perturbation specs ("mass=x1.2") and sim overrides ("sensors.fix_latency=0.02"); ``tag``
+    perturbation specs ("mass=x1.2") and sim overrides ("sensors.fix_latency=0.02"), ``faults``
+    the injected failures ("motor:2=stuck@60", design.md §3.9); ``tag``
     is free bookkeeping for the caller (never affects the flight).
     """
 
@@ -44,6 +45,7 @@ class FlightJob:
     plant: tuple[str, ...] = ()
     sim: tuple[str, ...] = ()
     tag: str = field(default="", compare=False)
+    faults: tuple[str, ...] = ()
 
     def command(self) -> str:
         """The one-line ``navig8 fly`` command that flies this job (floats by repr: exact)."""
@@ -59,6 +61,8 @@ class FlightJob:
             parts += ["--plant", spec]
         for spec in self.sim:
             parts += ["--sim", spec]
+        for spec in self.faults:
+            parts += ["--fault", spec]
         return shlex.join(parts)
 
 
@@ -81,6 +85,8 @@ def run_flight(job: FlightJob) -> dict:
         kwargs["plant"] = tuple(job.plant)
     if job.sim:
         kwargs["sim_overrides"] = tuple(job.sim)
+    if job.faults:
+        kwargs["faults"] = tuple(job.faults)
     res = fly_in_process(job.case, wind=job.wind, feedback=job.feedback, seed=job.seed,
                          duration_s=job.duration_s, param_overrides=dict(job.param_overrides), **kwargs)
     errors = scoring.tracking_errors(from_inprocess(res))
@@ -98,6 +104,7 @@ def run_flight(job: FlightJob) -> dict:
         "saturated_steps": int(np.sum(res.saturated)),
         "n_samples": int(errors.shape[0]),
         "wall_time_s": float(res.wall_time_s),
+        **({"faults": res.faults, "touchdown": res.touchdown} if job.faults else {}),
     }
 
 

@@ -15,6 +15,9 @@ The YAML (example: ``params/campaigns/margins.yaml``)::
       mass: {factor: {uniform: [0.8, 1.8]}}
     sim:                       # sim YAML entries (section.key), a factor of the file's value or a value
       sensors.fix_latency: {value: {uniform: [0.0, 0.03]}}
+    faults:                    # optional: one injected failure per run (design.md §3.9)
+      specs: [motor:2=stuck, mag=garbage, vio=off]   # UNIT[:INSTANCE]=TYPE, one picked uniformly
+      time: {uniform: [20, 120]}                     # its start on the path's clock [s]
     nominal: {seeds: [1, 2, 3, 4, 5], wind: paper}   # optional: the nominal plant, scored alike
     within: 2.0                # the "within N x nominal" ratio of the report
     worst: 5                   # worst cases listed
@@ -26,8 +29,9 @@ A distribution is ``{uniform: [lo, hi]}``, ``{loguniform: [lo, hi]}``, ``{normal
 ("sensors.gyro_noise,sensors.accel_noise": one draw scales them all). ``wind: MODEL`` in an
 entry flies the runs that sample it in that wind model. Floats are written by repr, so the
 reproducing command flies the sampled values exactly. Sampling order per run: seed, wind, then
-the plant and sim entries in file order (one-at-a-time: the pick first), so run i does not
-depend on how many runs there are.
+the plant and sim entries in file order (one-at-a-time: the pick first), then the failure
+(its spec, its time), so run i does not depend on how many runs there are, and a campaign
+without ``faults`` samples as before.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from gcs_scripts.batch.jobs import FlightJob
 __all__ = ["Campaign", "load_campaign", "sample_run", "nominal_jobs"]
 
 _KEYS = {"seed", "case", "duration", "feedback", "params", "mode", "seeds", "wind", "plant", "sim", "nominal",
-         "within", "worst"}
+         "within", "worst", "faults"}
 _DISTS = {"uniform", "loguniform", "normal", "choice"}
 
 
@@ -78,6 +82,27 @@ class Campaign:
     nominal_wind: str
     within: float
     worst: int
+    fault_specs: tuple[str, ...] = ()       # UNIT[:INSTANCE]=TYPE, one picked per run
+    fault_time: Entry | None = None         # the distribution of its start [s]
+
+
+def _faults(raw, where: str) -> tuple[tuple[str, ...], Entry | None]:
+    """The ``faults`` section: its specs checked (sitl.faults' rules) and its time distribution."""
+    if raw is None:
+        return (), None
+    from sitl.faults import parse_fault
+
+    if not isinstance(raw, dict) or set(raw) != {"specs", "time"} or not raw["specs"]:
+        raise ConfigError(f"{where}: faults needs specs: [UNIT[:INSTANCE]=TYPE, ...] and time: "
+                          "a distribution")
+    specs = tuple(str(x) for x in raw["specs"])
+    for spec in specs:
+        try:
+            parse_fault(f"{spec}@0")
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: faults: {exc}") from None
+    t = _entry("faults", "time", {"value": raw["time"]}, {}, where)
+    return specs, t
 
 
 def _entry(kind: str, name: str, spec, sim_base: dict, where: str) -> Entry:
@@ -124,6 +149,7 @@ def load_campaign(path: str | Path, sim_path=DEFAULT_SIM_PATH) -> Campaign:
     sim_base = load_sim_config(sim_path)
     entries = [_entry("plant", n, s, sim_base, where) for n, s in (raw.get("plant") or {}).items()]
     entries += [_entry("sim", n, s, sim_base, where) for n, s in (raw.get("sim") or {}).items()]
+    fault_specs, fault_time = _faults(raw.get("faults"), where)
     if mode == "one-at-a-time" and not entries:
         raise ConfigError(f"{where}: one-at-a-time needs plant or sim entries")
     wind = raw.get("wind", {"paper": 1.0})
@@ -142,7 +168,7 @@ def load_campaign(path: str | Path, sim_path=DEFAULT_SIM_PATH) -> Campaign:
                     winds=tuple((str(k), float(v) / total) for k, v in wind.items()),
                     entries=tuple(entries), nominal_seeds=tuple(int(s) for s in nominal.get("seeds", ())),
                     nominal_wind=str(nominal.get("wind", "paper")), within=float(raw.get("within", 2.0)),
-                    worst=int(raw.get("worst", 5)))
+                    worst=int(raw.get("worst", 5)), fault_specs=fault_specs, fault_time=fault_time)
 
 
 def _draw(e: Entry, rng: np.random.Generator) -> float:
@@ -182,8 +208,14 @@ def sample_run(c: Campaign, i: int) -> tuple[FlightJob, dict]:
         sampled[f"{e.kind}.{e.name}"] = {e.how: v}
         (plant if e.kind == "plant" else sim).extend(_specs(e, v))
         wind = e.wind or wind
+    faults: tuple[str, ...] = ()
+    if c.fault_specs:
+        pick = c.fault_specs[int(rng.integers(len(c.fault_specs)))]
+        t = max(0.0, _draw(c.fault_time, rng))
+        faults = (f"{pick}@{t!r}",)
+        sampled["fault"] = {"spec": pick, "t_s": t}
     job = FlightJob(case=c.case, wind=wind, feedback=c.feedback, seed=seed, duration_s=c.duration_s,
-                    params_path=c.params, plant=tuple(plant), sim=tuple(sim), tag=f"run {i}")
+                    params_path=c.params, plant=tuple(plant), sim=tuple(sim), faults=faults, tag=f"run {i}")
     return job, sampled
 
 

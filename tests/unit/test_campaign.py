@@ -94,3 +94,34 @@ def test_failures_are_counted_by_kind_and_listed_first_among_the_worst_with_thei
     assert rec["worst"][0]["command"].startswith("navig8 fly paper --in-process")
     assert rec["rmse_percentiles"]["x"]["50"] == pytest.approx(0.0125)
     assert rec["within_nominal"] == pytest.approx(0.4)            # runs 0 and 4 (1.5x) of 5
+
+
+FAULTS = "params/campaigns/faults.yaml"
+
+
+def test_a_fault_campaign_injects_one_listed_failure_per_run_at_a_sampled_time():
+    c = load_campaign(FAULTS)
+    seen = set()
+    for i in range(40):
+        job, sampled = sample_run(c, i)
+        (spec,) = job.faults
+        pair, _, t = spec.partition("@")
+        assert pair in c.fault_specs and 10.0 <= float(t) <= 140.0
+        assert sampled["fault"] == {"spec": pair, "t_s": float(t)} and f"--fault {spec}" in job.command()
+        seen.add(pair)
+        assert sample_run(c, i)[0] == job
+    assert len(seen) > 10
+
+
+@pytest.mark.parametrize("faults, why", [
+    ("{specs: [motor:9=stuck], time: {uniform: [1, 2]}}", "out of range"),
+    ("{specs: [mag=slow], time: {uniform: [1, 2]}}", "no meaning"),
+    ("{specs: [mag=off]}", "faults needs"),
+    ("{specs: [mag=off], time: {bogus: [1, 2]}}", "distribution"),
+])
+def test_a_malformed_fault_section_is_one_clear_error(tmp_path, faults, why):
+    p = tmp_path / "c.yaml"
+    p.write_text(f"seed: 1\nmode: joint\nfaults: {faults}\n")
+    with pytest.raises(ConfigError) as e:
+        load_campaign(p)
+    assert why in str(e.value)

@@ -203,7 +203,10 @@ class FlightCore:
         self.actuator_faults = ActuatorFaultDetector(self.airframe)
         self._cmd_phys = None
         self.controller.failed_actuators.clear()
-        self.controller.allocator.fixed.clear()
+        al = self.controller.allocator
+        al.fixed.clear()
+        al.stuck_speed.clear()
+        al.stuck_pitch.clear()
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:
@@ -328,7 +331,7 @@ class FlightCore:
                                            measured.dbeta2, measured.dbeta3)
         for i, kind in self.actuator_faults.update(self._cmd_phys, m):
             unit, inst = ACTUATOR_UNITS[i]
-            self.controller.fail_actuator(i)
+            self.controller.fail_actuator(i, kind)
             f = self.fault_log.add_actuator(unit, inst, kind, frame.time_us)
             if f is not None:
                 self.new_faults.append(f)

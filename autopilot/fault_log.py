@@ -25,8 +25,11 @@ ACTIONS = {
     "gyro": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
     "accel": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
 }
-#: what the vehicle does about a failed actuator (design.md §5.4)
-ACTUATOR_ACTION = "allocated around: held at its measured state"
+#: what the vehicle does about a failed actuator (design.md §5.4), by unit and kind
+ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
+                    ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
+                    ("motor", "off"): "allocated around: held at its measured state",
+                    ("servo", "stuck"): "allocated around: held at its measured state"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST"}
 
@@ -91,8 +94,11 @@ class FaultLog:
         self._units.add(key)
         name = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}[unit]
         what = "stuck" if kind == "stuck" else "no response"
-        f = DetectedFault(unit, instance, kind, int(t_us), ACTUATOR_ACTION,
-                          f"{name} {instance} failure: {what}, flying around it")
+        how = "flying on its pitch" if (unit, kind) == ("motor", "stuck") else (
+            "flying on its speed" if unit == "blade" else "flying around it")
+        action = ACTUATOR_ACTIONS.get((unit, kind), "allocated around: held at its measured state")
+        f = DetectedFault(unit, instance, kind, int(t_us), action,
+                          f"{name} {instance} failure: {what}, {how}")
         self.faults.append(f)
         return f
 

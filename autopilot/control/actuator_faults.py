@@ -7,17 +7,17 @@ command c held over the step (sent at k − 1) and the measurement m at k:
 
 * **stuck**: for ``n_stuck`` steps in a row the measurement is ``thr_i`` or more from the command
   and moves less than ``eps_i`` per step (a healthy one moves by at least
-  thr_i (1 − e^(−dt/4τ)), 11 rad/s for a main rotor, ~20 eps_i);
+  thr_i (1 − e^(−dt/4τ)): 0.57 rad/s for a main rotor whose τ is four times the model's, twice
+  ``eps_i``; eight times it at the model's τ);
 * **off** (a rotor): for ``n_away`` steps in a row it is ``thr_i`` or more from the command and
   moves *away* from it by more than ``eps_i`` (spinning down while commanded up).
 
-Thresholds: ``thr`` 2 % of the range (140 rad/s main, 600 rad/s tail, 0.02 rad tilt, 2 % of
-each blade's pitch range), ``eps`` 0.5 rad/s for the rotors (the telemetry's 1 rpm is 0.1 rad/s)
-and 1e-4 rad for the tilts and pitches;
-windows 10 (stuck) and 5 (off) steps. Without a fresh measurement the windows restart. Noise
-on the telemetry can only hide a failure (a noisy stuck rotor looks like it moves), never
-invent one... unless it is many times ``eps`` and always against the command, five times in
-a row. Pure: values in, the new failures out.
+Thresholds: ``thr`` 0.1 % of a rotor's range (7 rad/s main, 30 rad/s tail), 0.5 % of a tilt's
+or a pitch's (0.008 rad tilt); ``eps`` 0.3 rad/s for the rotors (the telemetry's 1 rpm is
+0.1 rad/s) and 1e-4 rad for the tilts and pitches; windows of 5 steps (stuck and off).
+Without a fresh measurement the windows restart. Noise on the telemetry can hide a stuck
+actuator (it looks like it moves); it fakes a dead one only if it exceeds ``eps`` against the
+command five steps in a row. Pure: values in, the new failures out.
 """
 
 from __future__ import annotations
@@ -40,15 +40,18 @@ class ActuatorFaultDetector:
     ----------
     airframe : limits (the thresholds are fractions of the ranges).
     n_stuck, n_away : consecutive steps of the stuck and off tests.
-    frac : the far-from-command threshold as a fraction of each range [-].
+    frac, frac_servo : the far-from-command threshold as a fraction of each rotor's speed range and
+        of each tilt's and pitch's range [-].
     """
 
-    def __init__(self, airframe: Airframe, n_stuck: int = 10, n_away: int = 5, frac: float = 0.02):
+    def __init__(self, airframe: Airframe, n_stuck: int = 5, n_away: int = 5, frac: float = 0.001,
+                 frac_servo: float = 0.005):
         wm, wt, tm = airframe.omega_main_max, airframe.omega_tail_max, airframe.tilt_max
         bm = airframe.pitch_max_main - airframe.pitch_min_main
         bt = airframe.pitch_max_tail - airframe.pitch_min_tail
-        self.thr = (frac * wm, frac * wt, frac * wm, frac * tm, frac * tm, frac * bm, frac * bt, frac * bm)
-        self.eps = (0.5, 0.5, 0.5, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
+        fs = frac_servo
+        self.thr = (frac * wm, frac * wt, frac * wm, fs * tm, fs * tm, fs * bm, fs * bt, fs * bm)
+        self.eps = (0.3, 0.3, 0.3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
         self.n = len(self.thr)
         self.n_stuck, self.n_away = int(n_stuck), int(n_away)
         self.failed: dict[int, str] = {}        # index -> "stuck" | "off"

@@ -280,6 +280,10 @@ class Allocator:
         #: U entries held at a failed actuator's measured state (index -> value, U units; design.md
         #: §5.4): the WLS problem then allocates the others around it. Empty: the nominal allocation.
         self.fixed: dict[int, float] = {}
+        #: rotors (0 left, 1 tail, 2 right) whose speed is stuck -> its measured speed [rad/s], whose
+        #: pitch is stuck -> its measured offset [rad] (design.md §5.4): flown on the other one
+        self.stuck_speed: dict[int, float] = {}
+        self.stuck_pitch: dict[int, float] = {}
 
     # --- feasibility --------------------------------------------------------------------------
     def _rotor_ok(self, uc: float, us: float) -> bool:
@@ -354,6 +358,8 @@ class Allocator:
 
         ``model`` the INDI actuator model (:class:`autopilot.control.actuator_model.ActuatorModel`:
         its speeds, pitch offsets and motor decay), used by modes 1 and 2 (None: at steady state)."""
+        if self.stuck_speed or self.stuck_pitch:
+            return self._allocate_failed(v, model)
         if self.mode != 0:
             return self._allocate_vpp(v, model)
         U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
@@ -400,6 +406,50 @@ class Allocator:
         else:
             achieved = np.array(v, dtype=float)
         return self.split(U, achieved, saturated, w_now, decay)
+
+    def _allocate_failed(self, v, model) -> AllocationResult:
+        """Around a stuck rotor speed or blade pitch (design.md §5.4), whatever the mode: the
+        pitch-scaled K at the modelled (measured) pitches, the WLS with any fixed entries, each
+        healthy rotor split as in mode 2 (mode 1 keeps its governed speeds), then a stuck speed's
+        rotor takes the pitch g_T⁻¹(Ω / ω_stuck²) and a stuck pitch's rotor the speed √(Ω / g_T(δβ_stuck))."""
+        if model is None:
+            w_now, db, decay = None, (0.0, 0.0, 0.0), 0.0
+        else:
+            w_now, db, decay = model.speeds, model.dbeta, model.motor_decay
+        h1, h3 = self.torque_ratios(db[0], db[2])
+        K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
+        U = np.linalg.solve(K, np.asarray(v, dtype=float))
+        saturated = not self.feasible(U)
+        if saturated or self.fixed:
+            U = self.wls(v, K)
+        achieved = K.dot(U)
+        if not saturated:
+            saturated = bool(np.any(np.abs(achieved - np.asarray(v, dtype=float)) > 1e-3 * (1.0 + np.abs(v))))
+        mode = self.mode
+        self.mode = mode if mode else 2
+        try:
+            res = self.split(U, achieved, saturated, w_now, decay)
+        finally:
+            self.mode = mode
+        u = U.tolist()
+        omega = [math.hypot(u[0], u[1]), u[4], math.hypot(u[2], u[3])]   # Ω per rotor (tail signed)
+        w = [res.omega1, res.omega2, res.omega3]
+        d = [res.dbeta1, res.dbeta2, res.dbeta3]
+        blades = (self._blade_m, self._blade_t, self._blade_m)
+        for r, ws in self.stuck_speed.items():
+            w[r] = ws
+            sq = ws * abs(ws) if r == 1 else ws * ws
+            d[r] = blades[r].dbeta_for_thrust_ratio(omega[r] / sq if abs(sq) >= 1.0 else 1.0)
+        for r, dbs in self.stuck_pitch.items():
+            d[r] = dbs
+            g = max(blades[r].ratios(dbs)[0], 0.05)
+            w[r] = math.copysign(math.sqrt(abs(omega[r]) / g), omega[r]) if r == 1 else math.sqrt(
+                omega[r] / g)
+        a1, a3 = res.alpha1, res.alpha3
+        cmd = (w[0] / self.omega_max, w[1] / self.omega2_max, w[2] / self.omega_max, a1 / self.tilt_max,
+               a3 / self.tilt_max, d[0] / self._bscale_m, d[1] / self._bscale_t, d[2] / self._bscale_m)
+        return AllocationResult(U=U, omega1=w[0], omega2=w[1], omega3=w[2], alpha1=a1, alpha3=a3, cmd=cmd,
+                                achieved=achieved, saturated=saturated, dbeta1=d[0], dbeta2=d[1], dbeta3=d[2])
 
     def split(self, U, achieved, saturated: bool, w_now=None, decay: float = 0.0) -> AllocationResult:
         """Each rotor's thrust-equivalent Ω_i of a feasible U between speed and pitch (modes 1, 2).

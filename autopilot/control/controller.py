@@ -180,8 +180,8 @@ class CascadeController:
         self.actuators = ActuatorModel(airframe, self.dt_s)
         self.identifier = ActuatorIdentifier(self.dt_s, airframe.servo_rate_max)
         self.allocator = Allocator(airframe, gains.allocation)
-        #: failed actuators flown around (fail_actuator, design.md §5.4)
-        self.failed_actuators: set[int] = set()
+        #: failed actuators flown around, index -> kind (fail_actuator, design.md §5.4)
+        self.failed_actuators: dict[int, str] = {}
         self.attitude = AttitudeIndi(airframe.inertia, gains.attitude)
         self.position = PositionIndi(airframe.mass, gains.position, self.dt_s)
         self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
@@ -362,27 +362,37 @@ class CascadeController:
         self._last = out
         return out
 
-    def fail_actuator(self, index: int) -> None:
-        """Fly around a failed actuator (index of ``(ω1, ω2, ω3, α1, α3)``, design.md §5.4): from
-        now on INDI takes the actuator state from the measurement (whatever NI_ACT_FB says) and the
-        allocation holds the failed actuator's U entries at its measured state."""
-        self.failed_actuators.add(int(index))
+    def fail_actuator(self, index: int, kind: str = "stuck") -> None:
+        """Fly around a failed actuator (index of ``(ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)``, ``kind``
+        stuck or off; design.md §5.4): from now on INDI takes the actuator state from the
+        measurement (whatever NI_ACT_FB says) and the allocation is told, every step, the failed
+        actuator's measured state: a stuck rotor speed is flown on its blade pitch, a stuck pitch
+        on its rotor speed, a dead rotor or a stuck tilt is held at its measured U entries."""
+        self.failed_actuators[int(index)] = kind
 
     def _hold_failed(self, m: ActuatorState) -> None:
-        """The allocation's fixed U entries from the measured state of the failed actuators: a
-        main rotor's (ω² cos α, ω² sin α) (its tilt held with it), the tail's ω2|ω2|; a failed tilt
-        holds its rotor's pair too (α at its measured value, ω at its measured speed)."""
-        fixed = self.allocator.fixed
-        for i in self.failed_actuators:
-            if i in (0, 3):
-                w2 = m.omega1 * m.omega1
-                fixed[0], fixed[1] = w2 * math.cos(m.alpha1), w2 * math.sin(m.alpha1)
-            elif i in (2, 4):
-                w2 = m.omega3 * m.omega3
-                fixed[2], fixed[3] = w2 * math.cos(m.alpha3), w2 * math.sin(m.alpha3)
-            elif i == 1:
-                fixed[4] = m.omega2 * abs(m.omega2)
-            # a blade pitch (5-7) is not an allocation variable here: INDI flies on its measurement
+        """The allocation's view of the failed actuators from their measured state (fail_actuator):
+        ``stuck_speed`` / ``stuck_pitch`` per rotor, and fixed U entries (a main rotor's pair
+        g_T ω² (cos α, sin α), its tilt held with it; the tail's g_T ω2|ω2|) for a dead rotor or a
+        stuck tilt."""
+        al = self.allocator
+        speeds = (m.omega1, m.omega2, m.omega3)
+        pitches = (m.dbeta1, m.dbeta2, m.dbeta3)
+        blades = (self.af.blade_main, self.af.blade_tail, self.af.blade_main)
+        for i, kind in self.failed_actuators.items():
+            if i <= 2 and kind == "stuck":
+                al.stuck_speed[i] = speeds[i]
+            elif i >= 5:
+                al.stuck_pitch[i - 5] = pitches[i - 5]
+            else:
+                r = 1 if i == 1 else (0 if i in (0, 3) else 2)
+                g = blades[r].ratios(pitches[r])[0]
+                if r == 1:
+                    al.fixed[4] = g * m.omega2 * abs(m.omega2)
+                else:
+                    w, a = (m.omega1, m.alpha1) if r == 0 else (m.omega3, m.alpha3)
+                    j = 0 if r == 0 else 2
+                    al.fixed[j], al.fixed[j + 1] = g * w * w * math.cos(a), g * w * w * math.sin(a)
 
     def _identify(self, act_meas: ActuatorState | None) -> None:
         """Feed the identifier (the command held since the last step, the measurement now) and

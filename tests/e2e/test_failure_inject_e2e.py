@@ -97,7 +97,7 @@ def test_mavsdk_failure_plugin_refused_without_sys_failure_en_then_a_stuck_tail_
     assert "SYS_FAILURE_EN: 1.0" in (tmp_path / "autopilot.yaml").read_text()
     texts = seen["texts"]
     assert any(t.startswith("Failure injected: motor 2 stuck") for t in texts), texts
-    assert any(t.startswith("Motor 2 failure: stuck") for t in texts), texts
+    assert "Motor 2 failure: stuck, flying on its pitch" in texts, texts
     alts = seen["alts"]
     assert len(alts) > 20 and all(math.isfinite(a) for a in alts)
     assert max(abs(a - ALT_M) for a in alts) < 0.5, (min(alts), max(alts))

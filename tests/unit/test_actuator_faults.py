@@ -40,7 +40,7 @@ def test_a_healthy_actuator_of_any_lag_is_never_flagged(tau_factor):
         assert det.update(c, m_q) == []
 
 
-def test_a_stuck_rotor_is_found_in_ten_steps_of_disagreement_and_a_dead_one_in_five():
+def test_a_stuck_rotor_is_found_in_five_steps_of_disagreement_and_a_dead_one_in_five():
     det = ActuatorFaultDetector(AF)
     m = [4000.0, 900.0, 4000.0, 0.1, 0.1]
     found = []

@@ -45,3 +45,15 @@ def test_a_lost_gyro_terminates_and_the_fall_is_recorded():
 
 def test_a_fault_that_the_flight_never_reaches_is_not_listed():
     assert _fly(duration_s=2.0, faults=["baro=garbage@50"]).faults == []
+
+
+@pytest.mark.parametrize("motor", [1, 2, 3])
+def test_a_stuck_rotor_speed_at_60_s_is_found_within_0_3_s_and_flown_on_its_blade_pitch(motor):
+    r = _fly(duration_s=66.0, faults=[f"motor:{motor}=stuck@60"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert f["unit"] == "motor" and f["instance"] == motor and f["type"] == "stuck"
+    assert 60.0 < f["detected_t_s"] <= 60.3 and "blade pitch" in f["action"]
+    i = r.t > 60.0
+    w = r.actuators[i, motor - 1]
+    assert w.max() - w.min() < 1.0          # the speed stayed stuck: the pitch flew it

@@ -1,0 +1,96 @@
+"""The failures table of docs/faults.md: every supported unit x type, and ten times each sensor's noise.
+
+``python bench/faults_table.py [--jobs 2] [--out docs/faults.md]`` flies, in process, the 150 s
+paper path in paper wind with EKF feedback and seed 1: the nominal flight, one flight per
+supported unit x type pair (:data:`autopilot.model.failures.SUPPORTED`, every instance) with
+the failure at t = 60 s, and one per sensor with its noise ten times the model
+(``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
+outcome, the touchdown speed (if the vehicle reached the ground) and the RMSE per axis as a
+ratio to the nominal flight's (over the samples flown: a flight that ended early is scored up
+to its end). Writes the table between the markers of ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from autopilot.model.failures import SUPPORTED, UNITS  # noqa: E402
+
+T_FAULT = 60.0
+NOISE = {"gyro_noise": 0.03, "accel_noise": 0.3, "mag_noise": 0.03, "baro_noise": 1.0, "fix_noise": 0.1}
+BEGIN, END = "<!-- faults-table:begin -->", "<!-- faults-table:end -->"
+AXES = ("x", "y", "z", "theta", "psi")
+
+
+def _rows() -> list[tuple[str, tuple, tuple]]:
+    rows = [("nominal", (), ())]
+    for unit, types in SUPPORTED.items():
+        for t in sorted(types):
+            for inst in UNITS[unit]:
+                label = f"{unit}:{inst}={t}" if len(UNITS[unit]) > 1 else f"{unit}={t}"
+                rows.append((label, (f"{label}@{T_FAULT:g}",), ()))
+    for key, v in NOISE.items():
+        rows.append((f"{key} x10", (), (f"sensors.{key}={v}",)))
+    return rows
+
+
+def fly(row) -> dict:
+    from gcs_scripts.analysis import scoring
+    from gcs_scripts.analysis.flight_record import from_inprocess
+    from gcs_scripts.flight.inprocess import fly_in_process
+    from gcs_scripts.flight.session import _score
+
+    label, faults, sim = row
+    r = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, faults=faults, sim_overrides=sim)
+    score = _score(from_inprocess(r))
+    f = r.faults[0] if r.faults else None
+    return {"label": label, "outcome": r.outcome, "rmse": {k: float(score.rmse[k]) for k in scoring.AXES},
+            "end_s": float(r.t[-1]) if len(r.t) else 0.0,
+            "detected": None if f is None or f["detected_t_s"] is None else f["detected_t_s"] - T_FAULT,
+            "action": "" if f is None else f["action"], "touchdown": r.touchdown,
+            "false_alarms": sum(1 for x in r.faults if x["t_s"] is None)}
+
+
+def table(results: list[dict]) -> str:
+    nom = results[0]["rmse"]
+    lines = ["| failure (at 60 s) | detected after | action | outcome | touchdown | x | y | z | θ | ψ |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        det = "—" if r["detected"] is None else f"{r['detected']:.2f} s"
+        if r["false_alarms"]:
+            det += f" ({r['false_alarms']} false alarm{'s' if r['false_alarms'] > 1 else ''})"
+        outcome = r["outcome"] if r["outcome"] == "ok" else f"{r['outcome']} at {r['end_s']:.1f} s"
+        td = "—" if r["touchdown"] is None else f"{-r['touchdown']['vz_mps']:.2f} m/s"
+        ratios = " | ".join(f"{r['rmse'][k] / nom[k]:.2f}" for k in AXES)
+        lines.append(f"| `{r['label']}` | {det} | {r['action'] or '—'} | {outcome} | {td} | {ratios} |")
+    n = results[0]["rmse"]
+    lines.append("")
+    lines.append("RMSE as ratios to the nominal flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
+                 + "; m and rad), over the samples flown.")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "faults.md")
+    args = ap.parse_args(argv)
+    rows = _rows()
+    with ProcessPoolExecutor(args.jobs) as ex:
+        results = list(ex.map(fly, rows))
+    text = table(results)
+    print(text)
+    doc = args.out.read_text()
+    a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+    args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

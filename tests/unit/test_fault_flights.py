@@ -1,6 +1,7 @@
 """Failures in flight, in process (design.md §3.9, §5.3): detected once, isolated, listed in
 ``faults``; a sensor noisier than its model is neither a failure nor a failsafe."""
 
+import numpy as np
 import pytest
 
 from gcs_scripts.flight.inprocess import fly_in_process
@@ -56,4 +57,6 @@ def test_a_stuck_rotor_speed_at_60_s_is_found_within_0_3_s_and_flown_on_its_blad
     assert 60.0 < f["detected_t_s"] <= 60.3 and "blade pitch" in f["action"]
     i = r.t > 60.0
     w = r.actuators[i, motor - 1]
-    assert w.max() - w.min() < 1.0          # the speed stayed stuck: the pitch flew it
+    assert w.max() - w.min() < 1.0          # the speed stayed stuck ...
+    pitch = r.pitch[:, motor - 1]
+    assert np.ptp(pitch[i]) > 1e-4 and np.ptp(pitch[~i]) == 0.0   # ... and its pitch flew it

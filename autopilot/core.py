@@ -49,9 +49,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.actuator_faults import ACTUATOR_UNITS, ActuatorFaultDetector
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
 from autopilot.estimation.health import UNUSABLE_REASONS
+from autopilot.fault_log import DetectedFault, FaultLog
 from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import (
@@ -151,6 +153,12 @@ class FlightCore:
         self._fd = self._fd_limits()
         self._nav_finite = True
         self._last_good: ActuatorCommand | None = None
+        #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
+        self.fault_log = FaultLog()
+        self.new_faults: list[DetectedFault] = []
+        self.actuator_faults = ActuatorFaultDetector(airframe)
+        self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
+        self._dbeta_scale = (airframe.blade_main.dbeta_scale, airframe.blade_tail.dbeta_scale)
 
     # --- configuration ------------------------------------------------------------------
     def _on_param_change(self, name: str, value: float) -> None:
@@ -190,6 +198,15 @@ class FlightCore:
         self._fd_bad_s = 0.0
         self._nav_finite = True
         self._last_good = None
+        self.fault_log.clear()
+        self.new_faults = []
+        self.actuator_faults = ActuatorFaultDetector(self.airframe)
+        self._cmd_phys = None
+        self.controller.failed_actuators.clear()
+        al = self.controller.allocator
+        al.fixed.clear()
+        al.stuck_speed.clear()
+        al.stuck_pitch.clear()
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:
@@ -222,13 +239,27 @@ class FlightCore:
         self._refresh_gains()
         self._health = None
         self._status = None
+        self.new_faults = []
         ekf_nav = self._estimate(frame) if self.feedback == "ekf" else None
         if self.feedback == "truth":
             return nav_from_truth(frame.truth)
         if ekf_nav is not None:
             p, v, e = ekf_nav.pos_W, ekf_nav.vel_W, ekf_nav.euler
             self._nav_finite = math.isfinite(p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + e[0] + e[1] + e[2])
+            self._detect_sensor_faults(frame)
         return ekf_nav
+
+    def _detect_sensor_faults(self, frame: SensorFrame) -> None:
+        """This step's newly detected sensor failures (design.md §5.3): the estimator's failed
+        aiding sensors, a starved fix, a starved IMU (which part: the non-finite one)."""
+        ekf = self.ekf
+        s = self.status()
+        imu_failed = None
+        if s.starved_imu:
+            g, a = frame.imu.gyro_B, frame.imu.accel_B
+            imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
+                          else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
+        self.new_faults = self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
 
     def advance_ahead(self) -> None:
         """After the step's answer has gone out: the estimator's delayed-filter work of the next
@@ -279,9 +310,31 @@ class FlightCore:
                     else ActuatorState(0.0, 0.0, 0.0, 0.0, 0.0),
                 )
                 self._controller_ready = True
+            self._detect_actuator_faults(frame, measured)
             out = self._control(t, frame, nav, ref, measured)
+        if out.control is None:
+            self._cmd_phys = None
+            self.actuator_faults.reset()
+        else:
+            c, a = out.cmd, self.airframe
+            sm, st = self._dbeta_scale
+            self._cmd_phys = (c.w1 * a.omega_main_max, c.tail * a.omega_tail_max, c.w3 * a.omega_main_max,
+                              c.a1 * a.tilt_max, c.a3 * a.tilt_max, c.b1 * sm, c.b2 * st, c.b3 * sm)
         self.last = out
         return out
+
+    def _detect_actuator_faults(self, frame: SensorFrame, measured: ActuatorState | None) -> None:
+        """Stuck and dead actuators from the telemetry against the command held (design.md §5.4);
+        a new one is reported once and flown around (the allocation holds it at its measured state)."""
+        m = None if measured is None else (measured.omega1, measured.omega2, measured.omega3,
+                                           measured.alpha1, measured.alpha3, measured.dbeta1,
+                                           measured.dbeta2, measured.dbeta3)
+        for i, kind in self.actuator_faults.update(self._cmd_phys, m):
+            unit, inst = ACTUATOR_UNITS[i]
+            self.controller.fail_actuator(i, kind)
+            f = self.fault_log.add_actuator(unit, inst, kind, frame.time_us)
+            if f is not None:
+                self.new_faults.append(f)
 
     def _control(self, t: int, frame: SensorFrame, nav: NavState, ref: Reference,
                  measured: ActuatorState | None = None) -> CoreOutput:

@@ -34,6 +34,8 @@ from autopilot.model.sim_config import DEFAULT_SIM_PATH, load_sim_config
 from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamStore
 from gcs_scripts.analysis.outcome import flight_outcome, sample_diverged
+from gcs_scripts.flight.failsafe_landing import fly_failsafe_to_ground
+from sitl.faults import FaultSet, parse_faults
 from sitl.perturb import hover_trim_or_explain, plant_setup
 from sitl.plant import Plant
 
@@ -78,6 +80,11 @@ class InProcessResult:
     #: failsafes [{kind, t_s, action}], diverged {t_s, reason}, error "Type: message", estimator {reason,
     #: horizon_s, fix_stale, resets, faults, singular, control_held} (EKF feedback, at the end)
     outcome_detail: dict = field(default_factory=dict)
+    #: injected and detected failures [{unit, instance, type, t_s, detected_t_s, action}] (design.md §3.9)
+    faults: list = field(default_factory=list)
+    #: the first foot contact {t_s, vz_mps, position} (a failsafe landing, a fall, a path into the
+    #: ground), None if the vehicle never reached the ground (design.md §7.1)
+    touchdown: dict | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -107,7 +114,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                    param_overrides: dict[str, float] | None = None,
                    noiseless: bool | None = None, nees_every: int = 0, theta_target_rad: float = 0.8,
                    distance_m: float = 2.0, plant: Sequence[str] = (),
-                   sim_overrides: Sequence[str] = (), observer=None) -> InProcessResult:
+                   sim_overrides: Sequence[str] = (), faults: Sequence[str] = (),
+                   observer=None) -> InProcessResult:
     """Fly ``case`` in-process and record it.
 
     Parameters
@@ -128,6 +136,9 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         after the sim file's ``plant.changes``; the autopilot's airframe is never changed.
     sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
         keeps the file's IMU rate and magnetic field, as the autopilot process does).
+    faults : ``UNIT[:INSTANCE]=TYPE@T`` failures of the plant (:mod:`sitl.faults`), T on the path's
+        clock (from the end of the alignment); listed in ``faults`` with what the autopilot made
+        of them (design.md §3.9).
     observer : optional watcher of the flight (the viewer's :class:`gcs_scripts.view.feeds.InProcessFeed`,
         design.md §7.5): ``observer.due(t_s)``, then ``observer.step(t_s, truth, ref, phi_d,
         actuator_state)`` for the steps it wants, and ``observer.event(t_s, text)``; ``t_s`` is
@@ -145,6 +156,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         noiseless = feedback == "truth"
     sim["sensors"]["noiseless"] = bool(noiseless)
     setup = plant_setup(airframe, sim, plant, sim_overrides)
+    fault_specs = parse_faults(faults)
     params = ParamStore.load(values_path=params_path, persist=False,
                              context={"LOOP_HZ": float(sim["link"]["imu_rate_hz"])})
     for problem in params.load_problems:
@@ -189,6 +201,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     zero3 = (0.0, 0.0, 0.0)
     wall0 = time.perf_counter()
     acting = False
+    t_offset = 0
     try:
         # --- alignment at the trim, no wind yet ------------------------------------------
         real_wind = plant.wind
@@ -206,6 +219,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         if observer is not None:
             observer.event(t_offset * 1e-6, f"aligned, armed: {case} path starts (wind {wind}, "
                                              f"feedback {feedback}, seed {seed})")
+        if fault_specs:
+            plant.faults = FaultSet(fault_specs, seed, t0_us=t_offset)
 
         for k in range(n):
             t_path = (frame.time_us - t_offset) * 1e-6
@@ -260,6 +275,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                     observer.event(frame.time_us * 1e-6, f"Failsafe: {trig.condition} -> {failsafe_act[-1]}")
                 acting = acting or trig.action is not FailsafeAction.NONE
             if acting:  # the commander would take over here (land, hold, disarm): the path ends
+                act_frame, act_psi = frame, ref.psi
                 break
             c0 = clock()
             frame = plant.step(out.cmd)
@@ -268,6 +284,20 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         error = exc
         if observer is not None:
             observer.event(plant.time_us * 1e-6, f"exception: {type(exc).__name__}: {exc}")
+    touchdown = None
+    if diverged is not None and diverged[1] == "ground contact during the path":
+        tr = frame.truth  # (the path's last sample in the air is not kept: this one's speed)
+        touchdown = {"t_s": diverged[0], "vz_mps": float(tr.vel_W[2]),
+                     "position": [float(v) for v in tr.pos_W]}
+    elif acting and error is None:
+        action = next(a for a, f in zip(failsafe_act, failsafes, strict=True) if a != "none")
+        try:  # what the commander would fly, down to the ground (design.md §7.1)
+            landing = fly_failsafe_to_ground(plant, core, act_frame, action, params, t_offset, act_psi)
+        except Exception as exc:  # noqa: BLE001 - as in the flight
+            landing = {"touchdown": None, "why": f"{type(exc).__name__}: {exc}"}
+        touchdown = landing["touchdown"]
+        if touchdown is None:
+            detail_landing = landing["why"]
     full = min(len(lst) for lst in lists.values()) == n and diverged is None and error is None and not acting
     n = min(len(lst) for lst in lists.values())  # the steps recorded whole (all unless it ended early)
     for lst in lists.values():
@@ -294,6 +324,10 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                                + h.baro.singular, "control_held": core.control_held}
     if diverged is not None:
         detail["diverged"] = {"t_s": diverged[0], "reason": diverged[1]}
+    if acting and touchdown is None and error is None:
+        detail["landing"] = detail_landing
+    fault_list = fault_records(plant.faults.started if plant.faults else [], core.fault_log.faults,
+                               t_offset if core.aligned else 0, detail["failsafes"])
     if error is not None:
         detail["error"] = f"{type(error).__name__}: {error}"
     return InProcessResult(case=case, feedback=feedback, wind=wind, seed=seed, t=tt, actuators=act,
@@ -303,7 +337,31 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                            sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
                            wall_time_s=wall, plant=setup.description(),
                            outcome=flight_outcome(failsafes, diverged is not None, error),
-                           outcome_detail=detail, **rec)
+                           outcome_detail=detail, faults=fault_list, touchdown=touchdown, **rec)
+
+
+def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]:
+    """The flight JSON's ``faults`` (design.md §3.9): every failure that started, with when and
+    how the flight software found it (``detected_t_s`` None: never), and every detection that
+    matches none (a false alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
+    autopilot met with a failsafe (a lost fix) has that failsafe's action."""
+    out, used = [], set()
+    for spec in injected:
+        rec = {**spec.as_dict(), "detected_t_s": None, "action": "none"}
+        for i, d in enumerate(detected):
+            if i not in used and d.unit == spec.unit and d.instance == spec.instance:
+                used.add(i)
+                rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
+                rec["action"] = d.action
+                if spec.unit in ("vio", "gyro", "accel") and failsafes:
+                    rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
+                break
+        out.append(rec)
+    for i, d in enumerate(detected):
+        if i not in used:
+            out.append({"unit": d.unit, "instance": d.instance, "type": d.type, "t_s": None,
+                        "detected_t_s": (d.detected_us - t0_us) * 1e-6, "action": d.action})
+    return out
 
 
 def default_out_dir() -> Path:

@@ -31,6 +31,7 @@ from gcs_scripts.flight.cases import run_case
 from gcs_scripts.flight.inprocess import fly_in_process
 from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightAborted, FlightPlan
+from sitl.faults import parse_faults
 from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
 from sitl.trim import TrimError
 
@@ -45,6 +46,7 @@ def plant_precheck(args) -> PlantSetup:
     from sitl.plant import Plant
 
     setup = plant_setup(Airframe.from_yaml(), load_sim_config(), args.plant, args.sim)
+    parse_faults(getattr(args, "fault", ()))  # a spec that means nothing fails here (ConfigError)
     if setup.perturbed:
         hover_trim_or_explain(Plant.from_sim(setup.airframe, setup.sim, "none", 0), setup)
     return setup
@@ -87,6 +89,7 @@ def fly_udp(args) -> int:
         truth_log=truth,
         plant=args.plant,
         sim_overrides=args.sim,
+        faults=getattr(args, "fault", ()),
         autopilot_args=_log_dir_args(getattr(args, "log_dir", "none")),
     )
     started = False
@@ -235,7 +238,8 @@ def blade_pitch_summary(record, overrides: dict) -> dict | None:
 
 
 def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
-           plant: dict | None = None, outcome: str = "ok", detail: dict | None = None) -> int:
+           plant: dict | None = None, outcome: str = "ok", detail: dict | None = None,
+           faults: list | None = None, touchdown: dict | None = None) -> int:
     """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
     ``outcome``, design.md §7.1) and (unless ``--no-plots``) the plots."""
     score = _score(record)
@@ -252,6 +256,14 @@ def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, 
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
     rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
+    if touchdown is not None:
+        rec["touchdown"] = dict(touchdown)
+        print(f"touchdown at {touchdown['t_s']:.2f} s, {touchdown['vz_mps']:.2f} m/s vertical")
+    if faults is not None:
+        rec["faults"] = list(faults)
+        for f in faults:
+            seen = "not detected" if f["detected_t_s"] is None else f"detected at {f['detected_t_s']:.2f} s"
+            print(f"fault {f['unit']}:{f['instance']}={f['type']}@{f['t_s']}: {seen}, {f['action']}")
     pitch = blade_pitch_summary(record, parse_overrides(getattr(args, "set", None) or []))
     if pitch is not None:
         rec["blade_pitch"] = pitch
@@ -284,7 +296,8 @@ def fly_in_process_cmd(args) -> int:
         res = fly_in_process(args.case, wind=args.wind, feedback=args.feedback, seed=args.seed,
                              duration_s=args.duration, params_path=args.params or DEFAULT_VALUES_PATH,
                              param_overrides=parse_overrides(args.set), plant=args.plant,
-                             sim_overrides=args.sim, observer=observer)
+                             sim_overrides=args.sim, observer=observer,
+                             faults=getattr(args, "fault", ()))
     except (ConfigError, ParamError, TrimError) as exc:
         print(f"navig8: {' '.join(str(exc).split())}", file=sys.stderr)
         return _close_view(view, 2)
@@ -295,7 +308,8 @@ def fly_in_process_cmd(args) -> int:
     record = from_inprocess(res)
     sat = int(res.saturated.sum())
     rc = report(args, record, "in-process", res.sim_time_s, res.wall_time_s, sat, plant=res.plant,
-                outcome=res.outcome, detail=res.outcome_detail)
+                outcome=res.outcome, detail=res.outcome_detail, faults=res.faults,
+                touchdown=res.touchdown)
     return _close_view(view, rc)
 
 
@@ -319,6 +333,7 @@ def run_sim(args) -> int:
         signing_key_file=getattr(args, "signing_key", None),
         plant=getattr(args, "plant", ()),
         sim_overrides=getattr(args, "sim", ()),
+        faults=getattr(args, "fault", ()),
     )
     stop = {"flag": False}
 

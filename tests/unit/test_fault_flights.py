@@ -1,0 +1,62 @@
+"""Failures in flight, in process (design.md §3.9, §5.3): detected once, isolated, listed in
+``faults``; a sensor noisier than its model is neither a failure nor a failsafe."""
+
+import numpy as np
+import pytest
+
+from gcs_scripts.flight.inprocess import fly_in_process
+
+
+def _fly(duration_s=8.0, **kw):
+    return fly_in_process("paper", wind="paper", feedback="ekf", seed=1, duration_s=duration_s, **kw)
+
+
+@pytest.mark.parametrize("kind, within_s", [("garbage", 1.5), ("off", 0.6)])
+def test_a_failed_magnetometer_is_isolated_and_the_flight_goes_on(kind, within_s):
+    r = _fly(faults=[f"mag={kind}@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"], f["t_s"]) == ("mag", 1, kind, 3.0)
+    assert 3.0 < f["detected_t_s"] <= 3.0 + within_s and f["action"].startswith("isolated")
+
+
+def test_ten_times_the_magnetometer_noise_is_no_failure_and_no_failsafe():
+    r = _fly(sim_overrides=["sensors.mag_noise=0.03"])
+    assert r.outcome == "ok" and r.faults == [] and r.outcome_detail["failsafes"] == []
+    assert r.touchdown is None
+
+
+def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe_and_a_soft_landing():
+    r = _fly(faults=["vio=off@3"])
+    assert r.outcome == "failsafe:estimator_failure"
+    (f,) = r.faults
+    assert f["unit"] == "vio" and 3.0 < f["detected_t_s"] < 3.6 and "land" in f["action"]
+    td = r.touchdown
+    assert td is not None and td["t_s"] > 4.0 and -1.5 < td["vz_mps"] <= 0.0
+    assert td["position"][2] <= 0.05
+
+
+def test_a_lost_gyro_terminates_and_the_fall_is_recorded():
+    r = _fly(faults=["gyro=off@3"])
+    assert r.outcome.startswith("failsafe:") and r.outcome_detail["failsafes"][0]["action"] in ("disarm",
+                                                                                               "terminate")
+    assert r.faults[0]["unit"] == "gyro" and r.faults[0]["detected_t_s"] < 3.2
+    assert r.touchdown is not None and r.touchdown["vz_mps"] < -5.0
+
+
+def test_a_fault_that_the_flight_never_reaches_is_not_listed():
+    assert _fly(duration_s=2.0, faults=["baro=garbage@50"]).faults == []
+
+
+@pytest.mark.parametrize("motor", [1, 2, 3])
+def test_a_stuck_rotor_speed_at_60_s_is_found_within_0_3_s_and_flown_on_its_blade_pitch(motor):
+    r = _fly(duration_s=66.0, faults=[f"motor:{motor}=stuck@60"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert f["unit"] == "motor" and f["instance"] == motor and f["type"] == "stuck"
+    assert 60.0 < f["detected_t_s"] <= 60.3 and "blade pitch" in f["action"]
+    i = r.t > 60.0
+    w = r.actuators[i, motor - 1]
+    assert w.max() - w.min() < 1.0          # the speed stayed stuck ...
+    pitch = r.pitch[:, motor - 1]
+    assert np.ptp(pitch[i]) > 1e-4 and np.ptp(pitch[~i]) == 0.0   # ... and its pitch flew it

@@ -131,12 +131,15 @@ class FlightView:
         if serve:
             relay_port = relay_port or free_port()
             web_port = web_port or free_port()
-            relay = self.rec.serve_relay(bind_ip="127.0.0.1", grpc_port=relay_port, default_blueprint=bp,
-                                         server_memory_limit="2GiB")
+            if self.rrd_path is None:
+                relay = self.rec.serve_relay(bind_ip="127.0.0.1", grpc_port=relay_port, default_blueprint=bp,
+                                             server_memory_limit="2GiB")
+            else:  # the relay is a sink beside the file: replacing serve_relay's sink would shut it down
+                self.rec.set_sinks(rr.RelayServerSink("127.0.0.1", relay_port, server_memory_limit="2GiB"),
+                                   rr.FileSink(str(self.rrd_path)), default_blueprint=bp)
+                relay = f"rerun+http://127.0.0.1:{relay_port}/relay"
             rr.serve_web_viewer(bind_ip="127.0.0.1", web_port=web_port, open_browser=False, connect_to=relay)
             self.url = viewer_url(web_port, relay)
-            if self.rrd_path is not None:
-                self.rec.set_sinks(rr.GrpcSink(relay), rr.FileSink(str(self.rrd_path)))
             note(f"viewer: {self.url}")
         else:
             self.rec.save(str(self.rrd_path), default_blueprint=bp)

@@ -182,9 +182,14 @@ def test_navig8_view_attaches_to_a_running_sim_as_a_ground_station_peer(tmp_path
                 lines.append(ln)
             assert any(ln.startswith("viewer: http://127.0.0.1:") for ln in lines), lines
             assert any(f"attached to system {n + 1}" in ln for ln in lines), lines
+            # the static part (geometry, blueprint) alone is ~100 kB: wait for samples to follow it,
+            # flushed every wall second, so the file grows past its size one second after the attach
+            time.sleep(1.0)
+            base = rrd.stat().st_size if rrd.exists() else 0
             deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and (not rrd.exists() or rrd.stat().st_size < 20_000):
-                time.sleep(0.5)  # 0.5 wall s per flush: the recording grows while the sim runs
+            while time.monotonic() < deadline and (not rrd.exists() or rrd.stat().st_size < base + 5_000):
+                time.sleep(0.5)
+            time.sleep(2.0)  # two more flushes of samples
             os.killpg(proc.pid, signal.SIGINT)
             rest, _ = proc.communicate(timeout=30)
             assert proc.returncode == 0, "".join(lines) + rest

@@ -70,7 +70,9 @@ def test_an_echoed_value_is_in_the_file(tmp_path):
     sent: list[float] = []
     echoes = 0
     for i in range(200):
-        v = float(np.float32(0.6 + 0.01 * (i % 50)))
+        # every value distinct: with repeats, the echo of an old set (its writer starved past the
+        # repeat on a loaded machine) could not be told from the newest set of the same value
+        v = float(np.float32(0.6 + 0.005 * i))
         _set(svc, "MPC_LAND_SPEED", v)
         sent.append(v)
         svc.tick(0)

@@ -207,6 +207,7 @@ class FlightCore:
         al.fixed.clear()
         al.stuck_speed.clear()
         al.stuck_pitch.clear()
+        al.fixed_tilt.clear()
 
     # --- one step -------------------------------------------------------------------------
     def _estimate(self, frame: SensorFrame) -> NavState | None:

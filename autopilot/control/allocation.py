@@ -256,6 +256,10 @@ def actuators_from_U(U) -> tuple[float, float, float, float, float]:
     return w1, math.atan2(u2, u1), w3, math.atan2(u4, u3), w2
 
 
+#: weight of the X row (relative to Z) in the WLS around a stuck tilt (design.md §5.4)
+_W_X_TILT = 0.05
+
+
 class Allocator:
     """Allocation of [L M N X Z] demands for one airframe.
 
@@ -314,6 +318,9 @@ class Allocator:
         #: pitch is stuck -> its measured offset [rad] (design.md §5.4): flown on the other one
         self.stuck_speed: dict[int, float] = {}
         self.stuck_pitch: dict[int, float] = {}
+        #: main rotors (0 left, 2 right) whose tilt is stuck -> its measured tilt [rad] (design.md
+        #: §5.4): that rotor's pair is constrained to Ω (cos α, sin α), its Ω still free
+        self.fixed_tilt: dict[int, float] = {}
 
     # --- feasibility --------------------------------------------------------------------------
     def _rotor_ok(self, uc: float, us: float) -> bool:
@@ -363,6 +370,8 @@ class Allocator:
         lb, ub = self._lb.copy(), self._ub.copy()
         for i, val in self.fixed.items():
             lb[i] = ub[i] = val / self._S[i]
+        if self.fixed_tilt:
+            return self._wls_tilt(b, lb, ub, self.K if K is None else K)
         mats = None
         if K is not None:
             A = self._wv[:, None] * K * self._S[None, :]
@@ -383,17 +392,72 @@ class Allocator:
             U[i] = val
         return U
 
+    def _wls_tilt(self, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """The WLS of :meth:`wls` with stuck tilts (design.md §5.4): rotor j's normalised pair
+        (x_j, x_j+1) = ρ (cos α, sin α), one variable ρ ∈ [c_min / cos α, 1] in place of two, so the
+        speed of that rotor is still allocated; the other entries as in :meth:`wls`. The X row is
+        weighted ``_W_X_TILT``: the moments and Z are met first, the x force is what is given up."""
+        A = self._wv[:, None] * K * self._S[None, :]
+        A[3] *= _W_X_TILT            # four signals for five demands: X is the one given up
+        b = b.copy()
+        b[3] *= _W_X_TILT
+        cols: list[np.ndarray] = []
+        lo: list[float] = []
+        hi: list[float] = []
+        back: list[tuple[int, ...]] = []     # per variable z_k: the x indices it sets
+        tilt = self.fixed_tilt
+        for i in range(5):
+            if i - 1 in tilt and i - 1 in (0, 2):
+                continue
+            if i in tilt and i in (0, 2):
+                a = tilt[i]
+                ca, sa = math.cos(a), math.sin(a)
+                cols.append(A[:, i] * ca + A[:, i + 1] * sa)
+                lo.append(min(1.0, self._lb[i] / max(ca, 1e-6)))
+                hi.append(1.0)
+                back.append((i, i + 1))
+            else:
+                cols.append(A[:, i])
+                lo.append(lb[i])
+                hi.append(ub[i])
+                back.append((i,))
+        Ar = np.column_stack(cols)
+        zlb, zub = np.array(lo), np.array(hi)
+        AtA = Ar.T @ Ar
+        Atb = Ar.T @ b
+        z0 = np.clip(np.linalg.lstsq(Ar, b, rcond=None)[0], zlb, zub)
+        z = bvls_active_set(AtA, Atb, zlb, zub, z0)
+        for k, idx in enumerate(back):   # shrink a free rotor's box to the rectangle in its disk
+            if len(idx) == 1 and idx[0] in (0, 2) and k + 1 < len(back) and back[k + 1] == (idx[0] + 1,):
+                r = math.hypot(z[k], z[k + 1])
+                if r > 1.0 + 1e-12:
+                    ca, sa = z[k] / r, max(abs(z[k + 1]) / r, _TOL)
+                    zub[k] = max(zlb[k] + _TOL, ca)
+                    zlb[k + 1], zub[k + 1] = -sa, sa
+                    z = bvls_active_set(AtA, Atb, zlb, zub, np.clip(z, zlb, zub))
+        x = np.empty(5)
+        for k, idx in enumerate(back):
+            if len(idx) == 2:
+                a = tilt[idx[0]]
+                x[idx[0]], x[idx[1]] = z[k] * math.cos(a), z[k] * math.sin(a)
+            else:
+                x[idx[0]] = z[k]
+        U = self.project(x * self._S)
+        for i, val in self.fixed.items():
+            U[i] = val
+        return U
+
     def allocate(self, v, model=None) -> AllocationResult:
         """Allocate the demand ``v`` = [L M N X Z] (N·m, N); see the module docstring.
 
         ``model`` the INDI actuator model (:class:`autopilot.control.actuator_model.ActuatorModel`:
         its speeds, pitch offsets and motor decay), used by modes 1 and 2 (None: at steady state)."""
-        if self.stuck_speed or self.stuck_pitch:
+        if self.stuck_speed or self.stuck_pitch or (self.fixed_tilt and self.mode != 0):
             return self._allocate_failed(v, model)
         if self.mode != 0:
             return self._allocate_vpp(v, model)
         U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
-        if self.fixed:  # around a failed actuator (design.md §5.4): saturated when the demand is not met
+        if self.fixed or self.fixed_tilt:  # around a failed actuator (design.md §5.4): saturated if not met
             U = self.wls(v)
             achieved = self.K.dot(U)
             err = np.abs(achieved - np.asarray(v, dtype=float))
@@ -450,7 +514,7 @@ class Allocator:
         K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
         U = np.linalg.solve(K, np.asarray(v, dtype=float))
         saturated = not self.feasible(U)
-        if saturated or self.fixed:
+        if saturated or self.fixed or self.fixed_tilt:
             U = self.wls(v, K)
         achieved = K.dot(U)
         if not saturated:

@@ -367,14 +367,15 @@ class CascadeController:
         stuck or off; design.md §5.4): from now on INDI takes the actuator state from the
         measurement (whatever NI_ACT_FB says) and the allocation is told, every step, the failed
         actuator's measured state: a stuck rotor speed is flown on its blade pitch, a stuck pitch
-        on its rotor speed, a dead rotor or a stuck tilt is held at its measured U entries."""
+        on its rotor speed, a stuck tilt keeps its rotor's speed free along the measured tilt, a
+        dead rotor is held at its measured U entries."""
         self.failed_actuators[int(index)] = kind
 
     def _hold_failed(self, m: ActuatorState) -> None:
         """The allocation's view of the failed actuators from their measured state (fail_actuator):
         ``stuck_speed`` / ``stuck_pitch`` per rotor, and fixed U entries (a main rotor's pair
-        g_T ω² (cos α, sin α), its tilt held with it; the tail's g_T ω2|ω2|) for a dead rotor or a
-        stuck tilt."""
+        g_T ω² (cos α, sin α); the tail's g_T ω2|ω2|) for a dead rotor, ``fixed_tilt`` (the
+        measured tilt, the speed free) for a stuck tilt."""
         al = self.allocator
         speeds = (m.omega1, m.omega2, m.omega3)
         pitches = (m.dbeta1, m.dbeta2, m.dbeta3)
@@ -384,6 +385,8 @@ class CascadeController:
                 al.stuck_speed[i] = speeds[i]
             elif i >= 5:
                 al.stuck_pitch[i - 5] = pitches[i - 5]
+            elif i in (3, 4):   # a stuck tilt: its rotor's speed still allocated along it
+                al.fixed_tilt[0 if i == 3 else 2] = m.alpha1 if i == 3 else m.alpha3
             else:
                 r = 1 if i == 1 else (0 if i in (0, 3) else 2)
                 g = blades[r].ratios(pitches[r])[0]

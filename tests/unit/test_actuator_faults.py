@@ -71,3 +71,23 @@ def test_the_allocation_holds_a_fixed_entry_and_meets_the_moments_with_the_rest(
     assert res.U[4] == hover.U[4]
     assert np.allclose(res.achieved[[0, 2]], v[[0, 2]], atol=1e-6)
     assert al.feasible(res.U)
+
+
+@pytest.mark.parametrize("rotor, mode", [(0, 0), (2, 0), (0, 2)])
+def test_a_stuck_tilt_keeps_its_tilt_and_its_rotor_speed_still_allocated(rotor, mode):
+    """The stuck rotor's pair stays on its measured tilt (u_s = tan α u_c) while its Ω moves with
+    the demand; the moments and the vertical force are met with the other actuators."""
+    al = Allocator(AF, AllocationLimits(mode=mode))
+    W = AF.mass * AF.gravity
+    alpha = 0.09
+    al.fixed_tilt = {rotor: alpha}
+    om = []
+    for v in (np.array([0.02, 0.01, 0.01, 0.0, W]), np.array([0.02, 0.01, 0.01, 0.0, 1.2 * W])):
+        res = al.allocate(v)
+        uc, us = float(res.U[rotor]), float(res.U[rotor + 1])
+        assert math.atan2(us, uc) == pytest.approx(alpha, abs=1e-9)
+        assert (res.alpha1 if rotor == 0 else res.alpha3) == pytest.approx(alpha, abs=1e-9)
+        assert al.feasible(res.U)
+        assert np.allclose(res.achieved[[0, 1, 2, 4]], v[[0, 1, 2, 4]], rtol=1e-3, atol=1e-3)
+        om.append(math.hypot(uc, us))
+    assert om[1] > om[0] * 1.05   # its speed answers the larger Z demand

@@ -176,6 +176,14 @@ class FlightCore:
                 float(p["FD_FAIL_T"]))
 
     @property
+    def actuator_ok(self) -> bool:
+        """No failed actuator the path cannot be flown without (design.md §5.4): a stuck tilt
+        (its x force now comes from the pitch attitude, the path's θ given up); the commander's
+        actuator failsafe (COM_ACT_FAIL_ACT, default land) acts on it. A dead rotor is beyond the
+        airframe: the controller failsafe, as before."""
+        return not any(i in (3, 4) for i in self.controller.failed_actuators)
+
+    @property
     def controller_ok(self) -> bool:
         """The controller makes its commands (none held) and tracks them (the failure detector)."""
         return not self._holding and not self.tracking

@@ -29,7 +29,8 @@ ACTIONS = {
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
                     ("motor", "off"): "allocated around: held at its measured state",
-                    ("servo", "stuck"): "allocated around: held at its measured state"}
+                    ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
+                                        "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST"}
 

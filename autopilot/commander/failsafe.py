@@ -20,6 +20,9 @@ estimator_failure      the estimator, once ok, reports not-ok      COM_EKF_FAIL_
 controller_failure     the flight core holds its command (an       COM_CTL_FAIL_T    COM_CTL_ACT
                        exception or a non-finite command) for
                        the timeout
+actuator_failure       the flight core found a failed actuator     none              COM_ACT_FAIL_ACT
+                       the path cannot be flown without (a stuck
+                       tilt, a dead rotor: design.md §5.4)
 geofence               horizontal distance from home >             none              GF_ACTION
                        GF_MAX_HOR_DIST or height > GF_MAX_VER_DIST
 =====================  ==========================================  ================  ===========
@@ -67,6 +70,7 @@ CONDITIONS: dict[str, tuple[str | None, str]] = {
     "sim_link_loss": (None, "COM_SIM_LOSS_ACT"),
     "estimator_failure": ("COM_EKF_FAIL_T", "COM_EKF_ACT"),
     "controller_failure": ("COM_CTL_FAIL_T", "COM_CTL_ACT"),
+    "actuator_failure": (None, "COM_ACT_FAIL_ACT"),
     "geofence": (None, "GF_ACTION"),
 }
 
@@ -76,6 +80,7 @@ _TEXT = {
     "sim_link_loss": "Simulator link lost",
     "estimator_failure": "Estimator failure",
     "controller_failure": "Controller failure",
+    "actuator_failure": "Actuator failure",
     "geofence": "Geofence breached",
 }
 #: condition name -> the text of its ``Failsafe: <text> - <action>`` STATUSTEXT (ground stations map it back)
@@ -95,6 +100,7 @@ class FailsafeInputs:
     pos_W: np.ndarray | None  # about home (W origin), ground plane z = 0
     link_time_scale: float = 1.0  # vehicle seconds per wall second, for the wall-clock links
     controller_ok: bool = True
+    actuator_ok: bool = True  # no failed actuator the path cannot be flown without
 
 
 @dataclass(frozen=True)
@@ -122,11 +128,12 @@ class FailsafeMonitor:
     def update(self, x: FailsafeInputs) -> list[FailsafeTrigger]:
         """Conditions that became true in this step, most severe action first."""
         return self.check(x.now_us, x.gcs_last_us, x.offboard_active, x.offboard_last_us, x.sim_link_ok,
-                          x.estimator_ok, x.pos_W, x.link_time_scale, x.controller_ok)
+                          x.estimator_ok, x.pos_W, x.link_time_scale, x.controller_ok,
+                          x.actuator_ok)
 
     def check(self, now_us: int, gcs_last_us: int | None, offboard_active: bool, offboard_last_us: int | None,
               sim_link_ok: bool, estimator_ok: bool, pos_W, link_time_scale: float = 1.0,
-              controller_ok: bool = True) -> list[FailsafeTrigger]:
+              controller_ok: bool = True, actuator_ok: bool = True) -> list[FailsafeTrigger]:
         """:meth:`update` with the fields of :class:`FailsafeInputs` as arguments (the vehicle's
         per-step call: no inputs object; Python scalars)."""
         p = self.params
@@ -157,7 +164,8 @@ class FailsafeMonitor:
         out = None
         changed = False
         for name, now_true in (("gcs_loss", gcs), ("offboard_loss", off), ("sim_link_loss", not sim_link_ok),
-                               ("estimator_failure", ekf), ("controller_failure", ctl), ("geofence", fence)):
+                               ("estimator_failure", ekf), ("controller_failure", ctl),
+                               ("actuator_failure", not actuator_ok), ("geofence", fence)):
             was = active[name]
             if now_true == was:
                 continue

@@ -50,6 +50,7 @@ class Vehicle(Commands):
         self._est_ok = False
         self._sim_ok = False
         self._ctl_ok = True
+        self._act_ok = True
         self._est_usable = True
         self._land = LandDetector(params)
         self._disarm = AutoDisarm(params)
@@ -165,7 +166,8 @@ class Vehicle(Commands):
 
     # --- the step ----------------------------------------------------------------------------
     def step(self, now_us: int, nav: NavState | None, estimator_ok: bool, sim_link_ok: bool,
-             controller_ok: bool = True, estimate_usable: bool = True) -> VehicleOutput:
+             controller_ok: bool = True, estimate_usable: bool = True,
+             actuator_ok: bool = True) -> VehicleOutput:
         """Advance the state machine to ``now_us`` and produce this step's reference.
 
         ``controller_ok``: the flight core produced its command (last step); ``estimate_usable``:
@@ -182,6 +184,7 @@ class Vehicle(Commands):
             self._nav = nav
         self._est_ok, self._sim_ok = bool(estimator_ok), bool(sim_link_ok)
         self._ctl_ok, self._est_usable = bool(controller_ok), bool(estimate_usable)
+        self._act_ok = bool(actuator_ok)
         self._off.advance(now_us)
         self._update_landed(now_us)
         self._failsafes(now_us)
@@ -231,7 +234,7 @@ class Vehicle(Commands):
         pos = None if self._nav is None else self._nav.pos_W
         triggers = self._fs.check(now_us, self._gcs_last_us, self.mode is FlightMode.OFFBOARD,
                                   self._off.last_us, self._sim_ok, self._est_ok, pos, self.link_time_scale,
-                                  self._ctl_ok)
+                                  self._ctl_ok, self._act_ok)
         terminate = (self.armed and not self._est_usable and self._fs.active["estimator_failure"]
                      and int(self.params["COM_EKF_TERM"]) == 1)
         for i, t in enumerate(triggers):

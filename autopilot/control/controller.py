@@ -46,6 +46,10 @@ from autopilot.params.store import ParamStore
 __all__ = ["ControlGains", "ControlOutput", "CascadeController"]
 
 
+#: sign of the pitch step that gives the body X a stuck tilt cannot (design.md §5.4)
+X_PITCH_SIGN = 1.0
+
+
 @dataclass(frozen=True, slots=True)
 class ControlGains:
     """Every controller tunable, in SI units (rad), grouped by loop.
@@ -253,6 +257,7 @@ class CascadeController:
         else:
             self.lateral.reset(float(nav.pos_W[1]), float(nav.vel_W[1]))
         self._saturated = False
+        self._x_short = 0.0   # body X the allocation could not give, over Z (a stuck tilt, design.md §5.4)
         self._last: ControlOutput | None = None
 
     # --- the step -----------------------------------------------------------------------------
@@ -340,6 +345,8 @@ class CascadeController:
         # 5. attitude INDI
         th_d, th_dd, th_ddd = ref.theta, ref.theta_dot, ref.theta_ddot
         cap = self._theta_cap
+        if self.allocator.fixed_tilt:   # x through the pitch attitude (design.md §5.4)
+            th_d, th_dd, th_ddd = theta + X_PITCH_SIGN * self._x_short, 0.0, 0.0
         if abs(th_d) > cap:
             th_d, th_dd, th_ddd = math.copysign(cap, th_d), 0.0, 0.0
         wdes = self.attitude.angular_accel_des(nav.euler, (p, q, r), (phi_d, th_d, ref.psi),
@@ -351,6 +358,8 @@ class CascadeController:
             return self._hold(demand)
         res = self.allocator.allocate(demand, self.actuators)
         self._saturated = res.saturated
+        if self.allocator.fixed_tilt:
+            self._x_short = (X - float(res.achieved[3])) / max(abs(Z), 1e-3)
         self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3, res.dbeta1, res.dbeta2,
                          res.dbeta3)
         out = ControlOutput(

@@ -267,7 +267,8 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 break
             acting = False
             for trig in monitor.check(frame.time_us, None, False, None, True, core.estimator_ok,
-                                      None if nav is None else nav.pos_W, 1.0, core.controller_ok):
+                                      None if nav is None else nav.pos_W, 1.0, core.controller_ok,
+                                      core.actuator_ok):
                 failsafes.append(trig.condition)
                 failsafe_t.append(t_path)
                 failsafe_act.append(_failsafe_action(trig, core, params))

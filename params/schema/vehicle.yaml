@@ -225,6 +225,14 @@ params:
     type: int
     values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
     description: Action on controller failure (default disarm, flight termination - no mode can be flown without the controller).
+  COM_ACT_FAIL_ACT:
+    default: 3
+    min: 0
+    max: 4
+    unit: "-"
+    type: int
+    values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
+    description: Action when the flight core finds a failed actuator the path cannot be flown without - a stuck tilt or a dead rotor (PX4's COM_ACT_FAIL_ACT; default land, the allocation flying around the failure).
   FD_FAIL_R:
     default: 35.0
     min: 0.0

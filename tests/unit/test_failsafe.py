@@ -281,3 +281,11 @@ def test_sys_status_reports_the_sensors_unhealthy_while_the_simulator_link_is_lo
     assert lost.onboard_control_sensors_present & sensors == sensors  # present, not delivering
     assert lost.onboard_control_sensors_health & (sensors | M.MAV_SYS_STATUS_AHRS) == 0
     assert not lost.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_a_failed_actuator_the_path_needs_triggers_COM_ACT_FAIL_ACT_once():
+    fs = FailsafeMonitor(params())
+    assert fs.check(0, None, False, None, True, True, None, 1.0, True, True) == []
+    trig = fs.check(10_000, None, False, None, True, True, None, 1.0, True, False)
+    assert [t.condition for t in trig] == ["actuator_failure"] and trig[0].action is FailsafeAction.LAND
+    assert fs.check(20_000, None, False, None, True, True, None, 1.0, True, False) == []

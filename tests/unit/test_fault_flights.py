@@ -60,3 +60,15 @@ def test_a_stuck_rotor_speed_at_60_s_is_found_within_0_3_s_and_flown_on_its_blad
     assert w.max() - w.min() < 1.0          # the speed stayed stuck ...
     pitch = r.pitch[:, motor - 1]
     assert np.ptp(pitch[i]) > 1e-4 and np.ptp(pitch[~i]) == 0.0   # ... and its pitch flew it
+
+
+def test_a_stuck_tilt_at_60_s_is_found_and_landed_softly_by_the_actuator_failsafe():
+    """A stuck tilt (design.md §5.4): the tilt held, its rotor's speed still allocated, x through
+    the pitch attitude, and the actuator failsafe (COM_ACT_FAIL_ACT, land) takes it down softly."""
+    r = _fly(duration_s=66.0, faults=["servo:1=stuck@60"])
+    assert r.outcome == "failsafe:actuator_failure"
+    assert r.outcome_detail["failsafes"][0]["action"] == "land" and "diverged" not in r.outcome_detail
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"]) == ("servo", 1, "stuck") and 60.0 < f["detected_t_s"] <= 60.3
+    td = r.touchdown
+    assert td is not None and -1.5 < td["vz_mps"] <= 0.0 and td["position"][2] <= 0.05

@@ -53,12 +53,14 @@ from autopilot.control.actuator_faults import ACTUATOR_UNITS, ActuatorFaultDetec
 from autopilot.control.controller import CascadeController, ControlGains, ControlOutput
 from autopilot.estimation.ekf import EkfConfig, Navig8EKF
 from autopilot.estimation.health import UNUSABLE_REASONS
+from autopilot.estimation.imu_check import ImuPlausibility
 from autopilot.fault_log import DetectedFault, FaultLog
 from autopilot.model import frames
 from autopilot.model.airframe import Airframe
 from autopilot.model.datatypes import (
     ActuatorCommand,
     ActuatorState,
+    ImuSample,
     NavState,
     Reference,
     SensorFrame,
@@ -155,6 +157,9 @@ class FlightCore:
         self._last_good: ActuatorCommand | None = None
         #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
         self.fault_log = FaultLog()
+        self.imu_check = ImuPlausibility()   # a stuck or garbage gyro / accelerometer (design.md §5.3)
+        self._flying = False
+        self._imu: ImuSample | None = None   # the IMU sample the estimator used this step
         self.new_faults: list[DetectedFault] = []
         self.actuator_faults = ActuatorFaultDetector(airframe)
         self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
@@ -207,6 +212,7 @@ class FlightCore:
         self._nav_finite = True
         self._last_good = None
         self.fault_log.clear()
+        self.imu_check.reset()
         self.new_faults = []
         self.actuator_faults = ActuatorFaultDetector(self.airframe)
         self._cmd_phys = None
@@ -232,7 +238,15 @@ class FlightCore:
                 self.aligned = True
                 return self.ekf.nav()
             return None
-        self.ekf.predict(frame.imu)
+        imu = frame.imu
+        chk = self.imu_check
+        chk.update(frame.time_us, imu.gyro_B, imu.accel_B, self._flying)
+        if chk.failed:   # a failed part is fed as lost: the IMU starves (design.md §5.3)
+            nan3 = np.full(3, math.nan)
+            imu = ImuSample(imu.time_us, nan3 if "gyro" in chk.failed else imu.gyro_B,
+                            nan3 if "accel" in chk.failed else imu.accel_B)
+        self._imu = imu
+        self.ekf.predict(imu)
         if frame.fix is not None:
             self.ekf.update_position(frame.fix)
         if frame.mag is not None:
@@ -264,11 +278,18 @@ class FlightCore:
         ekf = self.ekf
         s = self.status()
         imu_failed = None
-        if s.starved_imu:
+        chk = self.imu_check.failed
+        new = []
+        if chk:   # the plausibility test's cause first: the starvation that follows is the same unit
+            part = "gyro" if "gyro" in chk else "accel"
+            cause, t_fail = chk[part]
+            new = self.fault_log.update(t_fail, (), False, part, cause)
+        if s.starved_imu and not chk:
             g, a = frame.imu.gyro_B, frame.imu.accel_B
             imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
                           else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
-        self.new_faults = self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
+        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
+        self.new_faults = new
 
     def advance_ahead(self) -> None:
         """After the step's answer has gone out: the estimator's delayed-filter work of the next
@@ -295,6 +316,7 @@ class FlightCore:
         self, frame: SensorFrame, nav: NavState | None, ref: Reference | None, armed: bool
     ) -> CoreOutput:
         """Control toward ``ref`` from ``nav`` (``ref`` None or disarmed: rotors off)."""
+        self._flying = bool(armed) and ref is not None
         t = frame.time_us
         if nav is None or not self.aligned:
             out = CoreOutput(cmd=self._hold(t), nav=nav, control=None, aligned=False)
@@ -350,7 +372,8 @@ class FlightCore:
         """The guarded control step: an exception or a non-finite command holds the last good
         command (the trim before any), counted; the controller is not ok while held."""
         try:
-            ctrl = self.controller.update(nav, frame.imu.gyro_B, frame.imu.accel_B, ref, measured)
+            imu = frame.imu if not self.imu_check.failed or self._imu is None else self._imu
+            ctrl = self.controller.update(nav, imu.gyro_B, imu.accel_B, ref, measured)
             c = ctrl.cmd
             w1, tl, w3, a1, a3 = float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4])
             b1, b2, b3 = float(c[5]), float(c[6]), float(c[7])

@@ -32,7 +32,7 @@ ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as 
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
-_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,7 +66,7 @@ class FaultLog:
         return unit not in self._units and not any(k.startswith(unit + ":") for k in self._units)
 
     def update(self, t_us: int, sensor_faults, starved_fix: bool,
-               imu_failed: str | None) -> list[DetectedFault]:
+               imu_failed: str | None, imu_cause: str = "off") -> list[DetectedFault]:
         """The failures new at this step.
 
         Parameters
@@ -77,6 +77,8 @@ class FaultLog:
         starved_fix : the estimator's fix starvation (the fix gone).
         imu_failed : with the IMU starved, the part of the last sample that was not finite
             (``gyro`` or ``accel``), else None.
+        imu_cause : why ``imu_failed`` failed: ``off`` (starved), ``stuck`` or ``garbage``
+            (:class:`autopilot.estimation.imu_check.ImuPlausibility`).
         """
         new: list[DetectedFault] = []
         for unit, cause, when in sensor_faults:
@@ -84,7 +86,7 @@ class FaultLog:
         if starved_fix:
             self._add(new, "vio", "off", t_us)
         if imu_failed is not None:
-            self._add(new, imu_failed, "off", t_us)
+            self._add(new, imu_failed, imu_cause, t_us)
         return new
 
     def add_actuator(self, unit: str, instance: int, kind: str, t_us: int) -> DetectedFault | None:

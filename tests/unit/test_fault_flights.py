@@ -72,3 +72,14 @@ def test_a_stuck_tilt_at_60_s_is_found_and_landed_softly_by_the_actuator_failsaf
     assert (f["unit"], f["instance"], f["type"]) == ("servo", 1, "stuck") and 60.0 < f["detected_t_s"] <= 60.3
     td = r.touchdown
     assert td is not None and -1.5 < td["vz_mps"] <= 0.0 and td["position"][2] <= 0.05
+
+
+@pytest.mark.parametrize("unit, kind", [("gyro", "garbage"), ("gyro", "stuck"), ("accel", "garbage"),
+                                        ("accel", "stuck")])
+def test_a_wrong_imu_is_found_and_never_flown_silently(unit, kind):
+    """A stuck or garbage gyro / accelerometer (design.md §5.3): found by the plausibility test
+    within 0.3 s, the right unit and cause blamed (no other), and the IMU treated as lost."""
+    r = _fly(faults=[f"{unit}={kind}@3"])
+    assert r.outcome == "failsafe:controller_failure"
+    (f,) = r.faults
+    assert (f["unit"], f["type"], f["t_s"]) == (unit, kind, 3.0) and 3.0 < f["detected_t_s"] <= 3.3

@@ -1,0 +1,77 @@
+"""IMU plausibility: a gyro or accelerometer that is stuck or reads garbage (design.md §5.3).
+
+The IMU drives the estimator's prediction, so no innovation test can judge it: a wrong rate or
+specific force is integrated, not compared. What a real vehicle can still check is the signal
+itself, per part (gyro, accelerometer), with persistence, as PX4's sensor voting does:
+
+* **stuck**: the same 3-vector, bit for bit, ``n_stuck`` fresh samples in a row while flying (a real
+  sensor's noise never repeats a sample exactly; on the ground a noiseless simulation may);
+* **garbage**: a sample-to-sample step beyond ``gyro_jump`` [rad/s] or ``accel_jump`` [m/s²]
+  on any axis (at 100 Hz, 300 rad/s² and 3000 m/s³: far beyond what the airframe can do),
+  ``n_jump`` times within a leaky count (+1 per jump, −``leak`` per plausible sample).
+
+Once a part fails it stays failed (``failed``: part -> (cause, time_us)); the flight core then
+feeds the estimator that part as lost (non-finite), so a wrong estimate is never flown on: the
+IMU starves and the vehicle terminates as when the IMU goes silent. Reading only: a nominal
+flight is unchanged bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["ImuPlausibility"]
+
+
+class ImuPlausibility:
+    """Stuck and garbage tests of the gyro and the accelerometer (module docstring)."""
+
+    def __init__(self, n_stuck: int = 20, gyro_jump: float = 3.0, accel_jump: float = 30.0,
+                 n_jump: float = 3.0, leak: float = 0.2):
+        if n_stuck < 2 or gyro_jump <= 0.0 or accel_jump <= 0.0 or n_jump <= 0.0 or leak < 0.0:
+            raise ValueError("ImuPlausibility: n_stuck >= 2 and positive jump bounds and counts required")
+        self.n_stuck, self.n_jump, self.leak = int(n_stuck), float(n_jump), float(leak)
+        self._jump = {"gyro": float(gyro_jump), "accel": float(accel_jump)}
+        self.failed: dict[str, tuple[str, int]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.failed.clear()
+        self._last: dict[str, tuple[float, float, float] | None] = {"gyro": None, "accel": None}
+        self._same = {"gyro": 0, "accel": 0}
+        self._jumps = {"gyro": 0.0, "accel": 0.0}
+        self._t_us: int | None = None
+
+    def update(self, t_us: int, gyro, accel, flying: bool) -> None:
+        """One IMU sample (``gyro`` rad/s, ``accel`` m/s², B frame) at ``t_us``; ``flying``: the
+        stuck test runs. A sample no newer than the last one seen (the same frame fed again) is
+        ignored: a stuck sensor repeats its value with fresh time stamps."""
+        if self._t_us is not None and t_us <= self._t_us:
+            return
+        self._t_us = int(t_us)
+        for part, v in (("gyro", gyro), ("accel", accel)):
+            if part in self.failed:
+                continue
+            x, y, z = float(v[0]), float(v[1]), float(v[2])
+            if not math.isfinite(x + y + z):      # a lost sample: the estimator's starvation test
+                self._last[part] = None
+                self._same[part] = 0
+                continue
+            last = self._last[part]
+            self._last[part] = (x, y, z)
+            if last is None:
+                continue
+            if flying and last == (x, y, z):
+                self._same[part] += 1
+                if self._same[part] >= self.n_stuck:
+                    self.failed[part] = ("stuck", int(t_us))
+                    continue
+            else:
+                self._same[part] = 0
+            b = self._jump[part]
+            if abs(x - last[0]) > b or abs(y - last[1]) > b or abs(z - last[2]) > b:
+                self._jumps[part] += 1.0
+                if self._jumps[part] >= self.n_jump:
+                    self.failed[part] = ("garbage", int(t_us))
+            elif self._jumps[part] > 0.0:
+                self._jumps[part] = max(0.0, self._jumps[part] - self.leak)

@@ -453,6 +453,10 @@ class Navig8EKF:
             iso.last_us = mag.time_us
             return                            # failed: no longer fused (design.md §5.3)
         z = np.asarray(mag.field_B, dtype=float)
+        if iso is not None:
+            iso.observe_value(tuple(z.tolist()), mag.time_us)
+            if iso.failed:
+                return
         st = self._mag
         m_W = self.cfg.mag_field_W
         r = self._mag_r if iso is None else self._mag_r * iso.scale
@@ -655,7 +659,7 @@ class Navig8EKF:
 
     def sensor_faults(self) -> list[tuple[str, str, int]]:
         """The aiding sensors declared failed, as ``(sensor, cause, time_us)``: ``mag`` or
-        ``baro``, ``off`` or ``garbage`` (design.md §5.3); empty with EKF_SNS_ISO = 0."""
+        ``baro``, ``off``, ``garbage`` or ``stuck`` (design.md §5.3); empty with EKF_SNS_ISO = 0."""
         out = []
         for name, iso in (("mag", self._mag_iso), ("baro", self._baro_iso)):
             if iso is not None and iso.failed:

@@ -15,7 +15,9 @@ so a sensor ten times noisier than its model is fused at a hundredth of the weig
 one, not rejected, and its rejections are its own, not the estimator's. When ``s`` passes
 ``fail_scale`` (its noise ``√fail_scale`` times the model: nonsense, not noise) or no sample has
 come for ``timeout_s``, the sensor is declared failed: it is not fused again, and the time and
-the cause are kept (``failed_us``, ``cause``: ``garbage`` or ``off``).
+the cause are kept (``failed_us``, ``cause``: ``garbage`` or ``off``). A sample that repeats
+bit for bit ``n_stuck`` times in a row (:meth:`SensorConsistency.observe_value`) fails it as
+``stuck``.
 
 Pure and tiny: a few floats per sample, no arrays.
 """
@@ -55,6 +57,22 @@ class SensorConsistency:
     cause: str = ""
     last_us: int | None = None
     peak_scale: float = 1.0
+    n_stuck: int = 20
+    _last_value: tuple | None = None
+    _same: int = 0
+
+    def observe_value(self, value: tuple, t_us: int) -> None:
+        """The sample itself (a tuple of floats): ``n_stuck`` fresh samples in a row equal bit for
+        bit fail the sensor as ``stuck`` (a real sensor's noise never repeats a sample)."""
+        if self.failed:
+            return
+        if value == self._last_value:
+            self._same += 1
+            if self._same >= self.n_stuck:
+                self._fail(t_us, "stuck")
+        else:
+            self._same = 0
+            self._last_value = value
 
     def observe(self, nis: float, t_us: int) -> None:
         """One sample's NIS (computed with R = scale R₀) at ``t_us``."""

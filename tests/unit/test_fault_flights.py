@@ -83,3 +83,10 @@ def test_a_wrong_imu_is_found_and_never_flown_silently(unit, kind):
     assert r.outcome == "failsafe:controller_failure"
     (f,) = r.faults
     assert (f["unit"], f["type"], f["t_s"]) == (unit, kind, 3.0) and 3.0 < f["detected_t_s"] <= 3.3
+
+
+def test_a_stuck_magnetometer_is_isolated_within_0_3_s_and_the_flight_goes_on():
+    r = _fly(faults=["mag=stuck@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["type"]) == ("mag", "stuck") and 3.0 < f["detected_t_s"] <= 3.3

@@ -58,3 +58,15 @@ def test_the_same_frame_fed_again_is_ignored():
     for _ in range(10):
         chk.update(1_000, (0.1, 0.0, 0.0), (0.0, 0.0, 9.81), True)
     assert chk.failed == {}
+
+
+def test_an_aiding_sensor_repeating_its_sample_bit_for_bit_is_failed_as_stuck():
+    from autopilot.estimation.isolation import SensorConsistency
+    iso = SensorConsistency(3, n_stuck=5)
+    rng = np.random.default_rng(5)
+    for k in range(200):
+        iso.observe_value(tuple(rng.normal(0, 0.003, 3).tolist()), k)
+    assert not iso.failed
+    for k in range(200, 206):
+        iso.observe_value((0.2, 0.0, -0.4), k)
+    assert iso.failed and iso.cause == "stuck" and iso.failed_us == 205

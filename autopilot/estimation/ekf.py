@@ -483,6 +483,10 @@ class Navig8EKF:
         if iso is not None and iso.failed:
             iso.last_us = t
             return                            # failed: no longer fused (design.md §5.3)
+        if iso is not None:
+            iso.observe_value((float(baro.alt_m),), t)
+            if iso.failed:
+                return
         baro_r = self._baro_r if iso is None else self._baro_r * iso.scale
         fix_ok = (self._fix.last_accept_us is not None
                   and (self._t_d - self._fix.last_accept_us) * 1e-6 <= c.fix_timeout_s)

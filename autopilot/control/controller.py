@@ -46,6 +46,10 @@ from autopilot.params.store import ParamStore
 __all__ = ["ControlGains", "ControlOutput", "CascadeController"]
 
 
+#: sign of the pitch step that gives the body X a stuck tilt cannot (design.md §5.4)
+X_PITCH_SIGN = 1.0
+
+
 @dataclass(frozen=True, slots=True)
 class ControlGains:
     """Every controller tunable, in SI units (rad), grouped by loop.
@@ -253,6 +257,7 @@ class CascadeController:
         else:
             self.lateral.reset(float(nav.pos_W[1]), float(nav.vel_W[1]))
         self._saturated = False
+        self._x_short = 0.0   # body X the allocation could not give, over Z (a stuck tilt, design.md §5.4)
         self._last: ControlOutput | None = None
 
     # --- the step -----------------------------------------------------------------------------
@@ -340,6 +345,8 @@ class CascadeController:
         # 5. attitude INDI
         th_d, th_dd, th_ddd = ref.theta, ref.theta_dot, ref.theta_ddot
         cap = self._theta_cap
+        if self.allocator.fixed_tilt:   # x through the pitch attitude (design.md §5.4)
+            th_d, th_dd, th_ddd = theta + X_PITCH_SIGN * self._x_short, 0.0, 0.0
         if abs(th_d) > cap:
             th_d, th_dd, th_ddd = math.copysign(cap, th_d), 0.0, 0.0
         wdes = self.attitude.angular_accel_des(nav.euler, (p, q, r), (phi_d, th_d, ref.psi),
@@ -351,6 +358,8 @@ class CascadeController:
             return self._hold(demand)
         res = self.allocator.allocate(demand, self.actuators)
         self._saturated = res.saturated
+        if self.allocator.fixed_tilt:
+            self._x_short = (X - float(res.achieved[3])) / max(abs(Z), 1e-3)
         self._act_cmd = (res.omega1, res.omega2, res.omega3, res.alpha1, res.alpha3, res.dbeta1, res.dbeta2,
                          res.dbeta3)
         out = ControlOutput(
@@ -367,14 +376,15 @@ class CascadeController:
         stuck or off; design.md §5.4): from now on INDI takes the actuator state from the
         measurement (whatever NI_ACT_FB says) and the allocation is told, every step, the failed
         actuator's measured state: a stuck rotor speed is flown on its blade pitch, a stuck pitch
-        on its rotor speed, a dead rotor or a stuck tilt is held at its measured U entries."""
+        on its rotor speed, a stuck tilt keeps its rotor's speed free along the measured tilt, a
+        dead rotor is held at its measured U entries."""
         self.failed_actuators[int(index)] = kind
 
     def _hold_failed(self, m: ActuatorState) -> None:
         """The allocation's view of the failed actuators from their measured state (fail_actuator):
         ``stuck_speed`` / ``stuck_pitch`` per rotor, and fixed U entries (a main rotor's pair
-        g_T ω² (cos α, sin α), its tilt held with it; the tail's g_T ω2|ω2|) for a dead rotor or a
-        stuck tilt."""
+        g_T ω² (cos α, sin α); the tail's g_T ω2|ω2|) for a dead rotor, ``fixed_tilt`` (the
+        measured tilt, the speed free) for a stuck tilt."""
         al = self.allocator
         speeds = (m.omega1, m.omega2, m.omega3)
         pitches = (m.dbeta1, m.dbeta2, m.dbeta3)
@@ -384,6 +394,8 @@ class CascadeController:
                 al.stuck_speed[i] = speeds[i]
             elif i >= 5:
                 al.stuck_pitch[i - 5] = pitches[i - 5]
+            elif i in (3, 4):   # a stuck tilt: its rotor's speed still allocated along it
+                al.fixed_tilt[0 if i == 3 else 2] = m.alpha1 if i == 3 else m.alpha3
             else:
                 r = 1 if i == 1 else (0 if i in (0, 3) else 2)
                 g = blades[r].ratios(pitches[r])[0]

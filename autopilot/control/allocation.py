@@ -485,13 +485,19 @@ class Allocator:
         gt3, gq3 = self._blade_m.ratios(db3)
         return gq1 / max(gt1, 0.05), gq3 / max(gt3, 0.05)
 
-    def _allocate_vpp(self, v, model) -> AllocationResult:
+    def _pitch_scaled(self, model):
+        """K scaled by the main rotors' torque ratios at the modelled pitches, with the speeds and
+        the motor decay the split needs (nominal pitch and no speeds without a model)."""
         if model is None:
             w_now, db, decay = None, (0.0, 0.0, 0.0), 0.0
         else:
             w_now, db, decay = model.speeds, model.dbeta, model.motor_decay
         h1, h3 = self.torque_ratios(db[0], db[2])
         K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
+        return K, w_now, decay
+
+    def _allocate_vpp(self, v, model) -> AllocationResult:
+        K, w_now, decay = self._pitch_scaled(model)
         U = _solve_small(K, np.ascontiguousarray(v, dtype=np.float64))
         saturated = not self.feasible(U)
         if saturated:
@@ -506,12 +512,7 @@ class Allocator:
         pitch-scaled K at the modelled (measured) pitches, the WLS with any fixed entries, each
         healthy rotor split as in mode 2 (mode 1 keeps its governed speeds), then a stuck speed's
         rotor takes the pitch g_T⁻¹(Ω / ω_stuck²) and a stuck pitch's rotor the speed √(Ω / g_T(δβ_stuck))."""
-        if model is None:
-            w_now, db, decay = None, (0.0, 0.0, 0.0), 0.0
-        else:
-            w_now, db, decay = model.speeds, model.dbeta, model.motor_decay
-        h1, h3 = self.torque_ratios(db[0], db[2])
-        K = self.K if h1 == 1.0 and h3 == 1.0 else torque_scaled_K(self.K, h1, h3)
+        K, w_now, decay = self._pitch_scaled(model)
         U = np.linalg.solve(K, np.asarray(v, dtype=float))
         saturated = not self.feasible(U)
         if saturated or self.fixed or self.fixed_tilt:

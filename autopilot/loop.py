@@ -272,17 +272,23 @@ class Lockstep:
 
     # --- the loop ------------------------------------------------------------------------------
     def poll_once(self, timeout_s: float = 0.02) -> None:
-        """Wait for any input up to ``timeout_s``, then do all the work it brings."""
-        rlist = [self.sim.fileno()] + [link.fileno() for link in self.links]
+        """Wait for any input up to ``timeout_s``, then do all the work it brings: the
+        ground-station datagrams waiting, then at most one new vehicle step. One step per
+        iteration keeps the ground stations' latency one step, whatever the simulation's pace:
+        a plant that answers as fast as the autopilot (``--speed max``) always has the next
+        sample ready, and draining the simulator link until it is empty never came back to the
+        ground-station sockets (design.md §6.3)."""
+        sim_fd = self.sim.fileno()
+        rlist = [sim_fd] + [link.fileno() for link in self.links]
         try:
-            ready, _, _ = select.select(rlist, [], [], timeout_s)
+            ready, _, _ = select.select(rlist, [], [], 0.0 if self.sim.pending else timeout_s)
         except InterruptedError:
             ready = []
-        if any(fd != self.sim.fileno() for fd in ready):
+        if any(fd != sim_fd for fd in ready):
             self._receive_gcs()
         wall = time.monotonic()
         self.sim.heartbeat(wall)
-        if self.sim.fileno() in ready:
+        if self.sim.pending or sim_fd in ready:
             while True:
                 step = self.sim.poll(0.0)
                 if step is None:
@@ -295,6 +301,7 @@ class Lockstep:
                         self._statustext("Simulator link back", mavlink.MAV_SEVERITY_INFO)
                     self._step(step.frame, step.plant_restarted)
                     self._stepped = True
+                    break  # the next step after the ground stations have been read
         if self.sim.link_lost(wall) and self._stepped and not self._sim_lost_reported:
             self._sim_link_lost(wall)
         wall_us = _us(wall)

@@ -10,8 +10,13 @@ deterministic per seed) from several source sockets:
 
 Every ``--probe-every`` packets a health probe asks for a parameter (PARAM_REQUEST_READ) and
 waits up to 1 s of wall time for its PARAM_VALUE; after each port every parameter is read back.
-Each probe's wall-clock latency is recorded (``latency_ms``: median, p99, max per port; an
-unanswered probe counts as 1 s). Counted per port and written to ``bench/results/fuzz.json``:
+Before each probe the telemetry queued on the probe's socket since the last one is dropped
+unparsed (a ground station reads its socket all the time; parsing 0.2 s of backlog first was
+the bench's delay, not the vehicle's). Each probe's wall-clock latency is recorded
+(``latency_ms``: median, p99, max per port, as the bench read the answer; an unanswered probe
+counts as 1 s), and the same at the wire (``wire_latency_ms``: the kernel's arrival stamp of the
+answer, SO_TIMESTAMPNS, minus the request's send time; the bench's own scheduling left out).
+Counted per port and written to ``bench/results/fuzz.json``:
 
 * ``crashes``: the autopilot or the plant process ended;
 * ``hangs``: probes not answered within 1 s;
@@ -38,6 +43,7 @@ import math
 import os
 import socket
 import statistics
+import struct
 import subprocess
 import sys
 import threading
@@ -58,6 +64,8 @@ from gcs_scripts.flight.plan import FlightPlan  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "fuzz.json"
 PROBE_TIMEOUT_S = 1.0
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux; Python names it from 3.x on some builds
+_CMSG_SPACE = socket.CMSG_SPACE(16)  # one struct timespec
 #: Message types whose valid forms change the mode, the arming or the signing key: left out of the fuzz.
 STATEFUL_MESSAGES = ("SET_MODE", "SETUP_SIGNING")
 SOURCES = 8  # sending sockets per port (peers)
@@ -73,16 +81,46 @@ class Probe:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
+        # the kernel stamps each datagram on arrival: the answer's latency is measured at the
+        # wire, not when this (busy, fuzzing) process gets round to reading it
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.enc = dev.MAVLink(None, srcSystem=255, srcComponent=190)
         self.dec = dev.MAVLink(None)
         self.heartbeat = None
+        self.arrival: float | None = None
+
+    def _recv(self) -> tuple[bytes, float | None]:
+        """One datagram and its kernel arrival time (CLOCK_REALTIME [s]; None if not stamped)."""
+        data, anc, _, _ = self.sock.recvmsg(65535, _CMSG_SPACE)
+        for level, kind, payload in anc:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= 16:
+                sec, nsec = struct.unpack("qq", payload[:16])
+                return data, sec + 1e-9 * nsec
+        return data, None
+
+    def discard_backlog(self) -> int:
+        """Drop what queued on the socket since the last read (telemetry), unparsed: a ground
+        station reads its socket continuously; the probe does not between probes, and parsing
+        that backlog is not the vehicle's latency. Returns the number of datagrams dropped."""
+        self.sock.setblocking(False)
+        n = 0
+        try:
+            while True:
+                self.sock.recv(65535)
+                n += 1
+        except (BlockingIOError, InterruptedError):
+            pass
+        finally:
+            self.sock.settimeout(0.05)
+        return n
 
     def _drain(self, want: str | None, deadline: float) -> list:
         """Messages of type ``want`` from the first datagram that has any (all of them: a
-        datagram carries several), or [] at ``deadline``; notes the vehicle's HEARTBEAT."""
+        datagram carries several), or [] at ``deadline``; notes the vehicle's HEARTBEAT and,
+        in :attr:`arrival`, the kernel arrival time of the datagram returned."""
         while time.monotonic() < deadline:
             try:
-                data, _ = self.sock.recvfrom(65535)
+                data, self.arrival = self._recv()
             except (TimeoutError, BlockingIOError):
                 continue
             try:
@@ -99,16 +137,21 @@ class Probe:
                 return found
         return []
 
-    def ask(self, name: str = "MIS_TAKEOFF_ALT") -> float | None:
-        """Seconds until a PARAM_REQUEST_READ is answered, or None if not within PROBE_TIMEOUT_S."""
+    def ask(self, name: str = "MIS_TAKEOFF_ALT") -> tuple[float, float] | None:
+        """A PARAM_REQUEST_READ's answer time, or None if not answered within PROBE_TIMEOUT_S:
+        (when this process read it [s], its own scheduling under load included; at the wire:
+        the answer's kernel arrival − the request's send [s], the vehicle's part of it)."""
+        self.discard_backlog()
         self.sock.sendto(self.enc.heartbeat_encode(6, 8, 0, 0, 4, 3).pack(self.enc), self.addr)
-        req = self.enc.param_request_read_encode(1, 1, name.encode(), -1)
-        t0 = time.monotonic()
-        self.sock.sendto(req.pack(self.enc), self.addr)
+        req = self.enc.param_request_read_encode(1, 1, name.encode(), -1).pack(self.enc)
+        t0, t0_real = time.monotonic(), time.time()
+        self.sock.sendto(req, self.addr)
         deadline = t0 + PROBE_TIMEOUT_S
         while time.monotonic() < deadline:
             if any(m.param_id == name for m in self._drain("PARAM_VALUE", deadline)):
-                return time.monotonic() - t0
+                read_s = time.monotonic() - t0
+                wire_s = read_s if self.arrival is None else min(read_s, max(0.0, self.arrival - t0_real))
+                return read_s, wire_s
         return None
 
     def read_all(self, n_expected: int, timeout_s: float = 10.0) -> dict[str, float]:
@@ -160,7 +203,8 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
         socks.append(s)
     state0 = probe.state()
     report = {"packets": 0, "crashes": 0, "hangs": 0, "bad_states": 0, "bad_details": []}
-    latencies: list[float] = []  # per probe [s]; an unanswered one counts as PROBE_TIMEOUT_S
+    latencies: list[float] = []  # per probe, read by the bench [s]; unanswered: PROBE_TIMEOUT_S
+    wire_latencies: list[float] = []  # the same probes at the wire (kernel arrival stamps) [s]
     t0 = time.monotonic()
     try:
         for k in range(packets):
@@ -177,15 +221,17 @@ def fuzz_port(pair, port: str, target_port: int, probe: Probe, specs, *, packets
                 if not (pair.autopilot.alive() and pair.sitl.alive()):
                     report["crashes"] += 1
                     break
-                answered_s = probe.ask()
-                if answered_s is None:
+                answered = probe.ask()
+                if answered is None:
                     report["hangs"] += 1
-                latencies.append(PROBE_TIMEOUT_S if answered_s is None else answered_s)
+                latencies.append(PROBE_TIMEOUT_S if answered is None else answered[0])
+                wire_latencies.append(PROBE_TIMEOUT_S if answered is None else answered[1])
     finally:
         for s in socks:
             s.close()
     report["seconds"] = round(time.monotonic() - t0, 1)
     report["latency_ms"] = latency_summary(latencies)
+    report["wire_latency_ms"] = latency_summary(wire_latencies)
     alive = pair.autopilot.alive() and pair.sitl.alive()
     if not alive and report["crashes"] == 0:
         report["crashes"] += 1
@@ -325,15 +371,16 @@ def worst_of(runs: list[dict[str, dict]]) -> dict[str, dict]:
     for run in runs:
         for name, rep in run.items():
             w = out.setdefault(name, {"runs": 0, "packets": 0, "crashes": 0, "hangs": 0, "bad_states": 0,
-                                      "bad_details": [], "latency_ms": {}})
+                                      "bad_details": [], "latency_ms": {}, "wire_latency_ms": {}})
             w["runs"] += 1
             w["packets"] = max(w["packets"], rep["packets"])
             for k in ("crashes", "hangs", "bad_states"):
                 w[k] = max(w[k], rep[k])
             w["bad_details"] += rep["bad_details"]
-            for k, v in rep["latency_ms"].items():
-                if v is not None and (w["latency_ms"].get(k) is None or v > w["latency_ms"][k]):
-                    w["latency_ms"][k] = v
+            for which in ("latency_ms", "wire_latency_ms"):
+                for k, v in rep.get(which, {}).items():
+                    if v is not None and (w[which].get(k) is None or v > w[which][k]):
+                        w[which][k] = v
     return out
 
 
@@ -389,7 +436,8 @@ def main(argv=None) -> int:
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     for name, w in result["ports"].items():
         print(f"worst of {w['runs']} run(s), {name}: crashes {w['crashes']}, hangs {w['hangs']}, "
-              f"bad states {w['bad_states']}, probe latency ms {w['latency_ms']}")
+              f"bad states {w['bad_states']}, probe latency ms {w['latency_ms']} "
+              f"(at the wire: {w['wire_latency_ms']})")
     print(f"wrote {args.out} ({result['seconds']} s)")
     bad = sum(r["crashes"] + r["hangs"] + r["bad_states"] for r in result["ports"].values())
     if args.flight and not result["flight"]["beats_table4"]:

@@ -194,6 +194,12 @@ class SimLink:
         return self._sock.fileno()
 
     @property
+    def pending(self) -> bool:
+        """Messages already read from the socket and not yet handled (the rest of a datagram
+        after a HIL_SENSOR): ``select`` on :meth:`fileno` does not see them."""
+        return bool(self._queue)
+
+    @property
     def plant_address(self) -> tuple[str, int] | None:
         """Where the plant speaks from (learnt from its packets), or None before it has."""
         return self._plant

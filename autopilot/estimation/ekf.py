@@ -175,8 +175,8 @@ class Navig8EKF:
         self._div_att_var = cfg.div_att_sd ** 2
         # per-sensor consistency of the aiding sensors beside the fix (design.md §5.3)
         iso = {"fail_scale": cfg.sensor_fail_sd ** 2, "timeout_s": cfg.sensor_timeout_s}
-        self._mag_iso = SensorConsistency(3, window=100, **iso) if cfg.sensor_iso else None
-        self._baro_iso = SensorConsistency(1, window=50, **iso) if cfg.sensor_iso else None
+        self._mag_iso = SensorConsistency(3, window=100, settle=25, **iso) if cfg.sensor_iso else None
+        self._baro_iso = SensorConsistency(1, window=50, settle=12, **iso) if cfg.sensor_iso else None
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -460,14 +460,15 @@ class Navig8EKF:
         st = self._mag
         m_W = self.cfg.mag_field_W
         r = self._mag_r if iso is None else self._mag_r * iso.scale
+        gate = st.gate if iso is None or not iso.holding else -1.0   # settling: observed, not fused
         if self.cfg.backend == "numba":
-            M.fuse_mag(self._xn, self.kf.P, z, m_W, r, self._gyro_d, dt_off, st.gate, self._out)
+            M.fuse_mag(self._xn, self.kf.P, z, m_W, r, self._gyro_d, dt_off, gate, self._out)
             if self._out[1] < -0.5:
                 st.singular += 1
                 return
         else:
             self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
-                                  M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * r, st.gate)
+                                  M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * r, gate)
         st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
         if iso is not None:
             iso.observe(self._out[0], mag.time_us)
@@ -488,6 +489,8 @@ class Navig8EKF:
             if iso.failed:
                 return
         baro_r = self._baro_r if iso is None else self._baro_r * iso.scale
+        holding = iso is not None and iso.holding     # settling (design.md §5.3): observed, not fused
+        gate = -1.0 if holding else st.gate
         fix_ok = (self._fix.last_accept_us is not None
                   and (self._t_d - self._fix.last_accept_us) * 1e-6 <= c.fix_timeout_s)
         alt = float(baro.alt_m)
@@ -497,7 +500,7 @@ class Navig8EKF:
             e = alt - (self._xn[2] + self._xn[5] * dt_off) - self._bb
             s = self._pbb + baro_r + P[2, 2]
             nis = e * e / s
-            ok = nis <= st.gate
+            ok = nis <= gate
             if ok:
                 k = self._pbb / s
                 self._bb += k * e
@@ -508,17 +511,18 @@ class Navig8EKF:
             return
         r = baro_r + self._pbb
         if c.backend == "numba":
-            M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, st.gate, self._out)
+            M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, gate, self._out)
             if self._out[1] < -0.5:
                 st.singular += 1
                 return
         else:
             self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
-                                  M.h_baro(self._xn, dt_off), np.array([[r]]), st.gate)
+                                  M.h_baro(self._xn, dt_off), np.array([[r]]), gate)
         st.record(self._out[0], self._out[1] > 0.5, t)
         if iso is not None:
             iso.observe(self._out[0], t)
-        if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
+        if (self._out[1] < 0.5 and not holding and not fix_ok and c.fix_reset
+                and st.consecutive >= c.div_reject):
             self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
 
     def _reset_height_to_baro(self, z_W: float, r: float) -> None:

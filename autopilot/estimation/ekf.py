@@ -518,12 +518,20 @@ class Navig8EKF:
         else:
             self._filterpy_update(np.array([alt - self._bb]), M.H_baro(self._xn, dt_off),
                                   M.h_baro(self._xn, dt_off), np.array([[r]]), gate)
-        st.record(self._out[0], self._out[1] > 0.5, t)
+        accepted = self._out[1] > 0.5
+        if holding:
+            # a held sample counts with the gate's verdict at the model's noise, so that a run of
+            # them still resets a height the gate keeps rejecting (with the fix gone the state, not
+            # the barometer, may be what is wrong: design.md §5.2)
+            e = alt - self._bb - (self._xn[2] + self._xn[5] * dt_off)
+            accepted = e * e <= st.gate * (self.kf.P[2, 2] + self._baro_r + self._pbb)
+        st.record(self._out[0], accepted, t)
         if iso is not None:
             iso.observe(self._out[0], t)
-        if (self._out[1] < 0.5 and not holding and not fix_ok and c.fix_reset
-                and st.consecutive >= c.div_reject):
+        if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
             self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
+            if iso is not None:
+                iso.restart()                 # its innovations measured the height's error, not its noise
 
     def _reset_height_to_baro(self, z_W: float, r: float) -> None:
         """With the fix gone the barometer is the only height aid: once it has been rejected

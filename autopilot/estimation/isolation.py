@@ -118,6 +118,16 @@ class SensorConsistency:
         if self.scale > self.fail_scale and self._n > self.settle:
             self._fail(t_us, "garbage")
 
+    def restart(self) -> None:
+        """The state has just been reset to this sensor (design.md §5.3): the innovations seen so
+        far measured the state's error, not the sensor's noise. Back to the model (scale 1, not
+        adapting); a failed sensor stays failed."""
+        if self.failed:
+            return
+        self.ratio = self.scale = self.level = 1.0
+        self.adapting = False
+        self._n = 0
+
     def check_timeout(self, now_us: int, since_us: int) -> None:
         """Fail the sensor (off) if nothing came for ``timeout_s`` (``since_us``: the start, if
         nothing ever came)."""

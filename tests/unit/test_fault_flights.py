@@ -26,6 +26,17 @@ def test_ten_times_the_magnetometer_noise_is_no_failure_and_no_failsafe():
     assert r.touchdown is None
 
 
+def test_ten_times_the_magnetometer_noise_does_not_tilt_the_estimate():
+    """Held unfused while its noise scale settles (design.md §5.3), the noisy magnetometer leaves
+    the pitch tracking within 2x of the nominal flight's (it was 4.1x: fused at up to a hundred
+    times its weight while the scale rose from 1, then at a scale 15x too large)."""
+    def theta_rms(r):
+        return float(np.sqrt(np.mean((r.euler[:, 1] - r.euler_d[:, 1]) ** 2)))
+
+    noisy = _fly(sim_overrides=["sensors.mag_noise=0.03"])
+    assert theta_rms(noisy) < 2.0 * theta_rms(_fly())
+
+
 def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe_and_a_soft_landing():
     r = _fly(faults=["vio=off@3"])
     assert r.outcome == "failsafe:estimator_failure"

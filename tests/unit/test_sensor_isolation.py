@@ -97,3 +97,17 @@ def test_one_wild_sample_neither_fails_nor_lastingly_rescales_a_good_sensor():
     c.observe(1e12, 5_000_000)
     _feed(c, 1.0, 1000, seed=6)
     assert not c.failed and c.scale < 1.5
+
+
+def test_restart_returns_a_rescaled_sensor_to_its_model_but_not_a_failed_one():
+    c = SensorConsistency(3)
+    _feed(c, 10.0, 300)
+    assert c.scale > 50.0
+    c.restart()                               # the state was reset to it (design.md §5.3)
+    assert (c.scale, c.ratio, c.adapting, c.holding) == (1.0, 1.0, False, False)
+    _feed(c, 1.0, 1000, seed=7)
+    assert c.scale == 1.0
+    g = SensorConsistency(3)
+    _feed(g, 300.0, 100)
+    g.restart()
+    assert g.failed and g.cause == "garbage"

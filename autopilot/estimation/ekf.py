@@ -35,9 +35,10 @@ within EKF_DIV_RST_T).
 
 Per-sensor consistency (EKF_SNS_ISO, design.md §5.3): the magnetometer and the barometer each
 have a :class:`autopilot.estimation.isolation.SensorConsistency`; a sensor noisier than its model
-is fused with its R scaled to its innovations, one reading nonsense (EKF_SNS_FAIL) or silent
-(EKF_SNS_TOUT) is failed and no longer fused (:meth:`Navig8EKF.sensor_faults`), and the
-magnetometer's rejections and NIS are then its own, not the divergence tests'.
+is fused with its R scaled to its measured noise (held unfused while that scale settles), one
+reading nonsense (EKF_SNS_FAIL) or silent (EKF_SNS_TOUT) is failed and no longer fused
+(:meth:`Navig8EKF.sensor_faults`), and the magnetometer's rejections and NIS are then its own,
+not the divergence tests'.
 
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)

@@ -6,16 +6,18 @@ barometer failed by its consistency test, the position fix or the IMU gone) into
 STATUSTEXT in PX4's words (its sensor validator: ``"Mag #0 fail: TIMEOUT!"``; ``ERR DNST``, the
 error density, for a sensor that reads nonsense). The shell sends the text (MAV_SEVERITY_CRITICAL),
 the flight log records it, SYS_STATUS clears the sensor's health bit (:meth:`FaultLog.healthy`),
-and the in-process flight lists it in the result JSON (``faults``).
+and the flight JSON lists it (``faults``): in process from this log, over UDP from the
+STATUSTEXT read back (:func:`fault_from_text`, design.md §7.1).
 
 Pure: inputs in, the new faults out; no clock, no I/O.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
-__all__ = ["DetectedFault", "FaultLog", "ACTIONS"]
+__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "actuator_action", "fault_from_text"]
 
 #: What the vehicle does about a detected failure.
 ACTIONS = {
@@ -33,6 +35,33 @@ ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as 
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE"}
+_ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
+_SENSOR_RE = re.compile(r"^(\w+) #0 fail: (.+)!$")
+_ACTUATOR_RE = re.compile(r"^(Motor|Servo|Blade pitch) (\d+) failure: (stuck|no response), ")
+
+
+def actuator_action(unit: str, kind: str) -> str:
+    """What the vehicle does about a failed actuator (:data:`ACTUATOR_ACTIONS`, design.md §5.4)."""
+    return ACTUATOR_ACTIONS.get((unit, kind), "allocated around: held at its measured state")
+
+
+def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
+    """The ``(unit, instance, type, action)`` of a failure's STATUSTEXT as :class:`FaultLog`
+    words it (a ground station's view of the detection, design.md §7.1), else None."""
+    text = str(text).strip()
+    m = _SENSOR_RE.match(text)
+    if m is not None:
+        unit = next((u for u, n in _PX4_NAME.items() if n == m.group(1)), None)
+        if unit is None:
+            return None
+        cause = next((c for c, n in _PX4_CAUSE.items() if n == m.group(2)), m.group(2).lower())
+        return unit, 1, cause, ACTIONS[unit]
+    m = _ACTUATOR_RE.match(text)
+    if m is not None:
+        unit = next(u for u, n in _ACT_NAME.items() if n == m.group(1))
+        kind = "stuck" if m.group(3) == "stuck" else "off"
+        return unit, int(m.group(2)), kind, actuator_action(unit, kind)
+    return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,11 +124,11 @@ class FaultLog:
         if key in self._units:
             return None
         self._units.add(key)
-        name = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}[unit]
+        name = _ACT_NAME[unit]
         what = "stuck" if kind == "stuck" else "no response"
         how = "flying on its pitch" if (unit, kind) == ("motor", "stuck") else (
             "flying on its speed" if unit == "blade" else "flying around it")
-        action = ACTUATOR_ACTIONS.get((unit, kind), "allocated around: held at its measured state")
+        action = actuator_action(unit, kind)
         f = DetectedFault(unit, instance, kind, int(t_us), action,
                           f"{name} {instance} failure: {what}, {how}")
         self.faults.append(f)

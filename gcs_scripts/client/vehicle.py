@@ -199,6 +199,9 @@ class Vehicle(ParamMissionMixin):
         self.messages: dict[str, object] = {}
         self.time_boot_ms: int | None = None
         self.statustexts: list[str] = []
+        #: each STATUSTEXT with the vehicle time it arrived at (``time_boot_ms`` last heard, None
+        #: before any): when a failure was reported, to the telemetry's resolution (design.md §7.1)
+        self.statustext_log: list[tuple[int | None, str]] = []
         self.listeners: list[Callable[[object], None]] = []
         #: called after every pump (e.g. a setpoint stream that must keep flowing during waits)
         self.pump_hooks: list[Callable[[], None]] = []
@@ -244,6 +247,7 @@ class Vehicle(ParamMissionMixin):
             self.clock.observe(t_ms / 1000.0)
         if msg.get_type() == "STATUSTEXT":
             self.statustexts.append(msg.text)
+            self.statustext_log.append((self.time_boot_ms, msg.text))
             if self.progress is not None:
                 self.progress(f"vehicle: {msg.text}")
         for listener in self.listeners:

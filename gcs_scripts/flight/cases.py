@@ -23,7 +23,7 @@ from gcs_scripts.analysis.recording import TelemetryRecorder, flight_from_teleme
 from gcs_scripts.analysis.tlog import TlogWriter
 from gcs_scripts.client.streams import request_streams
 from gcs_scripts.client.vehicle import Vehicle, connect
-from gcs_scripts.flight.plan import FlightPlan, FlightTimes, fly_case
+from gcs_scripts.flight.plan import FlightAborted, FlightPlan, FlightTimes, fly_case, follow_to_ground
 from sitl.truthlog import read_truth_log
 
 __all__ = [
@@ -49,6 +49,8 @@ class CaseResult:
     sim_time_s: float
     wall_time_s: float
     json: dict
+    #: every STATUSTEXT with the vehicle time it arrived at [ms] (Vehicle.statustext_log)
+    statustext_log: tuple = ()
 
 
 def score_source(
@@ -137,6 +139,7 @@ def run_case(
     duration_s: float | None = None,
     progress=print,
     listeners=(),
+    follow_down: bool = False,
 ) -> CaseResult:
     """Connect to ``connect_str``, fly ``case`` as :func:`fly_case` does, score it, print the table.
 
@@ -145,6 +148,10 @@ def run_case(
     (:func:`autopilot.navigation.trajectory.make_trajectory`). ``csv_path`` writes the FlightRecord CSV,
     ``tlog_path`` a telemetry log of the flight. ``listeners`` are further
     :attr:`Vehicle.listeners` for the flight (the viewer's telemetry feed, design.md §7.5).
+    ``follow_down``: when the vehicle leaves the flight (:class:`FlightAborted`, a failsafe),
+    watch it to the ground (:func:`follow_to_ground`) before the exception goes on, so the
+    plant's truth log has the touchdown (design.md §7.1). The exception carries
+    ``statustexts`` and ``statustext_log`` (each with its vehicle time).
     """
     wall0 = time.monotonic()
     traj = make_trajectory(
@@ -168,10 +175,14 @@ def run_case(
                 v, traj, plan, timeout_s=timeout_s, truth_csv=truth_csv, progress=progress, rec=rec
             )
         except Exception as exc:
+            if isinstance(exc, FlightAborted) and follow_down:
+                follow_to_ground(v)  # the commander lands it (or it falls): the touchdown
             exc.statustexts = list(v.statustexts)  # the caller's outcome (design.md §7.1)
+            exc.statustext_log = list(v.statustext_log)
             raise
         sim_s, wall_s = v.clock.now() - vt0, time.monotonic() - wall0
         failsafes = [k for k in (failsafe_kind(t) for t in v.statustexts) if k is not None]
+        texts = tuple(v.statustext_log)
     finally:
         if tlog is not None:
             tlog.close()
@@ -217,4 +228,5 @@ def run_case(
         sim_time_s=sim_s,
         wall_time_s=wall_s,
         json=result,
+        statustext_log=texts,
     )

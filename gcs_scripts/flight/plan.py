@@ -40,6 +40,7 @@ __all__ = [
     "fly_reference",
     "fly_case",
     "arm_when_ready",
+    "follow_to_ground",
 ]
 
 @dataclass(frozen=True)
@@ -87,7 +88,10 @@ class FlightTimes:
 
 
 class FlightAborted(RuntimeError):
-    """The vehicle left the flight the script was flying (disarmed, or a failsafe changed the mode)."""
+    """The vehicle left the flight the script was flying (disarmed, or a failsafe changed the mode).
+
+    Raised by :func:`fly_case` with ``path_start_ms`` (the path's planned start, None if it was
+    not yet scheduled) and ``abort_ms`` (the vehicle time it was seen) [ms, vehicle time]."""
 
 
 def wait_stream(
@@ -154,6 +158,25 @@ def fly_reference(
     return start_ms, end_ms
 
 
+def follow_to_ground(vehicle: Vehicle, limit_s: float = 60.0, after_s: float = 2.0) -> bool:
+    """After the vehicle left the flight (a failsafe: it lands, or disarms and falls): watch it
+    until it is on the ground (EXTENDED_SYS_STATE MAV_LANDED_STATE_ON_GROUND while armed, or
+    disarmed), then ``after_s`` more of vehicle time (a fall reaches the ground, the plant's truth
+    log records the contact), at most ``limit_s`` of vehicle time in all (design.md §7.1). True if
+    it was seen on the ground. Never raises on a stalled link: it just stops watching."""
+    t_end = vehicle.clock.now() + limit_s
+    down = False
+    try:
+        while vehicle.clock.now() < t_end and not down:
+            vehicle.wait_vehicle_time(0.5, reason="the vehicle to reach the ground after the failsafe")
+            down = (not vehicle.armed) or vehicle._landed_state() == "MAV_LANDED_STATE_ON_GROUND"
+        if down:
+            vehicle.wait_vehicle_time(after_s, reason="the contact to be logged")
+    except (WaitTimeout, OSError):
+        return down
+    return down
+
+
 #: Modes a landed vehicle may be left in that refuse arming (after an auto-land, an RTL).
 _NO_ARM_MODES = ("LAND", "RTL")
 
@@ -216,8 +239,13 @@ def fly_case(
                 raise FlightAborted(f"the vehicle disarmed in flight ({'; '.join(vehicle.statustexts[-3:])})")
 
         vehicle.pump_hooks.append(disarm_guard)
+        planned: dict = {}
         try:
-            times = _fly_armed(vehicle, stream, trajectory, plan, t_ms, timeout_s)
+            times = _fly_armed(vehicle, stream, trajectory, plan, t_ms, timeout_s, planned)
+        except FlightAborted as exc:  # where the path lies, for the caller's outcome (design.md §7.1)
+            exc.path_start_ms = planned.get("path_start_ms")
+            exc.abort_ms = vehicle.time_boot_ms
+            raise
         finally:
             vehicle.pump_hooks.remove(disarm_guard)
     finally:
@@ -282,8 +310,10 @@ def _fly_armed(
     plan: FlightPlan,
     armed_ms: int,
     timeout_s: float,
+    planned: dict | None = None,
 ) -> FlightTimes:
-    """fly_case from the take-off to the landing command, every command at a planned time."""
+    """fly_case from the take-off to the landing command, every command at a planned time;
+    ``planned`` gets the path's ``path_start_ms`` as soon as it is scheduled."""
     h = plan.hover_height_m
     period_ms = 1000.0 / plan.rate_hz
     t_takeoff = armed_ms + 1000
@@ -308,6 +338,8 @@ def _fly_armed(
     steps = max(0, int(round((path_ms - settle_ms) / period_ms)) - 1)
     stream.append(hold_reference(start.pos_W, start.psi, start.theta), steps * period_ms / 1000.0)
     path_ms, end_ms = stream.append(trajectory.reference, trajectory.duration_s)
+    if planned is not None:
+        planned["path_start_ms"] = path_ms
     if plan.land:
         stream.hold_at(end_ms)
     wait_stream(vehicle, move_ms, path_ms, description="move to the start and settle", progress_every_s=1e9)

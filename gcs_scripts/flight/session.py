@@ -21,19 +21,24 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.model.airframe import Airframe, ConfigError
+from autopilot.navigation.trajectory import make_trajectory
 from autopilot.params.store import DEFAULT_VALUES_PATH, ParamError
 from gcs_scripts.analysis import scoring
 from gcs_scripts.analysis.flight_record import from_inprocess
-from gcs_scripts.analysis.outcome import diverged_at, failsafe_kind, flight_outcome
+from gcs_scripts.analysis.outcome import diverged_at, flight_outcome
 from gcs_scripts.analysis.plots import write_all
+from gcs_scripts.analysis.recording import flight_from_truth_trace
 from gcs_scripts.cli import parse_overrides
 from gcs_scripts.flight.cases import run_case
 from gcs_scripts.flight.inprocess import fly_in_process
 from gcs_scripts.flight.launch import SitlPair
 from gcs_scripts.flight.plan import FlightAborted, FlightPlan
+from gcs_scripts.flight.udp_outcome import failsafe_entries, touchdown_from_trace, udp_faults
 from sitl.faults import parse_faults
+from sitl.ground import GroundParams
 from sitl.perturb import PlantSetup, hover_trim_or_explain, plant_setup
 from sitl.trim import TrimError
+from sitl.truthlog import read_truth_log
 
 __all__ = ["fly_udp", "fly_in_process_cmd", "run_sim", "report", "plant_precheck"]
 
@@ -94,6 +99,7 @@ def fly_udp(args) -> int:
     )
     started = False
     failure: Exception | None = None
+    trace = None
     wall0 = time.monotonic()
     try:
         with pair:
@@ -111,9 +117,11 @@ def fly_udp(args) -> int:
                     duration_s=args.duration,
                     progress=None,
                     listeners=() if view is None else (_telemetry_feed(view),),
+                    follow_down=True,
                 )
             except Exception as exc:  # noqa: BLE001 - the flight's failure is its outcome
                 failure = exc
+        trace = _read_trace(truth)  # the pair has stopped: the plant's log is complete
     except RuntimeError as exc:
         if not started:
             print(f"navig8: {exc}", file=sys.stderr)
@@ -121,19 +129,24 @@ def fly_udp(args) -> int:
         failure = failure or exc
     finally:
         shutil.rmtree(truth.parent, ignore_errors=True)
+    specs = parse_faults(getattr(args, "fault", ()))
+    gear = GroundParams.from_section(setup.sim["ground"]).gear_height
     if failure is not None:
-        rc = _report_failed_udp(args, failure, setup, time.monotonic() - wall0)
+        rc = _report_failed_udp(args, failure, setup, time.monotonic() - wall0, trace, specs, gear)
         return _close_view(view, rc)
     if res.truth_source != "truth-csv":
         print(
             f"navig8: warning: scored against {res.truth_source}, not the plant's truth log", file=sys.stderr
         )
-    failsafes = list(res.json.get("failsafes", []))
+    fs = failsafe_entries(res.statustext_log)
+    failsafes = [f["kind"] for f in fs]
     rec = res.record.window(0.0, None)  # the path, as scored (the record starts at the take-off)
     div = diverged_at(rec.pos_W, rec.euler, rec.pos_d_W)
-    detail = {"failsafes": [{"kind": k} for k in failsafes]}
+    detail = {"failsafes": fs}
     if div is not None:
         detail["diverged"] = {"t_s": float(rec.t_s[div[0]]), "reason": div[1]}
+    path_start_s = float(res.json["path_start_s"])
+    t_end = None if trace is None or not len(trace) else float(trace.time_s[-1])
     rc = report(
         args,
         res.record,
@@ -144,8 +157,20 @@ def fly_udp(args) -> int:
         plant=setup.description(),
         outcome=flight_outcome(failsafes, div is not None),
         detail=detail,
+        faults=udp_faults(specs, res.statustext_log, fs, t_end),
+        touchdown=None if trace is None else touchdown_from_trace(trace, gear, path_start_s),
+        extra={"path_start_s": path_start_s},
     )
     return _close_view(view, rc)
+
+
+def _read_trace(path: Path):
+    """The plant's truth log, None if it is missing or unreadable (the flight is then scored
+    without it, as before)."""
+    try:
+        return read_truth_log(path) if path.exists() else None
+    except (OSError, ValueError):
+        return None
 
 
 def _open_view(args):
@@ -179,25 +204,60 @@ def _close_view(view, rc: int) -> int:
     return rc
 
 
-def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: float) -> int:
-    """The JSON of a UDP flight that did not fly its path to the end: NaN scores and the outcome,
-    ``failsafe:<kind>`` if the vehicle reported one, ``diverged`` if it left the flight otherwise
-    (:class:`FlightAborted`: it disarmed or changed mode), else ``exception:<Type>``."""
-    texts = getattr(failure, "statustexts", [])
-    failsafes = [k for k in (failsafe_kind(t) for t in texts) if k is not None]
+def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: float, trace=None,
+                       specs=(), gear_height: float = 0.0) -> int:
+    """The JSON of a UDP flight that did not fly its path to the end, by the in-process rules
+    (design.md §7.1): ``failsafe:<kind>`` if the vehicle reported one, ``diverged`` if it left the
+    flight otherwise (:class:`FlightAborted`: it disarmed or changed mode) or the truth left the
+    path before, else ``exception:<Type>``. A flight that left its path is scored over the path
+    flown up to the first failsafe with an action (or to the abort), from the plant's truth log,
+    with its ``faults`` and ``touchdown``; one that never started its path gets NaN scores."""
+    log = list(getattr(failure, "statustext_log", []))
+    if not log:
+        log = [(None, t) for t in getattr(failure, "statustexts", [])]
+    fs = failsafe_entries(log)
+    failsafes = [f["kind"] for f in fs]
     aborted = isinstance(failure, FlightAborted)
-    detail = {"failsafes": [{"kind": k} for k in failsafes], "error": f"{type(failure).__name__}: {failure}"}
-    if aborted and not failsafes:
+    detail: dict = {"failsafes": fs, "error": f"{type(failure).__name__}: {failure}"}
+    path_ms = getattr(failure, "path_start_ms", None)
+    t_end = None if trace is None or not len(trace) else float(trace.time_s[-1])
+    faults = udp_faults(specs, log, fs, t_end)
+    touchdown = None if trace is None else touchdown_from_trace(
+        trace, gear_height, None if path_ms is None else path_ms / 1000.0)
+    record = None
+    if aborted and path_ms is not None and trace is not None and len(trace):
+        acted = [f["t_s"] for f in fs if f["action"] != "none" and f["t_s"] is not None]
+        end_ms = acted[0] * 1000.0 if acted else getattr(failure, "abort_ms", None)
+        if end_ms is not None and end_ms >= path_ms:
+            traj = make_trajectory(args.case, np.array([0.0, 0.0, FlightPlan().hover_height_m]),
+                                   duration_s=args.duration)
+            record = flight_from_truth_trace(trace, path_start_s=path_ms / 1000.0,
+                                             reference_at=traj.reference,
+                                             duration_s=(end_ms - path_ms) / 1000.0, case=args.case)
+    div = None
+    if record is not None and len(record):
+        rec = record.window(0.0, None)
+        div = diverged_at(rec.pos_W, rec.euler, rec.pos_d_W)
+        if div is not None:
+            detail["diverged"] = {"t_s": float(rec.t_s[div[0]]), "reason": div[1]}
+    if aborted and not failsafes and div is None:
         detail["diverged"] = {"reason": "the vehicle left the flight (disarmed or changed mode)"}
-    outcome = flight_outcome(failsafes, aborted, None if (aborted or failsafes) else failure)
+    outcome = flight_outcome(failsafes, aborted or div is not None,
+                             None if (aborted or failsafes) else failure)
     print(f"navig8 fly {args.case}: the flight did not complete ({outcome}): "
           f"{' '.join(str(failure).split())}", file=sys.stderr)
+    if record is not None and len(record):
+        return report(args, record, "udp", record.duration_s, wall_s, 0, plant=setup.description(),
+                      outcome=outcome, detail=detail, faults=faults, touchdown=touchdown,
+                      extra={"path_start_s": path_ms / 1000.0})
     nan = {k: math.nan for k in scoring.AXES}
     rec = scoring.result_json(case=args.case, transport="udp", feedback=args.feedback, wind=args.wind,
                               seed=args.seed, sim_time_s=math.nan, wall_time_s=wall_s,
                               score=scoring.Score(rmse=dict(nan), max_abs_error=dict(nan), n_samples=0),
                               saturated_steps=0)
-    rec.update(plant=setup.description(), outcome=outcome, outcome_detail=detail)
+    rec.update(plant=setup.description(), outcome=outcome, outcome_detail=detail, faults=faults)
+    if touchdown is not None:
+        rec["touchdown"] = touchdown
     out = args.json or Path("out") / f"{args.case}-udp.json"
     scoring.write_json(out, rec)
     print(f"result JSON: {out}")
@@ -239,9 +299,9 @@ def blade_pitch_summary(record, overrides: dict) -> dict | None:
 
 def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, saturated: int,
            plant: dict | None = None, outcome: str = "ok", detail: dict | None = None,
-           faults: list | None = None, touchdown: dict | None = None) -> int:
+           faults: list | None = None, touchdown: dict | None = None, extra: dict | None = None) -> int:
     """Print the RMSE table of a ``navig8 fly`` flight, write its result JSON (with ``plant`` and
-    ``outcome``, design.md §7.1) and (unless ``--no-plots``) the plots."""
+    ``outcome``, design.md §7.1; ``extra``: further keys) and (unless ``--no-plots``) the plots."""
     score = _score(record)
     label = f"{transport}/{args.feedback}"
     print(f"navig8 fly {args.case}: wind={args.wind} feedback={args.feedback} seed={args.seed} "
@@ -256,6 +316,7 @@ def report(args, record, transport: str, sim_time_s: float, wall_time_s: float, 
                               seed=args.seed, sim_time_s=sim_time_s, wall_time_s=wall_time_s, score=score,
                               saturated_steps=saturated)
     rec.update(plant=dict(plant or {}), outcome=outcome, outcome_detail=dict(detail or {}))
+    rec.update(extra or {})
     if touchdown is not None:
         rec["touchdown"] = dict(touchdown)
         print(f"touchdown at {touchdown['t_s']:.2f} s, {touchdown['vz_mps']:.2f} m/s vertical")

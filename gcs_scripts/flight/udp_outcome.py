@@ -1,0 +1,89 @@
+"""A UDP flight's failsafes, ``faults`` and ``touchdown`` from what the ground station saw
+(design.md §7.1): the vehicle's STATUSTEXT (with the vehicle time each arrived at), the failures
+it asked the plant for (``--fault``) and the plant's truth log.
+
+The same rules as in process (:func:`gcs_scripts.flight.inprocess.fault_records`): each injected
+failure that started, matched to the autopilot's report of it (``Motor 2 failure: stuck, ...``,
+``Mag #0 fail: TIMEOUT!``: :func:`autopilot.fault_log.fault_from_text`), with the action the
+autopilot took (a lost fix or IMU: the failsafe's); a report that matches no injection is a
+false alarm (``t_s`` None). Times are on the plant's clock (= vehicle time), the clock ``--fault``
+times are given on over UDP; ``detected_t_s`` is the vehicle time the report arrived at (to the
+telemetry's resolution, a step or two). The touchdown is the first truth sample at or below the
+feet's height (``ground.gear_height``) after the path started (after the first sample above 1 m
+if the path never started), ``vz_mps`` the true vertical speed of the sample before it.
+
+Pure: values in, dicts out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.fault_log import DetectedFault, fault_from_text
+from gcs_scripts.analysis.outcome import failsafe_kind
+from gcs_scripts.flight.inprocess import fault_records
+
+__all__ = ["failsafe_entries", "udp_faults", "touchdown_from_trace", "TERMINATE_TEXT"]
+
+#: The commander's flight termination on an unusable estimate (autopilot.commander.vehicle): it
+#: follows the estimator failsafe's own text and is that failsafe's action (design.md §5.2).
+TERMINATE_TEXT = "Failsafe: estimate unusable - terminate"
+
+
+def failsafe_entries(statustext_log) -> list[dict]:
+    """The failsafes the vehicle reported, ``[{kind, t_s, action}]`` in order (``t_s`` the vehicle
+    time the text arrived at [s], None if unknown), as the in-process flight lists them."""
+    out: list[dict] = []
+    for t_ms, text in statustext_log:
+        text = str(text).strip()
+        if text == TERMINATE_TEXT:
+            for fs in reversed(out):
+                if fs["kind"] == "estimator_failure":
+                    fs["action"] = "terminate"
+                    break
+            continue
+        kind = failsafe_kind(text)
+        if kind is not None:
+            out.append({"kind": kind, "t_s": None if t_ms is None else t_ms / 1000.0,
+                        "action": text.rsplit(" - ", 1)[1]})
+    return out
+
+
+def udp_faults(injected, statustext_log, failsafes: list[dict], t_end_s: float | None) -> list[dict]:
+    """The flight JSON's ``faults`` (module docstring): ``injected`` the :class:`sitl.faults.FaultSpec`
+    asked for (those that started by ``t_end_s``, the flight's last vehicle time [s], count; None:
+    all), ``statustext_log`` ``[(time_boot_ms, text)]``, ``failsafes`` from :func:`failsafe_entries`."""
+    detected: list[DetectedFault] = []
+    for t_ms, text in statustext_log:
+        f = fault_from_text(text)
+        if f is not None and t_ms is not None:
+            unit, inst, kind, action = f
+            if not any(d.unit == unit and d.instance == inst for d in detected):
+                detected.append(DetectedFault(unit, inst, kind, int(t_ms) * 1000, action, str(text)))
+    started = [s for s in injected if t_end_s is None or s.t_s <= t_end_s]
+    return fault_records(started, detected, 0, failsafes)
+
+
+def touchdown_from_trace(trace, gear_height: float, after_s: float | None) -> dict | None:
+    """The first foot contact in ``trace`` (:class:`sitl.truthlog.TruthTrace`) at or after
+    ``after_s`` [s, plant clock] (None: after the first sample above 1 m), ``{t_s, vz_mps,
+    position}``; None if the vehicle never came down."""
+    t = np.asarray(trace.time_s, dtype=float)
+    z = np.asarray(trace.pos_W, dtype=float)[:, 2] if len(t) else np.zeros(0)
+    if not len(t):
+        return None
+    if after_s is None:
+        up = np.flatnonzero(z > 1.0)
+        if not len(up):
+            return None
+        start = int(up[0])
+    else:
+        start = int(np.searchsorted(t, after_s))
+    with np.errstate(invalid="ignore"):
+        down = np.flatnonzero(z[start:] <= gear_height)
+    if not len(down):
+        return None
+    i = start + int(down[0])
+    j = max(i - 1, 0)  # the last sample in the air: within one step the stiff contact slows it
+    return {"t_s": float(t[i]), "vz_mps": float(trace.vel_W[j, 2]),
+            "position": [float(v) for v in trace.pos_W[i]]}

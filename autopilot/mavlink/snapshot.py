@@ -76,10 +76,12 @@ def estimator_summary(ok: bool, h) -> EstimatorSummary:
 
 def sensor_health(frame: SensorFrame, faults=None) -> SensorHealth:
     """Present and healthy sensors; one the flight software has found failed (``faults``, an
-    :class:`autopilot.fault_log.FaultLog`, design.md §5.3) is present but not healthy."""
+    :class:`autopilot.fault_log.FaultLog`, design.md §5.3) is present but not healthy, and so
+    are the actuators once a motor, servo or blade pitch is (§5.4)."""
     base = _SENSORS_GPS if frame.gps is not None else _SENSORS_NO_GPS
     if faults is None or not faults.faults:
         return base
     ok = faults.healthy
     return SensorHealth(gyro=ok("gyro"), accel=ok("accel"), mag=ok("mag"), baro=ok("baro"),
-                        vision=ok("vio"), gps_present=base.gps_present, gps=base.gps and ok("gps"))
+                        vision=ok("vio"), gps_present=base.gps_present, gps=base.gps and ok("gps"),
+                        actuators=ok("motor") and ok("servo") and ok("blade"))

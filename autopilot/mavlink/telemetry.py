@@ -106,7 +106,8 @@ class EstimatorSummary:
 
 @dataclass(slots=True)
 class SensorHealth:
-    """Which simulated sensors are delivering (present) and plausible (healthy)."""
+    """Which simulated sensors are delivering (present) and plausible (healthy); ``actuators``:
+    no motor, servo or blade pitch found failed (design.md §5.4)."""
 
     gyro: bool = True
     accel: bool = True
@@ -115,6 +116,7 @@ class SensorHealth:
     vision: bool = True
     gps_present: bool = False
     gps: bool = False
+    actuators: bool = True
 
 
 @dataclass(slots=True)
@@ -252,12 +254,19 @@ class TelemetryService:
         control = (M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
                    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
                    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-                   | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+                   | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                   | M.MAV_SYS_STATUS_SENSOR_PROPULSION)
         present |= control | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK
         if v is not None and v.armed:
             enabled |= control
         saturated = s.controller is not None and s.controller.saturated
-        health |= control & ~(M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS if saturated else 0)
+        # a failed actuator (design.md §5.4): the outputs and the propulsion are not healthy
+        # for the rest of the flight; saturation clears the outputs' bit while it lasts
+        sick = 0 if sens.actuators else (M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                                         | M.MAV_SYS_STATUS_SENSOR_PROPULSION)
+        if saturated:
+            sick |= M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        health |= control & ~sick
         if est is not None and est.ok:
             health |= M.MAV_SYS_STATUS_AHRS
         if v is not None and v.prearm_ok:

@@ -4,7 +4,8 @@
 The paper path, paper wind, EKF, seed 1, 12 s of it, a stuck left tilt 5 s into the path: in
 process at path time 5 s, over UDP at plant time 45 s (the path starts at 40 s: take-off, move
 and settle, on the 10 s start grid). Both are found, met with the actuator failsafe (land); the
-UDP vehicle's AUTO.LAND puts it down softly (measured: 0.46 m/s).
+UDP vehicle's AUTO.LAND puts it down softly (measured: 0.46 m/s). SYS_STATUS, as a ground
+station reads it, has the motor outputs and the propulsion unhealthy from the detection on.
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ from __future__ import annotations
 import json
 
 import pytest
+from pymavlink.dialects.v20 import common as M
 
 from gcs_scripts import navig8
+from gcs_scripts.flight import session
 
 pytestmark = pytest.mark.e2e
 
@@ -35,6 +38,19 @@ def test_a_stuck_tilt_over_udp_has_the_in_process_faults_and_outcome_and_a_soft_
         tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     ip = fly(tmp_path, capsys, "--in-process", "--fault", f"servo:1=stuck@{FAULT_PATH_S:g}")
+    health: list[tuple[int, int, int]] = []   # (vehicle ms, enabled, health) of each SYS_STATUS
+    clock = {"ms": 0}
+
+    def listen(msg):
+        if getattr(msg, "time_boot_ms", None) is not None:
+            clock["ms"] = int(msg.time_boot_ms)
+        if msg.get_type() == "SYS_STATUS":
+            health.append((clock["ms"], msg.onboard_control_sensors_enabled,
+                           msg.onboard_control_sensors_health))
+
+    real_run_case = session.run_case
+    monkeypatch.setattr(session, "run_case", lambda *a, listeners=(), **k: real_run_case(
+        *a, listeners=(*listeners, listen), **k))
     udp = fly(tmp_path, capsys, "--speed", "max", "--fault", f"servo:1=stuck@{PATH_START_S + FAULT_PATH_S:g}")
     assert udp["path_start_s"] == PATH_START_S, "the path start moved: the fault is not where meant"
 
@@ -56,3 +72,12 @@ def test_a_stuck_tilt_over_udp_has_the_in_process_faults_and_outcome_and_a_soft_
     td = udp["touchdown"]
     assert td["t_s"] > f_udp["detected_t_s"] and -1.5 < td["vz_mps"] < 0.0, td
     assert "diverged" not in udp["outcome_detail"]
+    bits = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_SENSOR_PROPULSION
+    armed_before = [(e, h) for t, e, h in health if t < f_udp["t_s"] * 1000 and e & bits]
+    after = [(e, h) for t, e, h in health if f_udp["detected_t_s"] * 1000 + 100 < t < td["t_s"] * 1000]
+    assert armed_before and after, (len(armed_before), len(after))
+    assert any(h & M.MAV_SYS_STATUS_SENSOR_PROPULSION for _, h in armed_before)  # healthy before
+    assert all(e & bits == bits and not h & bits for e, h in after)  # enabled, not healthy, after
+    sensors = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+               | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
+    assert all(h & sensors == sensors for _, h in after)   # no sensor blamed

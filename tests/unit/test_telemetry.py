@@ -88,6 +88,46 @@ def test_sys_status_has_sensor_bits_and_prearm_check():
     assert not st.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_3D_MAG
 
 
+def test_sys_status_clears_the_motor_outputs_and_propulsion_health_of_a_failed_actuator():
+    s = Stack()
+    s.v.arm(s.plant.t)
+    s.v.takeoff(2.0)
+    s.run(0.5, full(s))
+    out = s.plant.step()
+    outputs, prop = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, M.MAV_SYS_STATUS_SENSOR_PROPULSION
+    ok = one(s, "SYS_STATUS", TelemetrySnapshot(out.time_us, s.v.nav, out, EST, CTRL, SensorHealth()))
+    bad = one(s, "SYS_STATUS", TelemetrySnapshot(out.time_us, s.v.nav, out, EST, CTRL,
+                                                 SensorHealth(actuators=False)))
+    for st in (ok, bad):  # present and enabled while armed, whatever their health
+        assert st.onboard_control_sensors_present & outputs and st.onboard_control_sensors_present & prop
+        assert st.onboard_control_sensors_enabled & outputs and st.onboard_control_sensors_enabled & prop
+    assert ok.onboard_control_sensors_health & outputs and ok.onboard_control_sensors_health & prop
+    assert not bad.onboard_control_sensors_health & (outputs | prop)
+    # nothing else changes: every sensor and controller bit as before
+    assert bad.onboard_control_sensors_health == ok.onboard_control_sensors_health & ~(outputs | prop)
+    sat = ControllerSummary(v_ad=0.0, increments=(0.0,) * 5, saturated=True, actuators=CMD)
+    st = one(s, "SYS_STATUS", TelemetrySnapshot(out.time_us, s.v.nav, out, EST, sat, SensorHealth()))
+    assert not st.onboard_control_sensors_health & outputs and st.onboard_control_sensors_health & prop
+
+
+def test_a_failed_actuator_in_the_fault_log_leaves_the_sensors_healthy_and_the_actuators_not():
+    from autopilot.fault_log import FaultLog
+    from autopilot.mavlink.snapshot import sensor_health
+
+    class Frame:
+        gps = None
+
+    log = FaultLog()
+    assert sensor_health(Frame(), log).actuators
+    log.add_actuator("servo", 1, "stuck", 5)
+    h = sensor_health(Frame(), log)
+    assert not h.actuators and all((h.gyro, h.accel, h.mag, h.baro, h.vision))
+    log = FaultLog()
+    log.update(5, [("mag", "off", 5)], False, None)
+    h = sensor_health(Frame(), log)
+    assert h.actuators and not h.mag
+
+
 def test_streams_run_at_their_default_rates_in_vehicle_time():
     s = Stack()
     s.drain()

@@ -452,8 +452,8 @@ class Allocator:
 
         ``model`` the INDI actuator model (:class:`autopilot.control.actuator_model.ActuatorModel`:
         its speeds, pitch offsets and motor decay), used by modes 1 and 2 (None: at steady state)."""
-        if self.stuck_speed or self.stuck_pitch or (self.fixed_tilt and self.mode != 0):
-            return self._allocate_failed(v, model)
+        if self.stuck_speed or self.stuck_pitch or ((self.fixed or self.fixed_tilt) and self.mode != 0):
+            return self._allocate_failed(v, model)  # a failed actuator's state always held (§5.4)
         if self.mode != 0:
             return self._allocate_vpp(v, model)
         U = self.K_inv.dot(v)  # Eq. 9 (ndarray.dot: bit-identical to @ here, half its call cost)
@@ -508,7 +508,9 @@ class Allocator:
         return self.split(U, achieved, saturated, w_now, decay)
 
     def _allocate_failed(self, v, model) -> AllocationResult:
-        """Around a stuck rotor speed or blade pitch (design.md §5.4), whatever the mode: the
+        """Around a stuck rotor speed or blade pitch (design.md §5.4), whatever the mode, and
+        around a dead rotor or a stuck tilt in modes 1 and 2 (their held entries in the WLS even
+        when the unconstrained solution is feasible): the
         pitch-scaled K at the modelled (measured) pitches, the WLS with any fixed entries, each
         healthy rotor split as in mode 2 (mode 1 keeps its governed speeds), then a stuck speed's
         rotor takes the pitch g_T⁻¹(Ω / ω_stuck²) and a stuck pitch's rotor the speed √(Ω / g_T(δβ_stuck))."""

@@ -62,8 +62,11 @@ def test_without_a_fresh_measurement_nothing_is_concluded():
         assert det.update([5000.0] * 5, None) == []
 
 
-def test_the_allocation_holds_a_fixed_entry_and_meets_the_moments_with_the_rest():
-    al = Allocator(AF, AllocationLimits())
+@pytest.mark.parametrize("mode", [0, 1, 2])
+def test_the_allocation_holds_a_fixed_entry_and_meets_the_moments_with_the_rest(mode):
+    """A dead tail held at its measured U entry in every NI_ALLOC_MODE (design.md §5.4), also
+    when the unconstrained solution is feasible (modes 1 and 2 solved it without the hold)."""
+    al = Allocator(AF, AllocationLimits(mode=mode))
     hover = al.allocate(np.array([0.0, 0.0, 0.0, 0.0, AF.mass * AF.gravity]))
     al.fixed = {4: float(hover.U[4])}
     v = np.array([0.05, 0.0, 0.02, 0.0, AF.mass * AF.gravity])
@@ -71,6 +74,19 @@ def test_the_allocation_holds_a_fixed_entry_and_meets_the_moments_with_the_rest(
     assert res.U[4] == hover.U[4]
     assert np.allclose(res.achieved[[0, 2]], v[[0, 2]], atol=1e-6)
     assert al.feasible(res.U)
+
+
+@pytest.mark.parametrize("mode", [0, 1, 2])
+def test_a_dead_main_rotor_is_held_at_its_measured_pair_in_every_mode(mode):
+    al = Allocator(AF, AllocationLimits(mode=mode))
+    W = AF.mass * AF.gravity
+    hover = al.allocate(np.array([0.0, 0.0, 0.0, 0.0, W]))
+    held = (0.8 * float(hover.U[0]), 0.8 * float(hover.U[1]))   # spinning down
+    al.fixed = {0: held[0], 1: held[1]}
+    for v in (np.array([0.0, 0.0, 0.0, 0.0, W]), np.array([0.01, 0.02, 0.0, 0.5, W])):
+        res = al.allocate(v)
+        assert (float(res.U[0]), float(res.U[1])) == held, (mode, res.U)
+        assert al.feasible(res.U)
 
 
 @pytest.mark.parametrize("rotor, mode", [(0, 0), (2, 0), (0, 2)])

@@ -157,7 +157,7 @@ class FlightCore:
         self._last_good: ActuatorCommand | None = None
         #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
         self.fault_log = FaultLog()
-        self.imu_check = ImuPlausibility()   # a stuck or garbage gyro / accelerometer (design.md §5.3)
+        self.imu_check = self._imu_check()   # a stuck or garbage gyro / accelerometer (design.md §5.3)
         self._flying = False
         self._imu: ImuSample | None = None   # the IMU sample the estimator used this step
         self.new_faults: list[DetectedFault] = []
@@ -174,6 +174,13 @@ class FlightCore:
             self.controller.set_gains(ControlGains.from_params(self.params))
             self._fd = self._fd_limits()
             self._gains_dirty = False
+
+    def _imu_check(self) -> ImuPlausibility:
+        """The IMU plausibility test with its parameters (EKF_IMU_*, read at start and reset;
+        design.md §5.3)."""
+        p = self.params
+        return ImuPlausibility(n_stuck=int(p["EKF_IMU_STK_N"]), gyro_jump=float(p["EKF_IMU_GJMP"]),
+                               accel_jump=float(p["EKF_IMU_AJMP"]), n_jump=float(p["EKF_IMU_JMP_N"]))
 
     def _fd_limits(self) -> tuple[float, float, float, float]:
         p = self.params
@@ -212,7 +219,7 @@ class FlightCore:
         self._nav_finite = True
         self._last_good = None
         self.fault_log.clear()
-        self.imu_check.reset()
+        self.imu_check = self._imu_check()
         self.new_faults = []
         self.actuator_faults = ActuatorFaultDetector(self.airframe)
         self._cmd_phys = None

@@ -81,6 +81,7 @@ class AllocationLimits:
     mode : NI_ALLOC_MODE, 0 speed only, 1 pitch only, 2 speed and pitch (module docstring).
     gov_frac, gov_frac_tail : mode 1's governed speeds, fractions of ω_max and ω2_max [-].
     tail_min_frac : mode 2's least tail speed, a fraction of ω2_max [-].
+    w_x_tilt : with a stuck tilt, the X row's weight in the WLS (NI_AL_W_XTILT, design.md §5.4) [-].
     """
 
     omega_min_frac: float = 0.1
@@ -90,6 +91,7 @@ class AllocationLimits:
     gov_frac: float = 0.75
     gov_frac_tail: float = 0.4
     tail_min_frac: float = 0.2
+    w_x_tilt: float = 0.05
 
 
 class AllocationResult(NamedTuple):
@@ -256,8 +258,6 @@ def actuators_from_U(U) -> tuple[float, float, float, float, float]:
     return w1, math.atan2(u2, u1), w3, math.atan2(u4, u3), w2
 
 
-#: weight of the X row (relative to Z) in the WLS around a stuck tilt (design.md §5.4)
-_W_X_TILT = 0.05
 
 
 class Allocator:
@@ -306,6 +306,7 @@ class Allocator:
         self._w_gov = limits.gov_frac * self.omega_max
         self._w2_gov = limits.gov_frac_tail * self.omega2_max
         self._w2_min = limits.tail_min_frac * self.omega2_max
+        self._w_x_tilt = float(limits.w_x_tilt)
         s_tilt = min(1.0, math.sin(self.tilt_max))
         tail_lo = -1.0 if self.tail_reversible else 0.0
         c_min = self.r_min / self.r_main
@@ -396,11 +397,12 @@ class Allocator:
         """The WLS of :meth:`wls` with stuck tilts (design.md §5.4): rotor j's normalised pair
         (x_j, x_j+1) = ρ (cos α, sin α), one variable ρ ∈ [c_min / cos α, 1] in place of two, so the
         speed of that rotor is still allocated; the other entries as in :meth:`wls`. The X row is
-        weighted ``_W_X_TILT``: the moments and Z are met first, the x force is what is given up."""
+        weighted ``w_x_tilt`` (NI_AL_W_XTILT): the moments and Z are met first, the x force is what
+        is given up."""
         A = self._wv[:, None] * K * self._S[None, :]
-        A[3] *= _W_X_TILT            # four signals for five demands: X is the one given up
+        A[3] *= self._w_x_tilt       # four signals for five demands: X is the one given up
         b = b.copy()
-        b[3] *= _W_X_TILT
+        b[3] *= self._w_x_tilt
         cols: list[np.ndarray] = []
         lo: list[float] = []
         hi: list[float] = []

@@ -46,7 +46,8 @@ from autopilot.params.store import ParamStore
 __all__ = ["ControlGains", "ControlOutput", "CascadeController"]
 
 
-#: sign of the pitch step that gives the body X a stuck tilt cannot (design.md §5.4)
+#: sign of the pitch step that gives the body X a stuck tilt cannot (design.md §5.4): fixed by
+#: the frames (a positive θ pitches the thrust toward +x), so a constant, not a parameter
 X_PITCH_SIGN = 1.0
 
 
@@ -108,7 +109,7 @@ class ControlGains:
                                         tail_reversible=bool(p("NI_AL_TAIL_REV")),
                                         mode=int(p("NI_ALLOC_MODE")),
                                         gov_frac=p("NI_VPP_GOV"), gov_frac_tail=p("NI_VPP_GOV_T"),
-                                        tail_min_frac=p("NI_VPP_TMIN")),
+                                        tail_min_frac=p("NI_VPP_TMIN"), w_x_tilt=p("NI_AL_W_XTILT")),
             filter_hz=p("NI_FILT_HZ"),
             filter_sync=bool(p("NI_FILT_SYNC")),
             theta_max=rad(p("NI_THETA_MAX")),

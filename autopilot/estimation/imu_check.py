@@ -10,6 +10,13 @@ itself, per part (gyro, accelerometer), with persistence, as PX4's sensor voting
   on any axis (at 100 Hz, 300 rad/s² and 3000 m/s³: far beyond what the airframe can do),
   ``n_jump`` times within a leaky count (+1 per jump, −``leak`` per plausible sample).
 
+The flight core takes ``n_stuck``, the jump bounds and ``n_jump`` from EKF_IMU_STK_N,
+EKF_IMU_GJMP, EKF_IMU_AJMP and EKF_IMU_JMP_N. ``n_jump`` 6: a touchdown's shock on the stiff
+contact gives a few steps past 30 m/s² (a count of up to 3.6 over a bounce, measured on UDP
+landings), garbage about 0.87 of its samples (the count grows 0.84 per sample: found after 7.6
+samples on average, 13 at the 99th percentile). ``leak`` stays a constant: with ``n_jump`` it
+sets the density of steps the test calls garbage, and one knob for that is enough.
+
 Once a part fails it stays failed (``failed``: part -> (cause, time_us)); the flight core then
 feeds the estimator that part as lost (non-finite), so a wrong estimate is never flown on: the
 IMU starves and the vehicle terminates as when the IMU goes silent. Reading only: a nominal
@@ -27,7 +34,7 @@ class ImuPlausibility:
     """Stuck and garbage tests of the gyro and the accelerometer (module docstring)."""
 
     def __init__(self, n_stuck: int = 20, gyro_jump: float = 3.0, accel_jump: float = 30.0,
-                 n_jump: float = 3.0, leak: float = 0.2):
+                 n_jump: float = 6.0, leak: float = 0.2):
         if n_stuck < 2 or gyro_jump <= 0.0 or accel_jump <= 0.0 or n_jump <= 0.0 or leak < 0.0:
             raise ValueError("ImuPlausibility: n_stuck >= 2 and positive jump bounds and counts required")
         self.n_stuck, self.n_jump, self.leak = int(n_stuck), float(n_jump), float(leak)

@@ -291,6 +291,15 @@ params:
     max: 1000000.0
     unit: "-"
     description: Weight of the moment rows L, M, N relative to the force rows X, Z in the saturated (bounded WLS) allocation; attitude first.
+  NI_AL_W_XTILT:
+    default: 0.05
+    min: 1.0e-4
+    max: 1.0
+    unit: "-"
+    description: >-
+      With a stuck tilt (design.md §5.4): weight of the X force row relative to the others in the
+      allocation's WLS, where four signals meet five demands. Small: the moments and Z are met
+      first and X is the demand given up (then asked of the pitch attitude); 1 weighs X as the rest.
   NI_AL_WMIN:
     default: 0.1
     min: 0.0

@@ -107,3 +107,15 @@ def test_a_stuck_tilt_keeps_its_tilt_and_its_rotor_speed_still_allocated(rotor, 
         assert np.allclose(res.achieved[[0, 1, 2, 4]], v[[0, 1, 2, 4]], rtol=1e-3, atol=1e-3)
         om.append(math.hypot(uc, us))
     assert om[1] > om[0] * 1.05   # its speed answers the larger Z demand
+
+
+def test_the_pitch_step_sign_of_a_stuck_tilt_is_the_frames_own():
+    """X_PITCH_SIGN (design.md §5.4): a small pitch step δθ turns the thrust Z by Z δθ toward
+    world x with that sign, the body X it makes up for."""
+    from autopilot.control.controller import X_PITCH_SIGN
+    from autopilot.model.frames import R_from_euler
+
+    for theta in (-0.3, 0.0, 0.4):
+        d = 1e-6
+        dx = (R_from_euler(0.0, theta + d, 0.0)[0, 2] - R_from_euler(0.0, theta, 0.0)[0, 2]) / d
+        assert math.copysign(1.0, dx) == X_PITCH_SIGN and dx == pytest.approx(math.cos(theta), rel=1e-5)

@@ -70,3 +70,54 @@ def test_an_aiding_sensor_repeating_its_sample_bit_for_bit_is_failed_as_stuck():
     for k in range(200, 206):
         iso.observe_value((0.2, 0.0, -0.4), k)
     assert iso.failed and iso.cause == "stuck" and iso.failed_us == 205
+
+
+#: A touchdown as the autopilot's IMU saw it (UDP, `navig8 fly paper --wind paper --fault
+#: servo:3=stuck@100`, the actuator failsafe's landing: sensor_combined of its ULog, FRD, 100 Hz,
+#: 111.05-111.20 s): the stiff contact's shock (-42, then -60 m/s² on a bounce) and the tip.
+TOUCHDOWN_ACCEL = [(0.02, -0.03, -0.51), (0.04, -0.01, -0.33), (0.01, 0.02, -0.12), (6.24, 1.63, -41.97),
+                   (0.28, 0.35, -3.95), (-0.63, 0.22, -4.08), (-0.85, 0.1, -5.48), (-0.75, 0.14, -60.41),
+                   (0.01, 0.04, -0.45), (-0.03, 0.04, -7.64), (0.02, 0.03, -13.09), (-0.0, 0.01, -9.49),
+                   (-0.05, 0.05, -9.77), (-0.02, 0.04, -9.79), (0.05, 0.06, -9.88), (-0.08, 0.04, -9.83)]
+TOUCHDOWN_GYRO = [(0.014, -0.018, -0.017), (0.012, -0.018, -0.021), (0.01, -0.022, -0.024),
+                  (-0.242, -2.118, -0.031), (0.025, -2.325, -0.015), (0.003, -2.525, -0.011),
+                  (-0.01, -2.798, -0.01), (-0.016, 0.15, -0.009), (-0.006, 0.174, -0.011),
+                  (-0.008, 0.235, -0.012), (-0.006, -0.04, -0.006), (-0.011, -0.015, -0.009),
+                  (-0.004, -0.004, -0.002), (-0.002, -0.003, -0.01), (-0.002, -0.004, -0.012),
+                  (-0.006, -0.007, -0.011)]
+
+
+def _touchdown(chk):
+    rng = np.random.default_rng(6)
+    _healthy(300, rng, chk=chk)
+    for k, (g, a) in enumerate(zip(TOUCHDOWN_GYRO, TOUCHDOWN_ACCEL, strict=True)):
+        chk.update((300 + k) * 10_000, np.array(g) + rng.normal(0, 0.003, 3),
+                   np.array(a) + rng.normal(0, 0.03, 3), True)
+    for k in range(316, 400):  # on the ground
+        chk.update(k * 10_000, rng.normal(0, 0.003, 3), np.array([0.0, 0.0, -9.81]) + rng.normal(0, 0.03, 3),
+                   False)
+    return chk
+
+
+def test_a_touchdown_shock_is_no_garbage_with_the_default_count_it_was_with_three():
+    assert _touchdown(ImuPlausibility()).failed == {}
+    assert _touchdown(ImuPlausibility(n_jump=3)).failed == {"accel": ("garbage", 308 * 10_000)}
+
+
+def test_the_flight_core_takes_the_imu_check_and_the_stuck_tilt_weight_from_the_parameters():
+    from autopilot.core import FlightCore
+    from autopilot.model.airframe import Airframe
+    from autopilot.params.store import ParamStore
+
+    params = ParamStore.load(values_path=None, persist=False)
+    core = FlightCore(Airframe.from_yaml(), params, np.array([0.2, 0.0, -0.4]), 0.01)
+    chk = core.imu_check
+    assert (chk.n_stuck, chk._jump, chk.n_jump) == (20, {"gyro": 3.0, "accel": 30.0}, 6.0)
+    assert core.controller.allocator._w_x_tilt == pytest.approx(0.05, rel=1e-6)  # float32, as on the wire
+    for name, value in (("EKF_IMU_STK_N", 7), ("EKF_IMU_GJMP", 2.0), ("EKF_IMU_AJMP", 40.0),
+                        ("EKF_IMU_JMP_N", 4), ("NI_AL_W_XTILT", 0.5)):
+        params.set(name, value)
+    core = FlightCore(Airframe.from_yaml(), params, np.array([0.2, 0.0, -0.4]), 0.01)
+    chk = core.imu_check
+    assert (chk.n_stuck, chk._jump, chk.n_jump) == (7, {"gyro": 2.0, "accel": 40.0}, 4.0)
+    assert core.controller.allocator._w_x_tilt == pytest.approx(0.5, rel=1e-6)

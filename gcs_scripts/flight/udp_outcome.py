@@ -61,7 +61,11 @@ def udp_faults(injected, statustext_log, failsafes: list[dict], t_end_s: float |
             if not any(d.unit == unit and d.instance == inst for d in detected):
                 detected.append(DetectedFault(unit, inst, kind, int(t_ms) * 1000, action, str(text)))
     started = [s for s in injected if t_end_s is None or s.t_s <= t_end_s]
-    return fault_records(started, detected, 0, failsafes)
+    out = fault_records(started, detected, 0, failsafes)
+    for f in out:  # whole milliseconds of vehicle time, as they arrived
+        if f["detected_t_s"] is not None:
+            f["detected_t_s"] = round(f["detected_t_s"], 3)
+    return out
 
 
 def touchdown_from_trace(trace, gear_height: float, after_s: float | None) -> dict | None:

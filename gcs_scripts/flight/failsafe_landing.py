@@ -7,10 +7,14 @@ flight JSON gets its ``touchdown``: ``{t_s, vz_mps, position}`` (path time of th
 contact, the true vertical speed of the last sample before it (within one step the stiff contact
 has already slowed the vehicle), the true position at the contact). ``land`` descends as AUTO.LAND does
 (a :class:`autopilot.navigation.setpoints.MotionProfile` from the estimate, at MPC_LAND_SPEED,
-over the estimated position, to the ground); ``terminate`` and ``disarm`` stop the rotors and
-the vehicle falls. Other actions (hold, RTL, none) fly on elsewhere: no touchdown. The path's
-records are not extended (the score stays the path's); a flight that tips over (tilt past 90°)
-or does not reach the ground within ``limit_s`` has no touchdown and says so.
+over the estimated position, to the ground) until the commander's land detector
+(:class:`autopilot.commander.land_detector.LandDetector`, on the estimate) says landed, then
+stops the rotors as the commander does (no reference: rotors off), so the vehicle settles the
+last centimetres onto its feet instead of hovering on a profile that only nears z = 0;
+``terminate`` and ``disarm`` stop the rotors and the vehicle falls. Other actions (hold, RTL,
+none) fly on elsewhere: no touchdown. The path's records are not extended (the score stays the
+path's); a flight that tips over (tilt past 90°) or does not reach the ground within
+``limit_s`` has no touchdown and says so.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import math
 
 import numpy as np
 
+from autopilot.commander.land_detector import LandDetector
 from autopilot.model.datatypes import ActuatorCommand, Reference
 from autopilot.navigation.setpoints import MotionLimits, MotionProfile
 
@@ -42,6 +47,9 @@ def fly_failsafe_to_ground(plant, core, frame, action: str, params, t_offset_us:
     lim = MotionLimits.from_params(params, v_down=float(params["MPC_LAND_SPEED"]))
     dt = plant.dt_s
     vz_before = float(frame.truth.vel_W[2])  # the last sample in the air: the contact spring is stiff
+    detector = LandDetector(params)
+    detector.landed = False      # in the air at the failsafe
+    down = False
     for _ in range(int(limit_s / dt)):
         tr = frame.truth
         z = float(tr.pos_W[2])
@@ -53,10 +61,14 @@ def fly_failsafe_to_ground(plant, core, frame, action: str, params, t_offset_us:
                                   "vz_mps": vz_before,
                                   "position": [float(v) for v in tr.pos_W]}, "why": ""}
         vz_before = float(tr.vel_W[2])
-        if action == "land":
+        if action == "land" and not down:
             prof.step(target, dt, lim)
             ref = Reference(pos_W=prof.pos, vel_W=prof.vel, acc_W=prof.acc, psi=psi)
-            cmd = core.step(frame, ref, armed=True).cmd
+            out = core.step(frame, ref, armed=True)
+            cmd = out.cmd
+            down = detector.update(frame.time_us, out.nav)
+        elif action == "land":  # landed: the commander's navigator gives no reference, rotors off
+            cmd = core.step(frame, None, armed=True).cmd
         else:
             cmd = ActuatorCommand(frame.time_us, 0.0, 0.0, 0.0, 0.0, 0.0, False)
         frame = plant.step(cmd)

@@ -4,7 +4,8 @@
 The paper path, paper wind, EKF, seed 1, 12 s of it, a stuck left tilt 5 s into the path: in
 process at path time 5 s, over UDP at plant time 45 s (the path starts at 40 s: take-off, move
 and settle, on the 10 s start grid). Both are found, met with the actuator failsafe (land); the
-UDP vehicle's AUTO.LAND puts it down softly (measured: 0.46 m/s). SYS_STATUS, as a ground
+commander's AUTO.LAND (over UDP; emulated in process) puts it down softly, at the same time
+and speed (measured: path time 17.69 s, 0.46 m/s, both). SYS_STATUS, as a ground
 station reads it, has the motor outputs and the propulsion unhealthy from the detection on.
 """
 
@@ -71,6 +72,11 @@ def test_a_stuck_tilt_over_udp_has_the_in_process_faults_and_outcome_and_a_soft_
     assert udp["sim_time_s"] > 0 and all(v == v for v in udp["rmse"].values())
     td = udp["touchdown"]
     assert td["t_s"] > f_udp["detected_t_s"] and -1.5 < td["vz_mps"] < 0.0, td
+    # the in-process loop lands as the commander does (AUTO.LAND, the land detector, rotors off):
+    # the same touchdown within a few steps (measured: 17.69 s, 0.46 m/s both)
+    td_ip = ip["touchdown"]
+    assert td["t_s"] - PATH_START_S == pytest.approx(td_ip["t_s"], abs=0.1), (td, td_ip)
+    assert td["vz_mps"] == pytest.approx(td_ip["vz_mps"], abs=0.1), (td, td_ip)
     assert "diverged" not in udp["outcome_detail"]
     bits = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_SENSOR_PROPULSION
     armed_before = [(e, h) for t, e, h in health if t < f_udp["t_s"] * 1000 and e & bits]

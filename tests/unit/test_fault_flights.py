@@ -90,3 +90,15 @@ def test_a_stuck_magnetometer_is_isolated_within_0_3_s_and_the_flight_goes_on():
     assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
     (f,) = r.faults
     assert (f["unit"], f["type"]) == ("mag", "stuck") and 3.0 < f["detected_t_s"] <= 3.3
+
+
+def test_the_failsafe_landing_stops_the_rotors_when_the_land_detector_says_landed():
+    """In process the actuator failsafe's landing is the commander's (design.md §7.1): AUTO.LAND's
+    descent, then rotors off once the land detector (on the estimate) says landed. A stuck tilt
+    5 s into the path: it touches down (before: it hovered a centimetre up on the profile's
+    approach to z = 0 until it tipped over, no touchdown)."""
+    r = _fly(duration_s=12.0, faults=["servo:1=stuck@5"])
+    assert r.outcome == "failsafe:actuator_failure"
+    td = r.touchdown
+    assert td is not None and "landing" not in r.outcome_detail, r.outcome_detail
+    assert 12.0 < td["t_s"] < 30.0 and -1.0 < td["vz_mps"] < 0.0

@@ -173,14 +173,18 @@ class FlightCore:
         if self._gains_dirty:
             self.controller.set_gains(ControlGains.from_params(self.params))
             self._fd = self._fd_limits()
+            self.imu_check.configure(*self._imu_settings())   # its state kept
             self._gains_dirty = False
 
-    def _imu_check(self) -> ImuPlausibility:
-        """The IMU plausibility test with its parameters (EKF_IMU_*, read at start and reset;
-        design.md §5.3)."""
+    def _imu_settings(self) -> tuple[int, float, float, float]:
+        """The IMU plausibility test's parameters (EKF_IMU_*, design.md §5.3)."""
         p = self.params
-        return ImuPlausibility(n_stuck=int(p["EKF_IMU_STK_N"]), gyro_jump=float(p["EKF_IMU_GJMP"]),
-                               accel_jump=float(p["EKF_IMU_AJMP"]), n_jump=float(p["EKF_IMU_JMP_N"]))
+        return (int(p["EKF_IMU_STK_N"]), float(p["EKF_IMU_GJMP"]), float(p["EKF_IMU_AJMP"]),
+                float(p["EKF_IMU_JMP_N"]))
+
+    def _imu_check(self) -> ImuPlausibility:
+        n_stuck, gyro_jump, accel_jump, n_jump = self._imu_settings()
+        return ImuPlausibility(n_stuck=n_stuck, gyro_jump=gyro_jump, accel_jump=accel_jump, n_jump=n_jump)
 
     def _fd_limits(self) -> tuple[float, float, float, float]:
         p = self.params

@@ -11,11 +11,12 @@ itself, per part (gyro, accelerometer), with persistence, as PX4's sensor voting
   ``n_jump`` times within a leaky count (+1 per jump, −``leak`` per plausible sample).
 
 The flight core takes ``n_stuck``, the jump bounds and ``n_jump`` from EKF_IMU_STK_N,
-EKF_IMU_GJMP, EKF_IMU_AJMP and EKF_IMU_JMP_N. ``n_jump`` 6: a touchdown's shock on the stiff
-contact gives a few steps past 30 m/s² (a count of up to 3.6 over a bounce, measured on UDP
-landings), garbage about 0.87 of its samples (the count grows 0.84 per sample: found after 7.6
-samples on average, 13 at the 99th percentile). ``leak`` stays a constant: with ``n_jump`` it
-sets the density of steps the test calls garbage, and one knob for that is enough.
+EKF_IMU_GJMP, EKF_IMU_AJMP and EKF_IMU_JMP_N, applied when set (:meth:`configure`).
+``n_jump`` 6: a touchdown's shock on the stiff contact gives a few steps past 30 m/s² (a count
+of up to 3.6 over a bounce, measured on UDP landings), garbage about 0.87 of its samples (the
+count grows 0.84 per sample: found after 7.6 samples on average, 13 at the 99th percentile).
+``leak`` stays a constant: with ``n_jump`` it sets the density of steps the test calls garbage,
+and one knob for that is enough.
 
 Once a part fails it stays failed (``failed``: part -> (cause, time_us)); the flight core then
 feeds the estimator that part as lost (non-finite), so a wrong estimate is never flown on: the
@@ -35,12 +36,20 @@ class ImuPlausibility:
 
     def __init__(self, n_stuck: int = 20, gyro_jump: float = 3.0, accel_jump: float = 30.0,
                  n_jump: float = 6.0, leak: float = 0.2):
-        if n_stuck < 2 or gyro_jump <= 0.0 or accel_jump <= 0.0 or n_jump <= 0.0 or leak < 0.0:
-            raise ValueError("ImuPlausibility: n_stuck >= 2 and positive jump bounds and counts required")
-        self.n_stuck, self.n_jump, self.leak = int(n_stuck), float(n_jump), float(leak)
-        self._jump = {"gyro": float(gyro_jump), "accel": float(accel_jump)}
+        if leak < 0.0:
+            raise ValueError("ImuPlausibility: the leak must not be negative")
+        self.leak = float(leak)
+        self.configure(n_stuck, gyro_jump, accel_jump, n_jump)
         self.failed: dict[str, tuple[str, int]] = {}
         self.reset()
+
+    def configure(self, n_stuck: int, gyro_jump: float, accel_jump: float, n_jump: float) -> None:
+        """New settings, the test's state kept (a parameter set in flight applies at once);
+        ValueError (nothing changed) unless n_stuck >= 2 and the bounds and count are positive."""
+        if not (n_stuck >= 2 and gyro_jump > 0.0 and accel_jump > 0.0 and n_jump > 0.0):
+            raise ValueError("ImuPlausibility: n_stuck >= 2 and positive jump bounds and counts required")
+        self.n_stuck, self.n_jump = int(n_stuck), float(n_jump)
+        self._jump = {"gyro": float(gyro_jump), "accel": float(accel_jump)}
 
     def reset(self) -> None:
         self.failed.clear()

@@ -254,21 +254,18 @@ params:
     max: 10000
     unit: "-"
     type: int
-    reboot_required: true
     description: IMU plausibility (design.md §5.3). A gyro or accelerometer giving the same 3-vector, bit for bit, this many fresh samples in a row while flying is failed (stuck); a real sensor's noise never repeats a sample.
   EKF_IMU_GJMP:
     default: 3.0
     min: 0.01
     max: 1000.0
     unit: rad/s
-    reboot_required: true
     description: IMU plausibility (design.md §5.3). A gyro sample-to-sample step beyond this on any axis (300 rad/s^2 at 100 Hz) counts toward garbage (EKF_IMU_JMP_N).
   EKF_IMU_AJMP:
     default: 30.0
     min: 0.1
     max: 10000.0
     unit: m/s^2
-    reboot_required: true
     description: IMU plausibility (design.md §5.3). An accelerometer sample-to-sample step beyond this on any axis (3000 m/s^3 at 100 Hz) counts toward garbage (EKF_IMU_JMP_N).
   EKF_IMU_JMP_N:
     default: 6
@@ -276,5 +273,4 @@ params:
     max: 1000
     unit: "-"
     type: int
-    reboot_required: true
     description: IMU plausibility (design.md §5.3). A gyro or accelerometer is failed (garbage) when its leaky count of steps past EKF_IMU_GJMP / EKF_IMU_AJMP (+1 per step, -0.2 per plausible sample) reaches this. 6 rides out a touchdown's shock (the stiff contact gives up to 3.6 over a bounce) and finds garbage in 0.08 s (0.13 s at the 99th percentile).

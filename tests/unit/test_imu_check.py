@@ -121,3 +121,11 @@ def test_the_flight_core_takes_the_imu_check_and_the_stuck_tilt_weight_from_the_
     chk = core.imu_check
     assert (chk.n_stuck, chk._jump, chk.n_jump) == (7, {"gyro": 2.0, "accel": 40.0}, 4.0)
     assert core.controller.allocator._w_x_tilt == pytest.approx(0.5, rel=1e-6)
+    # set in flight: applies at the next step, the test's state (a count under way) kept
+    chk._jumps["accel"] = 2.0
+    params.set("EKF_IMU_JMP_N", 9)
+    core._refresh_gains()
+    assert core.imu_check is chk and chk.n_jump == 9.0 and chk._jumps["accel"] == 2.0
+    with pytest.raises(ValueError):
+        chk.configure(1, 3.0, 30.0, 6.0)
+    assert chk.n_stuck == 7   # refused: nothing changed

@@ -157,7 +157,7 @@ class FlightCore:
         self._last_good: ActuatorCommand | None = None
         #: the failures detected so far, each once (design.md §5.3); new_faults: this step's
         self.fault_log = FaultLog()
-        self.imu_check = ImuPlausibility()   # a stuck or garbage gyro / accelerometer (design.md §5.3)
+        self.imu_check = self._imu_check()   # a stuck or garbage gyro / accelerometer (design.md §5.3)
         self._flying = False
         self._imu: ImuSample | None = None   # the IMU sample the estimator used this step
         self.new_faults: list[DetectedFault] = []
@@ -173,7 +173,18 @@ class FlightCore:
         if self._gains_dirty:
             self.controller.set_gains(ControlGains.from_params(self.params))
             self._fd = self._fd_limits()
+            self.imu_check.configure(*self._imu_settings())   # its state kept
             self._gains_dirty = False
+
+    def _imu_settings(self) -> tuple[int, float, float, float]:
+        """The IMU plausibility test's parameters (EKF_IMU_*, design.md §5.3)."""
+        p = self.params
+        return (int(p["EKF_IMU_STK_N"]), float(p["EKF_IMU_GJMP"]), float(p["EKF_IMU_AJMP"]),
+                float(p["EKF_IMU_JMP_N"]))
+
+    def _imu_check(self) -> ImuPlausibility:
+        n_stuck, gyro_jump, accel_jump, n_jump = self._imu_settings()
+        return ImuPlausibility(n_stuck=n_stuck, gyro_jump=gyro_jump, accel_jump=accel_jump, n_jump=n_jump)
 
     def _fd_limits(self) -> tuple[float, float, float, float]:
         p = self.params
@@ -212,7 +223,7 @@ class FlightCore:
         self._nav_finite = True
         self._last_good = None
         self.fault_log.clear()
-        self.imu_check.reset()
+        self.imu_check = self._imu_check()
         self.new_faults = []
         self.actuator_faults = ActuatorFaultDetector(self.airframe)
         self._cmd_phys = None

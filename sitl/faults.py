@@ -18,11 +18,21 @@ What each type does (:data:`SUPPORTED` lists the pairs with a meaning; any other
 
 * actuators: ``off`` the motor is unpowered (rotor target 0: it spins down with its time
   constant); ``stuck`` the rotor speed or the tilt stays at its value at T whatever is
-  commanded (the ESC and servo telemetry report the true value).
+  commanded; ``slow`` it responds with a time constant :data:`SLOW_FACTOR` times the model's
+  (the rate limits unchanged); ``wrong`` it settles at a value other than commanded (a rotor at
+  :data:`WRONG_SPEED` of its commanded speed, a tilt or pitch :data:`WRONG_OFFSET` off its
+  command); ``delayed`` its commands are applied :data:`DELAY_S` late. The ESC and servo
+  telemetry report the true value in every case.
 * sensors: ``off`` no more samples (a gyro or accelerometer that is off reads NaN, so the IMU
   sample is dropped as it is on a real bus); ``stuck`` every sample repeats the last value
   before T (with a fresh time stamp); ``garbage`` uniform noise over the sensor's range
-  (:data:`GARBAGE_RANGE`); ``intermittent`` each sample lost with probability 1/2.
+  (:data:`GARBAGE_RANGE`); ``intermittent`` each sample lost with probability 1/2; ``wrong``
+  plausible but wrong (:data:`WRONG_SENSOR`: a gyro or accelerometer bias step, the magnetic
+  field rotated about the body z axis, an altitude or fix offset); ``slow`` only one sample in
+  :data:`SLOW_DIVISOR` (a gyro or accelerometer reads NaN in between, dropped); ``delayed``
+  every sample delivered :data:`DELAY_S` late, stamped with its true measurement time (the
+  magnetometer, barometer, fix and GPS; the IMU's sample is the lockstep's tick, so it has no
+  ``delayed``).
 
 Determinism: the random draws (garbage, intermittent) come from their own generator,
 ``SeedSequence(seed, spawn_key=(3,))``, created only when a spec needs one, so a flight without
@@ -34,6 +44,7 @@ Pure: no clock, no I/O; :class:`FaultSet` is the small state object the plant st
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -50,11 +61,27 @@ from autopilot.model.failures import (
 )
 
 __all__ = ["FaultSpec", "FaultSet", "parse_fault", "parse_faults", "specs_from_mavlink", "check_fault",
-           "UNITS", "TYPES", "SUPPORTED", "GARBAGE_RANGE", "ACTUATOR_UNITS", "SENSOR_UNITS"]
+           "UNITS", "TYPES", "SUPPORTED", "GARBAGE_RANGE", "ACTUATOR_UNITS", "SENSOR_UNITS",
+           "SLOW_FACTOR", "SLOW_DIVISOR", "WRONG_SPEED", "WRONG_OFFSET", "WRONG_SENSOR", "DELAY_S"]
 
 #: Half-range of a garbage reading per sensor (SI, paper frames): gyro rad/s, accel m/s², mag
 #: gauss, baro m, vio and gps m (about the true value for baro, vio, gps: a wild reading).
 GARBAGE_RANGE = {"gyro": 10.0, "accel": 50.0, "mag": 1.0, "baro": 100.0, "vio": 100.0, "gps": 100.0}
+#: a slow actuator's time constant as a multiple of the model's [-]
+SLOW_FACTOR = 10.0
+#: a slow sensor delivers one sample in this many [-]
+SLOW_DIVISOR = 5
+#: a wrong rotor settles at this fraction of its commanded speed [-]
+WRONG_SPEED = 0.9
+#: a wrong tilt (servo) or blade pitch settles this far from its command [rad]
+WRONG_OFFSET = {"servo": 0.05, "blade": 0.02}
+#: what a wrong sensor adds (SI, paper frames): gyro bias rad/s, accelerometer bias m/s², the
+#: magnetometer's rotation about body z [rad], the barometer's altitude offset [m], the fix's
+#: and the GPS's position offset [m, W]
+WRONG_SENSOR = {"gyro": (0.05, -0.05, 0.05), "accel": (0.5, -0.5, 0.5), "mag": math.radians(30.0),
+                "baro": 5.0, "vio": (1.0, 0.0, 0.0), "gps": (20.0, 0.0, 0.0)}
+#: how late a delayed actuator applies its commands and a delayed sensor delivers its samples [s]
+DELAY_S = 0.1
 #: actuator state index of each actuator instance: (ω1, ω2, ω3, α1, α3, δβ1, δβ2, δβ3)
 _ACT_INDEX = {("motor", 1): 0, ("motor", 2): 1, ("motor", 3): 2, ("servo", 1): 3, ("servo", 3): 4,
               ("blade", 1): 5, ("blade", 2): 6, ("blade", 3): 7}
@@ -168,6 +195,9 @@ class FaultSet:
         self.t0_us = int(t0_us)
         self._stuck_act: dict[int, float] = {}
         self._last: dict[str, object] = {}     # the last sample of each sensor before it failed
+        self._count: dict[str, int] = {}       # samples of each slow sensor since it failed
+        self._late: dict[str, deque] = {}      # (release time, sample) of each delayed sensor
+        self._late_cmd: dict[int, deque] = {}  # the targets of each delayed actuator
         self.started: list[FaultSpec] = []     # the failures that have started, in order
         for s in specs:
             self.inject(s)
@@ -192,10 +222,19 @@ class FaultSet:
         return out
 
     # --- actuators ------------------------------------------------------------------------
-    def actuator_targets(self, t_us: int, target: np.ndarray, act: np.ndarray) -> None:
+    def actuator_targets(self, t_us: int, target: np.ndarray, act: np.ndarray, params=None,
+                         dt_s: float = 0.01) -> None:
         """Apply the actuator failures active at ``t_us`` (the step's start) to the physical
         ``target`` (8,), in place; ``act`` (8,) is the actuator state now (a stuck actuator
-        keeps its value at the failure's start)."""
+        keeps its value at the failure's start). ``params`` (:class:`sitl.actuators.
+        ActuatorParams`) and ``dt_s`` (the link step held) are needed by ``slow``, ``wrong`` and
+        ``delayed``.
+
+        slow: the first-order step over ``dt_s`` toward the command c with the time constant
+        k τ is the model's step toward T = a + (c − a) (1 − e^(−dt/kτ)) / (1 − e^(−dt/τ)), exact
+        for a rotor and for a servo within its rate limit. delayed: the target of
+        round(DELAY_S / dt_s) steps before (until then it holds
+        its value at T)."""
         for s in self._active(t_us):
             i = _ACT_INDEX.get((s.unit, s.instance))
             if i is None:
@@ -204,6 +243,28 @@ class FaultSet:
                 target[i] = 0.0
             elif s.type == "stuck":
                 target[i] = self._stuck_act.setdefault(i, float(act[i]))
+            elif params is None:
+                continue
+            elif s.type == "delayed":
+                q = self._late_cmd.get(i)
+                if q is None:   # until the first late command arrives it holds where it is
+                    q = self._late_cmd[i] = deque([float(act[i])] * max(1, round(DELAY_S / dt_s)))
+                q.append(float(target[i]))
+                target[i] = q.popleft()
+            elif s.type == "slow":
+                tau = params.motor_tau if i < 3 else params.servo_tau if i < 5 else params.pitch_tau
+                g = (1.0 - math.exp(-dt_s / (SLOW_FACTOR * tau))) / (1.0 - math.exp(-dt_s / tau))
+                target[i] = float(act[i]) + (float(target[i]) - float(act[i])) * g
+            elif s.type == "wrong":
+                if i < 3:
+                    target[i] = float(target[i]) * WRONG_SPEED
+                elif i < 5:
+                    lim = params.tilt_max
+                    target[i] = min(lim, max(-lim, float(target[i]) + WRONG_OFFSET["servo"]))
+                else:
+                    k = i - 5
+                    target[i] = min(params.dbeta_hi[k], max(params.dbeta_lo[k],
+                                                            float(target[i]) + WRONG_OFFSET["blade"]))
 
     # --- sensors --------------------------------------------------------------------------
     def sensors(self, t_us: int, imu, mag, baro, fix, gps):
@@ -217,6 +278,10 @@ class FaultSet:
         self._remember(imu if "gyro" not in by_unit and "accel" not in by_unit else None,
                        None if "mag" in by_unit else mag, None if "baro" in by_unit else baro,
                        None if "vio" in by_unit else fix, None if "gps" in by_unit else gps)
+        mag = self._timing(t_us, "mag", by_unit.get("mag"), mag)
+        baro = self._timing(t_us, "baro", by_unit.get("baro"), baro)
+        fix = self._timing(t_us, "vio", by_unit.get("vio"), fix)
+        gps = self._timing(t_us, "gps", by_unit.get("gps"), gps)
         for unit in ("gyro", "accel"):
             kind = by_unit.get(unit)
             if kind is not None:
@@ -236,6 +301,26 @@ class FaultSet:
             if v is not None:
                 self._last[key] = v
 
+    def _timing(self, t_us: int, unit: str, kind: str | None, sample):
+        """slow: every SLOW_DIVISOR-th sample since the failure, the others lost; delayed: each
+        sample released DELAY_S after it came, its stamp unchanged (None until one is due)."""
+        if kind == "slow" and sample is not None:
+            n = self._count.get(unit, 0)
+            self._count[unit] = n + 1
+            return sample if n % SLOW_DIVISOR == 0 else None
+        if kind == "delayed":
+            q = self._late.setdefault(unit, deque())
+            if sample is not None:
+                q.append((t_us + round(DELAY_S * 1e6), sample))
+            return q.popleft()[1] if q and q[0][0] <= t_us else None
+        return sample
+
+    def _slow_imu(self, unit: str) -> bool:
+        """A slow gyro or accelerometer: True for the samples it does not deliver."""
+        n = self._count.get(unit, 0)
+        self._count[unit] = n + 1
+        return n % SLOW_DIVISOR != 0
+
     def _lost(self) -> bool:
         return bool(self._rng.random() < 0.5)
 
@@ -248,6 +333,10 @@ class FaultSet:
             v = np.array(getattr(last if last is not None else imu, field), dtype=float)
         elif kind == "garbage":
             v = self._rng.uniform(-GARBAGE_RANGE[unit], GARBAGE_RANGE[unit], 3)
+        elif kind == "wrong":
+            v = np.array(getattr(imu, field), dtype=float) + np.array(WRONG_SENSOR[unit])
+        elif kind == "slow":
+            v = np.full(3, np.nan) if self._slow_imu(unit) else np.array(getattr(imu, field), dtype=float)
         else:  # intermittent: a lost IMU sample is a NaN sample (the step trigger still comes)
             v = np.full(3, np.nan) if self._lost() else np.array(getattr(imu, field), dtype=float)
         return replace(imu, **{field: v})
@@ -264,6 +353,14 @@ class FaultSet:
             r = GARBAGE_RANGE[unit]
             base = 0.0 if unit == "mag" else np.asarray(getattr(sample, field), dtype=float)
             return replace(sample, **{field: base + self._rng.uniform(-r, r, 3)})
+        if kind == "wrong":
+            v = np.array(getattr(sample, field), dtype=float)
+            if unit == "mag":   # the field rotated about body z: its norm and dip unchanged
+                c, s = math.cos(WRONG_SENSOR["mag"]), math.sin(WRONG_SENSOR["mag"])
+                v = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+            else:
+                v = v + np.array(WRONG_SENSOR[unit])
+            return replace(sample, **{field: v})
         return sample
 
     def _baro(self, baro, kind: str):
@@ -276,6 +373,12 @@ class FaultSet:
             from sitl.sensors import isa_pressure_hpa
 
             alt = baro.alt_m + float(self._rng.uniform(-GARBAGE_RANGE["baro"], GARBAGE_RANGE["baro"]))
+            dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
+            return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)
+        if kind == "wrong":
+            from sitl.sensors import isa_pressure_hpa
+
+            alt = baro.alt_m + WRONG_SENSOR["baro"]
             dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
             return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)
         return baro
@@ -293,4 +396,8 @@ class FaultSet:
             deg = d / 111_320.0  # m -> degrees, roughly: garbage needs no geodesy
             return replace(gps, lat_deg=gps.lat_deg + deg[0], lon_deg=gps.lon_deg + deg[1],
                            alt_m=gps.alt_m + d[2], vel_W=self._rng.uniform(-r, r, 3) * 0.1)
+        if kind == "wrong":
+            d = np.array(WRONG_SENSOR["gps"]) / 111_320.0
+            return replace(gps, lat_deg=gps.lat_deg + d[0], lon_deg=gps.lon_deg + d[1],
+                           alt_m=gps.alt_m + WRONG_SENSOR["gps"][2])
         return gps

@@ -209,7 +209,8 @@ class Plant:
         self._next_wind = None
         target = command_targets(cmd, self.dynamics.actuator_params, self._act)
         if self.faults:
-            self.faults.actuator_targets(self._time_us, target, self._act)
+            self.faults.actuator_targets(self._time_us, target, self._act, self.dynamics.actuator_params,
+                                         self.step_us / US_PER_S)
         self._sf, self._acc = self.dynamics.advance(self._x, self._act, target, self._wind_force_B,
                                                     self.n_substeps)
         self._time_us += self.step_us

@@ -20,11 +20,15 @@ ACTUATOR_UNITS = ("motor", "servo", "blade")
 SENSOR_UNITS = ("gyro", "accel", "mag", "baro", "vio", "gps")
 #: FAILURE_TYPE names in the enum's order (0 ok ... 7 intermittent).
 TYPES = ("ok", "off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
-_SENSOR_TYPES = frozenset({"off", "stuck", "garbage", "intermittent"})
-#: The unit x type pairs that have a meaning here (any other is refused).
+_SENSOR_TYPES = frozenset({"off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent"})
+#: the IMU's sample is the lockstep's tick (its stamp is the frame's time), so a late IMU is a
+#: late frame, the link's latency, not a sensor failure: ``delayed`` has no meaning for it
+_IMU_TYPES = _SENSOR_TYPES - {"delayed"}
+_ACTUATOR_TYPES = frozenset({"stuck", "wrong", "slow", "delayed"})
+#: The unit x type pairs that have a meaning here (any other is refused; design.md §3.9).
 SUPPORTED: dict[str, frozenset[str]] = {
-    "motor": frozenset({"off", "stuck"}), "servo": frozenset({"stuck"}), "blade": frozenset({"stuck"}),
-    **{u: _SENSOR_TYPES for u in SENSOR_UNITS},
+    "motor": _ACTUATOR_TYPES | {"off"}, "servo": _ACTUATOR_TYPES, "blade": _ACTUATOR_TYPES,
+    **{u: _IMU_TYPES if u in ("gyro", "accel") else _SENSOR_TYPES for u in SENSOR_UNITS},
 }
 #: FAILURE_UNIT value -> unit name (the units this vehicle has).
 MAV_UNITS = {0: "gyro", 1: "accel", 2: "mag", 3: "baro", 4: "gps", 6: "vio", 101: "motor", 102: "servo"}

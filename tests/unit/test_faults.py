@@ -27,7 +27,7 @@ def test_a_spec_names_unit_instance_type_and_time():
     ("servo:2=stuck@3", "out of range"),
     ("motor:x=off@3", "not an integer"),
     ("motor:1=melted@3", "unknown type"),
-    ("mag=slow@3", "no meaning"),
+    ("gyro=delayed@3", "no meaning"),
     ("servo:1=off@3", "no meaning"),
     ("motor:1=stuck@-1", "not negative"),
     ("motor:1=stuck@nan", "finite"),
@@ -56,7 +56,7 @@ def test_every_supported_pair_parses():
 
 @pytest.mark.parametrize("argv", [
     ["fly", "paper", "--in-process", "--no-plots", "--fault", "motor:9=off@1"],
-    ["fly", "paper", "--no-plots", "--fault", "mag=slow@1"],
+    ["fly", "paper", "--no-plots", "--fault", "accel=delayed@1"],
     ["sim", "--fault", "gyro=off@-2"],
 ])
 def test_navig8_refuses_a_bad_fault_with_exit_2_and_one_line(argv, capsys):
@@ -164,3 +164,77 @@ def test_started_lists_the_failures_in_the_order_they_began():
     fs._active(1_150_000)
     fs._active(1_250_000)
     assert [s.unit for s in fs.started] == ["vio", "mag"]
+
+
+def test_a_slow_motor_responds_with_ten_times_its_time_constant():
+    from sitl.faults import SLOW_FACTOR
+
+    plant, trim = _hover_plant(["motor:1=slow@0", "motor:3=slow@0"])
+    ref, _ = _hover_plant()
+    hi = ActuatorCommand(0, 0.9, trim.tail, trim.w3, trim.a1, trim.a3, True)
+    w0, c = plant.actuator_state.omega1, 0.9 * plant.airframe.omega_main_max
+    tau = plant.airframe.motor_tau
+    _fly(plant, lambda k: hi, 30)
+    want = c + (w0 - c) * math.exp(-30 * plant.dt_s / (SLOW_FACTOR * tau))
+    assert plant.actuator_state.omega1 == pytest.approx(want, rel=1e-9)
+    assert plant.actuator_state.omega3 == pytest.approx(ref.actuator_state.omega3, rel=1e-9)  # held at trim
+    assert plant.frame().actuators.state.omega1 == pytest.approx(plant.actuator_state.omega1, abs=0.2)
+
+
+def test_a_wrong_actuator_settles_off_its_command():
+    from sitl.faults import WRONG_OFFSET, WRONG_SPEED
+
+    plant, trim = _hover_plant(["motor:2=wrong@0", "servo:1=wrong@0", "blade:3=wrong@0"])
+    _fly(plant, lambda k: trim, 100)
+    ref, _ = _hover_plant()
+    _fly(ref, lambda k: trim, 100)
+    s, r = plant.actuator_state, ref.actuator_state
+    assert s.omega2 == pytest.approx(WRONG_SPEED * trim.tail * plant.airframe.omega_tail_max, rel=1e-6)
+    assert s.alpha1 == pytest.approx(r.alpha1 + WRONG_OFFSET["servo"], abs=1e-6)
+    assert s.dbeta3 == pytest.approx(r.dbeta3 + WRONG_OFFSET["blade"], abs=1e-6)
+
+
+def test_a_delayed_actuator_applies_its_command_a_tenth_of_a_second_late():
+    plant, trim = _hover_plant(["servo:3=delayed@0"])
+    ref, _ = _hover_plant()
+    tilt = ActuatorCommand(0, trim.w1, trim.tail, trim.w3, trim.a1, 0.3, True)
+    late = [plant.step(tilt).actuators.state.alpha3 for _ in range(40)]
+    early = [ref.step(tilt).actuators.state.alpha3 for _ in range(30)]
+    assert late[:10] == pytest.approx([late[0]] * 10, abs=1e-12)            # nothing new arrives yet
+    assert late[10:] == pytest.approx(early[:30], abs=1e-12)                 # then the same, 10 steps late
+
+
+def test_sensor_failures_wrong_slow_delayed():
+    from sitl.faults import DELAY_S, SLOW_DIVISOR, WRONG_SENSOR
+
+    specs = ["mag=wrong@0.1", "baro=wrong@0.1", "vio=delayed@0.1", "gyro=slow@0.1", "accel=wrong@0.1"]
+    plant, trim = _hover_plant(specs)
+    ref, _ = _hover_plant()
+    frames, refs = _fly(plant, lambda k: trim, 80), _fly(ref, lambda k: trim, 80)
+    after = list(zip(frames[10:], refs[10:]))
+    for f, r in after:
+        if f.mag is not None:
+            m, n = f.mag.field_B, r.mag.field_B
+            assert np.linalg.norm(m) == pytest.approx(np.linalg.norm(n), rel=1e-12) and m[2] == n[2]
+            ang = math.atan2(m[1], m[0]) - math.atan2(n[1], n[0])
+            assert ang == pytest.approx(WRONG_SENSOR["mag"], abs=1e-9)
+        if f.baro is not None:
+            assert f.baro.alt_m - r.baro.alt_m == pytest.approx(WRONG_SENSOR["baro"], abs=1e-9)
+        assert np.allclose(f.imu.accel_B - r.imu.accel_B, WRONG_SENSOR["accel"], atol=1e-9)
+    # the fix: each sample delivered DELAY_S late with its measurement time and its value
+    steps = round(DELAY_S / plant.dt_s)
+    got = {f.fix.time_us: (k, f.fix.pos_W) for k, f in enumerate(frames) if f.fix is not None}
+    want = {r.fix.time_us: (k, r.fix.pos_W) for k, r in enumerate(refs) if r.fix is not None}
+    late = [t for t in got if t >= frames[10].time_us - 20_000]
+    assert len(late) > 10
+    for t in late:
+        assert got[t][0] == want[t][0] + steps and np.array_equal(got[t][1], want[t][1])
+    # the gyro: one sample in SLOW_DIVISOR, NaN between (dropped)
+    ok = [np.isfinite(f.imu.gyro_B).all() for f in frames[9:]]   # frames[9]: t = 0.1 s
+    assert sum(ok) == pytest.approx(len(ok) / SLOW_DIVISOR, abs=1)
+    assert all(ok[k] == (k % SLOW_DIVISOR == 0) for k in range(len(ok)))
+
+
+def test_the_new_types_draw_no_random_numbers():
+    fs = FaultSet(parse_faults(["motor:1=slow@1", "mag=wrong@1", "vio=delayed@1", "baro=slow@1"]), 1)
+    assert fs._rng is None

@@ -161,7 +161,7 @@ class FlightCore:
         self._flying = False
         self._imu: ImuSample | None = None   # the IMU sample the estimator used this step
         self.new_faults: list[DetectedFault] = []
-        self.actuator_faults = ActuatorFaultDetector(airframe)
+        self.actuator_faults = ActuatorFaultDetector(airframe, dt=self.dt_s)
         self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
         self._dbeta_scale = (airframe.blade_main.dbeta_scale, airframe.blade_tail.dbeta_scale)
 
@@ -214,7 +214,7 @@ class FlightCore:
         self.fault_log.clear()
         self.imu_check.reset()
         self.new_faults = []
-        self.actuator_faults = ActuatorFaultDetector(self.airframe)
+        self.actuator_faults = ActuatorFaultDetector(self.airframe, dt=self.dt_s)
         self._cmd_phys = None
         self.controller.failed_actuators.clear()
         al = self.controller.allocator
@@ -377,6 +377,8 @@ class FlightCore:
             c = ctrl.cmd
             w1, tl, w3, a1, a3 = float(c[0]), float(c[1]), float(c[2]), float(c[3]), float(c[4])
             b1, b2, b3 = float(c[5]), float(c[6]), float(c[7])
+            if self.actuator_faults.correction:
+                w1, tl, w3, a1, a3, b1, b2, b3 = self._corrected((w1, tl, w3, a1, a3, b1, b2, b3))
             good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3 + b1 + b2 + b3)
         except Exception as exc:  # noqa: BLE001 - the controller boundary: nothing escapes a step
             self.control_faults += 1
@@ -394,6 +396,22 @@ class FlightCore:
             h = self._last_good if self._last_good is not None else self._hold(t)
             cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True, h.b1, h.b2, h.b3)
         return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
+
+    def _corrected(self, cmd: tuple) -> list[float]:
+        """The normalised command with each wrong actuator's fitted error taken out (design.md
+        §5.4): a rotor that settles at k times its command is commanded 1/k times the speed
+        wanted, a tilt or a pitch that settles b off is commanded b less (clipped to the range)."""
+        out = list(cmd)
+        a = self.airframe
+        sm, st = self._dbeta_scale
+        scale = (a.omega_main_max, a.omega_tail_max, a.omega_main_max, a.tilt_max, a.tilt_max, sm, st, sm)
+        for i, v in self.actuator_faults.correction.items():
+            if self.actuator_faults.failed.get(i) != "wrong":
+                continue
+            x = out[i] / v if i < 3 else out[i] - v / scale[i]
+            lo = 0.0 if i in (0, 2) else -1.0
+            out[i] = lo if x < lo else 1.0 if x > 1.0 else x
+        return out
 
     def _measured_actuators(self, frame: SensorFrame) -> ActuatorState | None:
         """The frame's actuator measurement if it is at most NI_ACT_FB_TMO old and within the

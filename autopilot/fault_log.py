@@ -32,7 +32,7 @@ ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as 
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
-_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,10 +96,12 @@ class FaultLog:
             return None
         self._units.add(key)
         name = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}[unit]
-        what = "stuck" if kind == "stuck" else "no response"
-        how = "flying on its pitch" if (unit, kind) == ("motor", "stuck") else (
+        what = {"stuck": "stuck", "wrong": "wrong output", "slow": "slow response"}.get(kind, "no response")
+        how = "flying on its pitch" if unit == "motor" and kind != "off" else (
             "flying on its speed" if unit == "blade" else "flying around it")
-        action = ACTUATOR_ACTIONS.get((unit, kind), "allocated around: held at its measured state")
+        action = ACTUATOR_ACTIONS.get((unit, kind), ACTUATOR_ACTIONS.get((unit, "stuck"), ""))
+        if kind == "wrong":
+            action += "; its fitted error taken out of its command"
         f = DetectedFault(unit, instance, kind, int(t_us), action,
                           f"{name} {instance} failure: {what}, {how}")
         self.faults.append(f)

@@ -12,6 +12,17 @@ command c held over the step (sent at k − 1) and the measurement m at k:
 * **off** (a rotor): for ``n_away`` steps in a row it is ``thr_i`` or more from the command and
   moves *away* from it by more than ``eps_i`` (spinning down while commanded up).
 
+* **wrong** or **slow** (the modelled response): from the measured step the target the
+  actuator really went toward, T = m_prev + (m − m_prev) / g with g = 1 − e^(−dt/τ) the model's
+  one-step gain (steps where a servo is at its rate limit are skipped). A healthy actuator has
+  T = c within noise; for ``n_model`` steps in a row |T − c| ≥ 5 thr_i fails it, classified by
+  the better of two fits over those steps: ``wrong`` T = k c (a rotor; k the gain it really has)
+  or T = c + b (a tilt or pitch; b its offset), ``slow`` T = m_prev + ρ (c − m_prev) with
+  ρ < ``rho_slow`` (its time constant more than about 5.6 times the model's; ρ is 0.28 at four
+  times, which is no failure). The fit's k or b is kept (:attr:`ActuatorFaultDetector.correction`)
+  so the flight core can command the wrong actuator to where it is wanted. A rotor the off test
+  finds still heading for more than half its command (T > c / 2) is ``wrong``, not off.
+
 Thresholds: ``thr`` 0.1 % of a rotor's range (7 rad/s main, 30 rad/s tail), 0.5 % of a tilt's
 or a pitch's (0.008 rad tilt); ``eps`` 0.3 rad/s for the rotors (the telemetry's 1 rpm is
 0.1 rad/s) and 1e-4 rad for the tilts and pitches; windows of 5 steps (stuck and off).
@@ -34,18 +45,19 @@ ACTUATOR_UNITS = (("motor", 1), ("motor", 2), ("motor", 3), ("servo", 1), ("serv
 
 
 class ActuatorFaultDetector:
-    """Stuck and dead actuators, from the commands and the telemetry (module docstring).
+    """Stuck, dead, wrong and slow actuators, from the commands and the telemetry (module docstring).
 
     Parameters
     ----------
     airframe : limits (the thresholds are fractions of the ranges).
-    n_stuck, n_away : consecutive steps of the stuck and off tests.
+    n_stuck, n_away, n_model : consecutive steps of the stuck, off and model tests.
     frac, frac_servo : the far-from-command threshold as a fraction of each rotor's speed range and
         of each tilt's and pitch's range [-].
+    dt : the step [s]; rho_slow : the slow bound of the response ratio ρ [-].
     """
 
     def __init__(self, airframe: Airframe, n_stuck: int = 5, n_away: int = 5, frac: float = 0.001,
-                 frac_servo: float = 0.005):
+                 frac_servo: float = 0.005, dt: float = 0.01, n_model: int = 10, rho_slow: float = 0.2):
         wm, wt, tm = airframe.omega_main_max, airframe.omega_tail_max, airframe.tilt_max
         bm = airframe.pitch_max_main - airframe.pitch_min_main
         bt = airframe.pitch_max_tail - airframe.pitch_min_tail
@@ -54,7 +66,14 @@ class ActuatorFaultDetector:
         self.eps = (0.3, 0.3, 0.3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4)
         self.n = len(self.thr)
         self.n_stuck, self.n_away = int(n_stuck), int(n_away)
-        self.failed: dict[int, str] = {}        # index -> "stuck" | "off"
+        self.n_model, self.rho_slow = int(n_model), float(rho_slow)
+        taus = (airframe.motor_tau,) * 3 + (airframe.servo_tau,) * 2 + (airframe.pitch_tau,) * 3
+        self.gain = tuple(1.0 - math.exp(-dt / t) for t in taus)
+        rates = (math.inf,) * 3 + (airframe.servo_rate_max,) * 2 + (airframe.pitch_rate_max,) * 3
+        self.move_max = tuple(0.95 * r * dt for r in rates)   # a larger step is rate limited
+        self.failed: dict[int, str] = {}        # index -> "stuck" | "off" | "wrong" | "slow"
+        #: a wrong actuator's fitted gain k (a rotor) or offset b (a tilt, a pitch)
+        self.correction: dict[int, float] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -62,6 +81,7 @@ class ActuatorFaultDetector:
         self._prev: list[float] | None = None
         self._stuck = [0] * 8
         self._away = [0] * 8
+        self._model: list[list[tuple[float, float, float]]] = [[] for _ in range(8)]
 
     def update(self, cmd_prev, meas) -> list[tuple[int, str]]:
         """One step: ``cmd_prev`` (5,) or (8,) the physical command held over the step [rad/s,
@@ -86,10 +106,45 @@ class ActuatorFaultDetector:
             self._stuck[i] = self._stuck[i] + 1 if far and abs(move) < self.eps[i] else 0
             away = far and abs(move) > self.eps[i] and (move > 0.0) != (err > 0.0)
             self._away[i] = self._away[i] + 1 if away and i < 3 else 0
+            target = prev[i] + move / self.gain[i]     # where it is really heading
+            win = self._model[i]
+            if abs(move) < self.move_max[i]:
+                if abs(target - c[i]) >= 5.0 * self.thr[i]:
+                    win.append((target, c[i], prev[i]))
+                else:
+                    win.clear()
+            kind = None
             if self._stuck[i] >= self.n_stuck:
-                self.failed[i] = "stuck"
-                new.append((i, "stuck"))
+                kind = "stuck"
             elif self._away[i] >= self.n_away:
-                self.failed[i] = "off"
-                new.append((i, "off"))
+                kind = "wrong" if abs(target) > 0.5 * abs(c[i]) and target * c[i] > 0.0 else "off"
+                if kind == "wrong":
+                    self.correction[i] = target / c[i]
+            elif len(win) >= self.n_model:
+                kind = self._classify(i, win)
+                win.clear()
+            if kind is not None:
+                self.failed[i] = kind
+                new.append((i, kind))
         return new
+
+    def _classify(self, i: int, win) -> str | None:
+        """wrong, slow or None (neither fits: no failure) from the model test's window."""
+        if i < 3:    # a rotor: T = k c
+            scc = sum(cc * cc for _, cc, _ in win)
+            k = sum(t * cc for t, cc, _ in win) / scc if scc > 0.0 else 1.0
+            r_wrong = sum((t - k * cc) ** 2 for t, cc, _ in win)
+            fit = k
+        else:        # a tilt or a pitch: T = c + b
+            b = sum(t - cc for t, cc, _ in win) / len(win)
+            r_wrong = sum((t - cc - b) ** 2 for t, cc, _ in win)
+            fit = b
+        sdd = sum((cc - p) ** 2 for _, cc, p in win)
+        rho = sum((t - p) * (cc - p) for t, cc, p in win) / sdd if sdd > 0.0 else 1.0
+        r_slow = sum((t - p - rho * (cc - p)) ** 2 for t, cc, p in win)
+        if r_slow < r_wrong:
+            return "slow" if rho < self.rho_slow else None
+        if i < 3 and not 0.2 < fit < 5.0:
+            return None
+        self.correction[i] = fit
+        return "wrong"

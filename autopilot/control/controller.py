@@ -390,7 +390,7 @@ class CascadeController:
         pitches = (m.dbeta1, m.dbeta2, m.dbeta3)
         blades = (self.af.blade_main, self.af.blade_tail, self.af.blade_main)
         for i, kind in self.failed_actuators.items():
-            if i <= 2 and kind == "stuck":
+            if i <= 2 and kind != "off":   # stuck, wrong, slow: flown on its pitch
                 al.stuck_speed[i] = speeds[i]
             elif i >= 5:
                 al.stuck_pitch[i - 5] = pitches[i - 5]

@@ -8,7 +8,10 @@ itself, per part (gyro, accelerometer), with persistence, as PX4's sensor voting
   sensor's noise never repeats a sample exactly; on the ground a noiseless simulation may);
 * **garbage**: a sample-to-sample step beyond ``gyro_jump`` [rad/s] or ``accel_jump`` [m/s²]
   on any axis (at 100 Hz, 300 rad/s² and 3000 m/s³: far beyond what the airframe can do),
-  ``n_jump`` times within a leaky count (+1 per jump, −``leak`` per plausible sample).
+  ``n_jump`` times within a leaky count (+1 per jump, −``leak`` per plausible sample);
+* **slow**: samples missing (non-finite: dropped) while flying, ``n_lost`` within a leaky count
+  (+1 per lost sample, −``leak_lost`` per good one): a part that delivers one sample in five
+  trips it after 13 samples; one lost sample in ten never does.
 
 Once a part fails it stays failed (``failed``: part -> (cause, time_us)); the flight core then
 feeds the estimator that part as lost (non-finite), so a wrong estimate is never flown on: the
@@ -27,10 +30,11 @@ class ImuPlausibility:
     """Stuck and garbage tests of the gyro and the accelerometer (module docstring)."""
 
     def __init__(self, n_stuck: int = 20, gyro_jump: float = 3.0, accel_jump: float = 30.0,
-                 n_jump: float = 3.0, leak: float = 0.2):
+                 n_jump: float = 3.0, leak: float = 0.2, n_lost: float = 10.0, leak_lost: float = 0.25):
         if n_stuck < 2 or gyro_jump <= 0.0 or accel_jump <= 0.0 or n_jump <= 0.0 or leak < 0.0:
             raise ValueError("ImuPlausibility: n_stuck >= 2 and positive jump bounds and counts required")
         self.n_stuck, self.n_jump, self.leak = int(n_stuck), float(n_jump), float(leak)
+        self.n_lost, self.leak_lost = float(n_lost), float(leak_lost)
         self._jump = {"gyro": float(gyro_jump), "accel": float(accel_jump)}
         self.failed: dict[str, tuple[str, int]] = {}
         self.reset()
@@ -40,6 +44,7 @@ class ImuPlausibility:
         self._last: dict[str, tuple[float, float, float] | None] = {"gyro": None, "accel": None}
         self._same = {"gyro": 0, "accel": 0}
         self._jumps = {"gyro": 0.0, "accel": 0.0}
+        self._lost = {"gyro": 0.0, "accel": 0.0}
         self._t_us: int | None = None
 
     def update(self, t_us: int, gyro, accel, flying: bool) -> None:
@@ -53,10 +58,16 @@ class ImuPlausibility:
             if part in self.failed:
                 continue
             x, y, z = float(v[0]), float(v[1]), float(v[2])
-            if not math.isfinite(x + y + z):      # a lost sample: the estimator's starvation test
+            if not math.isfinite(x + y + z):      # a lost sample (a gone part: the estimator's starvation)
                 self._last[part] = None
                 self._same[part] = 0
+                if flying:
+                    self._lost[part] += 1.0
+                    if self._lost[part] >= self.n_lost:
+                        self.failed[part] = ("slow", int(t_us))
                 continue
+            if self._lost[part] > 0.0:
+                self._lost[part] = max(0.0, self._lost[part] - self.leak_lost)
             last = self._last[part]
             self._last[part] = (x, y, z)
             if last is None:

@@ -91,3 +91,24 @@ def test_a_stuck_tilt_keeps_its_tilt_and_its_rotor_speed_still_allocated(rotor, 
         assert np.allclose(res.achieved[[0, 1, 2, 4]], v[[0, 1, 2, 4]], rtol=1e-3, atol=1e-3)
         om.append(math.hypot(uc, us))
     assert om[1] > om[0] * 1.05   # its speed answers the larger Z demand
+
+
+def test_a_wrong_rotor_a_wrong_tilt_and_a_slow_rotor_are_found_by_their_modelled_response():
+    """Design §5.4: the target each really heads for, T = m_prev + Δm / g, against the command:
+    a rotor settling at 0.9 of its command is wrong (gain 0.9 fitted), a tilt 0.05 rad off is
+    wrong (offset fitted), a rotor ten times slower than the model is slow."""
+    det = ActuatorFaultDetector(AF, dt=DT)
+    m = [4000.0, 900.0, 4000.0, 0.1, 0.1]
+    found = {}
+    for k, c in enumerate(_commands(300, seed=4)):
+        tgt = [0.9 * c[0], c[1], c[2], c[3] + 0.05, c[4]]
+        nxt = _first_order(m, tgt, AF.motor_tau)
+        nxt[2] = _first_order(m, c, 10 * AF.motor_tau)[2]
+        nxt[3:] = _first_order(m, tgt, AF.servo_tau)[3:]     # the tilts: the servo's time constant
+        m = nxt
+        for i, t in det.update(c, m):
+            found[i] = (k, t)
+    assert {i: t for i, (_, t) in found.items()} == {0: "wrong", 2: "slow", 3: "wrong"}
+    assert all(k < 60 for k, _ in found.values())
+    assert det.correction[0] == pytest.approx(0.9, abs=0.01)
+    assert det.correction[3] == pytest.approx(0.05, abs=0.002)

@@ -70,3 +70,21 @@ def test_an_aiding_sensor_repeating_its_sample_bit_for_bit_is_failed_as_stuck():
     for k in range(200, 206):
         iso.observe_value((0.2, 0.0, -0.4), k)
     assert iso.failed and iso.cause == "stuck" and iso.failed_us == 205
+
+
+def test_a_slow_gyro_one_sample_in_five_is_failed_as_slow_one_lost_in_ten_is_not():
+    rng = np.random.default_rng(3)
+    nan3 = np.full(3, np.nan)
+    chk, ok = ImuPlausibility(), ImuPlausibility()
+    for k in range(2000):
+        g = 0.5 * np.sin(0.01 * k) + rng.normal(0, 0.003, 3)
+        a = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.03, 3)
+        chk.update(k * 10_000, g if k % 5 == 0 else nan3, a, True)
+        ok.update(k * 10_000, g if k % 10 else nan3, a, True)
+    assert chk.failed == {"gyro": ("slow", chk.failed["gyro"][1])}
+    assert chk.failed["gyro"][1] <= 13 * 10_000         # within 13 samples
+    assert ok.failed == {}
+    grounded = ImuPlausibility()
+    for k in range(100):
+        grounded.update(k * 10_000, nan3, (0.0, 0.0, 9.81), False)
+    assert grounded.failed == {}

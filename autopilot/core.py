@@ -182,11 +182,19 @@ class FlightCore:
 
     @property
     def actuator_ok(self) -> bool:
-        """No failed actuator the path cannot be flown without (design.md §5.4): a stuck tilt
-        (its x force now comes from the pitch attitude, the path's θ given up); the commander's
-        actuator failsafe (COM_ACT_FAIL_ACT, default land) acts on it. A dead rotor is beyond the
-        airframe: the controller failsafe, as before."""
-        return not any(i in (3, 4) for i in self.controller.failed_actuators)
+        """No failed actuator the path cannot be flown without (design.md §5.4): a failed tilt
+        (its x force now comes from the pitch attitude, the path's θ given up) or a dead rotor;
+        the commander's actuator failsafe (COM_ACT_FAIL_ACT, default land) acts on it, or
+        terminates for a dead rotor (:attr:`actuator_terminal`)."""
+        return not any(i in (3, 4) or k == "off" for i, k in self.controller.failed_actuators.items())
+
+    @property
+    def actuator_terminal(self) -> bool:
+        """A rotor is dead (design.md §5.4): beyond the airframe (without a main rotor the landing
+        on what remains tips over; without the tail it drifts 200 m away on the way down); with
+        COM_ACT_TERM = 1 (default) the actuator failsafe terminates instead."""
+        f = self.controller.failed_actuators
+        return f.get(0) == "off" or f.get(1) == "off" or f.get(2) == "off"
 
     @property
     def controller_ok(self) -> bool:

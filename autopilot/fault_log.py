@@ -100,6 +100,8 @@ class FaultLog:
         how = "flying on its pitch" if unit == "motor" and kind != "off" else (
             "flying on its speed" if unit == "blade" else "flying around it")
         action = ACTUATOR_ACTIONS.get((unit, kind), ACTUATOR_ACTIONS.get((unit, "stuck"), ""))
+        if (unit, kind) == ("motor", "off"):   # a dead rotor is beyond the airframe (design.md §5.4)
+            action, how = "beyond the airframe: flight termination (COM_ACT_TERM)", "terminating"
         if kind == "wrong":
             action += "; its fitted error taken out of its command"
         f = DetectedFault(unit, instance, kind, int(t_us), action,

@@ -189,7 +189,7 @@ class Lockstep:
         if core.controller_ok != self._ctl_was_ok:
             self._report_control()
         vout = self.vehicle.step(now, nav, est_ok, True, core.controller_ok, core.estimate_usable,
-                                 core.actuator_ok)
+                                 core.actuator_ok, core.actuator_terminal)
         out = self.core.control(frame, nav, vout.ref, vout.armed)
         self.sim.send_actuators(out.cmd)
         for fault in self.core.new_faults:  # each detected failure once (design.md §5.3, §5.4)

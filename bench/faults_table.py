@@ -3,11 +3,12 @@
 ``python bench/faults_table.py [--jobs 2] [--out docs/faults.md]`` flies, in process, the 150 s
 paper path in paper wind with EKF feedback and seed 1: the nominal flight, one flight per
 supported unit x type pair (:data:`autopilot.model.failures.SUPPORTED`, every instance) with
-the failure at t = 60 s, and one per sensor with its noise ten times the model
+the failure at t = 60 s, a dead rotor's best-effort landing beside its termination
+(:data:`COMPARE`, design.md §5.4), and one per sensor with its noise ten times the model
 (``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
-outcome, the touchdown speed (if the vehicle reached the ground) and the RMSE per axis as a
-ratio to the nominal flight's (over the samples flown: a flight that ended early is scored up
-to its end). Writes the table between the markers of ``--out``.
+outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
+path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a
+flight that ended early is scored up to its end). Writes the table between the markers of ``--out``.
 """
 
 from __future__ import annotations
@@ -27,32 +28,45 @@ BEGIN, END = "<!-- faults-table:begin -->", "<!-- faults-table:end -->"
 AXES = ("x", "y", "z", "theta", "psi")
 
 
-def _rows() -> list[tuple[str, tuple, tuple]]:
-    rows = [("nominal", (), ())]
+#: the alternative to the default action, for the choice of design.md §5.4: a dead rotor's best-effort
+#: landing on what remains (COM_ACT_TERM 0: COM_ACT_FAIL_ACT, land) against the termination
+COMPARE = (("motor:1=off", {"COM_ACT_TERM": 0}), ("motor:2=off", {"COM_ACT_TERM": 0}))
+
+
+def _rows() -> list[tuple]:
+    rows = [("nominal", (), (), {})]
     for unit, types in SUPPORTED.items():
         for t in sorted(types):
             for inst in UNITS[unit]:
                 label = f"{unit}:{inst}={t}" if len(UNITS[unit]) > 1 else f"{unit}={t}"
-                rows.append((label, (f"{label}@{T_FAULT:g}",), ()))
+                rows.append((label, (f"{label}@{T_FAULT:g}",), (), {}))
+    for label, params in COMPARE:
+        name = label + ", " + ", ".join(f"{k}={v}" for k, v in params.items())
+        rows.append((name, (f"{label}@{T_FAULT:g}",), (), params))
     for key, v in NOISE.items():
-        rows.append((f"{key} x10", (), (f"sensors.{key}={v}",)))
+        rows.append((f"{key} x10", (), (f"sensors.{key}={v}",), {}))
     return rows
 
 
 def fly(row) -> dict:
+    import numpy as np
+
     from gcs_scripts.analysis import scoring
     from gcs_scripts.analysis.flight_record import from_inprocess
     from gcs_scripts.flight.inprocess import fly_in_process
     from gcs_scripts.flight.session import _score
 
-    label, faults, sim = row
-    r = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, faults=faults, sim_overrides=sim)
+    label, faults, sim, params = row
+    r = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, faults=faults, sim_overrides=sim,
+                       param_overrides=params)
     score = _score(from_inprocess(r))
     f = r.faults[0] if r.faults else None
     return {"label": label, "outcome": r.outcome, "rmse": {k: float(score.rmse[k]) for k in scoring.AXES},
             "end_s": float(r.t[-1]) if len(r.t) else 0.0,
             "detected": None if f is None or f["detected_t_s"] is None else f["detected_t_s"] - T_FAULT,
             "action": "" if f is None else f["action"], "touchdown": r.touchdown,
+            "from_path_m": None if r.touchdown is None else float(np.hypot(
+                *(np.asarray(r.touchdown["position"][:2]) - r.pos_d[-1][:2]))),
             "false_alarms": sum(1 for x in r.faults if x["t_s"] is None)}
 
 
@@ -65,12 +79,15 @@ def table(results: list[dict]) -> str:
         if r["false_alarms"]:
             det += f" ({r['false_alarms']} false alarm{'s' if r['false_alarms'] > 1 else ''})"
         outcome = r["outcome"] if r["outcome"] == "ok" else f"{r['outcome']} at {r['end_s']:.1f} s"
-        td = "—" if r["touchdown"] is None else f"{-r['touchdown']['vz_mps']:.2f} m/s"
+        t = r["touchdown"]
+        td = "—" if t is None else f"{-t['vz_mps']:.2f} m/s, {t['tilt_deg']:.0f}°, {r['from_path_m']:.1f} m"
         ratios = " | ".join(f"{r['rmse'][k] / nom[k]:.2f}" for k in AXES)
         lines.append(f"| `{r['label']}` | {det} | {r['action'] or '—'} | {outcome} | {td} | {ratios} |")
     n = results[0]["rmse"]
     lines.append("")
-    lines.append("RMSE as ratios to the nominal flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
+    lines.append("Touchdown: the vertical speed at the first contact, the tilt there, and the horizontal "
+                 "distance from the path's reference when the failsafe acted. RMSE as ratios to the nominal "
+                 "flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
                  + "; m and rad), over the samples flown.")
     return "\n".join(lines)
 

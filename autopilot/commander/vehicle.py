@@ -167,12 +167,14 @@ class Vehicle(Commands):
     # --- the step ----------------------------------------------------------------------------
     def step(self, now_us: int, nav: NavState | None, estimator_ok: bool, sim_link_ok: bool,
              controller_ok: bool = True, estimate_usable: bool = True,
-             actuator_ok: bool = True) -> VehicleOutput:
+             actuator_ok: bool = True, actuator_terminal: bool = False) -> VehicleOutput:
         """Advance the state machine to ``now_us`` and produce this step's reference.
 
         ``controller_ok``: the flight core produced its command (last step); ``estimate_usable``:
         the estimate can still be flown on (:attr:`autopilot.core.FlightCore.estimate_usable`;
-        with COM_EKF_TERM an estimator failure then terminates, design.md §5.2).
+        with COM_EKF_TERM an estimator failure then terminates, design.md §5.2);
+        ``actuator_ok``: no failed actuator the path needs; ``actuator_terminal``: a rotor
+        is dead (with COM_ACT_TERM the actuator failsafe then terminates, design.md §5.4).
 
         A clock that goes back (the simulator restarted) re-initialises the vehicle: disarmed,
         offboard queue and timers cleared, mode kept."""
@@ -184,7 +186,7 @@ class Vehicle(Commands):
             self._nav = nav
         self._est_ok, self._sim_ok = bool(estimator_ok), bool(sim_link_ok)
         self._ctl_ok, self._est_usable = bool(controller_ok), bool(estimate_usable)
-        self._act_ok = bool(actuator_ok)
+        self._act_ok, self._act_term = bool(actuator_ok), bool(actuator_terminal)
         self._off.advance(now_us)
         self._update_landed(now_us)
         self._failsafes(now_us)
@@ -252,6 +254,11 @@ class Vehicle(Commands):
             # the estimator failsafe cannot land on an estimate that has no attitude (or with a
             # controller that makes no command): flight termination (design.md §5.2)
             self.event("Failsafe: estimate unusable - terminate", A.MAV_SEVERITY_EMERGENCY)
+            self.disarm(now_us, force=True, reason="flight termination")
+        elif (self.armed and self._act_term and self._fs.active["actuator_failure"]
+              and int(self.params["COM_ACT_TERM"]) == 1):
+            # a dead rotor: a landing on what remains tips over or drifts away (design.md §5.4)
+            self.event("Failsafe: rotor lost - terminate", A.MAV_SEVERITY_EMERGENCY)
             self.disarm(now_us, force=True, reason="flight termination")
 
     def _auto_disarm(self, now_us: int, ref: Reference | None) -> None:

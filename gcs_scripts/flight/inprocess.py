@@ -101,9 +101,13 @@ class _NoWind:
 
 def _failsafe_action(trig, core: FlightCore, params: ParamStore) -> str:
     """The action the commander takes for ``trig`` (autopilot.commander.vehicle): its parameter's,
-    or ``terminate`` for an estimator failure on an unusable estimate (COM_EKF_TERM, design.md §5.2)."""
+    or ``terminate`` for an estimator failure on an unusable estimate (COM_EKF_TERM, design.md §5.2)
+    and for an actuator failure with a dead rotor (COM_ACT_TERM, §5.4)."""
     if (trig.condition == "estimator_failure" and not core.estimate_usable
             and int(params["COM_EKF_TERM"]) == 1 and trig.action is not FailsafeAction.NONE):
+        return "terminate"
+    if (trig.condition == "actuator_failure" and core.actuator_terminal
+            and int(params["COM_ACT_TERM"]) == 1):
         return "terminate"
     return trig.action.name.lower()
 
@@ -274,7 +278,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 failsafe_act.append(_failsafe_action(trig, core, params))
                 if observer is not None:
                     observer.event(frame.time_us * 1e-6, f"Failsafe: {trig.condition} -> {failsafe_act[-1]}")
-                acting = acting or trig.action is not FailsafeAction.NONE
+                acting = acting or failsafe_act[-1] != "none"
             if acting:  # the commander would take over here (land, hold, disarm): the path ends
                 act_frame, act_psi = frame, ref.psi
                 break
@@ -288,8 +292,11 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     touchdown = None
     if diverged is not None and diverged[1] == "ground contact during the path":
         tr = frame.truth  # (the path's last sample in the air is not kept: this one's speed)
+        q = tr.q_WB
+        r22 = 1.0 - 2.0 * (float(q[1]) ** 2 + float(q[2]) ** 2)
         touchdown = {"t_s": diverged[0], "vz_mps": float(tr.vel_W[2]),
-                     "position": [float(v) for v in tr.pos_W]}
+                     "position": [float(v) for v in tr.pos_W],
+                     "tilt_deg": math.degrees(math.acos(max(-1.0, min(1.0, r22))))}
     elif acting and error is None:
         action = next(a for a, f in zip(failsafe_act, failsafes, strict=True) if a != "none")
         try:  # what the commander would fly, down to the ground (design.md §7.1)

@@ -233,6 +233,14 @@ params:
     type: int
     values: {0: none, 1: hold, 2: RTL, 3: land, 4: disarm}
     description: Action when the flight core finds a failed actuator the path cannot be flown without - a stuck tilt or a dead rotor (PX4's COM_ACT_FAIL_ACT; default land, the allocation flying around the failure).
+  COM_ACT_TERM:
+    default: 1
+    min: 0
+    max: 1
+    unit: "-"
+    type: int
+    values: {0: "always COM_ACT_FAIL_ACT", 1: "terminate (disarm) when a rotor is dead"}
+    description: On actuator failure, flight termination instead of COM_ACT_FAIL_ACT when a rotor is dead (beyond the airframe - without a main rotor the landing on what remains tips over, without the tail it drifts far from the path; design.md section 5.4 has the comparison).
   FD_FAIL_R:
     default: 35.0
     min: 0.0

@@ -47,6 +47,8 @@ class PerfectPlant:
         self.sim_ok = True
         self.controller_ok = True
         self.estimate_usable = True
+        self.actuator_ok = True
+        self.actuator_terminal = False
         self.outputs: list[VehicleOutput] = []
 
     def nav(self) -> NavState:
@@ -54,7 +56,7 @@ class PerfectPlant:
 
     def step(self) -> VehicleOutput:
         out = self.v.step(self.t, self.nav(), self.estimator_ok, self.sim_ok, self.controller_ok,
-                          self.estimate_usable)
+                          self.estimate_usable, self.actuator_ok, self.actuator_terminal)
         self.outputs.append(out)
         ref: Reference | None = out.ref
         if ref is not None:

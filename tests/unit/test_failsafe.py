@@ -289,3 +289,21 @@ def test_a_failed_actuator_the_path_needs_triggers_COM_ACT_FAIL_ACT_once():
     trig = fs.check(10_000, None, False, None, True, True, None, 1.0, True, False)
     assert [t.condition for t in trig] == ["actuator_failure"] and trig[0].action is FailsafeAction.LAND
     assert fs.check(20_000, None, False, None, True, True, None, 1.0, True, False) == []
+
+
+def test_a_dead_rotor_terminates_with_COM_ACT_TERM_and_lands_without():
+    """Design §5.4: a dead rotor is beyond the airframe; the actuator failsafe terminates
+    (COM_ACT_TERM = 1, default) instead of COM_ACT_FAIL_ACT's landing, and says so."""
+    v, plant = flying()
+    plant.actuator_ok, plant.actuator_terminal = False, True
+    out = plant.step()
+    assert not v.armed
+    assert any("rotor lost - terminate" in e.text for e in out.events)
+    v, plant = flying(COM_ACT_TERM=0)
+    plant.actuator_ok, plant.actuator_terminal = False, True
+    plant.run(0.5)
+    assert v.mode is FlightMode.LAND and v.armed
+    v, plant = flying()
+    plant.actuator_ok = False                                   # a stuck tilt: not terminal
+    plant.run(0.5)
+    assert v.mode is FlightMode.LAND and v.armed

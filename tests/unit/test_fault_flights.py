@@ -90,3 +90,29 @@ def test_a_stuck_magnetometer_is_isolated_within_0_3_s_and_the_flight_goes_on():
     assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
     (f,) = r.faults
     assert (f["unit"], f["type"]) == ("mag", "stuck") and 3.0 < f["detected_t_s"] <= 3.3
+
+
+def test_a_dead_main_rotor_is_found_from_its_esc_and_the_flight_terminated():
+    """Design §5.4: the rotor stops while commanded (the off test, 5 steps), it is reported and,
+    beyond the airframe, the actuator failsafe terminates (COM_ACT_TERM): the fall is recorded."""
+    r = _fly(duration_s=6.0, faults=["motor:1=off@3"])
+    assert r.outcome == "failsafe:actuator_failure"
+    assert r.outcome_detail["failsafes"][0]["action"] == "terminate"
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"]) == ("motor", 1, "off") and 3.0 < f["detected_t_s"] <= 3.1
+    assert "termination" in f["action"]
+    td = r.touchdown
+    assert td is not None and td["vz_mps"] < -5.0 and 0.0 <= td["tilt_deg"] <= 180.0
+
+
+def test_a_wrong_rotor_speed_is_found_and_flown_on_its_pitch_with_its_gain_taken_out():
+    """Design §5.4: a rotor settling at 0.9 of its command is wrong (its fitted gain), flown on its
+    blade pitch, its speed commanded 1/k of the wanted one, so it holds where it is."""
+    r = _fly(duration_s=8.0, faults=["motor:1=wrong@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["type"]) == ("motor", "wrong") and 3.0 < f["detected_t_s"] <= 3.3
+    assert "blade pitch" in f["action"] and "fitted error" in f["action"]
+    i = r.t > 4.0
+    w = r.actuators[i, 0]
+    assert w.max() - w.min() < 5.0           # held (it would fall by 10 % per time constant)

@@ -8,7 +8,8 @@ the failure at t = 60 s, a dead rotor's best-effort landing beside its terminati
 (``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
 outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
 path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a
-flight that ended early is scored up to its end). Writes the table between the markers of ``--out``.
+flight that ended early is scored up to its end). Writes the table between the markers of
+``--out``; ``--only LABEL ...`` re-flies those rows and replaces their lines in it.
 """
 
 from __future__ import annotations
@@ -96,14 +97,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "faults.md")
+    ap.add_argument("--only", nargs="+", metavar="LABEL",
+                    help="fly only these rows (and the nominal, for the ratios) and replace their lines "
+                         "in the table already in --out")
     args = ap.parse_args(argv)
     rows = _rows()
+    if args.only:
+        unknown = sorted(set(args.only) - {r[0] for r in rows})
+        if unknown:
+            print(f"faults_table: no row {', '.join(unknown)}", file=sys.stderr)
+            return 2
+        rows = [rows[0]] + [r for r in rows[1:] if r[0] in args.only]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(fly, rows))
     text = table(results)
     print(text)
     doc = args.out.read_text()
     a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+    if args.only:   # the old table with the re-flown rows' lines replaced
+        new = {ln.split("`")[1]: ln for ln in text.splitlines() if ln.startswith("| `")}
+        old = doc[a:b].strip("\n").splitlines()
+        text = "\n".join(new.get(ln.split("`")[1], ln) if ln.startswith("| `") else ln for ln in old)
     args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
     print(f"wrote {args.out}")
     return 0

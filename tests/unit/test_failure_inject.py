@@ -38,6 +38,15 @@ def test_an_enabled_inject_is_relayed_and_said_once():
     assert sent == [(MOTOR, STUCK, 2)] and said == ["Failure injected: motor 2 stuck"]
 
 
+@pytest.mark.parametrize("unit, ftype", [(MOTOR, 4), (MOTOR, 5), (MOTOR, 6), (SERVO, 4), (MAG, 4), (MAG, 5),
+                                         (6, 6), (0, 4), (1, 5)])
+def test_wrong_slow_and_delayed_are_accepted_where_they_mean_something(unit, ftype):
+    """FAILURE_TYPE_WRONG (4), SLOW (5), DELAYED (6): the same pairs as --fault (design.md §3.9)."""
+    svc, sent, _ = _svc()
+    assert check_inject(unit, ftype, 1) is not None
+    assert svc.handle(Req(unit, ftype, 1)) == M.MAV_RESULT_ACCEPTED and sent == [(unit, ftype, 1)]
+
+
 def test_no_plant_yet_is_temporarily_rejected():
     svc, _, _ = _svc(relay_ok=False)
     assert svc.handle(Req(MAG, OFF, 0)) == M.MAV_RESULT_TEMPORARILY_REJECTED
@@ -45,8 +54,9 @@ def test_no_plant_yet_is_temporarily_rejected():
 
 @pytest.mark.parametrize("p", [
     (math.nan, STUCK, 1), (MOTOR, math.inf, 1), (MOTOR, STUCK, -1), (MOTOR, STUCK, 1.5), (MOTOR, STUCK, 4),
-    (MOTOR, 0, 1), (MOTOR, 8, 1), (MOTOR, 4, 1), (SERVO, OFF, 1), (SERVO, STUCK, 2), (7, OFF, 0),
-    (100, OFF, 0), (-0.0 - 1, OFF, 0), (1e30, OFF, 0), (MAG, 5, 0), (MOTOR, STUCK, 2**31),
+    (MOTOR, 0, 1), (MOTOR, 8, 1), (MOTOR, GARBAGE, 1), (SERVO, OFF, 1), (SERVO, STUCK, 2), (7, OFF, 0),
+    (100, OFF, 0), (-0.0 - 1, OFF, 0), (1e30, OFF, 0), (0, 6, 0), (1, 6, 0), (SERVO, 7, 1),
+    (MOTOR, STUCK, 2**31),
 ])
 def test_hostile_fields_are_denied_and_nothing_is_relayed(p):
     svc, sent, _ = _svc()

@@ -352,7 +352,8 @@ def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]
     """The flight JSON's ``faults`` (design.md §3.9): every failure that started, with when and
     how the flight software found it (``detected_t_s`` None: never), and every detection that
     matches none (a false alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
-    autopilot met with a failsafe (a lost fix) has that failsafe's action."""
+    autopilot met with a failsafe (a lost fix, a dead rotor) has that failsafe's action; a lost
+    fix the estimator recovered from without one says so."""
     out, used = [], set()
     for spec in injected:
         rec = {**spec.as_dict(), "detected_t_s": None, "action": "none"}
@@ -361,8 +362,13 @@ def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]
                 used.add(i)
                 rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
                 rec["action"] = d.action
-                if spec.unit in ("vio", "gyro", "accel") and failsafes:
+                dead = d.unit == "motor" and d.type == "off"
+                if (spec.unit in ("vio", "gyro", "accel") or dead) and failsafes:
                     rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
+                    if dead:
+                        rec["action"] = "beyond the airframe: " + rec["action"]
+                elif spec.unit in ("vio", "gyro", "accel"):
+                    rec["action"] = "reported; the estimator recovered (no failsafe)"
                 break
         out.append(rec)
     for i, d in enumerate(detected):

@@ -100,7 +100,7 @@ def test_a_dead_main_rotor_is_found_from_its_esc_and_the_flight_terminated():
     assert r.outcome_detail["failsafes"][0]["action"] == "terminate"
     (f,) = r.faults
     assert (f["unit"], f["instance"], f["type"]) == ("motor", 1, "off") and 3.0 < f["detected_t_s"] <= 3.1
-    assert "termination" in f["action"]
+    assert f["action"] == "beyond the airframe: failsafe actuator_failure: terminate"
     td = r.touchdown
     assert td is not None and td["vz_mps"] < -5.0 and 0.0 <= td["tilt_deg"] <= 180.0
 

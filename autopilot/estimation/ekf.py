@@ -440,6 +440,7 @@ class Navig8EKF:
         P = self.kf.P
         self._xn[0:3] = pos_W
         for sl, var in ((slice(0, 3), r), (slice(3, 6), np.full(3, c.p0_vel ** 2)),
+                        (slice(9, 12), np.full(3, c.p0_gbias ** 2)),
                         (slice(12, 15), np.full(3, c.p0_abias ** 2))):
             P[sl, :] = 0.0
             P[:, sl] = 0.0

@@ -23,3 +23,19 @@ def test_a_failed_sensor_is_no_longer_healthy_until_cleared():
     assert not log.healthy("mag") and log.healthy("baro")
     log.clear()
     assert log.healthy("mag") and log.faults == []
+
+
+def test_actuator_failures_say_what_they_are_and_what_is_done():
+    log = FaultLog()
+    dead = log.add_actuator("motor", 1, "off", 10)
+    assert dead.text == "Motor 1 failure: no response, terminating"
+    assert dead.action == "beyond the airframe: flight termination (COM_ACT_TERM)"
+    wrong = log.add_actuator("motor", 2, "wrong", 20)
+    assert wrong.text == "Motor 2 failure: wrong output, flying on its pitch"
+    assert "blade pitch" in wrong.action and "fitted error" in wrong.action
+    slow = log.add_actuator("blade", 3, "slow", 30)
+    assert slow.text == "Blade pitch 3 failure: slow response, flying on its speed"
+    assert log.add_actuator("motor", 1, "stuck", 40) is None          # once per actuator
+    assert not log.healthy("motor") and log.healthy("servo")
+    log.update(50, (), False, "gyro", "slow")
+    assert log.faults[-1].text == "Gyro #0 fail: TIMEOUT!"

@@ -115,7 +115,7 @@ def test_a_fault_campaign_injects_one_listed_failure_per_run_at_a_sampled_time()
 
 @pytest.mark.parametrize("faults, why", [
     ("{specs: [motor:9=stuck], time: {uniform: [1, 2]}}", "out of range"),
-    ("{specs: [mag=slow], time: {uniform: [1, 2]}}", "no meaning"),
+    ("{specs: [gyro=delayed], time: {uniform: [1, 2]}}", "no meaning"),
     ("{specs: [mag=off]}", "faults needs"),
     ("{specs: [mag=off], time: {bogus: [1, 2]}}", "distribution"),
 ])

@@ -15,7 +15,9 @@ wind: {paper: 1.0}
 faults:
   specs: [motor:1=stuck, motor:2=stuck, motor:3=stuck, motor:2=off, servo:1=stuck, servo:3=stuck,
           blade:1=stuck, blade:2=stuck, gyro=off, accel=garbage, mag=off, mag=garbage, mag=stuck,
-          mag=intermittent, baro=off, baro=garbage, vio=off, vio=garbage, vio=intermittent]
+          mag=intermittent, baro=off, baro=garbage, vio=off, vio=garbage, vio=intermittent,
+          motor:1=wrong, motor:2=slow, motor:3=delayed, servo:1=wrong, blade:1=wrong, gyro=slow,
+          mag=wrong, baro=wrong, vio=delayed, vio=slow]
   time: {uniform: [10.0, 140.0]}
 nominal: {seeds: [1, 2, 3, 4, 5], wind: paper}
 within: 2.0

@@ -30,24 +30,35 @@ ACTIONS = {
 #: what the vehicle does about a failed actuator (design.md §5.4), by unit and kind
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
-                    ("motor", "off"): "allocated around: held at its measured state",
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
-_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
 _ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
+#: an actuator failure's words in its STATUSTEXT, by kind (any other: "no response")
+_ACT_WHAT = {"stuck": "stuck", "wrong": "wrong output", "slow": "slow response"}
 _SENSOR_RE = re.compile(r"^(\w+) #0 fail: (.+)!$")
-_ACTUATOR_RE = re.compile(r"^(Motor|Servo|Blade pitch) (\d+) failure: (stuck|no response), ")
+_ACTUATOR_RE = re.compile(r"^(Motor|Servo|Blade pitch) (\d+) failure: "
+                          r"(stuck|no response|wrong output|slow response), ")
 
 
 def actuator_action(unit: str, kind: str) -> str:
-    """What the vehicle does about a failed actuator (:data:`ACTUATOR_ACTIONS`, design.md §5.4)."""
-    return ACTUATOR_ACTIONS.get((unit, kind), "allocated around: held at its measured state")
+    """What the vehicle does about a failed actuator (:data:`ACTUATOR_ACTIONS`, design.md §5.4):
+    a dead rotor is beyond the airframe; a wrong one is flown as a stuck one, its fitted error
+    taken out of its command."""
+    if (unit, kind) == ("motor", "off"):
+        return "beyond the airframe: flight termination (COM_ACT_TERM)"
+    held = "allocated around: held at its measured state"
+    action = ACTUATOR_ACTIONS.get((unit, kind), ACTUATOR_ACTIONS.get((unit, "stuck"), held))
+    if kind == "wrong":
+        action += "; its fitted error taken out of its command"
+    return action
 
 
 def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
     """The ``(unit, instance, type, action)`` of a failure's STATUSTEXT as :class:`FaultLog`
-    words it (a ground station's view of the detection, design.md §7.1), else None."""
+    words it (a ground station's view of the detection, design.md §7.1), else None. A sensor's
+    TIMEOUT reads as ``off`` (a slow part says the same words)."""
     text = str(text).strip()
     m = _SENSOR_RE.match(text)
     if m is not None:
@@ -59,7 +70,7 @@ def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
     m = _ACTUATOR_RE.match(text)
     if m is not None:
         unit = next(u for u, n in _ACT_NAME.items() if n == m.group(1))
-        kind = "stuck" if m.group(3) == "stuck" else "off"
+        kind = next((k for k, w in _ACT_WHAT.items() if w == m.group(3)), "off")
         return unit, int(m.group(2)), kind, actuator_action(unit, kind)
     return None
 
@@ -125,9 +136,11 @@ class FaultLog:
             return None
         self._units.add(key)
         name = _ACT_NAME[unit]
-        what = "stuck" if kind == "stuck" else "no response"
-        how = "flying on its pitch" if (unit, kind) == ("motor", "stuck") else (
+        what = _ACT_WHAT.get(kind, "no response")
+        how = "flying on its pitch" if unit == "motor" and kind != "off" else (
             "flying on its speed" if unit == "blade" else "flying around it")
+        if (unit, kind) == ("motor", "off"):   # a dead rotor is beyond the airframe (design.md §5.4)
+            how = "terminating"
         action = actuator_action(unit, kind)
         f = DetectedFault(unit, instance, kind, int(t_us), action,
                           f"{name} {instance} failure: {what}, {how}")

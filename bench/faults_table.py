@@ -3,11 +3,13 @@
 ``python bench/faults_table.py [--jobs 2] [--out docs/faults.md]`` flies, in process, the 150 s
 paper path in paper wind with EKF feedback and seed 1: the nominal flight, one flight per
 supported unit x type pair (:data:`autopilot.model.failures.SUPPORTED`, every instance) with
-the failure at t = 60 s, and one per sensor with its noise ten times the model
+the failure at t = 60 s, a dead rotor's best-effort landing beside its termination
+(:data:`COMPARE`, design.md §5.4), and one per sensor with its noise ten times the model
 (``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
-outcome, the touchdown speed (if the vehicle reached the ground) and the RMSE per axis as a
-ratio to the nominal flight's (over the samples flown: a flight that ended early is scored up
-to its end). Writes the table between the markers of ``--out``.
+outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
+path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a
+flight that ended early is scored up to its end). Writes the table between the markers of
+``--out``; ``--only LABEL ...`` re-flies those rows and replaces their lines in it.
 """
 
 from __future__ import annotations
@@ -27,32 +29,45 @@ BEGIN, END = "<!-- faults-table:begin -->", "<!-- faults-table:end -->"
 AXES = ("x", "y", "z", "theta", "psi")
 
 
-def _rows() -> list[tuple[str, tuple, tuple]]:
-    rows = [("nominal", (), ())]
+#: the alternative to the default action, for the choice of design.md §5.4: a dead rotor's best-effort
+#: landing on what remains (COM_ACT_TERM 0: COM_ACT_FAIL_ACT, land) against the termination
+COMPARE = (("motor:1=off", {"COM_ACT_TERM": 0}), ("motor:2=off", {"COM_ACT_TERM": 0}))
+
+
+def _rows() -> list[tuple]:
+    rows = [("nominal", (), (), {})]
     for unit, types in SUPPORTED.items():
         for t in sorted(types):
             for inst in UNITS[unit]:
                 label = f"{unit}:{inst}={t}" if len(UNITS[unit]) > 1 else f"{unit}={t}"
-                rows.append((label, (f"{label}@{T_FAULT:g}",), ()))
+                rows.append((label, (f"{label}@{T_FAULT:g}",), (), {}))
+    for label, params in COMPARE:
+        name = label + ", " + ", ".join(f"{k}={v}" for k, v in params.items())
+        rows.append((name, (f"{label}@{T_FAULT:g}",), (), params))
     for key, v in NOISE.items():
-        rows.append((f"{key} x10", (), (f"sensors.{key}={v}",)))
+        rows.append((f"{key} x10", (), (f"sensors.{key}={v}",), {}))
     return rows
 
 
 def fly(row) -> dict:
+    import numpy as np
+
     from gcs_scripts.analysis import scoring
     from gcs_scripts.analysis.flight_record import from_inprocess
     from gcs_scripts.flight.inprocess import fly_in_process
     from gcs_scripts.flight.session import _score
 
-    label, faults, sim = row
-    r = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, faults=faults, sim_overrides=sim)
+    label, faults, sim, params = row
+    r = fly_in_process("paper", wind="paper", feedback="ekf", seed=1, faults=faults, sim_overrides=sim,
+                       param_overrides=params)
     score = _score(from_inprocess(r))
     f = r.faults[0] if r.faults else None
     return {"label": label, "outcome": r.outcome, "rmse": {k: float(score.rmse[k]) for k in scoring.AXES},
             "end_s": float(r.t[-1]) if len(r.t) else 0.0,
             "detected": None if f is None or f["detected_t_s"] is None else f["detected_t_s"] - T_FAULT,
             "action": "" if f is None else f["action"], "touchdown": r.touchdown,
+            "from_path_m": None if r.touchdown is None else float(np.hypot(
+                *(np.asarray(r.touchdown["position"][:2]) - r.pos_d[-1][:2]))),
             "false_alarms": sum(1 for x in r.faults if x["t_s"] is None)}
 
 
@@ -65,12 +80,15 @@ def table(results: list[dict]) -> str:
         if r["false_alarms"]:
             det += f" ({r['false_alarms']} false alarm{'s' if r['false_alarms'] > 1 else ''})"
         outcome = r["outcome"] if r["outcome"] == "ok" else f"{r['outcome']} at {r['end_s']:.1f} s"
-        td = "—" if r["touchdown"] is None else f"{-r['touchdown']['vz_mps']:.2f} m/s"
+        t = r["touchdown"]
+        td = "—" if t is None else f"{-t['vz_mps']:.2f} m/s, {t['tilt_deg']:.0f}°, {r['from_path_m']:.1f} m"
         ratios = " | ".join(f"{r['rmse'][k] / nom[k]:.2f}" for k in AXES)
         lines.append(f"| `{r['label']}` | {det} | {r['action'] or '—'} | {outcome} | {td} | {ratios} |")
     n = results[0]["rmse"]
     lines.append("")
-    lines.append("RMSE as ratios to the nominal flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
+    lines.append("Touchdown: the vertical speed at the first contact, the tilt there, and the horizontal "
+                 "distance from the path's reference when the failsafe acted. RMSE as ratios to the nominal "
+                 "flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
                  + "; m and rad), over the samples flown.")
     return "\n".join(lines)
 
@@ -79,14 +97,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "faults.md")
+    ap.add_argument("--only", nargs="+", metavar="LABEL",
+                    help="fly only these rows (and the nominal, for the ratios) and replace their lines "
+                         "in the table already in --out")
     args = ap.parse_args(argv)
     rows = _rows()
+    if args.only:
+        unknown = sorted(set(args.only) - {r[0] for r in rows})
+        if unknown:
+            print(f"faults_table: no row {', '.join(unknown)}", file=sys.stderr)
+            return 2
+        rows = [rows[0]] + [r for r in rows[1:] if r[0] in args.only]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(fly, rows))
     text = table(results)
     print(text)
     doc = args.out.read_text()
     a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+    if args.only:   # the old table with the re-flown rows' lines replaced
+        new = {ln.split("`")[1]: ln for ln in text.splitlines() if ln.startswith("| `")}
+        old = doc[a:b].strip("\n").splitlines()
+        text = "\n".join(new.get(ln.split("`")[1], ln) if ln.startswith("| `") else ln for ln in old)
     args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
     print(f"wrote {args.out}")
     return 0

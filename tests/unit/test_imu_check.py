@@ -129,3 +129,21 @@ def test_the_flight_core_takes_the_imu_check_and_the_stuck_tilt_weight_from_the_
     with pytest.raises(ValueError):
         chk.configure(1, 3.0, 30.0, 6.0)
     assert chk.n_stuck == 7   # refused: nothing changed
+
+
+def test_a_slow_gyro_one_sample_in_five_is_failed_as_slow_one_lost_in_ten_is_not():
+    rng = np.random.default_rng(3)
+    nan3 = np.full(3, np.nan)
+    chk, ok = ImuPlausibility(), ImuPlausibility()
+    for k in range(2000):
+        g = 0.5 * np.sin(0.01 * k) + rng.normal(0, 0.003, 3)
+        a = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.03, 3)
+        chk.update(k * 10_000, g if k % 5 == 0 else nan3, a, True)
+        ok.update(k * 10_000, g if k % 10 else nan3, a, True)
+    assert chk.failed == {"gyro": ("slow", chk.failed["gyro"][1])}
+    assert chk.failed["gyro"][1] <= 13 * 10_000         # within 13 samples
+    assert ok.failed == {}
+    grounded = ImuPlausibility()
+    for k in range(100):
+        grounded.update(k * 10_000, nan3, (0.0, 0.0, 9.81), False)
+    assert grounded.failed == {}

@@ -71,7 +71,7 @@ class EkfConfig:
     div_resets: int = 0
     div_reset_window_s: float = 10.0
     sensor_iso: int = 0
-    sensor_fail_sd: float = 50.0
+    sensor_fail_sd: float = 20.0
     sensor_timeout_s: float = 0.5
     delayed_fusion: bool = True
     backend: str = "numba"

@@ -235,7 +235,7 @@ params:
     values: {0: "off", 1: "noise scale and isolation of the magnetometer and the barometer"}
     description: Per-sensor consistency (design.md §5.3) of the magnetometer and the barometer, the aiding sensors beside the fix. A sensor noisier than its model is fused with its noise scaled to its innovations; one past EKF_SNS_FAIL, or silent for EKF_SNS_TOUT, is declared failed and no longer fused, and its rejections are not the estimator's divergence.
   EKF_SNS_FAIL:
-    default: 50.0
+    default: 20.0
     min: 2.0
     max: 1.0e6
     unit: "-"

@@ -20,6 +20,19 @@ def test_a_failed_magnetometer_is_isolated_and_the_flight_goes_on(kind, within_s
     assert 3.0 < f["detected_t_s"] <= 3.0 + within_s and f["action"].startswith("isolated")
 
 
+@pytest.mark.parametrize("unit", ["mag", "baro"])
+def test_a_plausibly_wrong_aiding_sensor_is_failed_not_fused_on_at_its_measured_scale(unit):
+    """A field rotated 30 degrees or an altitude 5 m high (design.md §3.9) is no noise: its
+    measured scale settles far past EKF_SNS_FAIL² (design.md §5.3). With the default at 50 the
+    wrong magnetometer was fused on at that weight, pulled the heading, and the fix's
+    rejections ended in the estimator failsafe and a fall (150 s paper path, at 94.8 s)."""
+    r = _fly(duration_s=12.0, faults=[f"{unit}=wrong@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["type"]) == (unit, "wrong") and f["action"].startswith("isolated")
+    assert 3.0 < f["detected_t_s"] <= 8.0
+
+
 def test_ten_times_the_magnetometer_noise_is_no_failure_and_no_failsafe():
     r = _fly(sim_overrides=["sensors.mag_noise=0.03"])
     assert r.outcome == "ok" and r.faults == [] and r.outcome_detail["failsafes"] == []

@@ -37,7 +37,7 @@ __all__ = ["fly_failsafe_to_ground", "LANDING_ACTIONS"]
 LANDING_ACTIONS = ("land", "terminate", "disarm")
 
 
-def _reach(q, gear: float, gx: float, gy: float) -> float:
+def foot_reach(q, gear: float, gx: float, gy: float) -> float:
     """How far below the CoM the vehicle reaches [m]: its lowest foot (±gear_x, ±gear_y,
     −gear_height in B), and never less than gear_height (a vehicle on its back lands on its
     rotors, not its feet): a level vehicle's is gear_height."""
@@ -72,7 +72,7 @@ def fly_failsafe_to_ground(plant, core, frame, action: str, params, t_offset_us:
         R22 = 1.0 - 2.0 * (tr.q_WB[1] ** 2 + tr.q_WB[2] ** 2)   # body z . world z
         if not math.isfinite(z):
             return {"touchdown": None, "why": "non-finite state before the ground"}
-        if z <= _reach(tr.q_WB, gear, gx, gy):
+        if z <= foot_reach(tr.q_WB, gear, gx, gy):
             return {"touchdown": {"t_s": (frame.time_us - t_offset_us) * 1e-6,
                                   "vz_mps": vz_before,
                                   "position": [float(v) for v in tr.pos_W],

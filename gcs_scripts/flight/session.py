@@ -130,9 +130,10 @@ def fly_udp(args) -> int:
     finally:
         shutil.rmtree(truth.parent, ignore_errors=True)
     specs = parse_faults(getattr(args, "fault", ()))
-    gear = GroundParams.from_section(setup.sim["ground"]).gear_height
+    ground = GroundParams.from_section(setup.sim["ground"])
+    gear, gear_xy = ground.gear_height, (ground.gear_x, ground.gear_y)
     if failure is not None:
-        rc = _report_failed_udp(args, failure, setup, time.monotonic() - wall0, trace, specs, gear)
+        rc = _report_failed_udp(args, failure, setup, time.monotonic() - wall0, trace, specs, gear, gear_xy)
         return _close_view(view, rc)
     if res.truth_source != "truth-csv":
         print(
@@ -158,7 +159,7 @@ def fly_udp(args) -> int:
         outcome=flight_outcome(failsafes, div is not None),
         detail=detail,
         faults=udp_faults(specs, res.statustext_log, fs, t_end),
-        touchdown=None if trace is None else touchdown_from_trace(trace, gear, path_start_s),
+        touchdown=None if trace is None else touchdown_from_trace(trace, gear, path_start_s, *gear_xy),
         extra={"path_start_s": path_start_s},
     )
     return _close_view(view, rc)
@@ -205,7 +206,7 @@ def _close_view(view, rc: int) -> int:
 
 
 def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: float, trace=None,
-                       specs=(), gear_height: float = 0.0) -> int:
+                       specs=(), gear_height: float = 0.0, gear_xy: tuple = (0.0, 0.0)) -> int:
     """The JSON of a UDP flight that did not fly its path to the end, by the in-process rules
     (design.md §7.1): ``failsafe:<kind>`` if the vehicle reported one, ``diverged`` if it left the
     flight otherwise (:class:`FlightAborted`: it disarmed or changed mode) or the truth left the
@@ -223,7 +224,7 @@ def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: floa
     t_end = None if trace is None or not len(trace) else float(trace.time_s[-1])
     faults = udp_faults(specs, log, fs, t_end)
     touchdown = None if trace is None else touchdown_from_trace(
-        trace, gear_height, None if path_ms is None else path_ms / 1000.0)
+        trace, gear_height, None if path_ms is None else path_ms / 1000.0, *gear_xy)
     record = None
     if aborted and path_ms is not None and trace is not None and len(trace):
         acted = [f["t_s"] for f in fs if f["action"] != "none" and f["t_s"] is not None]

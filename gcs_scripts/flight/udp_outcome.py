@@ -17,10 +17,13 @@ Pure: values in, dicts out.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from autopilot.fault_log import DetectedFault, fault_from_text
 from gcs_scripts.analysis.outcome import failsafe_kind
+from gcs_scripts.flight.failsafe_landing import foot_reach
 from gcs_scripts.flight.inprocess import fault_records
 
 __all__ = ["failsafe_entries", "udp_faults", "touchdown_from_trace", "TERMINATE_TEXT"]
@@ -68,14 +71,20 @@ def udp_faults(injected, statustext_log, failsafes: list[dict], t_end_s: float |
     return out
 
 
-def touchdown_from_trace(trace, gear_height: float, after_s: float | None) -> dict | None:
+def touchdown_from_trace(trace, gear_height: float, after_s: float | None, gear_x: float = 0.0,
+                         gear_y: float = 0.0) -> dict | None:
     """The first foot contact in ``trace`` (:class:`sitl.truthlog.TruthTrace`) at or after
     ``after_s`` [s, plant clock] (None: after the first sample above 1 m), ``{t_s, vz_mps,
-    position}``; None if the vehicle never came down."""
+    position, tilt_deg}``, as in process (design.md §7.1): the first sample whose lowest foot
+    (±gear_x, ±gear_y, −gear_height in B; :func:`failsafe_landing.foot_reach`) is at the ground,
+    the vertical speed of the sample before it, the tilt of body z there (a trace without
+    attitude: level); None if the vehicle never came down."""
     t = np.asarray(trace.time_s, dtype=float)
     z = np.asarray(trace.pos_W, dtype=float)[:, 2] if len(t) else np.zeros(0)
     if not len(t):
         return None
+    q = getattr(trace, "q_WB", None)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1)) if q is None else np.asarray(q, dtype=float)
     if after_s is None:
         up = np.flatnonzero(z > 1.0)
         if not len(up):
@@ -83,11 +92,12 @@ def touchdown_from_trace(trace, gear_height: float, after_s: float | None) -> di
         start = int(up[0])
     else:
         start = int(np.searchsorted(t, after_s))
-    with np.errstate(invalid="ignore"):
-        down = np.flatnonzero(z[start:] <= gear_height)
-    if not len(down):
+    i = next((k for k in range(start, len(t))
+              if z[k] <= foot_reach(q[k], gear_height, gear_x, gear_y)), None)  # NaN: never
+    if i is None:
         return None
-    i = start + int(down[0])
     j = max(i - 1, 0)  # the last sample in the air: within one step the stiff contact slows it
+    r22 = 1.0 - 2.0 * (q[i, 1] ** 2 + q[i, 2] ** 2)
     return {"t_s": float(t[i]), "vz_mps": float(trace.vel_W[j, 2]),
-            "position": [float(v) for v in trace.pos_W[i]]}
+            "position": [float(v) for v in trace.pos_W[i]],
+            "tilt_deg": math.degrees(math.acos(max(-1.0, min(1.0, float(r22)))))}

@@ -86,3 +86,24 @@ def test_the_touchdown_is_the_first_contact_after_the_path_started_with_the_spee
     up = t < 10.0
     assert touchdown_from_trace(Trace(t[up], z[up], vz[up]), 0.0, 2.0) is None  # still in the air
     assert touchdown_from_trace(Trace(t[:50], z[:50], vz[:50]), 0.0, None) is None  # never took off
+
+
+def test_the_udp_touchdown_is_the_lowest_foots_contact_as_in_process():
+    """design.md §7.1: the same contact as the in-process landing (failsafe_landing.foot_reach):
+    a vehicle rolled 10 degrees touches with its low foot before its centre is down to the gear
+    height, and the tilt there is recorded."""
+    from gcs_scripts.flight.failsafe_landing import foot_reach
+
+    t = np.arange(0.0, 11.0, 0.01)
+    z = np.where(t < 8.0, 5.0, 5.0 - 2.0 * (t - 8.0))
+    vz = np.where(t >= 8.0, -2.0, 0.0)
+    tr = Trace(t, z, vz)
+    phi = np.radians(10.0)
+    tr.q_WB = np.tile([np.cos(phi / 2), np.sin(phi / 2), 0.0, 0.0], (len(t), 1))
+    td = touchdown_from_trace(tr, 0.1, 2.0, 0.15, 0.15)
+    reach = foot_reach(tr.q_WB[0], 0.1, 0.15, 0.15)
+    assert reach > 0.1 + 0.02                                   # the low foot reaches further down
+    assert td["t_s"] == pytest.approx(8.0 + (5.0 - reach) / 2.0, abs=0.011)
+    assert td["tilt_deg"] == pytest.approx(10.0, abs=1e-6)
+    level = touchdown_from_trace(Trace(t, z, vz), 0.1, 2.0, 0.15, 0.15)
+    assert level["t_s"] > td["t_s"] and level["tilt_deg"] == 0.0

@@ -148,6 +148,7 @@ def fly_udp(args) -> int:
         detail["diverged"] = {"t_s": float(rec.t_s[div[0]]), "reason": div[1]}
     path_start_s = float(res.json["path_start_s"])
     t_end = None if trace is None or not len(trace) else float(trace.time_s[-1])
+    td = None if trace is None else touchdown_from_trace(trace, gear, path_start_s, *gear_xy)
     rc = report(
         args,
         res.record,
@@ -158,8 +159,8 @@ def fly_udp(args) -> int:
         plant=setup.description(),
         outcome=flight_outcome(failsafes, div is not None),
         detail=detail,
-        faults=udp_faults(specs, res.statustext_log, fs, t_end),
-        touchdown=None if trace is None else touchdown_from_trace(trace, gear, path_start_s, *gear_xy),
+        faults=udp_faults(specs, res.statustext_log, fs, t_end, None if td is None else td["t_s"]),
+        touchdown=td,
         extra={"path_start_s": path_start_s},
     )
     return _close_view(view, rc)
@@ -222,9 +223,9 @@ def _report_failed_udp(args, failure: Exception, setup: PlantSetup, wall_s: floa
     detail: dict = {"failsafes": fs, "error": f"{type(failure).__name__}: {failure}"}
     path_ms = getattr(failure, "path_start_ms", None)
     t_end = None if trace is None or not len(trace) else float(trace.time_s[-1])
-    faults = udp_faults(specs, log, fs, t_end)
     touchdown = None if trace is None else touchdown_from_trace(
         trace, gear_height, None if path_ms is None else path_ms / 1000.0, *gear_xy)
+    faults = udp_faults(specs, log, fs, t_end, None if touchdown is None else touchdown["t_s"])
     record = None
     if aborted and path_ms is not None and trace is not None and len(trace):
         acted = [f["t_s"] for f in fs if f["action"] != "none" and f["t_s"] is not None]

@@ -26,11 +26,15 @@ from gcs_scripts.analysis.outcome import failsafe_kind
 from gcs_scripts.flight.failsafe_landing import foot_reach
 from gcs_scripts.flight.inprocess import fault_records
 
-__all__ = ["failsafe_entries", "udp_faults", "touchdown_from_trace", "TERMINATE_TEXT"]
+__all__ = ["failsafe_entries", "udp_faults", "touchdown_from_trace", "TERMINATE_TEXT", "ROTOR_TERMINATE_TEXT"]
 
 #: The commander's flight termination on an unusable estimate (autopilot.commander.vehicle): it
 #: follows the estimator failsafe's own text and is that failsafe's action (design.md §5.2).
 TERMINATE_TEXT = "Failsafe: estimate unusable - terminate"
+#: The same for a dead rotor (COM_ACT_TERM): it follows the actuator failsafe's text (§5.4).
+ROTOR_TERMINATE_TEXT = "Failsafe: rotor lost - terminate"
+#: which failsafe each termination text escalates
+_ESCALATES = {TERMINATE_TEXT: "estimator_failure", ROTOR_TERMINATE_TEXT: "actuator_failure"}
 
 
 def failsafe_entries(statustext_log) -> list[dict]:
@@ -39,9 +43,9 @@ def failsafe_entries(statustext_log) -> list[dict]:
     out: list[dict] = []
     for t_ms, text in statustext_log:
         text = str(text).strip()
-        if text == TERMINATE_TEXT:
+        if text in _ESCALATES:
             for fs in reversed(out):
-                if fs["kind"] == "estimator_failure":
+                if fs["kind"] == _ESCALATES[text]:
                     fs["action"] = "terminate"
                     break
             continue
@@ -52,14 +56,17 @@ def failsafe_entries(statustext_log) -> list[dict]:
     return out
 
 
-def udp_faults(injected, statustext_log, failsafes: list[dict], t_end_s: float | None) -> list[dict]:
+def udp_faults(injected, statustext_log, failsafes: list[dict], t_end_s: float | None,
+               touchdown_s: float | None = None) -> list[dict]:
     """The flight JSON's ``faults`` (module docstring): ``injected`` the :class:`sitl.faults.FaultSpec`
     asked for (those that started by ``t_end_s``, the flight's last vehicle time [s], count; None:
-    all), ``statustext_log`` ``[(time_boot_ms, text)]``, ``failsafes`` from :func:`failsafe_entries`."""
+    all), ``statustext_log`` ``[(time_boot_ms, text)]``, ``failsafes`` from :func:`failsafe_entries`.
+    Detections after ``touchdown_s`` (the failsafe's touchdown, [s]) are left out, as the
+    in-process flight ends there: an estimator that has hit the ground is no flight's fault."""
     detected: list[DetectedFault] = []
     for t_ms, text in statustext_log:
         f = fault_from_text(text)
-        if f is not None and t_ms is not None:
+        if f is not None and t_ms is not None and (touchdown_s is None or t_ms / 1000.0 <= touchdown_s):
             unit, inst, kind, action = f
             if not any(d.unit == unit and d.instance == inst for d in detected):
                 detected.append(DetectedFault(unit, inst, kind, int(t_ms) * 1000, action, str(text)))

@@ -87,3 +87,30 @@ def test_a_stuck_tilt_over_udp_has_the_in_process_faults_and_outcome_and_a_soft_
     sensors = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
     assert all(h & sensors == sensors for _, h in after)   # no sensor blamed
+
+
+def test_a_dead_main_rotor_over_udp_is_found_and_the_flight_terminated_as_in_process(
+        tmp_path, monkeypatch, capsys):
+    """design.md §5.4: a main rotor off is beyond the airframe; over the real processes it is
+    found from its ESC telemetry, reported in PX4's words, and the commander terminates
+    (COM_ACT_TERM = 1, default): the same fault, action and outcome as in process, and the fall
+    recorded as the touchdown."""
+    monkeypatch.chdir(tmp_path)
+    ip = fly(tmp_path, capsys, "--in-process", "--fault", f"motor:1=off@{FAULT_PATH_S:g}")
+    udp = fly(tmp_path, capsys, "--speed", "max", "--fault", f"motor:1=off@{PATH_START_S + FAULT_PATH_S:g}")
+    assert udp["path_start_s"] == PATH_START_S
+
+    def key(faults):
+        return [(f["unit"], f["instance"], f["type"], f["action"]) for f in faults]
+
+    assert key(udp["faults"]) == key(ip["faults"])
+    assert [k[:3] for k in key(udp["faults"])] == [("motor", 1, "off")]
+    assert "terminat" in udp["faults"][0]["action"]
+    assert udp["outcome"] == ip["outcome"] == "failsafe:actuator_failure"
+    # the first failsafe decides (over UDP the estimator's on the ground after the fall follows)
+    first = [(fs[0]["kind"], fs[0]["action"]) for fs in (udp["outcome_detail"]["failsafes"],
+                                                           ip["outcome_detail"]["failsafes"])]
+    assert first == [("actuator_failure", "terminate")] * 2
+    f_udp = udp["faults"][0]
+    assert 0.0 < f_udp["detected_t_s"] - f_udp["t_s"] <= 0.3      # found from its ESC at once
+    assert udp["touchdown"] is not None and udp["touchdown"]["t_s"] > f_udp["detected_t_s"]

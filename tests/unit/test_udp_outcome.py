@@ -9,6 +9,7 @@ import pytest
 from autopilot.control.actuator_faults import ACTUATOR_UNITS
 from autopilot.fault_log import FaultLog, fault_from_text
 from gcs_scripts.flight.udp_outcome import (
+    ROTOR_TERMINATE_TEXT,
     TERMINATE_TEXT,
     failsafe_entries,
     touchdown_from_trace,
@@ -48,6 +49,22 @@ def test_failsafes_carry_their_vehicle_time_and_action_and_a_termination_replace
            (None, "Failsafe: Estimator failure - land"), (2000, TERMINATE_TEXT), (2500, "Mode Land")]
     assert failsafe_entries(log) == [{"kind": "actuator_failure", "t_s": 1.01, "action": "land"},
                                      {"kind": "estimator_failure", "t_s": None, "action": "terminate"}]
+
+
+def test_a_dead_rotors_termination_replaces_the_actuator_failsafes_land_and_the_crash_is_cut():
+    """design.md §5.4: "rotor lost - terminate" follows the actuator failsafe's own text and is
+    its action; what the estimator says after the touchdown (the fall) is not the flight's fault,
+    as the in-process flight ends at its touchdown."""
+    specs = parse_fault("motor:1=off@45")
+    log = [(45050, "Motor 1 failure: no response, terminating"), (45050, "Failsafe: Actuator failure - land"),
+           (45060, ROTOR_TERMINATE_TEXT), (46600, "Vision #0 fail: TIMEOUT!"),
+           (47900, "Failsafe: Estimator failure - none")]
+    fs = failsafe_entries(log)
+    assert fs[0] == {"kind": "actuator_failure", "t_s": 45.05, "action": "terminate"}
+    got = udp_faults(specs, log, fs, t_end_s=60.0, touchdown_s=46.09)
+    assert [(f["unit"], f["type"], f["action"]) for f in got] == [
+        ("motor", "off", "beyond the airframe: failsafe actuator_failure: terminate")]
+    assert len(udp_faults(specs, log, fs, t_end_s=60.0)) == 2   # without the touchdown: listed
 
 
 def test_faults_match_injections_by_unit_and_instance_and_keep_false_alarms():

@@ -370,17 +370,9 @@ class FaultSet:
             last = self._last.get("baro", baro)
             return replace(baro, alt_m=last.alt_m, pressure_hpa=last.pressure_hpa)
         if kind == "garbage":
-            from sitl.sensors import isa_pressure_hpa
-
-            alt = baro.alt_m + float(self._rng.uniform(-GARBAGE_RANGE["baro"], GARBAGE_RANGE["baro"]))
-            dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
-            return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)
+            return _baro_moved(baro, float(self._rng.uniform(-GARBAGE_RANGE["baro"], GARBAGE_RANGE["baro"])))
         if kind == "wrong":
-            from sitl.sensors import isa_pressure_hpa
-
-            alt = baro.alt_m + WRONG_SENSOR["baro"]
-            dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
-            return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)
+            return _baro_moved(baro, WRONG_SENSOR["baro"])
         return baro
 
     def _gps(self, gps, kind: str):
@@ -401,3 +393,12 @@ class FaultSet:
             return replace(gps, lat_deg=gps.lat_deg + d[0], lon_deg=gps.lon_deg + d[1],
                            alt_m=gps.alt_m + WRONG_SENSOR["gps"][2])
         return gps
+
+
+def _baro_moved(baro, d_alt_m: float):
+    """``baro`` reading ``d_alt_m`` higher: the altitude and, through the ISA, the pressure."""
+    from sitl.sensors import isa_pressure_hpa
+
+    alt = baro.alt_m + d_alt_m
+    dp = isa_pressure_hpa(alt) - isa_pressure_hpa(baro.alt_m)
+    return replace(baro, alt_m=alt, pressure_hpa=baro.pressure_hpa + dp)

@@ -60,16 +60,7 @@ def test_a_hostile_hil_sensor_from_another_port_leaves_the_hover_alone(start_pai
         for _ in range(5):
             attacker.send(msg, ("127.0.0.1", pair.sim_port))
         # watch WATCH_S vehicle seconds: armed, same mode, altitude held (a stall guard, no wall bound)
-        t_end = v.clock.now() + WATCH_S
-        stall_at = time.monotonic() + PAIR_STALL_TIMEOUT_S
-        alts = []
-        while v.clock.now() < t_end:
-            assert time.monotonic() < stall_at, "vehicle time stopped: the plant stalled"
-            v.pump()
-            assert pair.autopilot.popen.poll() is None, "the autopilot died"
-            assert v.armed, f"disarmed after the attack: {v.statustexts[n0:]}"
-            assert v.mode == mode0, f"mode {v.mode} after the attack: {v.statustexts[n0:]}"
-            alts.append(relative_alt_m(v))
+        alts = _watch_hover(pair, v, n0, alt0, mode0, after="the attack")
         assert attacker.recv(0.0) is None                  # never answered, never greeted
     assert max(abs(a - alt0) for a in alts) < ALT_TOL_M, (min(alts), max(alts), alt0)
     assert not any("Simulator" in t for t in v.statustexts[n0:]), v.statustexts[n0:]
@@ -81,8 +72,9 @@ def test_a_hostile_hil_sensor_from_another_port_leaves_the_hover_alone(start_pai
     v.close()
 
 
-def _watch_hover(pair, v: Vehicle, n0: int, alt0: float, mode0) -> list[float]:
-    """WATCH_S vehicle seconds: alive, armed, same mode; the altitudes seen."""
+def _watch_hover(pair, v: Vehicle, n0: int, alt0: float, mode0, after: str = "the glitch") -> list[float]:
+    """WATCH_S vehicle seconds: alive, armed, same mode; the altitudes seen (``after``: what the
+    failure messages say it followed)."""
     t_end = v.clock.now() + WATCH_S
     stall_at = time.monotonic() + PAIR_STALL_TIMEOUT_S
     alts = []
@@ -90,8 +82,8 @@ def _watch_hover(pair, v: Vehicle, n0: int, alt0: float, mode0) -> list[float]:
         assert time.monotonic() < stall_at, "vehicle time stopped: the plant stalled"
         v.pump()
         assert pair.autopilot.popen.poll() is None, "the autopilot died"
-        assert v.armed, f"disarmed after the glitch: {v.statustexts[n0:]}"
-        assert v.mode == mode0, f"mode {v.mode} after the glitch: {v.statustexts[n0:]}"
+        assert v.armed, f"disarmed after {after}: {v.statustexts[n0:]}"
+        assert v.mode == mode0, f"mode {v.mode} after {after}: {v.statustexts[n0:]}"
         alts.append(relative_alt_m(v))
     return alts
 

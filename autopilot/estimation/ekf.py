@@ -70,7 +70,7 @@ from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, InnovationHealth, SensorStats
 from autopilot.estimation.isolation import SensorConsistency
 from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
-from autopilot.model.frames import quat_conj, quat_mul
+from autopilot.model.frames import quat_conj, quat_mul, quat_to_R
 
 __all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "InnovationHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
@@ -621,6 +621,15 @@ class Navig8EKF:
         dth = np.zeros(3) if vn < 1e-15 else dq[1:] * (2.0 * np.arctan2(vn, dq[0]) / vn)
         return np.concatenate([np.asarray(truth_pos) - xo[0:3], np.asarray(truth_vel) - xo[3:6], dth,
                                np.asarray(truth_bg) - xo[10:13], np.asarray(truth_ba) - xo[13:16]])
+
+    def heading_sd(self) -> float:
+        """1σ of the heading [rad] now: the world-z component of the attitude error,
+        ``sqrt(uᵀ P_θθ u)`` with ``u = R_WBᵀ e_z`` (the error is body-side, design.md §5; P
+        propagated to the newest IMU time, :meth:`covariance_now`). What the heading analysis
+        of design.md §5.3 compares the heading error with."""
+        u = quat_to_R(self._xo[M.I_Q:M.I_Q + 4])[2, :]          # Rᵀ e_z
+        P = self.covariance_now()[6:9, 6:9]
+        return float(math.sqrt(max(float(u @ P @ u), 0.0)))
 
     def nees(self, truth_pos, truth_vel, truth_q, truth_bg, truth_ba) -> float:
         """Normalised estimation error squared ``δxᵀ P⁻¹ δx`` (15 DOF) of the output state against

@@ -85,6 +85,8 @@ class InProcessResult:
     #: the first foot contact {t_s, vz_mps, position} (a failsafe landing, a fall, a path into the
     #: ground), None if the vehicle never reached the ground (design.md §7.1)
     touchdown: dict | None = None
+    #: (M,) the EKF's heading 1σ [rad] beside ``est_err`` (Navig8EKF.heading_sd; empty if off)
+    est_psi_sd: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def real_time_factor(self) -> float:
@@ -135,7 +137,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
         paper's MATLAB setting; noisy with the EKF).
     theta_target_rad, distance_m : the pitch-hover target and the sidestep/climb distance.
     nees_every : with EKF feedback, record the EKF's NEES and error state against the plant's
-        truth (and its sensors' true biases) every this many steps (0: off).
+        truth (and its sensors' true biases), and its heading 1σ, every this many steps (0: off).
     plant : plant-only airframe changes, ``NAME=VALUE`` / ``NAME=xFACTOR`` (:mod:`sitl.perturb`),
         after the sim file's ``plant.changes``; the autopilot's airframe is never changed.
     sim_overrides : ``section.key=value`` settings of the plant's sim config (the autopilot side
@@ -200,7 +202,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
     core_us = np.zeros(n)
     plant_us = np.zeros(n)
     clock = time.perf_counter
-    nees, est_err = [], []
+    nees, est_err, psi_sd = [], [], []
     check_ekf = nees_every > 0 and feedback == "ekf"
     zero3 = (0.0, 0.0, 0.0)
     wall0 = time.perf_counter()
@@ -260,6 +262,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                 args = (tr.pos_W, tr.vel_W, tr.q_WB, plant.sensors.gyro_bias, plant.sensors.accel_bias)
                 nees.append(core.ekf.nees(*args))
                 est_err.append(core.ekf.error_state(*args))
+                psi_sd.append(core.ekf.heading_sd())
             if observer is not None and observer.due(frame.time_us * 1e-6):
                 observer.step(frame.time_us * 1e-6, tr, ref, ctrl.phi_d if ctrl is not None else math.nan,
                               plant.actuator_state)
@@ -342,6 +345,7 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
                            commands=cmds, pitch=pitch, pitch_cmd=pcmds, v_ad=v_ad, saturated=sat,
                            core_us=core_us, plant_us=plant_us,
                            nees=np.array(nees), est_err=np.array(est_err).reshape(-1, 15),
+                           est_psi_sd=np.array(psi_sd),
                            sim_time_s=duration_s if full else (max(float(tt[-1]), 0.0) if n else 0.0),
                            wall_time_s=wall, plant=setup.description(),
                            outcome=flight_outcome(failsafes, diverged is not None, error),

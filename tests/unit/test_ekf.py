@@ -422,3 +422,41 @@ def test_advancing_the_delayed_filter_ahead_after_a_step_changes_nothing_bit_for
     (a, Pa, xa, na), (b, Pb, xb, nb) = outs
     assert np.array_equal(a, b, equal_nan=True) and na == nb > 250
     assert np.array_equal(Pa, Pb) and np.array_equal(xa, xb)
+
+
+def test_heading_sd_is_the_world_z_part_of_the_attitude_covariance():
+    """Level: the heading σ is body z's. Pitched 90° nose up, body x points down the world z
+    axis, so the heading σ is body x's; a tilted P gives uᵀPu with u = Rᵀ e_z (design.md §5.3)."""
+    ekf = Navig8EKF(cfg())
+    ekf.initialise(0, np.zeros(3), np.zeros(3), quat_from_euler(0.0, 0.0, 0.7))
+    P = ekf.kf.P
+    P[6:9, 6:9] = np.diag([1e-4, 4e-4, 9e-4])
+    assert ekf.heading_sd() == pytest.approx(0.03, rel=1e-12)
+    ekf.initialise(0, np.zeros(3), np.zeros(3), quat_from_euler(0.0, -np.pi / 2, 0.3))
+    ekf.kf.P[6:9, 6:9] = np.diag([1e-4, 4e-4, 9e-4])
+    assert ekf.heading_sd() == pytest.approx(0.01, rel=1e-9)
+    q = quat_from_euler(0.2, 0.3, -1.0)
+    ekf.initialise(0, np.zeros(3), np.zeros(3), q)
+    A = np.array([[2.0, 0.3, -0.1], [0.3, 1.0, 0.2], [-0.1, 0.2, 3.0]]) * 1e-4
+    ekf.kf.P[6:9, 6:9] = A
+    u = quat_to_R(q).T @ np.array([0.0, 0.0, 1.0])
+    assert ekf.heading_sd() == pytest.approx(np.sqrt(u @ A @ u), rel=1e-12)
+
+
+def test_the_heading_bench_projects_the_body_error_onto_world_z():
+    """bench/heading_limit.heading_error is e_zᵀ R δθ at the true Euler angles: a body-side
+    rotation δθ about Rᵀ e_z is a pure heading change of |δθ|."""
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "heading_limit", Path(__file__).resolve().parents[2] / "bench" / "heading_limit.py")
+    hl = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hl)
+    euler = np.array([[0.2, 0.3, -1.0], [0.0, 0.0, 0.5], [-0.4, 0.1, 2.0]])
+    d = []
+    for phi, theta, psi in euler:
+        u = R_from_euler(phi, theta, psi).T @ np.array([0.0, 0.0, 1.0])
+        d.append(0.01 * u)
+    assert hl.heading_error(np.array(d), euler) == pytest.approx([0.01, 0.01, 0.01], rel=1e-12)
+    e_x = np.tile([1e-3, 0.0, 0.0], (3, 1))                 # body x: heading only through the pitch
+    assert hl.heading_error(e_x, euler) == pytest.approx(-1e-3 * np.sin(euler[:, 1]), rel=1e-12)

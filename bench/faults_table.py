@@ -9,7 +9,9 @@ the failure at t = 60 s, a dead rotor's best-effort landing beside its terminati
 outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
 path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a
 flight that ended early is scored up to its end). Writes the table between the markers of
-``--out``; ``--only LABEL ...`` re-flies those rows and replaces their lines in it.
+``--out``; ``--only LABEL ...`` re-flies those rows and replaces their lines in it. With the
+default ``--out`` the README's compact unit x type matrix (:func:`matrix`) is rebuilt from the
+whole table too.
 """
 
 from __future__ import annotations
@@ -26,6 +28,10 @@ from autopilot.model.failures import SUPPORTED, UNITS  # noqa: E402
 T_FAULT = 60.0
 NOISE = {"gyro_noise": 0.03, "accel_noise": 0.3, "mag_noise": 0.03, "baro_noise": 1.0, "fix_noise": 0.1}
 BEGIN, END = "<!-- faults-table:begin -->", "<!-- faults-table:end -->"
+#: the README's compact unit x type matrix, built from the table in --out
+MATRIX_BEGIN, MATRIX_END = "<!-- faults-matrix:begin -->", "<!-- faults-matrix:end -->"
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "faults.md"
+MATRIX_TYPES = ("off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
 AXES = ("x", "y", "z", "theta", "psi")
 
 
@@ -93,10 +99,55 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _cell(row: list[str]) -> str:
+    """One matrix cell from a table row (label, detected, action, outcome, touchdown, x..ψ):
+    what was done, when it was found, and the worst RMSE ratio (``ok``) or the touchdown speed."""
+    _, det, action, outcome, touchdown, *ratios = row
+    det = det.split(" (")[0]
+    found = det
+    alarm = ", false alarm" if "false alarm" in row[1] else ""
+    if outcome == "ok":
+        return f"ok, {found}{alarm}, ≤{max(float(r) for r in ratios):.2f}×"
+    act = next((w for w in ("terminate", "disarm", "rtl", "land") if w in action),
+               "land" if touchdown != "—" else outcome.split(" at ")[0])
+    act = {"rtl": "RTL", "land": "landed", "terminate": "terminated", "disarm": "disarmed"}.get(act, act)
+    td = "" if touchdown == "—" else ", " + touchdown.split(",")[0]
+    return f"{act}, {found}{alarm}{td}"
+
+
+def matrix(table_text: str) -> str:
+    """The README's unit x type matrix (:data:`MATRIX_TYPES` across, one line per unit instance)
+    from the rows of the docs table; the nominal, comparison and noise rows are left out."""
+    cells: dict[str, dict[str, str]] = {}
+    for ln in table_text.splitlines():
+        if not ln.startswith("| `"):
+            continue
+        row = [c.strip() for c in ln.strip().strip("|").split("|")]
+        label = row[0].strip("`")
+        if "=" not in label or "," in label:
+            continue
+        unit, typ = label.split("=")
+        cells.setdefault(unit, {})[typ] = _cell(row)
+    head = "| unit | " + " | ".join(MATRIX_TYPES) + " |"
+    lines = [head, "|---" * (len(MATRIX_TYPES) + 1) + "|"]
+    for unit, by_type in cells.items():
+        lines.append(f"| `{unit}` | " + " | ".join(by_type.get(t, "·") for t in MATRIX_TYPES) + " |")
+    return "\n".join(lines)
+
+
+def _replace_between(path: Path, begin: str, end: str, text: str) -> None:
+    doc = path.read_text()
+    a, b = doc.index(begin) + len(begin), doc.index(end)
+    path.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "faults.md")
+    ap.add_argument("--out", type=Path, default=DOCS)
+    ap.add_argument("--readme", type=Path, default=None,
+                    help="where the compact unit x type matrix goes, between its markers (default: "
+                         "README.md when --out is the default docs/faults.md, else nowhere)")
     ap.add_argument("--only", nargs="+", metavar="LABEL",
                     help="fly only these rows (and the nominal, for the ratios) and replace their lines "
                          "in the table already in --out")
@@ -120,6 +171,12 @@ def main(argv=None) -> int:
         text = "\n".join(new.get(ln.split("`")[1], ln) if ln.startswith("| `") else ln for ln in old)
     args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
     print(f"wrote {args.out}")
+    readme = args.readme
+    if readme is None and args.out.resolve() == DOCS.resolve():
+        readme = DOCS.parent.parent / "README.md"
+    if readme is not None:
+        _replace_between(readme, MATRIX_BEGIN, MATRIX_END, matrix(text))
+        print(f"wrote the matrix in {readme}")
     return 0
 
 

@@ -25,8 +25,9 @@ GLOBAL_POSITION_INT        SR_GLOBAL_POS     lat/lon/alt AMSL, relative alt, vel
 HOME_POSITION              SR_HOME_POS       the home point (local origin)
 EXTENDED_SYS_STATE         SR_EXT_STATE      landed state; VTOL state undefined (multirotor)
 POSITION_TARGET_LOCAL_NED  SR_POS_TARGET     the reference being tracked
-SERVO_OUTPUT_RAW,          SR_ACTUATORS      actuator commands: rotors 1000 + 1000 w, signed
-ACTUATOR_OUTPUT_STATUS                       channels 1500 + 500 s [µs]; raw normalised values
+SERVO_OUTPUT_RAW,          SR_ACTUATORS      the eight actuator commands (ch 1-5 rotors and tilts,
+ACTUATOR_OUTPUT_STATUS                       6-8 blade pitches): rotors 1000 + 1000 w, signed
+                                             channels 1500 + 500 s [µs]; raw normalised values
 ESTIMATOR_STATUS           SR_EST_STATUS     solution flags, test ratios, accuracies
 ESC_STATUS                 SR_ACTUATORS      the rotor speeds the plant's ESCs report (rpm, tail signed)
 NAMED_VALUE_FLOAT          SR_NAMED_VALUE    controller internals: v_ad, indi_dL..indi_dZ, sat, act_meas
@@ -367,9 +368,10 @@ class TelemetryService:
             return []
         unsigned = [a.w1, a.w3]
         pwm = [PWM_MIN + PWM_SPAN * min(max(u, 0.0), 1.0) for u in unsigned]
-        signed = [PWM_MID + 0.5 * PWM_SPAN * min(max(s, -1.0), 1.0) for s in (a.tail, a.a1, a.a3)]
-        ch = [u16(v, unknown=0) for v in (pwm[0], signed[0], pwm[1], signed[1], signed[2])]  # NaN: 0
-        return [M.MAVLink_servo_output_raw_message(int(a.time_us) & 0xFFFFFFFF, 0, *ch, 0, 0, 0)]
+        signed = [PWM_MID + 0.5 * PWM_SPAN * min(max(s, -1.0), 1.0)
+                  for s in (a.tail, a.a1, a.a3, a.b1, a.b2, a.b3)]
+        ch = [u16(v, unknown=0) for v in (pwm[0], signed[0], pwm[1], *signed[1:])]  # NaN: 0
+        return [M.MAVLink_servo_output_raw_message(int(a.time_us) & 0xFFFFFFFF, 0, *ch)]
 
     def actuator_output_status(self) -> list:
         a = self._actuators()

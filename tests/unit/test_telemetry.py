@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -198,6 +199,7 @@ def test_actuator_outputs_map_the_command():
     raw = wire(s.telemetry.servo_output_raw()[0])
     assert (raw.servo1_raw, raw.servo2_raw, raw.servo3_raw, raw.servo4_raw, raw.servo5_raw) == \
         (1500, 1400, 1600, 1550, 1000)
+    assert (raw.servo6_raw, raw.servo7_raw, raw.servo8_raw) == (1500, 1500, 1500)   # the pitches at β0
     st = wire(s.telemetry.actuator_output_status()[0])
     assert st.active == 8
     np.testing.assert_allclose(st.actuator[:8], CMD.as_array(), rtol=1e-6)
@@ -296,3 +298,14 @@ def test_the_plants_ground_truth_is_forwarded_on_request_only_and_round_trips():
     assert np.allclose(back.pos_W, truth.pos_W, atol=0.02) and np.allclose(back.vel_W, truth.vel_W, atol=0.01)
     s.telemetry.update(TelemetrySnapshot(s.plant.t, s.v.nav, None, truth=UNKNOWN_TRUTH))
     assert s.telemetry.hil_state_quaternion() == []  # nothing before the plant's first truth
+
+
+def test_the_blade_pitches_are_servo_outputs_6_to_8():
+    """All eight control signals reach a ground station: b1, b2, b3 on channels 6-8, signed
+    1500 + 500 s like the tail and the tilts (docs/mavlink.md)."""
+    s = Stack()
+    s.step(full(s))
+    a = s.telemetry._actuators()
+    s.telemetry.snap.controller.actuators = dataclasses.replace(a, b1=0.4, b2=-1.0, b3=2.0)
+    raw = wire(s.telemetry.servo_output_raw()[0])
+    assert (raw.servo6_raw, raw.servo7_raw, raw.servo8_raw) == (1700, 1000, 2000)   # clamped at ±1

@@ -404,7 +404,9 @@ class Vehicle(ParamMissionMixin):
         m = self.latest("LOCAL_POSITION_NED")
         return None if m is None else np.array([m.x, m.y, m.z])
 
-    def _landed_state(self) -> str | None:
+    def landed_state(self) -> str | None:
+        """The latest EXTENDED_SYS_STATE's landed state by name (``"MAV_LANDED_STATE_ON_GROUND"``
+        ...), None before the first."""
         m = self.latest("EXTENDED_SYS_STATE")
         return None if m is None else mavlink.enums["MAV_LANDED_STATE"][m.landed_state].name
 
@@ -497,7 +499,7 @@ class Vehicle(ParamMissionMixin):
     def wait_landed(self, timeout_s: float = 60.0) -> None:
         """Wait until EXTENDED_SYS_STATE reports MAV_LANDED_STATE_ON_GROUND."""
         self.wait(
-            self._landed_state,
+            self.landed_state,
             lambda s: s == "MAV_LANDED_STATE_ON_GROUND",
             timeout_s=timeout_s,
             description="landed",

@@ -169,7 +169,7 @@ def follow_to_ground(vehicle: Vehicle, limit_s: float = 60.0, after_s: float = 2
     try:
         while vehicle.clock.now() < t_end and not down:
             vehicle.wait_vehicle_time(0.5, reason="the vehicle to reach the ground after the failsafe")
-            down = (not vehicle.armed) or vehicle._landed_state() == "MAV_LANDED_STATE_ON_GROUND"
+            down = (not vehicle.armed) or vehicle.landed_state() == "MAV_LANDED_STATE_ON_GROUND"
         if down:
             vehicle.wait_vehicle_time(after_s, reason="the contact to be logged")
     except (WaitTimeout, OSError):

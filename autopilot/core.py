@@ -307,7 +307,8 @@ class FlightCore:
             g, a = frame.imu.gyro_B, frame.imu.accel_B
             imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
                           else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
-        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
+        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed,
+                                     reanchors=ekf.fix_reanchors())
         self.new_faults = new
 
     def advance_ahead(self) -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "actuator_action", "fault_from_text"]
+__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "REANCHOR_ACTION", "actuator_action", "fault_from_text"]
 
 #: What the vehicle does about a detected failure.
 ACTIONS = {
@@ -32,6 +32,9 @@ ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as 
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
+#: what the vehicle does about a fix whose frame jumped (design.md §5.3)
+REANCHOR_ACTION = "re-anchored: the fix's jump taken as a frame offset"
+_REANCHOR_RE = re.compile(r"^Vision position reset: [0-9.]+ m$")
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
 _ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
@@ -58,8 +61,11 @@ def actuator_action(unit: str, kind: str) -> str:
 def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
     """The ``(unit, instance, type, action)`` of a failure's STATUSTEXT as :class:`FaultLog`
     words it (a ground station's view of the detection, design.md §7.1), else None. A sensor's
-    TIMEOUT reads as ``off`` (a slow part says the same words)."""
+    TIMEOUT reads as ``off`` (a slow part says the same words); a re-anchored fix's ``Vision
+    position reset`` as ``wrong``."""
     text = str(text).strip()
+    if _REANCHOR_RE.match(text):
+        return "vio", 1, "wrong", REANCHOR_ACTION
     m = _SENSOR_RE.match(text)
     if m is not None:
         unit = next((u for u, n in _PX4_NAME.items() if n == m.group(1)), None)
@@ -95,10 +101,12 @@ class FaultLog:
     def __init__(self):
         self.faults: list[DetectedFault] = []
         self._units: set[str] = set()
+        self._anchors = 0
 
     def clear(self) -> None:
         self.faults.clear()
         self._units.clear()
+        self._anchors = 0
 
     def healthy(self, unit: str) -> bool:
         """False once ``unit`` (a sensor, or ``motor`` / ``servo``: any of them) has been found
@@ -106,7 +114,7 @@ class FaultLog:
         return unit not in self._units and not any(k.startswith(unit + ":") for k in self._units)
 
     def update(self, t_us: int, sensor_faults, starved_fix: bool,
-               imu_failed: str | None, imu_cause: str = "off") -> list[DetectedFault]:
+               imu_failed: str | None, imu_cause: str = "off", reanchors=()) -> list[DetectedFault]:
         """The failures new at this step.
 
         Parameters
@@ -119,8 +127,20 @@ class FaultLog:
             (``gyro`` or ``accel``), else None.
         imu_cause : why ``imu_failed`` failed: ``off`` (starved), ``stuck`` or ``garbage``
             (:class:`autopilot.estimation.imu_check.ImuPlausibility`).
+        reanchors : every re-anchoring of the fix so far, ``(time_us, jump, announced)``
+            (:meth:`autopilot.estimation.ekf.Navig8EKF.fix_reanchors`); each new one is reported
+            once (``Vision position reset: 1.00 m``, PX4's words for a vision reset), listed as
+            a ``wrong`` fix, and leaves the fix healthy: it is fused on.
         """
         new: list[DetectedFault] = []
+        while self._anchors < len(reanchors):
+            when, jump, _announced = reanchors[self._anchors]
+            self._anchors += 1
+            size = float(sum(float(j) * float(j) for j in jump)) ** 0.5
+            f = DetectedFault("vio", 1, "wrong", int(when), REANCHOR_ACTION,
+                              f"Vision position reset: {size:.2f} m")
+            self.faults.append(f)
+            new.append(f)
         for unit, cause, when in sensor_faults:
             self._add(new, unit, cause, int(when))
         if starved_fix:

@@ -24,9 +24,9 @@ PARAM_NAMES = {
     "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
     "fix_reset": "EKF_FIX_RESET", "horizon_max_s": "EKF_HORIZON_MAX", "div_resets": "EKF_DIV_RESETS",
     "div_reset_window_s": "EKF_DIV_RST_T", "sensor_iso": "EKF_SNS_ISO", "sensor_fail_sd": "EKF_SNS_FAIL",
-    "sensor_timeout_s": "EKF_SNS_TOUT",
+    "sensor_timeout_s": "EKF_SNS_TOUT", "fix_jump_sd": "EKF_EVP_JMP", "fix_jump_n": "EKF_EVP_JMP_N",
 }
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets", "sensor_iso"}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets", "sensor_iso", "fix_jump_n"}
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,8 @@ class EkfConfig:
     sensor_iso: int = 0
     sensor_fail_sd: float = 20.0
     sensor_timeout_s: float = 0.5
+    fix_jump_sd: float = 0.0
+    fix_jump_n: int = 5
     delayed_fusion: bool = True
     backend: str = "numba"
 

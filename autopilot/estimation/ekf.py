@@ -178,6 +178,13 @@ class Navig8EKF:
         iso = {"fail_scale": cfg.sensor_fail_sd ** 2, "timeout_s": cfg.sensor_timeout_s}
         self._mag_iso = SensorConsistency(3, window=100, settle=25, **iso) if cfg.sensor_iso else None
         self._baro_iso = SensorConsistency(1, window=50, settle=12, **iso) if cfg.sensor_iso else None
+        # re-anchoring of the fix (design.md §5.3): its frame's learnt offset, the jump being confirmed
+        self._fix_off = np.zeros(3)           # subtracted from every fix [m, W]
+        self._anchored = False                # an offset has been learnt (else fixes are used as they come)
+        self._jump: list | None = None        # the confirming innovations of a candidate step [m]
+        self._fix_rc: int | None = None       # the fix source's last reset_counter
+        self._reanchors: list[tuple[int, np.ndarray, bool]] = []   # (time_us, jump [m], announced)
+        self._baro_e: tuple[int, float, float] | None = None   # last baro residual (t_us, e [m], var [m²])
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -217,6 +224,10 @@ class Navig8EKF:
         for q in (self._qfix, self._qmag, self._qbaro):
             q.items.clear()
         self._reset_times.clear()
+        self._fix_off = np.zeros(3)
+        self._anchored = False
+        self._jump = None
+        self._baro_e = None
         self._fault = ""
         self._initialised = True
 
@@ -420,6 +431,17 @@ class Navig8EKF:
         r = np.maximum(np.asarray(fix.var_m2, dtype=float), self._fix_floor)
         z = np.asarray(fix.pos_W, dtype=float)
         st = self._fix
+        rc = getattr(fix, "reset_counter", 0)
+        if rc != self._fix_rc:
+            announced = self._fix_rc is not None
+            self._fix_rc = rc
+            if announced:
+                # the source says its frame was reset (VISION_POSITION_ESTIMATE.reset_counter, as
+                # PX4's EKF2 reads it): this fix's innovation is the jump, taken as the new offset
+                pred = self._xn[0:3] + self._xn[3:6] * dt_off
+                self._re_anchor(z - self._fix_off - pred, fix.time_us, True)
+        if self._anchored:
+            z = z - self._fix_off
         if self.cfg.backend == "numba":
             M.fuse_fix(self._xn, self.kf.P, z, r, dt_off, st.gate, self._out)
             if self._out[1] < -0.5:
@@ -429,10 +451,77 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
                                   st.gate)
         st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
+        if self._out[1] > 0.5:
+            self._jump = None
+        elif self.cfg.fix_jump_sd > 0.0:
+            self._check_jump(z, r, dt_off, fix.time_us)
         if self._out[1] < 0.5 and self.cfg.fix_reset and st.consecutive >= self.cfg.div_reject:
             last = st.last_accept_us if st.last_accept_us is not None else self._t_init
             if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
                 self._reset_to_fix(z - self._xn[3:6] * dt_off, r)
+
+    def _check_jump(self, z: np.ndarray, r: np.ndarray, dt_off: float, t_us: int) -> None:
+        """A rejected fix: is it a step of the fix's frame (design.md §5.3)? A candidate starts at a
+        rejection right after an accepted fix whose innovation is at least EKF_EVP_JMP sigma; each
+        later rejected fix must agree with the first within the fix gate (the difference of two
+        innovations, against twice S); EKF_EVP_JMP_N of them make their mean jump an offset of the
+        fix's frame, unless its vertical part is one the barometer shares."""
+        xn, P = self._xn, self.kf.P
+        y = z - (xn[0:3] + xn[3:6] * dt_off)
+        S = (P[0:3, 0:3] + dt_off * (P[0:3, 3:6] + P[3:6, 0:3]) + dt_off * dt_off * P[3:6, 3:6]
+             + np.diag(r))
+        st = self._fix
+        c = self.cfg
+        jm = self._jump
+        if jm is None:
+            if st.consecutive != 1 or not self._out[0] >= c.fix_jump_sd ** 2:
+                return
+            jm = self._jump = [y]
+        else:
+            d = y - jm[0]
+            if not float(d @ np.linalg.solve(2.0 * S, d)) <= st.gate:
+                self._jump = None             # not a step: it keeps moving, or it is noise
+                return
+            jm.append(y)
+        if len(jm) >= c.fix_jump_n:
+            self._jump = None
+            jump = np.mean(jm, axis=0)
+            if self._baro_agrees(jump, S, t_us):
+                self._re_anchor(jump, t_us, False)
+                st.consecutive = 0
+
+    def _baro_agrees(self, y: np.ndarray, S: np.ndarray, t_us: int) -> bool:
+        """False if the fix's jump has a vertical part (beyond 3 sigma) and the last barometer
+        sample (within EKF_FIX_TOUT, not failed) sits nearer the fix's height than the state's:
+        the vehicle's height may really have changed, and that is not an offset."""
+        be = self._baro_e
+        if be is None or not abs(y[2]) > 3.0 * math.sqrt(S[2, 2]):
+            return True
+        if (t_us - be[0]) * 1e-6 > self.cfg.fix_timeout_s:
+            return True
+        if self._baro_iso is not None and self._baro_iso.failed:
+            return True
+        return abs(be[1]) <= abs(be[1] - y[2])
+
+    def _re_anchor(self, jump: np.ndarray, t_us: int, announced: bool) -> None:
+        """Take ``jump`` [m, W] as a move of the fix's frame: add it to the offset subtracted from
+        every later fix, keep the state (design.md §5.3); reported by :meth:`fix_reanchors`."""
+        if not _all_finite(jump.tolist()):
+            return
+        self._fix_off = self._fix_off + jump
+        self._anchored = True
+        self._reanchors.append((int(t_us), np.array(jump, dtype=float), announced))
+
+    def fix_reanchors(self) -> list[tuple[int, np.ndarray, bool]]:
+        """Every re-anchoring of the fix so far, in order: ``(time_us, jump, announced)``, the jump
+        [m, W] taken as a move of the fix's frame, ``announced`` when the source's reset_counter
+        said so (else the step was found in the innovations, EKF_EVP_JMP; design.md §5.3)."""
+        return self._reanchors
+
+    def fix_offset(self) -> np.ndarray:
+        """The fix frame's learnt offset [m, W], subtracted from every fix (zeros until a
+        re-anchoring)."""
+        return self._fix_off.copy()
 
     def _reset_to_fix(self, pos_W: np.ndarray, r: np.ndarray) -> None:
         """PX4-style recovery after the fix has been rejected for EKF_FIX_TOUT: position to the fix,
@@ -501,6 +590,7 @@ class Navig8EKF:
             P = self.kf.P
             e = alt - (self._xn[2] + self._xn[5] * dt_off) - self._bb
             s = self._pbb + baro_r + P[2, 2]
+            self._baro_e = (t, e, s)
             nis = e * e / s
             ok = nis <= gate
             if ok:
@@ -512,6 +602,7 @@ class Navig8EKF:
                 iso.observe(nis, t)
             return
         r = baro_r + self._pbb
+        self._baro_e = (t, alt - self._bb - (self._xn[2] + self._xn[5] * dt_off), r + self.kf.P[2, 2])
         if c.backend == "numba":
             M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, gate, self._out)
             if self._out[1] < -0.5:

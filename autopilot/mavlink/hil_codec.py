@@ -192,13 +192,17 @@ class HilCodec:
                 m0, m1, m2, p_hpa, math.nan, alt_amsl, temp_c, fields, self.sensor_id)
 
     def encode_fix(self, fix: PositionFix,
-                   reset_counter: int = 0) -> mavlink.MAVLink_vision_position_estimate_message:
-        """VISION_POSITION_ESTIMATE: NED position at the measurement time, attitude NaN."""
+                   reset_counter: int | None = None) -> mavlink.MAVLink_vision_position_estimate_message:
+        """VISION_POSITION_ESTIMATE: NED position at the measurement time, attitude NaN;
+        ``reset_counter`` the fix's own unless given."""
         return message_from_fields(mavlink.MAVLink_vision_position_estimate_message,
                                    self._fix_fields(fix, reset_counter))
 
     @staticmethod
-    def _fix_fields(fix: PositionFix, reset_counter: int) -> tuple:
+    def _fix_fields(fix: PositionFix, reset_counter: int | None) -> tuple:
+        if reset_counter is None:
+            reset_counter = fix.reset_counter
+        reset_counter = int(reset_counter) & 0xFF
         x, y, z = _floats(fix.pos_W)
         v0, v1, v2 = _floats(fix.var_m2)
         nan = math.nan
@@ -295,7 +299,7 @@ class HilCodec:
         payload = _S_SENSOR.pack(*self._sensor_fields(imu, mag, baro))
         return pack_payload(mav, _ID_SENSOR, _CRC_SENSOR, payload)
 
-    def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int = 0) -> bytes:
+    def _fix_bytes(self, mav, fix: PositionFix, reset_counter: int | None = None) -> bytes:
         return pack_payload(mav, _ID_FIX, _CRC_FIX, _S_FIX.pack(*self._fix_fields(fix, reset_counter)))
 
     def _truth_bytes(self, mav, truth: TruthState, airspeed_mps: float) -> bytes:
@@ -341,9 +345,10 @@ class HilCodec:
 
     def decode_fix_raw(self, t: tuple) -> PositionFix:
         """VISION_POSITION_ESTIMATE payload tuple -> PositionFix (W frame, per-axis variance: the
-        covariance diagonal at 0, 6, 11)."""
+        covariance diagonal at 0, 6, 11; the reset_counter, 0 from a sender without the
+        extension)."""
         return PositionFix(t[0], np.array((t[1] * 1.0, t[2] * -1.0, t[3] * -1.0)),
-                           np.array((t[7], t[13], t[18]), dtype=float))
+                           np.array((t[7], t[13], t[18]), dtype=float), int(t[28]) if len(t) > 28 else 0)
 
     def decode_truth_raw(self, t: tuple) -> TruthState:
         """HIL_STATE_QUATERNION payload tuple -> TruthState (paper frames, SI)."""

@@ -69,11 +69,14 @@ class PositionFix:
 
     ``time_us`` is when it was measured (it arrives ``latency`` later): fuse it against
     the state buffered at that time (design.md §5). ``var_m2`` is the per-axis variance [m²].
+    ``reset_counter`` is the source's (VISION_POSITION_ESTIMATE.reset_counter): a source that
+    re-localises, and so moves its frame, increments it (design.md §5.3).
     """
 
     time_us: int
     pos_W: np.ndarray
     var_m2: np.ndarray
+    reset_counter: int = 0
 
 
 @dataclass(slots=True)

@@ -27,6 +27,7 @@ import numpy as np
 
 from autopilot.commander.failsafe import FailsafeAction, FailsafeMonitor
 from autopilot.core import FlightCore
+from autopilot.fault_log import REANCHOR_ACTION
 from autopilot.model import frames
 from autopilot.model.airframe import DEFAULT_AIRFRAME_PATH, Airframe
 from autopilot.model.datatypes import Reference
@@ -363,7 +364,9 @@ def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]
                 rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
                 rec["action"] = d.action
                 dead = d.unit == "motor" and d.type == "off"
-                if (spec.unit in ("vio", "gyro", "accel") or dead) and failsafes:
+                if d.action == REANCHOR_ACTION:
+                    pass                      # the fix's frame re-anchored: fused on (design.md §5.3)
+                elif (spec.unit in ("vio", "gyro", "accel") or dead) and failsafes:
                     rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
                     if dead:
                         rec["action"] = "beyond the airframe: " + rec["action"]

@@ -248,6 +248,21 @@ params:
     unit: s
     reboot_required: true
     description: A magnetometer or barometer silent this long is failed (off); 0 never.
+  EKF_EVP_JMP:
+    default: 10.0
+    min: 0.0
+    max: 1.0e4
+    unit: "-"
+    reboot_required: true
+    description: "Re-anchoring of the position fix (design.md §5.3). A fix whose innovation steps, from an accepted fix to the next, this many sigma (the square root of its NIS) and then stays put for EKF_EVP_JMP_N samples, while the IMU-propagated state and the barometer say the vehicle did not move so, is taken as a jump of the fix's frame (a VIO re-localisation): the jump is learnt as an offset, taken out of later fixes, and the fix fused on. 0 never (the fix is rejected and, after EKF_FIX_TOUT, the position reset to it)."
+  EKF_EVP_JMP_N:
+    default: 5
+    min: 1
+    max: 100
+    unit: "-"
+    type: int
+    reboot_required: true
+    description: "Re-anchoring of the position fix (design.md §5.3). The fixes, from the first of the jump, whose innovations must agree with one another (within the fix gate) before the jump is taken as an offset of the fix's frame; their mean is the offset. Fewer than EKF_DIV_REJECT, so that it comes before the fix's rejection counts as divergence."
   EKF_IMU_STK_N:
     default: 20
     min: 2

@@ -98,9 +98,12 @@ class Run:
 
 def fly(tr: Truth, c: EkfConfig, latency_us: int = 10_000, outlier_step: int | None = None,
         fix_stop_s: float = np.inf, start_s: float = 1.0, t_end_s: float | None = None,
-        fix_jump: tuple[float, np.ndarray] | None = None) -> Run:
+        fix_jump: tuple[float, np.ndarray] | None = None, fix_err=None, baro_err=None,
+        fix_reset_counter=None) -> Run:
     """Initialise at the truth at ``start_s`` and run: per 100 Hz step predict, mag, the fix measured
-    ``latency_us`` ago (every 2nd step), baro (every 2nd step)."""
+    ``latency_us`` ago (every 2nd step), baro (every 2nd step). ``fix_err(t_s)`` (3,) and
+    ``baro_err(t_s)`` are added to the fix and the barometer; ``fix_reset_counter(t_s)`` is the
+    fix's reset_counter."""
     ekf = Navig8EKF(c)
     k0 = int(round(start_s * 1e6 / DT_US))
     ekf.initialise(int(tr.t_us[k0]), tr.p[k0], tr.v[k0], tr.q[k0])
@@ -116,9 +119,13 @@ def fly(tr: Truth, c: EkfConfig, latency_us: int = 10_000, outlier_step: int | N
             z = tr.fix[km] + (np.array([1.0, 0.0, 0.0]) if km == outlier_step else 0.0)
             if fix_jump is not None and tr.t_us[km] * 1e-6 >= fix_jump[0]:
                 z = z + fix_jump[1]
-            ekf.update_position(PositionFix(int(tr.t_us[km]), z, np.full(3, 1e-4)))
+            if fix_err is not None:
+                z = z + fix_err(tr.t_us[km] * 1e-6)
+            rc = 0 if fix_reset_counter is None else fix_reset_counter(tr.t_us[km] * 1e-6)
+            ekf.update_position(PositionFix(int(tr.t_us[km]), z, np.full(3, 1e-4), rc))
         if k % 2 == 0:
-            ekf.update_baro(BaroSample(t, float(tr.baro[k]), 1000.0))
+            b = float(tr.baro[k]) + (0.0 if baro_err is None else baro_err(t * 1e-6))
+            ekf.update_baro(BaroSample(t, b, 1000.0))
         if k % 10 == 0:
             hist.append((t * 1e-6, ekf.health()))
         if k - k0 > 100:
@@ -253,17 +260,93 @@ def test_a_corrupted_imu_accel_bias_step_raises_diverged():
 
 
 def test_a_permanent_fix_jump_is_rejected_then_the_position_is_reset_to_the_fix():
+    # with re-anchoring off (EKF_EVP_JMP = 0): the reset path, what a jump the re-anchoring does
+    # not take as a frame offset (one the barometer shares, say) still meets
     tr = paper_truth()
     jump = np.array([0.5, 0.0, 0.0])
-    r = fly(tr, cfg(), fix_jump=(5.0, jump), t_end_s=12.0)
+    r = fly(tr, cfg(fix_jump_sd=0.0), fix_jump=(5.0, jump), t_end_s=12.0)
     h = r.ekf.health()
     assert h.resets == 1 and not h.diverged and not h.starved
     assert np.max(np.abs(r.pos_err[-100:] + jump)) < 0.03          # follows the new fix frame
+    assert r.ekf.fix_reanchors() == []
     bad_r = [t for t, h in r.health if h.starved or h.diverged]
     assert bad_r and 5.0 < min(bad_r) and max(bad_r) < 6.0
-    no_reset = fly(tr, cfg(fix_reset=0), fix_jump=(5.0, jump), t_end_s=7.0)
+    no_reset = fly(tr, cfg(fix_reset=0, fix_jump_sd=0.0), fix_jump=(5.0, jump), t_end_s=7.0)
     bad_n = [t for t, h in no_reset.health if h.starved or h.diverged]
     assert no_reset.ekf.health().resets == 0 and max(bad_n) > 6.9     # still rejecting without the reset
+
+
+def _after(t0: float, v):
+    v = np.asarray(v, dtype=float)
+    return lambda t: v if t >= t0 else 0.0 * v
+
+
+@pytest.mark.parametrize("jump", [(0.5, 0.0, 0.0), (0.0, -0.3, 0.4)])
+def test_a_step_of_the_fix_is_re_anchored_and_the_state_does_not_jump(jump):
+    # design.md §5.3: a step far outside the gate that stays put, with the IMU-propagated state and
+    # the barometer (which does not move) against it, is the fix's frame moving: learnt, fused on
+    tr = paper_truth()
+    jump = np.array(jump)
+    r = fly(tr, cfg(), fix_err=_after(5.0, jump), t_end_s=12.0)
+    h = r.ekf.health()
+    assert h.resets == 0 and not h.diverged and not h.starved
+    assert not any(x.starved or x.diverged for _, x in r.health)
+    (t_us, learnt, announced), = r.ekf.fix_reanchors()
+    assert not announced and 5.0 < t_us * 1e-6 <= 5.0 + 0.02 * cfg().fix_jump_n + 0.01
+    # to the state's error then and the mean of the confirming fixes' noise (about 1 cm)
+    assert np.allclose(learnt, jump, atol=0.03) and np.allclose(r.ekf.fix_offset(), learnt)
+    assert np.max(np.abs(r.pos_err)) < 0.03               # the true path, before and after the jump
+    assert h.fix.accepted > 0.99 * (h.fix.accepted + h.fix.rejected) - cfg().fix_jump_n
+
+
+def test_a_slow_drift_and_a_garbage_fix_are_not_re_anchored():
+    tr = paper_truth()
+    drift = fly(tr, cfg(), fix_err=lambda t: np.array([max(0.0, t - 5.0) * 0.5, 0.0, 0.0]), t_end_s=9.0)
+    assert drift.ekf.fix_reanchors() == []
+    assert any(x.starved or x.diverged or x.fix.rejected for _, x in drift.health)
+    rng = np.random.default_rng(3)
+    garbage = fly(tr, cfg(), fix_err=lambda t: rng.uniform(-100, 100, 3) if t >= 5.0 else np.zeros(3),
+                  t_end_s=7.0)
+    assert garbage.ekf.fix_reanchors() == []
+    assert garbage.ekf.health().starved_fix                # rejected, then starved: as before
+
+
+def test_a_vertical_step_the_barometer_shares_is_not_an_offset():
+    tr = paper_truth()
+    jump = np.array([0.0, 0.0, 0.5])
+    shared = fly(tr, cfg(), fix_err=_after(5.0, jump), baro_err=_after(4.99, 0.5), t_end_s=7.0)
+    assert shared.ekf.fix_reanchors() == []
+    alone = fly(tr, cfg(), fix_err=_after(5.0, jump), t_end_s=7.0)
+    assert len(alone.ekf.fix_reanchors()) == 1
+
+
+def test_a_real_displacement_the_imu_saw_is_not_an_offset():
+    # the vehicle at rest is moved 0.5 m in x within 0.2 s (62 m/s² peak, the IMU sees it) and the
+    # fix follows the truth: the state moves with it, nothing is taken as an offset
+    tr = make_truth(10.0, 2, stationary=True)
+    t = tr.t_us * 1e-6
+    tau = np.clip((t - 5.0) / 0.2, 0.0, 1.0)
+    w = np.pi / 0.2
+    dx = 0.25 * (1 - np.cos(np.pi * tau))
+    on = (t > 5.0) & (t < 5.2)
+    ax = np.where(on, 0.25 * w * w * np.cos(np.pi * tau), 0.0)
+    R = np.array([quat_to_R(q) for q in tr.q])
+    accel = tr.accel + np.einsum("nji,j->ni", R, np.array([1.0, 0.0, 0.0])) * ax[:, None]
+    moved = dataclasses.replace(tr, accel=accel, fix=tr.fix + np.outer(dx, [1.0, 0.0, 0.0]),
+                                p=tr.p + np.outer(dx, [1.0, 0.0, 0.0]))
+    r = fly(moved, cfg(), t_end_s=8.0)
+    assert r.ekf.fix_reanchors() == [] and r.ekf.health().resets == 0
+    assert np.max(np.abs(r.pos_err[-100:])) < 0.03
+
+
+def test_the_sources_reset_counter_re_anchors_at_once():
+    tr = paper_truth()
+    jump = np.array([0.3, 0.2, 0.0])
+    r = fly(tr, cfg(), fix_err=_after(5.0, jump), fix_reset_counter=lambda t: 1 if t >= 5.0 else 0,
+            t_end_s=8.0)
+    (t_us, learnt, announced), = r.ekf.fix_reanchors()
+    assert announced and abs(t_us * 1e-6 - 5.0) < 0.011 and np.allclose(learnt, jump, atol=0.05)
+    assert r.ekf.health().fix.rejected == 0 and np.max(np.abs(r.pos_err)) < 0.03
 
 
 def test_starved_imu_is_raised_when_only_other_sensors_advance():

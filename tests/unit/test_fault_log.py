@@ -39,3 +39,26 @@ def test_actuator_failures_say_what_they_are_and_what_is_done():
     assert not log.healthy("motor") and log.healthy("servo")
     log.update(50, (), False, "gyro", "slow")
     assert log.faults[-1].text == "Gyro #0 fail: TIMEOUT!"
+
+
+def test_a_re_anchored_fix_is_reported_once_per_jump_and_stays_healthy():
+    # design.md §5.3: a jump of the fix's frame taken as an offset is reported ("Vision position
+    # reset", PX4's words), listed as a wrong fix, and the fix is still fused: healthy
+    import numpy as np
+
+    from autopilot.fault_log import REANCHOR_ACTION, fault_from_text
+
+    log = FaultLog()
+    jumps = [(60_080_000, np.array([0.6, 0.0, 0.8]), False)]
+    new = log.update(60_090_000, [], False, None, reanchors=jumps)
+    assert [(f.unit, f.type, f.detected_us, f.action, f.text) for f in new] == [
+        ("vio", "wrong", 60_080_000, REANCHOR_ACTION, "Vision position reset: 1.00 m")]
+    assert log.update(60_100_000, [], False, None, reanchors=jumps) == []
+    assert log.healthy("vio")
+    jumps.append((70_000_000, np.array([0.0, -0.25, 0.0]), True))
+    assert [f.text for f in log.update(70_010_000, [], False, None, reanchors=jumps)] == [
+        "Vision position reset: 0.25 m"]
+    # the fix starving after a re-anchoring is still its own, new failure
+    assert [f.text for f in log.update(80_000_000, [], True, None, reanchors=jumps)] == [
+        "Vision #0 fail: TIMEOUT!"]
+    assert fault_from_text("Vision position reset: 1.00 m") == ("vio", 1, "wrong", REANCHOR_ACTION)

@@ -76,6 +76,8 @@ __all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "InnovationHealth", "EkfHealth"
 
 
 _isfinite = math.isfinite
+#: a fix repeating its sample bit for bit this many times in a row is stuck (as SensorConsistency)
+_FIX_N_STUCK = SensorConsistency.n_stuck
 
 
 def _all_finite(values: list) -> bool:
@@ -185,6 +187,11 @@ class Navig8EKF:
         self._fix_rc: int | None = None       # the fix source's last reset_counter
         self._reanchors: list[tuple[int, np.ndarray, bool]] = []   # (time_us, jump [m], announced)
         self._baro_e: tuple[int, float, float] | None = None   # last baro residual (t_us, e [m], var [m²])
+        # the fix's own stuck test (design.md §5.3): repeats bit for bit while the state moves
+        self._fix_last: list | None = None
+        self._fix_same = 0
+        self._fix_p_first = np.zeros(3)
+        self._fix_stuck_us: int | None = None
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -431,6 +438,10 @@ class Navig8EKF:
         r = np.maximum(np.asarray(fix.var_m2, dtype=float), self._fix_floor)
         z = np.asarray(fix.pos_W, dtype=float)
         st = self._fix
+        if self._fix_stuck_us is not None:
+            return                            # failed (stuck): no longer fused (design.md §5.3)
+        if self.cfg.sensor_iso and self._fix_repeats(z, r, dt_off, fix.time_us):
+            return
         rc = getattr(fix, "reset_counter", 0)
         if rc != self._fix_rc:
             announced = self._fix_rc is not None
@@ -459,6 +470,28 @@ class Navig8EKF:
             last = st.last_accept_us if st.last_accept_us is not None else self._t_init
             if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
                 self._reset_to_fix(z - self._xn[3:6] * dt_off, r)
+
+    def _fix_repeats(self, z: np.ndarray, r: np.ndarray, dt_off: float, t_us: int) -> bool:
+        """The fix's stuck test (design.md §5.3): True once it has repeated its sample bit for bit
+        SensorConsistency.n_stuck (20) times in a row while the IMU-propagated state moved more than
+        three of its sigmas away from where it was at the first repeat (a real source's noise never
+        repeats a sample; a noiseless one at rest may, and the state then does not move). The fix
+        is then failed as ``stuck``: never fused, nor reset to, again."""
+        v = z.tolist()
+        if v != self._fix_last:
+            self._fix_last = v
+            self._fix_same = 0
+            self._fix_p_first = self._xn[0:3] + self._xn[3:6] * dt_off
+            return False
+        self._fix_same += 1
+        if self._fix_same < _FIX_N_STUCK:
+            return False
+        moved = self._xn[0:3] + self._xn[3:6] * dt_off - self._fix_p_first
+        if not float(moved @ moved) > 9.0 * float(np.max(r)):
+            return False
+        self._fix_stuck_us = int(t_us)
+        self._jump = None
+        return True
 
     def _check_jump(self, z: np.ndarray, r: np.ndarray, dt_off: float, t_us: int) -> None:
         """A rejected fix: is it a step of the fix's frame (design.md §5.3)? A candidate starts at a
@@ -768,11 +801,14 @@ class Navig8EKF:
 
     def sensor_faults(self) -> list[tuple[str, str, int]]:
         """The aiding sensors declared failed, as ``(sensor, cause, time_us)``: ``mag`` or
-        ``baro``, ``off``, ``garbage`` or ``stuck`` (design.md §5.3); empty with EKF_SNS_ISO = 0."""
+        ``baro``, ``off``, ``garbage`` or ``stuck``, and ``vio`` ``stuck`` (design.md §5.3); empty
+        with EKF_SNS_ISO = 0."""
         out = []
         for name, iso in (("mag", self._mag_iso), ("baro", self._baro_iso)):
             if iso is not None and iso.failed:
                 out.append((name, iso.cause, iso.failed_us))
+        if self._fix_stuck_us is not None:
+            out.append(("vio", "stuck", self._fix_stuck_us))
         return out
 
     def noise_scales(self) -> tuple[float, float]:

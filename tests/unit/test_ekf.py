@@ -349,6 +349,24 @@ def test_the_sources_reset_counter_re_anchors_at_once():
     assert r.ekf.health().fix.rejected == 0 and np.max(np.abs(r.pos_err)) < 0.03
 
 
+def test_a_stuck_fix_is_failed_while_the_state_moves_and_never_reset_to():
+    # design.md §5.3: 20 bit-identical fixes in a row while the IMU-propagated state moves more
+    # than 3 sigma: failed as stuck, no longer fused (nor reset to: the height is the barometer's)
+    tr = paper_truth()
+    k5 = int(round(5.0e6 / DT_US))
+    stuck = tr.fix.copy()
+    stuck[k5:] = tr.fix[k5]
+    r = fly(dataclasses.replace(tr, fix=stuck), cfg(), t_end_s=8.0)
+    (unit, cause, t_us), = r.ekf.sensor_faults()
+    assert (unit, cause) == ("vio", "stuck") and 5.3 < t_us * 1e-6 < 5.6
+    h = r.ekf.health()
+    assert h.resets == 0 and h.starved_fix and h.fix.rejected < 20      # none counted once failed
+    # the same repeats with a noiseless fix at rest: the state does not move, nothing is failed
+    rest = make_truth(8.0, 4, stationary=True)
+    still = fly(dataclasses.replace(rest, fix=np.repeat(rest.p[:1], len(rest.p), 0)), cfg(), t_end_s=8.0)
+    assert still.ekf.sensor_faults() == [] and not still.ekf.health().starved_fix
+
+
 def test_starved_imu_is_raised_when_only_other_sensors_advance():
     tr = paper_truth()
     ekf = Navig8EKF(cfg())

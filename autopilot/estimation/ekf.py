@@ -40,6 +40,13 @@ reading nonsense (EKF_SNS_FAIL) or silent (EKF_SNS_TOUT) is failed and no longer
 (:meth:`Navig8EKF.sensor_faults`), and the magnetometer's rejections and NIS are then its own,
 not the divergence tests'.
 
+The fix (design.md §5.3): a step of its innovations far outside the gate that stays put over
+EKF_EVP_JMP_N fixes, with the IMU-propagated state and the barometer against it, is a move of
+the fix's frame: learnt as an offset (:meth:`Navig8EKF.fix_offset`), taken out of later fixes,
+fused on and reported (:meth:`Navig8EKF.fix_reanchors`); a change of the source's reset_counter
+re-anchors at once. A fix repeating its sample bit for bit while the state moves is failed as
+stuck (:meth:`Navig8EKF.sensor_faults`), never fused nor reset to again.
+
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path

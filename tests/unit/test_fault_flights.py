@@ -60,6 +60,35 @@ def test_a_lost_fix_is_detected_and_ends_in_the_estimator_failsafe_and_a_soft_la
     assert td["position"][2] <= 0.05
 
 
+def test_a_jump_of_the_fix_is_re_anchored_and_the_true_path_flown():
+    """A fix 1 m off from one sample to the next (design.md §3.9) while the IMU saw no such move is
+    a move of the fix's frame (design.md §5.3): learnt as an offset and fused on, reported once;
+    the true path is flown (before: the estimate reset onto the moved fix, the path flown 1 m
+    off, x 36x nominal)."""
+    def x_rms(r):
+        return float(np.sqrt(np.mean((r.pos[:, 0] - r.pos_d[:, 0]) ** 2)))
+
+    r = _fly(duration_s=10.0, faults=["vio=wrong@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == [] and r.touchdown is None
+    (f,) = r.faults
+    assert (f["unit"], f["type"], f["t_s"]) == ("vio", "wrong", 3.0)
+    assert 3.0 < f["detected_t_s"] < 3.2 and f["action"].startswith("re-anchored")
+    assert x_rms(r) < 2.0 * x_rms(_fly(duration_s=10.0))
+
+
+def test_a_stuck_fix_is_failed_as_stuck_and_the_barometer_is_not_blamed():
+    """A fix that repeats its sample (design.md §3.9) is failed as stuck and never reset to; the
+    estimator failsafe lands on the barometer's height. Before, the estimate was reset onto the
+    stuck fix every 0.6 s and the barometer, compared with it, failed as garbage (a false alarm),
+    and the landing touched down at 2.7 m/s."""
+    r = _fly(faults=["vio=stuck@3"])
+    assert r.outcome == "failsafe:estimator_failure"
+    (f,) = r.faults                                   # no false alarm: the fix alone
+    assert (f["unit"], f["type"]) == ("vio", "stuck") and 3.0 < f["detected_t_s"] < 3.45   # not TIMEOUT
+    td = r.touchdown
+    assert td is not None and -1.5 < td["vz_mps"] <= 0.0
+
+
 def test_a_lost_gyro_terminates_and_the_fall_is_recorded():
     r = _fly(faults=["gyro=off@3"])
     assert r.outcome.startswith("failsafe:") and r.outcome_detail["failsafes"][0]["action"] in ("disarm",

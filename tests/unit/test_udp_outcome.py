@@ -19,14 +19,16 @@ from sitl.faults import parse_fault
 
 
 def every_detection() -> list:
-    """Every text the fault log can say: each sensor with each cause, each actuator stuck and off."""
+    """Every text the fault log can say: each sensor with each cause, each actuator stuck and off,
+    a re-anchored fix."""
     out = []
     for unit in ("mag", "baro", "vio", "gyro", "accel"):
         for cause in ("off", "garbage", "stuck"):
             log = FaultLog()
             out += log.update(5, [], False, unit, cause) if unit in ("gyro", "accel") else (
-                log.update(5, [(unit, cause, 5)], False, None) if unit != "vio"
+                log.update(5, [(unit, cause, 5)], False, None) if unit != "vio" or cause == "stuck"
                 else log.update(5, [], True, None))
+    out += FaultLog().update(5, [], False, None, reanchors=[(5, (1.0, 0.0, 0.0), False)])
     for unit, inst in ACTUATOR_UNITS:
         for kind in ("stuck", "off"):
             out.append(FaultLog().add_actuator(unit, inst, kind, 5))

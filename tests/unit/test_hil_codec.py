@@ -87,6 +87,18 @@ def test_sensor_round_trip_within_float32():
     assert msg.pressure_alt == pytest.approx(HOME.alt_m + f.baro.alt_m, abs=2e-4)
 
 
+def test_the_fixs_reset_counter_goes_over_the_wire_both_ways():
+    # design.md §5.3: a source that re-localises increments it; the estimator re-anchors on it
+    import dataclasses
+
+    f = make_frame()
+    codec = HilCodec(HOME)
+    fix = dataclasses.replace(f.fix, reset_counter=7)
+    msg = wire(codec.encode_fix(fix))
+    assert msg.reset_counter == 7 and codec.decode_fix(msg).reset_counter == 7
+    assert codec.decode_fix(wire(codec.encode_fix(f.fix))).reset_counter == 0
+
+
 def test_fix_is_ned_with_nan_attitude_and_the_position_variances():
     f = make_frame()
     codec = HilCodec(HOME)

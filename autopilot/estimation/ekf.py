@@ -482,8 +482,9 @@ class Navig8EKF:
         """The fix's stuck test (design.md §5.3): True once it has repeated its sample bit for bit
         SensorConsistency.n_stuck (20) times in a row while the IMU-propagated state moved more than
         three of its sigmas away from where it was at the first repeat (a real source's noise never
-        repeats a sample; a noiseless one at rest may, and the state then does not move). The fix
-        is then failed as ``stuck``: never fused, nor reset to, again."""
+        repeats a sample; a noiseless one at rest may, and the state then does not move; a reset of
+        the position restarts the count, the state's move there being the reset's). The fix is
+        then failed as ``stuck``: never fused, nor reset to, again."""
         v = z.tolist()
         if v != self._fix_last:
             self._fix_last = v
@@ -576,6 +577,7 @@ class Navig8EKF:
             P[:, sl] = 0.0
             P[sl, sl] = np.diag(var)
         self._fix.consecutive = 0
+        self._fix_last = None                 # the stuck test measures the IMU's motion, not a reset's
         self._count_reset()
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
@@ -680,6 +682,7 @@ class Navig8EKF:
             P[:, i] = 0.0
             P[i, i] = var
         self._baro.consecutive = 0
+        self._fix_last = None
         self._count_reset()
 
     def _count_reset(self) -> None:

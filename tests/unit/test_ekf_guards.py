@@ -123,8 +123,10 @@ def test_an_exception_in_the_prediction_is_caught(monkeypatch):
 
 def test_repeated_resets_to_the_fix_are_divergence_not_health():
     """A fix that keeps jumping by 0.5 m every 1.5 s: each jump is rejected, then reset to
-    (EKF_FIX_TOUT); one reset is recovery, EKF_DIV_RESETS of them within EKF_DIV_RST_T is not."""
-    ekf = new_ekf()
+    (EKF_FIX_TOUT); one reset is recovery, EKF_DIV_RESETS of them within EKF_DIV_RST_T is not.
+    Re-anchoring off (EKF_EVP_JMP = 0): with it each of these steps is a move of the fix's frame
+    (the next test)."""
+    ekf = new_ekf(fix_jump_sd=0.0)
     k = at_rest(ekf, 200)
     flags = []
     for j in range(1, 5):
@@ -138,8 +140,23 @@ def test_repeated_resets_to_the_fix_are_divergence_not_health():
     assert ekf.health().resets == 4 and ekf.flags().reason == ""
 
 
+def test_a_fix_that_steps_while_the_vehicle_is_at_rest_is_re_anchored_each_time_not_reset_to():
+    # design.md §5.3: the IMU says at rest, the noiseless fix steps 0.5 m and stays: each step is
+    # learnt as a move of the fix's frame, reported, and the state stays where the vehicle is
+    ekf = new_ekf()
+    k = at_rest(ekf, 200)
+    for j in range(1, 5):
+        off = np.array([0.5 * (j % 2), 0.0, 0.0])
+        k = at_rest(ekf, 150, k0=k, fix=lambda _k, off=off: off.copy())
+        assert ekf.flags().reason == "" and not ekf.health().starved
+    h = ekf.health()
+    assert h.resets == 0 and len(ekf.fix_reanchors()) == 4
+    assert "vio" not in [u for u, _, _ in ekf.sensor_faults()]     # the repeats at rest: not stuck
+    assert np.allclose(ekf.fix_offset(), 0.0, atol=1e-6) and np.max(np.abs(ekf.nav().pos_W)) < 1e-3
+
+
 def test_reset_rate_test_off_with_EKF_DIV_RESETS_0():
-    ekf = new_ekf(div_resets=0)
+    ekf = new_ekf(div_resets=0, fix_jump_sd=0.0)
     k = at_rest(ekf, 200)
     for j in range(1, 5):
         off = np.array([0.5 * (j % 2), 0.0, 0.0])

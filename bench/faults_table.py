@@ -151,7 +151,16 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", metavar="LABEL",
                     help="fly only these rows (and the nominal, for the ratios) and replace their lines "
                          "in the table already in --out")
+    ap.add_argument("--matrix-only", action="store_true",
+                    help="fly nothing: rebuild the README's matrix from the table already in --out")
     args = ap.parse_args(argv)
+    if args.matrix_only:
+        doc = args.out.read_text()
+        readme = args.readme or DOCS.parent.parent / "README.md"
+        table_text = doc[doc.index(BEGIN) + len(BEGIN):doc.index(END)]
+        _replace_between(readme, MATRIX_BEGIN, MATRIX_END, matrix(table_text))
+        print(f"wrote the matrix in {readme}")
+        return 0
     rows = _rows()
     if args.only:
         unknown = sorted(set(args.only) - {r[0] for r in rows})

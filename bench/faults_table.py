@@ -32,6 +32,10 @@ AXES = ("x", "y", "z", "theta", "psi")
 #: the alternative to the default action, for the choice of design.md §5.4: a dead rotor's best-effort
 #: landing on what remains (COM_ACT_TERM 0: COM_ACT_FAIL_ACT, land) against the termination
 COMPARE = (("motor:1=off", {"COM_ACT_TERM": 0}), ("motor:2=off", {"COM_ACT_TERM": 0}))
+#: the blade pitches where the allocation moves them (NI_ALLOC_MODE 1, design.md §4.8): in the default
+#: mode 0 they are held at β0, so a pitch stuck there is harmless and unseen (design.md §5.4)
+MODE1 = ("nominal", "blade:1=stuck", "blade:2=stuck", "blade:3=stuck", "blade:1=slow", "blade:2=slow",
+         "blade:1=delayed", "blade:2=delayed")
 
 
 def _rows() -> list[tuple]:
@@ -44,6 +48,9 @@ def _rows() -> list[tuple]:
     for label, params in COMPARE:
         name = label + ", " + ", ".join(f"{k}={v}" for k, v in params.items())
         rows.append((name, (f"{label}@{T_FAULT:g}",), (), params))
+    for label in MODE1:
+        spec = () if label == "nominal" else (f"{label}@{T_FAULT:g}",)
+        rows.append((f"{label}, NI_ALLOC_MODE=1", spec, (), {"NI_ALLOC_MODE": 1}))
     for key, v in NOISE.items():
         rows.append((f"{key} x10", (), (f"sensors.{key}={v}",), {}))
     return rows

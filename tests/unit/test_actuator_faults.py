@@ -140,3 +140,82 @@ def test_a_wrong_rotor_a_wrong_tilt_and_a_slow_rotor_are_found_by_their_modelled
     assert all(k < 60 for k, _ in found.values())
     assert det.correction[0] == pytest.approx(0.9, abs=0.01)
     assert det.correction[3] == pytest.approx(0.05, abs=0.002)
+
+
+def _servo_law(i):
+    """The plant's law of tilt or pitch i (3..7): its time constant, rate limit and pitch range."""
+    if i < 5:
+        return AF.servo_tau, AF.servo_rate_max, -AF.tilt_max, AF.tilt_max
+    b = AF.blade_tail if i == 6 else AF.blade_main
+    return AF.pitch_tau, AF.pitch_rate_max, b.pitch_min - b.theta0, b.pitch_max - b.theta0
+
+
+def _servo_flight(n, slow=(), tau_factor=1.0, noise=0.0, hold=(), seed=5, amp=0.05, every=25):
+    """Tilts and pitches (indices 3..7) under small steps and ramps of their commands (the rotors
+    steady at their commands): ``slow`` ones at ten times their time constant as the plant's
+    ``slow`` makes it (the rewritten target, design.md §3.9), every other at ``tau_factor`` times
+    the model's; ``hold`` ones commanded a constant. Yields (k, command, measurement)."""
+    from autopilot.control.actuator_model import servo_step
+
+    rng = np.random.default_rng(seed)
+    c = [4000.0, 900.0, 4000.0, 0.1, -0.1, 0.0, 0.0, 0.0]
+    x = list(c)
+    for k in range(n):
+        if k % every == 0:
+            c = c[:3] + [v if 3 + j in hold else v + rng.uniform(-amp, amp) for j, v in enumerate(c[3:])]
+            for i in range(3, 8):   # within 0.8 of each range (beyond it, it is rightly stuck)
+                lo, hi = _servo_law(i)[2:]
+                c[i] = min(max(c[i], 0.8 * lo), 0.8 * hi)
+        for i in range(3, 8):
+            tau, rate, lo, hi = _servo_law(i)
+            if i in slow:   # the plant's slow: its own step toward the rewritten target
+                g, g10 = 1.0 - math.exp(-DT / tau), 1.0 - math.exp(-DT / (10 * tau))
+                tgt = x[i] + (c[i] - x[i]) * g10 / g
+                x[i] = min(max(servo_step(x[i], tgt, DT, tau, rate), lo), hi)
+            else:
+                x[i] = min(max(servo_step(x[i], c[i], DT, tau * tau_factor, rate), lo), hi)
+        m = x[:3] + [v + noise * rng.standard_normal() for v in x[3:]]
+        yield k, list(c), m
+
+
+@pytest.mark.parametrize("i", [3, 4, 5, 6, 7])
+def test_a_slow_tilt_or_pitch_is_found_by_its_response_ratio_with_its_time_constant(i):
+    """Design §5.4: ten times its time constant, its error mostly below the model test's 5 thr,
+    a tilt or a pitch is found slow by the ratio of its measured to its modelled step within a
+    second of commands that move it, and τ̂ is about ten times the model's."""
+    det = ActuatorFaultDetector(AF, dt=DT)
+    found = {}
+    for k, c, m in _servo_flight(300, slow=(i,), amp=0.02):
+        for j, t in det.update(c, m):
+            found[j] = (k, t)
+    assert {j: t for j, (_, t) in found.items()} == {i: "slow"}
+    assert found[i][0] < 100
+    tau = _servo_law(i)[0]
+    assert 5.0 * tau < det.tau_slow[i] < 20.0 * tau
+
+
+@pytest.mark.parametrize("tau_factor, noise",
+                         [(0.5, 0.0), (1.0, 0.0), (4.0, 0.0), (1.0, 0.004), (2.0, 0.002)])
+def test_healthy_tilts_and_pitches_of_any_lag_and_noise_are_never_found_slow(tau_factor, noise):
+    """A τ four times the model's gives ρ̂ ≈ 0.27, above the bound 0.15; noise raises ρ̂ on
+    average (it is in the measured and the modelled step with the same sign): 5000 busy steps
+    of tilt and pitch noise up to 0.004 rad, no alarm."""
+    det = ActuatorFaultDetector(AF, dt=DT)
+    for _, c, m in _servo_flight(5000, tau_factor=tau_factor, noise=noise, amp=0.1, every=7):
+        assert det.update(c, m) == []
+
+
+def test_a_pitch_stuck_at_its_held_command_is_silent_until_the_command_moves():
+    """Design §5.4: in NI_ALLOC_MODE 0 the pitch command stays at β0, so a pitch stuck there is
+    harmless and must raise no alarm; once its command moves, it is found stuck within steps."""
+    det = ActuatorFaultDetector(AF, dt=DT)
+    stuck = 0.0
+    found = {}
+    for k, c, m in _servo_flight(400, hold=(5, 6, 7), amp=0.02):
+        if k >= 200:
+            c[5] = 0.02 * min(1.0, (k - 200) / 20)    # the command moves (a rotor flown on its pitch)
+        m[5] = stuck
+        for j, t in det.update(c, m):
+            found[j] = (k, t)
+    assert list(found) == [5] and found[5][1] == "stuck"
+    assert 200 <= found[5][0] < 215

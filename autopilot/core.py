@@ -99,6 +99,11 @@ def nav_from_truth(truth: TruthState, gyro_bias=None, accel_bias=None) -> NavSta
     )
 
 
+#: The largest lead of a slow tilt (design.md §5.4): a tilt slower than about 50 times its model
+#: is held as a stuck one, with the actuator failsafe.
+LEAD_MAX = 50.0
+
+
 class FlightCore:
     """Estimator and controller of one vehicle.
 
@@ -163,6 +168,7 @@ class FlightCore:
         self.new_faults: list[DetectedFault] = []
         self.actuator_faults = ActuatorFaultDetector(airframe, dt=self.dt_s)
         self._cmd_phys: tuple | None = None   # the physical command sent last step (detection)
+        self._lead: dict[int, float] = {}
         self._dbeta_scale = (airframe.blade_main.dbeta_scale, airframe.blade_tail.dbeta_scale)
 
     # --- configuration ------------------------------------------------------------------
@@ -235,7 +241,9 @@ class FlightCore:
         self.new_faults = []
         self.actuator_faults = ActuatorFaultDetector(self.airframe, dt=self.dt_s)
         self._cmd_phys = None
+        self._lead.clear()
         self.controller.failed_actuators.clear()
+        self.controller.slow_tilts.clear()
         al = self.controller.allocator
         al.fixed.clear()
         al.stuck_speed.clear()
@@ -381,7 +389,10 @@ class FlightCore:
                                            measured.dbeta2, measured.dbeta3)
         for i, kind in self.actuator_faults.update(self._cmd_phys, m):
             unit, inst = ACTUATOR_UNITS[i]
-            self.controller.fail_actuator(i, kind)
+            if i in (3, 4) and kind == "slow" and not self._lead_slow_tilt(i):
+                kind = "stuck"   # too slow to lead: held as a stuck tilt
+            if not (i in (3, 4) and kind == "slow"):
+                self.controller.fail_actuator(i, kind)
             f = self.fault_log.add_actuator(unit, inst, kind, frame.time_us)
             if f is not None:
                 self.new_faults.append(f)
@@ -398,6 +409,8 @@ class FlightCore:
             b1, b2, b3 = float(c[5]), float(c[6]), float(c[7])
             if self.actuator_faults.correction:
                 w1, tl, w3, a1, a3, b1, b2, b3 = self._corrected((w1, tl, w3, a1, a3, b1, b2, b3))
+            if self._lead and measured is not None:
+                a1, a3 = self._led(a1, a3, measured)
             good = ctrl.valid and math.isfinite(w1 + tl + w3 + a1 + a3 + b1 + b2 + b3)
         except Exception as exc:  # noqa: BLE001 - the controller boundary: nothing escapes a step
             self.control_faults += 1
@@ -415,6 +428,36 @@ class FlightCore:
             h = self._last_good if self._last_good is not None else self._hold(t)
             cmd = ActuatorCommand(t, h.w1, h.tail, h.w3, h.a1, h.a3, True, h.b1, h.b2, h.b3)
         return CoreOutput(cmd=cmd, nav=nav, control=ctrl, aligned=True)
+
+    def _lead_slow_tilt(self, i: int) -> bool:
+        """Fly tilt ``i`` (3 or 4), found slow, with its identified lag taken out of its command
+        (design.md §5.4): from now on it is commanded k = g / ĝ times as far from where it is
+        measured as the allocation wants it to go (g the model's one-step gain, ĝ = 1 −
+        e^(−dt/τ̂) its own), so it moves as a healthy one would; the model keeps the airframe's
+        servo time constant, which the led tilt then has, and no longer takes the pooled
+        identification, which the slow tilt spoilt. False (it is then held as a stuck one, with the
+        actuator failsafe) if τ̂ is not finite or k would exceed :data:`LEAD_MAX`."""
+        det = self.actuator_faults
+        tau = det.tau_slow.get(i, math.inf)
+        g_slow = 1.0 - math.exp(-self.dt_s / tau) if math.isfinite(tau) and tau > 0.0 else 0.0
+        if not g_slow > 0.0 or det.gain[i] / g_slow > LEAD_MAX:
+            return False
+        self._lead[i] = det.gain[i] / g_slow
+        self.controller.slow_tilts.add(i)
+        am = self.controller.actuators
+        am.set_time_constants(am.motor_tau, self.airframe.servo_tau)
+        return True
+
+    def _led(self, a1: float, a3: float, measured: ActuatorState) -> tuple[float, float]:
+        """The normalised tilt commands with a slow tilt's lag taken out (:meth:`_lead_slow_tilt`):
+        α_cmd = α_meas + k (α_wanted − α_meas), clipped to the range."""
+        tm, out = self.airframe.tilt_max, [a1, a3]
+        for j, (i, m) in enumerate(((3, measured.alpha1), (4, measured.alpha3))):
+            k = self._lead.get(i)
+            if k is not None:
+                x = (m + (out[j] * tm - m) * k) / tm
+                out[j] = -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+        return out[0], out[1]
 
     def _corrected(self, cmd: tuple) -> list[float]:
         """The normalised command with each wrong actuator's fitted error taken out (design.md

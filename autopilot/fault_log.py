@@ -31,7 +31,8 @@ ACTIONS = {
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
-                                        "actuator failsafe (COM_ACT_FAIL_ACT)"}
+                                        "actuator failsafe (COM_ACT_FAIL_ACT)",
+                    ("servo", "slow"): "flown on, its identified lag taken out of its command"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
 _PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
 _ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
@@ -139,6 +140,8 @@ class FaultLog:
         what = _ACT_WHAT.get(kind, "no response")
         how = "flying on its pitch" if unit == "motor" and kind != "off" else (
             "flying on its speed" if unit == "blade" else "flying around it")
+        if (unit, kind) == ("servo", "slow"):   # its lag taken out of its command (design.md §5.4)
+            how = "leading its command"
         if (unit, kind) == ("motor", "off"):   # a dead rotor is beyond the airframe (design.md §5.4)
             how = "terminating"
         action = actuator_action(unit, kind)

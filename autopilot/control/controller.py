@@ -187,6 +187,9 @@ class CascadeController:
         self.allocator = Allocator(airframe, gains.allocation)
         #: failed actuators flown around, index -> kind (fail_actuator, design.md §5.4)
         self.failed_actuators: dict[int, str] = {}
+        #: tilts found slow (indices 3, 4): flown with their lag taken out of their command by the
+        #: flight core, so the pooled servo identification, which has them in it, is no longer taken
+        self.slow_tilts: set[int] = set()
         self.attitude = AttitudeIndi(airframe.inertia, gains.attitude)
         self.position = PositionIndi(airframe.mass, gains.position, self.dt_s)
         self.network = SigmaPiNetwork(gains.network, gains.lateral.k_p, gains.lateral.k_d)
@@ -422,6 +425,8 @@ class CascadeController:
         new_m, new_s = model.motor_tau, model.servo_tau
         if tm is not None and abs(tm / new_m - 1.0) > tol:
             new_m = min(max(tm, 0.2 * self.af.motor_tau), 10.0 * self.af.motor_tau)
+        if self.slow_tilts:   # the pooled servo estimate has a slow tilt in it (design.md §5.4)
+            ts = None
         if ts is not None and abs(ts / new_s - 1.0) > tol:
             new_s = min(max(ts, 0.2 * self.af.servo_tau), 10.0 * self.af.servo_tau)
         if new_m != model.motor_tau or new_s != model.servo_tau:

@@ -152,3 +152,40 @@ def test_a_wrong_rotor_speed_is_found_and_flown_on_its_pitch_with_its_gain_taken
     i = r.t > 4.0
     w = r.actuators[i, 0]
     assert w.max() - w.min() < 5.0           # held (it would fall by 10 % per time constant)
+
+
+def _rmse(r):
+    return np.sqrt(np.mean((np.asarray(r.pos) - np.asarray(r.pos_d)) ** 2, axis=0))
+
+
+def test_a_slow_tilt_is_found_by_its_response_ratio_and_flown_on_with_its_lag_led_out():
+    """Design §5.4: a tilt ten times slower than its model is found from its servo telemetry
+    within a second and flown on (no failsafe), commanded k = g / ĝ times as far from where it
+    is as the allocation wants it, so it moves as a healthy one: the path within 1.05x of the
+    nominal flight on every axis (undetected it flew at up to 1.8x in θ)."""
+    nominal = _rmse(_fly(duration_s=10.0))
+    r = _fly(duration_s=10.0, faults=["servo:1=slow@3"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"]) == ("servo", 1, "slow") and 3.0 < f["detected_t_s"] <= 4.0
+    assert "lag taken out" in f["action"]
+    assert np.all(_rmse(r) <= 1.05 * nominal + 1e-4)
+
+
+@pytest.mark.parametrize("mode, found", [(0, False), (1, True)])
+def test_a_stuck_pitch_is_silent_where_it_is_held_and_flown_on_its_speed_where_it_moves(mode, found):
+    """Design §5.4: in NI_ALLOC_MODE 0 the pitches are held at β0, so a pitch stuck there is
+    harmless and nothing is reported (no false alarm); in mode 1 the allocation moves it, it is
+    found stuck within a second and flown on its rotor speed, the path as in the mode's nominal."""
+    nominal = _rmse(_fly(duration_s=10.0, param_overrides={"NI_ALLOC_MODE": mode}))
+    r = _fly(duration_s=10.0, faults=["blade:1=stuck@3"], param_overrides={"NI_ALLOC_MODE": mode})
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["instance"], f["type"], f["t_s"]) == ("blade", 1, "stuck", 3.0)
+    if not found:
+        assert f["detected_t_s"] is None and f["action"] == "none"
+    else:
+        assert 3.0 < f["detected_t_s"] <= 4.0 and "rotor speed" in f["action"]
+        i = r.t > 3.0
+        assert np.ptp(r.pitch[i, 0]) < 1e-6          # it stayed stuck, and the speed flew it
+    assert np.all(_rmse(r) <= 1.05 * nominal + 1e-4)

@@ -544,6 +544,10 @@ class Allocator:
             g = max(blades[r].ratios(dbs)[0], 0.05)
             w[r] = math.copysign(math.sqrt(abs(omega[r]) / g), omega[r]) if r == 1 else math.sqrt(
                 omega[r] / g)
+            w_max = self.omega2_max if r == 1 else self.omega_max   # a speed it can reach (§5.4)
+            if abs(w[r]) > w_max:
+                w[r] = math.copysign(w_max, w[r])
+                saturated = True
         a1, a3 = res.alpha1, res.alpha3
         cmd = (w[0] / self.omega_max, w[1] / self.omega2_max, w[2] / self.omega_max, a1 / self.tilt_max,
                a3 / self.tilt_max, d[0] / self._bscale_m, d[1] / self._bscale_t, d[2] / self._bscale_m)

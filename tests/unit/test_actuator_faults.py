@@ -219,3 +219,19 @@ def test_a_pitch_stuck_at_its_held_command_is_silent_until_the_command_moves():
             found[j] = (k, t)
     assert list(found) == [5] and found[5][1] == "stuck"
     assert 200 <= found[5][0] < 215
+
+
+@pytest.mark.parametrize("rotor", [0, 1])
+def test_a_stuck_pitchs_rotor_is_never_commanded_beyond_its_speed_range(rotor):
+    """Design §5.4: a pitch stuck low needs √(Ω / g_T(δβ)) beyond ω_max for a large demand; the
+    rotor is commanded ω_max (±ω2_max for the tail) and the allocation says saturated, so no
+    speed it cannot reach is asked (the detector would take the shortfall for a slow rotor)."""
+    al = Allocator(AF, AllocationLimits(mode=1))
+    W = AF.mass * AF.gravity
+    b = AF.blade_tail if rotor == 1 else AF.blade_main
+    al.stuck_pitch = {rotor: b.pitch_min - b.theta0}           # stuck at its lowest pitch
+    v = np.array([0.0, 1.0 if rotor == 1 else 0.0, 0.0, 0.0, 1.5 * W])
+    res = al.allocate(v)
+    w = (res.omega1, res.omega2, res.omega3)[rotor]
+    w_max = AF.omega_tail_max if rotor == 1 else AF.omega_main_max
+    assert abs(w) <= w_max and abs(res.cmd[rotor]) <= 1.0 and res.saturated

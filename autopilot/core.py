@@ -315,7 +315,10 @@ class FlightCore:
             g, a = frame.imu.gyro_B, frame.imu.accel_B
             imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
                           else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
-        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
+        # a fix starving because the IMU is gone (the filter cannot run) is the IMU's failure, not
+        # the fix's: not reported as one (design.md §5.3)
+        starved_fix = s.starved_fix and not (chk or s.starved_imu)
+        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), starved_fix, imu_failed)
         self.new_faults = new
 
     def advance_ahead(self) -> None:

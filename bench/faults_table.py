@@ -78,11 +78,20 @@ def fly(row) -> dict:
             "false_alarms": sum(1 for x in r.faults if x["t_s"] is None)}
 
 
+def _nominal_of(label: str) -> str:
+    """The nominal row a row's RMSE is a ratio to: the nominal flown with the same NI_ALLOC_MODE
+    (the mode-1 nominal's own row: the mode-0 nominal)."""
+    if label.endswith("NI_ALLOC_MODE=1") and not label.startswith("nominal"):
+        return "nominal, NI_ALLOC_MODE=1"
+    return "nominal"
+
+
 def table(results: list[dict]) -> str:
-    nom = results[0]["rmse"]
+    noms = {r["label"]: r["rmse"] for r in results if r["label"].startswith("nominal")}
     lines = ["| failure (at 60 s) | detected after | action | outcome | touchdown | x | y | z | θ | ψ |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
+        nom = noms[_nominal_of(r["label"])]
         det = "—" if r["detected"] is None else f"{r['detected']:.2f} s"
         if r["false_alarms"]:
             det += f" ({r['false_alarms']} false alarm{'s' if r['false_alarms'] > 1 else ''})"
@@ -96,7 +105,8 @@ def table(results: list[dict]) -> str:
     lines.append("Touchdown: the vertical speed at the first contact, the tilt there, and the horizontal "
                  "distance from the path's reference when the failsafe acted. RMSE as ratios to the nominal "
                  "flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
-                 + "; m and rad), over the samples flown.")
+                 + "; m and rad), over the samples flown; the `NI_ALLOC_MODE=1` rows to the mode-1 nominal "
+                 "(its own row, itself as a ratio to the mode-0 nominal).")
     return "\n".join(lines)
 
 
@@ -114,7 +124,8 @@ def main(argv=None) -> int:
         if unknown:
             print(f"faults_table: no row {', '.join(unknown)}", file=sys.stderr)
             return 2
-        rows = [rows[0]] + [r for r in rows[1:] if r[0] in args.only]
+        want = set(args.only) | {_nominal_of(label) for label in args.only}
+        rows = [rows[0]] + [r for r in rows[1:] if r[0] in want]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(fly, rows))
     text = table(results)
@@ -124,7 +135,23 @@ def main(argv=None) -> int:
     if args.only:   # the old table with the re-flown rows' lines replaced
         new = {ln.split("`")[1]: ln for ln in text.splitlines() if ln.startswith("| `")}
         old = doc[a:b].strip("\n").splitlines()
-        text = "\n".join(new.get(ln.split("`")[1], ln) if ln.startswith("| `") else ln for ln in old)
+        have = {ln.split("`")[1] for ln in old if ln.startswith("| `")}
+        order = [r[0] for r in _rows()]
+        out = []
+        for ln in old:   # re-flown rows replaced; rows new to the table inserted in _rows order
+            if ln.startswith("| `"):
+                label = ln.split("`")[1]
+                out.append(new.get(label, ln))
+                later = order[order.index(label) + 1:] if label in order else []
+                for nxt in later:
+                    if nxt in have:
+                        break
+                    if nxt in new:
+                        out.append(new[nxt])
+                        have.add(nxt)
+            else:
+                out.append(ln)
+        text = "\n".join(out)
     args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
     print(f"wrote {args.out}")
     return 0

@@ -15,7 +15,9 @@ Messages (PX4 simulator interface, mavlink.io common set):
   ``pressure_alt`` [m AMSL], ``temperature`` [degC, ISA at that altitude];
   ``fields_updated`` as PX4's ``SensorSource`` bits (accel 0b111, gyro 0b111000,
   mag 0b111000000, baro 0b1101000000000), set only for what was sampled this step.
-  Fields not updated carry NaN.
+  Fields not updated carry NaN; an accelerometer or gyro that is lost (an injected failure,
+  design.md §3.9: an axis NaN) has its bits cleared and decodes as NaN, so the frame is still
+  the step's tick and the autopilot's IMU check sees the part missing.
 * VISION_POSITION_ESTIMATE (the position fix): ``usec`` = measurement time; x, y, z NED;
   roll, pitch, yaw NaN (not measured); ``covariance`` is the row-major upper triangle of
   the 6x6 pose covariance: position variances on the diagonal (indices 0, 6, 11), zero
@@ -177,6 +179,12 @@ class HilCodec:
         a0, a1, a2 = _floats(imu.accel_B)
         g0, g1, g2 = _floats(imu.gyro_B)
         fields = FIELDS_ACCEL | FIELDS_GYRO
+        ga = g0 + g1 + g2 + a0 + a1 + a2
+        if ga - ga != 0.0:   # a lost IMU part (a failure, design.md §3.9): its bits cleared, NaN
+            if (a0 + a1 + a2) - (a0 + a1 + a2) != 0.0:
+                fields, a0, a1, a2 = fields & ~FIELDS_ACCEL, math.nan, math.nan, math.nan
+            if (g0 + g1 + g2) - (g0 + g1 + g2) != 0.0:
+                fields, g0, g1, g2 = fields & ~FIELDS_GYRO, math.nan, math.nan, math.nan
         m0 = m1 = m2 = math.nan
         if mag is not None:
             m0, m1, m2 = _floats(mag.field_B)
@@ -329,6 +337,10 @@ class HilCodec:
         """HIL_SENSOR payload tuple -> (imu, mag or None, baro or None), paper frames
         (:func:`frames.b_from_frd` multiplies by (1, -1, -1))."""
         time_us, xa, ya, za, xg, yg, zg, xm, ym, zm, p_hpa, _, p_alt, _, f, _ = t
+        if f & FIELDS_ACCEL != FIELDS_ACCEL:   # not sampled this step: lost (NaN, dropped downstream)
+            xa = ya = za = math.nan
+        if f & FIELDS_GYRO != FIELDS_GYRO:
+            xg = yg = zg = math.nan
         imu = ImuSample(time_us, np.array((xg * 1.0, yg * -1.0, zg * -1.0)),
                         np.array((xa * 1.0, ya * -1.0, za * -1.0)))
         mag = None

@@ -4,8 +4,10 @@ Pure checks on the raw payload tuples of :class:`autopilot.mavlink.framing.WireP
 fields in wire order, arrays flattened) and on the pymavlink HIL_GPS / ODOMETRY objects; the
 simulator link (:mod:`autopilot.mavlink.simlink`) drops what fails them and counts it:
 
-* HIL_SENSOR: accelerometer and gyro finite (always decoded), the magnetometer when its
-  ``fields_updated`` bits are set, ``abs_pressure`` and ``pressure_alt`` when the baro bits are.
+* HIL_SENSOR: accelerometer and gyro finite when their ``fields_updated`` bits are set (a
+  part whose bits are clear is lost, decoded as NaN: an injected IMU failure, design.md §3.9),
+  the magnetometer when its bits are set, ``abs_pressure`` and ``pressure_alt`` when the baro
+  bits are.
 * the step's time (:func:`step_ok`): the plant steps one IMU period (10 ms) at a time and
   re-sends repeat the time; a sample more than :data:`MAX_SAMPLE_STEP_US` ahead of the last one
   is refused, and so is one behind it, except the plant's own restart, which rebuilds from
@@ -26,7 +28,9 @@ sum NaN or inf, and the difference NaN (float32 wire values cannot overflow a fl
 
 from __future__ import annotations
 
-from autopilot.mavlink.hil_codec import FIELDS_BARO, FIELDS_MAG
+from autopilot.mavlink.hil_codec import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
+
+FIELDS_IMU = FIELDS_ACCEL | FIELDS_GYRO
 
 __all__ = ["MAX_SAMPLE_STEP_US", "CADENCE_WINDOW", "RESTART_TIME_US", "sensor_ok", "step_ok", "in_cadence",
            "fix_ok", "truth_ok", "gps_ok", "odometry_ok", "esc_ok", "servo_ok", "MAX_RPM"]
@@ -48,10 +52,16 @@ _DEGE7_LON = 1_800_000_000
 
 def sensor_ok(t: tuple) -> bool:
     """HIL_SENSOR payload tuple: the fields the decoder uses are finite."""
-    s = t[1] + t[2] + t[3] + t[4] + t[5] + t[6]
-    if s - s != 0.0:
-        return False
     f = t[14]
+    if f & FIELDS_IMU == FIELDS_IMU:
+        s = t[1] + t[2] + t[3] + t[4] + t[5] + t[6]
+        if s - s != 0.0:
+            return False
+    else:   # a lost part's fields are not decoded (NaN), the other's must be finite
+        s = (t[1] + t[2] + t[3] if f & FIELDS_ACCEL == FIELDS_ACCEL else 0.0) + (
+            t[4] + t[5] + t[6] if f & FIELDS_GYRO == FIELDS_GYRO else 0.0)
+        if s - s != 0.0:
+            return False
     if f & FIELDS_MAG == FIELDS_MAG:
         s = t[7] + t[8] + t[9]
         if s - s != 0.0:

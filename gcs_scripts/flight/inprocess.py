@@ -350,15 +350,19 @@ def fly_in_process(case: str = "paper", wind: str = "paper", feedback: str = "ek
 
 def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]:
     """The flight JSON's ``faults`` (design.md §3.9): every failure that started, with when and
-    how the flight software found it (``detected_t_s`` None: never), and every detection that
-    matches none (a false alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
+    how the flight software found it (``detected_t_s`` None: never; the first detection of its
+    unit and instance at or after its start), and every detection that matches none (a false
+    alarm: ``t_s`` None). Times on the path's clock [s]; a failure the
     autopilot met with a failsafe (a lost fix, a dead rotor) has that failsafe's action; a lost
     fix the estimator recovered from without one says so."""
     out, used = [], set()
     for spec in injected:
         rec = {**spec.as_dict(), "detected_t_s": None, "action": "none"}
         for i, d in enumerate(detected):
-            if i not in used and d.unit == spec.unit and d.instance == spec.instance:
+            # its unit and instance, found at or after it started (before: the unit's false alarm);
+            # the type listed is the one injected (a slow IMU part's TIMEOUT reads back as off)
+            if (i not in used and d.unit == spec.unit and d.instance == spec.instance
+                    and d.detected_us - t0_us >= round(spec.t_s * 1e6)):
                 used.add(i)
                 rec["detected_t_s"] = (d.detected_us - t0_us) * 1e-6
                 rec["action"] = d.action

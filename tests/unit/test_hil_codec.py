@@ -71,6 +71,38 @@ def test_fields_updated_sets_exactly_the_px4_bits_of_what_was_sampled(mag, baro,
     assert (m is not None) == mag and (b is not None) == baro
 
 
+@pytest.mark.parametrize("lost", ["gyro", "accel", "both"])
+def test_a_lost_imu_part_clears_its_bits_and_the_frame_is_still_a_valid_tick(lost):
+    """Design §3.9, §6.1: a gyro or accelerometer that the plant's failure makes NaN (one axis is
+    enough) goes out with its fields_updated bits cleared, passes the link's sample check (the
+    step's tick, answered) and decodes as NaN, the other part intact; NaN with the bits set is
+    still refused (hostile input, §6.3)."""
+    from autopilot.mavlink.framing import payload_fields
+    from autopilot.mavlink.sim_samples import sensor_ok
+
+    gyro, acc = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0])
+    if lost in ("gyro", "both"):
+        gyro = np.array([math.nan, 0.2, 0.3])
+    if lost in ("accel", "both"):
+        acc = np.array([1.0, 2.0, math.nan])
+    codec = HilCodec(HOME)
+    msg = wire(codec.encode_sensor(ImuSample(7, gyro, acc), None, None))
+    want = ((0 if lost in ("accel", "both") else FIELDS_ACCEL)
+            | (0 if lost in ("gyro", "both") else FIELDS_GYRO))
+    assert msg.fields_updated == want
+    assert sensor_ok(payload_fields(msg))
+    imu, _, _ = codec.decode_sensor(msg)
+    assert np.isnan(imu.gyro_B).all() == (lost in ("gyro", "both"))
+    assert np.isnan(imu.accel_B).all() == (lost in ("accel", "both"))
+    if lost == "gyro":
+        assert imu.accel_B.tolist() == [1.0, 2.0, 3.0]
+    if lost == "accel":
+        assert imu.gyro_B == pytest.approx([0.1, 0.2, 0.3], rel=F32)
+    t = list(payload_fields(msg))
+    t[14] |= FIELDS_ACCEL | FIELDS_GYRO      # NaN claimed as sampled: refused
+    assert not sensor_ok(tuple(t))
+
+
 def test_sensor_round_trip_within_float32():
     f = make_frame()
     codec = HilCodec(HOME, sensor_id=2)

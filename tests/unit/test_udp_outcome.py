@@ -124,3 +124,21 @@ def test_the_udp_touchdown_is_the_lowest_foots_contact_as_in_process():
     assert td["tilt_deg"] == pytest.approx(10.0, abs=1e-6)
     level = touchdown_from_trace(Trace(t, z, vz), 0.1, 2.0, 0.15, 0.15)
     assert level["t_s"] > td["t_s"] and level["tilt_deg"] == 0.0
+
+
+@pytest.mark.parametrize("unit, name", [("gyro", "Gyro"), ("accel", "Accel")])
+def test_a_slow_imu_parts_timeout_is_listed_as_the_slow_failure_injected(unit, name):
+    """Design §7.1: PX4's words for a slow IMU part are TIMEOUT, which reads back as off; the
+    record lists the type injected (slow), matched to the report by unit, instance and time,
+    as in process. A report of the same unit before the failure started is a false alarm, not
+    its detection."""
+    specs = parse_fault(f"{unit}=slow@45")
+    log = [(45130, f"{name} #0 fail: TIMEOUT!"), (45130, "Failsafe: Controller failure - disarm")]
+    fs = failsafe_entries(log)
+    got = udp_faults(specs, log, fs, t_end_s=60.0)
+    assert got == [{"unit": unit, "instance": 1, "type": "slow", "t_s": 45.0, "detected_t_s": 45.13,
+                    "action": "failsafe controller_failure: disarm"}]
+    early = [(44000, f"{name} #0 fail: TIMEOUT!")]
+    got = udp_faults(specs, early, [], t_end_s=60.0)
+    assert [(f["type"], f["t_s"], f["detected_t_s"]) for f in got] == [("slow", 45.0, None),
+                                                                        ("off", None, 44.0)]

@@ -4,7 +4,9 @@
 paper path in paper wind with EKF feedback and seed 1: the nominal flight, one flight per
 supported unit x type pair (:data:`autopilot.model.failures.SUPPORTED`, every instance) with
 the failure at t = 60 s, a dead rotor's best-effort landing beside its termination
-(:data:`COMPARE`, design.md §5.4), and one per sensor with its noise ten times the model
+(:data:`COMPARE`, design.md §5.4), the blade pitches again with ``NI_ALLOC_MODE=1``, where the
+allocation moves them (:data:`MODE1`, ratios to the mode-1 nominal), and one per sensor with its
+noise ten times the model
 (``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
 outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
 path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a

@@ -189,3 +189,14 @@ def test_a_stuck_pitch_is_silent_where_it_is_held_and_flown_on_its_speed_where_i
         i = r.t > 3.0
         assert np.ptp(r.pitch[i, 0]) < 1e-6          # it stayed stuck, and the speed flew it
     assert np.all(_rmse(r) <= 1.05 * nominal + 1e-4)
+
+
+def test_in_mode_0_a_stuck_pitch_is_found_once_a_stuck_rotor_speed_is_flown_on_it():
+    """Design §5.4: the tail's pitch stuck at β0 is silent in NI_ALLOC_MODE 0 until its rotor's
+    speed sticks too; flown on its pitch, the pitch's command moves and it is found stuck."""
+    r = _fly(duration_s=10.0, faults=["blade:2=stuck@3", "motor:2=stuck@5"])
+    assert r.outcome == "ok"
+    got = {(f["unit"], f["instance"]): f for f in r.faults}
+    assert set(got) == {("blade", 2), ("motor", 2)}
+    assert 5.0 < got[("motor", 2)]["detected_t_s"] <= 5.3
+    assert 5.0 < got[("blade", 2)]["detected_t_s"] <= 7.0

@@ -235,3 +235,28 @@ def test_a_stuck_pitchs_rotor_is_never_commanded_beyond_its_speed_range(rotor):
     w = (res.omega1, res.omega2, res.omega3)[rotor]
     w_max = AF.omega_tail_max if rotor == 1 else AF.omega_main_max
     assert abs(w) <= w_max and abs(res.cmd[rotor]) <= 1.0 and res.saturated
+
+
+@pytest.mark.parametrize("tau_factor, led", [(10.0, True), (80.0, False), (math.inf, False)])
+def test_a_slow_tilt_is_led_by_g_over_its_own_gain_unless_too_slow_to_lead(tau_factor, led):
+    """Design §5.4: k = g / ĝ (9.0 at ten times τ_s), the command α_meas + k (α_wanted − α_meas)
+    clipped to the range; a tilt that would need k > LEAD_MAX (or whose τ̂ is not finite) is not
+    led (held as a stuck one, with the actuator failsafe)."""
+    from autopilot.core import LEAD_MAX, FlightCore
+    from autopilot.model.datatypes import ActuatorState
+    from autopilot.params.store import ParamStore
+
+    core = FlightCore(AF, ParamStore.load(persist=False), np.array([0.21, 0.0, -0.43]), DT)
+    core.actuator_faults.tau_slow[3] = tau_factor * AF.servo_tau
+    assert core._lead_slow_tilt(3) == led
+    if not led:
+        assert core._lead == {} and core.controller.slow_tilts == set()
+        return
+    g = 1.0 - math.exp(-DT / AF.servo_tau)
+    k = g / (1.0 - math.exp(-DT / (10.0 * AF.servo_tau)))
+    assert core._lead[3] == pytest.approx(k) and 8.5 < k < 9.5 < LEAD_MAX
+    assert core.controller.slow_tilts == {3} and core.controller.actuators.servo_tau == AF.servo_tau
+    m = ActuatorState(4000.0, 900.0, 4000.0, 0.1, 0.2)
+    a1, a3 = core._led(0.12 / AF.tilt_max, 0.3 / AF.tilt_max, m)
+    assert a1 * AF.tilt_max == pytest.approx(0.1 + k * 0.02) and a3 == 0.3 / AF.tilt_max   # only tilt 1
+    assert core._led(1.0, 0.0, m)[0] == 1.0                                             # clipped

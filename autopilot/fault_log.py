@@ -31,7 +31,8 @@ ACTIONS = {
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
-                                        "actuator failsafe (COM_ACT_FAIL_ACT)"}
+                                        "actuator failsafe (COM_ACT_FAIL_ACT)",
+                    ("servo", "slow"): "flown on, its identified lag taken out of its command"}
 #: what the vehicle does about a fix whose frame jumped (design.md §5.3)
 REANCHOR_ACTION = "re-anchored: the fix's jump taken as a frame offset"
 _REANCHOR_RE = re.compile(r"^Vision position reset: [0-9.]+ m$")
@@ -159,6 +160,8 @@ class FaultLog:
         what = _ACT_WHAT.get(kind, "no response")
         how = "flying on its pitch" if unit == "motor" and kind != "off" else (
             "flying on its speed" if unit == "blade" else "flying around it")
+        if (unit, kind) == ("servo", "slow"):   # its lag taken out of its command (design.md §5.4)
+            how = "leading its command"
         if (unit, kind) == ("motor", "off"):   # a dead rotor is beyond the airframe (design.md §5.4)
             how = "terminating"
         action = actuator_action(unit, kind)

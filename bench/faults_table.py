@@ -4,7 +4,9 @@
 paper path in paper wind with EKF feedback and seed 1: the nominal flight, one flight per
 supported unit x type pair (:data:`autopilot.model.failures.SUPPORTED`, every instance) with
 the failure at t = 60 s, a dead rotor's best-effort landing beside its termination
-(:data:`COMPARE`, design.md §5.4), and one per sensor with its noise ten times the model
+(:data:`COMPARE`, design.md §5.4), the blade pitches again with ``NI_ALLOC_MODE=1``, where the
+allocation moves them (:data:`MODE1`, ratios to the mode-1 nominal), and one per sensor with its
+noise ten times the model
 (``--sim sensors.X=10x``). Per row: the detection time after the failure, the action, the
 outcome, the touchdown (if the vehicle reached the ground: speed, tilt, distance from the
 path) and the RMSE per axis as a ratio to the nominal flight's (over the samples flown: a
@@ -38,6 +40,10 @@ AXES = ("x", "y", "z", "theta", "psi")
 #: the alternative to the default action, for the choice of design.md §5.4: a dead rotor's best-effort
 #: landing on what remains (COM_ACT_TERM 0: COM_ACT_FAIL_ACT, land) against the termination
 COMPARE = (("motor:1=off", {"COM_ACT_TERM": 0}), ("motor:2=off", {"COM_ACT_TERM": 0}))
+#: the blade pitches where the allocation moves them (NI_ALLOC_MODE 1, design.md §4.8): in the default
+#: mode 0 they are held at β0, so a pitch stuck there is harmless and unseen (design.md §5.4)
+MODE1 = ("nominal", "blade:1=stuck", "blade:2=stuck", "blade:3=stuck", "blade:1=slow", "blade:2=slow",
+         "blade:1=delayed", "blade:2=delayed")
 
 
 def _rows() -> list[tuple]:
@@ -50,6 +56,9 @@ def _rows() -> list[tuple]:
     for label, params in COMPARE:
         name = label + ", " + ", ".join(f"{k}={v}" for k, v in params.items())
         rows.append((name, (f"{label}@{T_FAULT:g}",), (), params))
+    for label in MODE1:
+        spec = () if label == "nominal" else (f"{label}@{T_FAULT:g}",)
+        rows.append((f"{label}, NI_ALLOC_MODE=1", spec, (), {"NI_ALLOC_MODE": 1}))
     for key, v in NOISE.items():
         rows.append((f"{key} x10", (), (f"sensors.{key}={v}",), {}))
     return rows
@@ -77,11 +86,20 @@ def fly(row) -> dict:
             "false_alarms": sum(1 for x in r.faults if x["t_s"] is None)}
 
 
+def _nominal_of(label: str) -> str:
+    """The nominal row a row's RMSE is a ratio to: the nominal flown with the same NI_ALLOC_MODE
+    (the mode-1 nominal's own row: the mode-0 nominal)."""
+    if label.endswith("NI_ALLOC_MODE=1") and not label.startswith("nominal"):
+        return "nominal, NI_ALLOC_MODE=1"
+    return "nominal"
+
+
 def table(results: list[dict]) -> str:
-    nom = results[0]["rmse"]
+    noms = {r["label"]: r["rmse"] for r in results if r["label"].startswith("nominal")}
     lines = ["| failure (at 60 s) | detected after | action | outcome | touchdown | x | y | z | θ | ψ |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
+        nom = noms[_nominal_of(r["label"])]
         det = "—" if r["detected"] is None else f"{r['detected']:.2f} s"
         if r["false_alarms"]:
             det += f" ({r['false_alarms']} false alarm{'s' if r['false_alarms'] > 1 else ''})"
@@ -95,7 +113,8 @@ def table(results: list[dict]) -> str:
     lines.append("Touchdown: the vertical speed at the first contact, the tilt there, and the horizontal "
                  "distance from the path's reference when the failsafe acted. RMSE as ratios to the nominal "
                  "flight (" + ", ".join(f"{k} {n[k]:.4g}" for k in AXES)
-                 + "; m and rad), over the samples flown.")
+                 + "; m and rad), over the samples flown; the `NI_ALLOC_MODE=1` rows to the mode-1 nominal "
+                 "(its own row, itself as a ratio to the mode-0 nominal).")
     return "\n".join(lines)
 
 
@@ -167,7 +186,8 @@ def main(argv=None) -> int:
         if unknown:
             print(f"faults_table: no row {', '.join(unknown)}", file=sys.stderr)
             return 2
-        rows = [rows[0]] + [r for r in rows[1:] if r[0] in args.only]
+        want = set(args.only) | {_nominal_of(label) for label in args.only}
+        rows = [rows[0]] + [r for r in rows[1:] if r[0] in want]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(fly, rows))
     text = table(results)
@@ -177,7 +197,23 @@ def main(argv=None) -> int:
     if args.only:   # the old table with the re-flown rows' lines replaced
         new = {ln.split("`")[1]: ln for ln in text.splitlines() if ln.startswith("| `")}
         old = doc[a:b].strip("\n").splitlines()
-        text = "\n".join(new.get(ln.split("`")[1], ln) if ln.startswith("| `") else ln for ln in old)
+        have = {ln.split("`")[1] for ln in old if ln.startswith("| `")}
+        order = [r[0] for r in _rows()]
+        out = []
+        for ln in old:   # re-flown rows replaced; rows new to the table inserted in _rows order
+            if ln.startswith("| `"):
+                label = ln.split("`")[1]
+                out.append(new.get(label, ln))
+                later = order[order.index(label) + 1:] if label in order else []
+                for nxt in later:
+                    if nxt in have:
+                        break
+                    if nxt in new:
+                        out.append(new[nxt])
+                        have.add(nxt)
+            else:
+                out.append(ln)
+        text = "\n".join(out)
     args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
     print(f"wrote {args.out}")
     readme = args.readme

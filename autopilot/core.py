@@ -293,7 +293,8 @@ class FlightCore:
 
     def _detect_sensor_faults(self, frame: SensorFrame) -> None:
         """This step's newly detected sensor failures (design.md §5.3): the estimator's failed
-        aiding sensors, a starved fix, a starved IMU (which part: the non-finite one)."""
+        aiding sensors and IMU bias steps (§5.3.1), a starved fix, a starved IMU (which part: the
+        non-finite one)."""
         ekf = self.ekf
         s = self.status()
         imu_failed = None
@@ -307,7 +308,8 @@ class FlightCore:
             g, a = frame.imu.gyro_B, frame.imu.accel_B
             imu_failed = ("gyro" if not math.isfinite(g[0] + g[1] + g[2])
                           else "accel" if not math.isfinite(a[0] + a[1] + a[2]) else "gyro")
-        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), s.starved_fix, imu_failed)
+        new += self.fault_log.update(frame.time_us, ekf.sensor_faults() + ekf.imu_faults(), s.starved_fix,
+                                     imu_failed)
         self.new_faults = new
 
     def advance_ahead(self) -> None:

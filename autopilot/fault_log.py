@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "actuator_action", "fault_from_text"]
+__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "CAUSE_ACTIONS", "actuator_action", "fault_from_text"]
 
 #: What the vehicle does about a detected failure.
 ACTIONS = {
@@ -27,13 +27,20 @@ ACTIONS = {
     "gyro": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
     "accel": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
 }
+#: what the vehicle does about a sensor failure of one kind, where it differs from :data:`ACTIONS`:
+#: an IMU bias step is re-learnt, not starved (design.md §5.3.1)
+CAUSE_ACTIONS = {
+    ("gyro", "wrong"): "bias re-learnt: its covariance reopened, the aiding sensors not blamed",
+    ("accel", "wrong"): "bias re-learnt: its covariance reopened, the aiding sensors not blamed",
+}
 #: what the vehicle does about a failed actuator (design.md §5.4), by unit and kind
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
                     ("blade", "stuck"): "flown on its rotor speed (the pitch as measured)",
                     ("servo", "stuck"): "tilt held, its speed allocated, x by the pitch attitude; "
                                         "actuator failsafe (COM_ACT_FAIL_ACT)"}
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
-_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT",
+              "wrong": "HIGH BIAS"}
 _ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
 #: an actuator failure's words in its STATUSTEXT, by kind (any other: "no response")
 _ACT_WHAT = {"stuck": "stuck", "wrong": "wrong output", "slow": "slow response"}
@@ -66,7 +73,7 @@ def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
         if unit is None:
             return None
         cause = next((c for c, n in _PX4_CAUSE.items() if n == m.group(2)), m.group(2).lower())
-        return unit, 1, cause, ACTIONS[unit]
+        return unit, 1, cause, CAUSE_ACTIONS.get((unit, cause), ACTIONS[unit])
     m = _ACTUATOR_RE.match(text)
     if m is not None:
         unit = next(u for u, n in _ACT_NAME.items() if n == m.group(1))
@@ -152,6 +159,6 @@ class FaultLog:
             return
         self._units.add(unit)
         text = f"{_PX4_NAME[unit]} #0 fail: {_PX4_CAUSE.get(cause, cause.upper())}!"
-        f = DetectedFault(unit, 1, cause, t_us, ACTIONS[unit], text)
+        f = DetectedFault(unit, 1, cause, t_us, CAUSE_ACTIONS.get((unit, cause), ACTIONS[unit]), text)
         self.faults.append(f)
         new.append(f)

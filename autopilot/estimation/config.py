@@ -24,9 +24,12 @@ PARAM_NAMES = {
     "p0_att": "EKF_P0_ATT", "p0_gbias": "EKF_P0_GBIAS", "p0_abias": "EKF_P0_ABIAS",
     "fix_reset": "EKF_FIX_RESET", "horizon_max_s": "EKF_HORIZON_MAX", "div_resets": "EKF_DIV_RESETS",
     "div_reset_window_s": "EKF_DIV_RST_T", "sensor_iso": "EKF_SNS_ISO", "sensor_fail_sd": "EKF_SNS_FAIL",
-    "sensor_timeout_s": "EKF_SNS_TOUT",
+    "sensor_timeout_s": "EKF_SNS_TOUT", "imu_bias": "EKF_IMU_BIAS", "imu_bias_tau_s": "EKF_IMU_BIAS_T",
+    "imu_bias_ratio": "EKF_IMU_BIAS_R", "imu_bias_persist_s": "EKF_IMU_BIAS_P",
+    "imu_bias_hold_s": "EKF_IMU_BIAS_H",
+    "imu_bias_gyro": "EKF_IMU_BIAS_GB", "imu_bias_accel": "EKF_IMU_BIAS_AB",
 }
-_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets", "sensor_iso"}
+_INT_FIELDS = {"baro_mode", "div_reject", "nis_window", "fix_reset", "div_resets", "sensor_iso", "imu_bias"}
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,13 @@ class EkfConfig:
     sensor_iso: int = 0
     sensor_fail_sd: float = 20.0
     sensor_timeout_s: float = 0.5
+    imu_bias: int = 0
+    imu_bias_tau_s: float = 0.1
+    imu_bias_ratio: float = 1.5
+    imu_bias_persist_s: float = 0.06
+    imu_bias_hold_s: float = 3.0
+    imu_bias_gyro: float = 0.05
+    imu_bias_accel: float = 0.3
     delayed_fusion: bool = True
     backend: str = "numba"
 

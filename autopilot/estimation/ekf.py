@@ -68,6 +68,7 @@ from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, InnovationHealth, SensorStats
+from autopilot.estimation.imu_bias import ImuBiasCheck
 from autopilot.estimation.isolation import SensorConsistency
 from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.model.frames import quat_conj, quat_mul
@@ -133,7 +134,7 @@ class Navig8EKF:
         self._xo = self._xn.copy()
         self._F = np.zeros((M.N_ERR, M.N_ERR))
         self._FP = np.zeros((M.N_ERR, M.N_ERR))
-        self._out = np.zeros(2)
+        self._out = np.zeros(8)            # nis, accepted, y (3), S's diagonal (3): models._fuse
         self._qd_dt = -1.0
         self._qd = np.zeros(M.N_ERR)
         self._horizon_us = int(round(cfg.horizon_s * 1e6)) if cfg.delayed_fusion else 0
@@ -178,6 +179,10 @@ class Navig8EKF:
         iso = {"fail_scale": cfg.sensor_fail_sd ** 2, "timeout_s": cfg.sensor_timeout_s}
         self._mag_iso = SensorConsistency(3, window=100, settle=25, **iso) if cfg.sensor_iso else None
         self._baro_iso = SensorConsistency(1, window=50, settle=12, **iso) if cfg.sensor_iso else None
+        # a bias step of the gyro or the accelerometer, told from a bad aiding sensor (design.md §5.3.1)
+        self._imu_bias = (ImuBiasCheck(tau_s=cfg.imu_bias_tau_s, ratio=cfg.imu_bias_ratio,
+                                       persist_s=cfg.imu_bias_persist_s, hold_s=cfg.imu_bias_hold_s)
+                          if cfg.imu_bias else None)
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -429,6 +434,15 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
                                   st.gate)
         st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
+        det = self._imu_bias
+        if det is not None:
+            o = self._out
+            det.observe("fix", fix.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5)
+            part = det.update(self._t_d)
+            if part is not None:
+                self._imu_bias_step(part)
+            if det.holding(self._t_d):
+                st.consecutive = 0            # the step's rejections are not the fix's (design.md §5.3.1)
         if self._out[1] < 0.5 and self.cfg.fix_reset and st.consecutive >= self.cfg.div_reject:
             last = st.last_accept_us if st.last_accept_us is not None else self._t_init
             if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
@@ -472,6 +486,15 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
                                   M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * r, gate)
         st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
+        det = self._imu_bias
+        if det is not None:
+            o = self._out
+            det.observe("mag", mag.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]),
+                        o[1] > 0.5 and (iso is None or not iso.adapting))
+            if det.holding(self._t_d):        # held while the IMU's bias is re-learnt (design.md §5.3.1)
+                if iso is not None:
+                    iso.last_us = mag.time_us
+                return
         if iso is not None:
             iso.observe(self._out[0], mag.time_us)
 
@@ -508,6 +531,8 @@ class Navig8EKF:
                 self._bb += k * e
                 self._pbb *= 1.0 - k
             st.record(nis, ok, t)
+            if self._imu_bias_seen((e,), (s,), ok, iso, t):
+                return
             if iso is not None:
                 iso.observe(nis, t)
             return
@@ -528,12 +553,64 @@ class Navig8EKF:
             e = alt - self._bb - (self._xn[2] + self._xn[5] * dt_off)
             accepted = e * e <= st.gate * (self.kf.P[2, 2] + self._baro_r + self._pbb)
         st.record(self._out[0], accepted, t)
+        o = self._out
+        if self._imu_bias_seen((o[2],), (o[5],), accepted and not holding, iso, t):
+            st.consecutive = 0
+            return
         if iso is not None:
             iso.observe(self._out[0], t)
         if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
             self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
             if iso is not None:
                 iso.restart()                 # its innovations measured the height's error, not its noise
+
+    def _imu_bias_seen(self, y, s, ok: bool, iso, t_us: int) -> bool:
+        """A barometer sample for the IMU bias-step test; True while the test holds the aiding
+        sensors (design.md §5.3.1: the sample is not counted against the barometer)."""
+        det = self._imu_bias
+        if det is None:
+            return False
+        det.observe("baro", t_us, y, s, ok and (iso is None or not iso.adapting))
+        if not det.holding(self._t_d):
+            return False
+        if iso is not None:
+            iso.last_us = t_us                # it came: held, not silent
+        return True
+
+    def _imu_bias_step(self, part: str) -> None:
+        """A bias step of ``part`` (gyro or accel) detected (design.md §5.3.1): its bias covariance
+        reopened to EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB (decorrelated), the attitude (gyro) or the
+        velocity and position (accel) covariance grown by what such a step integrates since its
+        evidence began, and the magnetometer's and barometer's consistency restarted (their
+        innovations measured the IMU's error, not their noise)."""
+        c = self.cfg
+        P = self.kf.P
+        det = self._imu_bias
+        te = max(0.0, (self._t_d - det.onsets[part]) * 1e-6) + c.imu_bias_tau_s
+        if part == "gyro":
+            sb = c.imu_bias_gyro
+            grow = ((slice(6, 9), (sb * te) ** 2),)
+            sl = slice(9, 12)
+        else:
+            sb = c.imu_bias_accel
+            grow = ((slice(3, 6), (sb * te) ** 2), (slice(0, 3), (0.5 * sb * te * te) ** 2))
+            sl = slice(12, 15)
+        P[sl, :] = 0.0
+        P[:, sl] = 0.0
+        P[sl, sl] = np.eye(3) * sb ** 2
+        for g, var in grow:
+            for i in range(g.start, g.stop):
+                P[i, i] += var
+        for iso in (self._mag_iso, self._baro_iso):
+            if iso is not None:
+                iso.restart()
+        self._fix.consecutive = 0
+
+    def imu_faults(self) -> list[tuple[str, str, int]]:
+        """The IMU parts found wrong by the bias-step test, as ``(part, "wrong", time_us)``
+        (design.md §5.3.1); empty with EKF_IMU_BIAS = 0."""
+        det = self._imu_bias
+        return [] if det is None else [(p, "wrong", t) for p, t in det.fired.items()]
 
     def _reset_height_to_baro(self, z_W: float, r: float) -> None:
         """With the fix gone the barometer is the only height aid: once it has been rejected
@@ -568,6 +645,9 @@ class Navig8EKF:
         kf = self.kf
         y = z - hx
         S = H @ kf.P @ H.T + R
+        m = len(y)
+        self._out[2:2 + m] = y
+        self._out[5:5 + m] = np.diag(S)
         nis = float(y @ np.linalg.solve(S, y))
         self._out[0] = nis
         self._out[1] = 1.0 if nis <= gate else 0.0

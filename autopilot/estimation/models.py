@@ -316,7 +316,9 @@ def _fuse(xn, P, H, y, R, gate, out):
     """Gated EKF update with the Joseph form ``P ← (I-KH) P (I-KH)ᵀ + K R Kᵀ``, evaluated through
     the structure of ``A = I - KH`` (``A P = P - K (P Hᵀ)ᵀ``, ``(A P) Aᵀ = A P - (A P Hᵀ) Kᵀ``, P
     symmetric) and skipping H's zeros; out = (nis, accepted): accepted 1.0, rejected by the gate
-    0.0, skipped as numerically unusable (S singular or non-finite, :func:`_inv_small`) -1.0."""
+    0.0, skipped as numerically unusable (S singular or non-finite, :func:`_inv_small`) -1.0; an
+    ``out`` of 8 also gets the innovation ``y`` in out[2:2+m] and the diagonal of S in out[5:5+m]
+    (the IMU bias-step test reads them, design.md §5.3)."""
     m = H.shape[0]
     n = N_ERR
     PHt = _times_Ht(P, H)
@@ -327,6 +329,10 @@ def _fuse(xn, P, H, y, R, gate, out):
             if h != 0.0:
                 for b in range(m):
                     S[a, b] += h * PHt[k, b]
+    if out.shape[0] >= 2 + 2 * 3:             # the innovation and S's diagonal (design.md §5.3)
+        for a in range(m):
+            out[2 + a] = y[a]
+            out[5 + a] = S[a, a]
     Si = np.empty((m, m))
     if not _inv_small(S, Si):                 # singular / non-finite S: skipped, out[1] = -1
         out[0] = np.nan

@@ -367,7 +367,7 @@ def fault_records(injected, detected, t0_us: int, failsafes: list) -> list[dict]
                     rec["action"] = f"failsafe {failsafes[0]['kind']}: {failsafes[0]['action']}"
                     if dead:
                         rec["action"] = "beyond the airframe: " + rec["action"]
-                elif spec.unit in ("vio", "gyro", "accel"):
+                elif spec.unit in ("vio", "gyro", "accel") and d.type != "wrong":
                     rec["action"] = "reported; the estimator recovered (no failsafe)"
                 break
         out.append(rec)

@@ -274,3 +274,54 @@ params:
     unit: "-"
     type: int
     description: IMU plausibility (design.md §5.3). A gyro or accelerometer is failed (garbage) when its leaky count of steps past EKF_IMU_GJMP / EKF_IMU_AJMP (+1 per step, -0.2 per plausible sample) reaches this. 6 rides out a touchdown's shock (the stiff contact gives up to 3.6 over a bounce) and finds garbage in 0.08 s (0.13 s at the 99th percentile).
+  EKF_IMU_BIAS:
+    default: 1
+    min: 0
+    max: 1
+    unit: "-"
+    type: int
+    reboot_required: true
+    values: {0: "off", 1: "a bias step of the gyro or the accelerometer is found, named and re-learnt"}
+    description: IMU bias-step test (design.md §5.3.1). A gyro whose bias steps shows as the magnetometer and the fix disagreeing with the propagated state together and coherently; an accelerometer as the fix disagreeing vertically while the magnetometer agrees. The part is reported (wrong), its bias covariance reopened (EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB) and the aiding sensors' consistency held for EKF_IMU_BIAS_H, so they are not blamed.
+  EKF_IMU_BIAS_T:
+    default: 0.1
+    min: 0.01
+    max: 10.0
+    unit: s
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). Time constant of the signed mean of each aiding sensor's normalised innovations (and of their mean square).
+  EKF_IMU_BIAS_R:
+    default: 1.5
+    min: 0.1
+    max: 100.0
+    unit: SD
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). An axis of an aiding sensor disagrees when the signed mean of its normalised innovation passes this and is coherent (its square above half the mean square); a sensor's white noise, ten times its model or not, does not pass the coherence.
+  EKF_IMU_BIAS_P:
+    default: 0.06
+    min: 0.0
+    max: 10.0
+    unit: s
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). How long the gyro's or the accelerometer's condition must hold before the part is reported wrong.
+  EKF_IMU_BIAS_H:
+    default: 3.0
+    min: 0.0
+    max: 60.0
+    unit: s
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). After a detection the fix's rejection count and the magnetometer's and barometer's consistency are held this long while the bias is re-learnt (the step's innovations are not theirs).
+  EKF_IMU_BIAS_GB:
+    default: 0.05
+    min: 1.0e-6
+    max: 1.0
+    unit: rad/s
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). The gyro bias 1 sigma its covariance is reopened to on a detected step (EKF_P0_GBIAS is the turn-on range; a step past the test is larger); the attitude covariance grows by what such a step integrates since the evidence began.
+  EKF_IMU_BIAS_AB:
+    default: 0.3
+    min: 1.0e-6
+    max: 10.0
+    unit: m/s^2
+    reboot_required: true
+    description: IMU bias-step test (design.md §5.3.1). The accelerometer bias 1 sigma its covariance is reopened to on a detected step (EKF_P0_ABIAS, 0.05, re-learns a 0.5 m/s^2 step too slowly - the fix is lost); the velocity and position covariances grow by what such a step integrates since the evidence began.

@@ -437,10 +437,11 @@ class Navig8EKF:
         det = self._imu_bias
         if det is not None:
             o = self._out
-            det.observe("fix", fix.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5)
+            det.observe("fix", fix.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5,
+                        self._recent_resets(self._t_d) == 0)   # a fix reset to is no witness (§5.3.1)
             part = det.update(self._t_d)
             if part is not None:
-                self._imu_bias_step(part)
+                self._imu_bias_step(part, z - self._xn[3:6] * dt_off, r)
             if det.holding(self._t_d):
                 st.consecutive = 0            # the step's rejections are not the fix's (design.md §5.3.1)
         if self._out[1] < 0.5 and self.cfg.fix_reset and st.consecutive >= self.cfg.div_reject:
@@ -489,8 +490,8 @@ class Navig8EKF:
         det = self._imu_bias
         if det is not None:
             o = self._out
-            det.observe("mag", mag.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]),
-                        o[1] > 0.5 and (iso is None or not iso.adapting))
+            det.observe("mag", mag.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5,
+                        iso is None or not iso.adapting)
             if det.holding(self._t_d):        # held while the IMU's bias is re-learnt (design.md §5.3.1)
                 if iso is not None:
                     iso.last_us = mag.time_us
@@ -570,31 +571,36 @@ class Navig8EKF:
         det = self._imu_bias
         if det is None:
             return False
-        det.observe("baro", t_us, y, s, ok and (iso is None or not iso.adapting))
+        det.observe("baro", t_us, y, s, ok, iso is None or not iso.adapting)
         if not det.holding(self._t_d):
             return False
         if iso is not None:
             iso.last_us = t_us                # it came: held, not silent
         return True
 
-    def _imu_bias_step(self, part: str) -> None:
+    def _imu_bias_step(self, part: str, fix_W: np.ndarray, fix_r: np.ndarray) -> None:
         """A bias step of ``part`` (gyro or accel) detected (design.md §5.3.1): its bias covariance
         reopened to EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB (decorrelated), the attitude (gyro) or the
-        velocity and position (accel) covariance grown by what such a step integrates since its
-        evidence began, and the magnetometer's and barometer's consistency restarted (their
-        innovations measured the IMU's error, not their noise)."""
+        velocity covariance (accel) grown by what such a step integrates since its evidence
+        began, the position reset to the fix (accel: the step has moved it; ``fix_W``, ``fix_r``
+        the fix at the filter's epoch and its variance), and the magnetometer's and barometer's
+        consistency restarted (their innovations measured the IMU's error, not their noise)."""
         c = self.cfg
         P = self.kf.P
         det = self._imu_bias
-        te = max(0.0, (self._t_d - det.onsets[part]) * 1e-6) + c.imu_bias_tau_s
+        te = max(0.0, (self._t_d - det.onsets[part]) * 1e-6) + 2.0 * c.imu_bias_tau_s
         if part == "gyro":
             sb = c.imu_bias_gyro
             grow = ((slice(6, 9), (sb * te) ** 2),)
             sl = slice(9, 12)
         else:
             sb = c.imu_bias_accel
-            grow = ((slice(3, 6), (sb * te) ** 2), (slice(0, 3), (0.5 * sb * te * te) ** 2))
+            grow = ((slice(3, 6), (sb * te) ** 2),)
             sl = slice(12, 15)
+            self._xn[0:3] = fix_W
+            P[0:3, :] = 0.0
+            P[:, 0:3] = 0.0
+            P[0:3, 0:3] = np.diag(fix_r)
         P[sl, :] = 0.0
         P[:, sl] = 0.0
         P[sl, sl] = np.eye(3) * sb ** 2

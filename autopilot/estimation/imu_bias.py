@@ -8,17 +8,20 @@ bias covariance reopened). Here each aiding sensor's innovations, normalised per
 ``√S_ii``, are averaged with their signs over ``tau_s`` (an exponential mean ``m`` weighted by
 the time between samples) beside the mean square ``q``: a sensor *disagrees* on an axis when
 ``|m| > ratio`` and the error is coherent, ``m² > coherence · q`` (a bias pushes every sample the
-same way; a noisy sensor's signed mean stays small beside its power). Evidence accumulates only
-from samples the sensor's gate accepted while its own consistency test (isolation.py) is
-quiet: a sensor that jumps (rejected at once: a fix 1 m off, a magnetometer rotated 30°), or
-is noisier than its model, gives none; its mean is frozen and counts for ``fresh_s`` after its
-last sample.
+same way; a noisy sensor's signed mean stays small beside its power). Evidence begins only
+with samples the sensor's gate accepted while its own consistency test (isolation.py) is
+quiet; once an axis disagrees on them (past half ``ratio``: *armed*) the rejected samples that
+follow count on that axis too, clipped to ``clip`` σ (a growing error goes on adding). A
+sensor that jumps (rejected at once: a fix 1 m off, a magnetometer rotated 30°), or is
+noisier than its model, gives none; a mean no longer fed is frozen and counts for ``fresh_s``
+after its last sample.
 
 * **gyro**: the magnetometer (attitude) and the fix (position, through the tilt and gravity)
   disagree together: a rate error rotates the state, which both see.
-* **accel**: the fix disagrees vertically (a tilt error gives a vertical acceleration error of
-  second order only: no gyro error explains it) while the magnetometer agrees with the
-  attitude; the barometer, where it disagrees too, in the same sign.
+* **accel**: the fix disagrees vertically past twice ``ratio`` (a tilt error gives a vertical
+  acceleration error of second order only: no gyro error explains it; one witness, so a
+  stronger one) while the magnetometer agrees with the attitude; the barometer, where it
+  disagrees too, in the same sign.
 
 Either condition held for ``persist_s`` fires once (:attr:`fired`: part -> time_us); then the
 test and the consistency counters of the aiding sensors are held for ``hold_s`` while the
@@ -38,13 +41,14 @@ SENSOR_DOF = {"fix": 3, "mag": 3, "baro": 1}
 
 
 class _Evidence:
-    __slots__ = ("m", "q", "t_us", "onset_us")
+    __slots__ = ("m", "q", "t_us", "onset_us", "armed")
 
     def __init__(self, dof: int):
         self.m = [0.0] * dof
         self.q = [1.0] * dof
         self.t_us: int | None = None
-        self.onset_us: int | None = None
+        self.onset_us: int | None = None     # when an axis began to disagree (None: none does)
+        self.armed = [False] * dof          # per axis: its accepted samples disagree
 
 
 class ImuBiasCheck:
@@ -59,8 +63,11 @@ class ImuBiasCheck:
     persist_s : how long the condition must hold [s] (EKF_IMU_BIAS_P).
     hold_s : how long the test and the aiding sensors' consistency are held after it fires [s]
         (EKF_IMU_BIAS_H).
-    fresh_s : how long a sensor's frozen mean still counts after its last accepted sample [s].
+    fresh_s : how long a sensor's frozen mean still counts after its last sample [s].
+    clip : the largest normalised innovation one sample adds [σ] (a gate's worth).
     """
+
+    clip = 5.0
 
     def __init__(self, tau_s: float = 0.1, ratio: float = 1.5, coherence: float = 0.5,
                  persist_s: float = 0.06, hold_s: float = 3.0, fresh_s: float = 1.0):
@@ -77,39 +84,49 @@ class ImuBiasCheck:
         self._hold_until_us: int | None = None
 
     # --- inputs -------------------------------------------------------------------------------
-    def observe(self, sensor: str, t_us: int, y, s_diag, usable: bool) -> None:
+    def observe(self, sensor: str, t_us: int, y, s_diag, accepted: bool, quiet: bool = True) -> None:
         """One sample of ``sensor`` (fix, mag, baro): its innovation ``y`` and ``S``'s diagonal
-        (per axis) at ``t_us``; ``usable``: accepted by its gate and its consistency test quiet
-        (otherwise the sample gives no evidence, the mean is kept)."""
+        (per axis) at ``t_us``; ``accepted`` by its gate; ``quiet``: its own consistency test has
+        not tripped (otherwise the sample gives no evidence, the mean is kept). A rejected
+        sample counts, clipped to ``clip`` σ, only once accepted ones have begun to disagree
+        (:attr:`onset`): a sensor that jumps gives no evidence, a growing error keeps adding."""
         ev = self._ev[sensor]
-        if not usable:
+        if not quiet or not (accepted or ev.onset_us is not None):
             return
+        half = 0.5 * self.ratio
         dt = 0.0 if ev.t_us is None else (t_us - ev.t_us) * 1e-6
         ev.t_us = int(t_us)
         a = 1.0 - math.exp(-dt / self.tau_s) if dt > 0.0 else 0.0
+        for i in range(len(ev.m)):
+            if not (s_diag[i] > 0.0 and math.isfinite(s_diag[i]) and math.isfinite(y[i])):
+                return
         big = False
         for i in range(len(ev.m)):
-            s = s_diag[i]
-            if not (s > 0.0 and math.isfinite(s) and math.isfinite(y[i])):
-                return
-            z = y[i] / math.sqrt(s)
+            if not (accepted or ev.armed[i]):
+                continue                      # this axis did not disagree while accepted: no evidence
+            z = y[i] / math.sqrt(s_diag[i])
+            z = self.clip if z > self.clip else -self.clip if z < -self.clip else z
             ev.m[i] += a * (z - ev.m[i])
             ev.q[i] += a * (z * z - ev.q[i])
-            big = big or abs(ev.m[i]) > 0.5 * self.ratio
+            if accepted:
+                ev.armed[i] = abs(ev.m[i]) > half
+            big = big or ev.armed[i]
         if not big:
             ev.onset_us = None
         elif ev.onset_us is None:
             ev.onset_us = int(t_us)
 
-    def disagrees(self, sensor: str, t_us: int, axes=None) -> int:
+    def disagrees(self, sensor: str, t_us: int, axes=None, ratio: float | None = None) -> int:
         """The sign (+1 / −1) of ``sensor``'s coherent disagreement on the first of ``axes``
-        (all by default) that disagrees, 0 if none (or its evidence is stale)."""
+        (all by default) that disagrees past ``ratio`` (``self.ratio`` by default), 0 if none (or
+        its evidence is stale)."""
+        ratio = self.ratio if ratio is None else ratio
         ev = self._ev[sensor]
         if ev.t_us is None or (t_us - ev.t_us) * 1e-6 > self.fresh_s:
             return 0
         for i in (range(len(ev.m)) if axes is None else axes):
             m = ev.m[i]
-            if abs(m) > self.ratio and m * m > self.coherence * ev.q[i]:
+            if abs(m) > ratio and m * m > self.coherence * ev.q[i]:
                 return 1 if m > 0.0 else -1
         return 0
 
@@ -123,7 +140,8 @@ class ImuBiasCheck:
         fix_z = self.disagrees("fix", t_us, (2,))
         baro = self.disagrees("baro", t_us)
         cond = {"gyro": mag != 0 and fix != 0,
-                "accel": fix_z != 0 and mag == 0 and baro in (0, fix_z)}
+                "accel": fix_z != 0 and mag == 0 and baro in (0, fix_z)
+                and self.disagrees("fix", t_us, (2,), 2.0 * self.ratio) != 0}
         for part in ("gyro", "accel"):
             if part in self.fired or not cond[part]:
                 self._since[part] = None
@@ -138,6 +156,8 @@ class ImuBiasCheck:
                 for ev in self._ev.values():     # the evidence is spent: what follows is the re-learning
                     ev.m = [0.0] * len(ev.m)
                     ev.q = [1.0] * len(ev.q)
+                    ev.armed = [False] * len(ev.m)
+                    ev.onset_us = None
                 return part
         return None
 

@@ -297,6 +297,12 @@ class Navig8EKF:
             self._mag_iso.check_timeout(t, self._t_init)
             if self.cfg.baro_mode:
                 self._baro_iso.check_timeout(t, self._t_init)
+        det = self._imu_bias
+        if det is not None:
+            p = self._accel_now
+            sh = det.shock
+            if abs(a[0] - p[0]) > sh or abs(a[1] - p[1]) > sh or abs(a[2] - p[2]) > sh:
+                det.shock_seen(t)             # a touchdown's shock is no bias (design.md §5.3.1)
         self._gyro_now = g
         self._accel_now = a
         self._imu_buf.append(imu)

@@ -54,7 +54,8 @@ class Truth:
     baro: np.ndarray
 
 
-def make_truth(T: float, seed: int, stationary: bool = False, accel_bias_step=None) -> Truth:
+def make_truth(T: float, seed: int, stationary: bool = False, accel_bias_step=None,
+               gyro_bias_step=None) -> Truth:
     """Paper path (x = 10 sin 0.1t, y = 2 cos 0.1t + 2, z = sin 0.1t, ψ = sin 0.05t, θ = 0.3 sin 0.1t,
     φ = 0.05 sin 0.2t) at 2 m height, or at rest, with the sensors of design.md §3.6."""
     rng = np.random.default_rng(seed)
@@ -79,6 +80,8 @@ def make_truth(T: float, seed: int, stationary: bool = False, accel_bias_step=No
     ba = rng.uniform(-0.05, 0.05, 3) + np.cumsum(rng.normal(0, 1e-3 * np.sqrt(dt), (n, 3)), 0)
     if accel_bias_step is not None:
         ba[t >= accel_bias_step[0]] += accel_bias_step[1]
+    if gyro_bias_step is not None:
+        bg[t >= gyro_bias_step[0]] += gyro_bias_step[1]
     return Truth(t_us=t_us, p=p, v=v, a=a, q=q, omega=omega, bg=bg, ba=ba,
                  gyro=omega + bg + rng.normal(0, 0.003, (n, 3)),
                  accel=f_B + ba + rng.normal(0, 0.03, (n, 3)),
@@ -245,8 +248,10 @@ def test_starved_is_raised_when_the_fix_stops_and_not_before():
 
 
 def test_a_corrupted_imu_accel_bias_step_raises_diverged():
+    """Without the IMU bias-step test (EKF_IMU_BIAS = 0) the divergence tests of design.md §5.2
+    catch the step; with it the step is named and re-learnt (tests/unit/test_imu_bias.py)."""
     tr = make_truth(20.0, seed=3, accel_bias_step=(10.0, np.array([2.0, -2.0, 2.0])))
-    r = fly(tr, cfg(), t_end_s=20.0)
+    r = fly(tr, cfg(imu_bias=0), t_end_s=20.0)
     flags = [(t, h.diverged) for t, h in r.health]
     assert not any(d for t, d in flags if t < 10.0)
     assert any(d for t, d in flags if 10.0 < t < 12.0)

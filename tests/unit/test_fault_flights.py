@@ -109,6 +109,22 @@ def test_a_wrong_imu_is_found_and_never_flown_silently(unit, kind):
     assert (f["unit"], f["type"], f["t_s"]) == (unit, kind, 3.0) and 3.0 < f["detected_t_s"] <= 3.3
 
 
+@pytest.mark.parametrize("unit, within_s", [("gyro", 1.0), ("accel", 0.7)])
+def test_a_wrong_imu_bias_is_named_re_learnt_and_flown_through(unit, within_s):
+    """A bias step (design.md §3.9: gyro 0.05 rad/s, accelerometer 0.5 m/s² per axis) is named by
+    the bias-step test (design.md §5.3.1), its bias re-learnt, no aiding sensor blamed and no
+    failsafe (before it: the fix rejected and reported, the estimator failsafe, a landing 5 and
+    12 m from the path)."""
+    r = _fly(duration_s=15.0, faults=[f"{unit}=wrong@5"])
+    assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []
+    (f,) = r.faults
+    assert (f["unit"], f["type"], f["t_s"]) == (unit, "wrong", 5.0) and "re-learnt" in f["action"]
+    assert 5.0 < f["detected_t_s"] <= 5.0 + within_s
+    assert r.touchdown is None
+    late = np.asarray(r.t) > 10.0               # 5 s after the step: back on the path
+    assert np.max(np.abs(np.asarray(r.pos)[late] - np.asarray(r.pos_d)[late])) < 0.1
+
+
 def test_a_stuck_magnetometer_is_isolated_within_0_3_s_and_the_flight_goes_on():
     r = _fly(faults=["mag=stuck@3"])
     assert r.outcome == "ok" and r.outcome_detail["failsafes"] == []

@@ -282,7 +282,7 @@ params:
     type: int
     reboot_required: true
     values: {0: "off", 1: "a bias step of the gyro or the accelerometer is found, named and re-learnt"}
-    description: IMU bias-step test (design.md §5.3.1). A gyro whose bias steps shows as the magnetometer and the fix disagreeing with the propagated state together and coherently; an accelerometer as the fix disagreeing vertically while the magnetometer agrees. The part is reported (wrong), its bias covariance reopened (EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB) and the aiding sensors' consistency held for EKF_IMU_BIAS_H, so they are not blamed.
+    description: IMU bias-step test (design.md §5.3.1). A gyro whose bias steps shows as the magnetometer and the fix disagreeing with the propagated state together, each with a signed mean of its normalised innovations past EKF_IMU_BIAS_R; an accelerometer as the fix disagreeing past twice that while the magnetometer agrees. The part is reported (wrong), its bias covariance reopened (EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB) and the aiding sensors' consistency held for EKF_IMU_BIAS_H, so they are not blamed.
   EKF_IMU_BIAS_T:
     default: 0.1
     min: 0.01
@@ -296,7 +296,7 @@ params:
     max: 100.0
     unit: SD
     reboot_required: true
-    description: IMU bias-step test (design.md §5.3.1). An axis of an aiding sensor disagrees when the signed mean of its normalised innovation passes this and is coherent (its square above half the mean square); a sensor's white noise, ten times its model or not, does not pass the coherence.
+    description: IMU bias-step test (design.md §5.3.1). An axis of an aiding sensor disagrees when the signed mean of its normalised innovation passes this times the sensor's own measured RMS (its baseline over 2 s, at least the model's 1); a sensor's white noise, at its model or ten times it, leaves the signed mean near zero beside its RMS. The accelerometer's single witness (the fix) must pass twice this.
   EKF_IMU_BIAS_P:
     default: 0.06
     min: 0.0
@@ -324,4 +324,4 @@ params:
     max: 10.0
     unit: m/s^2
     reboot_required: true
-    description: IMU bias-step test (design.md §5.3.1). The accelerometer bias 1 sigma its covariance is reopened to on a detected step (EKF_P0_ABIAS, 0.05, re-learns a 0.5 m/s^2 step too slowly - the fix is lost); the velocity and position covariances grow by what such a step integrates since the evidence began.
+    description: IMU bias-step test (design.md §5.3.1). The accelerometer bias 1 sigma its covariance is reopened to on a detected step (EKF_P0_ABIAS, 0.05, re-learns a 0.5 m/s^2 step too slowly - the fix is lost); the velocity covariance grows by what such a step integrates since the evidence began and the position is reset to the fix.

@@ -161,6 +161,7 @@ class Navig8EKF:
         self._t_init = 0
         self._gyro_now = np.zeros(3)
         self._accel_now = np.array([0.0, 0.0, cfg.gravity])
+        self._accel_l = [0.0, 0.0, cfg.gravity]   # the last accelerometer sample (the shock test)
         self._nav_out = np.zeros(9)
         self._bb = 0.0
         self._pbb = cfg.baro_p0 ** 2
@@ -288,7 +289,8 @@ class Navig8EKF:
             return
         g = np.asarray(imu.gyro_B, dtype=float)
         a = np.asarray(imu.accel_B, dtype=float)
-        if not _all_finite(g.tolist() + a.tolist()):
+        al = a.tolist()
+        if not _all_finite(g.tolist() + al):
             self._imu_rejected += 1           # a NaN/inf sample is dropped (starved_imu if it lasts)
             return
         self._dt_now_us = t - self._t_now
@@ -299,10 +301,11 @@ class Navig8EKF:
                 self._baro_iso.check_timeout(t, self._t_init)
         det = self._imu_bias
         if det is not None:
-            p = self._accel_now
+            p = self._accel_l
             sh = det.shock
-            if abs(a[0] - p[0]) > sh or abs(a[1] - p[1]) > sh or abs(a[2] - p[2]) > sh:
+            if abs(al[0] - p[0]) > sh or abs(al[1] - p[1]) > sh or abs(al[2] - p[2]) > sh:
                 det.shock_seen(t)             # a touchdown's shock is no bias (design.md §5.3.1)
+            self._accel_l = al
         self._gyro_now = g
         self._accel_now = a
         self._imu_buf.append(imu)
@@ -442,8 +445,8 @@ class Navig8EKF:
         st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
         det = self._imu_bias
         if det is not None:
-            o = self._out
-            det.observe("fix", fix.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5,
+            o = self._out.tolist()
+            det.observe("fix", fix.time_us, o[2:5], o[5:8], o[1] > 0.5,
                         self._recent_resets(self._t_d) == 0)   # a fix reset to is no witness (§5.3.1)
             part = det.update(self._t_d)
             if part is not None:
@@ -495,8 +498,8 @@ class Navig8EKF:
         st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
         det = self._imu_bias
         if det is not None:
-            o = self._out
-            det.observe("mag", mag.time_us, (o[2], o[3], o[4]), (o[5], o[6], o[7]), o[1] > 0.5,
+            o = self._out.tolist()
+            det.observe("mag", mag.time_us, o[2:5], o[5:8], o[1] > 0.5,
                         iso is None or not iso.adapting)
             if det.holding(self._t_d):        # held while the IMU's bias is re-learnt (design.md §5.3.1)
                 if iso is not None:
@@ -560,8 +563,8 @@ class Navig8EKF:
             e = alt - self._bb - (self._xn[2] + self._xn[5] * dt_off)
             accepted = e * e <= st.gate * (self.kf.P[2, 2] + self._baro_r + self._pbb)
         st.record(self._out[0], accepted, t)
-        o = self._out
-        if self._imu_bias_seen((o[2],), (o[5],), accepted and not holding, iso, t):
+        o = self._out.tolist()
+        if self._imu_bias_seen(o[2:3], o[5:6], accepted and not holding, iso, t):
             st.consecutive = 0
             return
         if iso is not None:

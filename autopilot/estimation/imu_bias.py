@@ -109,6 +109,7 @@ class ImuBiasCheck:
         self._since: dict[str, int | None] = {"gyro": None, "accel": None}
         self._hold_until_us: int | None = None
         self._paused_until_us: int | None = None
+        self._dt, self._ab = 0.0, (0.0, 0.0)
 
     # --- inputs -------------------------------------------------------------------------------
     def observe(self, sensor: str, t_us: int, y, s_diag, accepted: bool, quiet: bool = True) -> None:
@@ -121,30 +122,38 @@ class ImuBiasCheck:
         ev = self._ev[sensor]
         if not quiet or not (accepted or ev.onset_us is not None):
             return
-        for i in range(len(ev.m)):
-            if not (s_diag[i] > 0.0 and math.isfinite(s_diag[i]) and math.isfinite(y[i])):
+        isfinite = math.isfinite
+        for si, yi in zip(s_diag, y):
+            if not (si > 0.0 and isfinite(si) and isfinite(yi)):
                 return
         dt = 0.0 if ev.t_us is None else (t_us - ev.t_us) * 1e-6
         ev.t_us = int(t_us)
         if ev.t0_us is None:
             ev.t0_us = int(t_us)
-        a = 1.0 - math.exp(-dt / self.tau_s) if dt > 0.0 else 0.0
-        b = 1.0 - math.exp(-dt / self.base_s) if dt > 0.0 else 0.0
+        if dt != self._dt:                    # the weights of a sample period (cached: it rarely changes)
+            self._dt = dt
+            self._ab = ((1.0 - math.exp(-dt / self.tau_s), 1.0 - math.exp(-dt / self.base_s))
+                        if dt > 0.0 else (0.0, 0.0))
+        a, b = self._ab
+        m, q, armed, run = ev.m, ev.q, ev.armed, ev.run
+        arm_bound, clip, arm_n = self.arm * self.ratio, self.clip, self.arm_n
         big = False
-        for i in range(len(ev.m)):
-            if not (accepted or ev.armed[i]):
+        for i in range(len(m)):
+            if not (accepted or armed[i]):
                 continue                      # this axis did not disagree while accepted: no evidence
-            rms = math.sqrt(ev.q[i]) if ev.q[i] > 1.0 else 1.0
+            qi = q[i]
+            rms = math.sqrt(qi) if qi > 1.0 else 1.0
             z = y[i] / math.sqrt(s_diag[i])
-            lim = self.clip * rms
+            lim = clip * rms
             z = lim if z > lim else -lim if z < -lim else z
-            ev.m[i] += a * (z - ev.m[i])
-            if not ev.armed[i]:
-                ev.q[i] += b * (z * z - ev.q[i])   # the baseline: learnt while the axis agrees
+            mi = m[i] + a * (z - m[i])
+            m[i] = mi
+            if not armed[i]:
+                q[i] = qi + b * (z * z - qi)  # the baseline: learnt while the axis agrees
             if accepted:
-                ev.run[i] = ev.run[i] + 1 if abs(ev.m[i]) > self.arm * self.ratio * rms else 0
-                ev.armed[i] = ev.run[i] >= self.arm_n
-            big = big or ev.armed[i]
+                run[i] = run[i] + 1 if abs(mi) > arm_bound * rms else 0
+                armed[i] = run[i] >= arm_n
+            big = big or armed[i]
         if not big:
             ev.onset_us = None
         elif ev.onset_us is None:
@@ -170,6 +179,9 @@ class ImuBiasCheck:
         """Evaluate the test at ``t_us`` (after the step's samples); the part newly found wrong
         (``gyro`` or ``accel``), else None."""
         if self.holding(t_us) or (self._paused_until_us is not None and t_us < self._paused_until_us):
+            return None
+        if self._ev["fix"].onset_us is None:  # both parts need the fix to disagree (armed): none does
+            self._since["gyro"] = self._since["accel"] = None
             return None
         mag = self.disagrees("mag", t_us)
         fix = self.disagrees("fix", t_us)

@@ -40,6 +40,13 @@ reading nonsense (EKF_SNS_FAIL) or silent (EKF_SNS_TOUT) is failed and no longer
 (:meth:`Navig8EKF.sensor_faults`), and the magnetometer's rejections and NIS are then its own,
 not the divergence tests'.
 
+The fix (design.md §5.3): a step of its innovations far outside the gate that stays put over
+EKF_EVP_JMP_N fixes, with the IMU-propagated state and the barometer against it, is a move of
+the fix's frame: learnt as an offset (:meth:`Navig8EKF.fix_offset`), taken out of later fixes,
+fused on and reported (:meth:`Navig8EKF.fix_reanchors`); a change of the source's reset_counter
+re-anchors at once. A fix repeating its sample bit for bit while the state moves is failed as
+stuck (:meth:`Navig8EKF.sensor_faults`), never fused nor reset to again.
+
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
@@ -71,12 +78,14 @@ from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, Innova
 from autopilot.estimation.imu_bias import ImuBiasCheck
 from autopilot.estimation.isolation import SensorConsistency
 from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
-from autopilot.model.frames import quat_conj, quat_mul
+from autopilot.model.frames import quat_conj, quat_mul, quat_to_R
 
 __all__ = ["EkfConfig", "EkfFlags", "EkfStatus", "InnovationHealth", "EkfHealth", "Navig8EKF", "PARAM_NAMES"]
 
 
 _isfinite = math.isfinite
+#: a fix repeating its sample bit for bit this many times in a row is stuck (as SensorConsistency)
+_FIX_N_STUCK = SensorConsistency.n_stuck
 
 
 def _all_finite(values: list) -> bool:
@@ -180,6 +189,18 @@ class Navig8EKF:
         iso = {"fail_scale": cfg.sensor_fail_sd ** 2, "timeout_s": cfg.sensor_timeout_s}
         self._mag_iso = SensorConsistency(3, window=100, settle=25, **iso) if cfg.sensor_iso else None
         self._baro_iso = SensorConsistency(1, window=50, settle=12, **iso) if cfg.sensor_iso else None
+        # re-anchoring of the fix (design.md §5.3): its frame's learnt offset, the jump being confirmed
+        self._fix_off = np.zeros(3)           # subtracted from every fix [m, W]
+        self._anchored = False                # an offset has been learnt (else fixes are used as they come)
+        self._jump: list | None = None        # the confirming innovations of a candidate step [m]
+        self._fix_rc: int | None = None       # the fix source's last reset_counter
+        self._reanchors: list[tuple[int, np.ndarray, bool]] = []   # (time_us, jump [m], announced)
+        self._baro_e: tuple[int, float, float] | None = None   # last baro residual (t_us, e [m], var [m²])
+        # the fix's own stuck test (design.md §5.3): repeats bit for bit while the state moves
+        self._fix_last: list | None = None
+        self._fix_same = 0
+        self._fix_p_first = np.zeros(3)
+        self._fix_stuck_us: int | None = None
         # a bias step of the gyro or the accelerometer, told from a bad aiding sensor (design.md §5.3.1)
         self._imu_bias = (ImuBiasCheck(tau_s=cfg.imu_bias_tau_s, ratio=cfg.imu_bias_ratio,
                                        persist_s=cfg.imu_bias_persist_s, hold_s=cfg.imu_bias_hold_s)
@@ -223,6 +244,10 @@ class Navig8EKF:
         for q in (self._qfix, self._qmag, self._qbaro):
             q.items.clear()
         self._reset_times.clear()
+        self._fix_off = np.zeros(3)
+        self._anchored = False
+        self._jump = None
+        self._baro_e = None
         self._fault = ""
         self._initialised = True
 
@@ -434,6 +459,21 @@ class Navig8EKF:
         r = np.maximum(np.asarray(fix.var_m2, dtype=float), self._fix_floor)
         z = np.asarray(fix.pos_W, dtype=float)
         st = self._fix
+        if self._fix_stuck_us is not None:
+            return                            # failed (stuck): no longer fused (design.md §5.3)
+        if self.cfg.sensor_iso and self._fix_repeats(z, r, dt_off, fix.time_us):
+            return
+        rc = getattr(fix, "reset_counter", 0)
+        if rc != self._fix_rc:
+            announced = self._fix_rc is not None
+            self._fix_rc = rc
+            if announced:
+                # the source says its frame was reset (VISION_POSITION_ESTIMATE.reset_counter, as
+                # PX4's EKF2 reads it): this fix's innovation is the jump, taken as the new offset
+                pred = self._xn[0:3] + self._xn[3:6] * dt_off
+                self._re_anchor(z - self._fix_off - pred, fix.time_us, True)
+        if self._anchored:
+            z = z - self._fix_off
         if self.cfg.backend == "numba":
             M.fuse_fix(self._xn, self.kf.P, z, r, dt_off, st.gate, self._out)
             if self._out[1] < -0.5:
@@ -443,6 +483,10 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_fix(self._xn, dt_off), M.h_fix(self._xn, dt_off), np.diag(r),
                                   st.gate)
         st.record(self._out[0], self._out[1] > 0.5, fix.time_us)
+        if self._out[1] > 0.5:
+            self._jump = None
+        elif self.cfg.fix_jump_sd > 0.0:
+            self._check_jump(z, r, dt_off, fix.time_us)
         det = self._imu_bias
         if det is not None:
             o = self._out.tolist()
@@ -458,6 +502,92 @@ class Navig8EKF:
             if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
                 self._reset_to_fix(z - self._xn[3:6] * dt_off, r)
 
+    def _fix_repeats(self, z: np.ndarray, r: np.ndarray, dt_off: float, t_us: int) -> bool:
+        """The fix's stuck test (design.md §5.3): True once it has repeated its sample bit for bit
+        SensorConsistency.n_stuck (20) times in a row while the IMU-propagated state moved more than
+        three of its sigmas away from where it was at the first repeat (a real source's noise never
+        repeats a sample; a noiseless one at rest may, and the state then does not move; a reset of
+        the position restarts the count, the state's move there being the reset's). The fix is
+        then failed as ``stuck``: never fused, nor reset to, again."""
+        v = z.tolist()
+        if v != self._fix_last:
+            self._fix_last = v
+            self._fix_same = 0
+            self._fix_p_first = self._xn[0:3] + self._xn[3:6] * dt_off
+            return False
+        self._fix_same += 1
+        if self._fix_same < _FIX_N_STUCK:
+            return False
+        moved = self._xn[0:3] + self._xn[3:6] * dt_off - self._fix_p_first
+        if not float(moved @ moved) > 9.0 * float(np.max(r)):
+            return False
+        self._fix_stuck_us = int(t_us)
+        self._jump = None
+        return True
+
+    def _check_jump(self, z: np.ndarray, r: np.ndarray, dt_off: float, t_us: int) -> None:
+        """A rejected fix: is it a step of the fix's frame (design.md §5.3)? A candidate starts at a
+        rejection right after an accepted fix whose innovation is at least EKF_EVP_JMP sigma; each
+        later rejected fix must agree with the first within the fix gate (the difference of two
+        innovations, against twice S); EKF_EVP_JMP_N of them make their mean jump an offset of the
+        fix's frame, unless its vertical part is one the barometer shares."""
+        xn, P = self._xn, self.kf.P
+        y = z - (xn[0:3] + xn[3:6] * dt_off)
+        S = (P[0:3, 0:3] + dt_off * (P[0:3, 3:6] + P[3:6, 0:3]) + dt_off * dt_off * P[3:6, 3:6]
+             + np.diag(r))
+        st = self._fix
+        c = self.cfg
+        jm = self._jump
+        if jm is None:
+            if st.consecutive != 1 or not self._out[0] >= c.fix_jump_sd ** 2:
+                return
+            jm = self._jump = [y]
+        else:
+            d = y - jm[0]
+            if not float(d @ np.linalg.solve(2.0 * S, d)) <= st.gate:
+                self._jump = None             # not a step: it keeps moving, or it is noise
+                return
+            jm.append(y)
+        if len(jm) >= c.fix_jump_n:
+            self._jump = None
+            jump = np.mean(jm, axis=0)
+            if self._baro_agrees(jump, S, t_us):
+                self._re_anchor(jump, t_us, False)
+                st.consecutive = 0
+
+    def _baro_agrees(self, y: np.ndarray, S: np.ndarray, t_us: int) -> bool:
+        """False if the fix's jump has a vertical part (beyond 3 sigma) and the last barometer
+        sample (within EKF_FIX_TOUT, not failed) sits nearer the fix's height than the state's:
+        the vehicle's height may really have changed, and that is not an offset."""
+        be = self._baro_e
+        if be is None or not abs(y[2]) > 3.0 * math.sqrt(S[2, 2]):
+            return True
+        if (t_us - be[0]) * 1e-6 > self.cfg.fix_timeout_s:
+            return True
+        if self._baro_iso is not None and self._baro_iso.failed:
+            return True
+        return abs(be[1]) <= abs(be[1] - y[2])
+
+    def _re_anchor(self, jump: np.ndarray, t_us: int, announced: bool) -> None:
+        """Take ``jump`` [m, W] as a move of the fix's frame: add it to the offset subtracted from
+        every later fix, keep the state (design.md §5.3); reported by :meth:`fix_reanchors`."""
+        if not _all_finite(jump.tolist()):
+            return
+        self._fix_off = self._fix_off + jump
+        self._anchored = True
+        self._reanchors.append((int(t_us), np.array(jump, dtype=float), announced))
+
+    def fix_reanchors(self) -> list[tuple[int, np.ndarray, bool]]:
+        """Every re-anchoring of the fix so far, in order: ``(time_us, jump, announced)``, the jump
+        [m, W] taken as a move of the fix's frame, ``announced`` when the source's reset_counter
+        said so (else the step was found in the innovations, EKF_EVP_JMP; design.md §5.3)."""
+        return self._reanchors
+
+    def fix_offset(self) -> np.ndarray:
+        """The fix frame's learnt offset [m, W], subtracted from every fix (zeros until a
+        re-anchoring)."""
+        return self._fix_off.copy()
+
     def _reset_to_fix(self, pos_W: np.ndarray, r: np.ndarray) -> None:
         """PX4-style recovery after the fix has been rejected for EKF_FIX_TOUT: position to the fix,
         velocity and accelerometer-bias uncertainty back to their initial sigmas (decorrelated)."""
@@ -471,6 +601,7 @@ class Navig8EKF:
             P[:, sl] = 0.0
             P[sl, sl] = np.diag(var)
         self._fix.consecutive = 0
+        self._fix_last = None                 # the stuck test measures the IMU's motion, not a reset's
         self._count_reset()
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
@@ -534,6 +665,7 @@ class Navig8EKF:
             P = self.kf.P
             e = alt - (self._xn[2] + self._xn[5] * dt_off) - self._bb
             s = self._pbb + baro_r + P[2, 2]
+            self._baro_e = (t, e, s)
             nis = e * e / s
             ok = nis <= gate
             if ok:
@@ -547,6 +679,7 @@ class Navig8EKF:
                 iso.observe(nis, t)
             return
         r = baro_r + self._pbb
+        self._baro_e = (t, alt - self._bb - (self._xn[2] + self._xn[5] * dt_off), r + self.kf.P[2, 2])
         if c.backend == "numba":
             M.fuse_baro(self._xn, self.kf.P, alt - self._bb, r, dt_off, gate, self._out)
             if self._out[1] < -0.5:
@@ -641,6 +774,7 @@ class Navig8EKF:
             P[:, i] = 0.0
             P[i, i] = var
         self._baro.consecutive = 0
+        self._fix_last = None
         self._count_reset()
 
     def _count_reset(self) -> None:
@@ -717,6 +851,15 @@ class Navig8EKF:
         return np.concatenate([np.asarray(truth_pos) - xo[0:3], np.asarray(truth_vel) - xo[3:6], dth,
                                np.asarray(truth_bg) - xo[10:13], np.asarray(truth_ba) - xo[13:16]])
 
+    def heading_sd(self) -> float:
+        """1σ of the heading [rad] now: the world-z component of the attitude error,
+        ``sqrt(uᵀ P_θθ u)`` with ``u = R_WBᵀ e_z`` (the error is body-side, design.md §5; P
+        propagated to the newest IMU time, :meth:`covariance_now`). What the heading analysis
+        of design.md §5.3 compares the heading error with."""
+        u = quat_to_R(self._xo[M.I_Q:M.I_Q + 4])[2, :]          # Rᵀ e_z
+        P = self.covariance_now()[6:9, 6:9]
+        return float(math.sqrt(max(float(u @ P @ u), 0.0)))
+
     def nees(self, truth_pos, truth_vel, truth_q, truth_bg, truth_ba) -> float:
         """Normalised estimation error squared ``δxᵀ P⁻¹ δx`` (15 DOF) of the output state against
         the truth at the newest IMU time (P propagated there, :meth:`covariance_now`).
@@ -772,11 +915,14 @@ class Navig8EKF:
 
     def sensor_faults(self) -> list[tuple[str, str, int]]:
         """The aiding sensors declared failed, as ``(sensor, cause, time_us)``: ``mag`` or
-        ``baro``, ``off``, ``garbage`` or ``stuck`` (design.md §5.3); empty with EKF_SNS_ISO = 0."""
+        ``baro``, ``off``, ``garbage`` or ``stuck``, and ``vio`` ``stuck`` (design.md §5.3); empty
+        with EKF_SNS_ISO = 0."""
         out = []
         for name, iso in (("mag", self._mag_iso), ("baro", self._baro_iso)):
             if iso is not None and iso.failed:
                 out.append((name, iso.cause, iso.failed_us))
+        if self._fix_stuck_us is not None:
+            out.append(("vio", "stuck", self._fix_stuck_us))
         return out
 
     def noise_scales(self) -> tuple[float, float]:

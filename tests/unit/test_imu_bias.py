@@ -41,11 +41,14 @@ def test_without_the_test_the_same_gyro_step_is_not_named():
     assert r.ekf.imu_faults() == []
 
 
-def test_a_fix_that_jumps_is_not_blamed_on_the_imu():
+@pytest.mark.parametrize("jump_sd", [10.0, 0.0])
+def test_a_fix_that_jumps_is_not_blamed_on_the_imu(jump_sd):
+    """Re-anchored (EKF_EVP_JMP, design.md §5.3) or, with that off, reset to (§5.2): the fix's
+    own recovery, never the IMU's."""
     tr = paper_truth(30.0, seed=2)
-    r = fly(tr, cfg(), t_end_s=30.0, fix_jump=(10.0, np.array([1.0, 0.0, 0.0])))
+    r = fly(tr, cfg(fix_jump_sd=jump_sd), t_end_s=30.0, fix_jump=(10.0, np.array([1.0, 0.0, 0.0])))
     assert r.ekf.imu_faults() == []
-    assert r.ekf.health().resets >= 1         # the fix's own recovery (design.md §5.2) instead
+    assert len(r.ekf.fix_reanchors()) == 1 if jump_sd else r.ekf.health().resets >= 1
 
 
 @pytest.mark.parametrize("what", ["fix", "mag", "accel", "gyro"])

@@ -47,6 +47,13 @@ fused on and reported (:meth:`Navig8EKF.fix_reanchors`); a change of the source'
 re-anchors at once. A fix repeating its sample bit for bit while the state moves is failed as
 stuck (:meth:`Navig8EKF.sensor_faults`), never fused nor reset to again.
 
+IMU bias steps (EKF_IMU_BIAS, design.md §5.3.1): :class:`autopilot.estimation.imu_bias.ImuBiasCheck`
+reads each update's normalised innovations; the magnetometer and the fix disagreeing together
+name the gyro, the fix alone with the magnetometer agreeing the accelerometer
+(:meth:`Navig8EKF.imu_faults`). The part's bias covariance is then reopened
+(EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB) and the fix's rejection count and the magnetometer's and
+barometer's consistency held for EKF_IMU_BIAS_H while it is re-learnt. Read only until it fires.
+
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path

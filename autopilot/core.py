@@ -301,7 +301,8 @@ class FlightCore:
 
     def _detect_sensor_faults(self, frame: SensorFrame) -> None:
         """This step's newly detected sensor failures (design.md §5.3): the estimator's failed
-        aiding sensors, a starved fix, a starved IMU (which part: the non-finite one)."""
+        aiding sensors and IMU bias steps (§5.3.1), a starved fix, a starved IMU (which part: the
+        non-finite one)."""
         ekf = self.ekf
         s = self.status()
         imu_failed = None
@@ -318,8 +319,8 @@ class FlightCore:
         # a fix starving because the IMU is gone (the filter cannot run) is the IMU's failure, not
         # the fix's: not reported as one (design.md §5.3)
         starved_fix = s.starved_fix and not (chk or s.starved_imu)
-        new += self.fault_log.update(frame.time_us, ekf.sensor_faults(), starved_fix, imu_failed,
-                                     reanchors=ekf.fix_reanchors())
+        new += self.fault_log.update(frame.time_us, ekf.sensor_faults() + ekf.imu_faults(), starved_fix,
+                                     imu_failed, reanchors=ekf.fix_reanchors())
         self.new_faults = new
 
     def advance_ahead(self) -> None:

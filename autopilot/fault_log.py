@@ -17,7 +17,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "REANCHOR_ACTION", "actuator_action", "fault_from_text"]
+__all__ = ["DetectedFault", "FaultLog", "ACTIONS", "CAUSE_ACTIONS", "REANCHOR_ACTION", "actuator_action",
+           "fault_from_text"]
 
 #: What the vehicle does about a detected failure.
 ACTIONS = {
@@ -26,6 +27,12 @@ ACTIONS = {
     "vio": "estimator failsafe (COM_EKF_ACT)",
     "gyro": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
     "accel": "estimator failsafe (COM_EKF_ACT, terminate when the estimate is unusable)",
+}
+#: what the vehicle does about a sensor failure of one kind, where it differs from :data:`ACTIONS`:
+#: an IMU bias step is re-learnt, not starved (design.md §5.3.1)
+CAUSE_ACTIONS = {
+    ("gyro", "wrong"): "bias re-learnt: its covariance reopened, the aiding sensors not blamed",
+    ("accel", "wrong"): "bias re-learnt: its covariance reopened, the aiding sensors not blamed",
 }
 #: what the vehicle does about a failed actuator (design.md §5.4), by unit and kind
 ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as measured)",
@@ -37,7 +44,8 @@ ACTUATOR_ACTIONS = {("motor", "stuck"): "flown on its blade pitch (the speed as 
 REANCHOR_ACTION = "re-anchored: the fix's jump taken as a frame offset"
 _REANCHOR_RE = re.compile(r"^Vision position reset: [0-9.]+ m$")
 _PX4_NAME = {"mag": "Mag", "baro": "Baro", "vio": "Vision", "gyro": "Gyro", "accel": "Accel"}
-_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT"}
+_PX4_CAUSE = {"off": "TIMEOUT", "garbage": "ERR DNST", "stuck": "STALE", "slow": "TIMEOUT",
+              "wrong": "HIGH BIAS"}
 _ACT_NAME = {"motor": "Motor", "servo": "Servo", "blade": "Blade pitch"}
 #: an actuator failure's words in its STATUSTEXT, by kind (any other: "no response")
 _ACT_WHAT = {"stuck": "stuck", "wrong": "wrong output", "slow": "slow response"}
@@ -73,7 +81,7 @@ def fault_from_text(text: str) -> tuple[str, int, str, str] | None:
         if unit is None:
             return None
         cause = next((c for c, n in _PX4_CAUSE.items() if n == m.group(2)), m.group(2).lower())
-        return unit, 1, cause, ACTIONS[unit]
+        return unit, 1, cause, CAUSE_ACTIONS.get((unit, cause), ACTIONS[unit])
     m = _ACTUATOR_RE.match(text)
     if m is not None:
         unit = next(u for u, n in _ACT_NAME.items() if n == m.group(1))
@@ -175,6 +183,6 @@ class FaultLog:
             return
         self._units.add(unit)
         text = f"{_PX4_NAME[unit]} #0 fail: {_PX4_CAUSE.get(cause, cause.upper())}!"
-        f = DetectedFault(unit, 1, cause, t_us, ACTIONS[unit], text)
+        f = DetectedFault(unit, 1, cause, t_us, CAUSE_ACTIONS.get((unit, cause), ACTIONS[unit]), text)
         self.faults.append(f)
         new.append(f)

@@ -47,6 +47,13 @@ fused on and reported (:meth:`Navig8EKF.fix_reanchors`); a change of the source'
 re-anchors at once. A fix repeating its sample bit for bit while the state moves is failed as
 stuck (:meth:`Navig8EKF.sensor_faults`), never fused nor reset to again.
 
+IMU bias steps (EKF_IMU_BIAS, design.md §5.3.1): :class:`autopilot.estimation.imu_bias.ImuBiasCheck`
+reads each update's normalised innovations; the magnetometer and the fix disagreeing together
+name the gyro, the fix alone with the magnetometer agreeing the accelerometer
+(:meth:`Navig8EKF.imu_faults`). The part's bias covariance is then reopened
+(EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB) and the fix's rejection count and the magnetometer's and
+barometer's consistency held for EKF_IMU_BIAS_H while it is re-learnt. Read only until it fires.
+
 Backends: ``"numba"`` (default) runs the prediction and the updates in the njit kernels of
 models.py. ``"filterpy"`` runs the same equations through ``ExtendedKalmanFilter.predict`` (F, Q)
 and ``ExtendedKalmanFilter.update`` (HJacobian, Hx, R, Joseph form) -- the reference the fast path
@@ -75,6 +82,7 @@ from autopilot.estimation import models as M
 from autopilot.estimation.align import align_stationary, aligned_covariance
 from autopilot.estimation.config import PARAM_NAMES, EkfConfig
 from autopilot.estimation.health import COV_REASONS, EkfFlags, EkfHealth, InnovationHealth, SensorStats
+from autopilot.estimation.imu_bias import ImuBiasCheck
 from autopilot.estimation.isolation import SensorConsistency
 from autopilot.model.datatypes import BaroSample, ImuSample, MagSample, NavState, PositionFix
 from autopilot.model.frames import quat_conj, quat_mul, quat_to_R
@@ -142,7 +150,7 @@ class Navig8EKF:
         self._xo = self._xn.copy()
         self._F = np.zeros((M.N_ERR, M.N_ERR))
         self._FP = np.zeros((M.N_ERR, M.N_ERR))
-        self._out = np.zeros(2)
+        self._out = np.zeros(8)            # nis, accepted, y (3), S's diagonal (3): models._fuse
         self._qd_dt = -1.0
         self._qd = np.zeros(M.N_ERR)
         self._horizon_us = int(round(cfg.horizon_s * 1e6)) if cfg.delayed_fusion else 0
@@ -169,6 +177,7 @@ class Navig8EKF:
         self._t_init = 0
         self._gyro_now = np.zeros(3)
         self._accel_now = np.array([0.0, 0.0, cfg.gravity])
+        self._accel_l = [0.0, 0.0, cfg.gravity]   # the last accelerometer sample (the shock test)
         self._nav_out = np.zeros(9)
         self._bb = 0.0
         self._pbb = cfg.baro_p0 ** 2
@@ -199,6 +208,10 @@ class Navig8EKF:
         self._fix_same = 0
         self._fix_p_first = np.zeros(3)
         self._fix_stuck_us: int | None = None
+        # a bias step of the gyro or the accelerometer, told from a bad aiding sensor (design.md §5.3.1)
+        self._imu_bias = (ImuBiasCheck(tau_s=cfg.imu_bias_tau_s, ratio=cfg.imu_bias_ratio,
+                                       persist_s=cfg.imu_bias_persist_s, hold_s=cfg.imu_bias_hold_s)
+                          if cfg.imu_bias else None)
 
     # --- initialisation ---------------------------------------------------------------------
     def initialise(self, time_us: int, pos_W, vel_W, q_WB, gyro_bias=None, accel_bias=None,
@@ -308,7 +321,8 @@ class Navig8EKF:
             return
         g = np.asarray(imu.gyro_B, dtype=float)
         a = np.asarray(imu.accel_B, dtype=float)
-        if not _all_finite(g.tolist() + a.tolist()):
+        al = a.tolist()
+        if not _all_finite(g.tolist() + al):
             self._imu_rejected += 1           # a NaN/inf sample is dropped (starved_imu if it lasts)
             return
         self._dt_now_us = t - self._t_now
@@ -317,6 +331,13 @@ class Navig8EKF:
             self._mag_iso.check_timeout(t, self._t_init)
             if self.cfg.baro_mode:
                 self._baro_iso.check_timeout(t, self._t_init)
+        det = self._imu_bias
+        if det is not None:
+            p = self._accel_l
+            sh = det.shock
+            if abs(al[0] - p[0]) > sh or abs(al[1] - p[1]) > sh or abs(al[2] - p[2]) > sh:
+                det.shock_seen(t)             # a touchdown's shock is no bias (design.md §5.3.1)
+            self._accel_l = al
         self._gyro_now = g
         self._accel_now = a
         self._imu_buf.append(imu)
@@ -473,6 +494,16 @@ class Navig8EKF:
             self._jump = None
         elif self.cfg.fix_jump_sd > 0.0:
             self._check_jump(z, r, dt_off, fix.time_us)
+        det = self._imu_bias
+        if det is not None:
+            o = self._out.tolist()
+            det.observe("fix", fix.time_us, o[2:5], o[5:8], o[1] > 0.5,
+                        self._recent_resets(self._t_d) == 0)   # a fix reset to is no witness (§5.3.1)
+            part = det.update(self._t_d)
+            if part is not None:
+                self._imu_bias_step(part, z - self._xn[3:6] * dt_off, r)
+            if det.holding(self._t_d):
+                st.consecutive = 0            # the step's rejections are not the fix's (design.md §5.3.1)
         if self._out[1] < 0.5 and self.cfg.fix_reset and st.consecutive >= self.cfg.div_reject:
             last = st.last_accept_us if st.last_accept_us is not None else self._t_init
             if (self._t_d - last) * 1e-6 > self.cfg.fix_timeout_s:
@@ -603,6 +634,15 @@ class Navig8EKF:
             self._filterpy_update(z, M.H_mag(self._xn, m_W, self._gyro_d, dt_off),
                                   M.h_mag(self._xn, m_W, self._gyro_d, dt_off), np.eye(3) * r, gate)
         st.record(self._out[0], self._out[1] > 0.5, mag.time_us)
+        det = self._imu_bias
+        if det is not None:
+            o = self._out.tolist()
+            det.observe("mag", mag.time_us, o[2:5], o[5:8], o[1] > 0.5,
+                        iso is None or not iso.adapting)
+            if det.holding(self._t_d):        # held while the IMU's bias is re-learnt (design.md §5.3.1)
+                if iso is not None:
+                    iso.last_us = mag.time_us
+                return
         if iso is not None:
             iso.observe(self._out[0], mag.time_us)
 
@@ -640,6 +680,8 @@ class Navig8EKF:
                 self._bb += k * e
                 self._pbb *= 1.0 - k
             st.record(nis, ok, t)
+            if self._imu_bias_seen((e,), (s,), ok, iso, t):
+                return
             if iso is not None:
                 iso.observe(nis, t)
             return
@@ -661,12 +703,69 @@ class Navig8EKF:
             e = alt - self._bb - (self._xn[2] + self._xn[5] * dt_off)
             accepted = e * e <= st.gate * (self.kf.P[2, 2] + self._baro_r + self._pbb)
         st.record(self._out[0], accepted, t)
+        o = self._out.tolist()
+        if self._imu_bias_seen(o[2:3], o[5:6], accepted and not holding, iso, t):
+            st.consecutive = 0
+            return
         if iso is not None:
             iso.observe(self._out[0], t)
         if self._out[1] < 0.5 and not fix_ok and c.fix_reset and st.consecutive >= c.div_reject:
             self._reset_height_to_baro(alt - self._bb - self._xn[5] * dt_off, r)
             if iso is not None:
                 iso.restart()                 # its innovations measured the height's error, not its noise
+
+    def _imu_bias_seen(self, y, s, ok: bool, iso, t_us: int) -> bool:
+        """A barometer sample for the IMU bias-step test; True while the test holds the aiding
+        sensors (design.md §5.3.1: the sample is not counted against the barometer)."""
+        det = self._imu_bias
+        if det is None:
+            return False
+        det.observe("baro", t_us, y, s, ok, iso is None or not iso.adapting)
+        if not det.holding(self._t_d):
+            return False
+        if iso is not None:
+            iso.last_us = t_us                # it came: held, not silent
+        return True
+
+    def _imu_bias_step(self, part: str, fix_W: np.ndarray, fix_r: np.ndarray) -> None:
+        """A bias step of ``part`` (gyro or accel) detected (design.md §5.3.1): its bias covariance
+        reopened to EKF_IMU_BIAS_GB / EKF_IMU_BIAS_AB (decorrelated), the attitude (gyro) or the
+        velocity covariance (accel) grown by what such a step integrates since its evidence
+        began, the position reset to the fix (accel: the step has moved it; ``fix_W``, ``fix_r``
+        the fix at the filter's epoch and its variance), and the magnetometer's and barometer's
+        consistency restarted (their innovations measured the IMU's error, not their noise)."""
+        c = self.cfg
+        P = self.kf.P
+        det = self._imu_bias
+        te = max(0.0, (self._t_d - det.onsets[part]) * 1e-6) + 2.0 * c.imu_bias_tau_s
+        if part == "gyro":
+            sb = c.imu_bias_gyro
+            grow = ((slice(6, 9), (sb * te) ** 2),)
+            sl = slice(9, 12)
+        else:
+            sb = c.imu_bias_accel
+            grow = ((slice(3, 6), (sb * te) ** 2),)
+            sl = slice(12, 15)
+            self._xn[0:3] = fix_W
+            P[0:3, :] = 0.0
+            P[:, 0:3] = 0.0
+            P[0:3, 0:3] = np.diag(fix_r)
+        P[sl, :] = 0.0
+        P[:, sl] = 0.0
+        P[sl, sl] = np.eye(3) * sb ** 2
+        for g, var in grow:
+            for i in range(g.start, g.stop):
+                P[i, i] += var
+        for iso in (self._mag_iso, self._baro_iso):
+            if iso is not None:
+                iso.restart()
+        self._fix.consecutive = 0
+
+    def imu_faults(self) -> list[tuple[str, str, int]]:
+        """The IMU parts found wrong by the bias-step test, as ``(part, "wrong", time_us)``
+        (design.md §5.3.1); empty with EKF_IMU_BIAS = 0."""
+        det = self._imu_bias
+        return [] if det is None else [(p, "wrong", t) for p, t in det.fired.items()]
 
     def _reset_height_to_baro(self, z_W: float, r: float) -> None:
         """With the fix gone the barometer is the only height aid: once it has been rejected
@@ -702,6 +801,9 @@ class Navig8EKF:
         kf = self.kf
         y = z - hx
         S = H @ kf.P @ H.T + R
+        m = len(y)
+        self._out[2:2 + m] = y
+        self._out[5:5 + m] = np.diag(S)
         nis = float(y @ np.linalg.solve(S, y))
         self._out[0] = nis
         self._out[1] = 1.0 if nis <= gate else 0.0

@@ -33,6 +33,7 @@ BEGIN, END = "<!-- faults-table:begin -->", "<!-- faults-table:end -->"
 #: the README's compact unit x type matrix, built from the table in --out
 MATRIX_BEGIN, MATRIX_END = "<!-- faults-matrix:begin -->", "<!-- faults-matrix:end -->"
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "faults.md"
+README = DOCS.parent.parent / "README.md"
 MATRIX_TYPES = ("off", "stuck", "garbage", "wrong", "slow", "delayed", "intermittent")
 AXES = ("x", "y", "z", "theta", "psi")
 
@@ -154,10 +155,20 @@ def matrix(table_text: str) -> str:
     return "\n".join(lines)
 
 
+def _between(doc: str, begin: str, end: str) -> str:
+    """The text of ``doc`` between its markers ``begin`` and ``end``."""
+    return doc[doc.index(begin) + len(begin):doc.index(end)]
+
+
 def _replace_between(path: Path, begin: str, end: str, text: str) -> None:
     doc = path.read_text()
     a, b = doc.index(begin) + len(begin), doc.index(end)
     path.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
+
+
+def _write_matrix(readme: Path, table_text: str) -> None:
+    _replace_between(readme, MATRIX_BEGIN, MATRIX_END, matrix(table_text))
+    print(f"wrote the matrix in {readme}")
 
 
 def main(argv=None) -> int:
@@ -174,11 +185,7 @@ def main(argv=None) -> int:
                     help="fly nothing: rebuild the README's matrix from the table already in --out")
     args = ap.parse_args(argv)
     if args.matrix_only:
-        doc = args.out.read_text()
-        readme = args.readme or DOCS.parent.parent / "README.md"
-        table_text = doc[doc.index(BEGIN) + len(BEGIN):doc.index(END)]
-        _replace_between(readme, MATRIX_BEGIN, MATRIX_END, matrix(table_text))
-        print(f"wrote the matrix in {readme}")
+        _write_matrix(args.readme or README, _between(args.out.read_text(), BEGIN, END))
         return 0
     rows = _rows()
     if args.only:
@@ -192,11 +199,9 @@ def main(argv=None) -> int:
         results = list(ex.map(fly, rows))
     text = table(results)
     print(text)
-    doc = args.out.read_text()
-    a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
     if args.only:   # the old table with the re-flown rows' lines replaced
         new = {ln.split("`")[1]: ln for ln in text.splitlines() if ln.startswith("| `")}
-        old = doc[a:b].strip("\n").splitlines()
+        old = _between(args.out.read_text(), BEGIN, END).strip("\n").splitlines()
         have = {ln.split("`")[1] for ln in old if ln.startswith("| `")}
         order = [r[0] for r in _rows()]
         out = []
@@ -214,14 +219,11 @@ def main(argv=None) -> int:
             else:
                 out.append(ln)
         text = "\n".join(out)
-    args.out.write_text(doc[:a] + "\n" + text + "\n" + doc[b:])
+    _replace_between(args.out, BEGIN, END, text)
     print(f"wrote {args.out}")
-    readme = args.readme
-    if readme is None and args.out.resolve() == DOCS.resolve():
-        readme = DOCS.parent.parent / "README.md"
+    readme = args.readme or (README if args.out.resolve() == DOCS.resolve() else None)
     if readme is not None:
-        _replace_between(readme, MATRIX_BEGIN, MATRIX_END, matrix(text))
-        print(f"wrote the matrix in {readme}")
+        _write_matrix(readme, text)
     return 0
 
 

@@ -59,8 +59,9 @@ def fly(job: tuple) -> dict:
 def heading_error(dtheta_B: np.ndarray, euler: np.ndarray) -> np.ndarray:
     """World-z component of the body-side attitude errors ``dtheta_B`` (N, 3) at the true ZYX
     Euler angles ``euler`` (N, 3): ``e_zᵀ R δθ`` (the heading_sd's direction)."""
-    phi, theta = euler[:, 0], euler[:, 1]
-    u = np.stack([-np.sin(theta), np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta)], axis=1)
+    from autopilot.model.frames import R_from_euler
+
+    u = np.array([R_from_euler(*e)[2, :] for e in euler])       # Rᵀ e_z at each sample
     return np.sum(u * dtheta_B, axis=1)
 
 

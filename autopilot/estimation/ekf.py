@@ -95,6 +95,14 @@ _isfinite = math.isfinite
 _FIX_N_STUCK = SensorConsistency.n_stuck
 
 
+def _reopen(P: np.ndarray, sl: slice, var) -> None:
+    """Decorrelate the error states ``sl`` of ``P`` from the rest and set their variances to
+    ``var`` (a scalar or one per state): what a reset does to the covariance (design.md §5.2)."""
+    P[sl, :] = 0.0
+    P[:, sl] = 0.0
+    P[sl, sl] = np.diag(np.broadcast_to(np.asarray(var, dtype=float), (sl.stop - sl.start,)))
+
+
 def _all_finite(values: list) -> bool:
     """True if every float of ``values`` is finite (plain Python: cheaper than a compiled call)."""
     for v in values:
@@ -539,9 +547,9 @@ class Navig8EKF:
         innovations, against twice S); EKF_EVP_JMP_N of them make their mean jump an offset of the
         fix's frame, unless its vertical part is one the barometer shares."""
         xn, P = self._xn, self.kf.P
-        y = z - (xn[0:3] + xn[3:6] * dt_off)
-        S = (P[0:3, 0:3] + dt_off * (P[0:3, 3:6] + P[3:6, 0:3]) + dt_off * dt_off * P[3:6, 3:6]
-             + np.diag(r))
+        y = z - M.h_fix(xn, dt_off)
+        H = M.H_fix(xn, dt_off)
+        S = H @ P @ H.T + np.diag(r)
         st = self._fix
         c = self.cfg
         jm = self._jump
@@ -601,14 +609,10 @@ class Navig8EKF:
         c = self.cfg
         P = self.kf.P
         self._xn[0:3] = pos_W
-        for sl, var in ((slice(0, 3), r), (slice(3, 6), np.full(3, c.p0_vel ** 2)),
-                        (slice(9, 12), np.full(3, c.p0_gbias ** 2)),
-                        (slice(12, 15), np.full(3, c.p0_abias ** 2))):
-            P[sl, :] = 0.0
-            P[:, sl] = 0.0
-            P[sl, sl] = np.diag(var)
+        for sl, var in ((slice(0, 3), r), (slice(3, 6), c.p0_vel ** 2), (slice(9, 12), c.p0_gbias ** 2),
+                        (slice(12, 15), c.p0_abias ** 2)):
+            _reopen(P, sl, var)
         self._fix.consecutive = 0
-        self._fix_last = None                 # the stuck test measures the IMU's motion, not a reset's
         self._count_reset()
 
     def _fuse_mag(self, mag: MagSample, dt_off: float) -> None:
@@ -747,12 +751,8 @@ class Navig8EKF:
             grow = ((slice(3, 6), (sb * te) ** 2),)
             sl = slice(12, 15)
             self._xn[0:3] = fix_W
-            P[0:3, :] = 0.0
-            P[:, 0:3] = 0.0
-            P[0:3, 0:3] = np.diag(fix_r)
-        P[sl, :] = 0.0
-        P[:, sl] = 0.0
-        P[sl, sl] = np.eye(3) * sb ** 2
+            _reopen(P, slice(0, 3), fix_r)
+        _reopen(P, sl, sb ** 2)
         for g, var in grow:
             for i in range(g.start, g.stop):
                 P[i, i] += var
@@ -777,14 +777,15 @@ class Navig8EKF:
         P = self.kf.P
         self._xn[2] = z_W
         for i, var in ((2, r), (5, c.p0_vel ** 2), (14, c.p0_abias ** 2)):
-            P[i, :] = 0.0
-            P[:, i] = 0.0
-            P[i, i] = var
+            _reopen(P, slice(i, i + 1), var)
         self._baro.consecutive = 0
-        self._fix_last = None
         self._count_reset()
 
     def _count_reset(self) -> None:
+        """A reset of the state (to the fix, or the height to the barometer): counted for the
+        reset-rate test (design.md §5.2), and the fix's stuck test restarted (it measures the
+        IMU's motion, not a reset's)."""
+        self._fix_last = None
         self._resets += 1
         self._reset_times.append(self._t_d)
 

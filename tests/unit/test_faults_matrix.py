@@ -37,8 +37,6 @@ def test_each_failure_row_is_one_cell_of_its_unit_and_type():
 
 def test_the_readme_matrix_is_the_docs_table_s():
     """README.md's matrix is what bench/faults_table.py builds from docs/faults.md now."""
-    doc = (ROOT / "docs" / "faults.md").read_text()
-    table = doc[doc.index(ft.BEGIN) + len(ft.BEGIN):doc.index(ft.END)]
-    readme = (ROOT / "README.md").read_text()
-    shown = readme[readme.index(ft.MATRIX_BEGIN) + len(ft.MATRIX_BEGIN):readme.index(ft.MATRIX_END)]
+    table = ft._between((ROOT / "docs" / "faults.md").read_text(), ft.BEGIN, ft.END)
+    shown = ft._between((ROOT / "README.md").read_text(), ft.MATRIX_BEGIN, ft.MATRIX_END)
     assert shown.strip() == ft.matrix(table).strip()
